@@ -1,0 +1,1 @@
+"""Pure analysis functions on granxr trajectory datasets (installed as ``granxr.analyses``)."""

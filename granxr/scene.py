@@ -1,0 +1,358 @@
+"""Scenes: the inert, validated description of one simulation run.
+
+A :class:`Scene` is a pydantic model loaded from TOML (:meth:`Scene.from_toml`) or a dict
+(:meth:`Scene.model_validate`) and written back with :meth:`Scene.to_toml`; the round trip is
+exact. Absent sections mean absent physics: :attr:`Scene.effects` is the frozen set of effects a
+scene switches on, and simulators specialise on it. :attr:`Scene.key` is a stable hash of the
+canonical scene (seed and simulator included) that names the run in the catalog.
+
+TOML layout (the contract; fields may be added, never renamed)::
+
+    name, seed, simulator
+    [system]     box, packing_fraction | n_particles, radius, mass ("sphere"|"disk"), density
+    [initial]    v2
+    [tracer]     radius, v2 (optional; default equipartition m_s<v_s²> = m_b<v_b²>), at_centre
+    [boundary]   kind ("periodic"|"reflecting")
+    [collisions] normal_restitution, tangential_restitution, friction, contact_duration
+    [heating]    eta0_sq, interval, zero_momentum
+    [run]        equilibrate, duration, sample_every
+    [protocol]   kind ("stationary"|"escape"), trajectories, decorrelate
+    [time_step]  contact_time, steps_per_contact
+
+Every invalid value raises ``ValueError`` (pydantic's ``ValidationError``) naming the field and
+the allowed range; :func:`describe_error` turns it into one line for the CLI.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import tomllib
+from functools import cached_property
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+#: the most a packing fraction may be (hard-disk fluid/solid; random insertion stops ~0.55)
+MAX_PACKING = 0.80
+#: the box must hold this many of the largest diameters along a side
+MIN_BOX_DIAMETERS = 4.0
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+
+
+class System(_Section):
+    box: float = Field(gt=0, allow_inf_nan=False, description="side L of the square box")
+    packing_fraction: float | None = Field(default=None, gt=0, le=MAX_PACKING, allow_inf_nan=False)
+    n_particles: int | None = Field(default=None, ge=1, le=10_000_000)
+    radius: float = Field(default=0.5, gt=0, allow_inf_nan=False, description="bath radius R_b")
+    mass: Literal["sphere", "disk"] = "sphere"
+    density: float = Field(default=1.0, gt=0, allow_inf_nan=False)
+
+    @model_validator(mode="after")
+    def _one_of(self) -> System:
+        if (self.packing_fraction is None) == (self.n_particles is None):
+            raise ValueError("give exactly one of system.packing_fraction or system.n_particles")
+        return self
+
+
+class Initial(_Section):
+    v2: float = Field(default=1.0, gt=0, allow_inf_nan=False, description="bath <v²>")
+
+
+class Tracer(_Section):
+    radius: float = Field(gt=0, allow_inf_nan=False, description="tracer radius R_s")
+    v2: float | None = Field(default=None, ge=0, allow_inf_nan=False)
+
+
+class BoundarySpec(_Section):
+    kind: Literal["periodic", "reflecting"] = "periodic"
+
+
+class Collisions(_Section):
+    normal_restitution: float = Field(default=1.0, ge=0, le=1, allow_inf_nan=False)
+    tangential_restitution: float | None = Field(default=None, ge=-1, le=1, allow_inf_nan=False)
+    friction: float | None = Field(default=None, ge=0, allow_inf_nan=False)
+    contact_duration: float | None = Field(default=None, gt=0, allow_inf_nan=False)
+
+    @property
+    def rough(self) -> bool:
+        """Tangential impulses exist: e_s > −1 and a non-zero (or unlimited) friction."""
+        return (self.tangential_restitution is not None and self.tangential_restitution > -1
+                and (self.friction is None or self.friction > 0))
+
+
+class Heating(_Section):
+    eta0_sq: float = Field(gt=0, allow_inf_nan=False, description="η0², variance per unit time")
+    interval: float = Field(gt=0, allow_inf_nan=False, description="δt between kicks")
+    zero_momentum: bool = True
+
+
+class Run(_Section):
+    equilibrate: float = Field(default=0.0, ge=0, allow_inf_nan=False)
+    duration: float = Field(gt=0, allow_inf_nan=False)
+    sample_every: float = Field(gt=0, allow_inf_nan=False)
+
+    @model_validator(mode="after")
+    def _sampling(self) -> Run:
+        if self.sample_every > self.duration:
+            raise ValueError(f"run.sample_every must be <= run.duration = {self.duration}, "
+                             f"got {self.sample_every}")
+        if self.duration / self.sample_every > 50_000_000:
+            raise ValueError("run.duration / run.sample_every must be <= 5e7 frames")
+        return self
+
+    @property
+    def n_frames(self) -> int:
+        return int(math.floor(self.duration / self.sample_every + 1e-9)) + 1
+
+
+class Protocol(_Section):
+    kind: Literal["stationary", "escape"] = "stationary"
+    trajectories: int = Field(default=500, ge=1, le=1_000_000)
+    decorrelate: float = Field(default=5.0, ge=0, allow_inf_nan=False)
+
+
+class TimeStep(_Section):
+    contact_time: float = Field(default=0.002, gt=0, allow_inf_nan=False)
+    steps_per_contact: int = Field(default=50, ge=4, le=100_000)
+
+
+#: flat index names of scene fields: static knowledge in one table (section, field) -> column
+FLAT_NAMES: dict[tuple[str, str], str] = {
+    ("", "name"): "name", ("", "seed"): "seed", ("", "simulator"): "simulator",
+    ("system", "box"): "box", ("system", "packing_fraction"): "packing_fraction",
+    ("system", "n_particles"): "n_particles", ("system", "radius"): "radius",
+    ("system", "mass"): "mass_law", ("system", "density"): "density",
+    ("initial", "v2"): "v2",
+    ("tracer", "radius"): "tracer_radius", ("tracer", "v2"): "tracer_v2",
+    ("boundary", "kind"): "boundary",
+    ("collisions", "normal_restitution"): "normal_restitution",
+    ("collisions", "tangential_restitution"): "tangential_restitution",
+    ("collisions", "friction"): "friction", ("collisions", "contact_duration"): "contact_duration",
+    ("heating", "eta0_sq"): "eta0_sq", ("heating", "interval"): "heating_interval",
+    ("heating", "zero_momentum"): "heating_zero_momentum",
+    ("run", "equilibrate"): "equilibrate", ("run", "duration"): "duration",
+    ("run", "sample_every"): "sample_every",
+    ("protocol", "kind"): "protocol", ("protocol", "trajectories"): "trajectories",
+    ("protocol", "decorrelate"): "decorrelate",
+    ("time_step", "contact_time"): "contact_time",
+    ("time_step", "steps_per_contact"): "steps_per_contact",
+}
+
+
+class Scene(BaseModel):
+    """One run: system, initial state, optional tracer, boundary, collision law, heating,
+    sampling and protocol. Frozen; derive variants with :meth:`with_overrides`."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+
+    name: str = Field(default="scene", min_length=1, max_length=200)
+    seed: int = Field(default=0, ge=0, lt=2**63)
+    simulator: str = Field(default="event-driven", min_length=1)
+    system: System
+    initial: Initial = Initial()
+    tracer: Tracer | None = None
+    boundary: BoundarySpec = BoundarySpec()
+    collisions: Collisions | None = None
+    heating: Heating | None = None
+    run: Run
+    protocol: Protocol = Protocol()
+    time_step: TimeStep | None = None
+
+    # ------------------------------------------------------------------ validation
+    @model_validator(mode="after")
+    def _consistent(self) -> Scene:
+        s = self.system
+        largest = max(s.radius, self.tracer.radius if self.tracer else 0.0)
+        if s.box < MIN_BOX_DIAMETERS * 2 * largest:
+            raise ValueError(f"system.box must be >= {MIN_BOX_DIAMETERS:g} largest diameters "
+                             f"({MIN_BOX_DIAMETERS * 2 * largest:g}), got {s.box}")
+        phi = self.packing_fraction
+        if not 0 < phi <= MAX_PACKING:
+            raise ValueError(f"system.n_particles gives packing fraction {phi:.3f}, allowed (0, {MAX_PACKING}]")
+        if self.n_particles < 1:
+            raise ValueError("system.packing_fraction leaves no bath particle (n_particles = 0)")
+        if self.protocol.kind == "escape":
+            if self.tracer is None:
+                raise ValueError("protocol.kind = 'escape' needs a [tracer] section")
+            if self.boundary.kind != "reflecting":
+                raise ValueError("protocol.kind = 'escape' needs boundary.kind = 'reflecting'")
+        return self
+
+    # ------------------------------------------------------------------ derived numbers
+    @property
+    def n_particles(self) -> int:
+        """Bath particles; the tracer (if any) comes on top. From φ: N_b = round((φL² − πR_s²)/(πR_b²))."""
+        s = self.system
+        if s.n_particles is not None:
+            return s.n_particles
+        area = s.packing_fraction * s.box**2 - (math.pi * self.tracer.radius**2 if self.tracer else 0.0)
+        return max(0, int(round(area / (math.pi * s.radius**2))))
+
+    @property
+    def n_total(self) -> int:
+        return self.n_particles + (1 if self.tracer else 0)
+
+    @property
+    def packing_fraction(self) -> float:
+        s = self.system
+        area = self.n_particles * math.pi * s.radius**2
+        if self.tracer:
+            area += math.pi * self.tracer.radius**2
+        return area / s.box**2
+
+    def mass_of(self, radius: float) -> float:
+        """m = ρ·4/3·πR³ for "sphere" (spheres in a plane, the paper), ρ·πR² for "disk"."""
+        if self.system.mass == "sphere":
+            return self.system.density * 4.0 / 3.0 * math.pi * radius**3
+        return self.system.density * math.pi * radius**2
+
+    def inertia_of(self, radius: float) -> float:
+        """I = q m R², q = 2/5 (sphere) or 1/2 (disk)."""
+        q = 0.4 if self.system.mass == "sphere" else 0.5
+        return q * self.mass_of(radius) * radius**2
+
+    @cached_property
+    def effects(self) -> frozenset[str]:
+        """The physics this scene switches on (absent sections mean absent physics)."""
+        fx = {"collisions"}
+        fx.add("walls" if self.boundary.kind == "reflecting" else "periodic")
+        c = self.collisions
+        if c is not None:
+            if c.normal_restitution < 1:
+                fx.add("restitution")
+                if c.contact_duration is not None:
+                    fx.add("contact_duration")
+            if c.rough:
+                fx.update(("friction", "spin"))
+        if self.heating is not None:
+            fx.add("heating")
+        if self.tracer is not None:
+            fx.add("tracer")
+        return frozenset(fx)
+
+    # ------------------------------------------------------------------ identity
+    def canonical(self) -> dict[str, Any]:
+        """JSON-able dict without unset optionals; the basis of :attr:`key` and of stored attrs."""
+        return self.model_dump(mode="json", exclude_none=True)
+
+    def to_json(self) -> str:
+        return json.dumps(self.canonical(), sort_keys=True, separators=(",", ":"))
+
+    @cached_property
+    def key(self) -> str:
+        """Stable 16-hex-digit hash of the canonical scene (seed and simulator included)."""
+        return hashlib.sha256(self.to_json().encode()).hexdigest()[:16]
+
+    def flat(self) -> dict[str, Any]:
+        """Flat fields for the catalog index (names from :data:`FLAT_NAMES`)."""
+        data = self.canonical()
+        out: dict[str, Any] = {}
+        for (section, field), column in FLAT_NAMES.items():
+            src = data if section == "" else data.get(section, {})
+            out[column] = src.get(field) if isinstance(src, dict) else None
+        out["n_particles"] = self.n_particles
+        if out["packing_fraction"] is None:
+            out["packing_fraction"] = self.packing_fraction
+        out["phi"] = self.packing_fraction  # actual, tracer included
+        out["key"] = self.key
+        return out
+
+    # ------------------------------------------------------------------ I/O
+    @classmethod
+    def from_toml(cls, path: str | Path) -> Scene:
+        path = Path(path)
+        try:
+            text = path.read_text()
+        except OSError as exc:
+            raise ValueError(f"cannot read scene file {path}: {exc.strerror}") from None
+        return cls.from_toml_string(text, source=str(path))
+
+    @classmethod
+    def from_toml_string(cls, text: str, source: str = "<string>") -> Scene:
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ValueError(f"{source}: not valid TOML: {exc}") from None
+        return cls.model_validate(data)
+
+    def to_toml(self) -> str:
+        return dumps_toml(self.canonical())
+
+    def with_overrides(self, overrides: dict[str, Any]) -> Scene:
+        """A new validated scene with dotted overrides, e.g. ``{"boundary.kind": "reflecting"}``."""
+        data = self.canonical()
+        for dotted, value in overrides.items():
+            set_dotted(data, dotted, value)
+        return Scene.model_validate(data)
+
+
+# ---------------------------------------------------------------------- helpers
+def set_dotted(data: dict[str, Any], dotted: str, value: Any) -> None:
+    parts = dotted.split(".")
+    if not all(parts) or len(parts) > 2:
+        raise ValueError(f"override {dotted!r}: expected 'field' or 'section.field'")
+    node = data
+    for p in parts[:-1]:
+        node = node.setdefault(p, {})
+        if not isinstance(node, dict):
+            raise ValueError(f"override {dotted!r}: {p!r} is not a section")
+    node[parts[-1]] = value
+
+
+def parse_value(text: str) -> Any:
+    """A CLI value: TOML scalar syntax (numbers, true/false, quoted strings), else a bare string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def _toml_scalar(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "nan"
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v)  # a JSON string is a valid TOML basic string
+    raise TypeError(f"cannot write {type(v).__name__} to TOML")
+
+
+def dumps_toml(data: dict[str, Any]) -> str:
+    """Write a two-level dict (scalars, then tables of scalars) as TOML."""
+    lines = [f"{k} = {_toml_scalar(v)}" for k, v in data.items() if not isinstance(v, dict)]
+    for k, v in data.items():
+        if isinstance(v, dict):
+            lines.append("")
+            lines.append(f"[{k}]")
+            lines.extend(f"{kk} = {_toml_scalar(vv)}" for kk, vv in v.items())
+    return "\n".join(lines) + "\n"
+
+
+def describe_error(exc: BaseException) -> str:
+    """One line naming the field(s) and the problem, for the CLI."""
+    if isinstance(exc, ValidationError):
+        parts = []
+        for err in exc.errors():
+            loc = ".".join(str(p) for p in err["loc"])
+            msg = err["msg"]
+            if msg.startswith("Value error, "):
+                msg = msg[len("Value error, "):]
+            if err["type"] == "extra_forbidden":
+                msg = "unknown key (typo?)"
+            elif "input" in err and not isinstance(err["input"], dict) and "got" not in msg:
+                msg = f"{msg}, got {err['input']!r}"
+            parts.append(f"{loc}: {msg}" if loc else msg)
+        return "invalid scene: " + "; ".join(parts)
+    return str(exc)

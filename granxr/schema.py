@@ -1,0 +1,149 @@
+"""Trajectory dataset schema ``granxr.trajectory/1``: one table, one validator.
+
+Every simulator writes, and every analysis reads, an :class:`xarray.Dataset` laid out as below.
+Static knowledge (names, dims, dtypes, units, long names) lives in the table :data:`VARIABLES`;
+:func:`validate` checks a dataset against it and raises :class:`SchemaError` (a ``ValueError``)
+naming the first offending variable or attribute.
+
+Two layouts, told apart by ``ds.attrs["protocol"]``:
+
+``stationary`` (whole system observed at exact instants ``time``)
+    =============  ==========================  ==========================================
+    variable       dims                        notes
+    =============  ==========================  ==========================================
+    position       (time, particle, spatial)   inside the box [0, L)², float64
+    image          (time, particle, spatial)   periodic only: box crossings (int32);
+                                               unwrapped = position + image * L
+    velocity       (time, particle, spatial)   float64
+    spin           (time, particle)            only for rough disks (friction/tangential)
+    radius, mass   (particle,)                 coordinate ``species`` (particle,) "s"/"b"
+    collisions     (time,)                     cumulative pair collisions (int64)
+    =============  ==========================  ==========================================
+
+``escape`` (tracer released at the centre, followed until it touches a wall, repeated)
+    tracer_position, tracer_velocity  (trajectory, time, spatial), NaN after exit
+    tracer_collisions                 (trajectory, time), cumulative since release, NaN after exit
+    exit_time                         (trajectory,), NaN if the tracer never reached a wall
+
+Coordinates: ``time`` (float64; time since the start of recording, or since release for
+escape), ``particle`` (int64), ``spatial`` = ["x", "y"], ``trajectory`` (int64), ``species``.
+
+Required dataset attrs (:data:`REQUIRED_ATTRS`): ``schema``, ``scene`` (canonical JSON),
+``simulator``, ``simulator_version``, ``granxr_version``, ``seed``, ``protocol``, ``boundary``
+("periodic" | "reflecting"), ``box`` (side L), ``wall_time_s``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import xarray as xr
+
+SCHEMA = "granxr.trajectory/1"
+
+
+class SchemaError(ValueError):
+    """A dataset does not follow ``granxr.trajectory/1``."""
+
+
+@dataclass(frozen=True)
+class Variable:
+    dims: tuple[str, ...]
+    kind: str  # numpy dtype kind: "f" float, "i" signed integer, "U"/"O" text
+    units: str
+    long_name: str
+    protocol: str  # "stationary" | "escape" | "both"
+
+
+VARIABLES: dict[str, Variable] = {
+    "position": Variable(("time", "particle", "spatial"), "f", "length", "position", "stationary"),
+    "image": Variable(("time", "particle", "spatial"), "i", "1", "periodic image count", "stationary"),
+    "velocity": Variable(("time", "particle", "spatial"), "f", "length/time", "velocity", "stationary"),
+    "spin": Variable(("time", "particle"), "f", "1/time", "angular velocity w_z", "stationary"),
+    "radius": Variable(("particle",), "f", "length", "radius", "stationary"),
+    "mass": Variable(("particle",), "f", "mass", "mass", "stationary"),
+    "collisions": Variable(("time",), "i", "1", "cumulative pair collisions", "stationary"),
+    "tracer_position": Variable(("trajectory", "time", "spatial"), "f", "length", "tracer position", "escape"),
+    "tracer_velocity": Variable(("trajectory", "time", "spatial"), "f", "length/time", "tracer velocity", "escape"),
+    "tracer_collisions": Variable(("trajectory", "time"), "f", "1", "tracer collisions since release", "escape"),
+    "exit_time": Variable(("trajectory",), "f", "time", "time of first wall contact", "escape"),
+}
+
+#: variables every dataset of a protocol must have (the rest depend on the scene's effects)
+REQUIRED: dict[str, tuple[str, ...]] = {
+    "stationary": ("position", "velocity", "radius", "mass", "collisions"),
+    "escape": ("tracer_position", "tracer_velocity", "tracer_collisions", "exit_time"),
+}
+
+COORDS: dict[str, Variable] = {
+    "time": Variable(("time",), "f", "time", "time", "both"),
+    "particle": Variable(("particle",), "i", "1", "particle index", "stationary"),
+    "spatial": Variable(("spatial",), "U", "", "axis", "both"),
+    "species": Variable(("particle",), "U", "", "species (s: tracer, b: bath)", "stationary"),
+    "trajectory": Variable(("trajectory",), "i", "1", "escape trajectory", "escape"),
+}
+
+REQUIRED_ATTRS = (
+    "schema", "scene", "simulator", "simulator_version", "granxr_version", "seed",
+    "protocol", "boundary", "box", "wall_time_s",
+)
+
+
+def attrs_for(name: str) -> dict[str, str]:
+    """``units`` and ``long_name`` of a schema variable or coordinate."""
+    v = VARIABLES.get(name) or COORDS[name]
+    return {"units": v.units, "long_name": v.long_name}
+
+
+def _kind_ok(actual: np.dtype, wanted: str) -> bool:
+    if wanted == "U":
+        return actual.kind in "UO"
+    if wanted == "i":
+        return actual.kind in "iu"
+    return actual.kind == wanted
+
+
+def validate(ds: xr.Dataset) -> xr.Dataset:
+    """Check ``ds`` against ``granxr.trajectory/1``; return it unchanged or raise SchemaError.
+
+    Checks attrs, required variables, dims, dtype kinds, units/long_name, the ``spatial``
+    labels and, for periodic stationary runs, the presence of ``image``. Works on lazy
+    (dask) datasets without computing anything.
+    """
+    if not isinstance(ds, xr.Dataset):
+        raise SchemaError(f"expected an xarray.Dataset, got {type(ds).__name__}")
+    missing = [a for a in REQUIRED_ATTRS if a not in ds.attrs]
+    if missing:
+        raise SchemaError(f"dataset attrs missing: {', '.join(missing)}")
+    if ds.attrs["schema"] != SCHEMA:
+        raise SchemaError(f"attrs['schema'] is {ds.attrs['schema']!r}, expected {SCHEMA!r}")
+    protocol = ds.attrs["protocol"]
+    if protocol not in REQUIRED:
+        raise SchemaError(f"attrs['protocol'] is {protocol!r}, allowed: {sorted(REQUIRED)}")
+    if ds.attrs["boundary"] not in ("periodic", "reflecting"):
+        raise SchemaError(f"attrs['boundary'] is {ds.attrs['boundary']!r}, allowed: periodic, reflecting")
+    if not float(ds.attrs["box"]) > 0:
+        raise SchemaError(f"attrs['box'] must be > 0, got {ds.attrs['box']!r}")
+    for name in REQUIRED[protocol]:
+        if name not in ds.variables:
+            raise SchemaError(f"{protocol} dataset lacks required variable {name!r}")
+    if protocol == "stationary" and ds.attrs["boundary"] == "periodic" and "image" not in ds:
+        raise SchemaError("periodic stationary dataset lacks 'image' (box crossings)")
+    for name, var in ds.variables.items():
+        spec = VARIABLES.get(str(name)) or COORDS.get(str(name))
+        if spec is None:
+            continue  # extra variables are allowed
+        if spec.protocol not in ("both", protocol):
+            raise SchemaError(f"variable {name!r} belongs to the {spec.protocol} layout, not {protocol}")
+        if tuple(var.dims) != spec.dims:
+            raise SchemaError(f"variable {name!r} has dims {tuple(var.dims)}, expected {spec.dims}")
+        if not _kind_ok(var.dtype, spec.kind):
+            raise SchemaError(f"variable {name!r} has dtype {var.dtype}, expected kind {spec.kind!r}")
+        if name in VARIABLES:
+            for key in ("units", "long_name"):
+                if key not in var.attrs:
+                    raise SchemaError(f"variable {name!r} lacks attrs[{key!r}]")
+    if "spatial" in ds.coords and [str(s) for s in ds["spatial"].values] != ["x", "y"]:
+        raise SchemaError("coordinate 'spatial' must be ['x', 'y']")
+    return ds

@@ -1,0 +1,1 @@
+"""Simulator plugins of granxr (installed as ``granxr.simulators``)."""
