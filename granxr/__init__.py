@@ -1,2 +1,47 @@
-"""granxr: labelled simulation and analysis of 2D granular gases (placeholder, being built)."""
+"""granxr: labelled, lazy simulation and analysis of 2D granular gases.
+
+A *scene* (:class:`Scene`, TOML) describes a run; a simulator plugin (``event-driven``, …)
+streams its trajectory to a Zarr catalog (:func:`open_catalog`); analyses are pure functions in
+:mod:`granxr.analyses`, reached through the ``ds.gran`` accessor, lazy across sweeps.
+
+``import granxr`` registers the accessor and compiles nothing (numba compiles at the first run
+and caches to disk).
+"""
+
+from __future__ import annotations
+
 __version__ = "0.1.0"
+
+from granxr.catalog import Catalog, open_catalog
+from granxr.plugins import Simulator, UnsupportedScene, get_simulator, list_simulators
+from granxr.scene import Scene
+from granxr.schema import SchemaError, validate
+
+try:  # the accessor registers ds.gran; it must never make ``import granxr`` fail
+    import granxr.accessor  # noqa: F401
+except ModuleNotFoundError as _exc:  # pragma: no cover - only while the module is absent
+    if _exc.name != "granxr.accessor":
+        raise
+
+
+def simulate(scene: Scene | str, simulator: str | None = None, catalog=None, progress: bool = False):
+    """Run ``scene`` (or reuse the complete run with the same key) and return its lazy Dataset.
+
+    ``scene`` may be a :class:`Scene` or a path to a TOML file; ``simulator`` overrides
+    ``scene.simulator``; ``catalog`` is a :class:`Catalog`, a folder, or None for the default.
+    A scene the simulator cannot simulate is refused before any work.
+    """
+    if not isinstance(scene, Scene):
+        scene = Scene.from_toml(scene)
+    if simulator is not None and simulator != scene.simulator:
+        scene = scene.with_overrides({"simulator": simulator})
+    sim = get_simulator(scene.simulator, scene)
+    cat = open_catalog(catalog)
+    if not cat.is_complete(scene.key):
+        with cat.writer(scene, sim, progress=progress) as writer:
+            sim.run(scene, writer)
+    return cat.open(scene.key)
+
+
+__all__ = ["Catalog", "Scene", "SchemaError", "Simulator", "UnsupportedScene", "get_simulator",
+           "list_simulators", "open_catalog", "simulate", "validate", "__version__"]

@@ -270,3 +270,42 @@ def initial_state(scene: Scene, rng: np.random.Generator | None = None) -> Initi
         if n > 1:
             spin -= (inertia * spin).sum() / inertia.sum()
     return InitialState(position, velocity, radius, mass, inertia, species, spin, boundary)
+
+
+def reinsert(position: np.ndarray, radius: np.ndarray, boundary: Boundary, movers: np.ndarray,
+             rng: np.random.Generator, max_batches: int = 200) -> np.ndarray:
+    """Move disks ``movers`` (indices) to random spots that overlap no other disk.
+
+    Used by the escape protocol to clear the centre for the tracer. Returns new positions (N, 2);
+    raises ``ValueError`` if no room is found.
+    """
+    n = radius.shape[0]
+    pos = position.copy()
+    movers = np.asarray(movers, np.int64)
+    if movers.size == 0:
+        return pos
+    box = boundary.box
+    cell_min = 2 * radius.max()
+    ncell = max(1, int(box / cell_min))
+    if ncell < 3:
+        ncell = 1
+    cell = box / ncell
+    head = np.full(ncell * ncell, -1, np.int64)
+    nxt = np.full(n, -1, np.int64)
+    moving = np.zeros(n, bool)
+    moving[movers] = True
+    for i in np.flatnonzero(~moving):
+        c = (int(pos[i, 0] / cell) % ncell) * ncell + int(pos[i, 1] / cell) % ncell
+        nxt[i] = head[c]
+        head[c] = i
+    lo = np.empty(n)
+    hi = np.empty(n)
+    for i in range(n):
+        lo[i], hi[i] = boundary.admissible_centre(radius[i])
+    placed = 0
+    for _ in range(max_batches):
+        placed = _insert(pos, radius, placed, movers, rng.random((1024, 2)), lo, hi, box,
+                         boundary.records_images, head, nxt, ncell, cell)
+        if placed == movers.size:
+            return pos
+    raise ValueError(f"no room to reinsert {movers.size - placed} disks")

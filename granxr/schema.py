@@ -98,7 +98,7 @@ def attrs_for(name: str) -> dict[str, str]:
 
 def _kind_ok(actual: np.dtype, wanted: str) -> bool:
     if wanted == "U":
-        return actual.kind in "UO"
+        return actual.kind in "UOT"
     if wanted == "i":
         return actual.kind in "iu"
     return actual.kind == wanted

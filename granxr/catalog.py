@@ -1,0 +1,455 @@
+"""The Zarr catalog: one Zarr v3 store per run, written atomically, opened lazily.
+
+Layout under the catalog root (argument, else ``$GRANXR_CATALOG``, else ``./catalog``)::
+
+    runs/<key>.zarr     complete runs (key = Scene.key: hash of scene + seed + simulator)
+    .tmp/<key>-<uuid>.zarr   runs being written; renamed into runs/ only when complete
+
+A run is written by a :class:`RunWriter` that buffers frames and appends them in chunks (memory
+bounded by one chunk, whatever the run length), writes the attrs last (``complete = True``) and
+renames the store into ``runs/``. A crashed or interrupted run therefore never appears in
+:attr:`Catalog.index`, and a store that is somehow incomplete or unreadable is listed in
+:attr:`Catalog.broken` instead of breaking the index.
+
+Chunking suits the analyses: time long (whole run when it fits ~16 MB a chunk), particles split
+in blocks of :data:`PARTICLE_CHUNK`, escape trajectories in blocks of :data:`TRAJECTORY_CHUNK`.
+
+:meth:`Catalog.open` gives a dask-backed Dataset; :meth:`Catalog.open_sweep` stacks runs along
+the scene fields that vary (dims named after the flat field names, e.g. ``boundary``, ``box``,
+``tracer_radius``), lazily; :meth:`Catalog.open_tree` gives an ``xarray.DataTree``.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import itertools
+import json
+import os
+import shutil
+import time as _time
+import uuid
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import xarray as xr
+
+from granxr import schema
+from granxr.scene import Scene
+
+PARTICLE_CHUNK = 128
+TRAJECTORY_CHUNK = 64
+#: bytes of one variable's buffered block before it is appended to the store
+BUFFER_BYTES = 16 * 2**20
+
+warnings.filterwarnings("ignore", message=".*Consolidated metadata is currently not part.*")
+
+
+def default_root() -> Path:
+    return Path(os.environ.get("GRANXR_CATALOG", "catalog"))
+
+
+def versions() -> dict[str, str]:
+    import numba
+    import zarr
+
+    import granxr
+
+    return {"granxr": granxr.__version__, "numpy": np.__version__, "numba": numba.__version__,
+            "xarray": xr.__version__, "zarr": zarr.__version__}
+
+
+def _labelled(name: str, data: Any) -> xr.Variable:
+    spec = schema.VARIABLES.get(name) or schema.COORDS.get(name)
+    if spec is None:
+        raise KeyError(f"{name!r} is not a schema variable")
+    arr = np.asarray(data)
+    if arr.dtype.kind in "UT":  # variable-length strings: in the zarr v3 spec, unlike fixed UTF-32
+        arr = arr.astype(object)
+    if arr.ndim != len(spec.dims):
+        raise ValueError(f"{name!r}: expected {len(spec.dims)} dims {spec.dims}, got shape {arr.shape}")
+    attrs = {} if name in ("spatial", "species") else schema.attrs_for(name)
+    return xr.Variable(spec.dims, arr, attrs)
+
+
+class RunWriter:
+    """Streams one run into a temporary Zarr store; :meth:`commit` makes it complete.
+
+    Simulators call :meth:`write_static` once (coordinates and per-particle variables), then
+    :meth:`append` repeatedly with blocks along one dimension (``time`` for stationary runs,
+    ``trajectory`` for escape runs), named and labelled after :mod:`granxr.schema`. Extra run
+    attributes go in :attr:`attrs`. Use it as a context manager (the catalog does): an exception
+    aborts and deletes the temporary store.
+    """
+
+    def __init__(self, catalog: Catalog, scene: Scene, simulator: Any, progress: bool = False):
+        self.catalog = catalog
+        self.scene = scene
+        self.simulator = simulator
+        self.key = scene.key
+        self.path = catalog.tmp_dir / f"{self.key}-{uuid.uuid4().hex[:8]}.zarr"
+        self.attrs: dict[str, Any] = {}
+        self._static: dict[str, xr.Variable] = {}
+        self._buffer: list[dict[str, np.ndarray]] = []
+        self._buffered = 0
+        self._append_dim: str | None = None
+        self._chunk_len: int | None = None
+        self._created = False
+        self._t0 = _time.perf_counter()
+        self._bar = None
+        self._progress = progress
+        self.n_appended = 0
+
+    # ---------------------------------------------------------------- simulator side
+    def write_static(self, **arrays: Any) -> None:
+        """Coordinates and variables without the append dimension (radius, mass, species, …)."""
+        for name, data in arrays.items():
+            self._static[name] = _labelled(name, data)
+
+    def append(self, dim: str, **arrays: Any) -> None:
+        """A block of frames along ``dim``: arrays whose first axis is ``dim`` (and ``dim`` itself
+        as coordinate values when it is a coordinate, e.g. ``time=...``)."""
+        if self._append_dim is None:
+            self._append_dim = dim
+        elif dim != self._append_dim:
+            raise ValueError(f"append along {dim!r} after appending along {self._append_dim!r}")
+        block = {k: np.asarray(v) for k, v in arrays.items()}
+        lengths = {v.shape[0] for v in block.values()}
+        if len(lengths) != 1:
+            raise ValueError(f"append: inconsistent block lengths {sorted(lengths)}")
+        n = lengths.pop()
+        if n == 0:
+            return
+        if self._chunk_len is None:
+            self._chunk_len = self._choose_chunk(dim, block)
+        self._buffer.append(block)
+        self._buffered += n
+        while self._buffered >= self._chunk_len:
+            self._flush(self._chunk_len)
+
+    def progress(self, done: float, total: float) -> None:
+        """Report progress (e.g. simulated time out of the total); a bar only if asked for."""
+        if not self._progress:
+            return
+        if self._bar is None:
+            from tqdm.auto import tqdm
+
+            self._bar = tqdm(total=float(total), desc=self.scene.name, unit="t", leave=False)
+        self._bar.n = min(float(done), float(total))
+        self._bar.refresh()
+
+    # ---------------------------------------------------------------- internals
+    def _choose_chunk(self, dim: str, block: dict[str, np.ndarray]) -> int:
+        if dim == "trajectory":
+            return TRAJECTORY_CHUNK
+        per_frame = max(v[0].nbytes for v in block.values())
+        per_frame = max(per_frame * min(1.0, PARTICLE_CHUNK / max(1, self._n_particles(block))), 1)
+        total = self.scene.run.n_frames
+        return int(max(16, min(total, BUFFER_BYTES // max(1, int(per_frame)))))
+
+    @staticmethod
+    def _n_particles(block: dict[str, np.ndarray]) -> int:
+        return max((v.shape[1] for v in block.values() if v.ndim >= 2), default=1)
+
+    def _encoding(self, ds: xr.Dataset) -> dict[str, dict[str, Any]]:
+        fixed = {"particle": PARTICLE_CHUNK, "trajectory": TRAJECTORY_CHUNK}
+        enc: dict[str, dict[str, Any]] = {}
+        for name, var in ds.variables.items():
+            if not var.dims:
+                continue
+            enc[str(name)] = {"chunks": tuple(
+                self._chunk_len if d == self._append_dim else min(fixed.get(d, n), n)
+                for d, n in zip(var.dims, var.shape))}
+        return enc
+
+    def _flush(self, n: int | None = None) -> None:
+        if not self._buffer:
+            return
+        merged = {k: np.concatenate([b[k] for b in self._buffer]) for k in self._buffer[0]}
+        total = next(iter(merged.values())).shape[0]
+        n = total if n is None else n
+        head = {k: v[:n] for k, v in merged.items()}
+        rest = {k: v[n:] for k, v in merged.items()}
+        self._buffer = [rest] if total > n else []
+        self._buffered = total - n
+        variables = {k: _labelled(k, v) for k, v in head.items()}
+        if not self._created:
+            variables.update(self._static)
+            ds = self._dataset(variables)
+            ds.attrs.update(self._base_attrs(complete=False))
+            self.catalog.tmp_dir.mkdir(parents=True, exist_ok=True)
+            ds.to_zarr(self.path, mode="w-", zarr_format=3, consolidated=False,
+                       encoding=self._encoding(ds))
+            self._created = True
+        else:
+            ds = self._dataset(variables)
+            ds.to_zarr(self.path, append_dim=self._append_dim, zarr_format=3, consolidated=False)
+        self.n_appended += n
+
+    @staticmethod
+    def _dataset(variables: dict[str, xr.Variable]) -> xr.Dataset:
+        coords = {k: v for k, v in variables.items() if k in schema.COORDS}
+        data = {k: v for k, v in variables.items() if k not in schema.COORDS}
+        return xr.Dataset(data, coords=coords)
+
+    def _base_attrs(self, complete: bool) -> dict[str, Any]:
+        v = versions()
+        return {
+            "schema": schema.SCHEMA,
+            "scene": self.scene.to_json(),
+            "key": self.key,
+            "name": self.scene.name,
+            "simulator": self.simulator.name,
+            "simulator_version": str(self.simulator.version),
+            "granxr_version": v["granxr"],
+            "versions": json.dumps(v, sort_keys=True),
+            "seed": int(self.scene.seed),
+            "protocol": self.scene.protocol.kind,
+            "boundary": self.scene.boundary.kind,
+            "box": float(self.scene.system.box),
+            "effects": ",".join(sorted(self.scene.effects)),
+            "wall_time_s": float(_time.perf_counter() - self._t0),
+            "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+            "complete": bool(complete),
+        }
+
+    # ---------------------------------------------------------------- completion
+    def commit(self) -> Path:
+        """Flush, write the final attrs and move the store into ``runs/`` atomically."""
+        import zarr
+
+        if self._buffer:
+            self._flush()
+        if not self._created:
+            if not self._static:
+                raise RuntimeError(f"simulator {self.simulator.name!r} wrote no data")
+            ds = self._dataset(dict(self._static))
+            ds.attrs.update(self._base_attrs(complete=False))
+            self.catalog.tmp_dir.mkdir(parents=True, exist_ok=True)
+            ds.to_zarr(self.path, mode="w-", zarr_format=3, consolidated=False,
+                       encoding=self._encoding(ds))
+            self._created = True
+        group = zarr.open_group(self.path, mode="r+")
+        attrs = self._base_attrs(complete=True)
+        attrs.update({k: _jsonable(v) for k, v in self.attrs.items()})
+        schema.validate(xr.open_zarr(self.path, consolidated=False).assign_attrs(attrs))
+        group.attrs.update(attrs)
+        final = self.catalog.path_of(self.key)
+        final.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            os.rename(self.path, final)
+        except OSError:
+            if self.catalog.is_complete(self.key):  # a concurrent twin finished first
+                shutil.rmtree(self.path, ignore_errors=True)
+            else:
+                raise
+        if self._bar is not None:
+            self._bar.close()
+        return final
+
+    def abort(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+        shutil.rmtree(self.path, ignore_errors=True)
+
+    def __enter__(self) -> RunWriter:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.commit()
+        else:
+            self.abort()
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    return v
+
+
+class Catalog:
+    """A folder of runs (see module docstring). Cheap to create; the index is read on demand."""
+
+    def __init__(self, root: str | os.PathLike | None = None):
+        self.root = Path(root) if root is not None else default_root()
+
+    # ---------------------------------------------------------------- paths
+    @property
+    def runs_dir(self) -> Path:
+        return self.root / "runs"
+
+    @property
+    def tmp_dir(self) -> Path:
+        return self.root / ".tmp"
+
+    def path_of(self, key: str) -> Path:
+        return self.runs_dir / f"{key}.zarr"
+
+    def _read_attrs(self, path: Path) -> dict[str, Any]:
+        meta = json.loads((path / "zarr.json").read_text())
+        return meta.get("attributes", {})
+
+    def is_complete(self, key: str) -> bool:
+        try:
+            return bool(self._read_attrs(self.path_of(key)).get("complete"))
+        except (OSError, ValueError):
+            return False
+
+    def writer(self, scene: Scene, simulator: Any, progress: bool = False) -> RunWriter:
+        return RunWriter(self, scene, simulator, progress=progress)
+
+    # ---------------------------------------------------------------- index
+    def _scan(self) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+        rows, broken = [], []
+        if not self.runs_dir.is_dir():
+            return rows, broken
+        for path in sorted(self.runs_dir.glob("*.zarr")):
+            try:
+                attrs = self._read_attrs(path)
+                if not attrs.get("complete"):
+                    raise ValueError("not marked complete")
+                scene = Scene.model_validate_json(attrs["scene"])
+            except Exception as exc:  # noqa: BLE001 - a broken store is reported, not raised
+                broken.append({"key": path.stem, "path": str(path), "reason": f"{type(exc).__name__}: {exc}"})
+                continue
+            row = scene.flat()
+            row.update(key=attrs.get("key", path.stem), simulator=attrs.get("simulator"),
+                       wall_time_s=attrs.get("wall_time_s"), created=attrs.get("created"),
+                       collisions_total=attrs.get("collisions_total"), path=str(path))
+            rows.append(row)
+        return rows, broken
+
+    @property
+    def index(self) -> pd.DataFrame:
+        """One row per complete run: key, simulator, flat scene fields, wall time, created."""
+        rows, _ = self._scan()
+        df = pd.DataFrame(rows)
+        if df.empty:
+            return pd.DataFrame(columns=["key", "simulator", "name", "wall_time_s", "created"])
+        first = ["key", "simulator", "name", "protocol", "boundary", "box", "n_particles"]
+        return df[first + [c for c in df.columns if c not in first]].set_index("key", drop=False)
+
+    @property
+    def broken(self) -> pd.DataFrame:
+        _, broken = self._scan()
+        return pd.DataFrame(broken, columns=["key", "path", "reason"])
+
+    def search(self, **fields: Any) -> pd.DataFrame:
+        """Rows whose flat fields equal the given values (a list/tuple means any of them)."""
+        df = self.index
+        if df.empty:
+            return df
+        for name, want in fields.items():
+            if name not in df.columns:
+                raise ValueError(f"unknown catalog field {name!r}; known: {', '.join(sorted(df.columns))}")
+            values = list(want) if isinstance(want, (list, tuple, set, np.ndarray)) else [want]
+            col = df[name]
+            mask = np.zeros(len(df), bool)
+            for v in values:
+                if isinstance(v, (int, float)) and not isinstance(v, bool) and col.dtype.kind in "fi":
+                    mask |= np.isclose(col.astype(float), float(v), rtol=1e-12, atol=0)
+                else:
+                    mask |= (col == v).to_numpy()
+            df = df[mask]
+        return df
+
+    # ---------------------------------------------------------------- opening
+    def open(self, key: str, chunks: dict[str, int] | str | None = None) -> xr.Dataset:
+        """The run's Dataset, dask-backed (store chunks unless ``chunks`` given)."""
+        path = self.path_of(key)
+        if not self.is_complete(key):
+            raise KeyError(f"no complete run {key!r} in catalog {self.root}")
+        return xr.open_zarr(path, consolidated=False, chunks={} if chunks is None else chunks)
+
+    def open_sweep(self, **fields: Any) -> xr.Dataset:
+        """Runs stacked lazily along the fields given as lists (dims named after the fields).
+
+        Scalar fields filter. Each combination of the listed values must match exactly one run
+        (vary ``seed`` too, as a list, to stack replicas). Runs of different sizes are aligned by
+        an outer join (missing particles are NaN, which the analyses mask).
+        """
+        axes = {k: list(v) for k, v in fields.items() if isinstance(v, (list, tuple, np.ndarray))}
+        if not axes:
+            raise ValueError("open_sweep needs at least one field given as a list of values")
+        df = self.search(**fields)
+        grid: list[Any] = []
+        keys: dict[tuple, str] = {}
+        for combo in itertools.product(*axes.values()):
+            sub = self.search(**{k: v for k, v in fields.items() if k not in axes},
+                              **dict(zip(axes, combo))) if len(df) else df
+            if len(sub) == 0:
+                raise ValueError(f"no run in the catalog for {dict(zip(axes, combo))}")
+            if len(sub) > 1:
+                varying = [c for c in sub.columns if c not in ("key", "path", "created", "wall_time_s",
+                                                                "collisions_total")
+                           and sub[c].astype(str).nunique() > 1]
+                raise ValueError(f"{len(sub)} runs match {dict(zip(axes, combo))}; they differ in "
+                                 f"{', '.join(varying) or 'nothing but key'} — add it to the sweep")
+            keys[combo] = sub.index[0]
+        dims = list(axes)
+
+        def nested(level: int, prefix: tuple) -> Any:
+            if level == len(dims):
+                ds = self.open(keys[prefix])
+                return ds.assign_coords(run_key=keys[prefix])
+            return [nested(level + 1, prefix + (v,)) for v in axes[dims[level]]]
+
+        grid = nested(0, ())
+        # padding: NaN for floats, "" for species, 0 for image counts (ints stay ints)
+        fill = {"species": "", "image": 0}
+        out = xr.combine_nested(grid, concat_dim=dims, join="outer", combine_attrs="drop_conflicts",
+                                data_vars="all", coords="different", compat="no_conflicts",
+                                fill_value=fill)
+        out = out.assign_coords({d: axes[d] for d in dims}).transpose(*dims, ...)
+        out.attrs["sweep_dims"] = ",".join(dims)
+        return out
+
+    def open_tree(self) -> xr.DataTree:
+        """All complete runs as a DataTree: ``/<protocol>/<boundary>/<key>``."""
+        mapping: dict[str, xr.Dataset] = {"/": xr.Dataset(attrs={"catalog": str(self.root)})}
+        for key, row in self.index.iterrows():
+            mapping[f"/{row['protocol']}/{row['boundary']}/{key}"] = self.open(key)
+        return xr.DataTree.from_dict(mapping)
+
+    def remove(self, key: str) -> None:
+        shutil.rmtree(self.path_of(key), ignore_errors=True)
+
+    def clean(self) -> int:
+        """Delete leftovers of interrupted runs in ``.tmp/``; returns how many."""
+        if not self.tmp_dir.is_dir():
+            return 0
+        stale = list(self.tmp_dir.glob("*.zarr"))
+        for p in stale:
+            shutil.rmtree(p, ignore_errors=True)
+        return len(stale)
+
+    # ---------------------------------------------------------------- display
+    def __len__(self) -> int:
+        return len(self.index)
+
+    def __repr__(self) -> str:
+        n_broken = len(self.broken)
+        return f"<granxr.Catalog {self.root} · {len(self)} runs" + (f", {n_broken} broken>" if n_broken else ">")
+
+    def _repr_html_(self) -> str:
+        df = self.index
+        cols = [c for c in ("key", "simulator", "name", "protocol", "boundary", "box", "n_particles",
+                            "tracer_radius", "normal_restitution", "wall_time_s", "created") if c in df]
+        head = f"<p><b>granxr catalog</b> <code>{self.root}</code>: {len(df)} complete runs"
+        broken = self.broken
+        if len(broken):
+            head += f", <span style='color:#b00'>{len(broken)} broken</span>"
+        html = head + "</p>" + (df[cols].to_html(index=False) if len(df) else "")
+        if len(broken):
+            html += "<p>broken:</p>" + broken.to_html(index=False)
+        return html
+
+
+def open_catalog(root: str | os.PathLike | None = None) -> Catalog:
+    """The catalog at ``root``, else ``$GRANXR_CATALOG``, else ``./catalog``."""
+    return root if isinstance(root, Catalog) else Catalog(root)

@@ -1,0 +1,150 @@
+"""Command line: ``granxr run | catalog | simulators``.
+
+::
+
+    granxr run SCENE.toml [--simulator NAME] [--catalog DIR] [--set section.field=VALUE ...]
+    granxr catalog list [--catalog DIR]
+    granxr catalog show KEY [--catalog DIR]
+    granxr catalog clean [--catalog DIR]
+    granxr simulators
+
+A bad scene, option or value exits with status 2 and one line on stderr (no traceback); an
+interrupted run exits 130 and leaves nothing complete in the catalog.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+EXIT_USAGE = 2
+EXIT_INTERRUPT = 130
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, no usage dump
+        raise _UsageError(f"{self.prog}: {message}")
+
+
+class _UsageError(Exception):
+    pass
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="granxr", description="Simulate and analyse 2D granular gases into a Zarr catalog.")
+    p.add_argument("--version", action="version", version=_version())
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    r = sub.add_parser("run", help="run one scene (or reuse its complete run) into the catalog")
+    r.add_argument("scene", help="scene TOML file")
+    r.add_argument("--simulator", help="simulator plugin (default: the scene's, event-driven)")
+    r.add_argument("--catalog", help="catalog folder (default: $GRANXR_CATALOG or ./catalog)")
+    r.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                   help="override a scene field, e.g. --set boundary.kind=reflecting (repeatable)")
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    c = sub.add_parser("catalog", help="browse the catalog")
+    csub = c.add_subparsers(dest="action", required=True, parser_class=_Parser)
+    for name, text in (("list", "one line per complete run (and broken stores)"),
+                       ("show", "attributes and variables of one run"),
+                       ("clean", "delete leftovers of interrupted runs")):
+        a = csub.add_parser(name, help=text)
+        if name == "show":
+            a.add_argument("key")
+        a.add_argument("--catalog", help="catalog folder (default: $GRANXR_CATALOG or ./catalog)")
+
+    sub.add_parser("simulators", help="list the simulator plugins and what they support")
+    return p
+
+
+def _version() -> str:
+    from granxr import __version__
+
+    return f"granxr {__version__}"
+
+
+def _overrides(items: list[str]) -> dict:
+    from granxr.scene import parse_value
+
+    out = {}
+    for item in items:
+        field, eq, value = item.partition("=")
+        if not eq or not field:
+            raise ValueError(f"--set {item!r}: expected SECTION.FIELD=VALUE")
+        out[field.strip()] = parse_value(value.strip())
+    return out
+
+
+def _cmd_run(args) -> int:
+    import granxr
+    from granxr.scene import Scene
+
+    scene = Scene.from_toml(args.scene)
+    if args.overrides:
+        scene = scene.with_overrides(_overrides(args.overrides))
+    ds = granxr.simulate(scene, simulator=args.simulator, catalog=args.catalog,
+                         progress=not args.no_progress and sys.stderr.isatty())
+    a = ds.attrs
+    print(f"{a['key']}  {a['simulator']}  {scene.name}: {a['protocol']} {a['boundary']} L={a['box']:g} "
+          f"N={a.get('n_particles', '?')}  collisions={a.get('collisions_total', '?')}  "
+          f"wall {a['wall_time_s']:.2f} s" + (f"  Z={a['Z']:.4f}" if "Z" in a else ""))
+    print(f"  -> {granxr.open_catalog(args.catalog).path_of(a['key'])}")
+    return 0
+
+
+def _cmd_catalog(args) -> int:
+    import granxr
+
+    cat = granxr.open_catalog(args.catalog)
+    if args.action == "list":
+        df = cat.index
+        cols = [c for c in ("key", "simulator", "name", "protocol", "boundary", "box", "n_particles",
+                            "tracer_radius", "wall_time_s") if c in df.columns]
+        if len(df):
+            print(df[cols].to_string(index=False))
+        else:
+            print(f"(no complete runs in {cat.root})")
+        for _, row in cat.broken.iterrows():
+            print(f"BROKEN {row['key']}: {row['reason']}")
+    elif args.action == "show":
+        ds = cat.open(args.key)
+        attrs = dict(ds.attrs)
+        attrs["scene"] = json.loads(attrs["scene"])
+        print(json.dumps(attrs, indent=2, default=str))
+        print(ds)
+    else:
+        print(f"removed {cat.clean()} leftover(s) of interrupted runs")
+    return 0
+
+
+def _cmd_simulators(args) -> int:
+    from granxr.plugins import list_simulators
+
+    for name, cls in list_simulators().items():
+        print(f"{name}: {cls.description}")
+        print(f"  effects:   {', '.join(sorted(cls.supports))}")
+        print(f"  protocols: {', '.join(sorted(cls.protocols))}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        args = _parser().parse_args(argv)
+        return {"run": _cmd_run, "catalog": _cmd_catalog, "simulators": _cmd_simulators}[args.command](args)
+    except _UsageError as exc:
+        print(f"granxr: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("granxr: interrupted; the run was not added to the catalog", file=sys.stderr)
+        return EXIT_INTERRUPT
+    except (ValueError, KeyError, OSError, RuntimeError) as exc:
+        from granxr.scene import describe_error
+
+        msg = describe_error(exc) if isinstance(exc, ValueError) else str(exc).strip("'\"")
+        print(f"granxr: error: {' '.join(msg.split())}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

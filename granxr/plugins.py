@@ -1,0 +1,99 @@
+"""Simulator plugins: discovery by entry point, declaration by class metadata.
+
+A simulator is a class registered in the entry-point group ``granxr.simulators``
+(builtins: ``event-driven``; more register the same way from any installed package)::
+
+    class MySimulator(Simulator):
+        name = "my-sim"
+        description = "..."
+        version = "1.0"
+        supports = frozenset({"collisions", "periodic", "walls", ...})   # effects it can simulate
+        protocols = frozenset({"stationary"})
+        records = frozenset({"position", "velocity", ...})                  # variables it may write
+        def run(self, scene, writer) -> None: ...                           # stream frames to writer
+
+:func:`get_simulator` refuses a scene whose effects or protocol the simulator lacks *before* any
+work (:class:`UnsupportedScene`, a ``ValueError``). A plugin that fails to import warns and is
+skipped: it never breaks ``import granxr`` (as xarray's backend plugins).
+"""
+
+from __future__ import annotations
+
+import importlib
+import warnings
+from importlib.metadata import entry_points
+from typing import TYPE_CHECKING, ClassVar
+
+if TYPE_CHECKING:
+    from granxr.catalog import RunWriter
+    from granxr.scene import Scene
+
+GROUP = "granxr.simulators"
+
+#: builtins, found even when the package metadata (entry points) is not installed
+BUILTINS: dict[str, str] = {
+    "event-driven": "granxr.simulators.event_driven:EventDrivenSimulator",
+}
+
+
+class UnsupportedScene(ValueError):
+    """The scene asks for an effect or protocol the simulator does not implement."""
+
+
+class Simulator:
+    """Base class of simulator plugins (see module docstring)."""
+
+    name: ClassVar[str] = ""
+    description: ClassVar[str] = ""
+    version: ClassVar[str] = "0"
+    supports: ClassVar[frozenset[str]] = frozenset()
+    protocols: ClassVar[frozenset[str]] = frozenset({"stationary"})
+    records: ClassVar[frozenset[str]] = frozenset()
+
+    def check(self, scene: Scene) -> None:
+        """Raise :class:`UnsupportedScene` if ``scene`` needs something this simulator lacks."""
+        missing = sorted(scene.effects - self.supports)
+        if missing:
+            raise UnsupportedScene(f"simulator {self.name!r} does not support effect(s) "
+                                   f"{', '.join(missing)} (supports: {', '.join(sorted(self.supports))})")
+        if scene.protocol.kind not in self.protocols:
+            raise UnsupportedScene(f"simulator {self.name!r} does not support protocol "
+                                   f"{scene.protocol.kind!r} (supports: {', '.join(sorted(self.protocols))})")
+
+    def run(self, scene: Scene, writer: RunWriter) -> None:  # pragma: no cover - interface
+        raise NotImplementedError
+
+
+def _load(target: str) -> type[Simulator]:
+    module, _, attr = target.partition(":")
+    return getattr(importlib.import_module(module), attr)
+
+
+def list_simulators() -> dict[str, type[Simulator]]:
+    """Name → class of every simulator that loads; broken plugins warn and are skipped."""
+    found: dict[str, str | object] = dict(BUILTINS)
+    for ep in entry_points(group=GROUP):
+        found[ep.name] = ep
+    out: dict[str, type[Simulator]] = {}
+    for name, target in sorted(found.items()):
+        try:
+            cls = _load(target) if isinstance(target, str) else target.load()
+            if not (isinstance(cls, type) and issubclass(cls, Simulator)):
+                raise TypeError(f"{cls!r} is not a granxr.plugins.Simulator subclass")
+        except Exception as exc:  # noqa: BLE001 - a broken plugin must not break the host
+            warnings.warn(f"granxr: simulator plugin {name!r} failed to load: {exc}", RuntimeWarning,
+                          stacklevel=2)
+            continue
+        out[name] = cls
+    return out
+
+
+def get_simulator(name: str, scene: Scene | None = None) -> Simulator:
+    """An instance of simulator ``name``; with ``scene``, checked to support it."""
+    sims = list_simulators()
+    if name not in sims:
+        raise UnsupportedScene(f"unknown simulator {name!r}, available: {', '.join(sims) or 'none'}")
+    sim = sims[name]()
+    if scene is not None:
+        sim.check(scene)
+    return sim

@@ -1,0 +1,113 @@
+"""Diffusion fits, v^2(t) and the Langevin description (paper eqs. D, lang4, lang5)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import granxr.analyses as A
+from granxr.analyses import testing
+
+
+def langevin_tracers(J=1500, T=400, dt=0.02, gamma=1.5, v2_inf=1.0, v2_0=9.0, seed=0):
+    """Exact OU velocity updates (per component variance v2_inf/2), positions by trapezoid."""
+    rng = np.random.default_rng(seed)
+    a = np.exp(-gamma * dt)
+    s = np.sqrt(v2_inf / 2 * (1 - a * a))
+    v = np.empty((J, T, 2))
+    ang = rng.uniform(0, 2 * np.pi, J)
+    v[:, 0] = np.sqrt(v2_0) * np.stack([np.cos(ang), np.sin(ang)], -1)
+    for t in range(1, T):
+        v[:, t] = a * v[:, t - 1] + s * rng.normal(size=(J, 2))
+    pos = np.zeros_like(v)
+    pos[:, 1:] = np.cumsum(0.5 * (v[:, 1:] + v[:, :-1]) * dt, axis=1)
+    return pos + 50.0, v
+
+
+def test_langevin_fit_recovers_gamma_from_tracers():
+    g, dt = 1.5, 0.02
+    pos, v = langevin_tracers(gamma=g, dt=dt)
+    ds = testing.escape(pos, v, np.full(pos.shape[0], np.nan), dt=dt, box=100.0)
+    v2 = A.v2(ds)
+    assert v2.dims == ("time",) and v2.attrs["units"] == "length^2/time^2"
+    fit = A.langevin_fit(v2)
+    assert abs(float(fit["gamma"]) - g) < max(4 * float(fit["gamma_err"]), 0.05 * g)
+    assert abs(float(fit["v2_inf"]) - 1.0) < 0.05
+    assert abs(float(fit["v2_0"]) - 9.0) < 0.2
+    assert float(fit["gamma_err"]) > 0
+    assert fit["gamma"].attrs["units"] == "1/time"
+    # MSD of the same tracers follows eq. lang5 with the fitted parameters
+    m = A.msd(ds)
+    theory = A.langevin_msd(m["lag"], fit["gamma"], fit["v2_0"], v2_inf=fit["v2_inf"])
+    sel = m["lag"] > 0.1
+    np.testing.assert_allclose(m.where(sel, drop=True), theory.where(sel, drop=True), rtol=0.06)
+
+
+def test_langevin_fit_noisy_curve_vectorised():
+    t = np.linspace(0, 5, 300)
+    gammas = np.array([0.5, 1.0, 2.0])
+    rng = np.random.default_rng(1)
+    y = A.langevin_v2(t[None], gammas[:, None], 4.0, 1.0) + rng.normal(scale=0.03, size=(3, 300))
+    da = xr.DataArray(y, dims=("tracer_radius", "time"), coords={"time": t, "tracer_radius": [0.25, 0.5, 1.5]})
+    fit = A.langevin_fit(da)
+    assert fit["gamma"].dims == ("tracer_radius",)
+    err = np.abs(fit["gamma"].values - gammas)
+    assert (err < 4 * fit["gamma_err"].values).all()
+    assert (fit["gamma_err"].values < 0.05 * gammas).all()
+    np.testing.assert_allclose(fit["D"].values, fit["v2_inf"].values / (2 * fit["gamma"].values))
+
+
+def test_langevin_msd_limits():
+    g, v0, vinf = 2.0, 3.0, 1.5
+    t = np.array([1e-4, 200.0])
+    m = A.langevin_msd(t, g, v0, v2_inf=vinf)
+    np.testing.assert_allclose(m[0], v0 * t[0] ** 2, rtol=1e-3)
+    D = vinf / (2 * g)
+    slope = (A.langevin_msd(201.0, g, v0, q=g * vinf) - m[1]) / 1.0
+    np.testing.assert_allclose(slope, 4 * D, rtol=1e-9)
+    with pytest.raises(ValueError):
+        A.langevin_msd(t, g, v0)
+
+
+def test_diffusion_random_walk_with_error():
+    rng = np.random.default_rng(2)
+    T, N, dt, D = 2000, 32, 0.1, 0.3
+    x = 500 + np.cumsum(rng.normal(scale=np.sqrt(2 * D * dt), size=(T, N, 2)), 0)
+    ds = testing.stationary(x, dt=dt, box=1000.0)
+    res = A.diffusion(ds)
+    d, e = float(res["D"]), float(res["D_err"])
+    assert 0 < e < 0.1 * D
+    assert abs(d - D) < 4 * e
+    assert res["D"].attrs["units"] == "length^2/time"
+    assert float(res["t_max"]) == pytest.approx(0.25 * (T - 1) * dt, rel=1e-9)
+    fixed = A.diffusion(ds, t_min=1.0, t_max=10.0)
+    assert float(fixed["t_min"]) == 1.0 and float(fixed["t_max"]) == 10.0
+
+
+def test_diffusion_window_stops_before_reflecting_saturation():
+    # a tracer trapped in a small reflecting box: MSD saturates at (L - 2R)^2 / 3
+    rng = np.random.default_rng(3)
+    T, N, L, R = 4000, 8, 4.0, 0.5
+    u = np.cumsum(rng.normal(scale=0.1, size=(T, N, 2)), 0)
+    lo, hi = R, L - R
+    w = hi - lo
+    y = np.mod(u, 2 * w)
+    x = lo + np.where(y > w, 2 * w - y, y)  # reflected walk in [R, L-R]
+    ds = testing.stationary(x, dt=1.0, box=L, radius=R)
+    res = A.diffusion(ds)
+    m = A.msd(ds)
+    sat = (L - 2 * R) ** 2 / 3
+    assert float(m.isel(lag=slice(500, 2000)).mean()) == pytest.approx(sat, rel=0.2)
+    assert float(m.sel(lag=float(res["t_max"]) - 1.0)) < 0.05 * sat <= float(m.sel(lag=float(res["t_max"])))
+    assert abs(float(res["D"]) - 0.1 ** 2 / 2) < 0.15 * 0.005
+    assert "reflecting" in res.attrs["window_rule"]
+
+
+def test_escape_diffusion_matches_langevin_D():
+    g, dt = 2.0, 0.05
+    pos, v = langevin_tracers(J=1000, T=400, dt=dt, gamma=g, v2_0=1.0, v2_inf=1.0, seed=4)
+    ds = testing.escape(pos, v, np.full(pos.shape[0], np.nan), dt=dt, box=100.0)
+    res = A.diffusion(ds, t_min=3.0)
+    D = 1.0 / (2 * g)
+    assert abs(float(res["D"]) - D) < max(4 * float(res["D_err"]), 0.05 * D)

@@ -1,0 +1,94 @@
+"""Inertia tensor, principal axis rotation, diffusion tensor and angular momentum (paper II.A)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+import granxr.analyses as A
+from granxr.analyses import testing
+
+
+def rigid_rotation(T=400, dt=0.01, omega=3.0, seed=0):
+    rng = np.random.default_rng(seed)
+    a, b = rng.uniform(0.5, 2.0, 6), rng.uniform(0.1, 0.4, 6)
+    # symmetric cloud (+-a, +-b): principal axes along x (long) and y at t = 0
+    r0 = np.concatenate([np.stack([sx * a, sy * b], -1) for sx in (1, -1) for sy in (1, -1)])
+    m = np.tile(rng.uniform(1.0, 2.0, 6), 4)
+    t = np.arange(T) * dt
+    c, s = np.cos(omega * t), np.sin(omega * t)
+    x = c[:, None] * r0[None, :, 0] - s[:, None] * r0[None, :, 1]
+    y = s[:, None] * r0[None, :, 0] + c[:, None] * r0[None, :, 1]
+    pos = np.stack([x, y], -1) + 5.0
+    vel = omega * np.stack([-y, x], -1)
+    return testing.stationary(pos, vel, dt=dt, mass=m), r0, m, t, omega
+
+
+def test_rigid_rotation_inertia_angle_and_lz():
+    ds, r0, m, t, omega = rigid_rotation()
+    I = A.inertia(ds)
+    gxx, gyy = (m * r0[:, 0] ** 2).sum(), (m * r0[:, 1] ** 2).sum()
+    np.testing.assert_allclose(I["lambda_n"].values, gyy, rtol=1e-10)
+    np.testing.assert_allclose(I["lambda_p"].values, gxx, rtol=1e-10)
+    np.testing.assert_allclose(I["trace"].values, I["lambda_n"].values + I["lambda_p"].values, rtol=1e-12)
+    # angle of the long axis = omega t, unwrapped over several half turns
+    assert omega * t[-1] > 3 * np.pi
+    np.testing.assert_allclose(I["angle"].values, omega * t, atol=1e-9)
+    assert I["angle"].attrs["units"] == "rad"
+    L = A.angular_momentum(ds)
+    np.testing.assert_allclose(L["L_z"].values, omega * (gxx + gyy), rtol=1e-10)
+    assert "jump" not in L  # reflecting run: no image, no crossings
+
+
+def naive_inertia(pos, m):
+    T = pos.shape[0]
+    out = np.empty((T, 2, 2))
+    for k in range(T):
+        rc = (m[:, None] * pos[k]).sum(0) / m.sum()
+        d = pos[k] - rc
+        G = (m[:, None, None] * d[:, :, None] * d[:, None, :]).sum(0)
+        out[k] = np.trace(G) * np.eye(2) - G
+    return out
+
+
+def test_tensor_against_naive_and_diffusion_tensor():
+    rng = np.random.default_rng(3)
+    T, N, dt = 60, 15, 0.2
+    pos = 5 + np.cumsum(rng.normal(size=(T, N, 2)), 0) * 0.2
+    m = rng.uniform(1, 3, N)
+    ds = testing.stationary(pos, dt=dt, mass=m)
+    I = A.inertia(ds)
+    ref = naive_inertia(pos, m)
+    assert I["tensor"].dims == ("time", "i", "j")
+    np.testing.assert_allclose(I["tensor"].values, ref, rtol=1e-10, atol=1e-12)
+    ev = np.linalg.eigvalsh(ref)
+    np.testing.assert_allclose(I["lambda_n"].values, ev[:, 0], rtol=1e-10)
+    np.testing.assert_allclose(I["lambda_p"].values, ev[:, 1], rtol=1e-10)
+    for k in (1, 3):
+        D = A.diffusion_tensor(ds, dt=k * dt)
+        dref = (ref[k:] - ref[:-k]) / (m.sum() * k * dt)
+        assert D.sizes["time"] == T - k
+        np.testing.assert_allclose(D["tensor"].values, dref, rtol=1e-9, atol=1e-12)
+        evd = np.linalg.eigvalsh(dref)
+        np.testing.assert_allclose(D["D2"].values, evd[:, 0], rtol=1e-8, atol=1e-12)
+        np.testing.assert_allclose(D["D1"].values, evd[:, 1], rtol=1e-8, atol=1e-12)
+
+
+def test_angular_momentum_jumps_at_periodic_crossings():
+    rng = np.random.default_rng(4)
+    T, N, L, dt = 300, 10, 5.0, 0.05
+    u0 = rng.uniform(0, L, (N, 2))
+    v = rng.normal(size=(N, 2))  # free flight, total momentum not zero on purpose
+    m = rng.uniform(1, 2, N)
+    u = u0[None] + np.arange(T)[:, None, None] * dt * v[None]
+    image = np.floor(u / L).astype(np.int32)
+    pos = u - image * L
+    ds = testing.stationary(pos, np.broadcast_to(v, (T, N, 2)), image=image, dt=dt, box=L,
+                            boundary="periodic", mass=m)
+    out = A.angular_momentum(ds)
+    lz = out["L_z"].values
+    dl = np.diff(lz)
+    assert out["crossings"].values.sum() > 20
+    np.testing.assert_allclose(dl, out["jump"].values[1:], atol=1e-9 * np.abs(lz).max())
+    quiet = out["crossings"].values[1:] == 0
+    assert quiet.any() and np.abs(dl[quiet]).max() < 1e-9 * np.abs(lz).max()
+    assert np.abs(dl[~quiet]).min() > 1e-6  # crossings do change L_z

@@ -1,0 +1,141 @@
+"""Lazy (dask, Zarr) analyses: nothing computed while building, results equal to eager ones."""
+
+from __future__ import annotations
+
+import dask
+import numpy as np
+import pytest
+import xarray as xr
+
+import granxr.analyses as A
+from granxr.analyses import testing
+
+
+def _no_compute(*args, **kwargs):
+    raise AssertionError("an analysis computed dask data while building its result")
+
+
+def _run(seed, L=8.0, T=120, N=30, boundary="periodic"):
+    rng = np.random.default_rng(seed)
+    v = rng.normal(size=(T, N, 2))
+    u = rng.uniform(0, L, (1, N, 2)) + np.cumsum(v, 0) * 0.2
+    image = np.floor(u / L).astype(np.int32)
+    pos = u - image * L
+    sp = ["s"] + ["b"] * (N - 1)
+    ds = testing.stationary(pos, v, image=image if boundary == "periodic" else None, dt=0.1, box=L,
+                            boundary=boundary, species=sp, collisions=np.arange(T) * 5, seed=seed)
+    return ds
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory):
+    path = tmp_path_factory.mktemp("zarr") / "run.zarr"
+    ds = _run(0)
+    ds.chunk({"particle": 8, "time": 40}).to_zarr(path)  # time chunked on disk: analyses rechunk
+    return ds, path
+
+
+ANALYSES = {
+    "msd": lambda d: A.msd(d),
+    "msd_s": lambda d: A.msd(d, species="s"),
+    "msd_pp": lambda d: A.msd(d, per_particle=True),
+    "vacf": lambda d: A.vacf(d),
+    "vacf_integral": lambda d: A.vacf_integral(A.vacf(d)),
+    "relaxation_time": lambda d: A.relaxation_time(d),
+    "diffusion": lambda d: A.diffusion(d, n_blocks=3),
+    "v2": lambda d: A.v2(d, species="b"),
+    "inertia": lambda d: A.inertia(d),
+    "diffusion_tensor": lambda d: A.diffusion_tensor(d, dt=0.2),
+    "angular_momentum": lambda d: A.angular_momentum(d),
+    "collision_frequency": lambda d: A.collision_frequency(d),
+}
+
+
+def _assert_equal(lazy, eager):
+    if isinstance(eager, xr.Dataset):
+        for k in eager.data_vars:
+            _assert_equal(lazy[k], eager[k])
+        return
+    assert lazy.dims == eager.dims
+    np.testing.assert_allclose(lazy.values, eager.values, rtol=1e-12, atol=1e-12 * np.nanmax(np.abs(eager.values)))
+
+
+@pytest.mark.parametrize("name", sorted(ANALYSES))
+def test_zarr_lazy_equals_eager(store, name):
+    eager_ds, path = store
+    lazy_ds = xr.open_zarr(path)
+    assert lazy_ds["position"].chunks is not None
+    f = ANALYSES[name]
+    with dask.config.set(scheduler=_no_compute):
+        lazy = f(lazy_ds)
+    objs = lazy.data_vars.values() if isinstance(lazy, xr.Dataset) else [lazy]
+    assert any(v.chunks is not None for v in objs), "result is not dask-backed"
+    _assert_equal(lazy.compute(scheduler="sync"), f(eager_ds))
+
+
+def _sweep():
+    runs = [[_run(10 * i + j, L=L, boundary=b) for j, L in enumerate([6.0, 8.0, 10.0])]
+            for i, b in enumerate(["periodic", "reflecting"])]
+    # reflecting runs have no image: concat fills NaN, the unwrapping counts it as 0
+    rows = [xr.concat(r, "box", coords="minimal", compat="override", join="outer")
+            .assign_coords(box=[6.0, 8.0, 10.0]) for r in runs]
+    sw = xr.concat(rows, "boundary", coords="minimal", compat="override", join="outer")
+    return sw.assign_coords(boundary=["periodic", "reflecting"])
+
+
+def test_sweep_msd_lazy_dims_and_values():
+    sw = _sweep()
+    lazy = sw.chunk({"boundary": 1, "box": 1, "particle": 10})
+    with dask.config.set(scheduler=_no_compute):
+        m = A.msd(lazy)
+        d = A.diffusion(lazy)
+    assert m.dims == ("boundary", "box", "lag") and m.chunks is not None
+    assert d["D"].dims == ("boundary", "box")
+    got = m.compute(scheduler="sync")
+    for b in ["periodic", "reflecting"]:
+        for L in [6.0, 8.0, 10.0]:
+            one = sw.sel(boundary=b, box=L)
+            if b == "reflecting":
+                one = one.drop_vars("image")
+            one.attrs["box"] = L
+            np.testing.assert_allclose(got.sel(boundary=b, box=L).values, A.msd(one).values, rtol=1e-12, atol=1e-12)
+
+
+def test_distributed_cluster_matches_eager(store):
+    distributed = pytest.importorskip("distributed")
+    eager_ds, path = store
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster):
+        lazy_ds = xr.open_zarr(path)
+        m, c = dask.compute(A.msd(lazy_ds), A.vacf(lazy_ds))
+    np.testing.assert_allclose(m.values, A.msd(eager_ds).values, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(c.values, A.vacf(eager_ds).values, rtol=1e-12, atol=1e-12)
+
+
+def test_escape_lazy_equals_eager(tmp_path):
+    rng = np.random.default_rng(5)
+    J, T, dt, g = 60, 150, 0.05, 2.0
+    a = np.exp(-g * dt)
+    v = np.empty((J, T, 2))
+    v[:, 0] = 3.0 * rng.normal(size=(J, 2))
+    for t in range(1, T):
+        v[:, t] = a * v[:, t - 1] + np.sqrt(0.5 * (1 - a * a)) * rng.normal(size=(J, 2))
+    pos = 20.0 + np.concatenate([np.zeros((J, 1, 2)), np.cumsum(v[:, 1:] * dt, 1)], 1)
+    ef = rng.integers(80, T + 1, J)
+    for j, f in enumerate(ef):
+        pos[j, f:] = np.nan
+        v[j, f:] = np.nan
+    ds = testing.escape(pos, v, np.where(ef < T, ef * dt, np.nan), dt=dt, box=40.0)
+    ds.chunk({"trajectory": 16}).to_zarr(tmp_path / "esc.zarr")
+    lazy_ds = xr.open_zarr(tmp_path / "esc.zarr")
+    fs = {
+        "msd": lambda d: A.msd(d), "msd_all": lambda d: A.msd(d, all_data=True),
+        "vacf": lambda d: A.vacf(d), "v2": lambda d: A.v2(d),
+        "fit": lambda d: A.langevin_fit(A.v2(d, all_data=True)),
+        "diffusion": lambda d: A.diffusion(d, n_blocks=4),
+        "collisions": lambda d: A.collision_frequency(d),
+    }
+    for name, f in fs.items():
+        with dask.config.set(scheduler=_no_compute):
+            lazy = f(lazy_ds)
+        _assert_equal(lazy.compute(scheduler="sync"), f(ds))

@@ -1,0 +1,256 @@
+"""Catalog: streaming writes to real Zarr v3 stores, atomic completion, index/search, lazy
+open and sweeps, DataTree browsing, broken stores, schema validation."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import dask.array as da
+import numpy as np
+import pytest
+import xarray as xr
+
+import granxr
+from granxr import schema
+from granxr.catalog import Catalog
+from granxr.plugins import Simulator
+from granxr.scene import Scene
+
+
+class Ballistic(Simulator):
+    """Free flight through a periodic or walled box, exactly: a real plugin for catalog tests."""
+
+    name = "ballistic"
+    description = "free particles (test plugin)"
+    version = "1"
+    supports = frozenset({"collisions", "periodic", "walls"})
+    records = frozenset({"position", "velocity", "image", "radius", "mass", "collisions"})
+    delay = 0.0
+
+    def run(self, scene, writer):
+        n = scene.n_particles
+        rng = np.random.default_rng(scene.seed)
+        L = scene.system.box
+        r0 = rng.random((n, 2)) * L
+        v = rng.standard_normal((n, 2))
+        writer.write_static(particle=np.arange(n), spatial=np.array(["x", "y"]),
+                            species=np.full(n, "b"), radius=np.full(n, scene.system.radius),
+                            mass=np.full(n, scene.mass_of(scene.system.radius)))
+        times = np.arange(scene.run.n_frames) * scene.run.sample_every
+        for start in range(0, len(times), 7):
+            t = times[start:start + 7]
+            raw = r0[None] + v[None] * t[:, None, None]
+            frame = dict(time=t, position=np.mod(raw, L), velocity=np.broadcast_to(v, raw.shape),
+                         collisions=np.zeros(len(t), np.int64))
+            if scene.boundary.kind == "periodic":
+                frame["image"] = np.floor(raw / L).astype(np.int32)
+            writer.append("time", **frame)
+            if self.delay:
+                time.sleep(self.delay)
+
+
+def scene(**over):
+    d = {"name": "t", "simulator": "ballistic",
+         "system": {"box": 10.0, "n_particles": 40, "radius": 0.25},
+         "run": {"duration": 5.0, "sample_every": 0.05}}
+    s = Scene.model_validate(d)
+    return s.with_overrides(over) if over else s
+
+
+def write(cat, s, sim=None):
+    sim = sim or Ballistic()
+    with cat.writer(s, sim) as w:
+        sim.run(s, w)
+    return cat.open(s.key)
+
+
+def test_write_open_lazy_and_valid(tmp_path):
+    cat = Catalog(tmp_path)
+    s = scene()
+    ds = write(cat, s)
+    schema.validate(ds)
+    assert isinstance(ds.position.data, da.Array)           # lazy
+    assert ds.sizes == {"time": 101, "particle": 40, "spatial": 2}
+    assert ds.attrs["complete"] and ds.attrs["seed"] == s.seed
+    assert json.loads(ds.attrs["scene"]) == s.canonical()
+    assert {"numpy", "numba", "xarray", "zarr", "granxr"} <= set(json.loads(ds.attrs["versions"]))
+    # exact content survives the chunked, appended write
+    unwrapped = ds.position + ds.image * s.system.box
+    v = ds.velocity.isel(time=0)
+    np.testing.assert_allclose((unwrapped.isel(time=-1) - unwrapped.isel(time=0)).values,
+                               (v * 5.0).values, rtol=1e-10, atol=1e-10)
+    # a real zarr v3 store
+    meta = json.loads((cat.path_of(s.key) / "zarr.json").read_text())
+    assert meta["zarr_format"] == 3
+    assert not list((tmp_path / ".tmp").glob("*"))
+
+
+def test_chunks_suit_analyses(tmp_path, monkeypatch):
+    import granxr.catalog as c
+
+    monkeypatch.setattr(c, "BUFFER_BYTES", 4096)  # force several appended chunks
+    cat = Catalog(tmp_path)
+    s = scene(**{"system.n_particles": 300})
+    ds = write(cat, s)
+    tchunks = ds.position.chunksizes["time"]
+    assert len(tchunks) > 1 and len(set(tchunks[:-1])) == 1
+    assert max(ds.position.chunksizes["particle"]) == c.PARTICLE_CHUNK
+    full = xr.open_zarr(cat.path_of(s.key), consolidated=False).position.values
+    assert np.isfinite(full).all() and full.shape == (101, 300, 2)
+
+
+def test_index_search_and_broken(tmp_path):
+    cat = Catalog(tmp_path)
+    for L in (10.0, 12.0):
+        for kind in ("periodic", "reflecting"):
+            write(cat, scene(**{"system.box": L, "boundary.kind": kind}))
+    idx = cat.index
+    assert len(idx) == 4 and {"key", "simulator", "box", "boundary", "wall_time_s", "created"} <= set(idx.columns)
+    assert len(cat.search(boundary="periodic")) == 2
+    assert len(cat.search(boundary="periodic", box=12)) == 1
+    assert len(cat.search(box=[10, 12])) == 4
+    with pytest.raises(ValueError, match="unknown catalog field"):
+        cat.search(boxx=1)
+    # a damaged store is listed as broken and does not break the index
+    bad = cat.runs_dir / "deadbeefdeadbeef.zarr"
+    bad.mkdir()
+    (bad / "zarr.json").write_text("{not json")
+    assert len(cat.index) == 4
+    assert list(cat.broken["key"]) == ["deadbeefdeadbeef"]
+    assert "broken" in cat._repr_html_() and "<table" in cat._repr_html_()
+
+
+def test_failed_run_leaves_nothing(tmp_path):
+    class Exploding(Ballistic):
+        def run(self, scene, writer):
+            super().run(scene, writer)
+            raise RuntimeError("boom")
+
+    cat = Catalog(tmp_path)
+    s = scene()
+    with pytest.raises(RuntimeError):
+        write(cat, s, Exploding())
+    assert len(cat.index) == 0 and not cat.is_complete(s.key)
+    assert not list((tmp_path / ".tmp").glob("*"))
+
+
+KILL_SCRIPT = textwrap.dedent("""
+    import sys, time
+    sys.path.insert(0, {tests!r})
+    import granxr.catalog
+    from granxr.catalog import Catalog
+    granxr.catalog.BUFFER_BYTES = 4096   # append a chunk every few frames
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("tc", {this!r})
+    tc = importlib.util.module_from_spec(spec); spec.loader.exec_module(tc)
+    sim = tc.Ballistic(); sim.delay = 0.2
+    s = tc.scene(**{{"run.duration": 200.0}})
+    cat = Catalog({root!r})
+    print("START", flush=True)
+    with cat.writer(s, sim) as w:
+        sim.run(s, w)
+""")
+
+
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT], ids=["SIGKILL", "SIGINT"])
+def test_interrupted_run_never_appears_complete(tmp_path, sig):
+    cat = Catalog(tmp_path)
+    other = write(cat, scene(seed=5))
+    before = other.position.values.copy()
+    script = KILL_SCRIPT.format(tests=str(Path(__file__).parent), this=__file__, root=str(tmp_path))
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == "START"
+    deadline = time.time() + 60
+    while time.time() < deadline and not list((tmp_path / ".tmp").glob("*/zarr.json")):
+        time.sleep(0.05)
+    time.sleep(0.5)  # mid-write
+    proc.send_signal(sig)
+    proc.wait(timeout=60)
+    assert proc.returncode != 0
+    assert list(cat.index["key"]) == [scene(seed=5).key]       # only the other, complete run
+    assert len(cat.broken) == 0
+    np.testing.assert_array_equal(cat.open(scene(seed=5).key).position.values, before)
+    if sig == signal.SIGINT:      # clean abort removes its temporary store
+        assert not list((tmp_path / ".tmp").glob("*"))
+    cat.clean()
+    assert not list((tmp_path / ".tmp").glob("*"))
+
+
+def test_open_sweep_stacks_lazily(tmp_path):
+    cat = Catalog(tmp_path)
+    boxes = [10.0, 12.0, 14.0]
+    for L in boxes:
+        for kind in ("periodic", "reflecting"):
+            n = int(4 * L)  # runs of different sizes: outer join pads with NaN
+            write(cat, scene(**{"system.box": L, "boundary.kind": kind, "system.n_particles": n}))
+    sw = cat.open_sweep(boundary=["periodic", "reflecting"], box=boxes)
+    assert sw.position.dims == ("boundary", "box", "time", "particle", "spatial")
+    assert isinstance(sw.position.data, da.Array)
+    assert list(sw.boundary.values) == ["periodic", "reflecting"] and list(sw.box.values) == boxes
+    assert sw.sizes["particle"] == 56
+    small = sw.position.sel(boundary="periodic", box=10.0)
+    assert bool(np.isnan(small.isel(particle=slice(40, None))).all())
+    assert bool(np.isfinite(small.isel(particle=slice(0, 40))).all())
+    assert sw.run_key.dims == ("boundary", "box")
+    with pytest.raises(ValueError, match="no run"):
+        cat.open_sweep(box=[10.0, 99.0], boundary="periodic")
+    write(cat, scene(**{"system.box": 10.0, "seed": 9}))
+    with pytest.raises(ValueError, match="seed"):
+        cat.open_sweep(box=[10.0], boundary="periodic")
+
+
+def test_open_tree(tmp_path):
+    cat = Catalog(tmp_path)
+    a = scene()
+    b = scene(**{"boundary.kind": "reflecting"})
+    write(cat, a)
+    write(cat, b)
+    tree = cat.open_tree()
+    assert isinstance(tree, xr.DataTree)
+    assert set(tree.children) == {"stationary"}
+    assert set(tree["stationary"].children) == {"periodic", "reflecting"}
+    assert tree[f"stationary/periodic/{a.key}"].dataset.sizes["particle"] == 40
+
+
+def test_simulate_reuses_complete_run(tmp_path, monkeypatch):
+    import granxr.plugins as plugins
+
+    monkeypatch.setitem(plugins.BUILTINS, "ballistic", f"{__name__}:Ballistic")
+    monkeypatch.setitem(sys.modules, __name__, sys.modules[Ballistic.__module__])
+    s = scene()
+    ds1 = granxr.simulate(s, catalog=tmp_path)
+    created = ds1.attrs["created"]
+    mtime = os.path.getmtime(Catalog(tmp_path).path_of(s.key) / "zarr.json")
+    ds2 = granxr.simulate(s, catalog=tmp_path)
+    assert ds2.attrs["created"] == created
+    assert os.path.getmtime(Catalog(tmp_path).path_of(s.key) / "zarr.json") == mtime
+
+
+def test_schema_rejects_malformed(tmp_path):
+    ds = write(Catalog(tmp_path), scene()).load()
+    schema.validate(ds)
+    with pytest.raises(schema.SchemaError, match="image"):
+        schema.validate(ds.drop_vars("image"))
+    with pytest.raises(schema.SchemaError, match="velocity"):
+        schema.validate(ds.drop_vars("velocity"))
+    with pytest.raises(schema.SchemaError, match="dims"):
+        schema.validate(ds.assign(position=ds.position.transpose("particle", "time", "spatial")))
+    with pytest.raises(schema.SchemaError, match="attrs"):
+        schema.validate(ds.drop_attrs())
+    with pytest.raises(schema.SchemaError, match="protocol"):
+        schema.validate(ds.assign_attrs(protocol="bogus"))
+    with pytest.raises(schema.SchemaError, match="dtype"):
+        schema.validate(ds.assign(collisions=ds.collisions.astype(float)))
+    bad = ds.copy()
+    bad["velocity"].attrs.pop("units")
+    with pytest.raises(schema.SchemaError, match="units"):
+        schema.validate(bad)
+    with pytest.raises(schema.SchemaError, match="escape"):
+        schema.validate(ds.assign_attrs(protocol="escape"))

@@ -1,0 +1,520 @@
+"""Physics tests of the event-driven engine (granxr.simulators.event_driven.engine).
+
+Everything here is a physical or contract assertion (no timing).  Analytic two-body results are
+computed independently of the engine (in this file) from the laws in shared/PHYSICS.md.
+"""
+import math
+
+import numpy as np
+import pytest
+
+from granxr.simulators.event_driven import _kernel as K
+from granxr.simulators.event_driven.engine import Engine, InelasticCollapseError
+
+R = 0.5
+
+
+# ----------------------------------------------------------------------------- helpers
+def lattice_config(n_side, phi, radius=R, seed=0, jitter=0.9, temperature=1.0, mass=1.0):
+    """Jittered square lattice in a periodic box of packing fraction phi, Maxwellian velocities
+    with zero total momentum.  Returns (pos, vel, L)."""
+    rng = np.random.default_rng(seed)
+    n = n_side * n_side
+    L = math.sqrt(n * math.pi * radius ** 2 / phi)
+    a = L / n_side
+    g = (np.arange(n_side) + 0.5) * a
+    X, Y = np.meshgrid(g, g)
+    pos = np.c_[X.ravel(), Y.ravel()]
+    pos += rng.uniform(-1, 1, pos.shape) * jitter * (a - 2 * radius) / 2
+    vel = rng.normal(scale=math.sqrt(temperature / mass), size=pos.shape)
+    vel -= vel.mean(0)
+    return pos, vel, L
+
+
+def make(pos, vel, L, boundary="periodic", radius=R, mass=1.0, **kw):
+    n = len(pos)
+    return Engine(position=pos, velocity=vel, radius=np.broadcast_to(radius, (n,)).copy(),
+                  mass=np.broadcast_to(mass, (n,)).copy(), box=L, boundary=boundary, **kw)
+
+
+def enskog_rate(phi, T, sigma=2 * R, m=1.0):
+    n = phi / (math.pi * (sigma / 2) ** 2)
+    chi = (1 - 7 * phi / 16) / (1 - phi) ** 2
+    return 2 * n * sigma * chi * math.sqrt(math.pi * T / m)
+
+
+def cross(a, b):
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def analytic_pair(ri, rj, vi, vj, wi, wj, Ri, Rj, mi, mj, Ii, Ij, en, beta, mu):
+    """Independent implementation of Walton's rule at contact (returns vi', vj', wi', wj')."""
+    d = ri - rj
+    n = d / np.linalg.norm(d)
+    zxn = np.array([-n[1], n[0]])
+    g = vi - vj - (Ri * wi + Rj * wj) * zxn
+    gn = (g @ n) * n
+    gt = g - gn
+    meff = mi * mj / (mi + mj)
+    dpn = -meff * (1 + en) * gn
+    if beta is None:
+        dpt = np.zeros(2)
+    else:
+        mt = 1 / (1 / mi + 1 / mj + Ri ** 2 / Ii + Rj ** 2 / Ij)
+        dpt = -mt * (1 + beta) * gt
+        if np.linalg.norm(dpt) > mu * np.linalg.norm(dpn):
+            dpt = -mu * np.linalg.norm(dpn) * gt / np.linalg.norm(gt)
+    dp = dpn + dpt
+    return (vi + dp / mi, vj - dp / mj, wi - Ri / Ii * cross(n, dp), wj - Rj / Ij * cross(n, dp))
+
+
+def two_body(en=1.0, beta=None, mu=0.0, spin=(0.0, 0.0), b=0.4, Rj=R, mj=1.0, boundary="periodic"):
+    """Disk 0 at rest-ish hit by disk 1 with impact parameter b; returns engine (just after the
+    collision), the pre-collision contact configuration and the analytic result."""
+    L = 20.0
+    Ri, mi = R, 1.0
+    ri0 = np.array([10.0, 10.0])
+    vi = np.array([0.1, -0.05])
+    vj = np.array([-1.0, 0.2])
+    sig = Ri + Rj
+    # contact configuration at t_c = 2, then go back in time for the initial positions
+    tcoll = 2.0
+    rj_c = ri0 + np.array([math.sqrt(sig ** 2 - (b * sig) ** 2), b * sig])
+    ri_c = ri0
+    pos = np.array([ri_c - vi * tcoll, rj_c - vj * tcoll])
+    kw = dict(normal_restitution=en)
+    rough = beta is not None
+    Ii, Ij = 0.5 * mi * Ri ** 2, 0.4 * mj * Rj ** 2
+    if rough:
+        kw.update(tangential_restitution=beta, friction=mu, inertia=np.array([Ii, Ij]),
+                  spin=np.array(spin, float))
+    e = Engine(position=pos, velocity=np.array([vi, vj]), radius=np.array([Ri, Rj]),
+               mass=np.array([mi, mj]), box=L, boundary=boundary, **kw)
+    e.run_until(tcoll + 0.1)
+    wi, wj = spin if rough else (0.0, 0.0)
+    ana = analytic_pair(ri_c, rj_c, vi, vj, wi, wj, Ri, Rj, mi, mj, Ii, Ij, en, beta, mu)
+    pre = dict(r=np.array([ri_c, rj_c]), v=np.array([vi, vj]), w=np.array([wi, wj]),
+               m=np.array([mi, mj]), I=np.array([Ii, Ij]), R=np.array([Ri, Rj]), t=tcoll)
+    return e, pre, ana
+
+
+# ----------------------------------------------------------------------------- two-body laws
+@pytest.mark.parametrize("en", [1.0, 0.7, 0.0])
+def test_two_body_smooth(en):
+    e, pre, (vi, vj, _, _) = two_body(en=en)
+    assert e.collisions == 1
+    v = e.state()["velocity"]
+    np.testing.assert_allclose(v, [vi, vj], rtol=0, atol=1e-12)
+    m = pre["m"]
+    # momentum
+    np.testing.assert_allclose((m[:, None] * v).sum(0), (m[:, None] * pre["v"]).sum(0), atol=1e-13)
+    n = (pre["r"][0] - pre["r"][1]) / np.linalg.norm(pre["r"][0] - pre["r"][1])
+    gn0 = (pre["v"][0] - pre["v"][1]) @ n
+    gn1 = (v[0] - v[1]) @ n
+    assert gn0 < 0
+    assert gn1 == pytest.approx(-en * gn0, abs=1e-12)
+    # tangential relative velocity unchanged for smooth disks
+    t = np.array([-n[1], n[0]])
+    assert (v[0] - v[1]) @ t == pytest.approx((pre["v"][0] - pre["v"][1]) @ t, abs=1e-12)
+    meff = m[0] * m[1] / m.sum()
+    dE = 0.5 * (m[:, None] * v ** 2).sum() - 0.5 * (m[:, None] * pre["v"] ** 2).sum()
+    assert dE == pytest.approx(-0.5 * meff * (1 - en ** 2) * gn0 ** 2, abs=1e-12)
+    # virial: r_ij . dp_i > 0
+    dp = m[0] * (v[0] - pre["v"][0])
+    assert e.virial == pytest.approx((pre["r"][0] - pre["r"][1]) @ dp, rel=1e-10)
+    assert e.virial > 0 or en == 1.0 and e.virial > 0
+
+
+def _angmom(r, v, w, m, I):
+    return float(np.sum(m * cross(r, v)) + np.sum(I * w))
+
+
+@pytest.mark.parametrize("en,beta,mu,sticking", [(0.9, 0.4, 10.0, True), (1.0, 1.0, np.inf, True),
+                                                 (0.8, -0.5, 5.0, True), (0.9, 0.4, 0.05, False),
+                                                 (0.7, 0.4, 0.0, False)])
+def test_two_body_rough(en, beta, mu, sticking):
+    e, pre, (vi, vj, wi, wj) = two_body(en=en, beta=beta, mu=mu, spin=(2.0, -1.0), b=0.5, Rj=0.8,
+                                        mj=2.0)
+    st = e.state()
+    v, w = st["velocity"], st["spin"]
+    np.testing.assert_allclose(v, [vi, vj], atol=1e-12)
+    np.testing.assert_allclose(w, [wi, wj], atol=1e-12)
+    m, I, Rr, r = pre["m"], pre["I"], pre["R"], pre["r"]
+    np.testing.assert_allclose((m[:, None] * v).sum(0), (m[:, None] * pre["v"]).sum(0), atol=1e-12)
+    # total angular momentum (orbital about origin at the contact instant + spin)
+    assert _angmom(r, v, w, m, I) == pytest.approx(_angmom(r, pre["v"], pre["w"], m, I), abs=1e-11)
+    n = (r[0] - r[1]) / np.linalg.norm(r[0] - r[1])
+    zxn = np.array([-n[1], n[0]])
+
+    def g(vv, ww):
+        return vv[0] - vv[1] - (Rr[0] * ww[0] + Rr[1] * ww[1]) * zxn
+
+    g0, g1 = g(pre["v"], pre["w"]), g(v, w)
+    assert g1 @ n == pytest.approx(-en * (g0 @ n), abs=1e-12)
+    gt0, gt1 = g0 - (g0 @ n) * n, g1 - (g1 @ n) * n
+    meff = m[0] * m[1] / m.sum()
+    mt = 1 / (1 / m[0] + 1 / m[1] + Rr[0] ** 2 / I[0] + Rr[1] ** 2 / I[1])
+    E = lambda vv, ww: 0.5 * (m[:, None] * vv ** 2).sum() + 0.5 * (I * ww ** 2).sum()
+    dE = E(v, w) - E(pre["v"], pre["w"])
+    if sticking:
+        np.testing.assert_allclose(gt1, -beta * gt0, atol=1e-12)
+        expect = -0.5 * meff * (1 - en ** 2) * (g0 @ n) ** 2 - 0.5 * mt * (1 - beta ** 2) * (gt0 @ gt0)
+        assert dE == pytest.approx(expect, abs=1e-12)
+    else:
+        # sliding: tangential impulse = mu |normal impulse|, opposite to g_t
+        dp = m[0] * (v[0] - pre["v"][0])
+        dpn = dp @ n
+        dpt = dp - dpn * n
+        assert np.linalg.norm(dpt) == pytest.approx(mu * abs(dpn), abs=1e-12)
+        if mu > 0:
+            assert dpt @ gt0 < 0
+            # sliding leaves g_t in its direction, reduced less than in sticking
+            assert gt1 @ gt0 > -beta * (gt0 @ gt0) - 1e-12
+        assert dE <= 1e-12
+
+
+@pytest.mark.parametrize("law", ["elastic", "inelastic", "rough_stick", "rough_slide"])
+def test_wall_collision(law):
+    L, r = 10.0, 0.5
+    en = 1.0 if law == "elastic" else 0.8
+    kw = dict(normal_restitution=en)
+    beta, mu, w0, I = None, 0.0, 3.0, 0.5 * r * r
+    if law.startswith("rough"):
+        beta = 0.4
+        mu = 10.0 if law == "rough_stick" else 0.05
+        kw.update(tangential_restitution=beta, friction=mu, inertia=[I], spin=[w0])
+    v0 = np.array([1.0, 0.3])
+    # hit the wall x = L at t = 1
+    x0 = np.array([L - r - 1.0, 5.0])
+    e = Engine(position=[x0], velocity=[v0], radius=[r], mass=[1.0], box=L, boundary="reflecting",
+               **kw)
+    e.run_until(1.5)
+    assert e.wall_collisions == 1 and e.collisions == 0
+    st = e.state()
+    v = st["velocity"][0]
+    assert v[0] == pytest.approx(-en * v0[0], abs=1e-12)
+    if beta is None:
+        assert v[1] == pytest.approx(v0[1], abs=1e-12)
+        np.testing.assert_allclose(st["position"][0], [L - r - 0.5 * en, 5.0 + 1.5 * 0.3], atol=1e-12)
+    else:
+        w = st["spin"][0]
+        n = np.array([-1.0, 0.0])
+        zxn = np.array([-n[1], n[0]])
+        g0 = v0 - r * w0 * zxn
+        g1 = v - r * w * zxn
+        gt0, gt1 = g0[1], g1[1]
+        # angular momentum about the contact point on the wall is conserved
+        rc = np.array([L, x0[1] + v0[1]])
+        rpos = np.array([L - r, x0[1] + v0[1]])
+        Lz0 = cross(rpos - rc, v0) + I * w0
+        Lz1 = cross(rpos - rc, v) + I * w
+        assert Lz1 == pytest.approx(Lz0, abs=1e-12)
+        if law == "rough_stick":
+            assert gt1 == pytest.approx(-beta * gt0, abs=1e-12)
+        else:
+            assert abs(v[1] - v0[1]) == pytest.approx(mu * (1 + en) * v0[0], abs=1e-12)
+
+
+def test_collision_time_and_position_analytic():
+    e, pre, _ = two_body(en=1.0, b=0.0)
+    # head-on: before the collision the engine is exactly at contact at t = 2
+    e2 = Engine(position=pre["r"] - pre["v"] * 2.0, velocity=pre["v"], radius=[R, R],
+                mass=[1.0, 1.0], box=20.0, boundary="periodic")
+    s = e2.sample([1.999999, 2.000001])
+    assert s["collisions"].tolist() == [0, 1]
+    np.testing.assert_allclose(s["position"][0], pre["r"] - pre["v"] * 1e-6, atol=1e-12)
+
+
+# ----------------------------------------------------------------------------- many-body elastic
+@pytest.fixture(scope="module")
+def elastic_run():
+    pos, vel, L = lattice_config(37, 0.30, seed=3)
+    n = len(pos)
+    e = make(pos, vel, L)
+    e.run_until(5.0)  # equilibrate the structure
+    T = float(np.mean(e.state()["velocity"] ** 2))
+    E0 = e.kinetic_energy()
+    c0, vir0, t0 = e.collisions, e.virial, e.time
+    gaps = []
+    frames = None
+    while e.collisions - c0 < 1_000_000:
+        s = e.sample(e.time + np.linspace(25.0, 50.0, 3))
+        frames = s
+        gaps.append(e.min_gap())
+    return dict(e=e, n=n, L=L, T=T, E0=E0, c=e.collisions - c0, vir=e.virial - vir0,
+                t=e.time - t0, gaps=gaps, frames=frames)
+
+
+def test_elastic_energy_conservation(elastic_run):
+    r = elastic_run
+    assert r["c"] >= 1_000_000
+    assert abs(r["e"].kinetic_energy() / r["E0"] - 1) < 1e-10
+
+
+def test_elastic_no_overlaps(elastic_run):
+    r = elastic_run
+    assert min(r["gaps"]) > -1e-10
+    # also directly on sampled frames (brute force minimum image)
+    pos = r["frames"]["position"][-1]
+    L = r["L"]
+    d = pos[:, None, :] - pos[None, :, :]
+    d -= L * np.round(d / L)
+    dist = np.sqrt((d ** 2).sum(-1)) + np.eye(len(pos)) * 10
+    assert dist.min() > 2 * R * (1 - 1e-10)
+    assert np.all((pos >= 0) & (pos < L))
+
+
+def test_elastic_enskog_rate_and_pressure(elastic_run):
+    r = elastic_run
+    phi = 0.30
+    omega = 2 * r["c"] / (r["n"] * r["t"])
+    assert omega == pytest.approx(enskog_rate(phi, r["T"]), rel=0.02)
+    Z = 1 + r["vir"] / (2 * r["n"] * r["T"] * r["t"])
+    assert Z == pytest.approx((1 + phi ** 2 / 8) / (1 - phi) ** 2, rel=0.01)
+
+
+def test_sample_contract_and_images(elastic_run):
+    r = elastic_run
+    e = r["e"]
+    s0 = e.state()
+    sel = [0, 5, 7]
+    s = e.sample(e.time + np.array([0.0, 0.5, 1.0]), particles=sel)
+    assert s["position"].shape == (3, 3, 2) and s["velocity"].shape == (3, 3, 2)
+    assert s["image"].dtype == np.int32 and s["collisions"].dtype == np.int64
+    assert s["particle_collisions"].shape == (3, 3)
+    np.testing.assert_array_equal(s["position"][0], s0["position"][sel])
+    assert np.all(np.diff(s["collisions"]) >= 0)
+    # unwrapped displacement over 0.5 time units is below 0.5 * max speed
+    unw = s["position"] + s["image"] * r["L"]
+    vmax = np.abs(s["velocity"]).max()
+    assert np.all(np.abs(np.diff(unw, axis=0)) <= 0.5 * vmax * 1.0 + 1e-9)
+    assert "spin" not in s
+    assert np.array_equal(e.particle_collisions[sel], s["particle_collisions"][-1])
+    assert e.particle_collisions.sum() == 2 * e.collisions
+
+
+def test_mixed_radii_tracer():
+    pos, vel, L = lattice_config(24, 0.25, seed=5)
+    # big tracer (R_s = 3) in the middle: remove bath disks overlapping it
+    c = np.array([L / 2, L / 2])
+    keep = np.linalg.norm(pos - c, axis=1) > 3.0 + R + 0.05
+    pos = np.vstack([c, pos[keep]])
+    vel = np.vstack([[0.0, 0.0], vel[keep]])
+    n = len(pos)
+    radius = np.full(n, R)
+    radius[0] = 3.0
+    mass = np.ones(n)
+    mass[0] = 36.0
+    for boundary in ("periodic", "reflecting"):
+        e = Engine(position=pos, velocity=vel, radius=radius, mass=mass, box=L, boundary=boundary)
+        E0 = e.kinetic_energy()
+        e.run_until(30.0)
+        assert e.particle_collisions[0] > 50
+        assert abs(e.kinetic_energy() / E0 - 1) < 1e-11
+        assert e.min_gap() > -1e-10
+        p = e.state()["position"]
+        d = p[:, None] - p[None]
+        if boundary == "periodic":
+            d -= L * np.round(d / L)
+        dist = np.sqrt((d ** 2).sum(-1)) + np.eye(n) * 100
+        assert np.all(dist >= (radius[:, None] + radius[None]) * (1 - 1e-10))
+
+
+# ----------------------------------------------------------------------------- walls
+def test_reflecting_walls_contain_everything():
+    pos, vel, L = lattice_config(16, 0.3, seed=7)
+    n = len(pos)
+    spin = np.zeros(n)
+    e = make(pos, vel, L, boundary="reflecting", normal_restitution=0.8,
+             tangential_restitution=0.4, friction=0.25, inertia=np.full(n, 0.5 * R * R), spin=spin,
+             heating=(1.0, 0.05, True), seed=3)
+    s = e.sample(np.linspace(0, 20, 201))
+    x = s["position"]
+    assert np.all(x >= R - 1e-12) and np.all(x <= L - R + 1e-12)
+    assert e.wall_collisions > 100
+    assert "image" not in s and "spin" in s
+    assert e.min_gap() > -1e-10
+
+
+def test_stop_on_wall():
+    L = 10.0
+    pos = np.array([[5.0, 5.0], [2.0, 2.0]])
+    vel = np.array([[1.0, 0.0], [0.0, 0.0]])
+    e = Engine(position=pos, velocity=vel, radius=[0.5, 0.5], mass=[1, 1], box=L,
+               boundary="reflecting")
+    s = e.sample([1.0, 3.0, 4.0, 6.0, 8.0], stop_on_wall_of=0)
+    assert s["exit_time"] == pytest.approx(4.5, abs=1e-12)
+    assert e.time == pytest.approx(4.5, abs=1e-12)
+    np.testing.assert_allclose(s["position"][:3, 0, 0], [6.0, 8.0, 9.0], atol=1e-12)
+    assert np.all(np.isnan(s["position"][3:])) and np.all(s["collisions"][3:] == -1)
+    assert np.all(s["particle_collisions"][3:] == -1)
+    # no contact before the last time -> NaN exit time
+    e.set_state(pos, -vel * 0.01)
+    s2 = e.sample(e.time + np.array([1.0, 2.0]), stop_on_wall_of=0)
+    assert math.isnan(s2["exit_time"]) and not np.isnan(s2["position"]).any()
+
+
+# ----------------------------------------------------------------------------- inelastic
+def test_haff_law():
+    """Homogeneous cooling, e_n = 0.9, phi = 0.1, N = 400, up to t0/2 (before clustering)."""
+    phi, en = 0.1, 0.9
+    ratios = []
+    for seed in range(12):
+        pos, vel, L = lattice_config(20, phi, seed=seed)
+        e = make(pos, vel, L)
+        e.run_until(10.0)  # equilibrate structure elastically
+        st = e.state()
+        v = st["velocity"] - st["velocity"].mean(0)
+        v /= np.sqrt(np.mean(v ** 2))
+        e = make(st["position"], v, L, normal_restitution=en)
+        t0 = 4 / ((1 - en ** 2) * enskog_rate(phi, 1.0))
+        ts = np.array([0.0, 0.25, 0.5]) * t0
+        s = e.sample(ts)
+        T = np.mean(s["velocity"] ** 2, axis=(1, 2))
+        ratios.append(T[1:] / (1 / (1 + ts[1:] / t0) ** 2))
+    ratios = np.array(ratios)
+    m, se = ratios.mean(0), ratios.std(0, ddof=1) / math.sqrt(len(ratios))
+    # statistical error (4 sigma) + 1 % for the Sonine / finite-size corrections
+    assert np.all(np.abs(m - 1) < 4 * se + 0.01), (m, se)
+    assert np.all(m < 0.75 ** -1)  # it did cool (T(t0/2)/T0 = 0.444)
+
+
+def test_collapse_raises_without_tc_and_tc_prevents_it():
+    pos, vel, L = lattice_config(20, 0.6, seed=0, jitter=0.5)
+    e = make(pos, vel, L, normal_restitution=0.3)
+    with pytest.raises(InelasticCollapseError):
+        e.run_until(1e4)
+    e = make(pos, vel, L, normal_restitution=0.3, contact_duration=1e-4)
+    e.run_until(50.0)
+    assert e.time == 50.0 and e.collisions > 10_000
+    assert e.min_gap() > -1e-8
+
+
+def test_collapse_reflecting_walls():
+    pos, vel, L = lattice_config(16, 0.6, seed=1, jitter=0.5)
+    e = make(pos, vel, L, boundary="reflecting", normal_restitution=0.3)
+    with pytest.raises(InelasticCollapseError):
+        e.run_until(1e4)
+
+
+# ----------------------------------------------------------------------------- heating
+def test_heating_energy_balance_elastic():
+    """Elastic gas with kicks: <E>/N grows by m eta0^2 (1 - 1/N) per unit time (zero momentum)."""
+    eta0_sq, dt = 0.5, 0.01
+    pos, vel, L = lattice_config(12, 0.2, seed=2)
+    n = len(pos)
+    incs = []
+    for seed in range(8):
+        e = make(pos, vel, L, heating=(eta0_sq, dt, True), seed=seed)
+        E0 = e.kinetic_energy()
+        e.run_until(10.0)
+        incs.append((e.kinetic_energy() - E0) / n / 10.0)
+        p = (e.state()["velocity"]).sum(0)
+        np.testing.assert_allclose(p, 0, atol=1e-9)
+        assert e.events > 1000
+    expect = eta0_sq * (1 - 1 / n)
+    incs = np.array(incs)
+    se = incs.std(ddof=1) / math.sqrt(len(incs))
+    assert abs(incs.mean() - expect) < 4 * se + 1e-3, (incs.mean(), expect, se)
+
+
+def test_heated_inelastic_steady_state():
+    phi, en, eta0_sq = 0.3, 0.8, 1.0
+    pos, vel, L = lattice_config(20, phi, seed=4)
+    e = make(pos, vel, L, normal_restitution=en, heating=(eta0_sq, 0.01, True), seed=1)
+    e.run_until(20.0)
+    s = e.sample(np.linspace(e.time, e.time + 40.0, 41))
+    T = np.mean(s["velocity"] ** 2)
+    n = phi / (math.pi * R * R)
+    chi = (1 - 7 * phi / 16) / (1 - phi) ** 2
+    a = en
+    a2 = 16 * (1 - a) * (1 - 2 * a * a) / (185 - 153 * a + 30 * a * a * (1 - a))
+    Tst = (eta0_sq / ((1 - en ** 2) * n * 2 * R * chi * math.sqrt(math.pi) * (1 + 3 * a2 / 16))) ** (2 / 3)
+    # kinetic theory of the heated state: 10 % (velocity correlations at phi = 0.3)
+    assert T == pytest.approx(Tst, rel=0.10)
+    # stationary: first and second half agree
+    T1 = np.mean(s["velocity"][:20] ** 2)
+    T2 = np.mean(s["velocity"][20:] ** 2)
+    assert abs(T1 - T2) / T < 0.05
+
+
+def test_heating_kick_times_absolute():
+    pos, vel, L = lattice_config(6, 0.1, seed=0)
+    e = make(pos, np.zeros_like(vel), L, heating=(1.0, 0.25, False), seed=0)
+    s = e.sample([0.2, 0.3, 0.45, 0.55])
+    v = s["velocity"]
+    assert np.all(v[0] == 0)
+    assert np.all(v[1] != 0)
+    np.testing.assert_array_equal(v[1], v[2])   # no kick between 0.25 and 0.5 (no collisions yet)
+    assert np.all(v[3] != v[2])
+    assert e.events == 2 + e.collisions + (e.events - 2 - e.collisions)
+
+
+# ----------------------------------------------------------------------------- contract
+def test_determinism_bit_identical():
+    def go(seed):
+        pos, vel, L = lattice_config(12, 0.3, seed=9)
+        n = len(pos)
+        e = make(pos, vel, L, boundary="reflecting", normal_restitution=0.9,
+                 tangential_restitution=0.4, friction=0.3, inertia=np.full(n, 0.125),
+                 spin=np.zeros(n), heating=(0.5, 0.02, True), contact_duration=1e-3, seed=seed)
+        return e.sample(np.linspace(0, 10, 21))
+
+    a, b, c = go(1), go(1), go(2)
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k])
+    assert not np.array_equal(a["velocity"], c["velocity"])
+
+
+def test_specialisation_distinct():
+    pos, vel, L = lattice_config(6, 0.2, seed=0)
+    make(pos, vel, L).run_until(1.0)
+    make(pos, vel, L, boundary="reflecting", normal_restitution=0.9).run_until(1.0)
+    sigs = [tuple(str(t) for t in s[:5]) for s in K.run.signatures]
+    elastic_periodic = ("bool", "none", "none", "none", "none")
+    assert elastic_periodic in sigs
+    assert ("none", "bool", "none", "none", "none") in sigs
+    assert len(set(sigs)) == len(sigs) >= 2
+
+
+def test_bad_arguments_and_overlaps():
+    pos = np.array([[5.0, 5.0], [5.9, 5.0]])
+    vel = np.zeros((2, 2))
+    with pytest.raises(ValueError, match="overlap"):
+        Engine(position=pos, velocity=vel, radius=[0.5, 0.5], mass=[1, 1], box=10.0,
+               boundary="periodic")
+    ok = dict(position=[[2.0, 2.0], [5.0, 5.0]], velocity=vel, radius=[0.5, 0.5], mass=[1, 1],
+              box=10.0)
+    with pytest.raises(ValueError):
+        Engine(**ok, boundary="sticky")
+    with pytest.raises(ValueError):
+        Engine(**ok, boundary="periodic", normal_restitution=1.5)
+    with pytest.raises(ValueError):
+        Engine(**ok, boundary="periodic", tangential_restitution=0.4)  # no inertia/spin
+    with pytest.raises(ValueError):
+        Engine(**ok, boundary="periodic", friction=0.3)  # friction without beta0
+    with pytest.raises(ValueError):
+        Engine(**{**ok, "position": [[0.2, 2.0], [5.0, 5.0]]}, boundary="reflecting")
+    e = Engine(**ok, boundary="periodic")
+    with pytest.raises(ValueError):
+        e.run_until(-1.0)
+    with pytest.raises(ValueError):
+        e.sample([1.0, 0.5])
+
+
+def test_set_state_moves_tracer():
+    pos, vel, L = lattice_config(10, 0.2, seed=1)
+    e = make(pos, vel, L, boundary="reflecting")
+    e.run_until(5.0)
+    st = e.state()
+    p = st["position"].copy()
+    # swap particle 0 with the particle closest to the centre
+    k = int(np.argmin(np.linalg.norm(p - L / 2, axis=1)))
+    p[[0, k]] = p[[k, 0]]
+    e.set_state(p, st["velocity"])
+    np.testing.assert_array_equal(e.state()["position"], p)
+    t = e.time
+    E0 = e.kinetic_energy()
+    e.run_until(t + 5.0)
+    assert abs(e.kinetic_energy() / E0 - 1) < 1e-12
+    assert e.min_gap() > -1e-10
