@@ -1,0 +1,122 @@
+"""Contract suite run over every registered simulator: schema, only the variables the effects
+produce, provenance attrs, bit-identical reproducibility, protocol semantics."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import granxr
+from granxr import schema
+from granxr.plugins import list_simulators
+from granxr.scene import Scene
+
+SIMULATORS = sorted(list_simulators())
+
+
+def _scene(**over) -> Scene:
+    d = {"name": "contract", "seed": 3,
+         "system": {"box": 12.0, "packing_fraction": 0.3, "radius": 0.5},
+         "initial": {"v2": 4.0},
+         "run": {"equilibrate": 0.5, "duration": 2.0, "sample_every": 0.1}}
+    return Scene.model_validate(d).with_overrides(over) if over else Scene.model_validate(d)
+
+
+CASES = {
+    "elastic-periodic": {},
+    "elastic-walls": {"boundary.kind": "reflecting"},
+    "inelastic-tc": {"collisions.normal_restitution": 0.8, "collisions.contact_duration": 1e-3},
+    "rough-walls": {"boundary.kind": "reflecting", "collisions.normal_restitution": 0.87,
+                    "collisions.tangential_restitution": 0.4, "collisions.friction": 0.25,
+                    "collisions.contact_duration": 1e-4},
+    "heated-tracer": {"collisions.normal_restitution": 0.9, "collisions.contact_duration": 1e-4,
+                      "heating.eta0_sq": 5.0, "heating.interval": 0.01, "tracer.radius": 1.5},
+}
+
+EXPECTED_VARS = {"position", "velocity", "radius", "mass", "collisions"}
+
+
+def _runs(sim):
+    cls = list_simulators()[sim]
+    for name, over in CASES.items():
+        s = _scene(**over, simulator=sim)
+        if s.effects <= cls.supports:
+            yield name, s
+
+
+PAIRS = [(sim, name, s) for sim in SIMULATORS for name, s in _runs(sim)]
+
+
+@pytest.mark.parametrize("sim,case,scene", PAIRS, ids=[f"{a}-{b}" for a, b, _ in PAIRS])
+def test_stationary_contract(tmp_path, sim, case, scene):
+    ds = granxr.simulate(scene, catalog=tmp_path)
+    schema.validate(ds)
+    want = set(EXPECTED_VARS)
+    if "periodic" in scene.effects:
+        want.add("image")
+    if "spin" in scene.effects:
+        want.add("spin")
+    assert set(ds.data_vars) == want, f"{case}: variables must follow the effects"
+    assert ds.sizes["time"] == scene.run.n_frames and ds.sizes["particle"] == scene.n_total
+    np.testing.assert_allclose(ds.time.values, np.arange(scene.run.n_frames) * scene.run.sample_every)
+    a = ds.attrs
+    assert json.loads(a["scene"]) == scene.canonical() and a["seed"] == scene.seed
+    assert a["simulator"] == sim and a["simulator_version"] and a["granxr_version"] == granxr.__version__
+    pos = ds.position.values
+    L = scene.system.box
+    assert np.all((pos >= 0) & (pos < L))
+    if "walls" in scene.effects:
+        r = ds.radius.values[None, :, None]
+        assert np.all(pos >= r - 1e-9) and np.all(pos <= L - r + 1e-9)
+    coll = ds.collisions.values
+    assert coll[0] >= 0 and np.all(np.diff(coll) >= 0) and coll[-1] > 0
+    if "tracer" in scene.effects:
+        assert list(ds.species.values[:1]) == ["s"] and set(ds.species.values[1:]) == {"b"}
+        assert ds.radius.values[0] == scene.tracer.radius
+
+
+@pytest.mark.parametrize("sim", SIMULATORS)
+def test_bit_identical_reproducibility(tmp_path, sim):
+    s = _scene(simulator=sim, **CASES["heated-tracer"]) if "heating" in list_simulators()[sim].supports \
+        else _scene(simulator=sim)
+    a = granxr.simulate(s, catalog=tmp_path / "a").load()
+    b = granxr.simulate(s, catalog=tmp_path / "b").load()
+    for name in a.data_vars:
+        np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
+    c = granxr.simulate(s.with_overrides({"seed": s.seed + 1}), catalog=tmp_path / "c").load()
+    assert not np.array_equal(a.position.values, c.position.values)
+
+
+ESCAPE = [sim for sim in SIMULATORS if "escape" in list_simulators()[sim].protocols]
+
+
+@pytest.mark.parametrize("sim", ESCAPE)
+def test_escape_contract(tmp_path, sim):
+    s = _scene(simulator=sim, **{"boundary.kind": "reflecting", "tracer.radius": 1.0, "tracer.v2": 9.0,
+                                 "protocol.kind": "escape", "protocol.trajectories": 6,
+                                 "protocol.decorrelate": 0.5, "run.duration": 30.0})
+    ds = granxr.simulate(s, catalog=tmp_path)
+    schema.validate(ds)
+    assert set(ds.data_vars) == {"tracer_position", "tracer_velocity", "tracer_collisions", "exit_time"}
+    assert ds.sizes["trajectory"] == 6
+    p = ds.tracer_position.values
+    L, R = s.system.box, s.tracer.radius
+    np.testing.assert_array_equal(p[:, 0], np.full((6, 2), L / 2))   # released at the centre
+    exit_time = ds.exit_time.values
+    t = ds.time.values
+    assert np.isfinite(exit_time).sum() >= 3    # a fast tracer in a small box exits
+    for j in range(6):
+        alive = np.isfinite(p[j, :, 0])
+        if np.isfinite(exit_time[j]):
+            assert not alive[t > exit_time[j]].any() and alive[t <= exit_time[j]].all()
+        else:
+            assert alive.all()
+        # never beyond a wall while followed
+        assert np.all(p[j, alive] >= R - 1e-9) and np.all(p[j, alive] <= L - R + 1e-9)
+        n = ds.tracer_collisions.values[j, alive]
+        assert n[0] == 0 and np.all(np.diff(n) >= 0)
+    # initial speeds drawn with <v_s^2(0)> = 9 (6 draws: loose bound, exact centre start)
+    v0 = ds.tracer_velocity.values[:, 0]
+    assert 0.5 < np.mean((v0**2).sum(1)) < 40
