@@ -1,1 +1,20 @@
-"""Pure analysis functions on granxr trajectory datasets (installed as ``granxr.analyses``)."""
+"""Pure analysis functions on granxr trajectory datasets (installed as ``granxr.analyses``).
+
+Every function takes a ``granxr.trajectory/1`` dataset (eager or dask-backed, possibly stacked
+along sweep dimensions) and returns a labelled DataArray / Dataset (``units``, ``long_name``,
+the run's attrs) without computing dask-backed data. Plotting lives in
+:mod:`granxr.analyses.plot` (imported on demand: hvplot is heavy).
+"""
+
+from granxr.analyses.angular import angular_momentum
+from granxr.analyses.collisions import collision_frequency
+from granxr.analyses.fits import diffusion, langevin_fit, langevin_msd, langevin_v2, v2
+from granxr.analyses.inertia import diffusion_tensor, inertia
+from granxr.analyses.msd import msd
+from granxr.analyses.vacf import relaxation_time, vacf, vacf_integral
+
+__all__ = [
+    "msd", "vacf", "vacf_integral", "relaxation_time", "diffusion", "v2", "langevin_fit",
+    "langevin_msd", "langevin_v2", "inertia", "diffusion_tensor", "angular_momentum",
+    "collision_frequency",
+]

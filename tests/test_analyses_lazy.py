@@ -51,13 +51,13 @@ ANALYSES = {
 }
 
 
-def _assert_equal(lazy, eager):
+def _assert_equal(lazy, eager, rtol=1e-12):
     if isinstance(eager, xr.Dataset):
         for k in eager.data_vars:
-            _assert_equal(lazy[k], eager[k])
+            _assert_equal(lazy[k], eager[k], rtol)
         return
     assert lazy.dims == eager.dims
-    np.testing.assert_allclose(lazy.values, eager.values, rtol=1e-12, atol=1e-12 * np.nanmax(np.abs(eager.values)))
+    np.testing.assert_allclose(lazy.values, eager.values, rtol=rtol, atol=rtol * np.nanmax(np.abs(eager.values)))
 
 
 @pytest.mark.parametrize("name", sorted(ANALYSES))
@@ -138,4 +138,5 @@ def test_escape_lazy_equals_eager(tmp_path):
     for name, f in fs.items():
         with dask.config.set(scheduler=_no_compute):
             lazy = f(lazy_ds)
-        _assert_equal(lazy.compute(scheduler="sync"), f(ds))
+        # a nonlinear least-squares fit amplifies the 1e-16 summation-order differences
+        _assert_equal(lazy.compute(scheduler="sync"), f(ds), rtol=1e-7 if name == "fit" else 1e-12)

@@ -518,3 +518,28 @@ def test_set_state_moves_tracer():
     e.run_until(t + 5.0)
     assert abs(e.kinetic_energy() / E0 - 1) < 1e-12
     assert e.min_gap() > -1e-10
+
+
+@pytest.mark.parametrize("factor,sticking", [(1.05, True), (0.95, False)])
+def test_walton_branch_threshold(factor, sticking):
+    """mu just above / below the critical |dp_t|/|dp_n| of the sticking solution selects the branch."""
+    _, pre, _ = two_body(en=0.9, beta=0.4, mu=np.inf, spin=(2.0, -1.0), b=0.5, Rj=0.8, mj=2.0)
+    r, v, w = pre["r"], pre["v"], pre["w"]
+    n = (r[0] - r[1]) / np.linalg.norm(r[0] - r[1])
+    vi, _, _, _ = analytic_pair(r[0], r[1], v[0], v[1], w[0], w[1], *pre["R"], *pre["m"], *pre["I"],
+                                0.9, 0.4, np.inf)
+    dp = pre["m"][0] * (vi - v[0])
+    mu_crit = np.linalg.norm(dp - (dp @ n) * n) / abs(dp @ n)
+    e, pre, (vi2, vj2, wi2, wj2) = two_body(en=0.9, beta=0.4, mu=factor * mu_crit, spin=(2.0, -1.0),
+                                            b=0.5, Rj=0.8, mj=2.0)
+    st = e.state()
+    np.testing.assert_allclose(st["velocity"], [vi2, vj2], atol=1e-12)
+    np.testing.assert_allclose(st["spin"], [wi2, wj2], atol=1e-12)
+    zxn = np.array([-n[1], n[0]])
+    g0 = v[0] - v[1] - (pre["R"] @ w) * zxn
+    g1 = st["velocity"][0] - st["velocity"][1] - (pre["R"] @ st["spin"]) * zxn
+    gt0, gt1 = g0 @ zxn, g1 @ zxn
+    if sticking:
+        assert gt1 == pytest.approx(-0.4 * gt0, abs=1e-12)
+    else:
+        assert abs(gt1 + 0.4 * gt0) > 1e-3 * abs(gt0)

@@ -1,0 +1,140 @@
+"""Shared xarray plumbing for ``granxr.analyses``: selections, unwrapping, labels, blocking.
+
+Contract
+--------
+Inputs are datasets following ``granxr.trajectory/1`` (see :mod:`granxr.schema`), possibly
+stacked along extra leading sweep dimensions (``boundary``, ``box``, ``tracer_radius``...) and
+possibly dask-backed. Nothing here loads bulk data; the only values read eagerly are index
+coordinates (``time``) and the 1-D ``species`` label coordinate (N strings) when a species is
+selected, which turns the selection into a cheap positional ``isel``.
+
+* :func:`box_length` -- L as a scalar (``attrs["box"]``) or as the ``box`` sweep coordinate.
+* :func:`positions` -- (..., time, particle, spatial) positions, unwrapped with
+  ``position + image * L`` for periodic runs (NaN image of stacked reflecting runs counts as 0).
+* :func:`lag_coord` -- lag values k * dt of a uniformly sampled ``time`` index.
+* :func:`label` -- ``units`` / ``long_name`` plus the run's attrs carried over.
+* :func:`blocked` -- reshape dim ``particle`` (or ``trajectory``) of size P into
+  (``block``, ``member``) with NaN padding, aligned with dask chunks, for per-block reductions.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import xarray as xr
+
+
+def is_dask(obj) -> bool:
+    data = obj.data if isinstance(obj, xr.DataArray) else obj
+    return type(data).__module__.startswith("dask")
+
+
+def protocol(ds: xr.Dataset) -> str:
+    if "protocol" in ds.attrs:
+        return str(ds.attrs["protocol"])
+    return "escape" if "tracer_position" in ds else "stationary"
+
+
+def box_length(ds: xr.Dataset):
+    """Box side L: the ``box`` coordinate of a sweep if present, else ``attrs["box"]``."""
+    if "box" in ds.coords:
+        return ds["box"].astype(np.float64)
+    return float(ds.attrs["box"])
+
+
+def boundary_of(ds: xr.Dataset):
+    """``"periodic"``/``"reflecting"``: coordinate ``boundary`` of a sweep if present, else attrs."""
+    if "boundary" in ds.coords:
+        return ds["boundary"]
+    return ds.attrs.get("boundary", "periodic")
+
+
+def label(da: xr.DataArray, ds: xr.Dataset | None, units: str, long_name: str, name: str | None = None,
+          **extra) -> xr.DataArray:
+    """Attach units/long_name and the run attrs of ``ds`` (scene, seed, simulator, box...)."""
+    if name is not None:
+        da = da.rename(name)
+    attrs = dict(ds.attrs) if ds is not None else {}
+    attrs.update(extra)
+    attrs["units"] = units
+    attrs["long_name"] = long_name
+    da.attrs = attrs
+    return da
+
+
+def select_species(ds: xr.Dataset, species: str | None) -> xr.Dataset:
+    """Particles of one species ("s" tracer, "b" bath); the others are dropped (1-D labels) or
+    masked to NaN (labels varying along sweep dims)."""
+    if species is None:
+        return ds
+    if "species" not in ds.coords and "species" not in ds:
+        raise ValueError("dataset has no 'species' coordinate to select from")
+    sp = ds["species"]
+    if sp.dims == ("particle",):
+        # N short labels (metadata-sized): read them synchronously, never through a cluster
+        labels = np.asarray(sp.data if not is_dask(sp) else sp.data.compute(scheduler="sync"))
+        idx = np.flatnonzero(labels.astype(str) == species)
+        if idx.size == 0:
+            raise ValueError(f"no particle of species {species!r}; present: {sorted(set(labels.astype(str)))}")
+        return ds.isel(particle=idx)
+    return ds.where(sp == species)
+
+
+def positions(ds: xr.Dataset, unwrap: bool = True) -> xr.DataArray:
+    """Positions (..., time, particle, spatial); unwrapped across periodic boundaries if asked."""
+    x = ds["position"].astype(np.float64)
+    if unwrap and "image" in ds:
+        x = x + ds["image"].fillna(0) * box_length(ds)
+    return x
+
+
+def lag_coord(time: xr.DataArray, name: str = "lag") -> xr.DataArray:
+    """Lag k * dt, k = 0..T-1, for a uniformly sampled time index (checked)."""
+    t = np.asarray(time.values, dtype=np.float64)
+    T = t.size
+    if T > 1:
+        dt = (t[-1] - t[0]) / (T - 1)
+        steps = np.diff(t)
+        if not np.allclose(steps, dt, rtol=1e-6, atol=0.0):
+            raise ValueError("time is not uniformly sampled; lag averages need a regular grid")
+        lag = np.arange(T) * dt
+    else:
+        lag = np.zeros(T)
+    return xr.DataArray(lag, dims=name, attrs={"units": "time", "long_name": "lag time"})
+
+
+def frame_dt(time: xr.DataArray) -> float:
+    t = np.asarray(time.values, dtype=np.float64)
+    return float((t[-1] - t[0]) / (t.size - 1)) if t.size > 1 else float("nan")
+
+
+def drop_dim_coords(da: xr.DataArray, dim: str) -> xr.DataArray:
+    return da.drop_vars([c for c in da.coords if dim in da[c].dims])
+
+
+def blocked(da: xr.DataArray, dim: str, n_blocks: int | None = None, core: tuple[str, ...] = ()) -> xr.DataArray:
+    """Split ``dim`` into (``block``, ``member``); member = core dim of the kernels.
+
+    Block size: ceil(P / n_blocks) if given, else the dask chunk size along ``dim`` (one block
+    per chunk), else P (one block). ``core`` dims are brought into single chunks.
+    """
+    P = da.sizes[dim]
+    if n_blocks:
+        bs = max(1, math.ceil(P / int(n_blocks)))
+    elif is_dask(da):
+        bs = int(da.variable.chunks[da.get_axis_num(dim)][0])
+    else:
+        bs = P
+    bs = max(1, min(bs, P))
+    da = drop_dim_coords(da, dim)
+    if is_dask(da):
+        want = {d: -1 for d in core}
+        want[dim] = bs
+        da = da.chunk(want)  # a no-op when the chunks already match
+    nb = math.ceil(P / bs)
+    if nb * bs != P:
+        da = da.pad({dim: (0, nb * bs - P)}, constant_values=np.nan)
+        if is_dask(da):
+            da = da.chunk({dim: bs})
+    return da.coarsen({dim: bs}).construct({dim: ("block", "member")})

@@ -1,0 +1,64 @@
+"""Total angular momentum about the centre of mass and its jumps at box crossings (paper sec. II.A).
+
+    L_z(t) = sum_k m_k ((x_k - x_cm) v_ky - (y_k - y_cm) v_kx)
+
+with the *wrapped* positions (inside the box), as in the paper: when a particle crosses a
+periodic boundary its position jumps by -delta_image * L, so L_z jumps although no force acts
+(the paper's Delta L_z = -2 l_z for a crossing at the box centre's frame). Between frames t-1
+and t the wrap-induced jump is computed exactly from the ``image`` changes (velocities and total
+momentum P taken at frame t):
+
+    jump(t) = sum_k m_k (s_k x v_k)_z - (S x P)_z / M,   s_k = -(image_k(t) - image_k(t-1)) L,
+    S = sum_k m_k s_k,
+
+so for free flight (constant velocities) L_z(t) - L_z(t-1) = jump(t) to round-off.
+
+Shapes: ``position``, ``velocity``, ``image`` (..., time, particle, spatial), ``mass``
+(..., particle) -> Dataset ``L_z`` (..., time); ``jump`` and ``crossings`` (number of particles
+whose image changed) (..., time) when ``image`` is present (first frame: 0). Lazy xarray ops.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+
+from granxr.analyses import _common as C
+
+__all__ = ["angular_momentum"]
+
+
+def _cross(a: xr.DataArray, b: xr.DataArray) -> xr.DataArray:
+    return (a.sel(spatial="x", drop=True) * b.sel(spatial="y", drop=True)
+            - a.sel(spatial="y", drop=True) * b.sel(spatial="x", drop=True))
+
+
+def angular_momentum(ds: xr.Dataset, species: str | None = None) -> xr.Dataset:
+    """Total L_z(t) about the centre of mass (wrapped positions) and per-frame crossing jumps."""
+    sel = C.select_species(ds, species)
+    r = sel["position"].astype(np.float64)
+    v = sel["velocity"].astype(np.float64)
+    valid = r.notnull().all("spatial") & v.notnull().all("spatial")
+    m = sel["mass"].astype(np.float64).where(valid, 0.0)
+    M = m.sum("particle")
+    r0, v0 = r.fillna(0.0), v.fillna(0.0)
+    rc = (m * r0).sum("particle") / M
+    lz = (m * _cross((r0 - rc).where(valid, 0.0), v0)).sum("particle")
+    out = xr.Dataset(attrs=dict(ds.attrs))
+    out["L_z"] = C.label(lz, ds, "mass*length^2/time", "total angular momentum L_z about the centre of mass")
+    if "image" in sel:
+        img = sel["image"].astype(np.float64).fillna(0.0)
+        dimg = img.diff("time", label="upper")
+        s = -dimg * C.box_length(sel)
+        mt = m.isel(time=slice(1, None))
+        vt = v0.isel(time=slice(1, None))
+        P = (mt * vt).sum("particle")
+        S = (mt * s).sum("particle")
+        jump = (mt * _cross(s, vt)).sum("particle") - _cross(S, P) / M.isel(time=slice(1, None))
+        crossings = (dimg != 0).any("spatial").sum("particle")
+        zero = xr.zeros_like(lz.isel(time=slice(0, 1)))
+        out["jump"] = C.label(xr.concat([zero, jump], "time"), ds, "mass*length^2/time",
+                              "L_z jump from boundary crossings since the previous frame")
+        out["crossings"] = C.label(xr.concat([zero.astype(np.int64), crossings], "time"), ds, "1",
+                                   "particles crossing a boundary since the previous frame")
+    return out

@@ -1,0 +1,203 @@
+"""Diffusion coefficient, mean square velocity and the Langevin description (paper sec. III).
+
+* :func:`diffusion` -- D from the least-squares line MSD(t) ~ 4 D t + c (paper eq. D) over a
+  window [t_min, t_max]; standard error from ``n_blocks`` blocks of particles / trajectories:
+  D_err = std_b(D_b) / sqrt(n_b). Default window (chosen per curve from the data, returned as
+  the variables ``t_min``/``t_max``): t_min = end of the ballistic regime (local log-log slope of
+  the MSD below 1.2), t_max = 1/4 of the longest lag (stationary) or the smallest exit time
+  (escape), and for reflecting walls also before the MSD reaches 5 % of its plateau (L - 2R)^2/3.
+* :func:`v2` -- v^2(t) = <|v|^2> over particles (species selectable) or escape trajectories.
+* :func:`langevin_v2` -- eq. lang4: v^2(t) = v2_inf + (v2_0 - v2_inf) exp(-2 gamma t).
+* :func:`langevin_msd` -- eq. lang5:
+  <|r(t)-r(0)|^2> = (v0^2 - q/gamma)(1 - e^{-gamma t})^2/gamma^2 + 2 q t/gamma^2
+                    - 2 q (1 - e^{-gamma t})/gamma^3,  q = gamma v2_inf;  D = v2_inf / (2 gamma).
+* :func:`langevin_fit` -- gamma, v2_0, v2_inf (and standard errors from the covariance of
+  ``scipy.optimize.curve_fit``) of eq. lang4 fitted to v^2(t), mapped over leading dims.
+
+Shapes: MSD (..., lag) -> Dataset of (...) scalars; v^2 (..., time) -> Dataset of (...) scalars.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+
+from granxr.analyses import _common as C
+from granxr.analyses._kernels import fit_window, linfit_window
+
+__all__ = ["diffusion", "v2", "langevin_v2", "langevin_msd", "langevin_fit"]
+
+
+def _saturation(ds: xr.Dataset, species: str | None):
+    """(L - 2R)^2 / 3 for reflecting runs, inf for periodic ones (DataArray or float)."""
+    if C.protocol(ds) == "escape" or "radius" not in ds:
+        return np.inf
+    L = C.box_length(ds)
+    R = C.select_species(ds, species)["radius"].mean("particle")
+    sat = (L - 2.0 * R) ** 2 / 3.0
+    b = C.boundary_of(ds)
+    if isinstance(b, str):
+        return sat if b == "reflecting" else np.inf
+    return sat.where(b == "reflecting", np.inf)
+
+
+def diffusion(ds: xr.Dataset, t_min: float | None = None, t_max: float | None = None,
+              species: str | None = None, n_blocks: int = 8, all_data: bool = False,
+              saturation_fraction: float = 0.05) -> xr.Dataset:
+    """D from MSD ~ 4 D t + c on [t_min, t_max]; Dataset D, D_err, intercept, t_min, t_max.
+
+    ``saturation_fraction``: for reflecting walls the default window ends where the MSD reaches
+    this fraction of the plateau (L - 2R)^2/3; confinement already lowers the fitted D by ~10 %
+    at 0.05 (scale-free for a walk in a box), which is why the paper uses the escape protocol.
+    """
+    from granxr.analyses.msd import escape_displacement2, msd_sums
+
+    escape = C.protocol(ds) == "escape"
+    if escape:
+        d2 = escape_displacement2(ds, all_data=all_data)
+        db = C.blocked(d2, "trajectory", n_blocks)
+        s = db.sum("member", skipna=True)
+        n = db.notnull().sum("member")
+        frac = 1.0
+    else:
+        s, n = msd_sums(ds, species, n_blocks=n_blocks)
+        frac = 0.25
+    total = s.sum("block") / n.sum("block").where(lambda x: x > 0)
+    blocks = s / n.where(n > 0)
+    lag = total["lag"]
+    sat = _saturation(ds, species)
+    tmin_in = np.nan if t_min is None else float(t_min)
+    tmax_in = np.nan if t_max is None else float(t_max)
+    win = xr.apply_ufunc(
+        fit_window, total, lag, sat,
+        input_core_dims=[["lag"], ["lag"], []], output_core_dims=[["bound"]],
+        kwargs={"tmin": tmin_in, "tmax": tmax_in, "frac_max": frac, "sat_frac": saturation_fraction},
+        dask="parallelized", output_dtypes=[np.float64],
+        dask_gufunc_kwargs={"output_sizes": {"bound": 2}},
+    )
+    lo, hi = win.isel(bound=0), win.isel(bound=1)
+
+    def fit(y):
+        return xr.apply_ufunc(
+            linfit_window, y, lag, lo, hi,
+            input_core_dims=[["lag"], ["lag"], [], []], output_core_dims=[["coef"]],
+            dask="parallelized", output_dtypes=[np.float64],
+            dask_gufunc_kwargs={"output_sizes": {"coef": 2}},
+        )
+
+    ft, fb = fit(total), fit(blocks)
+    D = ft.isel(coef=0, drop=True) / 4.0
+    Db = fb.isel(coef=0, drop=True) / 4.0
+    nb = Db.notnull().sum("block")
+    err = Db.std("block", ddof=1, skipna=True) / np.sqrt(nb.where(nb > 1))
+    rule = ("MSD ~ 4 D t + c on [t_min, t_max]; default t_min: local log-log slope < 1.2; "
+            f"default t_max: {frac:g} x longest lag" + ("" if escape else
+            f", reflecting: before MSD reaches {saturation_fraction:g} x (L-2R)^2/3"))
+    out = xr.Dataset(attrs=dict(ds.attrs))
+    out["D"] = C.label(D, ds, "length^2/time", "diffusion coefficient D", window_rule=rule)
+    out["D_err"] = C.label(err, ds, "length^2/time", f"standard error of D ({n_blocks} blocks)")
+    out["intercept"] = C.label(ft.isel(coef=1, drop=True), ds, "length^2", "fit intercept c")
+    out["t_min"] = C.label(lo.drop_vars("bound", errors="ignore"), ds, "time", "fit window start")
+    out["t_max"] = C.label(hi.drop_vars("bound", errors="ignore"), ds, "time", "fit window end")
+    out.attrs["window_rule"] = rule
+    return out
+
+
+def v2(ds: xr.Dataset, species: str | None = None, all_data: bool = False) -> xr.DataArray:
+    """Mean square velocity v^2(t) = <|v|^2> over particles or trajectories, dims (..., time)."""
+    if C.protocol(ds) == "escape":
+        v = ds["tracer_velocity"].astype(np.float64)
+        s = (v ** 2).sum("spatial", skipna=False)
+        if not all_data and "exit_time" in ds:
+            s = s.where(~(ds["time"] >= ds["exit_time"].min("trajectory", skipna=True)))
+        out = s.mean("trajectory", skipna=True)
+    else:
+        v = C.select_species(ds, species)["velocity"].astype(np.float64)
+        out = (v ** 2).sum("spatial", skipna=False).mean("particle", skipna=True)
+    return C.label(out, ds, "length^2/time^2", "mean square velocity v^2", name="v2",
+                   species=species if species is not None else "all")
+
+
+def langevin_v2(t, gamma, v2_0, v2_inf):
+    """Eq. lang4: v^2(t) = v2_inf + (v2_0 - v2_inf) exp(-2 gamma t) (numpy or xarray inputs)."""
+    return v2_inf + (v2_0 - v2_inf) * np.exp(-2.0 * gamma * t)
+
+
+def langevin_msd(t, gamma, v2_0, q=None, v2_inf=None):
+    """Eq. lang5, MSD of a Langevin particle with initial <v^2> = v2_0 and noise strength q
+    (or v2_inf = q / gamma). Long times: 4 D t with D = v2_inf / (2 gamma); short: v2_0 t^2."""
+    if q is None:
+        if v2_inf is None:
+            raise ValueError("give q or v2_inf")
+        q = gamma * v2_inf
+    e = 1.0 - np.exp(-gamma * t)
+    return (v2_0 - q / gamma) * e ** 2 / gamma ** 2 + 2.0 * q * t / gamma ** 2 - 2.0 * q * e / gamma ** 3
+
+
+def _lang_jac(t, g, a, b):
+    """Analytic Jacobian of eq. lang4 (exact, so the fit converges to round-off)."""
+    e = np.exp(-2.0 * g * t)
+    return np.stack([-2.0 * t * (a - b) * e, e, 1.0 - e], axis=-1)
+
+
+def _lang_fit_1d(y, t, t_min, t_max):
+    from scipy.optimize import curve_fit
+
+    out = np.full(6, np.nan)
+    ok = np.isfinite(y) & (t >= t_min) & (t <= t_max)
+    if ok.sum() < 4:
+        return out
+    tt, yy = t[ok], y[ok]
+    tt0 = tt - tt[0]
+    v0 = yy[0]
+    vinf = np.mean(yy[-max(1, yy.size // 5):])
+    half = 0.5 * (v0 + vinf)
+    cross = np.flatnonzero((yy - half) * np.sign(v0 - vinf) <= 0)
+    t_half = tt0[cross[0]] if cross.size and tt0[cross[0]] > 0 else 0.1 * tt0[-1]
+    g0 = np.log(2.0) / (2.0 * t_half)
+    try:
+        p, cov = curve_fit(lambda t, g, a, b: langevin_v2(t, g, a, b), tt, yy, p0=(g0, v0, vinf),
+                           jac=_lang_jac, maxfev=20000, ftol=1e-15, xtol=1e-15, gtol=1e-15)
+    except (RuntimeError, ValueError):
+        return out
+    out[:3] = p
+    out[3:] = np.sqrt(np.abs(np.diag(cov)))
+    return out
+
+
+def _lang_fit(y, t, t_min, t_max):
+    y = np.asarray(y, dtype=np.float64)
+    flat = y.reshape(-1, y.shape[-1])
+    res = np.stack([_lang_fit_1d(r, np.asarray(t, dtype=np.float64), t_min, t_max) for r in flat])
+    return res.reshape(y.shape[:-1] + (6,))
+
+
+def langevin_fit(v2: xr.DataArray, t_min: float | None = None, t_max: float | None = None,
+                 dim: str | None = None) -> xr.Dataset:
+    """Fit eq. lang4 to v^2(t) -> Dataset gamma, v2_0, v2_inf (+ ``*_err``), D = v2_inf/(2 gamma).
+
+    ``dim``: the time dimension (default ``time``, or ``lag``); other dims are mapped over.
+    """
+    dim = dim or ("time" if "time" in v2.dims else "lag")
+    if C.is_dask(v2):
+        v2 = v2.chunk({dim: -1})
+    lo = -np.inf if t_min is None else float(t_min)
+    hi = np.inf if t_max is None else float(t_max)
+    res = xr.apply_ufunc(
+        _lang_fit, v2, v2[dim], input_core_dims=[[dim], [dim]], output_core_dims=[["param"]],
+        kwargs={"t_min": lo, "t_max": hi}, dask="parallelized", output_dtypes=[np.float64],
+        dask_gufunc_kwargs={"output_sizes": {"param": 6}},
+    )
+    base = {k: v for k, v in v2.attrs.items() if k not in ("units", "long_name")}
+    names = [("gamma", "1/time", "Langevin friction gamma"),
+             ("v2_0", "length^2/time^2", "v^2(0)"),
+             ("v2_inf", "length^2/time^2", "v^2(infinity)")]
+    out = xr.Dataset(attrs=base)
+    for i, (nm, u, ln) in enumerate(names):
+        val = res.isel(param=i, drop=True)
+        err = res.isel(param=i + 3, drop=True)
+        out[nm] = C.label(val, None, u, ln, **base)
+        out[nm + "_err"] = C.label(err, None, u, "standard error of " + ln, **base)
+    out["D"] = C.label(out["v2_inf"] / (2.0 * out["gamma"]), None, "length^2/time",
+                       "Langevin D = v2_inf / (2 gamma)", **base)
+    return out

@@ -1,0 +1,109 @@
+"""Mean square displacement (paper eq. D and sec. II.B) on granxr trajectory datasets.
+
+Stationary protocol (time-origin average, FFT, O(P T log T))::
+
+    MSD(k dt) = sum_p sum_t w_pt w_p,t+k |r_p(t+k) - r_p(t)|^2 / sum_p sum_t w_pt w_p,t+k
+
+with r unwrapped across periodic boundaries (``position + image * L``), w = 1 on valid frames
+(NaN frames / NaN-padded particles get w = 0), see :mod:`granxr.analyses._kernels` for the
+masked-correlation formulation. Without missing data this is the particle average of the usual
+per-particle MSD (tidynamics ``msd``, freud ``MSD(mode="window")``).
+
+Escape protocol (tracers released at the centre at t = 0, NaN after the exit)::
+
+    MSD(t) = < |r(t) - r(0)|^2 >_trajectories,   t < min_j t_w,j  (default, paper sec. II.B)
+
+or, with ``all_data=True``, averaged over the trajectories still inside at t.
+
+Shapes: ``position`` (..., time, particle, spatial) -> (..., lag); ``per_particle=True`` keeps
+(..., particle, lag); escape ``tracer_position`` (..., trajectory, time, spatial) -> (..., lag).
+The lag coordinate is in time units. Leading (sweep) dims are kept; dask-backed inputs give a
+dask-backed result (time is brought into one chunk, particles stay split, one partial sum per
+particle chunk, combined by ``sum`` over blocks).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+
+from granxr.analyses import _common as C
+from granxr.analyses._kernels import msd_parts, msd_parts_pp
+
+__all__ = ["msd", "msd_sums", "escape_displacement2"]
+
+
+def msd_sums(ds: xr.Dataset, species: str | None = None, n_blocks: int | None = None):
+    """Per-block partial sums (num, den), dims (..., block, lag), of the stationary MSD."""
+    ds = C.select_species(ds, species)
+    x = C.positions(ds)
+    T = x.sizes["time"]
+    xb = C.blocked(x, "particle", n_blocks, core=("time", "spatial"))
+    num, den = xr.apply_ufunc(
+        msd_parts, xb,
+        input_core_dims=[["member", "time", "spatial"]],
+        output_core_dims=[["lag"], ["lag"]],
+        dask="parallelized",
+        output_dtypes=[np.float64, np.float64],
+        dask_gufunc_kwargs={"output_sizes": {"lag": T}},
+    )
+    lag = C.lag_coord(ds["time"])
+    return num.assign_coords(lag=lag), den.assign_coords(lag=lag)
+
+
+def escape_displacement2(ds: xr.Dataset, all_data: bool = False) -> xr.DataArray:
+    """|r(t) - r(0)|^2 per trajectory, dims (..., trajectory, lag); NaN from the first exit on
+    (default) or only where the trajectory itself has no data (``all_data=True``)."""
+    r = ds["tracer_position"].astype(np.float64)
+    d2 = ((r - r.isel(time=0)) ** 2).sum("spatial", skipna=False)
+    if not all_data and "exit_time" in ds:
+        tw = ds["exit_time"].min("trajectory", skipna=True)
+        d2 = d2.where(~(ds["time"] >= tw))
+    lag = C.lag_coord(ds["time"])
+    return d2.rename(time="lag").assign_coords(lag=lag)
+
+
+def msd(ds: xr.Dataset, species: str | None = None, per_particle: bool = False,
+        all_data: bool = False) -> xr.DataArray:
+    """Mean square displacement <|r(t0 + t) - r(t0)|^2> (stationary) or <|r(t) - r(0)|^2> (escape).
+
+    Parameters
+    ----------
+    ds : granxr.trajectory/1 dataset (possibly stacked along sweep dims, possibly dask-backed)
+    species : "s" (tracer) or "b" (bath) to select particles via the ``species`` coordinate
+    per_particle : keep the ``particle`` (``trajectory``) dimension instead of averaging
+    all_data : escape only -- use every non-NaN sample instead of stopping at the smallest exit
+        time (default False, as in the paper)
+
+    Returns
+    -------
+    DataArray (..., lag) float64, units length^2, lag coordinate in time units.
+    """
+    if C.protocol(ds) == "escape":
+        d2 = escape_displacement2(ds, all_data=all_data)
+        out = d2 if per_particle else d2.mean("trajectory", skipna=True)
+        what = "<|r(t) - r(0)|^2> over trajectories"
+        if not all_data:
+            what += ", t < min exit time"
+        return C.label(out, ds, "length^2", "mean square displacement", name="msd", msd_estimator=what)
+    if per_particle:
+        sel = C.select_species(ds, species)
+        x = C.positions(sel)
+        if C.is_dask(x):
+            x = x.chunk({"time": -1, "spatial": -1})
+        num, den = xr.apply_ufunc(
+            msd_parts_pp, x,
+            input_core_dims=[["time", "spatial"]],
+            output_core_dims=[["lag"], ["lag"]],
+            dask="parallelized",
+            output_dtypes=[np.float64, np.float64],
+            dask_gufunc_kwargs={"output_sizes": {"lag": x.sizes["time"]}},
+        )
+        out = (num / den.where(den > 0)).assign_coords(lag=C.lag_coord(sel["time"]))
+        return C.label(out, ds, "length^2", "mean square displacement", name="msd",
+                       msd_estimator="per particle, time-origin average")
+    num, den = msd_sums(ds, species)
+    out = num.sum("block") / den.sum("block").where(lambda d: d > 0)
+    return C.label(out, ds, "length^2", "mean square displacement", name="msd",
+                   msd_estimator="time-origin and particle average (FFT)",
+                   species=species if species is not None else "all")

@@ -1,0 +1,188 @@
+"""Speed, memory and accuracy of ``granxr.analyses.msd`` / ``vacf`` (run: python benchmarks/analyses.py).
+
+Figures printed (``--quick`` shrinks every size by ~5-20x for a smoke run):
+
+1. T = 20 000 frames x N = 1400 particles x 2 (float64, 448 MB) written to a Zarr store with the
+   catalog's chunking (time 8192, particles 128), analysed lazily (dask threads): wall and CPU
+   time, peak traced memory (tracemalloc, separate pass) relative to the input size; the same
+   data loaded in memory through a ``tidynamics.msd`` / ``tidynamics.acf`` per-particle loop
+   (loading not timed for tidynamics); relative error of granxr against tidynamics and against
+   direct O(T) sums at 64 lags for 8 particles.
+2. T = 200 000 x N = 10, in memory: granxr vs tidynamics.
+3. A sweep of 8 runs (stacked along ``box``) on a ``dask.distributed`` LocalCluster of 1 and of
+   2 single-threaded worker processes: wall time and speed-up.
+
+Targets: >= 5x faster than tidynamics, peak memory <= 1.3x the input, <= 1e-10 relative error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import shutil
+import tempfile
+import time
+import tracemalloc
+
+import dask
+import numpy as np
+import xarray as xr
+
+import granxr.analyses as A
+from granxr.analyses import testing
+
+
+def make_run(T, N, seed=0, L=60.0):
+    rng = np.random.default_rng(seed)
+    a = np.exp(-0.05)
+    v = np.empty((T, N, 2))
+    v[0] = rng.normal(size=(N, 2))
+    noise = np.sqrt(1 - a * a)
+    for t in range(1, T):  # OU velocities: decorrelate over ~20 frames like a dense gas
+        v[t] = a * v[t - 1] + noise * rng.normal(size=(N, 2))
+    u = rng.uniform(0, L, (1, N, 2)) + np.cumsum(v, 0) * 0.01
+    image = np.floor(u / L).astype(np.int32)
+    return testing.stationary(u - image * L, v, image=image, dt=0.01, box=L, boundary="periodic",
+                              collisions=np.arange(T) * 7, seed=seed)
+
+
+def timed(f, *args):
+    w0, c0 = time.perf_counter(), time.process_time()
+    out = f(*args)
+    return out, time.perf_counter() - w0, time.process_time() - c0
+
+
+def peak_traced(f):
+    tracemalloc.start()
+    tracemalloc.reset_peak()
+    out = f()
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    return out, peak
+
+
+def tidy_msd(x):
+    import tidynamics
+
+    return np.mean([tidynamics.msd(x[:, p]) for p in range(x.shape[1])], axis=0)
+
+
+def tidy_vacf(v):
+    import tidynamics
+
+    acf = np.mean([tidynamics.acf(v[:, p]) for p in range(v.shape[1])], axis=0)
+    m2 = (v.reshape(-1, 2).mean(0) ** 2).sum()
+    return (acf - m2) / (acf[0] - m2)
+
+
+def direct_msd(x, lags):
+    return np.array([((x[k:] - x[: x.shape[0] - k]) ** 2).sum(-1).mean() if k else 0.0 for k in lags])
+
+
+def rel(a, b):
+    a, b = np.asarray(a), np.asarray(b)
+    scale = np.abs(b)
+    ok = scale > 0
+    return float(np.max(np.abs(a[ok] - b[ok]) / scale[ok]))
+
+
+def section_big(T, N, workdir):
+    print(f"\n== {T} frames x {N} particles x 2 float64 from Zarr ==")
+    ds = make_run(T, N)
+    path = os.path.join(workdir, "big.zarr")
+    enc = {k: {"chunks": tuple(min(s, c) for s, c in zip(ds[k].shape, (8192, 128, 2)))}
+           for k in ("position", "velocity", "image")}
+    ds.to_zarr(path, encoding=enc)
+    nbytes = ds["position"].nbytes
+    print(f"input position array: {nbytes / 2**20:.0f} MiB; store chunks (time 8192, particle 128)")
+    del ds
+    lazy = xr.open_zarr(path)
+    results = {}
+    for name, f in (("msd", A.msd), ("vacf", A.vacf)):
+        with dask.config.set(scheduler="threads"):
+            out, wall, cpu = timed(lambda: f(lazy).compute())
+            _, peak = peak_traced(lambda: f(lazy).compute())
+        results[name] = out.values
+        print(f"granxr {name:5s}: wall {wall:6.2f} s  cpu {cpu:6.2f} s  peak traced {peak / 2**20:6.0f} MiB "
+              f"= {peak / nbytes:.2f} x input")
+    eager = xr.open_zarr(path).load()
+    x = (eager["position"] + eager["image"] * 60.0).values
+    v = eager["velocity"].values
+    del eager
+    for name, f, arr in (("msd", tidy_msd, x), ("vacf", tidy_vacf, v)):
+        ref, wall, cpu = timed(f, arr)
+        g = results[name]
+        print(f"tidynamics {name:5s} loop: wall {wall:6.2f} s  cpu {cpu:6.2f} s   "
+              f"rel. diff granxr vs tidynamics (lags 1..T/2): {rel(g[1:T // 2], ref[1:T // 2]):.2e}")
+    lags = np.unique(np.geomspace(1, T - 1, 64).astype(int))
+    sub = x[:, :8]
+    ref = direct_msd(sub, lags)
+    mine = A.msd(xr.open_zarr(path).isel(particle=slice(0, 8))).values[lags]
+    print(f"rel. error vs direct sums (8 particles, {lags.size} lags up to T-1): {rel(mine, ref):.2e}")
+    return nbytes
+
+
+def section_long(T, N):
+    print(f"\n== {T} frames x {N} particles, in memory ==")
+    ds = make_run(T, N, seed=1)
+    x = (ds["position"] + ds["image"] * 60.0).values
+    for name, f, tf, arr in (("msd", A.msd, tidy_msd, x), ("vacf", A.vacf, tidy_vacf, ds["velocity"].values)):
+        out, wall, cpu = timed(lambda: f(ds).values)
+        ref, twall, tcpu = timed(tf, arr)
+        print(f"{name:5s}: granxr wall {wall:5.2f} s cpu {cpu:5.2f} s | tidynamics wall {twall:5.2f} s "
+              f"cpu {tcpu:5.2f} s | speed-up (cpu) {tcpu / cpu:4.1f}x | rel. diff {rel(out[1:T // 2], ref[1:T // 2]):.1e}")
+
+
+def section_sweep(T, N, workdir):
+    import distributed
+
+    print(f"\n== sweep of 8 runs ({T} x {N}) on dask.distributed ==")
+    paths = []
+    for i in range(8):
+        p = os.path.join(workdir, f"run{i}.zarr")
+        make_run(T, N, seed=10 + i).chunk({"particle": 128}).to_zarr(p)
+        paths.append(p)
+
+    def sweep():
+        runs = [xr.open_zarr(p).drop_vars("species") for p in paths]
+        return xr.concat(runs, "box", coords="minimal", compat="override").assign_coords(box=np.arange(8.0))
+
+    ref = None
+    times = {}
+    for n in (1, 2):
+        with distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                      dashboard_address=None) as cl, distributed.Client(cl):
+            m = A.msd(sweep())
+            m.compute()  # warm-up (imports on workers)
+            _, wall, _ = timed(lambda: A.msd(sweep()).compute())
+            out = A.msd(sweep()).compute().values
+        times[n] = wall
+        ref = out if ref is None else ref
+        print(f"{n} worker(s): msd of the sweep (dims box, lag) in {wall:.2f} s")
+    print(f"speed-up 2 vs 1 worker: {times[1] / times[2]:.2f}x; results equal: "
+          f"{np.allclose(out, ref, rtol=1e-12)}")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="small sizes (smoke run)")
+    ap.add_argument("--no-sweep", action="store_true", help="skip the distributed sweep")
+    args = ap.parse_args(argv)
+    big = (4000, 280) if args.quick else (20_000, 1400)
+    long = (40_000, 10) if args.quick else (200_000, 10)
+    sweep = (2000, 128) if args.quick else (20_000, 256)
+    workdir = tempfile.mkdtemp(prefix="granxr-bench-")
+    try:
+        section_big(*big, workdir)
+        section_long(*long)
+        if not args.no_sweep:
+            section_sweep(*sweep, workdir)
+    finally:
+        shutil.rmtree(workdir, ignore_errors=True)
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"\nmax RSS of the benchmark process (includes the tidynamics copies): {rss:.0f} MiB")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,768 @@
+"""Numba kernels of the event-driven hard-disk engine (private; used by ``engine.py``).
+
+Contract
+--------
+Pure functions on plain NumPy arrays; nothing is compiled at import time (``cache=True``, lazily on
+first call).  All times inside the kernels are *relative* to ``fst[F_BASE]`` (absolute time =
+``fst[F_BASE] + fst[F_TNOW]``); the kernels re-base periodically and at the end of every call so that
+relative times stay small (precision of long runs).
+
+Compile-time specialisation: the first five arguments of :func:`run` (per, inel, rough, tcm, heat)
+are each either ``None`` (effect absent) or ``True``; their *types* (none / boolean) make every effect
+combination a distinct compiled and cached specialisation, and the branches of absent effects are
+pruned at compile time (an elastic smooth periodic run executes no wall, spin, restitution, heating
+or TC code).  Use :func:`effect_args` to turn the bit flags below into these arguments.  Bits:
+
+    PERIODIC = 1   (else reflecting walls at x, y in {0, L})
+    INELASTIC = 2  (normal restitution e_n < 1)
+    ROUGH = 4      (Walton's rule, spin)
+    TC = 8         (TC model: collisions within t_c of a partner's previous collision are elastic)
+    HEATING = 16   (Gaussian velocity kicks every ``interval``)
+
+Arrays (N particles, nc x nc cells, P = power of two >= max(N, 2))
+    ps      (N, 8) float64  per-particle record, one cache line: x, y, vx, vy, tloc, radius, spin, tlast
+                            (position at local clock tloc; tlast = time of previous collision, TC only)
+    mass    (N,) float64, inertia (N,) float64 (ones if not rough)
+    img     (N, 2) int64    periodic image counts (unwrapped = x + img * L)
+    cxy     (N, 2) int64    cell coordinates;  head (nc*nc,) int64, nxt/prv (N,) int64 doubly linked cell lists
+    ev_t    (N + 1,) float64  predicted event time of each particle (ev_t[N] = inf sentinel)
+    ev_code (N,) int64      >= 0: collision partner; -1/-2 cross x+/x-; -3/-4 cross y+/y-;
+                            -5/-6 wall x=L / x=0; -7/-8 wall y=L / y=0
+    ev_cnt  (N,) int64      partner's counter at prediction (invalidation)
+    counter (N,) int64      incremented whenever a particle's velocity changes
+    tree    (2P,) int64     tournament tree of particle indices (tree[1] = earliest)
+    pcoll   (N,) int64      per-particle pair-collision counts
+    fpar    float64 params  see F_* / P_* constants below
+    ipar    int64 params
+    fst     float64 state:  tnow, base, virial, window start (absolute time)
+    ist     int64 state:    collisions, wall collisions, events, next kick index, loop-iterations, window start
+"""
+import math
+
+import numba
+import numpy as np
+from numba import njit
+
+PERIODIC = 1
+INELASTIC = 2
+ROUGH = 4
+TC = 8
+HEATING = 16
+
+# fpar
+P_L = 0
+P_W = 1
+P_EN = 2
+P_BETA = 3
+P_MU = 4
+P_TC = 5
+P_KICK_STD = 6
+P_INTERVAL = 7
+P_COLLAPSE = 8
+P_SIGMA = 9
+NFPAR = 10
+# ipar
+I_N = 0
+I_NC = 1
+I_SEED = 2
+I_P = 3
+I_WINDOW = 4
+I_REBASE = 5
+I_ZEROMOM = 6
+NIPAR = 7
+# fst
+F_TNOW = 0
+F_BASE = 1
+F_VIRIAL = 2
+F_WIN_T0 = 3
+F_EXIT = 4
+NFST = 5
+# ist
+S_COLL = 0
+S_WALL = 1
+S_EVENTS = 2
+S_KICK = 3
+S_ITER = 4
+S_WIN_IT = 5
+NIST = 6
+
+def effect_args(flags):
+    """Bit flags -> the five specialisation arguments of :func:`run`."""
+    return tuple(True if flags & b else None for b in (PERIODIC, INELASTIC, ROUGH, TC, HEATING))
+
+
+_JIT = dict(cache=True, nogil=True, error_model="numpy")
+
+
+@njit(**_JIT)
+def _mix64(z):
+    """splitmix64 finaliser (uint64 -> uint64)."""
+    z = z + np.uint64(0x9E3779B97F4A7C15)
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
+
+
+@njit(**_JIT)
+def gauss_pair(seed, kick, i):
+    """Two independent standard normals, a pure function of (seed, kick index, particle)."""
+    h = _mix64(np.uint64(seed) ^ _mix64(np.uint64(kick) * np.uint64(0x2545F4914F6CDD1D)))
+    h = _mix64(h ^ (np.uint64(i) * np.uint64(0x9E3779B97F4A7C15)))
+    h2 = _mix64(h)
+    u1 = (np.float64(h >> np.uint64(11)) + 1.0) * (1.0 / 9007199254740992.0)
+    u2 = np.float64(h2 >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+    r = math.sqrt(-2.0 * math.log(u1))
+    return r * math.cos(2.0 * math.pi * u2), r * math.sin(2.0 * math.pi * u2)
+
+
+@njit(**_JIT)
+def impulse(nx, ny, gx, gy, meff, mt, en, beta, mu, rough):
+    """Impulse (on particle i) of a collision with unit normal n (from j to i) and contact-point
+    relative velocity g = v_i - v_j (incl. spin terms).  Returns (dpx, dpy, sticking)."""
+    gn = gx * nx + gy * ny
+    jn = -meff * (1.0 + en) * gn
+    dpx = jn * nx
+    dpy = jn * ny
+    stick = True
+    if rough:
+        gtx = gx - gn * nx
+        gty = gy - gn * ny
+        gt = math.sqrt(gtx * gtx + gty * gty)
+        f = mt * (1.0 + beta)
+        if f * gt <= mu * abs(jn):
+            dpx -= f * gtx
+            dpy -= f * gty
+        else:
+            stick = False
+            if gt > 0.0:
+                s = mu * abs(jn) / gt
+                dpx -= s * gtx
+                dpy -= s * gty
+    return dpx, dpy, stick
+
+
+@njit(**_JIT)
+def pair_impulse(dx, dy, vxi, vyi, vxj, vyj, wi, wj, ri, rj, mi, mj, ii_, ij_, en, beta, mu,
+                 rough):
+    """Impulse (dpx, dpy) on i and torque factor (n x dp)_z of a pair collision at contact;
+    (dx, dy) = r_i - r_j (minimum image).  Scalars only (no array reference counting)."""
+    d = math.sqrt(dx * dx + dy * dy)
+    nx = dx / d
+    ny = dy / d
+    gx = vxi - vxj
+    gy = vyi - vyj
+    meff = mi * mj / (mi + mj)
+    mt = 0.0
+    if rough:
+        s = ri * wi + rj * wj
+        gx += s * ny
+        gy -= s * nx
+        mt = 1.0 / (1.0 / mi + 1.0 / mj + ri * ri / ii_ + rj * rj / ij_)
+    dpx, dpy, stick = impulse(nx, ny, gx, gy, meff, mt, en, beta, mu, rough)
+    return dpx, dpy, nx * dpy - ny * dpx
+
+
+@njit(**_JIT)
+def wall_collide(i, code, ps, mass, inertia, fpar, inelastic, rough, tc):
+    """Collision of synchronised particle i with a wall (infinite mass, at rest, no spin).
+    code: -5 wall x=L, -6 wall x=0, -7 wall y=L, -8 wall y=0."""
+    L = fpar[P_L]
+    r = ps[i, 5]
+    nx = 0.0
+    ny = 0.0
+    if code == -5:
+        nx = -1.0
+        ps[i, 0] = L - r
+    elif code == -6:
+        nx = 1.0
+        ps[i, 0] = r
+    elif code == -7:
+        ny = -1.0
+        ps[i, 1] = L - r
+    else:
+        ny = 1.0
+        ps[i, 1] = r
+    gx = ps[i, 2]
+    gy = ps[i, 3]
+    mi = mass[i]
+    en = 1.0
+    beta = -1.0
+    mu = 0.0
+    mt = 0.0
+    if inelastic:
+        en = fpar[P_EN]
+    if rough:
+        beta = fpar[P_BETA]
+        mu = fpar[P_MU]
+        s = r * ps[i, 6]
+        gx += s * ny
+        gy -= s * nx
+        mt = 1.0 / (1.0 / mi + r * r / inertia[i])
+    if tc:
+        t = ps[i, 4]
+        if t - ps[i, 7] < fpar[P_TC]:
+            en = 1.0
+            mu = 0.0
+        ps[i, 7] = t
+    dpx, dpy, stick = impulse(nx, ny, gx, gy, mi, mt, en, beta, mu, rough)
+    ps[i, 2] += dpx / mi
+    ps[i, 3] += dpy / mi
+    if rough:
+        ps[i, 6] -= r / inertia[i] * (nx * dpy - ny * dpx)
+
+
+@njit(**_JIT)
+def build_cells(ps, cxy, head, nxt, prv, L, w, nc, periodic):
+    """Assign cells from positions (wrapping periodic positions into [0, L) is the caller's job)."""
+    n = ps.shape[0]
+    head[:] = -1
+    for i in range(n):
+        cx = int(math.floor(ps[i, 0] / w))
+        cy = int(math.floor(ps[i, 1] / w))
+        cx = min(max(cx, 0), nc - 1)
+        cy = min(max(cy, 0), nc - 1)
+        cxy[i, 0] = cx
+        cxy[i, 1] = cy
+        c = cy * nc + cx
+        h = head[c]
+        nxt[i] = h
+        prv[i] = -1
+        if h >= 0:
+            prv[h] = i
+        head[c] = i
+
+
+@njit(**_JIT)
+def find_overlap(ps, cxy, head, nxt, L, nc, periodic, tol):
+    """First pair (i, j, overlap) with sigma - distance > tol * sigma, or (-1, -1, 0)."""
+    n = ps.shape[0]
+    for i in range(n):
+        cx = cxy[i, 0]
+        cy = cxy[i, 1]
+        for ddy in range(-1, 2):
+            ny_ = cy + ddy
+            if ny_ < 0 or ny_ >= nc:
+                if not periodic:
+                    continue
+                ny_ = (ny_ + nc) % nc
+            for ddx in range(-1, 2):
+                nx_ = cx + ddx
+                if nx_ < 0 or nx_ >= nc:
+                    if not periodic:
+                        continue
+                    nx_ = (nx_ + nc) % nc
+                j = head[ny_ * nc + nx_]
+                while j >= 0:
+                    if j > i:
+                        dx = ps[i, 0] - ps[j, 0]
+                        dy = ps[i, 1] - ps[j, 1]
+                        if periodic:
+                            dx -= L * round(dx / L)
+                            dy -= L * round(dy / L)
+                        sig = ps[i, 5] + ps[j, 5]
+                        d = math.sqrt(dx * dx + dy * dy)
+                        if sig - d > tol * sig:
+                            return i, j, sig - d
+                    j = nxt[j]
+    return -1, -1, 0.0
+
+
+@njit(**_JIT)
+def min_gap(ps, cxy, head, nxt, L, nc, periodic):
+    """Smallest (distance / sigma - 1) over neighbouring pairs (negative = overlap)."""
+    n = ps.shape[0]
+    best = np.inf
+    for i in range(n):
+        cx = cxy[i, 0]
+        cy = cxy[i, 1]
+        for ddy in range(-1, 2):
+            ny_ = cy + ddy
+            if ny_ < 0 or ny_ >= nc:
+                if not periodic:
+                    continue
+                ny_ = (ny_ + nc) % nc
+            for ddx in range(-1, 2):
+                nx_ = cx + ddx
+                if nx_ < 0 or nx_ >= nc:
+                    if not periodic:
+                        continue
+                    nx_ = (nx_ + nc) % nc
+                j = head[ny_ * nc + nx_]
+                while j >= 0:
+                    if j > i:
+                        dx = ps[i, 0] - ps[j, 0]
+                        dy = ps[i, 1] - ps[j, 1]
+                        if periodic:
+                            dx -= L * round(dx / L)
+                            dy -= L * round(dy / L)
+                        sig = ps[i, 5] + ps[j, 5]
+                        g = math.sqrt(dx * dx + dy * dy) / sig - 1.0
+                        if g < best:
+                            best = g
+                    j = nxt[j]
+    return best
+
+
+@njit(**_JIT)
+def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, cxy, head, nxt, prv, ev_t, ev_code, ev_cnt, counter, tree,
+        pcoll, fpar, ipar, fst, ist, times, sel, o_pos, o_vel, o_img, o_spin, o_coll, o_pcoll,
+        stop_i, rebuild):
+    """Advance the system through ``times`` (absolute, increasing), recording frames of particles
+    ``sel`` into the o_* arrays (shapes (k, n, 2), (k, n, 2), (k, n, 2), (k, n), (k,), (k, n); pass
+    empty ``sel`` for no recording).  ``stop_i >= 0`` (reflecting only): stop at the first wall
+    event of particle stop_i (not performed); later rows are NaN / -1 and fst[F_EXIT] is set.
+    ``rebuild``: predict every particle and rebuild the tree first (after init/set_state).
+    On return all particles are synchronised at the last time and the clock is re-based.
+    Returns 0 (ok) or 1 (inelastic collapse detected; state then is not resumable)."""
+    is_per = per is not None
+    is_inel = inel is not None
+    is_rough = rough is not None
+    is_tc = tcm is not None
+    is_heat = heat is not None
+
+    n = ipar[I_N]
+    nc = ipar[I_NC]
+    P = ipar[I_P]
+    L = fpar[P_L]
+    w = fpar[P_W]
+    inf = np.inf
+    nframes = times.shape[0]
+    nsel = sel.shape[0]
+    window = ipar[I_WINDOW]
+    rebase_every = ipar[I_REBASE]
+
+    pending = np.empty(n + 2, np.int64)
+    npend = 0
+    if rebuild:
+        for q in range(n):
+            pending[q] = q
+        npend = n
+    tnow = fst[F_TNOW]
+    base = fst[F_BASE]
+    status = 0
+    frame = 0
+    fst[F_EXIT] = np.nan
+    next_rebase = ist[S_ITER] + rebase_every
+
+    while True:
+        # ---------------- (re)predict pending particles ----------------
+        for q in range(npend):
+            ii = pending[np.uintp(q)]
+            i = np.uintp(ii)
+            dt0 = tnow - ps[i, 4]
+            xi = ps[i, 0] + ps[i, 2] * dt0
+            yi = ps[i, 1] + ps[i, 3] * dt0
+            ps[i, 0] = xi
+            ps[i, 1] = yi
+            ps[i, 4] = tnow
+            vxi = ps[i, 2]
+            vyi = ps[i, 3]
+            ri = ps[i, 5]
+            cx = cxy[i, 0]
+            cy = cxy[i, 1]
+            # cell crossing
+            best = inf
+            code = -1
+            if vxi > 0.0:
+                if is_per or cx < nc - 1:
+                    best = ((cx + 1) * w - xi) / vxi
+                    code = -1
+            elif vxi < 0.0:
+                if is_per or cx > 0:
+                    best = (cx * w - xi) / vxi
+                    code = -2
+            if vyi > 0.0:
+                if is_per or cy < nc - 1:
+                    t = ((cy + 1) * w - yi) / vyi
+                    if t < best:
+                        best = t
+                        code = -3
+            elif vyi < 0.0:
+                if is_per or cy > 0:
+                    t = (cy * w - yi) / vyi
+                    if t < best:
+                        best = t
+                        code = -4
+            if not is_per:
+                if vxi > 0.0:
+                    t = (L - ri - xi) / vxi
+                    if t < best:
+                        best = t
+                        code = -5
+                elif vxi < 0.0:
+                    t = (ri - xi) / vxi
+                    if t < best:
+                        best = t
+                        code = -6
+                if vyi > 0.0:
+                    t = (L - ri - yi) / vyi
+                    if t < best:
+                        best = t
+                        code = -7
+                elif vyi < 0.0:
+                    t = (ri - yi) / vyi
+                    if t < best:
+                        best = t
+                        code = -8
+            if best < 0.0:
+                best = 0.0
+            cnt = 0
+            # pair collisions with the 3x3 neighbourhood
+            for ddy in range(-1, 2):
+                ny_ = cy + ddy
+                shy = 0.0
+                if is_per:
+                    if ny_ < 0:
+                        ny_ += nc
+                        shy = -L
+                    elif ny_ >= nc:
+                        ny_ -= nc
+                        shy = L
+                else:
+                    if ny_ < 0 or ny_ >= nc:
+                        continue
+                for ddx in range(-1, 2):
+                    nx_ = cx + ddx
+                    shx = 0.0
+                    if is_per:
+                        if nx_ < 0:
+                            nx_ += nc
+                            shx = -L
+                        elif nx_ >= nc:
+                            nx_ -= nc
+                            shx = L
+                    else:
+                        if nx_ < 0 or nx_ >= nc:
+                            continue
+                    j = head[np.uintp(ny_ * nc + nx_)]
+                    while j >= 0:
+                        uj = np.uintp(j)
+                        if uj != i:
+                            dtj = tnow - ps[uj, 4]
+                            vx = vxi - ps[uj, 2]
+                            vy = vyi - ps[uj, 3]
+                            rx = xi - (ps[uj, 0] + ps[uj, 2] * dtj + shx)
+                            ry = yi - (ps[uj, 1] + ps[uj, 3] * dtj + shy)
+                            b = rx * vx + ry * vy
+                            if b < 0.0:
+                                sig = ri + ps[uj, 5]
+                                c = rx * rx + ry * ry - sig * sig
+                                a = vx * vx + vy * vy
+                                disc = b * b - a * c
+                                if disc >= 0.0:
+                                    t = c / (math.sqrt(disc) - b)
+                                    if t < best:
+                                        best = t
+                                        code = j
+                        j = nxt[uj]
+            if best < 0.0:
+                best = 0.0
+            ev_t[i] = tnow + best
+            ev_code[i] = code
+            if code >= 0:
+                cnt = counter[np.uintp(code)]
+            ev_cnt[i] = cnt
+            if not rebuild:
+                k = (P + ii) >> 1
+                while k >= 1:
+                    a_ = tree[np.uintp(2 * k)]
+                    b_ = tree[np.uintp(2 * k + 1)]
+                    m_ = -np.int64(ev_t[np.uintp(b_)] < ev_t[np.uintp(a_)])
+                    tree[np.uintp(k)] = a_ ^ ((a_ ^ b_) & m_)
+                    k >>= 1
+        if rebuild:
+            for q in range(P):
+                tree[np.uintp(P + q)] = q if q < n else n
+            for k in range(P - 1, 0, -1):
+                a_ = tree[np.uintp(2 * k)]
+                b_ = tree[np.uintp(2 * k + 1)]
+                tree[np.uintp(k)] = a_ if ev_t[np.uintp(a_)] <= ev_t[np.uintp(b_)] else b_
+            rebuild = False
+        npend = 0
+
+        # ---------------- collapse guard & re-basing ----------------
+        if ist[S_ITER] - ist[S_WIN_IT] >= window:
+            el = (base + tnow) - fst[F_WIN_T0]
+            v2 = 0.0
+            for q in range(n):
+                v2 += ps[q, 2] * ps[q, 2] + ps[q, 3] * ps[q, 3]
+            vr = math.sqrt(v2 / n)
+            rate = (ist[S_ITER] - ist[S_WIN_IT]) / (n * el)
+            if not (rate <= fpar[P_COLLAPSE] * vr / fpar[P_SIGMA]):
+                status = 1
+                break
+            ist[S_WIN_IT] = ist[S_ITER]
+            fst[F_WIN_T0] = base + tnow
+        if ist[S_ITER] >= next_rebase:
+            next_rebase = ist[S_ITER] + rebase_every
+            for q in range(n):
+                ps[q, 4] -= tnow
+                ev_t[q] -= tnow
+                if is_tc:
+                    ps[q, 7] -= tnow
+            base += tnow
+            tnow = 0.0
+
+        # ---------------- next thing to do ----------------
+        i = np.uintp(tree[1])
+        tev = ev_t[i]
+        ttar = times[frame] - base
+        tkick = inf
+        if is_heat:
+            tkick = ist[S_KICK] * fpar[P_INTERVAL] - base
+        if ttar <= tev and ttar <= tkick:
+            # record frame
+            if ttar > tnow:
+                tnow = ttar
+            for q in range(nsel):
+                p = np.uintp(sel[q])
+                dtp = tnow - ps[p, 4]
+                x = ps[p, 0] + ps[p, 2] * dtp
+                y = ps[p, 1] + ps[p, 3] * dtp
+                if is_per:
+                    ix = img[p, 0]
+                    iy = img[p, 1]
+                    if x >= L:
+                        x -= L
+                        ix += 1
+                    elif x < 0.0:
+                        x += L
+                        ix -= 1
+                        if x >= L:
+                            x = 0.0
+                            ix += 1
+                    if y >= L:
+                        y -= L
+                        iy += 1
+                    elif y < 0.0:
+                        y += L
+                        iy -= 1
+                        if y >= L:
+                            y = 0.0
+                            iy += 1
+                    o_img[frame, q, 0] = ix
+                    o_img[frame, q, 1] = iy
+                o_pos[frame, q, 0] = x
+                o_pos[frame, q, 1] = y
+                o_vel[frame, q, 0] = ps[p, 2]
+                o_vel[frame, q, 1] = ps[p, 3]
+                if is_rough:
+                    o_spin[frame, q] = ps[p, 6]
+                o_pcoll[frame, q] = pcoll[p]
+            if nsel > 0 or o_coll.shape[0] == nframes:
+                o_coll[frame] = ist[S_COLL]
+            frame += 1
+            if frame == nframes:
+                break
+            continue
+        if is_heat:
+            if tkick < tev:
+                # heating kick: synchronise everybody, kick, re-predict all
+                if tkick > tnow:
+                    tnow = tkick
+                std = fpar[P_KICK_STD]
+                kk = ist[S_KICK]
+                seed = ipar[I_SEED]
+                mx = 0.0
+                my = 0.0
+                mt_ = 0.0
+                for q in range(n):
+                    uq = np.uintp(q)
+                    dtq = tnow - ps[uq, 4]
+                    ps[uq, 0] += ps[uq, 2] * dtq
+                    ps[uq, 1] += ps[uq, 3] * dtq
+                    ps[uq, 4] = tnow
+                    gx_, gy_ = gauss_pair(seed, kk, q)
+                    ps[uq, 2] += std * gx_
+                    ps[uq, 3] += std * gy_
+                    mx += mass[uq] * gx_
+                    my += mass[uq] * gy_
+                    mt_ += mass[uq]
+                    counter[uq] += 1
+                    pending[uq] = q
+                # zero momentum: remove the mass-weighted mean kick
+                if ipar[I_ZEROMOM] != 0:
+                    mx = std * mx / mt_
+                    my = std * my / mt_
+                    for q in range(n):
+                        uq = np.uintp(q)
+                        ps[uq, 2] -= mx
+                        ps[uq, 3] -= my
+                npend = n
+                rebuild = True
+                ist[S_KICK] += 1
+                ist[S_EVENTS] += 1
+                continue
+
+        # ---------------- particle event ----------------
+        ist[S_ITER] += 1
+        if tev > tnow:
+            tnow = tev
+        code = ev_code[i]
+        if code >= 0:
+            j = np.uintp(code)
+            if ev_cnt[i] != counter[j]:
+                pending[0] = i
+                npend = 1
+                continue
+            dti = tnow - ps[i, 4]
+            ps[i, 0] += ps[i, 2] * dti
+            ps[i, 1] += ps[i, 3] * dti
+            ps[i, 4] = tnow
+            dtj = tnow - ps[j, 4]
+            ps[j, 0] += ps[j, 2] * dtj
+            ps[j, 1] += ps[j, 3] * dtj
+            ps[j, 4] = tnow
+            dx = ps[i, 0] - ps[j, 0]
+            dy = ps[i, 1] - ps[j, 1]
+            if is_per:
+                if dx > 0.5 * L:
+                    dx -= L
+                elif dx < -0.5 * L:
+                    dx += L
+                if dy > 0.5 * L:
+                    dy -= L
+                elif dy < -0.5 * L:
+                    dy += L
+            en = 1.0
+            beta = -1.0
+            mu = 0.0
+            if is_inel:
+                en = fpar[P_EN]
+            if is_rough:
+                beta = fpar[P_BETA]
+                mu = fpar[P_MU]
+            if is_tc:
+                tcd = fpar[P_TC]
+                if tnow - ps[i, 7] < tcd or tnow - ps[j, 7] < tcd:
+                    en = 1.0
+                    mu = 0.0
+                ps[i, 7] = tnow
+                ps[j, 7] = tnow
+            mi = mass[i]
+            mj = mass[j]
+            if is_rough:
+                dpx, dpy, tq = pair_impulse(dx, dy, ps[i, 2], ps[i, 3], ps[j, 2], ps[j, 3], ps[i, 6],
+                                            ps[j, 6], ps[i, 5], ps[j, 5], mi, mj, inertia[i],
+                                            inertia[j], en, beta, mu, True)
+                ps[i, 6] -= ps[i, 5] / inertia[i] * tq
+                ps[j, 6] -= ps[j, 5] / inertia[j] * tq
+            else:
+                dpx, dpy, tq = pair_impulse(dx, dy, ps[i, 2], ps[i, 3], ps[j, 2], ps[j, 3], 0.0,
+                                            0.0, 0.0, 0.0, mi, mj, 1.0, 1.0, en, beta, mu, False)
+            ps[i, 2] += dpx / mi
+            ps[i, 3] += dpy / mi
+            ps[j, 2] -= dpx / mj
+            ps[j, 3] -= dpy / mj
+            fst[F_VIRIAL] += dx * dpx + dy * dpy
+            counter[i] += 1
+            counter[j] += 1
+            pcoll[i] += 1
+            pcoll[j] += 1
+            ist[S_COLL] += 1
+            ist[S_EVENTS] += 1
+            pending[0] = i
+            pending[1] = j
+            npend = 2
+            continue
+        if code >= -4:
+            # cell crossing
+            dti = tnow - ps[i, 4]
+            ps[i, 0] += ps[i, 2] * dti
+            ps[i, 1] += ps[i, 3] * dti
+            ps[i, 4] = tnow
+            cx = cxy[i, 0]
+            cy = cxy[i, 1]
+            c_old = cy * nc + cx
+            if code == -1:
+                cx += 1
+                if is_per and cx == nc:
+                    cx = 0
+                    ps[i, 0] -= L
+                    img[i, 0] += 1
+            elif code == -2:
+                cx -= 1
+                if is_per and cx < 0:
+                    cx = nc - 1
+                    ps[i, 0] += L
+                    img[i, 0] -= 1
+            elif code == -3:
+                cy += 1
+                if is_per and cy == nc:
+                    cy = 0
+                    ps[i, 1] -= L
+                    img[i, 1] += 1
+            else:
+                cy -= 1
+                if is_per and cy < 0:
+                    cy = nc - 1
+                    ps[i, 1] += L
+                    img[i, 1] -= 1
+            # unlink from old cell
+            pv = prv[i]
+            nx2 = nxt[i]
+            if pv >= 0:
+                nxt[np.uintp(pv)] = nx2
+            else:
+                head[np.uintp(c_old)] = nx2
+            if nx2 >= 0:
+                prv[np.uintp(nx2)] = pv
+            # link into new cell
+            c_new = np.uintp(cy * nc + cx)
+            h = head[c_new]
+            nxt[i] = h
+            prv[i] = -1
+            if h >= 0:
+                prv[np.uintp(h)] = i
+            head[c_new] = i
+            cxy[i, 0] = cx
+            cxy[i, 1] = cy
+            ist[S_EVENTS] += 1
+            pending[0] = i
+            npend = 1
+            continue
+        # wall collision
+        if stop_i >= 0 and i == np.uintp(stop_i):
+            fst[F_EXIT] = base + tnow
+            while frame < nframes:
+                for q in range(nsel):
+                    o_pos[frame, q, 0] = np.nan
+                    o_pos[frame, q, 1] = np.nan
+                    o_vel[frame, q, 0] = np.nan
+                    o_vel[frame, q, 1] = np.nan
+                    if is_per:
+                        o_img[frame, q, 0] = -1
+                        o_img[frame, q, 1] = -1
+                    if is_rough:
+                        o_spin[frame, q] = np.nan
+                    o_pcoll[frame, q] = -1
+                o_coll[frame] = -1
+                frame += 1
+            break
+        dti = tnow - ps[i, 4]
+        ps[i, 0] += ps[i, 2] * dti
+        ps[i, 1] += ps[i, 3] * dti
+        ps[i, 4] = tnow
+        wall_collide(i, code, ps, mass, inertia, fpar, is_inel, is_rough, is_tc)
+        counter[i] += 1
+        ist[S_WALL] += 1
+        ist[S_EVENTS] += 1
+        pending[0] = i
+        npend = 1
+
+    # ---------------- synchronise everybody and re-base ----------------
+    if status == 0:
+        for q in range(n):
+            uq = np.uintp(q)
+            dtq = tnow - ps[uq, 4]
+            ps[uq, 0] += ps[uq, 2] * dtq
+            ps[uq, 1] += ps[uq, 3] * dtq
+            ps[uq, 4] = 0.0
+            ev_t[uq] -= tnow
+            if is_tc:
+                ps[uq, 7] -= tnow
+        base += tnow
+        tnow = 0.0
+    fst[F_TNOW] = tnow
+    fst[F_BASE] = base
+    return status

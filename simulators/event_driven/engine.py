@@ -1,0 +1,364 @@
+"""Event-driven molecular dynamics of 2D hard disks (the ``Engine`` the event-driven plugin wraps).
+
+Algorithm: cell lists with cell-crossing events, per-particle local clocks (lazy free flight), one
+predicted event per particle kept in a branch-free tournament tree, invalidation by per-particle
+collision counters, re-basing of the clock.  The whole event loop is one numba function
+(:func:`._kernel.run`) specialised at compile time on the set of effects (see ``_kernel`` docs).
+Importing this module compiles nothing.
+
+Conventions / documented choices
+--------------------------------
+* ``virial`` = sum over pair collisions of r_ij . dp_i (r_ij = r_i - r_j, dp_i impulse on i) > 0,
+  so Z = 1 + virial / (2 N T t).
+* Rough disks (Walton): ``tangential_restitution`` = beta0, ``friction`` = mu.  ``friction=0`` with
+  a tangential restitution is taken literally (Coulomb cap 0: no tangential impulse);
+  ``friction=np.inf`` gives the pure constant-beta0 (always sticking) model.
+* TC model: a collision (pair or wall) within ``contact_duration`` of the previous collision (pair or
+  wall) of either partner is elastic with no tangential impulse.
+* Heating kicks at absolute times k*interval (k = 1, 2, ...); random numbers are a counter-based hash
+  of (seed, k, particle), so runs are bit-reproducible and independent of how they are chunked.
+* ``collapse_rate`` (default 1e6): the run raises :class:`InelasticCollapseError` if, over a window
+  of max(20 N, 20000) particle events, the event rate per particle exceeds
+  ``collapse_rate * v_rms / sigma_mean`` (v_rms over all particles, sigma_mean mean diameter).
+* ``sample(..., stop_on_wall_of=i)``: the engine stops *at* the first wall contact of i, with that
+  wall collision **not performed** (it is still pending; i touches the wall moving outwards).
+* ``set_state`` resets periodic image counts (from the new positions) and the TC clocks.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import _kernel as K
+
+__all__ = ["Engine", "InelasticCollapseError"]
+
+
+class InelasticCollapseError(RuntimeError):
+    """The collision rate exploded (inelastic collapse) — use the TC model (contact_duration)."""
+
+
+def _f64(a, shape, name):
+    a = np.array(a, dtype=np.float64, copy=True)
+    if a.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be finite")
+    return a
+
+
+class Engine:
+    """Event-driven hard-disk engine; see the module docstring for conventions."""
+
+    def __init__(self, *, position, velocity, radius, mass, box, boundary, inertia=None, spin=None,
+                 normal_restitution=1.0, tangential_restitution=None, friction=0.0,
+                 contact_duration=None, heating=None, seed=0, collapse_rate=None):
+        radius = np.array(radius, dtype=np.float64).ravel()
+        n = radius.shape[0]
+        if n < 1:
+            raise ValueError("need at least one particle")
+        pos = _f64(position, (n, 2), "position")
+        vel = _f64(velocity, (n, 2), "velocity")
+        mass = _f64(mass, (n,), "mass")
+        if np.any(radius <= 0) or not np.all(np.isfinite(radius)):
+            raise ValueError("radius must be positive and finite")
+        if np.any(mass <= 0):
+            raise ValueError("mass must be positive")
+        L = float(box)
+        if not (L > 0 and math.isfinite(L)):
+            raise ValueError("box must be a positive float (side of the square box)")
+        if boundary not in ("periodic", "reflecting"):
+            raise ValueError("boundary must be 'periodic' or 'reflecting'")
+        en = float(normal_restitution)
+        if not 0.0 <= en <= 1.0:
+            raise ValueError("normal_restitution must be in [0, 1]")
+        mu = float(friction)
+        if not mu >= 0.0:
+            raise ValueError("friction must be >= 0")
+        rough = tangential_restitution is not None or mu > 0.0
+        beta = -1.0
+        if rough:
+            if tangential_restitution is None:
+                raise ValueError("friction > 0 needs tangential_restitution (beta0)")
+            beta = float(tangential_restitution)
+            if not -1.0 <= beta <= 1.0:
+                raise ValueError("tangential_restitution must be in [-1, 1]")
+            if inertia is None or spin is None:
+                raise ValueError("rough disks need inertia and spin arrays")
+            inertia = _f64(inertia, (n,), "inertia")
+            if np.any(inertia <= 0):
+                raise ValueError("inertia must be positive")
+            spin = _f64(spin, (n,), "spin")
+        else:
+            if spin is not None and np.any(np.asarray(spin) != 0):
+                raise ValueError("spin given but the collision law is smooth (no tangential law)")
+            inertia = np.ones(n)
+        tc = contact_duration is not None
+        tcd = 0.0
+        if tc:
+            tcd = float(contact_duration)
+            if not tcd >= 0:
+                raise ValueError("contact_duration must be >= 0")
+        heat = heating is not None
+        kick_std = 0.0
+        interval = 1.0
+        zero_mom = 0
+        if heat:
+            try:
+                eta0_sq, interval, zm = heating
+            except (TypeError, ValueError):
+                raise ValueError("heating must be (eta0_sq, interval, zero_momentum)") from None
+            eta0_sq = float(eta0_sq)
+            interval = float(interval)
+            if not (eta0_sq >= 0 and interval > 0 and math.isfinite(interval)):
+                raise ValueError("heating needs eta0_sq >= 0 and interval > 0")
+            kick_std = math.sqrt(eta0_sq * interval)
+            zero_mom = int(bool(zm))
+        cr = 1e6 if collapse_rate is None else float(collapse_rate)
+        if not cr > 0:
+            raise ValueError("collapse_rate must be > 0")
+
+        self.periodic = boundary == "periodic"
+        self.boundary = boundary
+        self.rough = rough
+        self.n = n
+        self.box = L
+        flags = 0
+        if self.periodic:
+            flags |= K.PERIODIC
+        if en < 1.0:
+            flags |= K.INELASTIC
+        if rough:
+            flags |= K.ROUGH
+        if tc:
+            flags |= K.TC
+        if heat:
+            flags |= K.HEATING
+        self.flags = flags
+
+        # cells: side >= largest contact distance
+        rs = np.sort(radius)
+        sigmax = rs[-1] + (rs[-2] if n > 1 else rs[-1])
+        nc = int(math.floor(L / (sigmax * float(__import__("os").environ.get("GRANXR_CELLF", "1"))) * (1.0 - 1e-12)))
+        if self.periodic and nc < 3:
+            raise ValueError(f"periodic box L={L} too small: need L >= 3 x largest contact distance "
+                             f"({sigmax})")
+        nc = max(nc, 1)
+        nc = max(nc, 3 if self.periodic else 1)
+        self.nc = nc
+        self.w = L / nc
+        p2 = 2
+        while p2 < n:
+            p2 *= 2
+        self._P = p2
+
+        self.mass = mass
+        self.radius = radius
+        self.inertia = inertia
+        self.ps = np.zeros((n, 8))
+        self.ps[:, 5] = radius
+        self.ps[:, 7] = -np.inf
+        self.img = np.zeros((n, 2), np.int64)
+        self.cxy = np.zeros((n, 2), np.int64)
+        self.head = np.full(nc * nc, -1, np.int64)
+        self.nxt = np.full(n, -1, np.int64)
+        self.prv = np.full(n, -1, np.int64)
+        self.ev_t = np.full(n + 1, np.inf)
+        self.ev_code = np.zeros(n, np.int64)
+        self.ev_cnt = np.zeros(n, np.int64)
+        self.counter = np.zeros(n, np.int64)
+        self.tree = np.zeros(2 * p2, np.int64)
+        self.pcoll = np.zeros(n, np.int64)
+        self.fpar = np.zeros(K.NFPAR)
+        self.fpar[K.P_L] = L
+        self.fpar[K.P_W] = self.w
+        self.fpar[K.P_EN] = en
+        self.fpar[K.P_BETA] = beta
+        self.fpar[K.P_MU] = mu
+        self.fpar[K.P_TC] = tcd
+        self.fpar[K.P_KICK_STD] = kick_std
+        self.fpar[K.P_INTERVAL] = interval
+        self.fpar[K.P_COLLAPSE] = cr
+        self.fpar[K.P_SIGMA] = 2.0 * float(np.mean(radius))
+        self.ipar = np.zeros(K.NIPAR, np.int64)
+        self.ipar[K.I_N] = n
+        self.ipar[K.I_NC] = nc
+        self.ipar[K.I_SEED] = int(seed) & 0x7FFFFFFFFFFFFFFF
+        self.ipar[K.I_P] = p2
+        self.ipar[K.I_WINDOW] = max(20 * n, 20000)
+        self.ipar[K.I_REBASE] = max(n, 1000)
+        self.ipar[K.I_ZEROMOM] = zero_mom
+        self.fst = np.zeros(K.NFST)
+        self.ist = np.zeros(K.NIST, np.int64)
+        self.ist[K.S_KICK] = 1
+        self._set(pos, vel, spin)
+
+    # ------------------------------------------------------------------ internals
+    def _set(self, pos, vel, spin):
+        L, n = self.box, self.n
+        r = self.radius
+        if self.periodic:
+            img = np.floor(pos / L).astype(np.int64)
+            pos = pos - img * L
+            pos[pos >= L] -= L
+            pos[pos < 0] = 0.0
+            self.img[:] = img
+        else:
+            tol = 1e-9 * r[:, None]
+            lo = r[:, None]
+            hi = L - r[:, None]
+            bad = (pos < lo - tol) | (pos > hi + tol)
+            if np.any(bad):
+                i = int(np.nonzero(bad.any(axis=1))[0][0])
+                raise ValueError(f"particle {i} at {pos[i]} crosses a wall (radius {r[i]}, box {L})")
+            pos = np.clip(pos, lo, hi)
+        ps = self.ps
+        ps[:, 0:2] = pos
+        ps[:, 2:4] = vel
+        ps[:, 4] = 0.0
+        ps[:, 6] = spin if self.rough else 0.0
+        ps[:, 7] = -np.inf
+        K.build_cells(ps, self.cxy, self.head, self.nxt, self.prv, L, self.w, self.nc,
+                      self.periodic)
+        i, j, ov = K.find_overlap(ps, self.cxy, self.head, self.nxt, L, self.nc, self.periodic,
+                                  1e-10)
+        if i >= 0:
+            raise ValueError(f"initial configuration overlaps: particles {i} and {j} overlap by "
+                             f"{ov:.6g} (contact distance {r[i] + r[j]:.6g})")
+        self.fst[K.F_TNOW] = 0.0
+        self.fst[K.F_WIN_T0] = self.fst[K.F_BASE]
+        self.ist[K.S_WIN_IT] = self.ist[K.S_ITER]
+        self._call(np.array([self.time]), None, -1, True)
+
+    def _call(self, times, sel, stop_i, rebuild):
+        k = times.shape[0]
+        if sel is None:
+            sel = np.zeros(0, np.int64)
+        m = sel.shape[0]
+        o_pos = np.empty((k, m, 2))
+        o_vel = np.empty((k, m, 2))
+        o_img = np.zeros((k, m if self.periodic else 0, 2), np.int64)
+        o_spin = np.empty((k, m if self.rough else 0))
+        o_coll = np.empty(k, np.int64)
+        o_pcoll = np.empty((k, m), np.int64)
+        status = K.run(*K.effect_args(self.flags), self.ps, self.mass, self.inertia, self.img, self.cxy, self.head,
+                       self.nxt, self.prv, self.ev_t, self.ev_code, self.ev_cnt, self.counter,
+                       self.tree, self.pcoll, self.fpar, self.ipar, self.fst, self.ist, times, sel,
+                       o_pos, o_vel, o_img, o_spin, o_coll, o_pcoll, np.int64(stop_i), rebuild)
+        if status != 0:
+            raise InelasticCollapseError(
+                f"inelastic collapse at t ~ {self.fst[K.F_BASE] + self.fst[K.F_TNOW]:.6g}: more "
+                f"than {self.ipar[K.I_WINDOW]} events at a rate per particle above "
+                f"collapse_rate={self.fpar[K.P_COLLAPSE]:g} x v_rms/sigma "
+                f"({self.ist[K.S_COLL]} pair collisions so far); use the TC model "
+                f"(contact_duration) or a larger normal_restitution")
+        return o_pos, o_vel, o_img, o_spin, o_coll, o_pcoll
+
+    # ------------------------------------------------------------------ API
+    @property
+    def time(self) -> float:
+        return float(self.fst[K.F_BASE] + self.fst[K.F_TNOW])
+
+    @property
+    def collisions(self) -> int:
+        return int(self.ist[K.S_COLL])
+
+    @property
+    def wall_collisions(self) -> int:
+        return int(self.ist[K.S_WALL])
+
+    @property
+    def events(self) -> int:
+        return int(self.ist[K.S_EVENTS])
+
+    @property
+    def virial(self) -> float:
+        return float(self.fst[K.F_VIRIAL])
+
+    @property
+    def particle_collisions(self) -> np.ndarray:
+        return self.pcoll.copy()
+
+    def run_until(self, t: float) -> None:
+        t = float(t)
+        if t < self.time:
+            raise ValueError(f"cannot run backwards: t={t} < time={self.time}")
+        self._call(np.array([t]), None, -1, False)
+
+    def sample(self, times, particles=None, stop_on_wall_of=None) -> dict:
+        times = np.array(times, dtype=np.float64).ravel()
+        if times.size == 0:
+            raise ValueError("times is empty")
+        if np.any(np.diff(times) < 0):
+            raise ValueError("times must be increasing")
+        if times[0] < self.time - 1e-12 * max(1.0, abs(self.time)):
+            raise ValueError(f"times[0]={times[0]} is before the current time {self.time}")
+        if particles is None:
+            sel = np.arange(self.n, dtype=np.int64)
+        else:
+            sel = np.array(particles, dtype=np.int64).ravel()
+            if np.any((sel < 0) | (sel >= self.n)):
+                raise ValueError("particle index out of range")
+        stop_i = -1
+        if stop_on_wall_of is not None:
+            if self.periodic:
+                raise ValueError("stop_on_wall_of needs reflecting boundaries")
+            stop_i = int(stop_on_wall_of)
+            if not 0 <= stop_i < self.n:
+                raise ValueError("stop_on_wall_of index out of range")
+        o_pos, o_vel, o_img, o_spin, o_coll, o_pcoll = self._call(times, sel, stop_i, False)
+        out = {"time": times, "position": o_pos, "velocity": o_vel, "collisions": o_coll,
+               "particle_collisions": o_pcoll}
+        if self.periodic:
+            out["image"] = o_img.astype(np.int32)
+        if self.rough:
+            out["spin"] = o_spin
+        if stop_i >= 0:
+            out["exit_time"] = float(self.fst[K.F_EXIT])
+        return out
+
+    def state(self) -> dict:
+        # after every kernel call all particles are synchronised at self.time
+        pos = self.ps[:, 0:2].copy()
+        img = self.img.copy()
+        if self.periodic:
+            L = self.box
+            hi = pos >= L
+            pos[hi] -= L
+            img[hi] += 1
+            lo = pos < 0
+            pos[lo] += L
+            img[lo] -= 1
+            pos[pos >= L] = 0.0
+        out = {"position": pos, "velocity": self.ps[:, 2:4].copy()}
+        if self.periodic:
+            out["image"] = img.astype(np.int32)
+        if self.rough:
+            out["spin"] = self.ps[:, 6].copy()
+        return out
+
+    def set_state(self, position, velocity, spin=None) -> None:
+        n = self.n
+        pos = _f64(position, (n, 2), "position")
+        vel = _f64(velocity, (n, 2), "velocity")
+        if self.rough:
+            if spin is None:
+                spin = self.ps[:, 6].copy()
+            spin = _f64(spin, (n,), "spin")
+        elif spin is not None and np.any(np.asarray(spin) != 0):
+            raise ValueError("spin given but the collision law is smooth")
+        self._set(pos, vel, spin)
+
+    # diagnostics used by tests / benchmarks
+    def min_gap(self) -> float:
+        """min over neighbouring pairs of distance/sigma - 1 at self.time (negative = overlap)."""
+        return float(K.min_gap(self.ps, self.cxy, self.head, self.nxt, self.box, self.nc,
+                               self.periodic))
+
+    def kinetic_energy(self) -> float:
+        v = self.ps[:, 2:4]
+        e = 0.5 * float(np.sum(self.mass[:, None] * v * v))
+        if self.rough:
+            e += 0.5 * float(np.sum(self.inertia * self.ps[:, 6] ** 2))
+        return e
