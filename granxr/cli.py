@@ -1,8 +1,9 @@
-"""Command line: ``granxr run | catalog | simulators``.
+"""Command line: ``granxr run | sweep | catalog | simulators``.
 
 ::
 
     granxr run SCENE.toml [--simulator NAME] [--catalog DIR] [--set section.field=VALUE ...]
+    granxr sweep SWEEP.toml [--catalog DIR] [--scheduler ADDRESS] [--workers N] [--dry-run]
     granxr catalog list [--catalog DIR]
     granxr catalog show KEY [--catalog DIR]
     granxr catalog clean [--catalog DIR]
@@ -43,6 +44,13 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.FIELD=VALUE",
                    help="override a scene field, e.g. --set boundary.kind=reflecting (repeatable)")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    w = sub.add_parser("sweep", help="run a grid of scenes on dask.distributed (skips complete runs)")
+    w.add_argument("sweep", help="sweep TOML file (base scene, [grid], [set])")
+    w.add_argument("--catalog", help="catalog folder (default: $GRANXR_CATALOG or ./catalog)")
+    w.add_argument("--scheduler", metavar="ADDRESS", help="existing dask scheduler (default: a LocalCluster)")
+    w.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes (default: cores)")
+    w.add_argument("--dry-run", action="store_true", help="list the scenes and whether they are complete")
 
     c = sub.add_parser("catalog", help="browse the catalog")
     csub = c.add_subparsers(dest="action", required=True, parser_class=_Parser)
@@ -93,6 +101,24 @@ def _cmd_run(args) -> int:
     return 0
 
 
+def _cmd_sweep(args) -> int:
+    import granxr
+    from granxr.sweep import expand, run_sweep
+
+    scenes = expand(args.sweep)
+    cat = granxr.open_catalog(args.catalog)
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    if args.dry_run:
+        for s in scenes:
+            print(f"{s.key}  {'complete' if cat.is_complete(s.key) else 'to run  '}  {s.name}")
+        return 0
+    keys = run_sweep(scenes, catalog=cat, scheduler=args.scheduler, n_workers=args.workers,
+                     progress=sys.stderr.isatty())
+    print(f"{len(keys)} runs complete in {cat.root}")
+    return 0
+
+
 def _cmd_catalog(args) -> int:
     import granxr
 
@@ -131,7 +157,8 @@ def _cmd_simulators(args) -> int:
 def main(argv: list[str] | None = None) -> int:
     try:
         args = _parser().parse_args(argv)
-        return {"run": _cmd_run, "catalog": _cmd_catalog, "simulators": _cmd_simulators}[args.command](args)
+        return {"run": _cmd_run, "sweep": _cmd_sweep, "catalog": _cmd_catalog,
+                "simulators": _cmd_simulators}[args.command](args)
     except _UsageError as exc:
         print(f"granxr: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

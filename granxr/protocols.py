@@ -1,0 +1,123 @@
+"""Measurement protocols shared by every simulator whose engine has the common engine API.
+
+An *engine* (``granxr.simulators.event_driven.engine.Engine``, ``…time_step.engine.Engine``)
+exposes ``time``, ``collisions``, ``wall_collisions``, ``events``, ``virial``,
+``particle_collisions`` (N,), ``run_until(t)``, ``sample(times, particles=None,
+stop_on_wall_of=None) -> dict`` (``position``/``velocity`` (k, n, 2), ``image`` (periodic),
+``spin`` (rough), ``collisions`` (k,), ``particle_collisions`` (k, n), ``exit_time``),
+``state()`` and ``set_state(position, velocity, spin=None)``. The protocols drive it and stream
+to a :class:`granxr.catalog.RunWriter`:
+
+``stationary``
+    equilibrate for ``run.equilibrate``, then record every particle at the exact instants
+    ``k · run.sample_every`` (k = 0 … duration/sample_every); variables ``position``,
+    ``velocity``, ``image`` (periodic), ``spin`` (rough disks), ``collisions`` (cumulative pair
+    collisions since recording began), ``radius``, ``mass``, ``species``. Run attrs: the virial
+    compressibility factor Z = 1 + Σ r_ij·Δp_ij / (2 E_kin t) over the recording (E_kin = N·T in
+    2D), the mean kinetic energy and the collisions recorded.
+``escape``
+    bath and tracer equilibrated with walls; then, ``protocol.trajectories`` times: the tracer is
+    moved to the centre (bath disks in the way are re-inserted at random free spots), given a
+    Maxwellian velocity with ⟨v_s²⟩ = ``tracer.v2`` (default: equipartition with the current bath,
+    m_s⟨v_s²⟩ = m_b⟨v_b²⟩), followed until it first touches a wall (or ``run.duration``), then
+    the bath evolves ``protocol.decorrelate`` before the next release. Only the tracer is recorded
+    (``tracer_position``, ``tracer_velocity``, ``tracer_collisions``: NaN after exit; ``exit_time``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from granxr.initial import initial_state, reinsert
+
+#: frames sampled per engine call (one compiled call per block)
+SAMPLE_BLOCK = 256
+
+
+def run_protocol(simulator, scene, writer, engine_for) -> None:
+    """Build the initial state and the engine (``engine_for(scene, state)``), run the scene's
+    protocol into ``writer`` and add the run totals to its attrs."""
+    simulator.check(scene)
+    t0 = time.process_time()
+    state = initial_state(scene)
+    engine = engine_for(scene, state)
+    writer.write_static(spatial=np.array(["x", "y"]))
+    (escape if scene.protocol.kind == "escape" else stationary)(scene, state, engine, writer)
+    writer.attrs.update(collisions_total=int(engine.collisions), events_total=int(engine.events),
+                        wall_collisions_total=int(engine.wall_collisions),
+                        cpu_time_s=time.process_time() - t0, n_particles=int(len(state.radius)))
+
+
+def stationary(scene, state, engine, writer) -> None:
+    """Equilibrate, then record every particle at k·sample_every (see module docstring)."""
+    run = scene.run
+    writer.write_static(particle=np.arange(len(state.radius)), species=state.species,
+                        radius=state.radius, mass=state.mass)
+    total = run.equilibrate + run.duration
+    engine.run_until(run.equilibrate)
+    writer.progress(run.equilibrate, total)
+    c0, v0 = int(engine.collisions), float(engine.virial)
+    times = run.equilibrate + np.arange(run.n_frames) * run.sample_every
+    ekin_sum, frames = 0.0, 0
+    for start in range(0, len(times), SAMPLE_BLOCK):
+        block = times[start:start + SAMPLE_BLOCK]
+        s = engine.sample(block)
+        frame = dict(time=block - run.equilibrate, position=s["position"], velocity=s["velocity"],
+                     collisions=np.asarray(s["collisions"], np.int64) - c0)
+        if "image" in s:
+            frame["image"] = s["image"]
+        if "spin" in s:
+            frame["spin"] = s["spin"]
+        writer.append("time", **frame)
+        ekin_sum += float(0.5 * (state.mass[None, :, None] * s["velocity"] ** 2).sum())
+        frames += len(block)
+        writer.progress(block[-1], total)
+    ekin = ekin_sum / frames
+    if run.duration > 0 and ekin > 0:
+        writer.attrs["Z"] = 1.0 + (float(engine.virial) - v0) / (2.0 * ekin * run.duration)
+    writer.attrs["kinetic_energy_mean"] = ekin
+    writer.attrs["collisions_recorded"] = int(engine.collisions) - c0
+
+def escape(scene, state, engine, writer) -> None:
+    """Repeated releases of the tracer from the centre until it touches a wall."""
+    run, proto = scene.run, scene.protocol
+    rng = np.random.default_rng([scene.seed, 1])
+    box = scene.system.box
+    centre = np.array([box / 2, box / 2])
+    rel = np.arange(run.n_frames) * run.sample_every
+    writer.write_static(time=rel)
+    engine.run_until(run.equilibrate)
+    mb = float(state.mass[1]) if len(state.mass) > 1 else float(state.mass[0])
+    ms = float(state.mass[0])
+    for j in range(proto.trajectories):
+        st = engine.state()
+        pos, vel = st["position"].copy(), st["velocity"].copy()
+        pos[0] = centre
+        d = np.hypot(*(pos[1:] - centre).T)
+        blocking = 1 + np.flatnonzero(d < state.radius[0] + state.radius[1:])
+        pos = reinsert(pos, state.radius, state.boundary, blocking, rng)
+        if scene.tracer.v2 is not None:
+            v2s = scene.tracer.v2
+        else:
+            v2s = float(np.mean((vel[1:] ** 2).sum(1))) * mb / ms
+        vel[0] = rng.standard_normal(2) * math.sqrt(v2s / 2)
+        engine.set_state(pos, vel, st.get("spin"))
+        t_release = engine.time
+        c_release = int(engine.particle_collisions[0])
+        s = engine.sample(t_release + rel, particles=np.array([0]), stop_on_wall_of=0)
+        exit_time = float(s["exit_time"]) - t_release if np.isfinite(s["exit_time"]) else math.nan
+        p = np.asarray(s["position"], float)[:, 0, :]
+        v = np.asarray(s["velocity"], float)[:, 0, :]
+        cnt = np.asarray(s["particle_collisions"], float)[:, 0] - c_release
+        after = rel > exit_time if np.isfinite(exit_time) else np.zeros(len(rel), bool)
+        p[after], v[after], cnt[after] = np.nan, np.nan, np.nan
+        writer.append("trajectory", trajectory=np.array([j]), tracer_position=p[None],
+                      tracer_velocity=v[None], tracer_collisions=cnt[None],
+                      exit_time=np.array([exit_time]))
+        engine.run_until(engine.time + proto.decorrelate)
+        writer.progress(j + 1, proto.trajectories)
+    writer.attrs.update(tracer_radius=float(state.radius[0]), tracer_mass=ms,
+                        bath_radius=float(state.radius[-1]), bath_mass=mb)

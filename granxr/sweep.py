@@ -1,0 +1,129 @@
+"""Sweeps: a grid of scenes run in parallel on ``dask.distributed``.
+
+A sweep file (TOML) names a base scene, a grid of dotted overrides (the Cartesian product is run)
+and optional fixed overrides::
+
+    scene = "periodic-L60.toml"            # relative to the sweep file
+    [grid]
+    "boundary.kind" = ["periodic", "reflecting"]
+    "system.box" = [20.0, 30.0, 40.0, 50.0, 60.0]
+    [set]
+    "run.duration" = 50.0
+
+:func:`expand` validates every scene before anything runs (one bad combination names its field);
+:func:`run_sweep` skips runs already complete in the catalog, warms the numba cache once in this
+process (concurrent compiles into one cache directory can race), then maps the rest over a
+``LocalCluster`` (one single-threaded worker process per core by default) or an existing
+scheduler, with a progress bar. Each run is written atomically by its worker.
+"""
+
+from __future__ import annotations
+
+import itertools
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from granxr.catalog import open_catalog
+from granxr.scene import Scene
+
+
+def expand(path: str | Path) -> list[Scene]:
+    """The validated scenes of a sweep file (grid order: last key fastest)."""
+    path = Path(path)
+    try:
+        spec = tomllib.loads(path.read_text())
+    except OSError as exc:
+        raise ValueError(f"cannot read sweep file {path}: {exc.strerror}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{path}: not valid TOML: {exc}") from None
+    unknown = set(spec) - {"scene", "grid", "set"}
+    if unknown:
+        raise ValueError(f"{path}: unknown sweep key(s) {', '.join(sorted(unknown))} (allowed: scene, grid, set)")
+    if "scene" not in spec:
+        raise ValueError(f"{path}: a sweep needs scene = \"BASE.toml\"")
+    base = Scene.from_toml((path.parent / spec["scene"]).resolve())
+    fixed = dict(spec.get("set", {}))
+    grid = spec.get("grid", {})
+    for k, v in grid.items():
+        if not isinstance(v, list) or not v:
+            raise ValueError(f"{path}: grid.{k} must be a non-empty list")
+    scenes = []
+    for combo in itertools.product(*grid.values()):
+        over = dict(fixed)
+        over.update(zip(grid, combo))
+        scenes.append(base.with_overrides(over) if over else base)
+    return scenes
+
+
+def _run_one(scene_json: str, root: str) -> str:
+    import granxr
+
+    scene = Scene.model_validate_json(scene_json)
+    granxr.simulate(scene, catalog=root)
+    return scene.key
+
+
+def _warm(scenes: list[Scene]) -> None:
+    """Compile each distinct kernel variant once here, on a tiny copy of one of its scenes."""
+    import tempfile
+
+    import granxr
+
+    seen: set[tuple] = set()
+    for s in scenes:
+        sig = (s.simulator, s.effects, s.protocol.kind)
+        if sig in seen:
+            continue
+        seen.add(sig)
+        tiny = s.with_overrides({"system.box": max(8.0 * 2 * max(s.system.radius, s.tracer.radius if s.tracer else 0), 4.0),
+                                 "run.equilibrate": 0.0, "run.duration": s.run.sample_every,
+                                 "protocol.trajectories": 1})
+        with tempfile.TemporaryDirectory() as tmp:
+            granxr.simulate(tiny, catalog=tmp)
+
+
+def run_sweep(scenes: list[Scene], catalog=None, scheduler: str | None = None, n_workers: int | None = None,
+              progress: bool = True) -> list[str]:
+    """Run the scenes not yet complete in ``catalog``; return every scene's key (input order)."""
+    import os
+
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    from granxr.plugins import get_simulator
+
+    cat = open_catalog(catalog)
+    for s in scenes:  # refuse unsupported scenes before any work
+        get_simulator(s.simulator, s)
+    todo = [s for s in {s.key: s for s in scenes}.values() if not cat.is_complete(s.key)]
+    keys = [s.key for s in scenes]
+    if not todo:
+        return keys
+    _warm(todo)
+    root = str(Path(cat.root).resolve())
+    cluster: Any = None
+    if scheduler is None:
+        cluster = LocalCluster(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1,
+                               processes=True, dashboard_address=None)
+        client = Client(cluster)
+    else:
+        client = Client(scheduler)
+    try:
+        futures = [client.submit(_run_one, s.to_json(), root, key=f"granxr-run-{s.key}", pure=False)
+                   for s in todo]
+        bar = None
+        if progress:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=len(futures), desc="sweep", unit="run")
+        for fut in as_completed(futures):
+            fut.result()  # re-raise a worker's error here
+            if bar is not None:
+                bar.update()
+        if bar is not None:
+            bar.close()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return keys

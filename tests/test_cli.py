@@ -1,0 +1,76 @@
+"""CLI end to end in subprocesses: run with overrides into a catalog, list, show, simulators,
+help on every command, catalog root resolution."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from granxr.catalog import Catalog, open_catalog
+
+REPO = Path(__file__).resolve().parents[1]
+QUICK = REPO / "catalog" / "scenes" / "quickstart.toml"
+
+
+def granxr(*args, env=None, cwd=None):
+    return subprocess.run([sys.executable, "-m", "granxr.cli", *args], capture_output=True, text=True,
+                          env=env, cwd=cwd, timeout=600)
+
+
+def test_run_list_show(tmp_path):
+    cat = tmp_path / "cat"
+    out = granxr("run", str(QUICK), "--catalog", str(cat), "--set", "run.duration=1.0",
+                 "--set", "run.equilibrate=0.2", "--set", "seed=4", "--set", "system.box=12.0")
+    assert out.returncode == 0, out.stderr
+    key = out.stdout.split()[0]
+    (row,) = Catalog(cat).index.itertuples()
+    assert row.key == key and row.box == 12.0 and row.seed == 4 and row.duration == 1.0
+    listing = granxr("catalog", "list", "--catalog", str(cat))
+    assert listing.returncode == 0 and key in listing.stdout
+    show = granxr("catalog", "show", key, "--catalog", str(cat))
+    assert show.returncode == 0 and '"seed": 4' in show.stdout and "position" in show.stdout
+    # a second run of the same scene reuses the complete run
+    again = granxr("run", str(QUICK), "--catalog", str(cat), "--set", "run.duration=1.0",
+                   "--set", "run.equilibrate=0.2", "--set", "seed=4", "--set", "system.box=12.0")
+    assert again.returncode == 0 and again.stdout.split()[0] == key
+    assert len(Catalog(cat).index) == 1
+
+
+def test_simulators_and_help():
+    out = granxr("simulators")
+    assert out.returncode == 0 and "event-driven" in out.stdout and "walls" in out.stdout
+    for args in (["--help"], ["run", "--help"], ["catalog", "--help"], ["catalog", "list", "--help"],
+                 ["catalog", "show", "--help"], ["simulators", "--help"]):
+        h = granxr(*args)
+        assert h.returncode == 0 and "usage" in h.stdout, args
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["run", str(QUICK), "--set", "boundary.kind=helical"], "boundary.kind"),
+    (["run", str(QUICK), "--set", "nosuchfield"], "SECTION.FIELD=VALUE"),
+    (["run", str(QUICK), "--simulator", "nope"], "unknown simulator"),
+    (["run", str(QUICK), "--set", "system.radius=-2"], "system.radius"),
+    (["catalog", "show", "0000"], "no complete run"),
+    (["frobnicate"], "invalid choice"),
+])
+def test_bad_input_one_line(tmp_path, args, needle):
+    out = granxr(*args, "--catalog", str(tmp_path)) if args[0] != "frobnicate" else granxr(*args)
+    assert out.returncode == 2
+    err = out.stderr.strip()
+    assert needle in err and "\n" not in err and "Traceback" not in err
+
+
+def test_catalog_root_resolution(tmp_path, monkeypatch):
+    monkeypatch.delenv("GRANXR_CATALOG", raising=False)
+    monkeypatch.chdir(tmp_path)
+    assert open_catalog().root == Path("catalog")
+    monkeypatch.setenv("GRANXR_CATALOG", str(tmp_path / "envcat"))
+    assert open_catalog().root == tmp_path / "envcat"
+    assert open_catalog(tmp_path / "arg").root == tmp_path / "arg"
+    env = dict(os.environ, GRANXR_CATALOG=str(tmp_path / "envcat"))
+    out = granxr("catalog", "list", env=env)
+    assert out.returncode == 0 and "envcat" in out.stdout
