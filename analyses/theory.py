@@ -1,0 +1,184 @@
+"""Theory: the paper's formulas and the kinetic-theory references they are compared with.
+
+Pure functions on floats or numpy arrays (broadcasting); 2D, k_B = 1, T per translational degree
+of freedom (⟨v²⟩ = 2T/m). n is the bath number density φ/(πR_b²) (the paper's d), σ a contact
+distance. References: Henrique, Batrouni & Bideau (the paper; equation labels in brackets),
+``shared/PHYSICS.md`` (Henderson, Enskog, Haff, van Noije & Ernst).
+
+Equilibrium hard disks
+    :func:`chi_henderson` χ(φ) = (1 − 7φ/16)/(1 − φ)²; :func:`z_henderson` Z = (1 + φ²/8)/(1 − φ)²;
+    :func:`chi_tracer` χ_sb = 1/(1−φ) + (9/8)·φ/(1−φ)²·R_s/(R_s+R_b);
+    :func:`enskog_rate` ω_E = 2nσχ√(πT/m); :func:`enskog_diffusion` D_E = √(T/(πm))/(2nσχ).
+Tracer relaxation (paper sec. III)
+    :func:`collision_rate_tracer` ω_c = χ√π(R_s+R_b) n √(v_s² + v_b²)   [eq. wc];
+    :func:`nu_theta` ν(θ) from ⟨v'_s(θ)·x⟩_φ   [eqs. v'sx, col, sol1, sol2];
+    :func:`nu_tilde` ν̃ = mean of ν(θ) over the angles θ where a collision can happen;
+    :func:`gamma_paper` γ = −ν̃ ω_c   [eq. gamma]; :func:`gamma_enskog` γ_E = (2μ/m_s) ω_c;
+    :func:`langevin_v2` v²(t)   [eq. lang4]; :func:`langevin_msd` ⟨(r(t) − r(0))²⟩   [eq. lang5];
+    D = v²(∞)/(2γ)   (:func:`langevin_diffusion`).
+Inelastic and heated gases (paper sec. IV)
+    :func:`haff_temperature` T(t) = T0/(1 + t/t0)², t0 = 4/((1 − e_n²) ω_E(T0));
+    :func:`sonine_a2` (cooling or heated, linearised van Noije–Ernst);
+    :func:`heated_temperature` T_st ∝ (η0²)^(2/3);
+    :func:`msd_between_collisions_heated` v²(0)t² + (2η0²/3)t³   [eq. r2-ine].
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import integrate
+
+
+# ---------------------------------------------------------------------- equilibrium hard disks
+def chi_henderson(phi):
+    """Henderson's contact value of the pair correlation of hard disks."""
+    phi = np.asarray(phi, float)
+    return (1 - 7 * phi / 16) / (1 - phi) ** 2
+
+
+def z_henderson(phi):
+    """Compressibility factor Z = p/(nT) = 1 + 2φχ = (1 + φ²/8)/(1 − φ)²."""
+    phi = np.asarray(phi, float)
+    return (1 + phi**2 / 8) / (1 - phi) ** 2
+
+
+def chi_tracer(phi, r_s, r_b):
+    """Tracer–bath contact value (tracer limit of the 2D mixture formula); Henderson at R_s = R_b."""
+    phi = np.asarray(phi, float)
+    return 1 / (1 - phi) + 9 / 8 * phi / (1 - phi) ** 2 * r_s / (r_s + r_b)
+
+
+def number_density(phi, r_b):
+    """Bath number density n = φ/(πR_b²) (the paper's d)."""
+    return np.asarray(phi, float) / (np.pi * np.asarray(r_b, float) ** 2)
+
+
+def enskog_rate(n, sigma, chi, T, m):
+    """Collisions per particle per unit time ω_E = 2nσχ√(πT/m) (equal disks, diameter σ)."""
+    return 2 * n * sigma * chi * np.sqrt(np.pi * T / m)
+
+
+def enskog_diffusion(n, sigma, chi, T, m):
+    """Enskog self-diffusion D_E = √(T/(πm)) / (2nσχ)."""
+    return np.sqrt(T / (np.pi * m)) / (2 * n * sigma * chi)
+
+
+# ---------------------------------------------------------------------- tracer relaxation
+def collision_rate_tracer(chi, r_s, r_b, n, v2_s, v2_b):
+    """Paper eq. (wc): ω_c = χ√π(R_s + R_b) n √(v_s² + v_b²), mean square velocities v²."""
+    return chi * np.sqrt(np.pi) * (r_s + r_b) * n * np.sqrt(v2_s + v2_b)
+
+
+def mean_speed(v2):
+    """Mean speed of a 2D Maxwellian with mean square velocity v²: √(π v²/4)."""
+    return np.sqrt(np.pi * np.asarray(v2, float) / 4)
+
+
+def mean_velocity_after(theta, v_s, v_b, m_s, m_b):
+    """Paper eqs. (sol1)/(sol2): ⟨v'_s(θ)·x⟩_φ for a tracer moving at v_s along x hit by bath
+    disks of speed v_b in uniformly distributed directions φ, collision angle θ ∈ [0, π].
+
+    Returns NaN where no collision is possible (v_s > v_b and θ > π − θ_c).
+    """
+    theta = np.asarray(theta, float)
+    M = m_s + m_b
+    base = (m_s - m_b) / M * v_s * np.cos(theta) ** 2 + v_s * np.sin(theta) ** 2
+    c = v_s * np.cos(theta) / v_b          # collision iff cos(θ − φ) < c
+    inner = np.abs(c) <= 1
+    theta_p = np.arccos(np.clip(c, -1, 1))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        extra = -2 * m_b * v_b * np.cos(theta) * np.sin(theta_p) / ((np.pi - theta_p) * M)
+    out = np.where(inner, base + extra, base)   # c > 1: every φ collides, ⟨cos(θ−φ)⟩ = 0
+    return np.where(c < -1, np.nan, out)        # c < −1: no φ collides
+
+
+def nu_theta(theta, v_s, v_b, m_s, m_b):
+    """ν(θ) = (⟨v'_s(θ)·x⟩_φ − v_s)/v_s, the mean relative loss of velocity (paper Fig. nu-theta)."""
+    return (mean_velocity_after(theta, v_s, v_b, m_s, m_b) - v_s) / v_s
+
+
+def nu_tilde(v_s, v_b, m_s, m_b):
+    """ν̃: ν(θ) averaged uniformly over the collision angles θ ∈ [0, π] where collisions occur.
+
+    Limits (paper): ν̃ → −1 for m_s → 0 (v_s ≫ v_b), ν̃ → 0 for m_s → ∞.
+    """
+    if v_s > v_b:
+        hi = np.pi - np.arccos(v_b / v_s)
+    else:
+        hi = np.pi
+    f = lambda t: float(nu_theta(t, v_s, v_b, m_s, m_b))  # noqa: E731
+    pts = [np.arccos(min(1.0, v_b / v_s))] if v_s > v_b else None
+    val, _ = integrate.quad(f, 0.0, hi, points=pts, limit=200)
+    return val / hi
+
+
+def gamma_paper(chi, r_s, r_b, n, v2_s, v2_b, m_s, m_b, speed="mean"):
+    """Paper eq. (gamma): γ = −ν̃ ω_c, with v_s, v_b the Maxwellian mean speeds (``speed="mean"``)
+    or root mean square speeds (``"rms"``) inside ν̃, and ω_c from eq. (wc)."""
+    vs, vb = (mean_speed(v2_s), mean_speed(v2_b)) if speed == "mean" else (np.sqrt(v2_s), np.sqrt(v2_b))
+    return -nu_tilde(float(vs), float(vb), m_s, m_b) * collision_rate_tracer(chi, r_s, r_b, n, v2_s, v2_b)
+
+
+def gamma_enskog(chi, r_s, r_b, n, v2_s, v2_b, m_s, m_b):
+    """Kinetic-theory (first Sonine) friction γ_E = (2μ/m_s) ω_c, μ = m_s m_b/(m_s + m_b)."""
+    return 2 * m_b / (m_s + m_b) * collision_rate_tracer(chi, r_s, r_b, n, v2_s, v2_b)
+
+
+def langevin_v2(t, gamma, v2_0, v2_inf):
+    """Paper eq. (lang4): v²(t) = v²(∞) + (v²(0) − v²(∞)) e^{−2γt}."""
+    t = np.asarray(t, float)
+    return v2_inf + (v2_0 - v2_inf) * np.exp(-2 * gamma * t)
+
+
+def langevin_msd(t, gamma, v2_0, v2_inf):
+    """Paper eq. (lang5) with q = γ v²(∞):
+    ⟨(r(t) − r(0))²⟩ = (v0² − q/γ)(1 − e^{−γt})²/γ² + 2qt/γ² − 2q(1 − e^{−γt})/γ³."""
+    t = np.asarray(t, float)
+    q = gamma * v2_inf
+    e = -np.expm1(-gamma * t)
+    return (v2_0 - q / gamma) * e**2 / gamma**2 + 2 * q * t / gamma**2 - 2 * q * e / gamma**3
+
+
+def langevin_diffusion(gamma, v2_inf):
+    """D = v²(∞)/(2γ) (large-time limit of eq. lang5 against eq. D)."""
+    return v2_inf / (2 * gamma)
+
+
+def equipartition_v2(v2_b, m_b, m_s, m_total=None):
+    """Tracer ⟨v_s²⟩ from m_s⟨v_s²⟩ = m_b⟨v_b²⟩; with ``m_total`` the periodic-box correction for
+    zero total momentum, ×(1 − m_s/M)."""
+    v2 = v2_b * m_b / m_s
+    return v2 if m_total is None else v2 * (1 - m_s / m_total)
+
+
+# ---------------------------------------------------------------------- inelastic, heated
+def haff_t0(e_n, omega0):
+    """Haff time t0 = 4/((1 − e_n²) ω_E(T0)) in 2D."""
+    return 4.0 / ((1 - e_n**2) * omega0)
+
+
+def haff_temperature(t, T0, e_n, omega0):
+    """Homogeneous cooling T(t) = T0/(1 + t/t0)² (before clustering)."""
+    return T0 / (1 + np.asarray(t, float) / haff_t0(e_n, omega0)) ** 2
+
+
+def sonine_a2(e_n, heated=False):
+    """Linearised 2D Sonine coefficient a2 (van Noije & Ernst 1998), cooling or white-noise heated."""
+    a = e_n
+    num = 16 * (1 - a) * (1 - 2 * a**2)
+    den = (185 - 153 * a if heated else 57 - 25 * a) + 30 * a**2 * (1 - a)
+    return num / den
+
+
+def heated_temperature(eta0_sq, e_n, n, sigma, chi, m, a2=None):
+    """Steady temperature of a white-noise heated gas (PHYSICS.md):
+    T_st = [m ξ0² / ((1 − e_n²) nσχ √(π/m) (1 + 3a2/16))]^(2/3), ξ0² = η0²."""
+    if a2 is None:
+        a2 = sonine_a2(e_n, heated=True)
+    return (m * eta0_sq / ((1 - e_n**2) * n * sigma * chi * np.sqrt(np.pi / m) * (1 + 3 * a2 / 16))) ** (2 / 3)
+
+
+def msd_between_collisions_heated(t, v2_0, eta0_sq):
+    """Paper eq. (r2-ine): free flight under random acceleration, ⟨(r(t) − r(0))²⟩ = v²(0)t² + (2η0²/3)t³."""
+    t = np.asarray(t, float)
+    return v2_0 * t**2 + 2 * eta0_sq / 3 * t**3

@@ -1,0 +1,105 @@
+"""The paper's formulas: limits, consistency with kinetic theory, and a Monte Carlo check of the
+φ-average of binary collisions (eqs. v'sx, col, sol1, sol2)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from granxr.analyses import theory as th
+
+
+def test_henderson_relations():
+    phi = np.linspace(0.05, 0.6, 12)
+    np.testing.assert_allclose(th.z_henderson(phi), 1 + 2 * phi * th.chi_henderson(phi), rtol=1e-14)
+    np.testing.assert_allclose(th.chi_tracer(phi, 0.5, 0.5), th.chi_henderson(phi) + 0 * phi, rtol=0.02)
+
+
+def test_paper_rate_equals_enskog_for_equal_disks():
+    phi, R, m, v2 = 0.3, 0.5, 0.52, 25.0
+    n = th.number_density(phi, R)
+    chi = th.chi_henderson(phi)
+    T = m * v2 / 2
+    assert th.collision_rate_tracer(chi, R, R, n, v2, v2) == pytest.approx(th.enskog_rate(n, 2 * R, chi, T, m), rel=1e-14)
+
+
+def _mc_mean_velocity(theta, v_s, v_b, m_s, m_b, rng, k=400_000):
+    """Direct sampling: φ uniform, keep colliding configurations, apply the elastic rule."""
+    phi = rng.random(k) * 2 * np.pi
+    nx, ny = np.cos(theta), np.sin(theta)       # unit vector along r_s − r_b
+    vs = np.array([v_s, 0.0])
+    vb = v_b * np.stack([np.cos(phi), np.sin(phi)], -1)
+    g = vs[None] - vb                           # relative velocity
+    # n = (cosθ, sinθ) points from s to b here: approaching iff g·n = v_s cosθ − v_b cos(θ−φ) > 0 [eq. col]
+    hit = (g[:, 0] * nx + g[:, 1] * ny) > 0
+    vsx = vs[0] - 2 * m_b / (m_s + m_b) * (g[hit, 0] * nx + g[hit, 1] * ny) * nx
+    return (vsx.mean() if hit.any() else np.nan), hit.mean()
+
+
+@pytest.mark.parametrize("v_s,v_b,m_s,m_b", [(1.0, 2.0, 1.0, 0.3), (3.0, 1.0, 0.2, 1.0), (1.0, 1.0, 2.0, 1.0)])
+def test_phi_average_matches_direct_sampling(v_s, v_b, m_s, m_b):
+    rng = np.random.default_rng(0)
+    for theta in (0.2, 0.9, 1.5, 2.0):
+        want = th.mean_velocity_after(theta, v_s, v_b, m_s, m_b)
+        got, frac = _mc_mean_velocity(theta, v_s, v_b, m_s, m_b, rng)
+        if frac == 0:
+            assert np.isnan(want)
+            continue
+        assert got == pytest.approx(float(want), abs=6e-3 * max(v_s, v_b))
+
+
+def test_nu_tilde_limits():
+    # light tracer (v_s >> v_b): nu -> -1 ; heavy tracer (v_s << v_b): nu -> 0
+    assert th.nu_tilde(1000.0, 1.0, 1e-6, 1.0) == pytest.approx(-1.0, abs=2e-3)
+    assert abs(th.nu_tilde(1e-3, 1.0, 1e6, 1.0)) < 1e-3
+    # monotone in the mass ratio at equipartition
+    vals = [th.nu_tilde(np.sqrt(1 / m), 1.0, m, 1.0) for m in (0.1, 1.0, 10.0, 100.0)]
+    assert all(a < b for a, b in zip(vals, vals[1:]))
+
+
+def test_gamma_paper_vs_enskog_orders():
+    phi, Rb, Rs = 0.3, 0.5, 1.5
+    mb, ms = 4 / 3 * np.pi * Rb**3, 4 / 3 * np.pi * Rs**3
+    v2b = 25.0
+    v2s = v2b * mb / ms
+    n = th.number_density(phi, Rb)
+    chi = th.chi_tracer(phi, Rs, Rb)
+    gp = th.gamma_paper(chi, Rs, Rb, n, v2s, v2b, ms, mb)
+    ge = th.gamma_enskog(chi, Rs, Rb, n, v2s, v2b, ms, mb)
+    assert 0 < gp and 0 < ge and 0.1 < gp / ge < 2
+
+
+def test_langevin_msd_limits():
+    g, v20, v2inf = 0.7, 0.0, 3.0
+    t = np.array([1e-4, 2e-4])
+    # from rest the first contribution is ~ q t^3 ... ; from v0 the MSD is ballistic v0^2 t^2
+    m = th.langevin_msd(t, g, 5.0, v2inf)
+    np.testing.assert_allclose(m, 5.0 * t**2, rtol=2e-3)
+    # long time slope 4D with D = v2inf/(2 gamma)
+    T = np.array([200.0, 300.0])
+    slope = np.diff(th.langevin_msd(T, g, v20, v2inf))[0] / 100.0
+    assert slope == pytest.approx(4 * th.langevin_diffusion(g, v2inf), rel=1e-9)
+    # consistent with v2(t): d²MSD/dt² = 2 <v(t)·v(0)>-type check at equilibrium start (v0² = v2inf):
+    t = np.linspace(0, 5, 5001)
+    msd = th.langevin_msd(t, g, v2inf, v2inf)
+    vacf = np.gradient(np.gradient(msd, t), t) / 2
+    np.testing.assert_allclose(vacf[10:-10], v2inf * np.exp(-g * t[10:-10]), rtol=1e-3)
+
+
+def test_langevin_v2():
+    t = np.linspace(0, 10, 11)
+    v = th.langevin_v2(t, 0.3, 0.0, 4.0)
+    assert v[0] == 0 and v[-1] == pytest.approx(4.0 * (1 - np.exp(-6.0)))
+
+
+def test_haff_and_heated():
+    T = th.haff_temperature([0.0, 1.0], 2.0, 0.9, 10.0)
+    t0 = 4 / (0.19 * 10.0)
+    assert T[0] == 2.0 and T[1] == pytest.approx(2.0 / (1 + 1 / t0) ** 2)
+    assert th.sonine_a2(1.0) == 0 and th.sonine_a2(1.0, heated=True) == 0
+    assert -0.05 < th.sonine_a2(0.9) < 0   # 1 − 2e² < 0 for e > 1/√2 (van Noije–Ernst)
+    assert th.sonine_a2(0.5) > 0
+    T1 = th.heated_temperature(1.0, 0.87, 1.0, 1.0, 1.5, 1.0)
+    T8 = th.heated_temperature(8.0, 0.87, 1.0, 1.0, 1.5, 1.0)
+    assert T8 / T1 == pytest.approx(8 ** (2 / 3), rel=1e-12)
+    np.testing.assert_allclose(th.msd_between_collisions_heated([1.0, 2.0], 1.0, 3.0), [3.0, 20.0])
