@@ -11,7 +11,7 @@ renames the store into ``runs/``. A crashed or interrupted run therefore never a
 :attr:`Catalog.index`, and a store that is somehow incomplete or unreadable is listed in
 :attr:`Catalog.broken` instead of breaking the index.
 
-Chunking suits the analyses: time long (whole run when it fits ~16 MB a chunk), particles split
+Chunking suits the analyses: time long (whole run when it fits ~4 MB a chunk), particles split
 in blocks of :data:`PARTICLE_CHUNK`, escape trajectories in blocks of :data:`TRAJECTORY_CHUNK`.
 
 :meth:`Catalog.open` gives a dask-backed Dataset; :meth:`Catalog.open_sweep` stacks runs along
@@ -41,8 +41,10 @@ from granxr.scene import Scene
 
 PARTICLE_CHUNK = 128
 TRAJECTORY_CHUNK = 64
-#: bytes of one variable's buffered block before it is appended to the store
-BUFFER_BYTES = 16 * 2**20
+#: target bytes of one stored chunk (time × PARTICLE_CHUNK particles × spatial)
+BUFFER_BYTES = 4 * 2**20
+#: the most the writer buffers (all variables, all particles) before appending a block
+BUFFER_TOTAL_BYTES = 256 * 2**20
 
 warnings.filterwarnings("ignore", message=".*Consolidated metadata is currently not part.*")
 
@@ -144,10 +146,12 @@ class RunWriter:
     def _choose_chunk(self, dim: str, block: dict[str, np.ndarray]) -> int:
         if dim == "trajectory":
             return TRAJECTORY_CHUNK
-        per_frame = max(v[0].nbytes for v in block.values())
-        per_frame = max(per_frame * min(1.0, PARTICLE_CHUNK / max(1, self._n_particles(block))), 1)
+        frame = max(v[0].nbytes for v in block.values())
+        per_chunk_frame = max(frame * min(1.0, PARTICLE_CHUNK / max(1, self._n_particles(block))), 1)
+        all_vars_frame = max(1, sum(v[0].nbytes for v in block.values()))
         total = self.scene.run.n_frames
-        return int(max(16, min(total, BUFFER_BYTES // max(1, int(per_frame)))))
+        return int(max(16, min(total, BUFFER_BYTES // int(per_chunk_frame),
+                               BUFFER_TOTAL_BYTES // all_vars_frame)))
 
     @staticmethod
     def _n_particles(block: dict[str, np.ndarray]) -> int:

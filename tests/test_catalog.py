@@ -254,3 +254,24 @@ def test_schema_rejects_malformed(tmp_path):
         schema.validate(bad)
     with pytest.raises(schema.SchemaError, match="escape"):
         schema.validate(ds.assign_attrs(protocol="escape"))
+
+
+def test_writer_memory_does_not_grow_with_run_length(tmp_path, monkeypatch):
+    import tracemalloc
+
+    import granxr.catalog as c
+
+    monkeypatch.setattr(c, "BUFFER_TOTAL_BYTES", 2**20)
+    peaks = {}
+    for duration in (20.0, 80.0):
+        s = scene(**{"system.n_particles": 400, "run.duration": duration})
+        sim = Ballistic()
+        cat = Catalog(tmp_path / str(duration))
+        tracemalloc.start()
+        with cat.writer(s, sim) as w:
+            sim.run(s, w)
+        peaks[duration] = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        assert cat.open(s.key).sizes["time"] == s.run.n_frames
+    data_80 = 1601 * 400 * 2 * 8 * 2.5
+    assert peaks[80.0] < 1.5 * peaks[20.0] and peaks[80.0] < 0.5 * data_80
