@@ -1,7 +1,7 @@
 """Simulator plugins: discovery by entry point, declaration by class metadata.
 
 A simulator is a class registered in the entry-point group ``granxr.simulators``
-(builtins: ``event-driven``; more register the same way from any installed package)::
+(builtins: ``event-driven``, ``time-step``; more register the same way from any installed package)::
 
     class MySimulator(Simulator):
         name = "my-sim"
@@ -33,6 +33,7 @@ GROUP = "granxr.simulators"
 #: builtins, found even when the package metadata (entry points) is not installed
 BUILTINS: dict[str, str] = {
     "event-driven": "granxr.simulators.event_driven:EventDrivenSimulator",
+    "time-step": "granxr.simulators.time_step:TimeStepSimulator",
 }
 
 
@@ -49,6 +50,9 @@ class Simulator:
     supports: ClassVar[frozenset[str]] = frozenset()
     protocols: ClassVar[frozenset[str]] = frozenset({"stationary"})
     records: ClassVar[frozenset[str]] = frozenset()
+    #: the deepest overlap (disk–disk or disk–wall) the model allows, relative to the radius:
+    #: ~0 for hard disks, a few per cent for soft contacts
+    max_overlap: ClassVar[float] = 0.0
 
     def check(self, scene: Scene) -> None:
         """Raise :class:`UnsupportedScene` if ``scene`` needs something this simulator lacks."""

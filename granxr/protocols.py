@@ -37,6 +37,24 @@ from granxr.initial import initial_state, reinsert
 SAMPLE_BLOCK = 256
 
 
+def engine_kwargs(scene, state) -> dict:
+    """The engine keywords every simulator shares: configuration, masses, box, boundary, seed,
+    collision law (e_n; e_s, μ, inertia and spin only for rough disks) and heating."""
+    c = scene.collisions
+    kwargs = dict(position=state.position, velocity=state.velocity, radius=state.radius,
+                  mass=state.mass, box=scene.system.box, boundary=scene.boundary.kind, seed=scene.seed)
+    if c is not None:
+        kwargs["normal_restitution"] = c.normal_restitution
+        if c.rough:
+            kwargs.update(inertia=state.inertia, spin=state.spin,
+                          tangential_restitution=c.tangential_restitution,
+                          friction=math.inf if c.friction is None else c.friction)
+    if scene.heating is not None:
+        h = scene.heating
+        kwargs["heating"] = (h.eta0_sq, h.interval, h.zero_momentum)
+    return kwargs
+
+
 def run_protocol(simulator, scene, writer, engine_for) -> None:
     """Build the initial state and the engine (``engine_for(scene, state)``), run the scene's
     protocol into ``writer`` and add the run totals to its attrs."""

@@ -68,8 +68,8 @@ def test_stationary_contract(tmp_path, sim, case, scene):
     L = scene.system.box
     assert np.all((pos >= 0) & (pos < L))
     if "walls" in scene.effects:
-        r = ds.radius.values[None, :, None]
-        assert np.all(pos >= r - 1e-9) and np.all(pos <= L - r + 1e-9)
+        r = ds.radius.values[None, :, None] * (1 - list_simulators()[sim].max_overlap) - 1e-12
+        assert np.all(pos >= r) and np.all(pos <= L - r)
     coll = ds.collisions.values
     assert coll[0] >= 0 and np.all(np.diff(coll) >= 0) and coll[-1] > 0
     if "tracer" in scene.effects:
@@ -114,7 +114,8 @@ def test_escape_contract(tmp_path, sim):
         else:
             assert alive.all()
         # never beyond a wall while followed
-        assert np.all(p[j, alive] >= R - 1e-9) and np.all(p[j, alive] <= L - R + 1e-9)
+        r = R * (1 - list_simulators()[sim].max_overlap) - 1e-12
+        assert np.all(p[j, alive] >= r) and np.all(p[j, alive] <= L - r)
         n = ds.tracer_collisions.values[j, alive]
         assert n[0] == 0 and np.all(np.diff(n) >= 0)
     # initial speeds drawn with <v_s^2(0)> = 9 (6 draws: loose bound, exact centre start)

@@ -6,10 +6,8 @@ the measurement protocols (stationary, escape) are the shared ones of :mod:`gran
 """
 from __future__ import annotations
 
-import math
-
 from granxr.plugins import Simulator
-from granxr.protocols import run_protocol
+from granxr.protocols import engine_kwargs, run_protocol
 
 
 class EventDrivenSimulator(Simulator):
@@ -21,28 +19,16 @@ class EventDrivenSimulator(Simulator):
     protocols = frozenset({"stationary", "escape"})
     records = frozenset({"position", "image", "velocity", "spin", "radius", "mass", "collisions",
                          "tracer_position", "tracer_velocity", "tracer_collisions", "exit_time"})
+    max_overlap = 1e-9
 
-    # ------------------------------------------------------------------ engine set-up
     @staticmethod
     def engine_for(scene, state):
         from granxr.simulators.event_driven.engine import Engine
 
+        kwargs = engine_kwargs(scene, state)
         c = scene.collisions
-        rough = c is not None and c.rough
-        kwargs = dict(position=state.position, velocity=state.velocity, radius=state.radius,
-                      mass=state.mass, box=scene.system.box, boundary=scene.boundary.kind,
-                      seed=scene.seed)
-        if c is not None:
-            kwargs["normal_restitution"] = c.normal_restitution
-            if c.normal_restitution < 1 and c.contact_duration is not None:
-                kwargs["contact_duration"] = c.contact_duration
-            if rough:
-                kwargs.update(inertia=state.inertia, spin=state.spin,
-                              tangential_restitution=c.tangential_restitution,
-                              friction=math.inf if c.friction is None else c.friction)
-        if scene.heating is not None:
-            h = scene.heating
-            kwargs["heating"] = (h.eta0_sq, h.interval, h.zero_momentum)
+        if c is not None and c.normal_restitution < 1 and c.contact_duration is not None:
+            kwargs["contact_duration"] = c.contact_duration
         return Engine(**kwargs)
 
     def run(self, scene, writer) -> None:

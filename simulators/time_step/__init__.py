@@ -1,0 +1,53 @@
+"""Time-step (soft-disk DEM) simulator plugin (``time-step``).
+
+Wraps :class:`granxr.simulators.time_step.engine.Engine`: linear spring-dashpot contacts whose
+damping and stiffness are solved so that a *clamped* (never attractive) binary collision has the
+scene's e_n and lasts ``time_step.contact_time``; Cundall–Strack tangential springs with a Coulomb
+cap for rough disks; velocity Verlet with dt = contact_time / steps_per_contact. The measurement
+protocols are the shared ones of :mod:`granxr.protocols`, so both simulators write the same
+datasets. ``collisions`` counts contacts begun. Soft contacts cannot collapse, so the TC model
+(``collisions.contact_duration``) is accepted and has nothing to do.
+"""
+
+from __future__ import annotations
+
+from granxr.plugins import Simulator, UnsupportedScene
+from granxr.protocols import engine_kwargs, run_protocol
+from granxr.scene import TimeStep
+
+#: the smallest e_n a clamped linear spring-dashpot reaches (critical damping)
+MIN_RESTITUTION = 0.1356
+
+
+class TimeStepSimulator(Simulator):
+    name = "time-step"
+    description = "time-step soft disks (numba): linear spring-dashpot, Cundall-Strack friction, walls, random heating"
+    version = "1"
+    supports = frozenset({"collisions", "periodic", "walls", "restitution", "contact_duration",
+                          "friction", "spin", "heating", "tracer"})
+    protocols = frozenset({"stationary", "escape"})
+    records = frozenset({"position", "image", "velocity", "spin", "radius", "mass", "collisions",
+                         "tracer_position", "tracer_velocity", "tracer_collisions", "exit_time"})
+    max_overlap = 0.1
+
+    def check(self, scene) -> None:
+        super().check(scene)
+        c = scene.collisions
+        if c is not None and c.normal_restitution < MIN_RESTITUTION:
+            raise UnsupportedScene(f"simulator 'time-step': collisions.normal_restitution must be >= "
+                                   f"{MIN_RESTITUTION} (critically damped spring-dashpot), got {c.normal_restitution}")
+        ts = scene.time_step or TimeStep()
+        if ts.contact_time / ts.steps_per_contact > scene.run.sample_every:
+            raise UnsupportedScene("simulator 'time-step': time step contact_time/steps_per_contact must be "
+                                   f"<= run.sample_every = {scene.run.sample_every}")
+
+    @staticmethod
+    def engine_for(scene, state):
+        from granxr.simulators.time_step.engine import Engine
+
+        ts = scene.time_step or TimeStep()
+        return Engine(**engine_kwargs(scene, state), contact_time=ts.contact_time,
+                      steps_per_contact=ts.steps_per_contact)
+
+    def run(self, scene, writer) -> None:
+        run_protocol(self, scene, writer, self.engine_for)
