@@ -113,7 +113,8 @@ def drop_dim_coords(da: xr.DataArray, dim: str) -> xr.DataArray:
     return da.drop_vars([c for c in da.coords if dim in da[c].dims])
 
 
-def blocked(da: xr.DataArray, dim: str, n_blocks: int | None = None, core: tuple[str, ...] = ()) -> xr.DataArray:
+def blocked(da: xr.DataArray, dim: str, n_blocks: int | None = None, core: tuple[str, ...] = (),
+            fill=np.nan) -> xr.DataArray:
     """Split ``dim`` into (``block``, ``member``); member = core dim of the kernels.
 
     Block size: ceil(P / n_blocks) if given, else the dask chunk size along ``dim`` (one block
@@ -134,7 +135,7 @@ def blocked(da: xr.DataArray, dim: str, n_blocks: int | None = None, core: tuple
         da = da.chunk(want)  # a no-op when the chunks already match
     nb = math.ceil(P / bs)
     if nb * bs != P:
-        da = da.pad({dim: (0, nb * bs - P)}, constant_values=np.nan)
+        da = da.pad({dim: (0, nb * bs - P)}, constant_values=fill)
         if is_dask(da):
             da = da.chunk({dim: bs})
     return da.coarsen({dim: bs}).construct({dim: ("block", "member")})

@@ -22,7 +22,10 @@ power spectra of all particles in a block are summed *before* the single inverse
 block. Fully valid particles take the fast path (``w = 1``: A + B from cumulative sums,
 ``den = T - k`` exactly, one real FFT per component); particles that are NaN at every frame are
 skipped. Positions are centred per particle (the MSD is invariant under a constant shift),
-which keeps the cancellation in A + B - 2C small.
+which keeps the cancellation in A + B - 2C small. That cancellation still costs
+~log10(<r^2>/MSD(k)) digits at the shortest lags of long, nearly ballistic runs (2e-10 at k = 1
+for T = 2e4; tidynamics: 3e-9), so on the fast path lags k < SHORT_K (16) are summed directly
+(numba, O(K T)), which brings the relative error below ~2e-12 at every lag.
 
 The caller forms ``MSD(k) = sum num / sum den`` over blocks (and sweeps), which is the
 pair-count weighted average over particles and time origins; with no missing data it equals the
@@ -31,7 +34,7 @@ per-particle average of the usual FFT MSD (Kneller et al. 1995; Calandrini et al
 
 Shapes
 ------
-``msd_parts(x)``: x (..., P, T, D) -> num (..., T), den (..., T)             (summed over P)
+``msd_parts(x, img, L)``: x, img (..., P, T, D), L (...) -> num (..., T), den (..., T) (sum over P)
 ``msd_parts_pp(x)``: x (..., T, D) -> num (..., T), den (..., T)             (no reduction)
 ``vacf_parts(v)``: v (..., P, T, D) -> corr (..., T), pairs (..., T), vsum (..., D), count (...)
 ``first_zero(c, t)``: c (..., K), t (K,) -> (...,) first zero crossing, linear interpolation
@@ -46,6 +49,9 @@ import scipy.fft as sfft
 #: particles transformed together; bounds the FFT work buffers to ~BATCH * 2T * D complex
 BATCH = 32
 
+#: ``workers`` (scipy.fft threads): the xarray layer passes -1 (all cores) for in-memory
+#: inputs and 1 under dask, whose own threads/workers already run blocks in parallel.
+
 
 def _nfft(T: int) -> int:
     return sfft.next_fast_len(max(2 * T - 1, 1), real=True)
@@ -53,55 +59,73 @@ def _nfft(T: int) -> int:
 
 def _valid(x: np.ndarray) -> np.ndarray:
     """(..., T, D) -> (..., T) True where every component is finite (fast for small D)."""
+    if x.shape[-1] == 2:
+        return np.isfinite(x[..., 0] + x[..., 1])
     return np.isfinite(x.sum(axis=-1))
 
 
-def _short_lags(xb: np.ndarray, K: int, S: int) -> np.ndarray:
-    """Exact-ish sum_b,d sum_t (x_{t+k} - x_t)^2 for k < K from locally centred windows.
+_SHORT_JIT = None
 
-    xb (b, D, T) fully valid. Origins are split in segments of S frames; segment j uses the
-    window of frames [jS, jS + S + K - 1) centred on its own mean, so the FFT round-off scales
-    with the local spread (~ MSD(S)) instead of the whole-run spread. All windows' and
-    particles' cross spectra are summed before one inverse FFT.
+
+def _short_lags_py(xb: np.ndarray, K: int, T: int) -> np.ndarray:
+    xb = xb[..., :T]
+    out = np.zeros(K)
+    for k in range(1, K):
+        d = xb[..., k:] - xb[..., :-k]
+        out[k] = np.einsum("bdt,bdt->", d, d)
+    return out
+
+
+def _short_lags(xb: np.ndarray, K: int, T: int) -> np.ndarray:
+    """Direct sums sum_b,d sum_{t < T-k} (x_{t+k} - x_t)^2, lags 1 <= k < K; xb (b, D, >= T).
+
+    The global FFT formula A + B - 2C loses ~log10(<r^2>/MSD(k)) digits to cancellation, worst at
+    the shortest lags of long, nearly ballistic runs; K direct passes (numba, compiled at first
+    use with ``cache=True``, GIL released) make those lags exact to round-off for O(K T) work.
     """
-    b, D, T = xb.shape
-    W = S + K - 1
-    nW = -(-T // S)
-    L = nW * S + K - 1
-    pad = np.zeros((b, D, L))
-    pad[..., :T] = xb
-    win = np.lib.stride_tricks.sliding_window_view(pad, W, axis=-1)[..., ::S, :]  # (b, D, nW, W)
-    start = np.arange(nW) * S
-    Wj = np.minimum(W, T - start)  # frames available per window
-    Sj = np.minimum(S, T - start)  # origins per window
-    inside = np.arange(W)[None, :] < Wj[:, None]  # (nW, W)
-    mean = win.sum(axis=-1) / Wj
-    y = np.where(inside, win - mean[..., None], 0.0)
-    a = np.where(np.arange(W)[None, :] < Sj[:, None], y, 0.0)
-    n = sfft.next_fast_len(W, real=True)
-    FY = sfft.rfft(y, n=n, axis=-1)
-    FA = sfft.rfft(a, n=n, axis=-1)
-    cross = np.einsum("bdjf->f", FA.real * FY.real + FA.imag * FY.imag) \
-        + 1j * np.einsum("bdjf->f", FA.real * FY.imag - FA.imag * FY.real)
-    C = sfft.irfft(cross, n=n)[:K]
-    q = np.einsum("bdju,bdju->ju", y, y)  # (nW, W)
-    cq = np.concatenate([np.zeros((nW, 1)), np.cumsum(q, axis=-1)], axis=-1)
-    k = np.arange(K)
-    U = np.clip(np.minimum(Sj[:, None], Wj[:, None] - k[None, :]), 0, None)  # (nW, K)
-    rows = np.arange(nW)[:, None]
-    A = cq[rows, U]
-    B = cq[rows, np.minimum(U + k[None, :], W)] - cq[rows, np.minimum(k[None, :], W)]
-    B = np.where(U > 0, B, 0.0)
-    return (A + B).sum(axis=0) - 2.0 * C
+    global _SHORT_JIT
+    if _SHORT_JIT is None:
+        try:
+            import numba
+
+            @numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
+            def _jit(xb, K, T):  # pragma: no cover - compiled
+                b, D = xb.shape[0], xb.shape[1]
+                out = np.zeros(K)
+                for i in range(b):
+                    for d in range(D):
+                        for k in range(1, K):
+                            acc = 0.0
+                            for t in range(T - k):
+                                diff = xb[i, d, t + k] - xb[i, d, t]
+                                acc += diff * diff
+                            out[k] += acc
+                return out
+
+            _SHORT_JIT = _jit
+        except ImportError:  # pragma: no cover
+            _SHORT_JIT = _short_lags_py
+    return _SHORT_JIT(np.ascontiguousarray(xb), K, T)
 
 
-#: short lags (k < SHORT_K) are recomputed from windows of SHORT_S origins (see _short_lags)
-SHORT_K = 64
-SHORT_S = 256
+#: lags k < SHORT_K are summed directly (see _short_lags)
+SHORT_K = 16
 
 
-def _msd_block(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """x (P, T, D) float64, NaN allowed -> num (T,), den (T,) summed over particles."""
+def _img(img, L, idx):
+    """image * L for particles idx (NaN image, as in stacked reflecting runs, counts as 0)."""
+    im = img[idx]
+    if im.dtype.kind == "f":
+        im = np.where(np.isfinite(im), im, 0.0)
+    return im * L
+
+
+def _msd_block(x: np.ndarray, img: np.ndarray | None = None, L: float = 0.0,
+               workers: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """x (P, T, D) float64, NaN allowed -> num (T,), den (T,) summed over particles.
+
+    With ``img`` (P, T, D) the positions are unwrapped on the fly: x + img * L.
+    """
     P, T, D = x.shape
     num = np.zeros(T)
     den = np.zeros(T)
@@ -113,23 +137,28 @@ def _msd_block(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     full = np.flatnonzero(nvalid == T)
     part = np.flatnonzero((nvalid > 0) & (nvalid < T))
     k = np.arange(T)
-    K = min(SHORT_K, T) if T > 2 * SHORT_S else 0
+    K = min(SHORT_K, T)
     # ---- fast path: every frame valid
     if full.size:
         spec = np.zeros(n // 2 + 1)
         sq = np.zeros(T)
         short = np.zeros(K)
         contiguous = full.size == P
+        buf = np.zeros((min(BATCH, full.size), D, n))  # zero-padded work buffer, reused
         for s in range(0, full.size, BATCH):
             sel = x[s:s + BATCH] if contiguous else x[full[s:s + BATCH]]
-            xb = np.ascontiguousarray(np.moveaxis(sel, -1, -2))  # (b, D, T)
+            b = sel.shape[0]
+            xb = buf[:b, :, :T]
+            xb[...] = np.moveaxis(sel, -1, -2)  # (b, D, T)
+            if img is not None:
+                xb += np.moveaxis(_img(img, L, slice(s, s + BATCH) if contiguous else full[s:s + BATCH]), -1, -2)
             xb -= xb.mean(axis=-1, keepdims=True)
             sq += np.einsum("bdt,bdt->t", xb, xb)
-            F = sfft.rfft(xb, n=n, axis=-1)
+            F = sfft.rfft(buf[:b], axis=-1, workers=workers)
             Fv = F.view(np.float64)
             spec += np.einsum("bdf,bdf->f", Fv, Fv).reshape(-1, 2).sum(axis=-1)  # sum |F|^2
             if K:
-                short += _short_lags(xb, K, SHORT_S)
+                short += _short_lags(buf[:b], K, T)
         C = sfft.irfft(spec, n=n)[:T]
         cs = np.concatenate(([0.0], np.cumsum(sq)))  # cs[j] = sum_{t<j} sq_t
         A = cs[T - k]  # sum_{t=0}^{T-1-k} sq_t
@@ -146,14 +175,15 @@ def _msd_block(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         for s in range(0, part.size, BATCH):
             idx = part[s:s + BATCH]
             w = w_all[idx].astype(np.float64)  # (b, T)
-            xb = np.ascontiguousarray(np.moveaxis(x[idx], -1, -2))  # (b, D, T)
+            xi = x[idx] if img is None else x[idx] + _img(img, L, idx)
+            xb = np.ascontiguousarray(np.moveaxis(xi, -1, -2))  # (b, D, T)
             xb = np.where(w[:, None, :] > 0, xb, 0.0)
             mean = xb.sum(axis=-1, keepdims=True) / w.sum(axis=-1)[:, None, None]
             xb = (xb - mean) * w[:, None, :]
             a = np.einsum("bdt,bdt->bt", xb, xb)
-            FX = sfft.rfft(xb, n=n, axis=-1)
-            FW = sfft.rfft(w, n=n, axis=-1)
-            FA = sfft.rfft(a, n=n, axis=-1)
+            FX = sfft.rfft(xb, n=n, axis=-1, workers=workers)
+            FW = sfft.rfft(w, n=n, axis=-1, workers=workers)
+            FA = sfft.rfft(a, n=n, axis=-1, workers=workers)
             spec_num += np.einsum("bf->f", 2.0 * (FA.real * FW.real + FA.imag * FW.imag))
             spec_num -= 2.0 * np.einsum("bdf->f", FX.real ** 2 + FX.imag ** 2)
             spec_den += np.einsum("bf->f", FW.real ** 2 + FW.imag ** 2)
@@ -163,20 +193,27 @@ def _msd_block(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return num, den
 
 
-def msd_parts(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Masked MSD sums over particles. x (..., P, T, D) -> num (..., T), den (..., T)."""
+def msd_parts(x: np.ndarray, img: np.ndarray | None = None, L=0.0,
+              workers: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """Masked MSD sums over particles. x (..., P, T, D) -> num (..., T), den (..., T).
+
+    ``img`` (..., P, T, D) box crossings and ``L`` (...) box sides unwrap x + img * L in place
+    of a separate pass.
+    """
     x = np.asarray(x, dtype=np.float64)
     lead = x.shape[:-3]
     P, T, D = x.shape[-3:]
     flat = x.reshape((-1, P, T, D))
+    fimg = None if img is None else np.broadcast_to(img, x.shape).reshape(flat.shape)
+    fL = np.broadcast_to(np.asarray(L, dtype=np.float64), lead).reshape(-1)
     num = np.empty((flat.shape[0], T))
     den = np.empty((flat.shape[0], T))
     for i in range(flat.shape[0]):
-        num[i], den[i] = _msd_block(flat[i])
+        num[i], den[i] = _msd_block(flat[i], None if fimg is None else fimg[i], fL[i], workers)
     return num.reshape(lead + (T,)), den.reshape(lead + (T,))
 
 
-def msd_parts_pp(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def msd_parts_pp(x: np.ndarray, workers: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """Per-trajectory masked MSD sums. x (..., T, D) -> num (..., T), den (..., T)."""
     x = np.asarray(x, dtype=np.float64)
     lead = x.shape[:-2]
@@ -185,11 +222,11 @@ def msd_parts_pp(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     num = np.empty((flat.shape[0], T))
     den = np.empty((flat.shape[0], T))
     for i in range(flat.shape[0]):
-        num[i], den[i] = _msd_block(flat[i:i + 1])
+        num[i], den[i] = _msd_block(flat[i:i + 1], workers=workers)
     return num.reshape(lead + (T,)), den.reshape(lead + (T,))
 
 
-def _vacf_block(v: np.ndarray):
+def _vacf_block(v: np.ndarray, workers: int = 1):
     """v (P, T, D) -> corr (T,), pairs (T,), vsum (D,), count ()."""
     P, T, D = v.shape
     corr = np.zeros(T)
@@ -206,11 +243,15 @@ def _vacf_block(v: np.ndarray):
     k = np.arange(T)
     spec = np.zeros(n // 2 + 1)
     if full.size:
+        buf = np.zeros((min(BATCH, full.size), D, n))  # zero-padded work buffer, reused
+        contiguous = full.size == P
         for s in range(0, full.size, BATCH):
-            vb = np.moveaxis(v[full[s:s + BATCH]], -1, -2)  # (b, D, T)
-            vsum += vb.sum(axis=(0, 2))
-            F = sfft.rfft(vb, n=n, axis=-1)
-            spec += np.einsum("bdf->f", F.real ** 2 + F.imag ** 2)
+            sel = v[s:s + BATCH] if contiguous else v[full[s:s + BATCH]]
+            b = sel.shape[0]
+            buf[:b, :, :T] = np.moveaxis(sel, -1, -2)  # (b, D, T)
+            vsum += buf[:b, :, :T].sum(axis=(0, 2))
+            Fv = sfft.rfft(buf[:b], axis=-1, workers=workers).view(np.float64)
+            spec += np.einsum("bdf,bdf->f", Fv, Fv).reshape(-1, 2).sum(axis=-1)
         pairs += full.size * (T - k)
         count += full.size * T
     if part.size:
@@ -222,8 +263,8 @@ def _vacf_block(v: np.ndarray):
             vb = np.where(w[:, None, :] > 0, vb, 0.0)
             vsum += vb.sum(axis=(0, 2))
             count += w.sum()
-            F = sfft.rfft(vb, n=n, axis=-1)
-            FW = sfft.rfft(w, n=n, axis=-1)
+            F = sfft.rfft(vb, n=n, axis=-1, workers=workers)
+            FW = sfft.rfft(w, n=n, axis=-1, workers=workers)
             spec += np.einsum("bdf->f", F.real ** 2 + F.imag ** 2)
             spec_den += np.einsum("bf->f", FW.real ** 2 + FW.imag ** 2)
         pairs += np.rint(sfft.irfft(spec_den, n=n)[:T])
@@ -231,7 +272,7 @@ def _vacf_block(v: np.ndarray):
     return corr, pairs, vsum, count
 
 
-def vacf_parts(v: np.ndarray):
+def vacf_parts(v: np.ndarray, workers: int = 1):
     """Masked velocity autocorrelation sums over particles.
 
     v (..., P, T, D) -> corr (..., T) = sum_p sum_t w w v_t.v_{t+k}, pairs (..., T),
@@ -244,7 +285,7 @@ def vacf_parts(v: np.ndarray):
     m = flat.shape[0]
     corr, pairs, vsum, count = np.empty((m, T)), np.empty((m, T)), np.empty((m, D)), np.empty(m)
     for i in range(m):
-        corr[i], pairs[i], vsum[i], count[i] = _vacf_block(flat[i])
+        corr[i], pairs[i], vsum[i], count[i] = _vacf_block(flat[i], workers)
     return (corr.reshape(lead + (T,)), pairs.reshape(lead + (T,)),
             vsum.reshape(lead + (D,)), count.reshape(lead))
 

@@ -13,6 +13,12 @@
                     - 2 q (1 - e^{-gamma t})/gamma^3,  q = gamma v2_inf;  D = v2_inf / (2 gamma).
 * :func:`langevin_fit` -- gamma, v2_0, v2_inf (and standard errors from the covariance of
   ``scipy.optimize.curve_fit``) of eq. lang4 fitted to v^2(t), mapped over leading dims.
+* :func:`heated_free_msd` -- eq. r2-ine, v2_0 t^2 + (2/3) eta0^2 t^3 (heated, between collisions).
+* :func:`power_law` -- y = A x^b along a sweep coordinate (eq. stat2: exponent 2/3 in eta0^2).
+
+A single tracer (``species="s"`` with one particle) has no particle blocks: its D_err comes
+from ``n_blocks`` consecutive time segments instead (each fitted on the same window, lags
+beyond a segment dropped).
 
 Shapes: MSD (..., lag) -> Dataset of (...) scalars; v^2 (..., time) -> Dataset of (...) scalars.
 """
@@ -25,7 +31,8 @@ import xarray as xr
 from granxr.analyses import _common as C
 from granxr.analyses._kernels import fit_window, linfit_window
 
-__all__ = ["diffusion", "v2", "langevin_v2", "langevin_msd", "langevin_fit"]
+__all__ = ["diffusion", "v2", "langevin_v2", "langevin_msd", "langevin_fit", "heated_free_msd",
+           "power_law"]
 
 
 def _saturation(ds: xr.Dataset, species: str | None):
@@ -39,6 +46,24 @@ def _saturation(ds: xr.Dataset, species: str | None):
     if isinstance(b, str):
         return sat if b == "reflecting" else np.inf
     return sat.where(b == "reflecting", np.inf)
+
+
+def _time_blocks(ds: xr.Dataset, species: str | None, n_blocks: int) -> xr.DataArray:
+    """MSD of ``n_blocks`` consecutive time segments (..., block, lag), NaN beyond a segment."""
+    from granxr.analyses.msd import msd_sums
+
+    T = ds.sizes["time"]
+    seg = T // max(1, n_blocks)
+    if seg < 4:
+        num, den = msd_sums(ds, species)
+        return (num / den.where(den > 0)).isel(block=slice(0, 1)) * np.nan
+    curves = []
+    for i in range(n_blocks):
+        num, den = msd_sums(ds.isel(time=slice(i * seg, (i + 1) * seg)), species)
+        c = (num.sum("block") / den.sum("block").where(lambda d: d > 0))
+        curves.append(c.drop_vars("lag").pad(lag=(0, T - seg)))
+    lag = C.lag_coord(ds["time"])
+    return xr.concat(curves, "block").assign_coords(lag=lag)
 
 
 def diffusion(ds: xr.Dataset, t_min: float | None = None, t_max: float | None = None,
@@ -64,6 +89,10 @@ def diffusion(ds: xr.Dataset, t_min: float | None = None, t_max: float | None = 
         frac = 0.25
     total = s.sum("block") / n.sum("block").where(lambda x: x > 0)
     blocks = s / n.where(n > 0)
+    how = "trajectories" if escape else "particles"
+    if blocks.sizes["block"] < 2 and not escape:  # a single tracer: blocks of time instead
+        blocks = _time_blocks(ds, species, n_blocks)
+        how = "time segments"
     lag = total["lag"]
     sat = _saturation(ds, species)
     tmin_in = np.nan if t_min is None else float(t_min)
@@ -95,7 +124,8 @@ def diffusion(ds: xr.Dataset, t_min: float | None = None, t_max: float | None = 
             f", reflecting: before MSD reaches {saturation_fraction:g} x (L-2R)^2/3"))
     out = xr.Dataset(attrs=dict(ds.attrs))
     out["D"] = C.label(D, ds, "length^2/time", "diffusion coefficient D", window_rule=rule)
-    out["D_err"] = C.label(err, ds, "length^2/time", f"standard error of D ({n_blocks} blocks)")
+    out["D_err"] = C.label(err, ds, "length^2/time", f"standard error of D (blocks of {how})",
+                           n_blocks=int(blocks.sizes["block"]))
     out["intercept"] = C.label(ft.isel(coef=1, drop=True), ds, "length^2", "fit intercept c")
     out["t_min"] = C.label(lo.drop_vars("bound", errors="ignore"), ds, "time", "fit window start")
     out["t_max"] = C.label(hi.drop_vars("bound", errors="ignore"), ds, "time", "fit window end")
@@ -200,4 +230,50 @@ def langevin_fit(v2: xr.DataArray, t_min: float | None = None, t_max: float | No
         out[nm + "_err"] = C.label(err, None, u, "standard error of " + ln, **base)
     out["D"] = C.label(out["v2_inf"] / (2.0 * out["gamma"]), None, "length^2/time",
                        "Langevin D = v2_inf / (2 gamma)", **base)
+    return out
+
+
+def heated_free_msd(t, v2_0, eta0_sq):
+    """Eq. r2-ine: MSD between collisions under white-noise heating (2D),
+    <|r(t) - r(0)|^2> = v2_0 t^2 + (2/3) eta0^2 t^3, with <xi_a(t) xi_b(t')> = eta0^2 delta_ab delta(t - t')."""
+    return v2_0 * t ** 2 + (2.0 / 3.0) * eta0_sq * t ** 3
+
+
+def _loglog_fit(y, x):
+    y = np.asarray(y, dtype=np.float64)
+    x = np.broadcast_to(np.asarray(x, dtype=np.float64), y.shape)
+    ok = np.isfinite(y) & (y > 0) & (x > 0)
+    n = ok.sum(-1)
+    lx = np.where(ok, np.log(np.where(ok, x, 1.0)), 0.0)
+    ly = np.where(ok, np.log(np.where(ok, y, 1.0)), 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mx, my = lx.sum(-1) / n, ly.sum(-1) / n
+        dx = np.where(ok, lx - mx[..., None], 0.0)
+        dy = np.where(ok, ly - my[..., None], 0.0)
+        sxx = (dx * dx).sum(-1)
+        b = (dx * dy).sum(-1) / sxx
+        a = my - b * mx
+        res = np.where(ok, dy - b[..., None] * dx, 0.0)
+        se_b = np.sqrt((res * res).sum(-1) / (n - 2) / sxx)
+        se_a = se_b * np.sqrt((np.where(ok, lx * lx, 0.0)).sum(-1) / n)
+    out = np.stack([b, se_b, np.exp(a), np.exp(a) * se_a], axis=-1)
+    return np.where((n >= 3)[..., None], out, np.nan)
+
+
+def power_law(y: xr.DataArray, dim: str) -> xr.Dataset:
+    """Fit y = A x^b along the coordinate ``dim`` (log-log least squares), e.g. the paper's
+    v^2(inf) ~ (eta0^2)^(2/3) and v^2(inf) ~ tau_c (eq. stat2) across a sweep.
+    Returns ``exponent``, ``exponent_err``, ``prefactor``, ``prefactor_err`` over the other dims."""
+    if C.is_dask(y):
+        y = y.chunk({dim: -1})
+    res = xr.apply_ufunc(_loglog_fit, y, y[dim].astype(np.float64), input_core_dims=[[dim], [dim]],
+                         output_core_dims=[["param"]], dask="parallelized", output_dtypes=[np.float64],
+                         dask_gufunc_kwargs={"output_sizes": {"param": 4}})
+    base = {k: v for k, v in y.attrs.items() if k not in ("units", "long_name")}
+    out = xr.Dataset(attrs=base)
+    for i, (nm, u, ln) in enumerate([("exponent", "1", f"power-law exponent vs {dim}"),
+                                     ("exponent_err", "1", "standard error of the exponent"),
+                                     ("prefactor", y.attrs.get("units", ""), "power-law prefactor"),
+                                     ("prefactor_err", y.attrs.get("units", ""), "standard error of the prefactor")]):
+        out[nm] = C.label(res.isel(param=i, drop=True), None, u, ln, **base)
     return out

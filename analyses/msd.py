@@ -36,13 +36,22 @@ __all__ = ["msd", "msd_sums", "escape_displacement2"]
 def msd_sums(ds: xr.Dataset, species: str | None = None, n_blocks: int | None = None):
     """Per-block partial sums (num, den), dims (..., block, lag), of the stationary MSD."""
     ds = C.select_species(ds, species)
-    x = C.positions(ds)
+    x = C.positions(ds, unwrap=False)
     T = x.sizes["time"]
-    xb = C.blocked(x, "particle", n_blocks, core=("time", "spatial"))
+    core = ["member", "time", "spatial"]
+    args = [C.blocked(x, "particle", n_blocks, core=("time", "spatial"))]
+    cores = [core]
+    if "image" in ds:  # unwrapped inside the kernel (x + image * L), saving a pass over the data
+        img = C.drop_dim_coords(ds["image"], "particle")
+        if C.is_dask(x):  # same particle blocks as x
+            img = img.chunk(dict(zip(x.dims, x.variable.chunks)))
+        args += [C.blocked(img, "particle", n_blocks, core=("time", "spatial"), fill=0), C.box_length(ds)]
+        cores += [core, []]
     num, den = xr.apply_ufunc(
-        msd_parts, xb,
-        input_core_dims=[["member", "time", "spatial"]],
+        msd_parts, *args,
+        input_core_dims=cores,
         output_core_dims=[["lag"], ["lag"]],
+        kwargs={"workers": 1 if C.is_dask(args[0]) else -1},
         dask="parallelized",
         output_dtypes=[np.float64, np.float64],
         dask_gufunc_kwargs={"output_sizes": {"lag": T}},
@@ -95,7 +104,8 @@ def msd(ds: xr.Dataset, species: str | None = None, per_particle: bool = False,
             msd_parts_pp, x,
             input_core_dims=[["time", "spatial"]],
             output_core_dims=[["lag"], ["lag"]],
-            dask="parallelized",
+            kwargs={"workers": 1 if C.is_dask(x) else -1},
+        dask="parallelized",
             output_dtypes=[np.float64, np.float64],
             dask_gufunc_kwargs={"output_sizes": {"lag": x.sizes["time"]}},
         )

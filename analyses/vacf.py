@@ -47,6 +47,7 @@ def vacf(ds: xr.Dataset, species: str | None = None, all_data: bool = False) -> 
         vacf_parts, vb,
         input_core_dims=[["member", "time", "spatial"]],
         output_core_dims=[["lag"], ["lag"], ["spatial"], []],
+        kwargs={"workers": 1 if C.is_dask(vb) else -1},
         dask="parallelized",
         output_dtypes=[np.float64] * 4,
         dask_gufunc_kwargs={"output_sizes": {"lag": T, "spatial": v.sizes["spatial"]}},

@@ -3,11 +3,13 @@
 Figures printed (``--quick`` shrinks every size by ~5-20x for a smoke run):
 
 1. T = 20 000 frames x N = 1400 particles x 2 (float64, 448 MB) written to a Zarr store with the
-   catalog's chunking (time 8192, particles 128), analysed lazily (dask threads): wall and CPU
-   time, peak traced memory (tracemalloc, separate pass) relative to the input size; the same
-   data loaded in memory through a ``tidynamics.msd`` / ``tidynamics.acf`` per-particle loop
-   (loading not timed for tidynamics); relative error of granxr against tidynamics and against
-   direct O(T) sums at 64 lags for 8 particles.
+   catalog's chunking (time 8192, particles 128), analysed lazily (dask threads) when opened
+   with the store chunks (the analysis rechunks time) and with time-contiguous dask chunks
+   (``open_zarr(chunks={"time": -1, "particle": 128})``, no rechunk): wall and CPU time, peak
+   traced memory (tracemalloc, separate pass) relative to the input size; then in memory (numpy)
+   against a ``tidynamics.msd`` / ``tidynamics.acf`` per-particle loop (loading not timed for
+   tidynamics); relative error of granxr against tidynamics and against direct O(T) sums at
+   64 lags for 8 particles.
 2. T = 200 000 x N = 10, in memory: granxr vs tidynamics.
 3. A sweep of 8 runs (stacked along ``box``) on a ``dask.distributed`` LocalCluster of 1 and of
    2 single-threaded worker processes: wall time and speed-up.
@@ -97,16 +99,21 @@ def section_big(T, N, workdir):
     nbytes = ds["position"].nbytes
     print(f"input position array: {nbytes / 2**20:.0f} MiB; store chunks (time 8192, particle 128)")
     del ds
-    lazy = xr.open_zarr(path)
     results = {}
-    for name, f in (("msd", A.msd), ("vacf", A.vacf)):
-        with dask.config.set(scheduler="threads"):
-            out, wall, cpu = timed(lambda: f(lazy).compute())
-            _, peak = peak_traced(lambda: f(lazy).compute())
-        results[name] = out.values
-        print(f"granxr {name:5s}: wall {wall:6.2f} s  cpu {cpu:6.2f} s  peak traced {peak / 2**20:6.0f} MiB "
-              f"= {peak / nbytes:.2f} x input")
+    for how, chunks in (("store chunks", {}), ("time-contiguous chunks", {"time": -1, "particle": 128})):
+        lazy = xr.open_zarr(path, chunks=chunks)
+        for name, f in (("msd", A.msd), ("vacf", A.vacf)):
+            with dask.config.set(scheduler="threads"):
+                out, wall, cpu = timed(lambda: f(lazy).compute())
+                _, peak = peak_traced(lambda: f(lazy).compute())
+            results[name] = out.values
+            print(f"granxr {name:5s} from Zarr, {how:22s}: wall {wall:6.2f} s  cpu {cpu:6.2f} s  "
+                  f"peak traced {peak / 2**20:5.0f} MiB = {peak / nbytes:.2f} x input")
     eager = xr.open_zarr(path).load()
+    for name, f in (("msd", A.msd), ("vacf", A.vacf)):
+        out, wall, cpu = timed(lambda: f(eager).values)
+        print(f"granxr {name:5s} in memory (numpy){'':13s}: wall {wall:6.2f} s  cpu {cpu:6.2f} s  "
+              f"max |lazy - eager| / max = {np.nanmax(np.abs(out - results[name])) / np.nanmax(np.abs(out)):.1e}")
     x = (eager["position"] + eager["image"] * 60.0).values
     v = eager["velocity"].values
     del eager
@@ -145,7 +152,7 @@ def section_sweep(T, N, workdir):
         paths.append(p)
 
     def sweep():
-        runs = [xr.open_zarr(p).drop_vars("species") for p in paths]
+        runs = [xr.open_zarr(p, chunks={"time": -1, "particle": 128}).drop_vars("species") for p in paths]
         return xr.concat(runs, "box", coords="minimal", compat="override").assign_coords(box=np.arange(8.0))
 
     ref = None

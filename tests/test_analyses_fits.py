@@ -111,3 +111,45 @@ def test_escape_diffusion_matches_langevin_D():
     res = A.diffusion(ds, t_min=3.0)
     D = 1.0 / (2 * g)
     assert abs(float(res["D"]) - D) < max(4 * float(res["D_err"]), 0.05 * D)
+
+
+def test_single_tracer_error_from_time_blocks():
+    rng = np.random.default_rng(6)
+    T, N, D = 8000, 5, 0.2
+    x = 500 + np.cumsum(rng.normal(scale=np.sqrt(2 * D), size=(T, N, 2)), 0)
+    ds = testing.stationary(x, dt=1.0, box=1000.0, species=["s"] + ["b"] * 4)
+    res = A.diffusion(ds, species="s", t_min=1.0, t_max=50.0)
+    assert res["D_err"].attrs["n_blocks"] == 8 and "time" in res["D_err"].attrs["long_name"]
+    d, e = float(res["D"]), float(res["D_err"])
+    assert 0 < e < 0.2 * D and abs(d - D) < 4 * e
+
+
+def test_heated_free_flight_msd():
+    # free particles kicked every dt with per-component variance s^2: eta0^2 = s^2 / dt (PHYSICS.md)
+    rng = np.random.default_rng(7)
+    J, T, dt, s = 4000, 60, 0.01, 0.3
+    v = np.empty((J, T, 2))
+    v[:, 0] = rng.normal(size=(J, 2))
+    for t in range(1, T):
+        v[:, t] = v[:, t - 1] + s * rng.normal(size=(J, 2))
+    pos = 50 + np.concatenate([np.zeros((J, 1, 2)), np.cumsum(v[:, :-1] * dt, 1)], 1)
+    ds = testing.escape(pos, v, np.full(J, np.nan), dt=dt, box=100.0)
+    m = A.msd(ds)
+    t = m["lag"].values
+    theory = A.heated_free_msd(t, float(A.v2(ds).isel(time=0)), s ** 2 / dt)
+    sel = t > 0.1
+    np.testing.assert_allclose(m.values[sel], theory[sel], rtol=0.08)
+    # the t^3 term matters: pure ballistic v2_0 t^2 is far off at the end
+    assert m.values[-1] > 1.5 * float(A.v2(ds).isel(time=0)) * t[-1] ** 2
+
+
+def test_power_law_exponent():
+    eta2 = np.array([0.5, 1.0, 2.0, 4.0, 8.0])
+    rng = np.random.default_rng(8)
+    y = 3.0 * eta2 ** (2 / 3) * (1 + 0.01 * rng.normal(size=5))
+    da = xr.DataArray(np.stack([y, 2 * y]), dims=("e_n", "eta0_sq"),
+                      coords={"eta0_sq": eta2, "e_n": [0.87, 0.4]}, attrs={"units": "length^2/time^2"})
+    fit = A.power_law(da, "eta0_sq")
+    assert fit["exponent"].dims == ("e_n",)
+    np.testing.assert_allclose(fit["exponent"].values, 2 / 3, atol=4 * fit["exponent_err"].values.max() + 1e-3)
+    np.testing.assert_allclose(fit["prefactor"].values, [3.0, 6.0], rtol=0.03)

@@ -151,3 +151,20 @@ def test_sweep_dims_kept():
     m = A.msd(sw)
     assert m.dims == ("boundary", "box", "lag")
     np.testing.assert_allclose(m.sel(box=20.0).values[0], 4 * naive_msd(x), rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("T", [1029, 2100, 2560])
+def test_short_lag_windows_exact(T):
+    """Long runs take the locally centred short-lag path: still equal to the direct sums,
+    and more accurate there than the plain FFT formula (tidynamics) for nearly ballistic data."""
+    rng = np.random.default_rng(T)
+    a = np.exp(-0.02)
+    v = np.empty((T, 3, 2))
+    v[0] = rng.normal(size=(3, 2))
+    for t in range(1, T):
+        v[t] = a * v[t - 1] + np.sqrt(1 - a * a) * rng.normal(size=(3, 2))
+    x = 1e3 + np.cumsum(v, 0) * 0.01
+    m = A.msd(testing.stationary(x)).values
+    lags = np.r_[np.arange(0, 40), np.arange(40, T, 97), T - 1]
+    ref = np.array([((x[k:] - x[: T - k]) ** 2).sum(-1).mean() for k in lags])
+    np.testing.assert_allclose(m[lags], ref, rtol=2e-11, atol=0)

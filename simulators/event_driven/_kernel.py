@@ -28,7 +28,10 @@ Arrays (N particles, nc x nc cells, P = power of two >= max(N, 2))
     ev_t    (N + 1,) float64  predicted event time of each particle (ev_t[N] = inf sentinel)
     ev_code (N,) int64      >= 0: collision partner; -1/-2 cross x+/x-; -3/-4 cross y+/y-;
                             -5/-6 wall x=L / x=0; -7/-8 wall y=L / y=0
-    ev_cnt  (N,) int64      partner's counter at prediction (invalidation)
+    cand, cand_t, cand_cnt  (N,) int64/float64/int64: earliest predicted pair collision of each
+                            particle (partner or -1, time, partner's counter at prediction); the
+                            event is min(candidate, cell crossing, wall).  After a crossing only
+                            the 3 newly adjacent cells are scanned if the candidate is still valid.
     counter (N,) int64      incremented whenever a particle's velocity changes
     tree    (2P,) int64     tournament tree of particle indices (tree[1] = earliest)
     pcoll   (N,) int64      per-particle pair-collision counts
@@ -304,7 +307,8 @@ def min_gap(ps, cxy, head, nxt, L, nc, periodic):
 
 
 @njit(**_JIT)
-def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, cxy, head, nxt, prv, ev_t, ev_code, ev_cnt, counter, tree,
+def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, cxy, head, nxt, prv, ev_t, ev_code, cand, cand_t, cand_cnt, counter,
+        tree,
         pcoll, fpar, ipar, fst, ist, times, sel, o_pos, o_vel, o_img, o_spin, o_coll, o_pcoll,
         stop_i, rebuild):
     """Advance the system through ``times`` (absolute, increasing), recording frames of particles
@@ -333,6 +337,7 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, cxy, head, nxt, prv
 
     pending = np.empty(n + 2, np.int64)
     npend = 0
+    pmode = 0
     if rebuild:
         for q in range(n):
             pending[q] = q
@@ -360,29 +365,23 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, cxy, head, nxt, prv
             ri = ps[i, 5]
             cx = cxy[i, 0]
             cy = cxy[i, 1]
-            # cell crossing
-            best = inf
-            code = -1
-            if vxi > 0.0:
-                if is_per or cx < nc - 1:
-                    best = ((cx + 1) * w - xi) / vxi
-                    code = -1
-            elif vxi < 0.0:
-                if is_per or cx > 0:
-                    best = (cx * w - xi) / vxi
-                    code = -2
-            if vyi > 0.0:
-                if is_per or cy < nc - 1:
-                    t = ((cy + 1) * w - yi) / vyi
-                    if t < best:
-                        best = t
-                        code = -3
-            elif vyi < 0.0:
-                if is_per or cy > 0:
-                    t = (cy * w - yi) / vyi
-                    if t < best:
-                        best = t
-                        code = -4
+            # cell crossing (branch-free selects)
+            pxp = vxi > 0.0
+            pyp = vyi > 0.0
+            bx = (cx + 1) * w if pxp else cx * w
+            by = (cy + 1) * w if pyp else cy * w
+            tx = (bx - xi) / vxi
+            ty = (by - yi) / vyi
+            if not is_per:
+                # no crossing out of the edge cells (walls come first)
+                tx = inf if (cx == nc - 1 and pxp) or (cx == 0 and not pxp) else tx
+                ty = inf if (cy == nc - 1 and pyp) or (cy == 0 and not pyp) else ty
+            tx = inf if vxi == 0.0 else tx
+            ty = inf if vyi == 0.0 else ty
+            cxc = -1 if pxp else -2
+            cyc = -3 if pyp else -4
+            best = tx if tx <= ty else ty
+            code = cxc if tx <= ty else cyc
             if not is_per:
                 if vxi > 0.0:
                     t = (L - ri - xi) / vxi
@@ -406,9 +405,32 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, cxy, head, nxt, prv
                         code = -8
             if best < 0.0:
                 best = 0.0
-            cnt = 0
-            # pair collisions with the 3x3 neighbourhood
-            for ddy in range(-1, 2):
+            tcross = best
+            ccross = code
+            # pair collisions: full 3x3 neighbourhood, or only the 3 cells that became adjacent after
+            # a cell crossing (then the stored candidate is kept if its partner is unchanged)
+            xlo = -1
+            xhi = 1
+            ylo = -1
+            yhi = 1
+            bc = 1.0
+            bden = 0.0
+            cj = -1
+            if pmode != 0:
+                oj = cand[i]
+                if oj >= 0 and cand_cnt[i] == counter[np.uintp(oj)]:
+                    bc = cand_t[i] - tnow
+                    bden = 1.0
+                    cj = oj
+                    if pmode == -1:
+                        xlo = 1
+                    elif pmode == -2:
+                        xhi = -1
+                    elif pmode == -3:
+                        ylo = 1
+                    else:
+                        yhi = -1
+            for ddy in range(ylo, yhi + 1):
                 ny_ = cy + ddy
                 shy = 0.0
                 if is_per:
@@ -421,7 +443,7 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, cxy, head, nxt, prv
                 else:
                     if ny_ < 0 or ny_ >= nc:
                         continue
-                for ddx in range(-1, 2):
+                for ddx in range(xlo, xhi + 1):
                     nx_ = cx + ddx
                     shx = 0.0
                     if is_per:
@@ -437,39 +459,51 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, cxy, head, nxt, prv
                     j = head[np.uintp(ny_ * nc + nx_)]
                     while j >= 0:
                         uj = np.uintp(j)
-                        if uj != i:
-                            dtj = tnow - ps[uj, 4]
-                            vx = vxi - ps[uj, 2]
-                            vy = vyi - ps[uj, 3]
-                            rx = xi - (ps[uj, 0] + ps[uj, 2] * dtj + shx)
-                            ry = yi - (ps[uj, 1] + ps[uj, 3] * dtj + shy)
-                            b = rx * vx + ry * vy
-                            if b < 0.0:
-                                sig = ri + ps[uj, 5]
-                                c = rx * rx + ry * ry - sig * sig
-                                a = vx * vx + vy * vy
-                                disc = b * b - a * c
-                                if disc >= 0.0:
-                                    t = c / (math.sqrt(disc) - b)
-                                    if t < best:
-                                        best = t
-                                        code = j
+                        dtj = tnow - ps[uj, 4]
+                        vx = vxi - ps[uj, 2]
+                        vy = vyi - ps[uj, 3]
+                        rx = xi - (ps[uj, 0] + ps[uj, 2] * dtj + shx)
+                        ry = yi - (ps[uj, 1] + ps[uj, 3] * dtj + shy)
+                        b = rx * vx + ry * vy
+                        sig = ri + ps[uj, 5]
+                        c = rx * rx + ry * ry - sig * sig
+                        a = vx * vx + vy * vy
+                        disc = b * b - a * c
+                        # branch-free, division-free: t = c / den, compared by cross-multiplication
+                        den = math.sqrt(max(disc, 0.0)) - b
+                        ok = (b < 0.0) & (disc >= 0.0) & (uj != i) & (c * bden < bc * den)
+                        bc = c if ok else bc
+                        bden = den if ok else bden
+                        cj = j if ok else cj
                         j = nxt[uj]
-            if best < 0.0:
-                best = 0.0
+            cbest = bc / bden
+            if cbest < 0.0:
+                cbest = 0.0
+            cand[i] = cj
+            cand_t[i] = tnow + cbest
+            if cj >= 0:
+                cand_cnt[i] = counter[np.uintp(cj)]
+            if cbest < tcross:
+                best = cbest
+                code = cj
+            else:
+                best = tcross
+                code = ccross
             ev_t[i] = tnow + best
             ev_code[i] = code
-            if code >= 0:
-                cnt = counter[np.uintp(code)]
-            ev_cnt[i] = cnt
             if not rebuild:
-                k = (P + ii) >> 1
-                while k >= 1:
-                    a_ = tree[np.uintp(2 * k)]
-                    b_ = tree[np.uintp(2 * k + 1)]
-                    m_ = -np.int64(ev_t[np.uintp(b_)] < ev_t[np.uintp(a_)])
-                    tree[np.uintp(k)] = a_ ^ ((a_ ^ b_) & m_)
-                    k >>= 1
+                # tournament update: carry the winner in registers, siblings are independent loads
+                tw = tnow + best
+                wn = ii
+                pp = P + ii
+                while pp > 1:
+                    sb = tree[np.uintp(pp ^ 1)]
+                    tsb = ev_t[np.uintp(sb)]
+                    m_ = -np.int64(tsb < tw)
+                    wn = wn ^ ((wn ^ sb) & m_)
+                    tw = min(tw, tsb)
+                    pp >>= 1
+                    tree[np.uintp(pp)] = wn
         if rebuild:
             for q in range(P):
                 tree[np.uintp(P + q)] = q if q < n else n
@@ -498,6 +532,7 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, cxy, head, nxt, prv
             for q in range(n):
                 ps[q, 4] -= tnow
                 ev_t[q] -= tnow
+                cand_t[q] -= tnow
                 if is_tc:
                     ps[q, 7] -= tnow
             base += tnow
@@ -589,6 +624,7 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, cxy, head, nxt, prv
                         ps[uq, 2] -= mx
                         ps[uq, 3] -= my
                 npend = n
+                pmode = 0
                 rebuild = True
                 ist[S_KICK] += 1
                 ist[S_EVENTS] += 1
@@ -601,9 +637,10 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, cxy, head, nxt, prv
         code = ev_code[i]
         if code >= 0:
             j = np.uintp(code)
-            if ev_cnt[i] != counter[j]:
+            if cand_cnt[i] != counter[j]:
                 pending[0] = i
                 npend = 1
+                pmode = 0
                 continue
             dti = tnow - ps[i, 4]
             ps[i, 0] += ps[i, 2] * dti
@@ -664,6 +701,7 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, cxy, head, nxt, prv
             pending[0] = i
             pending[1] = j
             npend = 2
+            pmode = 0
             continue
         if code >= -4:
             # cell crossing
@@ -720,6 +758,7 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, cxy, head, nxt, prv
             ist[S_EVENTS] += 1
             pending[0] = i
             npend = 1
+            pmode = code
             continue
         # wall collision
         if stop_i >= 0 and i == np.uintp(stop_i):
@@ -749,6 +788,7 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, cxy, head, nxt, prv
         ist[S_EVENTS] += 1
         pending[0] = i
         npend = 1
+        pmode = 0
 
     # ---------------- synchronise everybody and re-base ----------------
     if status == 0:
@@ -759,6 +799,7 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, cxy, head, nxt, prv
             ps[uq, 1] += ps[uq, 3] * dtq
             ps[uq, 4] = 0.0
             ev_t[uq] -= tnow
+            cand_t[uq] -= tnow
             if is_tc:
                 ps[uq, 7] -= tnow
         base += tnow

@@ -166,7 +166,9 @@ class Engine:
         self.prv = np.full(n, -1, np.int64)
         self.ev_t = np.full(n + 1, np.inf)
         self.ev_code = np.zeros(n, np.int64)
-        self.ev_cnt = np.zeros(n, np.int64)
+        self.cand = np.full(n, -1, np.int64)
+        self.cand_t = np.full(n, np.inf)
+        self.cand_cnt = np.zeros(n, np.int64)
         self.counter = np.zeros(n, np.int64)
         self.tree = np.zeros(2 * p2, np.int64)
         self.pcoll = np.zeros(n, np.int64)
@@ -243,7 +245,8 @@ class Engine:
         o_coll = np.empty(k, np.int64)
         o_pcoll = np.empty((k, m), np.int64)
         status = K.run(*K.effect_args(self.flags), self.ps, self.mass, self.inertia, self.img, self.cxy, self.head,
-                       self.nxt, self.prv, self.ev_t, self.ev_code, self.ev_cnt, self.counter,
+                       self.nxt, self.prv, self.ev_t, self.ev_code, self.cand, self.cand_t, self.cand_cnt,
+                       self.counter,
                        self.tree, self.pcoll, self.fpar, self.ipar, self.fst, self.ist, times, sel,
                        o_pos, o_vel, o_img, o_spin, o_coll, o_pcoll, np.int64(stop_i), rebuild)
         if status != 0:

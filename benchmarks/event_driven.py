@@ -1,0 +1,153 @@
+"""Speed figures of the event-driven engine (not a test).
+
+    python benchmarks/event_driven.py [--quick] [--no-compile] [--large N]
+
+Pins itself to one core and reports CPU time (time.process_time):
+  * compile time of the elastic periodic variant, cold (fresh NUMBA_CACHE_DIR, in a subprocess)
+    and cached (second subprocess on the same cache);
+  * collisions and events per CPU-second at N = 1369, phi = 0.30, elastic periodic;
+  * the same at N ~ 1e5 and the cost-per-collision ratio to N = 1369;
+  * relative cost per collision of each effect (inelastic, rough, reflecting, heating at two
+    kick intervals), compile time excluded.
+"""
+import argparse
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+from granxr.simulators.event_driven.engine import Engine
+
+R = 0.5
+
+
+def config(n_side, phi, seed=0):
+    rng = np.random.default_rng(seed)
+    n = n_side * n_side
+    L = math.sqrt(n * math.pi * R * R / phi)
+    a = L / n_side
+    g = (np.arange(n_side) + 0.5) * a
+    X, Y = np.meshgrid(g, g)
+    pos = np.c_[X.ravel(), Y.ravel()]
+    pos += rng.uniform(-1, 1, pos.shape) * 0.9 * (a - 2 * R) / 2
+    vel = rng.normal(size=pos.shape)
+    vel -= vel.mean(0)
+    return pos, vel, L
+
+
+def make(n_side, boundary="periodic", **kw):
+    pos, vel, L = config(n_side, 0.30)
+    n = len(pos)
+    if boundary == "reflecting":
+        # shrink into [R, L - R]
+        pos = R + (pos - R) * (L - 2 * R) / L * (1 - 1e-9) + R * 0
+        pos = np.clip(pos, R, L - R)
+        # rebuild a non-overlapping lattice in the reflecting box
+        a = (L - 2 * R) / n_side
+        g = R + (np.arange(n_side) + 0.5) * a
+        X, Y = np.meshgrid(g, g)
+        pos = np.c_[X.ravel(), Y.ravel()]
+    if kw.get("tangential_restitution") is not None:
+        kw.setdefault("inertia", np.full(n, 0.5 * R * R))
+        kw.setdefault("spin", np.zeros(n))
+    return Engine(position=pos, velocity=vel, radius=np.full(n, R), mass=np.ones(n), box=L,
+                  boundary=boundary, **kw)
+
+
+def measure(e, ncoll, warm=0.5, rescale=False):
+    """CPU time per collision over >= ncoll collisions (after a warm-up run)."""
+    e.run_until(e.time + warm)
+    c0, ev0 = e.collisions, e.events
+    t_unit = 1.0
+    cpu = 0.0
+    while e.collisions - c0 < ncoll:
+        if rescale:  # keep the temperature of cooling systems near 1 (inelastic runs)
+            st = e.state()
+            v = st["velocity"]
+            T = float(np.mean(v * v))
+            if T < 0.5:
+                e.set_state(st["position"], v / math.sqrt(T), st.get("spin"))
+        t0 = time.process_time()
+        e.run_until(e.time + t_unit)
+        cpu += time.process_time() - t0
+        t_unit = min(t_unit * 2, 50.0)
+    dc, dev = e.collisions - c0, e.events - ev0
+    return dc / cpu, dev / cpu, dev / dc
+
+
+COMPILE_SNIPPET = """
+import time, numpy as np
+t0 = time.perf_counter()
+from granxr.simulators.event_driven.engine import Engine
+e = Engine(position=[[2.0, 2.0], [6.0, 6.0]], velocity=[[1.0, 0.3], [-0.2, 0.5]],
+           radius=[0.5, 0.5], mass=[1.0, 1.0], box=10.0, boundary="periodic")
+e.run_until(5.0)
+print(time.perf_counter() - t0)
+"""
+
+
+def compile_times():
+    with tempfile.TemporaryDirectory() as d:
+        env = dict(os.environ, NUMBA_CACHE_DIR=d)
+        out = []
+        for _ in range(2):
+            r = subprocess.run([sys.executable, "-c", COMPILE_SNIPPET], env=env, check=True,
+                               capture_output=True, text=True)
+            out.append(float(r.stdout.strip().splitlines()[-1]))
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--no-compile", action="store_true")
+    ap.add_argument("--large", type=int, default=100_000)
+    args = ap.parse_args()
+    try:
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    except (AttributeError, OSError):
+        pass
+    q = args.quick
+    ncoll = 300_000 if q else 3_000_000
+
+    if not args.no_compile:
+        cold, cached = compile_times()
+        print(f"compile+first run (wall, incl. imports): cold {cold:.2f} s, cached {cached:.2f} s")
+
+    e = make(37)
+    e.run_until(0.01)  # compile / load outside the timing
+    base, evs, epc = measure(e, ncoll)
+    print(f"N={e.n} phi=0.30 elastic periodic: {base / 1e6:.3f} M collisions/CPU-s, "
+          f"{evs / 1e6:.3f} M events/CPU-s ({epc:.2f} events/collision)")
+
+    ns = int(round(math.sqrt(args.large)))
+    el = make(ns)
+    big, bevs, _ = measure(el, max(ncoll, 2 * el.n), warm=0.2)
+    print(f"N={el.n} phi=0.30 elastic periodic: {big / 1e6:.3f} M collisions/CPU-s, "
+          f"{bevs / 1e6:.3f} M events/CPU-s; cost per collision ratio vs N={e.n}: "
+          f"{base / big:.2f}")
+    del el
+
+    cases = [
+        ("inelastic e_n=0.9", dict(normal_restitution=0.9), True),
+        ("rough e_n=0.9 beta0=0.4 mu=0.25",
+         dict(normal_restitution=0.9, tangential_restitution=0.4, friction=0.25), True),
+        ("reflecting walls (elastic)", dict(boundary="reflecting"), False),
+        ("heating dt=0.1 (elastic)", dict(heating=(0.01, 0.1, True)), False),
+        ("heating dt=0.01 (elastic)", dict(heating=(0.01, 0.01, True)), False),
+        ("TC t_c=1e-4 e_n=0.9", dict(normal_restitution=0.9, contact_duration=1e-4), True),
+    ]
+    print(f"relative cost per collision vs elastic periodic (N={e.n}, mean free time ~0.4):")
+    for name, kw, rescale in cases:
+        ee = make(37, **kw)
+        ee.run_until(0.01)
+        r, _, epc = measure(ee, ncoll // 2, rescale=rescale)
+        print(f"  {name:34s} {base / r:5.2f}x  ({r / 1e6:.3f} M coll/CPU-s, {epc:.2f} ev/coll)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,446 @@
+"""Time-step (soft-disk DEM) molecular dynamics of 2D disks — the ``Engine`` of the time-step plugin.
+
+Same Python API as :class:`granxr.simulators.event_driven.engine.Engine` (constructor keywords,
+``run_until``, ``sample``, ``state``, ``set_state``, counters), plus the keyword-only
+``contact_time`` (tau_c, default 0.002) and ``steps_per_contact`` (default 50; dt = tau_c /
+steps_per_contact) and ``skin`` (Verlet-list skin, default 0.25 x largest contact distance).
+Importing this module compiles nothing; the numba kernels (:mod:`._kernel`) are specialised at
+compile time on the effect set (periodic / inelastic / rough / heating).
+
+Contact law and documented choices
+----------------------------------
+* Normal: linear spring-dashpot, F_n = max(0, k_n delta + gamma_n d(delta)/dt), per pair
+  k_n = m_eff omega0^2, gamma_n = 2 m_eff zeta omega0 (walls: m_eff = m_i).  Because the force may not
+  turn attractive (clamped at 0), the textbook inverse gamma_n = -2 m_eff ln(e_n)/tau_c would give
+  e_n = 0.902 for 0.9.  :func:`contact_law` instead solves the *clamped* binary collision exactly
+  (dimensionless, it depends only on the damping ratio zeta): zeta is chosen so that the clamped
+  collision has restitution e_n, and omega0 so that the **overlap** lasts exactly tau_c (touch to
+  separation; the force itself vanishes slightly earlier, at t* < tau_c).  Hence any pair type (tracer,
+  wall) has the requested e_n and duration.  Reachable: e_n >= 0.1356 (critical damping);
+  ``normal_restitution`` below that raises ValueError.  Elastic: gamma_n = 0, omega0 = pi / tau_c.
+* Tangential (rough disks, only when ``tangential_restitution`` beta0 is given): Cundall-Strack spring
+  xi (rotated into the tangent plane each step), F_t = -k_t xi, Coulomb cap mu F_n (friction=inf: no
+  cap; friction=0: no tangential force), no tangential dashpot.  k_t = m_t Omega_t^2 with
+  1/m_t = 1/m_i + 1/m_j + R_i^2/I_i + R_j^2/I_j and Omega_t tau_c = arccos(-beta0): in a sticking binary
+  collision the tangential contact-point velocity oscillates harmonically for tau_c, so
+  g_t' = cos(Omega_t tau_c) g_t = -beta0 g_t (beta0 = 1 -> k_t = (2/7) k_n for spheres in a plane,
+  the classic choice).  The energy left in the spring at separation is dissipated.
+* Integrator: velocity Verlet with the dashpot evaluated at the predicted velocity
+  v* = v_half + F_k dt/2m (see ``_kernel``).  Time grid t_k = k dt.
+* ``collisions`` / ``particle_collisions`` / ``wall_collisions`` count contacts *begun* (a pair
+  starting to overlap).  ``events`` = number of time steps.  ``virial`` = sum over steps of
+  sum_pairs r_ij . F_ij dt (> 0 for repulsion), so Z = 1 + virial / (2 E_kin t) as for the
+  event-driven engine (wall forces excluded).
+* ``run_until(t)`` stops at the last step boundary <= t (``time`` <= t < ``time`` + dt).
+  ``sample(times)`` records at the exact instants: a time between two steps is interpolated inside
+  the step (position x_k + (t - t_k) v_half, which is exactly the drift of the step; velocity and
+  spin linear between the step ends; counters as of t_k); the trajectory does not depend on when or
+  how often it is sampled.  After ``sample`` the engine is at the first step boundary >= times[-1].
+* ``sample(..., stop_on_wall_of=i)``: stops after the step in which disk i first touches a wall;
+  ``exit_time`` is the touching instant interpolated linearly inside that step; frames after it are
+  NaN (counters -1).  ``time`` is then the end of that step (>= exit_time).
+* Heating: kick k (k = 1, 2, ...) is applied at the first step boundary >= k * interval (several per
+  step if interval < dt) with per-component variance eta0_sq * interval; random numbers are a
+  counter-based hash of (seed, k, particle) (same generator as the event-driven engine): reruns are
+  bit-identical and independent of chunking.  zero_momentum removes the mass-weighted mean kick.
+* ``contact_duration`` (TC model) and ``collapse_rate`` are accepted and ignored: soft contacts cannot
+  collapse.
+* ``set_state`` (and the constructor) accept small overlaps (< 10 % of the contact distance, e.g. a
+  state taken mid-contact); contacts present then are flagged but not counted, tangential springs
+  restart from zero, image counts are reset from the new positions.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import _kernel as K
+
+__all__ = ["Engine", "contact_law", "clamped_collision", "InelasticCollapseError"]
+
+#: largest overlap accepted by the constructor / set_state (fraction of the contact distance)
+MAX_INITIAL_OVERLAP = 0.1
+
+
+class InelasticCollapseError(RuntimeError):
+    """Never raised (soft contacts cannot collapse); exported for API parity."""
+
+
+def clamped_collision(zeta):
+    """Binary collision of the clamped linear spring-dashpot with omega0 = 1, damping ratio zeta < 1.
+
+    Returns (e, t_star, D): restitution, time at which the force vanishes (then clamped at 0) and the
+    overlap duration (touch to separation, t_star plus the free flight out of the overlap)."""
+    z = float(zeta)
+    w = math.sqrt(1.0 - z * z)
+    ts = (math.pi - math.atan2(2.0 * z * w, 1.0 - 2.0 * z * z)) / w
+    e = math.exp(-z * ts) * (-math.cos(w * ts) + z / w * math.sin(w * ts))
+    x = math.exp(-z * ts) * math.sin(w * ts) / w
+    return e, ts, ts + x / e
+
+
+E_MIN = clamped_collision(1.0 - 1e-9)[0]
+
+
+def contact_law(normal_restitution, tangential_restitution, contact_time):
+    """Kernel parameters (W2 = omega0^2, G = 2 zeta omega0, OT2 = Omega_t^2) and zeta: per pair
+    k_n = m_eff W2, gamma_n = m_eff G, k_t = m_t OT2.  See the module docstring."""
+    en = float(normal_restitution)
+    tc = float(contact_time)
+    if en >= 1.0:
+        zeta = 0.0
+    else:
+        if en < E_MIN:
+            raise ValueError(f"normal_restitution={en} is below {E_MIN:.4f}, the smallest restitution "
+                             "of a clamped (non-attractive) linear spring-dashpot")
+        lo, hi = 0.0, 1.0 - 1e-9
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            if clamped_collision(mid)[0] > en:
+                lo = mid
+            else:
+                hi = mid
+            if hi - lo < 1e-16:
+                break
+        zeta = 0.5 * (lo + hi)
+    D = clamped_collision(zeta)[2]
+    omega0 = D / tc
+    ot2 = 0.0
+    if tangential_restitution is not None:
+        ot = math.acos(-float(tangential_restitution)) / tc
+        ot2 = ot * ot
+    return omega0 * omega0, 2.0 * zeta * omega0, ot2, zeta
+
+
+def _f64(a, shape, name):
+    a = np.array(a, dtype=np.float64, copy=True)
+    if a.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be finite")
+    return a
+
+
+class Engine:
+    """Soft-disk time-step engine; see the module docstring for conventions."""
+
+    def __init__(self, *, position, velocity, radius, mass, box, boundary, inertia=None, spin=None,
+                 normal_restitution=1.0, tangential_restitution=None, friction=0.0,
+                 contact_duration=None, heating=None, seed=0, collapse_rate=None,
+                 contact_time=0.002, steps_per_contact=50, skin=None):
+        radius = np.array(radius, dtype=np.float64).ravel()
+        n = radius.shape[0]
+        if n < 1:
+            raise ValueError("need at least one particle")
+        pos = _f64(position, (n, 2), "position")
+        vel = _f64(velocity, (n, 2), "velocity")
+        mass = _f64(mass, (n,), "mass")
+        if np.any(radius <= 0) or not np.all(np.isfinite(radius)):
+            raise ValueError("radius must be positive and finite")
+        if np.any(mass <= 0):
+            raise ValueError("mass must be positive")
+        L = float(box)
+        if not (L > 0 and math.isfinite(L)):
+            raise ValueError("box must be a positive float (side of the square box)")
+        if boundary not in ("periodic", "reflecting"):
+            raise ValueError("boundary must be 'periodic' or 'reflecting'")
+        en = float(normal_restitution)
+        if not 0.0 <= en <= 1.0:
+            raise ValueError("normal_restitution must be in [0, 1]")
+        mu = float(friction)
+        if not mu >= 0.0:
+            raise ValueError("friction must be >= 0")
+        tc_ = float(contact_time)
+        if not (tc_ > 0 and math.isfinite(tc_)):
+            raise ValueError("contact_time must be positive")
+        spc = int(steps_per_contact)
+        if spc < 2:
+            raise ValueError("steps_per_contact must be >= 2")
+        rough = tangential_restitution is not None or mu > 0.0
+        beta = None
+        if rough:
+            if tangential_restitution is None:
+                raise ValueError("friction > 0 needs tangential_restitution (beta0)")
+            beta = float(tangential_restitution)
+            if not -1.0 <= beta <= 1.0:
+                raise ValueError("tangential_restitution must be in [-1, 1]")
+            if inertia is None or spin is None:
+                raise ValueError("rough disks need inertia and spin arrays")
+            inertia = _f64(inertia, (n,), "inertia")
+            if np.any(inertia <= 0):
+                raise ValueError("inertia must be positive")
+            spin = _f64(spin, (n,), "spin")
+        else:
+            if spin is not None and np.any(np.asarray(spin) != 0):
+                raise ValueError("spin given but the collision law is smooth (no tangential law)")
+            inertia = np.ones(n)
+            spin = np.zeros(n)
+        heat = heating is not None
+        kick_std, interval, zero_mom = 0.0, 1.0, 0
+        if heat:
+            try:
+                eta0_sq, interval, zm = heating
+            except (TypeError, ValueError):
+                raise ValueError("heating must be (eta0_sq, interval, zero_momentum)") from None
+            eta0_sq = float(eta0_sq)
+            interval = float(interval)
+            if not (eta0_sq >= 0 and interval > 0 and math.isfinite(interval)):
+                raise ValueError("heating needs eta0_sq >= 0 and interval > 0")
+            kick_std = math.sqrt(eta0_sq * interval)
+            zero_mom = int(bool(zm))
+        W2, G, OT2, zeta = contact_law(en, beta, tc_)
+
+        self.periodic = boundary == "periodic"
+        self.boundary = boundary
+        self.rough = rough
+        self.n = n
+        self.box = L
+        self.contact_time = tc_
+        self.steps_per_contact = spc
+        self.dt = tc_ / spc
+        self.zeta = zeta
+        flags = 0
+        if self.periodic:
+            flags |= K.PERIODIC
+        if en < 1.0:
+            flags |= K.INELASTIC
+        if rough:
+            flags |= K.ROUGH
+        if heat:
+            flags |= K.HEATING
+        self.flags = flags
+
+        rs = np.sort(radius)
+        sigmax = rs[-1] + (rs[-2] if n > 1 else rs[-1])
+        sk = 0.25 * sigmax if skin is None else float(skin)
+        if not sk > 0:
+            raise ValueError("skin must be > 0")
+        nc = int(math.floor(L / (sigmax + sk) * (1.0 - 1e-12)))
+        if self.periodic and nc < 3:
+            raise ValueError(f"periodic box L={L} too small: need L >= 3 x (largest contact distance "
+                             f"+ skin) = {3 * (sigmax + sk)}")
+        nc = max(nc, 1)
+        self.nc = nc
+        self.skin = sk
+
+        self.mass = mass
+        self.imass = 1.0 / mass
+        self.radius = radius
+        self.inertia = inertia
+        self.pos = np.zeros((n, 2))
+        self.vel = np.zeros((n, 2))
+        self.frc = np.zeros((n, 2))
+        self.vp = np.zeros((n, 2))
+        self.disp = np.zeros((n, 2))
+        self.img = np.zeros((n, 2), np.int64)
+        self.spin = np.zeros(n)
+        self.trq = np.zeros(n)
+        self.pcoll = np.zeros(n, np.int64)
+        self.wflag = np.zeros(n, np.int64)
+        self.wxi = np.zeros((n if rough else 0, 8))
+        self.nb_start = np.zeros(0, np.int64)
+        self.nb_j = np.zeros(0, np.int64)
+        self.nb_flag = np.zeros(0, np.int64)
+        self.nb_xi = np.zeros((0, 2))
+        self.fpar = np.zeros(K.NFPAR)
+        self.fpar[K.P_L] = L
+        self.fpar[K.P_DT] = self.dt
+        self.fpar[K.P_W2] = W2
+        self.fpar[K.P_G] = G
+        self.fpar[K.P_OT2] = OT2
+        self.fpar[K.P_MU] = -1.0 if math.isinf(mu) else mu
+        self.fpar[K.P_KICK_STD] = kick_std
+        self.fpar[K.P_INTERVAL] = interval
+        self.fpar[K.P_SKIN] = sk
+        self.fpar[K.P_W] = L / nc
+        self.ipar = np.zeros(K.NIPAR, np.int64)
+        self.ipar[K.I_N] = n
+        self.ipar[K.I_NC] = nc
+        self.ipar[K.I_SEED] = int(seed) & 0x7FFFFFFFFFFFFFFF
+        self.ipar[K.I_ZEROMOM] = zero_mom
+        self.fst = np.zeros(K.NFST)
+        self.ist = np.zeros(K.NIST, np.int64)
+        self.ist[K.S_KICK] = 1
+        self._set(pos, vel, spin)
+
+    # ------------------------------------------------------------------ internals
+    def _set(self, pos, vel, spin):
+        L, r = self.box, self.radius
+        if self.periodic:
+            img = np.floor(pos / L).astype(np.int64)
+            pos = pos - img * L
+            pos[pos >= L] -= L
+            pos[pos < 0] = 0.0
+            self.img[:] = 0
+        else:
+            tol = MAX_INITIAL_OVERLAP * r[:, None]
+            bad = (pos < r[:, None] - tol) | (pos > L - r[:, None] + tol)
+            if np.any(bad):
+                i = int(np.nonzero(bad.any(axis=1))[0][0])
+                raise ValueError(f"particle {i} at {pos[i]} crosses a wall (radius {r[i]}, box {L})")
+        self.pos[:] = pos
+        self.vel[:] = vel
+        self.spin[:] = spin
+        self._call(np.zeros(0), None, int(self.ist[K.S_STEP]), -1, True)
+        i, j, ov = self._worst_overlap()
+        if ov > MAX_INITIAL_OVERLAP:
+            raise ValueError(f"initial configuration overlaps: particles {i} and {j} overlap by "
+                             f"{ov:.6g} of their contact distance (max {MAX_INITIAL_OVERLAP})")
+
+    def _pairs(self):
+        st = self.nb_start
+        ii = np.repeat(np.arange(self.n), np.diff(st))
+        jj = self.nb_j
+        d = self.pos[ii] - self.pos[jj]
+        if self.periodic:
+            d -= self.box * np.round(d / self.box)
+        sig = self.radius[ii] + self.radius[jj]
+        return ii, jj, np.hypot(d[:, 0], d[:, 1]), sig
+
+    def _worst_overlap(self):
+        ii, jj, dist, sig = self._pairs()
+        if ii.size == 0:
+            return -1, -1, 0.0
+        ov = 1.0 - dist / sig
+        k = int(np.argmax(ov))
+        return int(ii[k]), int(jj[k]), float(ov[k])
+
+    def _call(self, times, sel, target_step, stop_i, init):
+        k = times.shape[0]
+        if sel is None:
+            sel = np.zeros(0, np.int64)
+        m = sel.shape[0]
+        o_pos = np.empty((k, m, 2))
+        o_vel = np.empty((k, m, 2))
+        o_img = np.zeros((k, m if self.periodic else 0, 2), np.int64)
+        o_spin = np.empty((k, m if self.rough else 0))
+        o_coll = np.empty(k, np.int64)
+        o_pcoll = np.empty((k, m), np.int64)
+        status, self.nb_start, self.nb_j, self.nb_flag, self.nb_xi = K.run(
+            *K.effect_args(self.flags), self.pos, self.vel, self.frc, self.vp, self.disp, self.img,
+            self.spin, self.trq, self.radius, self.mass, self.imass, self.inertia, self.pcoll,
+            self.wflag, self.wxi, self.nb_start, self.nb_j, self.nb_flag, self.nb_xi, self.fpar,
+            self.ipar, self.fst, self.ist, times, sel, o_pos, o_vel, o_img, o_spin, o_coll, o_pcoll,
+            np.int64(target_step), np.int64(stop_i), bool(init))
+        return o_pos, o_vel, o_img, o_spin, o_coll, o_pcoll
+
+    # ------------------------------------------------------------------ API
+    @property
+    def time(self) -> float:
+        return float(self.ist[K.S_STEP] * self.dt)
+
+    @property
+    def steps(self) -> int:
+        return int(self.ist[K.S_STEP])
+
+    @property
+    def collisions(self) -> int:
+        return int(self.ist[K.S_COLL])
+
+    @property
+    def wall_collisions(self) -> int:
+        return int(self.ist[K.S_WALL])
+
+    @property
+    def events(self) -> int:
+        return int(self.ist[K.S_STEP])
+
+    @property
+    def list_rebuilds(self) -> int:
+        return int(self.ist[K.S_REBUILD])
+
+    @property
+    def virial(self) -> float:
+        return float(self.fst[K.F_VIRIAL])
+
+    @property
+    def particle_collisions(self) -> np.ndarray:
+        return self.pcoll.copy()
+
+    def run_until(self, t: float) -> None:
+        """Advance to the last step boundary <= t."""
+        t = float(t)
+        if t < self.time - K.TOL_FRAC * self.dt:
+            raise ValueError(f"cannot run backwards: t={t} < time={self.time}")
+        target = int(math.floor(t / self.dt + K.TOL_FRAC))
+        target = max(target, int(self.ist[K.S_STEP]))
+        self._call(np.zeros(0), None, target, -1, False)
+
+    def sample(self, times, particles=None, stop_on_wall_of=None) -> dict:
+        times = np.array(times, dtype=np.float64).ravel()
+        if times.size == 0:
+            raise ValueError("times is empty")
+        if np.any(np.diff(times) < 0):
+            raise ValueError("times must be increasing")
+        if times[0] < self.time - K.TOL_FRAC * self.dt - 1e-12 * max(1.0, abs(self.time)):
+            raise ValueError(f"times[0]={times[0]} is before the current time {self.time} (the "
+                             f"engine stands at a step boundary; dt={self.dt})")
+        if particles is None:
+            sel = np.arange(self.n, dtype=np.int64)
+        else:
+            sel = np.array(particles, dtype=np.int64).ravel()
+            if np.any((sel < 0) | (sel >= self.n)):
+                raise ValueError("particle index out of range")
+        stop_i = -1
+        if stop_on_wall_of is not None:
+            if self.periodic:
+                raise ValueError("stop_on_wall_of needs reflecting boundaries")
+            stop_i = int(stop_on_wall_of)
+            if not 0 <= stop_i < self.n:
+                raise ValueError("stop_on_wall_of index out of range")
+        o_pos, o_vel, o_img, o_spin, o_coll, o_pcoll = self._call(times, sel, -1, stop_i, False)
+        out = {"time": times, "position": o_pos, "velocity": o_vel, "collisions": o_coll,
+               "particle_collisions": o_pcoll}
+        if self.periodic:
+            out["image"] = o_img.astype(np.int32)
+        if self.rough:
+            out["spin"] = o_spin
+        if stop_i >= 0:
+            out["exit_time"] = float(self.fst[K.F_EXIT])
+        return out
+
+    def state(self) -> dict:
+        out = {"position": self.pos.copy(), "velocity": self.vel.copy()}
+        if self.periodic:
+            out["image"] = self.img.astype(np.int32)
+        if self.rough:
+            out["spin"] = self.spin.copy()
+        return out
+
+    def set_state(self, position, velocity, spin=None) -> None:
+        n = self.n
+        pos = _f64(position, (n, 2), "position")
+        vel = _f64(velocity, (n, 2), "velocity")
+        if self.rough:
+            if spin is None:
+                spin = self.spin.copy()
+            spin = _f64(spin, (n,), "spin")
+        else:
+            if spin is not None and np.any(np.asarray(spin) != 0):
+                raise ValueError("spin given but the collision law is smooth")
+            spin = np.zeros(n)
+        self._set(pos, vel, spin)
+
+    # ------------------------------------------------------------------ diagnostics
+    def min_gap(self) -> float:
+        """min over neighbouring pairs of distance/sigma - 1 (negative = overlap)."""
+        ii, jj, dist, sig = self._pairs()
+        return float(np.min(dist / sig - 1.0)) if ii.size else math.inf
+
+    def kinetic_energy(self) -> float:
+        e = 0.5 * float(np.sum(self.mass[:, None] * self.vel ** 2))
+        if self.rough:
+            e += 0.5 * float(np.sum(self.inertia * self.spin ** 2))
+        return e
+
+    def potential_energy(self) -> float:
+        """Elastic energy in the contact springs (normal, tangential, walls)."""
+        per = True if self.periodic else None
+        return float(K.potential_energy(per, self.pos, self.radius, self.mass, self.inertia,
+                                        self.nb_start, self.nb_j, self.nb_xi,
+                                        self.wxi if self.rough else np.zeros((self.n, 8)),
+                                        self.fpar, self.rough))
+
+    def energy(self) -> float:
+        return self.kinetic_energy() + self.potential_energy()
