@@ -12,7 +12,8 @@ Equilibrium hard disks
 Tracer relaxation (paper sec. III)
     :func:`collision_rate_tracer` ω_c = χ√π(R_s+R_b) n √(v_s² + v_b²)   [eq. wc];
     :func:`nu_theta` ν(θ) from ⟨v'_s(θ)·x⟩_φ   [eqs. v'sx, col, sol1, sol2];
-    :func:`nu_tilde` ν̃ = mean of ν(θ) over the angles θ where a collision can happen;
+    :func:`nu_tilde` ν̃ = mean of ν(θ) over the angles θ where a collision can happen
+    (uniformly, as written, or flux-weighted as in kinetic theory);
     :func:`gamma_paper` γ = −ν̃ ω_c   [eq. gamma]; :func:`gamma_enskog` γ_E = (2μ/m_s) ω_c;
     :func:`langevin_v2` v²(t)   [eq. lang4]; :func:`langevin_msd` ⟨(r(t) − r(0))²⟩   [eq. lang5];
     D = v²(∞)/(2γ)   (:func:`langevin_diffusion`).
@@ -97,11 +98,19 @@ def nu_theta(theta, v_s, v_b, m_s, m_b):
     return (mean_velocity_after(theta, v_s, v_b, m_s, m_b) - v_s) / v_s
 
 
-def nu_tilde(v_s, v_b, m_s, m_b):
-    """ν̃: ν(θ) averaged uniformly over the collision angles θ ∈ [0, π] where collisions occur.
+def nu_tilde(v_s, v_b, m_s, m_b, weighting="uniform"):
+    """ν̃: the mean of ν over collisions.
 
-    Limits (paper): ν̃ → −1 for m_s → 0 (v_s ≫ v_b), ν̃ → 0 for m_s → ∞.
+    ``weighting="uniform"`` (the paper as written): ν(θ) of eqs. (sol1)/(sol2) averaged uniformly
+    over the angles θ ∈ [0, π] where a collision can happen. ``"flux"``: every (θ, φ) weighted by
+    the approach speed (v_s − v_b)·n, i.e. the kinetic-theory collision measure; for a heavy tracer
+    it tends to −2m_b/(m_s + m_b), the first-Sonine (Enskog) value. Limits of both: ν̃ → −1 for
+    m_s → 0 (uniform) and ν̃ → 0 for m_s → ∞.
     """
+    if weighting == "flux":
+        return _nu_flux(v_s, v_b, m_s, m_b)
+    if weighting != "uniform":
+        raise ValueError(f"weighting must be 'uniform' or 'flux', got {weighting!r}")
     if v_s > v_b:
         hi = np.pi - np.arccos(v_b / v_s)
     else:
@@ -112,11 +121,25 @@ def nu_tilde(v_s, v_b, m_s, m_b):
     return val / hi
 
 
-def gamma_paper(chi, r_s, r_b, n, v2_s, v2_b, m_s, m_b, speed="mean"):
+def _nu_flux(v_s, v_b, m_s, m_b, k=1024):
+    """Flux-weighted double average over θ, φ ∈ [0, 2π) (midpoint rule, spectrally accurate)."""
+    ang = (np.arange(k) + 0.5) * 2 * np.pi / k
+    T, P = np.meshgrid(ang, ang, indexing="ij")
+    gn = v_s * np.cos(T) - v_b * np.cos(T - P)
+    M = m_s + m_b
+    vsx = (m_s - m_b) / M * v_s * np.cos(T) ** 2 + 2 * m_b / M * v_b * np.cos(T) * np.cos(T - P) \
+        + v_s * np.sin(T) ** 2
+    w = np.where(gn > 0, gn, 0.0)
+    return float(((vsx - v_s) / v_s * w).sum() / w.sum())
+
+
+def gamma_paper(chi, r_s, r_b, n, v2_s, v2_b, m_s, m_b, speed="mean", weighting="uniform"):
     """Paper eq. (gamma): γ = −ν̃ ω_c, with v_s, v_b the Maxwellian mean speeds (``speed="mean"``)
-    or root mean square speeds (``"rms"``) inside ν̃, and ω_c from eq. (wc)."""
+    or root mean square speeds (``"rms"``) inside ν̃ (see :func:`nu_tilde` for ``weighting``), and
+    ω_c from eq. (wc)."""
     vs, vb = (mean_speed(v2_s), mean_speed(v2_b)) if speed == "mean" else (np.sqrt(v2_s), np.sqrt(v2_b))
-    return -nu_tilde(float(vs), float(vb), m_s, m_b) * collision_rate_tracer(chi, r_s, r_b, n, v2_s, v2_b)
+    nu = nu_tilde(float(vs), float(vb), m_s, m_b, weighting=weighting)
+    return -nu * collision_rate_tracer(chi, r_s, r_b, n, v2_s, v2_b)
 
 
 def gamma_enskog(chi, r_s, r_b, n, v2_s, v2_b, m_s, m_b):

@@ -103,3 +103,14 @@ def test_haff_and_heated():
     T8 = th.heated_temperature(8.0, 0.87, 1.0, 1.0, 1.5, 1.0)
     assert T8 / T1 == pytest.approx(8 ** (2 / 3), rel=1e-12)
     np.testing.assert_allclose(th.msd_between_collisions_heated([1.0, 2.0], 1.0, 3.0), [3.0, 20.0])
+
+
+def test_flux_weighted_nu_reaches_kinetic_theory_for_heavy_tracers():
+    for ms in (30.0, 100.0):
+        vs, vb = th.mean_speed(25.0 / ms), th.mean_speed(25.0)
+        assert th.nu_tilde(float(vs), float(vb), ms, 1.0, weighting="flux") == pytest.approx(-2 / (ms + 1), rel=0.02)
+    # uniform averaging (the paper as written) gives a smaller friction than the flux average
+    vs, vb = th.mean_speed(25.0), th.mean_speed(25.0)
+    assert th.nu_tilde(float(vs), float(vb), 1.0, 1.0) > th.nu_tilde(float(vs), float(vb), 1.0, 1.0, weighting="flux")
+    with pytest.raises(ValueError, match="weighting"):
+        th.nu_tilde(1.0, 1.0, 1.0, 1.0, weighting="nope")
