@@ -204,7 +204,6 @@ class RunWriter:
             "schema": schema.SCHEMA,
             "scene": self.scene.to_json(),
             "key": self.key,
-            "name": self.scene.name,
             "simulator": self.simulator.name,
             "simulator_version": str(self.simulator.version),
             "granxr_version": v["granxr"],

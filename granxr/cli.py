@@ -1,9 +1,10 @@
-"""Command line: ``granxr run | sweep | catalog | simulators``.
+"""Command line: ``granxr run | sweep | paper | catalog | simulators``.
 
 ::
 
     granxr run SCENE.toml [--simulator NAME] [--catalog DIR] [--set section.field=VALUE ...]
     granxr sweep SWEEP.toml [--catalog DIR] [--scheduler ADDRESS] [--workers N] [--dry-run]
+    granxr paper [--scale tiny|quick|full] [--catalog DIR] [--out DIR] [--workers N] [--no-figures]
     granxr catalog list [--catalog DIR]
     granxr catalog show KEY [--catalog DIR]
     granxr catalog clean [--catalog DIR]
@@ -51,6 +52,14 @@ def _parser() -> argparse.ArgumentParser:
     w.add_argument("--scheduler", metavar="ADDRESS", help="existing dask scheduler (default: a LocalCluster)")
     w.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes (default: cores)")
     w.add_argument("--dry-run", action="store_true", help="list the scenes and whether they are complete")
+
+    pp = sub.add_parser("paper", help="the paper's study: simulate, analyse, compare with theory, draw figures")
+    pp.add_argument("--scale", choices=["tiny", "quick", "full"], default="quick",
+                    help="tiny: seconds (tests); quick: minutes on 2 cores (default); full: the paper's sizes")
+    pp.add_argument("--catalog", help="catalog folder (default: $GRANXR_CATALOG or ./catalog)")
+    pp.add_argument("--out", help="folder for summary.json, summary.txt and figures (default: CATALOG/paper/SCALE)")
+    pp.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes (default: cores)")
+    pp.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
 
     c = sub.add_parser("catalog", help="browse the catalog")
     csub = c.add_subparsers(dest="action", required=True, parser_class=_Parser)
@@ -119,6 +128,19 @@ def _cmd_sweep(args) -> int:
     return 0
 
 
+def _cmd_paper(args) -> int:
+    from granxr.analyses.paper import run_paper
+
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    summary = run_paper(args.scale, catalog=args.catalog, out=args.out, n_workers=args.workers,
+                        draw=not args.no_figures, progress=sys.stderr.isatty())
+    print(summary["report"])
+    for path in summary.get("figures", []):
+        print(f"figure: {path}")
+    return 0
+
+
 def _cmd_catalog(args) -> int:
     import granxr
 
@@ -157,7 +179,7 @@ def _cmd_simulators(args) -> int:
 def main(argv: list[str] | None = None) -> int:
     try:
         args = _parser().parse_args(argv)
-        return {"run": _cmd_run, "sweep": _cmd_sweep, "catalog": _cmd_catalog,
+        return {"run": _cmd_run, "sweep": _cmd_sweep, "paper": _cmd_paper, "catalog": _cmd_catalog,
                 "simulators": _cmd_simulators}[args.command](args)
     except _UsageError as exc:
         print(f"granxr: error: {exc}", file=sys.stderr)

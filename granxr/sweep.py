@@ -104,7 +104,7 @@ def run_sweep(scenes: list[Scene], catalog=None, scheduler: str | None = None, n
     cluster: Any = None
     if scheduler is None:
         cluster = LocalCluster(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1,
-                               processes=True, dashboard_address=None)
+                               processes=True, dashboard_address=":0")
         client = Client(cluster)
     else:
         client = Client(scheduler)

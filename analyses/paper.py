@@ -1,0 +1,294 @@
+"""The paper's study as one job: simulate, analyse, compare with theory, draw the figures.
+
+:func:`paper_scenes` builds the scenes of Henrique, Batrouni & Bideau at two scales
+(``"quick"``: minutes on two cores, the README's main job; ``"full"``: the paper's sizes);
+:func:`run_paper` runs the missing ones on ``dask.distributed`` (:func:`granxr.sweep.run_sweep`),
+then analyses them lazily from the catalog and returns a JSON-able summary; figures (PNG through
+hvplot's matplotlib backend) go to ``out``.
+
+Parts (paper section → figure):
+
+``boundaries`` (II.A, II.B → Figs. perio, R2_wall)
+    elastic disks R = 0.5, φ = 0.30, boxes L: periodic stationary runs give D(L), τ_r(L) and
+    ∫C(t)dt growing with L; escape runs between walls give an MSD independent of L.
+``rotation`` (II.A → Figs. D1D2, lz-t)
+    inertia eigenvalues λ_n ≤ λ_p and D1, D2 of a periodic box; L_z(t) for a small and a large box.
+``langevin`` (III → Fig. lange)
+    a tracer R_s = 3R_b released from rest: v²(t) fitted with eq. (lang4) → γ, then the MSD
+    against eq. (lang5); γ also from the paper's eq. (gamma) and from kinetic theory.
+``radii`` (III → Fig. D-el)
+    D of tracers of several R_s (escape protocol) against v²(∞)/(2γ) with the paper's γ.
+``heating`` (IV → Fig. v2-more a)
+    rough inelastic acetate disks (e_n = 0.87 and 0.4, e_s = 0.4, μ = 0.25) under random kicks:
+    v²(∞) ∝ (η0²)^b, the paper finds b = 2/3.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from granxr.analyses import theory as th
+
+SCALES: dict[str, dict[str, Any]] = {
+    "tiny": dict(boxes=[10.0, 14.0], duration=6.0, trajectories=8, langevin_box=14.0,
+                 langevin_trajectories=8, radii=[0.5, 1.0], radii_box=14.0, eta0_sq=[25.0, 100.0],
+                 heated_box=10.0, heated_duration=2.0),
+    "quick": dict(boxes=[16.0, 24.0, 32.0], duration=30.0, trajectories=60, langevin_box=24.0,
+                  langevin_trajectories=120, radii=[0.25, 0.5, 1.0, 1.5], radii_box=24.0,
+                  eta0_sq=[12.5, 50.0, 200.0], heated_box=16.0, heated_duration=10.0),
+    "full": dict(boxes=[20.0, 30.0, 40.0, 50.0, 60.0], duration=100.0, trajectories=500, langevin_box=40.0,
+                 langevin_trajectories=500, radii=[0.25, 0.5, 1.0, 1.5, 2.0, 3.0], radii_box=40.0,
+                 eta0_sq=[6.25, 12.5, 25.0, 50.0, 100.0, 200.0], heated_box=30.0, heated_duration=50.0),
+}
+
+R_B = 0.5
+PHI = 0.30
+V2_B = 25.0
+
+
+def _scene(name: str, box: float, boundary: str, seed: int, duration: float, **sections) -> Any:
+    from granxr.scene import Scene
+
+    d: dict[str, Any] = {"name": name, "seed": seed,
+                         "system": {"box": box, "packing_fraction": PHI, "radius": R_B, "mass": "sphere"},
+                         "initial": {"v2": V2_B}, "boundary": {"kind": boundary},
+                         "run": {"equilibrate": 10.0, "duration": duration, "sample_every": 0.05}}
+    for k, v in sections.items():
+        d[k] = {**d.get(k, {}), **v} if isinstance(v, dict) else v
+    return Scene.model_validate(d)
+
+
+def _escape(name, box, seed, trajectories, tracer, duration=80.0, **sections):
+    return _scene(name, box, "reflecting", seed, duration, tracer=tracer,
+                  protocol={"kind": "escape", "trajectories": trajectories, "decorrelate": 2.0}, **sections)
+
+
+def paper_scenes(scale: str = "quick") -> dict[str, list]:
+    """Scenes of each part of the study (see module docstring)."""
+    if scale not in SCALES:
+        raise ValueError(f"scale must be one of {', '.join(SCALES)}, got {scale!r}")
+    p = SCALES[scale]
+    acetate = {"normal_restitution": 0.87, "tangential_restitution": 0.4, "friction": 0.25,
+               "contact_duration": 1e-4}
+    return {
+        "periodic": [_scene(f"periodic-L{L:g}", L, "periodic", 100 + i, p["duration"])
+                     for i, L in enumerate(p["boxes"])],
+        "escape": [_escape(f"escape-L{L:g}", L, 200 + i, p["trajectories"], {"radius": R_B})
+                   for i, L in enumerate(p["boxes"])],
+        "langevin": [_escape("langevin-Rs1.5", p["langevin_box"], 300, p["langevin_trajectories"],
+                             {"radius": 3 * R_B, "v2": 0.0}, duration=60.0)],
+        "radii": [_escape(f"escape-Rs{r:g}", p["radii_box"], 400 + i, p["trajectories"], {"radius": r})
+                  for i, r in enumerate(p["radii"])],
+        "heating": [_scene(f"heated-en{en:g}-eta{eta:g}", p["heated_box"], "reflecting", 500 + 10 * j + i,
+                           p["heated_duration"], collisions={**acetate, "normal_restitution": en},
+                           heating={"eta0_sq": eta, "interval": 0.01},
+                           run={"equilibrate": 10.0, "duration": p["heated_duration"], "sample_every": 0.1})
+                    for j, en in enumerate((0.87, 0.4)) for i, eta in enumerate(p["eta0_sq"])],
+    }
+
+
+def _f(x) -> float:
+    return float(np.asarray(x.compute() if hasattr(x, "compute") else x))
+
+
+def _tracer_theory(r_s: float, v2_s: float, v2_b: float = V2_B) -> dict[str, float]:
+    m_s, m_b = 4 / 3 * math.pi * r_s**3, 4 / 3 * math.pi * R_B**3
+    n = th.number_density(PHI, R_B)
+    chi = float(th.chi_tracer(PHI, r_s, R_B))
+    g_p = float(th.gamma_paper(chi, r_s, R_B, n, v2_s, v2_b, m_s, m_b))
+    g_f = float(th.gamma_paper(chi, r_s, R_B, n, v2_s, v2_b, m_s, m_b, weighting="flux"))
+    g_e = float(th.gamma_enskog(chi, r_s, R_B, n, v2_s, v2_b, m_s, m_b))
+    return {"omega_c": float(th.collision_rate_tracer(chi, r_s, R_B, n, v2_s, v2_b)),
+            "gamma_paper": g_p, "gamma_flux": g_f, "gamma_enskog": g_e,
+            "D_paper": float(th.langevin_diffusion(g_p, v2_s)), "D_flux": float(th.langevin_diffusion(g_f, v2_s)),
+            "D_enskog": float(th.langevin_diffusion(g_e, v2_s))}
+
+
+def analyse(cat, scenes: dict[str, list]) -> dict[str, Any]:
+    """Analyse the runs of :func:`paper_scenes` in catalog ``cat``; returns the summary dict and
+    keeps the curves needed by the figures under the private key ``_curves``."""
+    from granxr import analyses as an
+
+    out: dict[str, Any] = {"_curves": {}}
+    curves = out["_curves"]
+    m_b = 4 / 3 * math.pi * R_B**3
+    n = th.number_density(PHI, R_B)
+    chi = float(th.chi_henderson(PHI))
+    T = m_b * V2_B / 2
+    out["theory"] = {"enskog_rate": float(th.enskog_rate(n, 2 * R_B, chi, T, m_b)),
+                     "enskog_D": float(th.enskog_diffusion(n, 2 * R_B, chi, T, m_b)),
+                     "henderson_Z": float(th.z_henderson(PHI))}
+
+    rows = []
+    for s in scenes["periodic"]:
+        ds = cat.open(s.key)
+        d = an.diffusion(ds).compute()
+        rt = an.relaxation_time(ds).compute()
+        c = an.vacf(ds)
+        rows.append({"box": s.system.box, "N": s.n_total, "D": _f(d["D"]), "D_err": _f(d["D_err"]),
+                     "tau_r": _f(rt["tau_r"]), "collisions_per_particle_in_tau_r": _f(rt["collisions"]),
+                     "vacf_integral_end": _f(an.vacf_integral(c).isel(lag=-1)),
+                     "Z": float(ds.attrs.get("Z", math.nan)),
+                     "collision_rate": _f(an.collision_frequency(ds)["frequency"])})
+        curves[f"msd_periodic_L{s.system.box:g}"] = an.msd(ds).compute()
+        curves[f"vacfint_periodic_L{s.system.box:g}"] = an.vacf_integral(c).compute()
+    out["periodic"] = rows
+
+    rows = []
+    for s in scenes["escape"]:
+        ds = cat.open(s.key)
+        d = an.diffusion(ds).compute()
+        rows.append({"box": s.system.box, "D": _f(d["D"]), "D_err": _f(d["D_err"]),
+                     "t_max": _f(d["t_max"]), "min_exit_time": _f(ds.exit_time.min())})
+        curves[f"msd_escape_L{s.system.box:g}"] = an.msd(ds).compute()
+    out["escape"] = rows
+
+    rot = {}
+    for s in scenes["periodic"]:
+        ds = cat.open(s.key)
+        if s.system.box in (min(x.system.box for x in scenes["periodic"]), max(x.system.box for x in scenes["periodic"])):
+            lz = an.angular_momentum(ds).compute()
+            curves[f"lz_L{s.system.box:g}"] = lz
+            rot[f"L{s.system.box:g}"] = {"Lz_std": _f(lz["L_z"].std()) if "L_z" in lz else math.nan}
+    s = scenes["periodic"][len(scenes["periodic"]) // 2]
+    ds = cat.open(s.key)
+    dt = an.diffusion_tensor(ds).compute()
+    curves["diffusion_tensor"] = dt
+    inert = an.inertia(ds).compute()
+    rot["diffusion_tensor_box"] = s.system.box
+    rot["D1_mean"] = _f(dt[list(dt.data_vars)[0]].mean()) if len(dt.data_vars) else math.nan
+    rot["D2_mean"] = _f(dt[list(dt.data_vars)[1]].mean()) if len(dt.data_vars) > 1 else math.nan
+    lam = [v for v in inert.data_vars]
+    rot["inertia_vars"] = lam
+    out["rotation"] = rot
+
+    (s,) = scenes["langevin"]
+    ds = cat.open(s.key)
+    v2 = an.v2(ds).compute()
+    fit = an.langevin_fit(v2).compute()
+    tt = _tracer_theory(s.tracer.radius, _f(fit["v2_inf"]))
+    out["langevin"] = {"R_s": s.tracer.radius, "gamma_fit": _f(fit["gamma"]), "gamma_fit_err": _f(fit["gamma_err"]),
+                       "v2_inf_fit": _f(fit["v2_inf"]), "v2_inf_equipartition": V2_B * m_b / (4 / 3 * math.pi * s.tracer.radius**3),
+                       **tt}
+    curves["langevin_v2"] = v2
+    curves["langevin_msd"] = an.msd(ds).compute()
+
+    rows = []
+    for s in scenes["radii"]:
+        ds = cat.open(s.key)
+        d = an.diffusion(ds).compute()
+        v2s = _f(an.v2(ds).mean("time"))
+        rows.append({"R_s": s.tracer.radius, "D": _f(d["D"]), "D_err": _f(d["D_err"]), "v2_s": v2s,
+                     **_tracer_theory(s.tracer.radius, v2s)})
+    out["radii"] = rows
+
+    rows = []
+    for s in scenes["heating"]:
+        ds = cat.open(s.key)
+        v = ds.velocity.where(ds.species == "b")
+        rows.append({"normal_restitution": s.collisions.normal_restitution, "eta0_sq": s.heating.eta0_sq,
+                     "v2_inf": _f((v**2).sum("spatial").mean())})
+    fits = {}
+    for en in sorted({r["normal_restitution"] for r in rows}):
+        pts = [(r["eta0_sq"], r["v2_inf"]) for r in rows if r["normal_restitution"] == en]
+        x, y = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
+        b, a = np.polyfit(x, y, 1)
+        fits[str(en)] = {"exponent": float(b), "prefactor": float(math.exp(a))}
+    out["heating"] = {"runs": rows, "power_law": fits, "paper_exponent": 2 / 3}
+    return out
+
+
+def figures(summary: dict[str, Any], out: Path) -> list[Path]:
+    """PNG figures of the study (matplotlib backend of hvplot)."""
+    import holoviews as hv
+    import xarray as xr
+
+    from granxr.analyses import plot
+
+    curves = summary["_curves"]
+    out.mkdir(parents=True, exist_ok=True)
+    made = []
+
+    def stack(prefix: str, dim: str) -> xr.DataArray:
+        keys = sorted((k for k in curves if k.startswith(prefix)), key=lambda k: float(k.rsplit("L", 1)[1]))
+        return xr.concat([curves[k] for k in keys], dim).assign_coords({dim: [float(k.rsplit("L", 1)[1]) for k in keys]})
+
+    for name, obj in [
+        ("fig_perio_msd.png", plot.msd(stack("msd_periodic_", "box"))),
+        ("fig_perio_vacf_integral.png", plot.vacf_integral(stack("vacfint_periodic_", "box"))),
+        ("fig_R2_wall.png", plot.msd(stack("msd_escape_", "box"))),
+        ("fig_D1D2.png", plot.diffusion_tensor(curves["diffusion_tensor"])),
+        ("fig_lange_v2.png", plot.v2(curves["langevin_v2"])),
+        ("fig_lange_msd.png", plot.msd(curves["langevin_msd"])),
+    ]:
+        made.append(Path(plot.save(obj, str(out / name))))
+    for k in sorted(k for k in curves if k.startswith("lz_L")):
+        made.append(Path(plot.save(plot.angular_momentum(curves[k]), str(out / f"fig_{k}.png"))))
+    radii = summary["radii"]
+    d = hv.Scatter([(r["R_s"], r["D"]) for r in radii], "R_s", "D", label="simulation")
+    lines = [hv.Curve([(r["R_s"], r[k]) for r in radii], "R_s", "D", label=lab)
+             for k, lab in (("D_paper", "v2/2γ, paper eq."), ("D_flux", "v2/2γ, flux-weighted"),
+                            ("D_enskog", "v2/2γ_E, kinetic theory"))]
+    made.append(Path(plot.save(hv.Overlay([d, *lines]).opts(title="D vs R_s"), str(out / "fig_D_el.png"))))
+    runs = summary["heating"]["runs"]
+    curves_h = [hv.Scatter([(r["eta0_sq"], r["v2_inf"]) for r in runs if r["normal_restitution"] == en],
+                           "eta0_sq", "v2_inf", label=f"e_n={en:g}")
+                for en in sorted({r["normal_restitution"] for r in runs})]
+    made.append(Path(plot.save(hv.Overlay(curves_h).opts(logx=True, logy=True), str(out / "fig_v2_eta.png"))))
+    return made
+
+
+def report(summary: dict[str, Any]) -> str:
+    """The summary as a few plain-text tables."""
+    t = summary["theory"]
+    lines = [f"Enskog: collision rate {t['enskog_rate']:.3f}/particle/time, D_E = {t['enskog_D']:.3f}; "
+             f"Henderson Z = {t['henderson_Z']:.4f}",
+             "", "periodic boundaries (elastic, R = 0.5, phi = 0.30): D grows with L",
+             f"{'L':>6} {'N':>6} {'D':>8} {'±':>6} {'tau_r':>7} {'coll/tau_r':>10} {'Z':>7} {'rate':>7}"]
+    for r in summary["periodic"]:
+        lines.append(f"{r['box']:6g} {r['N']:6d} {r['D']:8.3f} {r['D_err']:6.3f} {r['tau_r']:7.2f} "
+                     f"{r['collisions_per_particle_in_tau_r']:10.1f} {r['Z']:7.4f} {r['collision_rate']:7.3f}")
+    lines += ["", "reflecting walls, escape from the centre: D independent of L",
+              f"{'L':>6} {'D':>8} {'±':>6} {'min t_w':>8}"]
+    for r in summary["escape"]:
+        lines.append(f"{r['box']:6g} {r['D']:8.3f} {r['D_err']:6.3f} {r['min_exit_time']:8.2f}")
+    lg = summary["langevin"]
+    lines += ["", f"Langevin, tracer R_s = {lg['R_s']:g} from rest: gamma_fit = {lg['gamma_fit']:.4f} ± "
+              f"{lg['gamma_fit_err']:.4f}, v2(inf) = {lg['v2_inf_fit']:.3f} (equipartition {lg['v2_inf_equipartition']:.3f}); "
+              f"gamma paper eq. = {lg['gamma_paper']:.4f}, flux-weighted = {lg['gamma_flux']:.4f}, "
+              f"kinetic theory = {lg['gamma_enskog']:.4f}",
+              "", "tracer radius: D (simulation) vs v2/(2 gamma)",
+              f"{'R_s':>6} {'D':>8} {'±':>6} {'D_paper':>8} {'D_flux':>8} {'D_enskog':>9}"]
+    for r in summary["radii"]:
+        lines.append(f"{r['R_s']:6g} {r['D']:8.3f} {r['D_err']:6.3f} {r['D_paper']:8.3f} {r['D_flux']:8.3f} "
+                     f"{r['D_enskog']:9.3f}")
+    lines += ["", "random heating: v2(inf) ~ (eta0^2)^b (paper: b = 2/3)"]
+    for en, f in summary["heating"]["power_law"].items():
+        lines.append(f"  e_n = {en}: b = {f['exponent']:.3f}")
+    return "\n".join(lines)
+
+
+def run_paper(scale: str = "quick", catalog=None, out: str | Path | None = None, n_workers: int | None = None,
+              draw: bool = True, progress: bool = False) -> dict[str, Any]:
+    """Simulate what is missing, analyse, write ``summary.json`` (and figures) to ``out``."""
+    from granxr.catalog import open_catalog
+    from granxr.sweep import run_sweep
+
+    cat = open_catalog(catalog)
+    scenes = paper_scenes(scale)
+    run_sweep([s for part in scenes.values() for s in part], catalog=cat, n_workers=n_workers, progress=progress)
+    summary = analyse(cat, scenes)
+    out = Path(out) if out is not None else Path(cat.root) / "paper" / scale
+    out.mkdir(parents=True, exist_ok=True)
+    if draw:
+        summary["figures"] = [str(p) for p in figures(summary, out)]
+    public = {k: v for k, v in summary.items() if not k.startswith("_")}
+    (out / "summary.json").write_text(json.dumps(public, indent=2))
+    summary["report"] = report(summary)
+    (out / "summary.txt").write_text(summary["report"] + "\n")
+    return summary
