@@ -36,6 +36,13 @@ from granxr.initial import initial_state, reinsert
 #: frames sampled per engine call (one compiled call per block)
 SAMPLE_BLOCK = 256
 
+#: what an engine with the common API can simulate and what the protocols record
+ENGINE_EFFECTS = frozenset({"collisions", "periodic", "walls", "restitution", "contact_duration",
+                            "friction", "spin", "heating", "tracer"})
+PROTOCOLS = frozenset({"stationary", "escape"})
+RECORDS = frozenset({"position", "image", "velocity", "spin", "radius", "mass", "collisions",
+                     "tracer_position", "tracer_velocity", "tracer_collisions", "exit_time"})
+
 
 def engine_kwargs(scene, state) -> dict:
     """The engine keywords every simulator shares: configuration, masses, box, boundary, seed,

@@ -7,18 +7,16 @@ the measurement protocols (stationary, escape) are the shared ones of :mod:`gran
 from __future__ import annotations
 
 from granxr.plugins import Simulator
-from granxr.protocols import engine_kwargs, run_protocol
+from granxr.protocols import ENGINE_EFFECTS, PROTOCOLS, RECORDS, engine_kwargs, run_protocol
 
 
 class EventDrivenSimulator(Simulator):
     name = "event-driven"
     description = "event-driven hard disks (numba): elastic, inelastic, rough (Walton), TC, walls, random heating"
     version = "1"
-    supports = frozenset({"collisions", "periodic", "walls", "restitution", "contact_duration",
-                          "friction", "spin", "heating", "tracer"})
-    protocols = frozenset({"stationary", "escape"})
-    records = frozenset({"position", "image", "velocity", "spin", "radius", "mass", "collisions",
-                         "tracer_position", "tracer_velocity", "tracer_collisions", "exit_time"})
+    supports = ENGINE_EFFECTS
+    protocols = PROTOCOLS
+    records = RECORDS
     max_overlap = 1e-9
 
     @staticmethod

@@ -12,7 +12,7 @@ datasets. ``collisions`` counts contacts begun. Soft contacts cannot collapse, s
 from __future__ import annotations
 
 from granxr.plugins import Simulator, UnsupportedScene
-from granxr.protocols import engine_kwargs, run_protocol
+from granxr.protocols import ENGINE_EFFECTS, PROTOCOLS, RECORDS, engine_kwargs, run_protocol
 from granxr.scene import TimeStep
 
 #: the smallest e_n a clamped linear spring-dashpot reaches (critical damping)
@@ -23,11 +23,9 @@ class TimeStepSimulator(Simulator):
     name = "time-step"
     description = "time-step soft disks (numba): linear spring-dashpot, Cundall-Strack friction, walls, random heating"
     version = "1"
-    supports = frozenset({"collisions", "periodic", "walls", "restitution", "contact_duration",
-                          "friction", "spin", "heating", "tracer"})
-    protocols = frozenset({"stationary", "escape"})
-    records = frozenset({"position", "image", "velocity", "spin", "radius", "mass", "collisions",
-                         "tracer_position", "tracer_velocity", "tracer_collisions", "exit_time"})
+    supports = ENGINE_EFFECTS
+    protocols = PROTOCOLS
+    records = RECORDS
     max_overlap = 0.1
 
     def check(self, scene) -> None:
