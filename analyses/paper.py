@@ -157,9 +157,9 @@ def analyse(cat, scenes: dict[str, list]) -> dict[str, Any]:
             rot[f"L{s.system.box:g}"] = {"Lz_std": _f(lz["L_z"].std()) if "L_z" in lz else math.nan}
     s = scenes["periodic"][len(scenes["periodic"]) // 2]
     ds = cat.open(s.key)
-    dt = an.diffusion_tensor(ds).compute()
+    dt = an.diffusion_tensor(ds, dt=1.0, unwrap=True).compute()
     curves["diffusion_tensor"] = dt
-    inert = an.inertia(ds).compute()
+    inert = an.inertia(ds, unwrap=True).compute()
     rot["diffusion_tensor_box"] = s.system.box
     rot["D1_mean"] = _f(dt[list(dt.data_vars)[0]].mean()) if len(dt.data_vars) else math.nan
     rot["D2_mean"] = _f(dt[list(dt.data_vars)[1]].mean()) if len(dt.data_vars) > 1 else math.nan
