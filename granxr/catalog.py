@@ -166,6 +166,9 @@ class RunWriter:
             enc[str(name)] = {"chunks": tuple(
                 self._chunk_len if d == self._append_dim else min(fixed.get(d, n), n)
                 for d, n in zip(var.dims, var.shape))}
+            if var.dtype.kind == "f" and var.ndim >= 2:
+                # trajectories barely compress (~9 %) and decoding triples the read cost
+                enc[str(name)]["compressors"] = None
         return enc
 
     def _flush(self, n: int | None = None) -> None:
@@ -363,11 +366,15 @@ class Catalog:
 
     # ---------------------------------------------------------------- opening
     def open(self, key: str, chunks: dict[str, int] | str | None = None) -> xr.Dataset:
-        """The run's Dataset, dask-backed (store chunks unless ``chunks`` given)."""
+        """The run's Dataset, dask-backed: by default the whole time axis in one chunk (what
+        MSD and C(t) need, read straight from the stored chunks without a rechunk), particles
+        and trajectories in blocks of the stored size; ``chunks`` overrides."""
         path = self.path_of(key)
         if not self.is_complete(key):
             raise KeyError(f"no complete run {key!r} in catalog {self.root}")
-        return xr.open_zarr(path, consolidated=False, chunks={} if chunks is None else chunks)
+        if chunks is None:
+            chunks = {"time": -1, "particle": PARTICLE_CHUNK, "trajectory": TRAJECTORY_CHUNK}
+        return xr.open_zarr(path, consolidated=False, chunks=chunks)
 
     def open_sweep(self, **fields: Any) -> xr.Dataset:
         """Runs stacked lazily along the fields given as lists (dims named after the fields).

@@ -99,8 +99,12 @@ def test_chunks_suit_analyses(tmp_path, monkeypatch):
     cat = Catalog(tmp_path)
     s = scene(**{"system.n_particles": 300})
     ds = write(cat, s)
-    tchunks = ds.position.chunksizes["time"]
-    assert len(tchunks) > 1 and len(set(tchunks[:-1])) == 1
+    import zarr
+
+    stored = zarr.open_group(cat.path_of(s.key), mode="r")["position"]
+    assert stored.chunks[0] < 101 and stored.chunks[1] == c.PARTICLE_CHUNK      # appended in chunks
+    assert stored.compressors == ()                                              # floats: no codec cost
+    assert ds.position.chunksizes["time"] == (101,)                              # opened: time whole
     assert max(ds.position.chunksizes["particle"]) == c.PARTICLE_CHUNK
     full = xr.open_zarr(cat.path_of(s.key), consolidated=False).position.values
     assert np.isfinite(full).all() and full.shape == (101, 300, 2)
