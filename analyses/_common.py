@@ -83,7 +83,7 @@ def select_species(ds: xr.Dataset, species: str | None) -> xr.Dataset:
 
 def positions(ds: xr.Dataset, unwrap: bool = True) -> xr.DataArray:
     """Positions (..., time, particle, spatial); unwrapped across periodic boundaries if asked."""
-    x = ds["position"].astype(np.float64)
+    x = ds["position"].astype(np.float64, copy=False)
     if unwrap and "image" in ds:
         x = x + ds["image"].fillna(0) * box_length(ds)
     return x

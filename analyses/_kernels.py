@@ -34,9 +34,9 @@ per-particle average of the usual FFT MSD (Kneller et al. 1995; Calandrini et al
 
 Shapes
 ------
-``msd_parts(x, img, L)``: x, img (..., P, T, D), L (...) -> num (..., T), den (..., T) (sum over P)
+``msd_parts(x, img, L)``: x, img (..., T, P, D), L (...) -> num (..., T), den (..., T) (sum over P)
 ``msd_parts_pp(x)``: x (..., T, D) -> num (..., T), den (..., T)             (no reduction)
-``vacf_parts(v)``: v (..., P, T, D) -> corr (..., T), pairs (..., T), vsum (..., D), count (...)
+``vacf_parts(v)``: v (..., T, P, D) -> corr (..., T), pairs (..., T), vsum (..., D), count (...)
 ``first_zero(c, t)``: c (..., K), t (K,) -> (...,) first zero crossing, linear interpolation
 ``linfit_window(y, t, tmin, tmax)``: y (..., K) -> (..., 2) slope, intercept
 """
@@ -132,33 +132,39 @@ def _msd_block(x: np.ndarray, img: np.ndarray | None = None, L: float = 0.0,
     if P == 0 or T == 0:
         return num, den
     n = _nfft(T)
-    w_all = _valid(x)  # (P, T)
-    nvalid = w_all.sum(axis=-1)
-    full = np.flatnonzero(nvalid == T)
-    part = np.flatnonzero((nvalid > 0) & (nvalid < T))
     k = np.arange(T)
     K = min(SHORT_K, T)
-    # ---- fast path: every frame valid
-    if full.size:
-        spec = np.zeros(n // 2 + 1)
-        sq = np.zeros(T)
-        short = np.zeros(K)
-        contiguous = full.size == P
-        buf = np.zeros((min(BATCH, full.size), D, n))  # zero-padded work buffer, reused
-        for s in range(0, full.size, BATCH):
-            sel = x[s:s + BATCH] if contiguous else x[full[s:s + BATCH]]
-            b = sel.shape[0]
-            xb = buf[:b, :, :T]
-            xb[...] = np.moveaxis(sel, -1, -2)  # (b, D, T)
-            if img is not None:
-                xb += np.moveaxis(_img(img, L, slice(s, s + BATCH) if contiguous else full[s:s + BATCH]), -1, -2)
-            xb -= xb.mean(axis=-1, keepdims=True)
-            sq += np.einsum("bdt,bdt->t", xb, xb)
-            F = sfft.rfft(buf[:b], axis=-1, workers=workers)
-            Fv = F.view(np.float64)
-            spec += np.einsum("bdf,bdf->f", Fv, Fv).reshape(-1, 2).sum(axis=-1)  # sum |F|^2
-            if K:
-                short += _short_lags(buf[:b], K, T)
+    # ---- fast path, optimistic: a particle whose per-component mean is not finite has a NaN
+    # frame; it is zeroed out of the batch and handled by the masked path below
+    spec = np.zeros(n // 2 + 1)
+    sq = np.zeros(T)
+    short = np.zeros(K)
+    nfull = 0
+    part = []
+    buf = np.zeros((min(BATCH, P), D, n))  # zero-padded work buffer, reused
+    for s in range(0, P, BATCH):
+        sel = x[s:s + BATCH]
+        if img is not None:  # elementwise in the input's memory order, then one transposing copy
+            sel = sel + _img(img, L, slice(s, s + BATCH))
+        b = sel.shape[0]
+        xb = buf[:b, :, :T]
+        xb[...] = np.moveaxis(sel, -1, -2)  # (b, D, T)
+        mean = xb.mean(axis=-1)  # (b, D)
+        bad = ~np.isfinite(mean).all(axis=-1)
+        if bad.any():
+            part.extend((s + np.flatnonzero(bad)).tolist())
+            if bad.all():
+                continue
+            xb[bad] = 0.0
+            mean[bad] = 0.0
+        nfull += b - int(bad.sum())
+        xb -= mean[..., None]
+        sq += np.einsum("bdt,bdt->t", xb, xb)
+        Fv = sfft.rfft(buf[:b], axis=-1, workers=workers).view(np.float64)
+        spec += np.einsum("bdf,bdf->f", Fv, Fv).reshape(-1, 2).sum(axis=-1)  # sum |F|^2
+        if K:
+            short += _short_lags(buf[:b], K, T)
+    if nfull:
         C = sfft.irfft(spec, n=n)[:T]
         cs = np.concatenate(([0.0], np.cumsum(sq)))  # cs[j] = sum_{t<j} sq_t
         A = cs[T - k]  # sum_{t=0}^{T-1-k} sq_t
@@ -167,9 +173,14 @@ def _msd_block(x: np.ndarray, img: np.ndarray | None = None, L: float = 0.0,
         if K:
             block[:K] = short
         num += block
-        den += full.size * (T - k)
+        den += nfull * (T - k)
+    if part:
+        part = np.asarray(part)
+        w_all = np.zeros((P, T), dtype=bool)
+        w_all[part] = _valid(x[part])
+        part = part[w_all[part].any(axis=-1)]  # all-NaN (padding) particles contribute nothing
     # ---- masked path: some frames missing
-    if part.size:
+    if len(part):
         spec_num = np.zeros(n // 2 + 1)
         spec_den = np.zeros(n // 2 + 1)
         for s in range(0, part.size, BATCH):
@@ -195,21 +206,24 @@ def _msd_block(x: np.ndarray, img: np.ndarray | None = None, L: float = 0.0,
 
 def msd_parts(x: np.ndarray, img: np.ndarray | None = None, L=0.0,
               workers: int = 1) -> tuple[np.ndarray, np.ndarray]:
-    """Masked MSD sums over particles. x (..., P, T, D) -> num (..., T), den (..., T).
+    """Masked MSD sums over particles. x (..., T, P, D) -> num (..., T), den (..., T).
 
-    ``img`` (..., P, T, D) box crossings and ``L`` (...) box sides unwrap x + img * L in place
-    of a separate pass.
+    Time-major core layout (the layout of the stored data, so that dask hands over contiguous
+    blocks). ``img`` (..., T, P, D) box crossings and ``L`` (...) box sides unwrap x + img * L
+    in place of a separate pass.
     """
     x = np.asarray(x, dtype=np.float64)
     lead = x.shape[:-3]
-    P, T, D = x.shape[-3:]
-    flat = x.reshape((-1, P, T, D))
+    T, P, D = x.shape[-3:]
+    flat = x.reshape((-1, T, P, D))
     fimg = None if img is None else np.broadcast_to(img, x.shape).reshape(flat.shape)
     fL = np.broadcast_to(np.asarray(L, dtype=np.float64), lead).reshape(-1)
     num = np.empty((flat.shape[0], T))
     den = np.empty((flat.shape[0], T))
     for i in range(flat.shape[0]):
-        num[i], den[i] = _msd_block(flat[i], None if fimg is None else fimg[i], fL[i], workers)
+        xi = np.swapaxes(flat[i], 0, 1)  # (P, T, D) view
+        ii = None if fimg is None else np.swapaxes(fimg[i], 0, 1)
+        num[i], den[i] = _msd_block(xi, ii, fL[i], workers)
     return num.reshape(lead + (T,)), den.reshape(lead + (T,))
 
 
@@ -236,29 +250,40 @@ def _vacf_block(v: np.ndarray, workers: int = 1):
     if P == 0 or T == 0:
         return corr, pairs, vsum, count
     n = _nfft(T)
-    w_all = _valid(v)
-    nvalid = w_all.sum(axis=-1)
-    full = np.flatnonzero(nvalid == T)
-    part = np.flatnonzero((nvalid > 0) & (nvalid < T))
     k = np.arange(T)
     spec = np.zeros(n // 2 + 1)
-    if full.size:
-        buf = np.zeros((min(BATCH, full.size), D, n))  # zero-padded work buffer, reused
-        contiguous = full.size == P
-        for s in range(0, full.size, BATCH):
-            sel = v[s:s + BATCH] if contiguous else v[full[s:s + BATCH]]
-            b = sel.shape[0]
-            buf[:b, :, :T] = np.moveaxis(sel, -1, -2)  # (b, D, T)
-            vsum += buf[:b, :, :T].sum(axis=(0, 2))
-            Fv = sfft.rfft(buf[:b], axis=-1, workers=workers).view(np.float64)
-            spec += np.einsum("bdf,bdf->f", Fv, Fv).reshape(-1, 2).sum(axis=-1)
-        pairs += full.size * (T - k)
-        count += full.size * T
-    if part.size:
+    nfull = 0
+    part = []
+    buf = np.zeros((min(BATCH, P), D, n))  # zero-padded work buffer, reused
+    for s in range(0, P, BATCH):  # optimistic fast path, as in _msd_block
+        sel = v[s:s + BATCH]
+        b = sel.shape[0]
+        vb = buf[:b, :, :T]
+        vb[...] = np.moveaxis(sel, -1, -2)  # (b, D, T)
+        tot = vb.sum(axis=-1)  # (b, D)
+        bad = ~np.isfinite(tot).all(axis=-1)
+        if bad.any():
+            part.extend((s + np.flatnonzero(bad)).tolist())
+            if bad.all():
+                continue
+            vb[bad] = 0.0
+            tot[bad] = 0.0
+        nfull += b - int(bad.sum())
+        vsum += tot.sum(axis=0)
+        Fv = sfft.rfft(buf[:b], axis=-1, workers=workers).view(np.float64)
+        spec += np.einsum("bdf,bdf->f", Fv, Fv).reshape(-1, 2).sum(axis=-1)
+    pairs += nfull * (T - k)
+    count += nfull * T
+    if part:
+        part = np.asarray(part)
+        w_part = _valid(v[part])
+        keep = w_part.any(axis=-1)
+        part, w_part = part[keep], w_part[keep]
+    if len(part):
         spec_den = np.zeros(n // 2 + 1)
         for s in range(0, part.size, BATCH):
             idx = part[s:s + BATCH]
-            w = w_all[idx].astype(np.float64)
+            w = w_part[s:s + BATCH].astype(np.float64)
             vb = np.moveaxis(v[idx], -1, -2)
             vb = np.where(w[:, None, :] > 0, vb, 0.0)
             vsum += vb.sum(axis=(0, 2))
@@ -275,17 +300,17 @@ def _vacf_block(v: np.ndarray, workers: int = 1):
 def vacf_parts(v: np.ndarray, workers: int = 1):
     """Masked velocity autocorrelation sums over particles.
 
-    v (..., P, T, D) -> corr (..., T) = sum_p sum_t w w v_t.v_{t+k}, pairs (..., T),
+    v (..., T, P, D) (time-major) -> corr (..., T) = sum_p sum_t w w v_t.v_{t+k}, pairs (..., T),
     vsum (..., D) = sum of valid velocities, count (...) = number of valid samples.
     """
     v = np.asarray(v, dtype=np.float64)
     lead = v.shape[:-3]
-    P, T, D = v.shape[-3:]
-    flat = v.reshape((-1, P, T, D))
+    T, P, D = v.shape[-3:]
+    flat = v.reshape((-1, T, P, D))
     m = flat.shape[0]
     corr, pairs, vsum, count = np.empty((m, T)), np.empty((m, T)), np.empty((m, D)), np.empty(m)
     for i in range(m):
-        corr[i], pairs[i], vsum[i], count[i] = _vacf_block(flat[i], workers)
+        corr[i], pairs[i], vsum[i], count[i] = _vacf_block(np.swapaxes(flat[i], 0, 1), workers)
     return (corr.reshape(lead + (T,)), pairs.reshape(lead + (T,)),
             vsum.reshape(lead + (D,)), count.reshape(lead))
 

@@ -36,8 +36,8 @@ def _cross(a: xr.DataArray, b: xr.DataArray) -> xr.DataArray:
 def angular_momentum(ds: xr.Dataset, species: str | None = None) -> xr.Dataset:
     """Total L_z(t) about the centre of mass (wrapped positions) and per-frame crossing jumps."""
     sel = C.select_species(ds, species)
-    r = sel["position"].astype(np.float64)
-    v = sel["velocity"].astype(np.float64)
+    r = sel["position"].astype(np.float64, copy=False)
+    v = sel["velocity"].astype(np.float64, copy=False)
     valid = r.notnull().all("spatial") & v.notnull().all("spatial")
     m = sel["mass"].astype(np.float64).where(valid, 0.0)
     M = m.sum("particle")

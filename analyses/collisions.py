@@ -28,13 +28,13 @@ __all__ = ["collision_frequency"]
 def collision_frequency(ds: xr.Dataset) -> xr.Dataset:
     """Collision rate per particle ``frequency`` and mean free time ``tau_c`` = 1/frequency."""
     if C.protocol(ds) == "escape":
-        c = ds["tracer_collisions"].astype(np.float64)
+        c = ds["tracer_collisions"].astype(np.float64, copy=False)
         t = ds["time"].where(c.notnull())
         t_obs = (t - ds["time"].isel(time=0)).max("time")
         rate = c.max("time").sum("trajectory") / t_obs.sum("trajectory").where(lambda x: x > 0)
         how = "tracer collisions / observed time, summed over trajectories"
     else:
-        c = ds["collisions"].astype(np.float64)
+        c = ds["collisions"].astype(np.float64, copy=False)
         t = ds["time"].where(c.notnull())
         n = ds["mass"].notnull().sum("particle")
         dt = t.max("time") - t.min("time")

@@ -29,6 +29,9 @@ import numpy as np
 import xarray as xr
 
 from granxr.analyses import _common as C
+from granxr.analyses import theory
+from granxr.analyses.theory import langevin_v2
+from granxr.analyses.theory import msd_between_collisions_heated as heated_free_msd
 from granxr.analyses._kernels import fit_window, linfit_window
 
 __all__ = ["diffusion", "v2", "langevin_v2", "langevin_msd", "langevin_fit", "heated_free_msd",
@@ -136,32 +139,26 @@ def diffusion(ds: xr.Dataset, t_min: float | None = None, t_max: float | None = 
 def v2(ds: xr.Dataset, species: str | None = None, all_data: bool = False) -> xr.DataArray:
     """Mean square velocity v^2(t) = <|v|^2> over particles or trajectories, dims (..., time)."""
     if C.protocol(ds) == "escape":
-        v = ds["tracer_velocity"].astype(np.float64)
+        v = ds["tracer_velocity"].astype(np.float64, copy=False)
         s = (v ** 2).sum("spatial", skipna=False)
         if not all_data and "exit_time" in ds:
             s = s.where(~(ds["time"] >= ds["exit_time"].min("trajectory", skipna=True)))
         out = s.mean("trajectory", skipna=True)
     else:
-        v = C.select_species(ds, species)["velocity"].astype(np.float64)
+        v = C.select_species(ds, species)["velocity"].astype(np.float64, copy=False)
         out = (v ** 2).sum("spatial", skipna=False).mean("particle", skipna=True)
     return C.label(out, ds, "length^2/time^2", "mean square velocity v^2", name="v2",
                    species=species if species is not None else "all")
 
 
-def langevin_v2(t, gamma, v2_0, v2_inf):
-    """Eq. lang4: v^2(t) = v2_inf + (v2_0 - v2_inf) exp(-2 gamma t) (numpy or xarray inputs)."""
-    return v2_inf + (v2_0 - v2_inf) * np.exp(-2.0 * gamma * t)
-
-
 def langevin_msd(t, gamma, v2_0, q=None, v2_inf=None):
-    """Eq. lang5, MSD of a Langevin particle with initial <v^2> = v2_0 and noise strength q
-    (or v2_inf = q / gamma). Long times: 4 D t with D = v2_inf / (2 gamma); short: v2_0 t^2."""
-    if q is None:
-        if v2_inf is None:
+    """Eq. lang5 (:func:`granxr.analyses.theory.langevin_msd`) with the noise strength given as
+    q or as v2_inf = q / gamma."""
+    if v2_inf is None:
+        if q is None:
             raise ValueError("give q or v2_inf")
-        q = gamma * v2_inf
-    e = 1.0 - np.exp(-gamma * t)
-    return (v2_0 - q / gamma) * e ** 2 / gamma ** 2 + 2.0 * q * t / gamma ** 2 - 2.0 * q * e / gamma ** 3
+        v2_inf = q / gamma
+    return theory.langevin_msd(t, gamma, v2_0, v2_inf)
 
 
 def _lang_jac(t, g, a, b):
@@ -231,12 +228,6 @@ def langevin_fit(v2: xr.DataArray, t_min: float | None = None, t_max: float | No
     out["D"] = C.label(out["v2_inf"] / (2.0 * out["gamma"]), None, "length^2/time",
                        "Langevin D = v2_inf / (2 gamma)", **base)
     return out
-
-
-def heated_free_msd(t, v2_0, eta0_sq):
-    """Eq. r2-ine: MSD between collisions under white-noise heating (2D),
-    <|r(t) - r(0)|^2> = v2_0 t^2 + (2/3) eta0^2 t^3, with <xi_a(t) xi_b(t')> = eta0^2 delta_ab delta(t - t')."""
-    return v2_0 * t ** 2 + (2.0 / 3.0) * eta0_sq * t ** 3
 
 
 def _loglog_fit(y, x):

@@ -57,7 +57,7 @@ def _gyration(ds: xr.Dataset, species: str | None, unwrap: bool):
     gxx = (m * dx * dx).sum("particle")
     gyy = (m * dy * dy).sum("particle")
     gxy = (m * dx * dy).sum("particle")
-    return gxx, gxy, gyy, M
+    return gxx, gxy, gyy, M, rc
 
 
 def _unwrap_half_angle(theta2: xr.DataArray) -> xr.DataArray:
@@ -73,9 +73,9 @@ def inertia(ds: xr.Dataset, species: str | None = None, unwrap: bool = False) ->
 
     Variables: ``tensor`` (..., time, i, j), ``lambda_n`` <= ``lambda_p``, ``trace``
     (= lambda_n + lambda_p = sum m |r - r_cm|^2), ``angle`` (long-axis angle, unwrapped, rad),
-    ``total_mass``. ``unwrap=True`` uses unwrapped periodic positions instead of wrapped ones.
+    ``total_mass``, ``centre_of_mass`` (..., time, spatial). ``unwrap=True`` uses unwrapped periodic positions instead of wrapped ones.
     """
-    gxx, gxy, gyy, M = _gyration(ds, species, unwrap)
+    gxx, gxy, gyy, M, rc = _gyration(ds, species, unwrap)
     lam_n, lam_p = _eig(gxx, gxy, gyy)
     angle = _unwrap_half_angle(np.arctan2(2.0 * gxy, gxx - gyy))
     out = xr.Dataset(attrs=dict(ds.attrs))
@@ -85,6 +85,7 @@ def inertia(ds: xr.Dataset, species: str | None = None, unwrap: bool = False) ->
     out["trace"] = C.label(gxx + gyy, ds, "mass*length^2", "m sum |r - r_cm|^2 (= lambda_n + lambda_p)")
     out["angle"] = C.label(angle, ds, "rad", "principal axis angle (long axis, unwrapped)")
     out["total_mass"] = C.label(M, ds, "mass", "total mass N m")
+    out["centre_of_mass"] = C.label(rc, ds, "length", "centre of mass")
     return out
 
 
@@ -95,7 +96,7 @@ def diffusion_tensor(ds: xr.Dataset, dt: float | None = None, species: str | Non
     ``dt`` is rounded to a whole number k >= 1 of frames (default one frame); the time
     coordinate is the left end t of each interval (length T - k).
     """
-    gxx, gxy, gyy, M = _gyration(ds, species, unwrap)
+    gxx, gxy, gyy, M, _ = _gyration(ds, species, unwrap)
     step = C.frame_dt(ds["time"])
     k = 1 if dt is None else max(1, int(round(float(dt) / step)))
     T = ds.sizes["time"]

@@ -19,7 +19,14 @@ Shapes: ``position`` (..., time, particle, spatial) -> (..., lag); ``per_particl
 (..., particle, lag); escape ``tracer_position`` (..., trajectory, time, spatial) -> (..., lag).
 The lag coordinate is in time units. Leading (sweep) dims are kept; dask-backed inputs give a
 dask-backed result (time is brought into one chunk, particles stay split, one partial sum per
-particle chunk, combined by ``sum`` over blocks).
+particle chunk, combined by ``sum`` over blocks). The unwrapping ``position + image * L`` is done
+inside the kernel, block by block (L may be a ``box`` sweep coordinate). Open stores with
+time-contiguous chunks (``xr.open_zarr(path, chunks={"time": -1, "particle": 128})``) to avoid a
+rechunk (and, on a distributed cluster, transfers between workers).
+
+Accuracy: relative error <= ~5e-12 against direct sums at every lag for T = 2e4 (lags < 16
+summed directly, see :mod:`granxr.analyses._kernels`); tidynamics' FFT MSD is off by ~4e-9 at
+lag 1 on the same data. Eager and lazy results agree to ~1e-12 (different summation order).
 """
 
 from __future__ import annotations
@@ -38,7 +45,7 @@ def msd_sums(ds: xr.Dataset, species: str | None = None, n_blocks: int | None = 
     ds = C.select_species(ds, species)
     x = C.positions(ds, unwrap=False)
     T = x.sizes["time"]
-    core = ["member", "time", "spatial"]
+    core = ["time", "member", "spatial"]  # time-major, as stored
     args = [C.blocked(x, "particle", n_blocks, core=("time", "spatial"))]
     cores = [core]
     if "image" in ds:  # unwrapped inside the kernel (x + image * L), saving a pass over the data
@@ -63,7 +70,7 @@ def msd_sums(ds: xr.Dataset, species: str | None = None, n_blocks: int | None = 
 def escape_displacement2(ds: xr.Dataset, all_data: bool = False) -> xr.DataArray:
     """|r(t) - r(0)|^2 per trajectory, dims (..., trajectory, lag); NaN from the first exit on
     (default) or only where the trajectory itself has no data (``all_data=True``)."""
-    r = ds["tracer_position"].astype(np.float64)
+    r = ds["tracer_position"].astype(np.float64, copy=False)
     d2 = ((r - r.isel(time=0)) ** 2).sum("spatial", skipna=False)
     if not all_data and "exit_time" in ds:
         tw = ds["exit_time"].min("trajectory", skipna=True)

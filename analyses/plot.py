@@ -15,7 +15,6 @@ Importing this module imports hvplot/holoviews (seconds); ``granxr.analyses`` do
 
 from __future__ import annotations
 
-import numpy as np
 import xarray as xr
 
 import holoviews as hv
@@ -108,7 +107,7 @@ def diffusion(ds: xr.Dataset, x: str | None = None):
     frame = xr.Dataset({"D": D, "D_err": err}).to_dataframe().reset_index()
     if D.ndim == 1:
         bars = hv.ErrorBars(frame, kdims=[x], vdims=["D", "D_err"])
-        return pts * bars
+        return pts * D.rename("D").hvplot.scatter(x=x) * bars
     return pts
 
 
@@ -116,7 +115,8 @@ def save(obj, path: str) -> str:
     """Render ``obj`` to ``path``: .png via matplotlib, .html via bokeh. Returns the path."""
     path = str(path)
     backend = "bokeh" if path.endswith(".html") else "matplotlib"
-    hv.extension(backend) if not _loaded(backend) else None
+    if not _loaded(backend):
+        hv.extension(backend)
     hv.save(obj, path, backend=backend)
     return path
 

@@ -148,15 +148,14 @@ def gamma_enskog(chi, r_s, r_b, n, v2_s, v2_b, m_s, m_b):
 
 
 def langevin_v2(t, gamma, v2_0, v2_inf):
-    """Paper eq. (lang4): v²(t) = v²(∞) + (v²(0) − v²(∞)) e^{−2γt}."""
-    t = np.asarray(t, float)
+    """Paper eq. (lang4): v²(t) = v²(∞) + (v²(0) − v²(∞)) e^{−2γt} (numpy or xarray inputs)."""
     return v2_inf + (v2_0 - v2_inf) * np.exp(-2 * gamma * t)
 
 
 def langevin_msd(t, gamma, v2_0, v2_inf):
     """Paper eq. (lang5) with q = γ v²(∞):
-    ⟨(r(t) − r(0))²⟩ = (v0² − q/γ)(1 − e^{−γt})²/γ² + 2qt/γ² − 2q(1 − e^{−γt})/γ³."""
-    t = np.asarray(t, float)
+    ⟨(r(t) − r(0))²⟩ = (v0² − q/γ)(1 − e^{−γt})²/γ² + 2qt/γ² − 2q(1 − e^{−γt})/γ³
+    (numpy or xarray inputs). Short times: v0² t²; long times: 4Dt, D = v²(∞)/(2γ)."""
     q = gamma * v2_inf
     e = -np.expm1(-gamma * t)
     return (v2_0 - q / gamma) * e**2 / gamma**2 + 2 * q * t / gamma**2 - 2 * q * e / gamma**3
@@ -202,6 +201,6 @@ def heated_temperature(eta0_sq, e_n, n, sigma, chi, m, a2=None):
 
 
 def msd_between_collisions_heated(t, v2_0, eta0_sq):
-    """Paper eq. (r2-ine): free flight under random acceleration, ⟨(r(t) − r(0))²⟩ = v²(0)t² + (2η0²/3)t³."""
-    t = np.asarray(t, float)
+    """Paper eq. (r2-ine): free flight under random acceleration, ⟨(r(t) − r(0))²⟩ = v²(0)t² + (2η0²/3)t³,
+    with ⟨ξ_a(t)ξ_b(t')⟩ = η0² δ_ab δ(t − t') (numpy or xarray inputs)."""
     return v2_0 * t**2 + 2 * eta0_sq / 3 * t**3

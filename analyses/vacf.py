@@ -29,12 +29,12 @@ __all__ = ["vacf", "vacf_integral", "relaxation_time"]
 
 def _velocities(ds: xr.Dataset, species: str | None, all_data: bool):
     if C.protocol(ds) == "escape":
-        v = ds["tracer_velocity"].astype(np.float64)
+        v = ds["tracer_velocity"].astype(np.float64, copy=False)
         if not all_data and "exit_time" in ds:
             v = v.where(~(ds["time"] >= ds["exit_time"].min("trajectory", skipna=True)))
         return v, "trajectory"
     sel = C.select_species(ds, species)
-    return sel["velocity"].astype(np.float64), "particle"
+    return sel["velocity"].astype(np.float64, copy=False), "particle"
 
 
 def vacf(ds: xr.Dataset, species: str | None = None, all_data: bool = False) -> xr.DataArray:
@@ -45,7 +45,7 @@ def vacf(ds: xr.Dataset, species: str | None = None, all_data: bool = False) -> 
     vb = C.blocked(v, member, None, core=("time", "spatial"))
     corr, pairs, vsum, count = xr.apply_ufunc(
         vacf_parts, vb,
-        input_core_dims=[["member", "time", "spatial"]],
+        input_core_dims=[["time", "member", "spatial"]],  # time-major, as stored
         output_core_dims=[["lag"], ["lag"], ["spatial"], []],
         kwargs={"workers": 1 if C.is_dask(vb) else -1},
         dask="parallelized",

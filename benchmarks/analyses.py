@@ -159,14 +159,17 @@ def section_sweep(T, N, workdir):
     times = {}
     for n in (1, 2):
         with distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                      dashboard_address=None) as cl, distributed.Client(cl):
+                                      dashboard_address=None) as cl, distributed.Client(cl) as client:
             m = A.msd(sweep())
             m.compute()  # warm-up (imports on workers)
-            _, wall, _ = timed(lambda: A.msd(sweep()).compute())
-            out = A.msd(sweep()).compute().values
+            cpu0 = client.run(time.process_time)
+            out, wall, _ = timed(lambda: A.msd(sweep()).compute().values)
+            cpu1 = client.run(time.process_time)
+        busy = sum(cpu1[w] - cpu0[w] for w in cpu0)
         times[n] = wall
         ref = out if ref is None else ref
-        print(f"{n} worker(s): msd of the sweep (dims box, lag) in {wall:.2f} s")
+        print(f"{n} worker(s): msd of the sweep (dims box, lag) in {wall:.2f} s wall, "
+              f"workers' CPU {busy:.2f} s (parallel efficiency {busy / (n * wall):.0%})")
     print(f"speed-up 2 vs 1 worker: {times[1] / times[2]:.2f}x; results equal: "
           f"{np.allclose(out, ref, rtol=1e-12)}")
 

@@ -92,3 +92,10 @@ def test_angular_momentum_jumps_at_periodic_crossings():
     quiet = out["crossings"].values[1:] == 0
     assert quiet.any() and np.abs(dl[quiet]).max() < 1e-9 * np.abs(lz).max()
     assert np.abs(dl[~quiet]).min() > 1e-6  # crossings do change L_z
+
+
+def test_centre_of_mass_at_rest_for_rigid_rotation():
+    ds, r0, m, t, omega = rigid_rotation(T=50)
+    com = A.inertia(ds)["centre_of_mass"]
+    assert com.dims == ("time", "spatial")
+    np.testing.assert_allclose(com.values, 5.0, atol=1e-12)

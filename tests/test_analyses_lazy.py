@@ -140,3 +140,23 @@ def test_escape_lazy_equals_eager(tmp_path):
             lazy = f(lazy_ds)
         # a nonlinear least-squares fit amplifies the 1e-16 summation-order differences
         _assert_equal(lazy.compute(scheduler="sync"), f(ds), rtol=1e-7 if name == "fit" else 1e-12)
+
+
+def test_catalog_like_sweep_with_different_particle_counts():
+    """Runs of different N stacked like Catalog.open_sweep (outer join, image filled with 0,
+    species with ""): the padded particles are masked, species selection works per run."""
+    runs = [_run(40, L=6.0, N=20), _run(41, L=9.0, N=30)]
+    grid = [r.assign_coords(run_key=f"k{i}") for i, r in enumerate(runs)]
+    sw = xr.combine_nested(grid, concat_dim=["box"], join="outer", combine_attrs="drop_conflicts",
+                           data_vars="all", coords="different", compat="no_conflicts",
+                           fill_value={"species": "", "image": 0})
+    sw = sw.assign_coords(box=[6.0, 9.0]).transpose("box", ...)
+    assert "box" not in sw.attrs and sw["species"].dims == ("box", "particle")
+    lazy = sw.chunk({"particle": 8})
+    for f in (lambda d: A.msd(d), lambda d: A.msd(d, species="b"), lambda d: A.vacf(d, species="b"),
+              lambda d: A.v2(d, species="b")):
+        got = f(lazy).compute()
+        for i, L in enumerate([6.0, 9.0]):
+            np.testing.assert_allclose(got.sel(box=L).values, f(runs[i]).values, rtol=1e-11, atol=1e-12)
+    I = A.inertia(lazy).compute()
+    np.testing.assert_allclose(I["trace"].sel(box=9.0).values, A.inertia(runs[1])["trace"].values, rtol=1e-12)

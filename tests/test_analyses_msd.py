@@ -107,7 +107,7 @@ def test_masked_kernel_property(T, N, seed, frac):
     rng = np.random.default_rng(seed)
     x = rng.normal(size=(T, N, 2)).cumsum(0)
     x[rng.random((T, N)) < frac] = np.nan
-    num, den = msd_parts(np.moveaxis(x, 1, 0))
+    num, den = msd_parts(x)  # time-major (T, P, D)
     with np.errstate(invalid="ignore", divide="ignore"):
         got = np.where(den > 0, num / den, np.nan)
     np.testing.assert_allclose(got, naive_msd(x), rtol=1e-8, atol=1e-9)

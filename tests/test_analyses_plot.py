@@ -81,3 +81,13 @@ def test_sweep_figures(tmp_path):
     _check_png(tmp_path / "D.png")
     plot.save(plot.v2(A.v2(sw), A.langevin_fit(A.v2(sw))), tmp_path / "v2.html")
     _check_html(tmp_path / "v2.html")
+
+
+def test_import_is_light():
+    import subprocess
+    import sys
+
+    code = ("import sys, granxr.accessor, granxr.analyses; "
+            "print(sorted(m for m in ('numba', 'hvplot', 'holoviews', 'dask', 'bokeh') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout

@@ -102,7 +102,7 @@ def test_haff_and_heated():
     T1 = th.heated_temperature(1.0, 0.87, 1.0, 1.0, 1.5, 1.0)
     T8 = th.heated_temperature(8.0, 0.87, 1.0, 1.0, 1.5, 1.0)
     assert T8 / T1 == pytest.approx(8 ** (2 / 3), rel=1e-12)
-    np.testing.assert_allclose(th.msd_between_collisions_heated([1.0, 2.0], 1.0, 3.0), [3.0, 20.0])
+    np.testing.assert_allclose(th.msd_between_collisions_heated(np.array([1.0, 2.0]), 1.0, 3.0), [3.0, 20.0])
 
 
 def test_flux_weighted_nu_reaches_kinetic_theory_for_heavy_tracers():
