@@ -93,25 +93,33 @@ def section_big(T, N, workdir):
     print(f"\n== {T} frames x {N} particles x 2 float64 from Zarr ==")
     ds = make_run(T, N)
     path = os.path.join(workdir, "big.zarr")
-    enc = {k: {"chunks": tuple(min(s, c) for s, c in zip(ds[k].shape, (8192, 128, 2)))}
+    # stored as the catalog writer stores runs: time chunks of 2048, particles of 128, floats
+    # uncompressed (granxr.catalog.RunWriter), opened as Catalog.open does (time whole)
+    enc = {k: {"chunks": tuple(min(s, c) for s, c in zip(ds[k].shape, (2048, 128, 2)))}
            for k in ("position", "velocity", "image")}
-    ds.to_zarr(path, encoding=enc)
+    for k in ("position", "velocity"):
+        enc[k]["compressors"] = None
+    ds.to_zarr(path, encoding=enc, zarr_format=3, consolidated=False)
     nbytes = ds["position"].nbytes
-    print(f"input position array: {nbytes / 2**20:.0f} MiB; store chunks (time 8192, particle 128)")
+    print(f"input position array: {nbytes / 2**20:.0f} MiB; store chunks (time 2048, particle 128), "
+          "floats uncompressed as the catalog writes them")
     del ds
     results = {}
-    for how, chunks in (("store chunks", {}), ("time-contiguous chunks", {"time": -1, "particle": 128})):
-        lazy = xr.open_zarr(path, chunks=chunks)
+    cpu_of = {}
+    for how, chunks in (("store chunks", {}), ("catalog chunks", {"time": -1, "particle": 128})):
+        lazy = xr.open_zarr(path, chunks=chunks, consolidated=False)
         for name, f in (("msd", A.msd), ("vacf", A.vacf)):
             with dask.config.set(scheduler="threads"):
                 out, wall, cpu = timed(lambda: f(lazy).compute())
                 _, peak = peak_traced(lambda: f(lazy).compute())
             results[name] = out.values
+            cpu_of[(name, how)] = cpu
             print(f"granxr {name:5s} from Zarr, {how:22s}: wall {wall:6.2f} s  cpu {cpu:6.2f} s  "
                   f"peak traced {peak / 2**20:5.0f} MiB = {peak / nbytes:.2f} x input")
-    eager = xr.open_zarr(path).load()
+    eager = xr.open_zarr(path, consolidated=False).load()
     for name, f in (("msd", A.msd), ("vacf", A.vacf)):
         out, wall, cpu = timed(lambda: f(eager).values)
+        cpu_of[(name, "memory")] = cpu
         print(f"granxr {name:5s} in memory (numpy){'':13s}: wall {wall:6.2f} s  cpu {cpu:6.2f} s  "
               f"max |lazy - eager| / max = {np.nanmax(np.abs(out - results[name])) / np.nanmax(np.abs(out)):.1e}")
     x = (eager["position"] + eager["image"] * 60.0).values
@@ -122,10 +130,12 @@ def section_big(T, N, workdir):
         g = results[name]
         print(f"tidynamics {name:5s} loop: wall {wall:6.2f} s  cpu {cpu:6.2f} s   "
               f"rel. diff granxr vs tidynamics (lags 1..T/2): {rel(g[1:T // 2], ref[1:T // 2]):.2e}")
+        print(f"  speed-up {name} (cpu, same run): {cpu / cpu_of[(name, 'memory')]:.1f}x in memory, "
+              f"{cpu / cpu_of[(name, 'catalog chunks')]:.1f}x granxr from Zarr vs tidynamics in memory")
     lags = np.unique(np.geomspace(1, T - 1, 64).astype(int))
     sub = x[:, :8]
     ref = direct_msd(sub, lags)
-    mine = A.msd(xr.open_zarr(path).isel(particle=slice(0, 8))).values[lags]
+    mine = A.msd(xr.open_zarr(path, consolidated=False).isel(particle=slice(0, 8))).values[lags]
     print(f"rel. error vs direct sums (8 particles, {lags.size} lags up to T-1): {rel(mine, ref):.2e}")
     return nbytes
 

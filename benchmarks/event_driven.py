@@ -43,10 +43,7 @@ def make(n_side, boundary="periodic", **kw):
     pos, vel, L = config(n_side, 0.30)
     n = len(pos)
     if boundary == "reflecting":
-        # shrink into [R, L - R]
-        pos = R + (pos - R) * (L - 2 * R) / L * (1 - 1e-9) + R * 0
-        pos = np.clip(pos, R, L - R)
-        # rebuild a non-overlapping lattice in the reflecting box
+        # plain square lattice inside [R, L - R] (same box and N)
         a = (L - 2 * R) / n_side
         g = R + (np.arange(n_side) + 0.5) * a
         X, Y = np.meshgrid(g, g)
@@ -74,7 +71,8 @@ def measure(e, ncoll, warm=0.5, rescale=False):
         t0 = time.process_time()
         e.run_until(e.time + t_unit)
         cpu += time.process_time() - t0
-        t_unit = min(t_unit * 2, 50.0)
+        if not rescale:
+            t_unit = min(t_unit * 2, 50.0)
     dc, dev = e.collisions - c0, e.events - ev0
     return dc / cpu, dev / cpu, dev / dc
 
@@ -107,9 +105,10 @@ def main():
     ap.add_argument("--no-compile", action="store_true")
     ap.add_argument("--large", type=int, default=100_000)
     args = ap.parse_args()
-    try:
-        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
-    except (AttributeError, OSError):
+    try:  # one core (the last allowed one; override with GRANXR_BENCH_CPU)
+        cpu = int(os.environ.get("GRANXR_BENCH_CPU", sorted(os.sched_getaffinity(0))[-1]))
+        os.sched_setaffinity(0, {cpu})
+    except (AttributeError, OSError, ValueError):
         pass
     q = args.quick
     ncoll = 300_000 if q else 3_000_000
@@ -141,12 +140,15 @@ def main():
         ("heating dt=0.01 (elastic)", dict(heating=(0.01, 0.01, True)), False),
         ("TC t_c=1e-4 e_n=0.9", dict(normal_restitution=0.9, contact_duration=1e-4), True),
     ]
-    print(f"relative cost per collision vs elastic periodic (N={e.n}, mean free time ~0.4):")
+    print(f"relative cost vs elastic periodic (N={e.n}, mean free time ~0.4; cooling runs are "
+          f"rescaled to T=1 whenever T<0.5, they develop clusters/vortices, hence more "
+          f"events per collision):")
     for name, kw, rescale in cases:
         ee = make(37, **kw)
         ee.run_until(0.01)
-        r, _, epc = measure(ee, ncoll // 2, rescale=rescale)
-        print(f"  {name:34s} {base / r:5.2f}x  ({r / 1e6:.3f} M coll/CPU-s, {epc:.2f} ev/coll)")
+        r, re_, epc = measure(ee, ncoll // 2, rescale=rescale)
+        print(f"  {name:34s} {base / r:5.2f}x per collision, {evs / re_:5.2f}x per event "
+              f"({r / 1e6:.3f} M coll/CPU-s, {epc:.2f} ev/coll)")
 
 
 if __name__ == "__main__":

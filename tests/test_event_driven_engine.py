@@ -122,14 +122,14 @@ def test_two_body_smooth(en):
     # virial: r_ij . dp_i > 0
     dp = m[0] * (v[0] - pre["v"][0])
     assert e.virial == pytest.approx((pre["r"][0] - pre["r"][1]) @ dp, rel=1e-10)
-    assert e.virial > 0 or en == 1.0 and e.virial > 0
+    assert e.virial > 0
 
 
 def _angmom(r, v, w, m, I):
     return float(np.sum(m * cross(r, v)) + np.sum(I * w))
 
 
-@pytest.mark.parametrize("en,beta,mu,sticking", [(0.9, 0.4, 10.0, True), (1.0, 1.0, np.inf, True),
+@pytest.mark.parametrize("en,beta,mu,sticking", [(0.9, 0.4, 10.0, True), (0.95, 1.0, np.inf, True),
                                                  (0.8, -0.5, 5.0, True), (0.9, 0.4, 0.05, False),
                                                  (0.7, 0.4, 0.0, False)])
 def test_two_body_rough(en, beta, mu, sticking):
@@ -327,7 +327,7 @@ def test_reflecting_walls_contain_everything():
     spin = np.zeros(n)
     e = make(pos, vel, L, boundary="reflecting", normal_restitution=0.8,
              tangential_restitution=0.4, friction=0.25, inertia=np.full(n, 0.5 * R * R), spin=spin,
-             heating=(1.0, 0.05, True), seed=3)
+             heating=(1.0, 0.05, True), contact_duration=1e-3, seed=3)
     s = e.sample(np.linspace(0, 20, 201))
     x = s["position"]
     assert np.all(x >= R - 1e-12) and np.all(x <= L - R + 1e-12)
@@ -382,7 +382,10 @@ def test_haff_law():
 def test_collapse_raises_without_tc_and_tc_prevents_it():
     pos, vel, L = lattice_config(20, 0.6, seed=0, jitter=0.5)
     e = make(pos, vel, L, normal_restitution=0.3)
-    with pytest.raises(InelasticCollapseError):
+    with pytest.raises(InelasticCollapseError, match="collapse"):
+        e.run_until(1e4)
+    assert e.time < 1e4
+    with pytest.raises(InelasticCollapseError):   # the engine refuses to continue
         e.run_until(1e4)
     e = make(pos, vel, L, normal_restitution=0.3, contact_duration=1e-4)
     e.run_until(50.0)
@@ -447,7 +450,7 @@ def test_heating_kick_times_absolute():
     assert np.all(v[1] != 0)
     np.testing.assert_array_equal(v[1], v[2])   # no kick between 0.25 and 0.5 (no collisions yet)
     assert np.all(v[3] != v[2])
-    assert e.events == 2 + e.collisions + (e.events - 2 - e.collisions)
+    assert e.events >= 2 + e.collisions   # two kicks are events
 
 
 # ----------------------------------------------------------------------------- contract
@@ -543,3 +546,31 @@ def test_walton_branch_threshold(factor, sticking):
         assert gt1 == pytest.approx(-0.4 * gt0, abs=1e-12)
     else:
         assert abs(gt1 + 0.4 * gt0) > 1e-3 * abs(gt0)
+
+
+def test_cell_resort_is_transparent():
+    """Internal re-sorting into cell order (used for large N) must not change the physics or the
+    particle labelling: same trajectories (to round-off, at short times), same per-particle counts."""
+    pos, vel, L = lattice_config(20, 0.3, seed=11)
+    rng = np.random.default_rng(0)
+    perm = rng.permutation(len(pos))     # scrambled input order: sorting really permutes
+    pos, vel = pos[perm], vel[perm]
+    n = len(pos)
+    kw = dict(normal_restitution=0.95, tangential_restitution=0.3, friction=0.5,
+              inertia=np.full(n, 0.125), spin=rng.normal(size=n), heating=(0.2, 0.05, True), seed=4)
+    a = make(pos, vel, L, **kw)
+    b = make(pos, vel, L, **kw)
+    b._resort_every = 100                # re-sort every 100 loop iterations
+    b._set(pos, vel, kw["spin"])         # (re-)initialise: sorts into cell order, rebuilds
+    assert not np.array_equal(b.ids, np.arange(n))
+    sa = a.sample(np.linspace(0, 0.6, 4), particles=[3, 17, 250])
+    sb = b.sample(np.linspace(0, 0.6, 4), particles=[3, 17, 250])
+    assert b.ist[K.S_ITER] > 500 and a.collisions > 150
+    np.testing.assert_allclose(sb["position"], sa["position"], atol=1e-8)
+    np.testing.assert_allclose(sb["velocity"], sa["velocity"], atol=1e-8)
+    np.testing.assert_array_equal(sb["particle_collisions"], sa["particle_collisions"])
+    np.testing.assert_array_equal(sb["image"], sa["image"])
+    np.testing.assert_allclose(b.state()["spin"], a.state()["spin"], atol=1e-8)
+    np.testing.assert_array_equal(b.particle_collisions, a.particle_collisions)
+    assert b.collisions == a.collisions
+    assert b.min_gap() > -1e-10

@@ -24,25 +24,37 @@ Arrays (N particles, nc x nc cells, P = power of two >= max(N, 2))
                             (position at local clock tloc; tlast = time of previous collision, TC only)
     mass    (N,) float64, inertia (N,) float64 (ones if not rough)
     img     (N, 2) int64    periodic image counts (unwrapped = x + img * L)
-    cxy     (N, 2) int64    cell coordinates;  head (nc*nc,) int64, nxt/prv (N,) int64 doubly linked cell lists
+    irec    (N, 8) int64    per-particle integer record (one cache line): 0 ev_code, 1 cand (partner of
+                            the collision candidate or -1), 2 cand_cnt (partner's counter at
+                            prediction), 3 counter (incremented whenever the velocity changes),
+                            4-5 cell coordinates cx, cy, 6-7 nxt/prv of the doubly linked cell list
+    head    (nc*nc,) int64  first particle of each cell (-1 empty)
     ev_t    (N + 1,) float64  predicted event time of each particle (ev_t[N] = inf sentinel)
-    ev_code (N,) int64      >= 0: collision partner; -1/-2 cross x+/x-; -3/-4 cross y+/y-;
+    ev_code (irec col 0)    >= 0: collision partner; -1/-2 cross x+/x-; -3/-4 cross y+/y-;
                             -5/-6 wall x=L / x=0; -7/-8 wall y=L / y=0
-    cand, cand_t, cand_cnt  (N,) int64/float64/int64: earliest predicted pair collision of each
-                            particle (partner or -1, time, partner's counter at prediction); the
-                            event is min(candidate, cell crossing, wall).  After a crossing only
+    cand_t  (N,) float64    time of the collision candidate (irec cols 1-2: partner, its counter);
+                            the event is min(candidate, cell crossing, wall).  After a crossing only
                             the 3 newly adjacent cells are scanned if the candidate is still valid.
-    counter (N,) int64      incremented whenever a particle's velocity changes
-    tree    (2P,) int64     tournament tree of particle indices (tree[1] = earliest)
+    tree    (2P,) int64     tournament tree of particle indices (tree[1] = next particle event);
+                            updated leaf-to-root with the winner carried in registers (branch-free)
     pcoll   (N,) int64      per-particle pair-collision counts
-    fpar    float64 params  see F_* / P_* constants below
-    ipar    int64 params
-    fst     float64 state:  tnow, base, virial, window start (absolute time)
-    ist     int64 state:    collisions, wall collisions, events, next kick index, loop-iterations, window start
+    fpar    float64 params  see P_* constants below;  ipar int64 params (I_*)
+    fst     float64 state   (F_*): tnow, base, virial, collapse-window start (absolute), exit time
+    ist     int64 state     (S_*): collisions, wall collisions, events, next kick index, loop
+                            iterations (particle events incl. invalidated ones), window start, frames
+                            done by the last call
+    ids     (N,) int64      original particle id of each internal slot (the engine may keep the
+                            particles sorted by cell for memory locality); heating random numbers
+                            are keyed by (seed, kick index, original id)
+
+Event loop invariants: every particle holds exactly one predicted event (pair collision, cell
+crossing, wall) in the tree; a pair prediction is valid iff the partner's counter is unchanged;
+collision roots use the stable form t = c / (-b + sqrt(b^2 - a c)) (a = |v|^2, b = r.v, c = r^2 -
+sigma^2) and are rejected unless approaching (b < 0) with a real root; overlapping approaching
+pairs (c < 0, b < 0) collide immediately (t = 0), which resolves round-off overlaps.
 """
 import math
 
-import numba
 import numpy as np
 from numba import njit
 
@@ -87,7 +99,8 @@ S_EVENTS = 2
 S_KICK = 3
 S_ITER = 4
 S_WIN_IT = 5
-NIST = 6
+S_FRAME = 6
+NIST = 7
 
 def effect_args(flags):
     """Bit flags -> the five specialisation arguments of :func:`run`."""
@@ -307,17 +320,19 @@ def min_gap(ps, cxy, head, nxt, L, nc, periodic):
 
 
 @njit(**_JIT)
-def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, cxy, head, nxt, prv, ev_t, ev_code, cand, cand_t, cand_cnt, counter,
+def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, irec, head, ev_t, cand_t,
         tree,
         pcoll, fpar, ipar, fst, ist, times, sel, o_pos, o_vel, o_img, o_spin, o_coll, o_pcoll,
-        stop_i, rebuild):
+        stop_i, rebuild, ids, max_iter):
     """Advance the system through ``times`` (absolute, increasing), recording frames of particles
     ``sel`` into the o_* arrays (shapes (k, n, 2), (k, n, 2), (k, n, 2), (k, n), (k,), (k, n); pass
     empty ``sel`` for no recording).  ``stop_i >= 0`` (reflecting only): stop at the first wall
     event of particle stop_i (not performed); later rows are NaN / -1 and fst[F_EXIT] is set.
     ``rebuild``: predict every particle and rebuild the tree first (after init/set_state).
+    ``ids``: original particle ids (heating random numbers are keyed by them).
+    ``max_iter``: return early (status 2) once ist[S_ITER] reaches it; ist[S_FRAME] = frames done.
     On return all particles are synchronised at the last time and the clock is re-based.
-    Returns 0 (ok) or 1 (inelastic collapse detected; state then is not resumable)."""
+    Returns 0 (ok), 1 (inelastic collapse detected; state then is not resumable) or 2 (max_iter)."""
     is_per = per is not None
     is_inel = inel is not None
     is_rough = rough is not None
@@ -336,6 +351,8 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, cxy, head, nxt, prv
     rebase_every = ipar[I_REBASE]
 
     pending = np.empty(n + 2, np.int64)
+    pf = ps.reshape(n * 8)       # flat views: constant-stride addressing in the neighbour loop
+    irf = irec.reshape(n * 8)
     npend = 0
     pmode = 0
     if rebuild:
@@ -363,8 +380,8 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, cxy, head, nxt, prv
             vxi = ps[i, 2]
             vyi = ps[i, 3]
             ri = ps[i, 5]
-            cx = cxy[i, 0]
-            cy = cxy[i, 1]
+            cx = irec[i, 4]
+            cy = irec[i, 5]
             # cell crossing (branch-free selects)
             pxp = vxi > 0.0
             pyp = vyi > 0.0
@@ -417,8 +434,8 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, cxy, head, nxt, prv
             bden = 0.0
             cj = -1
             if pmode != 0:
-                oj = cand[i]
-                if oj >= 0 and cand_cnt[i] == counter[np.uintp(oj)]:
+                oj = irec[i, 1]
+                if oj >= 0 and irec[i, 2] == irec[np.uintp(oj), 3]:
                     bc = cand_t[i] - tnow
                     bden = 1.0
                     cj = oj
@@ -459,13 +476,14 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, cxy, head, nxt, prv
                     j = head[np.uintp(ny_ * nc + nx_)]
                     while j >= 0:
                         uj = np.uintp(j)
-                        dtj = tnow - ps[uj, 4]
-                        vx = vxi - ps[uj, 2]
-                        vy = vyi - ps[uj, 3]
-                        rx = xi - (ps[uj, 0] + ps[uj, 2] * dtj + shx)
-                        ry = yi - (ps[uj, 1] + ps[uj, 3] * dtj + shy)
+                        u8 = uj << np.uintp(3)
+                        dtj = tnow - pf[u8 + np.uintp(4)]
+                        vx = vxi - pf[u8 + np.uintp(2)]
+                        vy = vyi - pf[u8 + np.uintp(3)]
+                        rx = xi - (pf[u8 + np.uintp(0)] + pf[u8 + np.uintp(2)] * dtj + shx)
+                        ry = yi - (pf[u8 + np.uintp(1)] + pf[u8 + np.uintp(3)] * dtj + shy)
                         b = rx * vx + ry * vy
-                        sig = ri + ps[uj, 5]
+                        sig = ri + pf[u8 + np.uintp(5)]
                         c = rx * rx + ry * ry - sig * sig
                         a = vx * vx + vy * vy
                         disc = b * b - a * c
@@ -475,14 +493,14 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, cxy, head, nxt, prv
                         bc = c if ok else bc
                         bden = den if ok else bden
                         cj = j if ok else cj
-                        j = nxt[uj]
+                        j = irf[u8 + np.uintp(6)]
             cbest = bc / bden
             if cbest < 0.0:
                 cbest = 0.0
-            cand[i] = cj
+            irec[i, 1] = cj
             cand_t[i] = tnow + cbest
             if cj >= 0:
-                cand_cnt[i] = counter[np.uintp(cj)]
+                irec[i, 2] = irec[np.uintp(cj), 3]
             if cbest < tcross:
                 best = cbest
                 code = cj
@@ -490,7 +508,7 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, cxy, head, nxt, prv
                 best = tcross
                 code = ccross
             ev_t[i] = tnow + best
-            ev_code[i] = code
+            irec[i, 0] = code
             if not rebuild:
                 # tournament update: carry the winner in registers, siblings are independent loads
                 tw = tnow + best
@@ -513,6 +531,9 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, cxy, head, nxt, prv
                 tree[np.uintp(k)] = a_ if ev_t[np.uintp(a_)] <= ev_t[np.uintp(b_)] else b_
             rebuild = False
         npend = 0
+        if ist[S_ITER] >= max_iter:
+            status = 2
+            break
 
         # ---------------- collapse guard & re-basing ----------------
         if ist[S_ITER] - ist[S_WIN_IT] >= window:
@@ -607,13 +628,13 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, cxy, head, nxt, prv
                     ps[uq, 0] += ps[uq, 2] * dtq
                     ps[uq, 1] += ps[uq, 3] * dtq
                     ps[uq, 4] = tnow
-                    gx_, gy_ = gauss_pair(seed, kk, q)
+                    gx_, gy_ = gauss_pair(seed, kk, ids[uq])
                     ps[uq, 2] += std * gx_
                     ps[uq, 3] += std * gy_
                     mx += mass[uq] * gx_
                     my += mass[uq] * gy_
                     mt_ += mass[uq]
-                    counter[uq] += 1
+                    irec[uq, 3] += 1
                     pending[uq] = q
                 # zero momentum: remove the mass-weighted mean kick
                 if ipar[I_ZEROMOM] != 0:
@@ -634,10 +655,10 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, cxy, head, nxt, prv
         ist[S_ITER] += 1
         if tev > tnow:
             tnow = tev
-        code = ev_code[i]
+        code = irec[i, 0]
         if code >= 0:
             j = np.uintp(code)
-            if cand_cnt[i] != counter[j]:
+            if irec[i, 2] != irec[j, 3]:
                 pending[0] = i
                 npend = 1
                 pmode = 0
@@ -692,8 +713,8 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, cxy, head, nxt, prv
             ps[j, 2] -= dpx / mj
             ps[j, 3] -= dpy / mj
             fst[F_VIRIAL] += dx * dpx + dy * dpy
-            counter[i] += 1
-            counter[j] += 1
+            irec[i, 3] += 1
+            irec[j, 3] += 1
             pcoll[i] += 1
             pcoll[j] += 1
             ist[S_COLL] += 1
@@ -709,8 +730,8 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, cxy, head, nxt, prv
             ps[i, 0] += ps[i, 2] * dti
             ps[i, 1] += ps[i, 3] * dti
             ps[i, 4] = tnow
-            cx = cxy[i, 0]
-            cy = cxy[i, 1]
+            cx = irec[i, 4]
+            cy = irec[i, 5]
             c_old = cy * nc + cx
             if code == -1:
                 cx += 1
@@ -737,24 +758,24 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, cxy, head, nxt, prv
                     ps[i, 1] += L
                     img[i, 1] -= 1
             # unlink from old cell
-            pv = prv[i]
-            nx2 = nxt[i]
+            pv = irec[i, 7]
+            nx2 = irec[i, 6]
             if pv >= 0:
-                nxt[np.uintp(pv)] = nx2
+                irec[np.uintp(pv), 6] = nx2
             else:
                 head[np.uintp(c_old)] = nx2
             if nx2 >= 0:
-                prv[np.uintp(nx2)] = pv
+                irec[np.uintp(nx2), 7] = pv
             # link into new cell
             c_new = np.uintp(cy * nc + cx)
             h = head[c_new]
-            nxt[i] = h
-            prv[i] = -1
+            irec[i, 6] = h
+            irec[i, 7] = -1
             if h >= 0:
-                prv[np.uintp(h)] = i
+                irec[np.uintp(h), 7] = i
             head[c_new] = i
-            cxy[i, 0] = cx
-            cxy[i, 1] = cy
+            irec[i, 4] = cx
+            irec[i, 5] = cy
             ist[S_EVENTS] += 1
             pending[0] = i
             npend = 1
@@ -783,7 +804,7 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, cxy, head, nxt, prv
         ps[i, 1] += ps[i, 3] * dti
         ps[i, 4] = tnow
         wall_collide(i, code, ps, mass, inertia, fpar, is_inel, is_rough, is_tc)
-        counter[i] += 1
+        irec[i, 3] += 1
         ist[S_WALL] += 1
         ist[S_EVENTS] += 1
         pending[0] = i
@@ -791,7 +812,8 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, cxy, head, nxt, prv
         pmode = 0
 
     # ---------------- synchronise everybody and re-base ----------------
-    if status == 0:
+    ist[S_FRAME] = frame
+    if status != 1:
         for q in range(n):
             uq = np.uintp(q)
             dtq = tnow - ps[uq, 4]

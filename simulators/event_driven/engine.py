@@ -16,13 +16,25 @@ Conventions / documented choices
 * TC model: a collision (pair or wall) within ``contact_duration`` of the previous collision (pair or
   wall) of either partner is elastic with no tangential impulse.
 * Heating kicks at absolute times k*interval (k = 1, 2, ...); random numbers are a counter-based hash
-  of (seed, k, particle), so runs are bit-reproducible and independent of how they are chunked.
+  of (seed, k, particle index), so runs are bit-reproducible (same inputs and call sequence give
+  identical arrays).
 * ``collapse_rate`` (default 1e6): the run raises :class:`InelasticCollapseError` if, over a window
   of max(20 N, 20000) particle events, the event rate per particle exceeds
   ``collapse_rate * v_rms / sigma_mean`` (v_rms over all particles, sigma_mean mean diameter).
+  The check is O(N) per window, the run stops within one window; afterwards the engine refuses
+  to continue (the state is mid-collapse and not synchronised).
 * ``sample(..., stop_on_wall_of=i)``: the engine stops *at* the first wall contact of i, with that
-  wall collision **not performed** (it is still pending; i touches the wall moving outwards).
+  wall collision **not performed** (it is still pending: i touches the wall with its pre-collision
+  velocity, i.e. moving into the wall; the next advance performs it unless ``set_state`` is used).
 * ``set_state`` resets periodic image counts (from the new positions) and the TC clocks.
+* ``events`` counts processed events: pair collisions, wall collisions, cell crossings and heating
+  kicks (predictions found stale at pop time are not counted).
+* Systems with N >= 4096 are kept internally sorted by cell (re-sorted every 20 N loop iterations)
+  for memory locality; this is invisible through the API (all arrays are in the caller's order).
+* Cells: square, side >= the largest contact distance (sum of the two largest radii); a periodic box
+  needs at least 3 cells per side (L >= 3 x that distance), else ValueError.
+* Walton's rule with ``friction=0`` and a tangential restitution given: no tangential impulse (smooth,
+  but spin is carried and recorded).
 """
 from __future__ import annotations
 
@@ -140,7 +152,7 @@ class Engine:
         # cells: side >= largest contact distance
         rs = np.sort(radius)
         sigmax = rs[-1] + (rs[-2] if n > 1 else rs[-1])
-        nc = int(math.floor(L / (sigmax * float(__import__("os").environ.get("GRANXR_CELLF", "1"))) * (1.0 - 1e-12)))
+        nc = int(math.floor(L / sigmax * (1.0 - 1e-12)))
         if self.periodic and nc < 3:
             raise ValueError(f"periodic box L={L} too small: need L >= 3 x largest contact distance "
                              f"({sigmax})")
@@ -153,23 +165,21 @@ class Engine:
             p2 *= 2
         self._P = p2
 
-        self.mass = mass
+        self.mass = mass          # original order (user-facing)
         self.radius = radius
         self.inertia = inertia
+        self._m = mass.copy()     # internal (possibly cell-sorted) order
+        self._I = inertia.copy()
         self.ps = np.zeros((n, 8))
         self.ps[:, 5] = radius
         self.ps[:, 7] = -np.inf
         self.img = np.zeros((n, 2), np.int64)
-        self.cxy = np.zeros((n, 2), np.int64)
+        # integer record: ev_code, cand, cand_cnt, counter, cx, cy, nxt, prv (see _kernel)
+        self.irec = np.zeros((n, 8), np.int64)
+        self.irec[:, 1] = -1
         self.head = np.full(nc * nc, -1, np.int64)
-        self.nxt = np.full(n, -1, np.int64)
-        self.prv = np.full(n, -1, np.int64)
         self.ev_t = np.full(n + 1, np.inf)
-        self.ev_code = np.zeros(n, np.int64)
-        self.cand = np.full(n, -1, np.int64)
         self.cand_t = np.full(n, np.inf)
-        self.cand_cnt = np.zeros(n, np.int64)
-        self.counter = np.zeros(n, np.int64)
         self.tree = np.zeros(2 * p2, np.int64)
         self.pcoll = np.zeros(n, np.int64)
         self.fpar = np.zeros(K.NFPAR)
@@ -194,6 +204,10 @@ class Engine:
         self.fst = np.zeros(K.NFST)
         self.ist = np.zeros(K.NIST, np.int64)
         self.ist[K.S_KICK] = 1
+        self._collapsed = None
+        self.ids = np.arange(n, dtype=np.int64)   # internal index -> original id
+        self.inv = np.arange(n, dtype=np.int64)   # original id -> internal index
+        self._resort_every = 20 * n if n >= 4096 else 2 ** 62
         self._set(pos, vel, spin)
 
     # ------------------------------------------------------------------ internals
@@ -205,7 +219,6 @@ class Engine:
             pos = pos - img * L
             pos[pos >= L] -= L
             pos[pos < 0] = 0.0
-            self.img[:] = img
         else:
             tol = 1e-9 * r[:, None]
             lo = r[:, None]
@@ -215,17 +228,24 @@ class Engine:
                 i = int(np.nonzero(bad.any(axis=1))[0][0])
                 raise ValueError(f"particle {i} at {pos[i]} crosses a wall (radius {r[i]}, box {L})")
             pos = np.clip(pos, lo, hi)
+        ids = self.ids
         ps = self.ps
-        ps[:, 0:2] = pos
-        ps[:, 2:4] = vel
+        ps[:, 0:2] = pos[ids]
+        ps[:, 2:4] = vel[ids]
         ps[:, 4] = 0.0
-        ps[:, 6] = spin if self.rough else 0.0
+        ps[:, 6] = spin[ids] if self.rough else 0.0
         ps[:, 7] = -np.inf
-        K.build_cells(ps, self.cxy, self.head, self.nxt, self.prv, L, self.w, self.nc,
+        if self.periodic:
+            self.img[:] = img[ids]
+        K.build_cells(ps, self.irec[:, 4:6], self.head, self.irec[:, 6], self.irec[:, 7], L, self.w, self.nc,
                       self.periodic)
-        i, j, ov = K.find_overlap(ps, self.cxy, self.head, self.nxt, L, self.nc, self.periodic,
+        if self._resort_every < 2 ** 62:
+            self._resort()
+            ps = self.ps
+        i, j, ov = K.find_overlap(ps, self.irec[:, 4:6], self.head, self.irec[:, 6], L, self.nc, self.periodic,
                                   1e-10)
         if i >= 0:
+            i, j = int(self.ids[i]), int(self.ids[j])
             raise ValueError(f"initial configuration overlaps: particles {i} and {j} overlap by "
                              f"{ov:.6g} (contact distance {r[i] + r[j]:.6g})")
         self.fst[K.F_TNOW] = 0.0
@@ -234,6 +254,8 @@ class Engine:
         self._call(np.array([self.time]), None, -1, True)
 
     def _call(self, times, sel, stop_i, rebuild):
+        """Run the kernel through ``times``; ``sel``/``stop_i`` are original particle ids.  Large
+        systems are re-sorted into cell order every ``_resort_every`` loop iterations."""
         k = times.shape[0]
         if sel is None:
             sel = np.zeros(0, np.int64)
@@ -244,19 +266,52 @@ class Engine:
         o_spin = np.empty((k, m if self.rough else 0))
         o_coll = np.empty(k, np.int64)
         o_pcoll = np.empty((k, m), np.int64)
-        status = K.run(*K.effect_args(self.flags), self.ps, self.mass, self.inertia, self.img, self.cxy, self.head,
-                       self.nxt, self.prv, self.ev_t, self.ev_code, self.cand, self.cand_t, self.cand_cnt,
-                       self.counter,
-                       self.tree, self.pcoll, self.fpar, self.ipar, self.fst, self.ist, times, sel,
-                       o_pos, o_vel, o_img, o_spin, o_coll, o_pcoll, np.int64(stop_i), rebuild)
-        if status != 0:
-            raise InelasticCollapseError(
-                f"inelastic collapse at t ~ {self.fst[K.F_BASE] + self.fst[K.F_TNOW]:.6g}: more "
-                f"than {self.ipar[K.I_WINDOW]} events at a rate per particle above "
-                f"collapse_rate={self.fpar[K.P_COLLAPSE]:g} x v_rms/sigma "
-                f"({self.ist[K.S_COLL]} pair collisions so far); use the TC model "
-                f"(contact_duration) or a larger normal_restitution")
+        if self._collapsed is not None:
+            raise InelasticCollapseError(f"engine unusable after an inelastic collapse: {self._collapsed}")
+        done = 0
+        while True:
+            sel_int = self.inv[sel]
+            stop_int = int(self.inv[stop_i]) if stop_i >= 0 else -1
+            max_iter = int(self.ist[K.S_ITER]) + self._resort_every
+            status = K.run(*K.effect_args(self.flags), self.ps, self._m, self._I, self.img,
+                           self.irec, self.head, self.ev_t, self.cand_t, self.tree,
+                           self.pcoll, self.fpar, self.ipar, self.fst, self.ist, times[done:],
+                           sel_int, o_pos[done:], o_vel[done:], o_img[done:], o_spin[done:],
+                           o_coll[done:], o_pcoll[done:], np.int64(stop_int), rebuild, self.ids,
+                           np.int64(max_iter))
+            done += int(self.ist[K.S_FRAME])
+            if status == 1:
+                self._collapsed = f"collapse at t ~ {self.fst[K.F_BASE] + self.fst[K.F_TNOW]:.6g}"
+                raise InelasticCollapseError(
+                    f"inelastic collapse at t ~ {self.fst[K.F_BASE] + self.fst[K.F_TNOW]:.6g}: "
+                    f"more than {self.ipar[K.I_WINDOW]} events at a rate per particle above "
+                    f"collapse_rate={self.fpar[K.P_COLLAPSE]:g} x v_rms/sigma "
+                    f"({self.ist[K.S_COLL]} pair collisions so far); use the TC model "
+                    f"(contact_duration) or a larger normal_restitution")
+            if status == 2:
+                self._resort()
+                rebuild = True
+                continue
+            break
         return o_pos, o_vel, o_img, o_spin, o_coll, o_pcoll
+
+    def _resort(self):
+        """Permute the internal particle order into cell order (memory locality for large N).
+        All particles are synchronised (kernel return); predictions are rebuilt afterwards."""
+        key = self.irec[:, 5] * self.nc + self.irec[:, 4]
+        order = np.argsort(key, kind="stable")
+        self.ps = np.ascontiguousarray(self.ps[order])
+        self._m = np.ascontiguousarray(self._m[order])
+        self._I = np.ascontiguousarray(self._I[order])
+        self.img = np.ascontiguousarray(self.img[order])
+        self.pcoll = np.ascontiguousarray(self.pcoll[order])
+        self.ids = np.ascontiguousarray(self.ids[order])
+        self.irec = np.zeros((self.n, 8), np.int64)
+        self.irec[:, 1] = -1
+        self.inv = np.empty_like(self.ids)
+        self.inv[self.ids] = np.arange(self.n)
+        K.build_cells(self.ps, self.irec[:, 4:6], self.head, self.irec[:, 6], self.irec[:, 7], self.box, self.w, self.nc,
+                      self.periodic)
 
     # ------------------------------------------------------------------ API
     @property
@@ -281,7 +336,7 @@ class Engine:
 
     @property
     def particle_collisions(self) -> np.ndarray:
-        return self.pcoll.copy()
+        return self.pcoll[self.inv]
 
     def run_until(self, t: float) -> None:
         t = float(t)
@@ -323,8 +378,9 @@ class Engine:
 
     def state(self) -> dict:
         # after every kernel call all particles are synchronised at self.time
-        pos = self.ps[:, 0:2].copy()
-        img = self.img.copy()
+        inv = self.inv
+        pos = self.ps[inv, 0:2]
+        img = self.img[inv]
         if self.periodic:
             L = self.box
             hi = pos >= L
@@ -334,11 +390,11 @@ class Engine:
             pos[lo] += L
             img[lo] -= 1
             pos[pos >= L] = 0.0
-        out = {"position": pos, "velocity": self.ps[:, 2:4].copy()}
+        out = {"position": pos, "velocity": self.ps[inv, 2:4]}
         if self.periodic:
             out["image"] = img.astype(np.int32)
         if self.rough:
-            out["spin"] = self.ps[:, 6].copy()
+            out["spin"] = self.ps[inv, 6]
         return out
 
     def set_state(self, position, velocity, spin=None) -> None:
@@ -347,7 +403,7 @@ class Engine:
         vel = _f64(velocity, (n, 2), "velocity")
         if self.rough:
             if spin is None:
-                spin = self.ps[:, 6].copy()
+                spin = self.ps[self.inv, 6]
             spin = _f64(spin, (n,), "spin")
         elif spin is not None and np.any(np.asarray(spin) != 0):
             raise ValueError("spin given but the collision law is smooth")
@@ -356,12 +412,12 @@ class Engine:
     # diagnostics used by tests / benchmarks
     def min_gap(self) -> float:
         """min over neighbouring pairs of distance/sigma - 1 at self.time (negative = overlap)."""
-        return float(K.min_gap(self.ps, self.cxy, self.head, self.nxt, self.box, self.nc,
+        return float(K.min_gap(self.ps, self.irec[:, 4:6], self.head, self.irec[:, 6], self.box, self.nc,
                                self.periodic))
 
     def kinetic_energy(self) -> float:
         v = self.ps[:, 2:4]
-        e = 0.5 * float(np.sum(self.mass[:, None] * v * v))
+        e = 0.5 * float(np.sum(self._m[:, None] * v * v))
         if self.rough:
-            e += 0.5 * float(np.sum(self.inertia * self.ps[:, 6] ** 2))
+            e += 0.5 * float(np.sum(self._I * self.ps[:, 6] ** 2))
         return e
