@@ -17,11 +17,15 @@ heating code.  :func:`effect_args` turns the bit flags below into these argument
     ROUGH = 4      (Cundall-Strack tangential spring, spin, torques)
     HEATING = 8    (Gaussian velocity kicks every ``interval``)
 
-Integrator (one step t_k -> t_k+1): velocity Verlet,
-    v += F_k dt / 2m  (w += T_k dt / 2I);  x += v dt;  F_k+1 = F(x_k+1, v*);  v += F_k+1 dt / 2m.
-The dashpot uses the *predicted* full-step velocity v* = v_half + F_k dt / 2m (second order for the
-damping force, explicit); the tangential spring integrates the contact-point velocity at half step
-(exactly the displacement of the drift).  Elastic forces are conservative (symplectic, 2nd order).
+Integrator (one step t_k -> t_k+1): velocity Verlet in its leapfrog form.  ``vel`` / ``spin`` hold
+the half-step values v_k-1/2 = v_k - F_k dt / 2m (w_k - T_k dt / 2I) between and inside calls:
+    v += F_k dt / m  (-> v_k+1/2);  x += v dt;  F_k+1 = F(x_k+1, v*),
+and the full-step velocity v_k = vel + F_k dt / 2m is only *computed* (frames, ``state()``), never
+written back, so the trajectory is bit-identical however it is chunked or sampled.  Heating kicks at
+t_k are added to vel (the same as kicking v_k).  The dashpot uses the *predicted* full-step velocity
+v* = v_k+1/2 + F_k dt / 2m (second order for the damping force, explicit); the tangential spring
+integrates the contact-point velocity at half step (exactly the displacement of the drift).  Elastic
+forces are conservative (symplectic, 2nd order).
 
 Contact law per pair (m_eff = m_i m_j / (m_i + m_j); walls: m_eff = m_i), overlap delta > 0:
     F_n = max(0, m_eff (W2 delta - G (v_i - v_j).n)),      n = (r_i - r_j)/|r_i - r_j|
@@ -32,13 +36,15 @@ W2, G, OT2 come from ``engine.contact_law`` (dimensionless clamped spring-dashpo
 
 Arrays (N particles, M neighbour-list entries, nc x nc cells)
     pos (N, 2) f8  positions (periodic: wrapped into [0, L) every step; img (N, 2) i8 image counts)
-    vel (N, 2) f8  velocities;  frc (N, 2) f8 forces at the current step;  vp (N, 2) f8 scratch
-    disp (N, 2) f8 displacement since the last neighbour-list build
-    spin, trq, inertia (N,) f8 (rough; else length-N dummies never touched)
+    vel (N, 2) f8  half-step velocities v_k - F_k dt/2m;  frc (N, 2) f8 forces F_k;  vp (N, 2) scratch
+    disp (N, 2) f8 unused (kept for the call signature)
+    spin, trq, inertia (N,) f8 (rough; spin is the half-step w_k - T_k dt/2I; else dummies)
     rad, mass, imass (N,) f8;  pcoll (N,) i8 contacts begun per particle
     wflag (N,) i8  bit w set = touching wall w (0: x=0, 1: x=L, 2: y=0, 3: y=L); wxi (N, 8) f8
                    tangential springs of the 4 wall contacts (rough; else (0, 8))
-    nb_start (N+1,) i8, nb_j (M,) i8  half Verlet list (j > i, distance < R_i + R_j + skin)
+    nb_start (N+1,) i8, nb_j (M,) i8  half Verlet list (j > i, distance < R_i + R_j + skin), rebuilt
+                   when sum over steps of max_i |v_half,i| dt (fst[F_MAXDISP], a bound on the largest
+                   displacement) exceeds skin / 2
     nb_flag (M,) i8  1 = pair in contact;  nb_xi (M, 2) f8 tangential springs (rough; else (0, 2))
     fpar f8 params, ipar i8 params, fst f8 state, ist i8 state (see the constants below)
 """
@@ -73,7 +79,8 @@ NIPAR = 4
 # fst
 F_VIRIAL = 0
 F_EXIT = 1
-NFST = 2
+F_MAXDISP = 2
+NFST = 3
 # ist
 S_STEP = 0
 S_COLL = 1
@@ -242,8 +249,10 @@ def build_list(per, pos, rad, L, nc, w, skin, ostart, oj, oflag, oxi, is_rough):
 @njit(**_JIT)
 def forces(per, inel, rough, pos, vel, vp, spin, frc, trq, rad, mass, inertia, pcoll, wflag, wxi,
            nb_start, nb_j, nb_flag, nb_xi, fpar, ist, count, stop_i):
-    """Forces (and torques) at the current positions into frc / trq; contact bookkeeping.
-    ``count``: contacts that begin are counted (else, after init/set_state, only flagged).
+    """Forces (and torques) at the current positions added to frc / trq; contact bookkeeping.
+    ``count``: a time step (contacts that begin are counted, onset / separation corrections are
+    applied to ``vel`` / ``spin``, and frc / trq were zeroed by the caller's drift loop); else
+    (init / set_state) frc / trq are zeroed here and contacts present are only flagged.
     Returns (sum over pairs of r_ij . F_ij, wall overlap of particle stop_i or -inf)."""
     is_per = per is not None
     is_inel = inel is not None
@@ -258,11 +267,12 @@ def forces(per, inel, rough, pos, vel, vp, spin, frc, trq, rad, mass, inertia, p
     mu = fpar[P_MU]
     vir = 0.0
     stop_ov = -np.inf
-    for q in range(n):
-        frc[q, 0] = 0.0
-        frc[q, 1] = 0.0
-        if is_rough:
-            trq[q] = 0.0
+    if not count:
+        for q in range(n):
+            frc[q, 0] = 0.0
+            frc[q, 1] = 0.0
+            if is_rough:
+                trq[q] = 0.0
     ncoll = 0
     for ii in range(n):
         i = np.uintp(ii)
@@ -529,7 +539,6 @@ def run(per, inel, rough, heat, pos, vel, frc, vp, disp, img, spin, trq, rad, ma
     hdt = 0.5 * dt
     skin = fpar[P_SKIN]
     w = fpar[P_W]
-    lim2 = 0.25 * skin * skin
     tol = TOL_FRAC * dt
     nframes = times.shape[0]
     nsel = sel.shape[0]
@@ -540,9 +549,8 @@ def run(per, inel, rough, heat, pos, vel, frc, vp, disp, img, spin, trq, rad, ma
                                                     np.zeros(0, np.int64), nb_j, nb_flag, nb_xi,
                                                     is_rough)
         ist[S_REBUILD] += 1
+        fst[F_MAXDISP] = 0.0
         for q in range(n):
-            disp[q, 0] = 0.0
-            disp[q, 1] = 0.0
             wflag[q] = 0
         if is_rough:
             wxi[:, :] = 0.0
@@ -551,6 +559,12 @@ def run(per, inel, rough, heat, pos, vel, frc, vp, disp, img, spin, trq, rad, ma
             vp[q, 1] = vel[q, 1]
         forces(per, inel, rough, pos, vel, vp, spin, frc, trq, rad, mass, inertia, pcoll, wflag, wxi,
                nb_start, nb_j, nb_flag, nb_xi, fpar, ist, False, -1)
+        # store the leapfrog velocity v_k - F_k dt / 2m (see the module docstring)
+        for q in range(n):
+            vel[q, 0] -= hdt * frc[q, 0] * imass[q]
+            vel[q, 1] -= hdt * frc[q, 1] * imass[q]
+            if is_rough:
+                spin[q] -= hdt * trq[q] / inertia[q]
 
     # buffers for the pre-step state of the selected particles
     b_pos = np.empty((nsel, 2))
@@ -560,9 +574,7 @@ def run(per, inel, rough, heat, pos, vel, frc, vp, disp, img, spin, trq, rad, ma
     b_pc = np.empty(nsel, np.int64)
     frame = 0
     stopped = False
-    if stop_i >= 0 and _wall_gap(pos, rad, L, stop_i) <= 0.0:
-        fst[F_EXIT] = ist[S_STEP] * dt
-        stopped = True
+    touch0 = stop_i >= 0 and _wall_gap(pos, rad, L, stop_i) <= 0.0
 
     while True:
         step = ist[S_STEP]
@@ -575,16 +587,21 @@ def run(per, inel, rough, heat, pos, vel, frc, vp, disp, img, spin, trq, rad, ma
                 p = np.uintp(sel[q])
                 o_pos[frame, q, 0] = pos[p, 0]
                 o_pos[frame, q, 1] = pos[p, 1]
-                o_vel[frame, q, 0] = vel[p, 0]
-                o_vel[frame, q, 1] = vel[p, 1]
+                o_vel[frame, q, 0] = vel[p, 0] + hdt * frc[p, 0] * imass[p]
+                o_vel[frame, q, 1] = vel[p, 1] + hdt * frc[p, 1] * imass[p]
                 if is_per:
                     o_img[frame, q, 0] = img[p, 0]
                     o_img[frame, q, 1] = img[p, 1]
                 if is_rough:
-                    o_spin[frame, q] = spin[p]
+                    o_spin[frame, q] = spin[p] + hdt * trq[p] / inertia[p]
                 o_pcoll[frame, q] = pcoll[p]
             o_coll[frame] = ist[S_COLL]
             frame += 1
+        if touch0:
+            # the followed disk already touches a wall: exit now (frames at this instant recorded)
+            fst[F_EXIT] = t
+            stopped = True
+            break
         if nframes > 0:
             if frame == nframes:
                 break
@@ -623,31 +640,34 @@ def run(per, inel, rough, heat, pos, vel, frc, vp, disp, img, spin, trq, rad, ma
                 p = np.uintp(sel[q])
                 b_pos[q, 0] = pos[p, 0]
                 b_pos[q, 1] = pos[p, 1]
-                b_vel[q, 0] = vel[p, 0]
-                b_vel[q, 1] = vel[p, 1]
+                b_vel[q, 0] = vel[p, 0] + hdt * frc[p, 0] * imass[p]
+                b_vel[q, 1] = vel[p, 1] + hdt * frc[p, 1] * imass[p]
                 if is_per:
                     b_img[q, 0] = img[p, 0]
                     b_img[q, 1] = img[p, 1]
                 if is_rough:
-                    b_spin[q] = spin[p]
+                    b_spin[q] = spin[p] + hdt * trq[p] / inertia[p]
                 b_pc[q] = pcoll[p]
         coll0 = ist[S_COLL]
         gap0 = 0.0
         if stop_i >= 0:
             gap0 = _wall_gap(pos, rad, L, stop_i)
-        # ---------------- half kick + drift ----------------
+        # ---------------- kick (v_k-1/2 -> v_k+1/2) + drift ----------------
         maxd2 = 0.0
         for q in range(n):
             uq = np.uintp(q)
             im = imass[uq]
             ax = frc[uq, 0] * im
             ay = frc[uq, 1] * im
-            vx = vel[uq, 0] + hdt * ax
-            vy = vel[uq, 1] + hdt * ay
+            vx = vel[uq, 0] + dt * ax
+            vy = vel[uq, 1] + dt * ay
             vel[uq, 0] = vx
             vel[uq, 1] = vy
+            frc[uq, 0] = 0.0
+            frc[uq, 1] = 0.0
             if is_rough:
-                spin[uq] += hdt * trq[uq] / inertia[uq]
+                spin[uq] += dt * trq[uq] / inertia[uq]
+                trq[uq] = 0.0
             if is_inel:
                 vp[uq, 0] = vx + hdt * ax
                 vp[uq, 1] = vy + hdt * ay
@@ -674,32 +694,21 @@ def run(per, inel, rough, heat, pos, vel, frc, vp, disp, img, spin, trq, rad, ma
                         img[uq, 1] += 1
             pos[uq, 0] = x
             pos[uq, 1] = y
-            ddx = disp[uq, 0] + vx * dt
-            ddy = disp[uq, 1] + vy * dt
-            disp[uq, 0] = ddx
-            disp[uq, 1] = ddy
-            d2 = ddx * ddx + ddy * ddy
+            d2 = vx * vx + vy * vy
             if d2 > maxd2:
                 maxd2 = d2
-        if maxd2 > lim2:
+        # bound on the largest displacement since the last build: sum over steps of max |v| dt
+        fst[F_MAXDISP] += math.sqrt(maxd2) * dt
+        if fst[F_MAXDISP] > 0.5 * skin:
             nb_start, nb_j, nb_flag, nb_xi = build_list(per, pos, rad, L, nc, w, skin, nb_start, nb_j,
                                                         nb_flag, nb_xi, is_rough)
             ist[S_REBUILD] += 1
-            for q in range(n):
-                disp[q, 0] = 0.0
-                disp[q, 1] = 0.0
+            fst[F_MAXDISP] = 0.0
         # ---------------- forces at t_k+1, second half kick ----------------
         vir, stop_ov = forces(per, inel, rough, pos, vel, vp, spin, frc, trq, rad, mass, inertia,
                               pcoll, wflag, wxi, nb_start, nb_j, nb_flag, nb_xi, fpar, ist, True,
                               stop_i)
         fst[F_VIRIAL] += vir * dt
-        for q in range(n):
-            uq = np.uintp(q)
-            im = imass[uq]
-            vel[uq, 0] += hdt * frc[uq, 0] * im
-            vel[uq, 1] += hdt * frc[uq, 1] * im
-            if is_rough:
-                spin[uq] += hdt * trq[uq] / inertia[uq]
         ist[S_STEP] = step + 1
         # ---------------- wall touch of the followed particle ----------------
         t_exit = np.inf
@@ -750,10 +759,13 @@ def run(per, inel, rough, heat, pos, vel, frc, vp, disp, img, spin, trq, rad, ma
                         o_img[frame, q, 1] = iy
                     o_pos[frame, q, 0] = x
                     o_pos[frame, q, 1] = y
-                    o_vel[frame, q, 0] = b_vel[q, 0] + s * (vel[p, 0] - b_vel[q, 0])
-                    o_vel[frame, q, 1] = b_vel[q, 1] + s * (vel[p, 1] - b_vel[q, 1])
+                    v1x = vel[p, 0] + hdt * frc[p, 0] * imass[p]
+                    v1y = vel[p, 1] + hdt * frc[p, 1] * imass[p]
+                    o_vel[frame, q, 0] = b_vel[q, 0] + s * (v1x - b_vel[q, 0])
+                    o_vel[frame, q, 1] = b_vel[q, 1] + s * (v1y - b_vel[q, 1])
                     if is_rough:
-                        o_spin[frame, q] = b_spin[q] + s * (spin[p] - b_spin[q])
+                        w1 = spin[p] + hdt * trq[p] / inertia[p]
+                        o_spin[frame, q] = b_spin[q] + s * (w1 - b_spin[q])
                     o_pcoll[frame, q] = b_pc[q]
                 o_coll[frame] = coll0
                 frame += 1

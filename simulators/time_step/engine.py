@@ -24,9 +24,22 @@ Contact law and documented choices
   1/m_t = 1/m_i + 1/m_j + R_i^2/I_i + R_j^2/I_j and Omega_t tau_c = arccos(-beta0): in a sticking binary
   collision the tangential contact-point velocity oscillates harmonically for tau_c, so
   g_t' = cos(Omega_t tau_c) g_t = -beta0 g_t (beta0 = 1 -> k_t = (2/7) k_n for spheres in a plane,
-  the classic choice).  The energy left in the spring at separation is dissipated.
-* Integrator: velocity Verlet with the dashpot evaluated at the predicted velocity
-  v* = v_half + F_k dt/2m (see ``_kernel``).  Time grid t_k = k dt.
+  the classic choice).  The energy left in the spring at separation is dissipated.  The spring acts
+  while the disks overlap (with a finite mu the cap mu F_n switches it off with F_n at t*).  Walls:
+  same law with 1/m_t = 1/m_i + R_i^2/I_i.  Torque lever arms a_i = R_i d/(R_i + R_j), so total
+  angular momentum is conserved to round-off.  Measured (oblique, spinning, 50 steps/contact,
+  friction=inf): beta0 = 0.4 -> 0.4015, 1 -> 1.002, -0.5 -> -0.502 (``benchmarks/time_step.py``).
+* Integrator: velocity Verlet (leapfrog form: the half-step velocity is the stored state, the
+  full-step one is computed for output, so chunking / sampling never changes the trajectory, bit for
+  bit) with the dashpot evaluated at the predicted velocity v* = v_half + F_k dt/2m (see
+  ``_kernel``).  Time grid t_k = k dt.  Contact onset and (tangential)
+  separation inside a step are corrected to second order: the dashpot force jumps to gamma v_n at
+  touch, and Verlet would credit it for dt/2 instead of the time tau since the touch (an O(dt) error
+  in e_n, 2e-3 at 50 steps/contact), so an impulse gamma v_n (tau - dt/2) is added at onset (tau from
+  the overlap / approach speed); the tangential spring starts with xi = g_t tau, and its force
+  -k_t xi, which jumps to 0 at separation, gets the analogous correction.  Achieved head-on e_n = 0.9
+  error (worst over touch phases): 1.1e-2, 3.4e-3, 3.2e-4, 9.6e-5, 3.2e-5 at 10, 20, 50, 100, 200
+  steps/contact.
 * ``collisions`` / ``particle_collisions`` / ``wall_collisions`` count contacts *begun* (a pair
   starting to overlap).  ``events`` = number of time steps.  ``virial`` = sum over steps of
   sum_pairs r_ij . F_ij dt (> 0 for repulsion), so Z = 1 + virial / (2 E_kin t) as for the
@@ -47,7 +60,8 @@ Contact law and documented choices
   collapse.
 * ``set_state`` (and the constructor) accept small overlaps (< 10 % of the contact distance, e.g. a
   state taken mid-contact); contacts present then are flagged but not counted, tangential springs
-  restart from zero, image counts are reset from the new positions.
+  restart from zero, image counts are reset from the new positions (floor(x / L), so unwrapped
+  positions keep their images).
 """
 from __future__ import annotations
 
@@ -220,7 +234,7 @@ class Engine:
         if self.periodic and nc < 3:
             raise ValueError(f"periodic box L={L} too small: need L >= 3 x (largest contact distance "
                              f"+ skin) = {3 * (sigmax + sk)}")
-        nc = max(nc, 1)
+        nc = max(min(nc, int(math.sqrt(2 * n)) + 1), 3 if self.periodic else 1)  # <= ~2N cells
         self.nc = nc
         self.skin = sk
 
@@ -272,7 +286,7 @@ class Engine:
             pos = pos - img * L
             pos[pos >= L] -= L
             pos[pos < 0] = 0.0
-            self.img[:] = 0
+            self.img[:] = img
         else:
             tol = MAX_INITIAL_OVERLAP * r[:, None]
             bad = (pos < r[:, None] - tol) | (pos > L - r[:, None] + tol)
@@ -400,12 +414,19 @@ class Engine:
             out["exit_time"] = float(self.fst[K.F_EXIT])
         return out
 
+    def _v_full(self):
+        """Full-step velocity v_k = v_k-1/2 + F_k dt / 2m (the kernel stores the half-step one)."""
+        return self.vel + (0.5 * self.dt) * self.frc * self.imass[:, None]
+
+    def _w_full(self):
+        return self.spin + (0.5 * self.dt) * self.trq / self.inertia
+
     def state(self) -> dict:
-        out = {"position": self.pos.copy(), "velocity": self.vel.copy()}
+        out = {"position": self.pos.copy(), "velocity": self._v_full()}
         if self.periodic:
             out["image"] = self.img.astype(np.int32)
         if self.rough:
-            out["spin"] = self.spin.copy()
+            out["spin"] = self._w_full()
         return out
 
     def set_state(self, position, velocity, spin=None) -> None:
@@ -414,7 +435,7 @@ class Engine:
         vel = _f64(velocity, (n, 2), "velocity")
         if self.rough:
             if spin is None:
-                spin = self.spin.copy()
+                spin = self._w_full()
             spin = _f64(spin, (n,), "spin")
         else:
             if spin is not None and np.any(np.asarray(spin) != 0):
@@ -429,9 +450,9 @@ class Engine:
         return float(np.min(dist / sig - 1.0)) if ii.size else math.inf
 
     def kinetic_energy(self) -> float:
-        e = 0.5 * float(np.sum(self.mass[:, None] * self.vel ** 2))
+        e = 0.5 * float(np.sum(self.mass[:, None] * self._v_full() ** 2))
         if self.rough:
-            e += 0.5 * float(np.sum(self.inertia * self.spin ** 2))
+            e += 0.5 * float(np.sum(self.inertia * self._w_full() ** 2))
         return e
 
     def potential_energy(self) -> float:
