@@ -74,6 +74,12 @@ def cpu_run(e, duration):
     return cpu, e.collisions - c0, e.steps - s0
 
 
+def best_cpu_per_tu(e, duration, repeats=3):
+    """Smallest CPU time per simulated time unit over ``repeats`` consecutive runs (the machine is
+    shared: the minimum is the least disturbed figure)."""
+    return min(cpu_run(e, duration)[0] / duration for _ in range(repeats))
+
+
 def two_body_en(en, spc, beta=None, nphase=8):
     """Largest |e_n - en| over touch phases (head-on) or the achieved beta0 (oblique, sticking)."""
     dt = 0.002 / spc
@@ -164,11 +170,12 @@ def main():
     e = ts(pos, vel, L)
     e.run_until(0.01)  # compile / load outside the timing
     cpu, dc, ds = cpu_run(e, dur)
-    base_cpu_per_t = cpu / dur
+    base_cpu_per_t = min(cpu / dur, best_cpu_per_tu(e, dur / 4))
     rate_ts = 2 * dc / n / dur
     print(f"N={n} phi=0.30 T=1 elastic periodic, tau_c=0.002, 50 steps/contact (dt=4e-5): "
-          f"{ds / cpu:,.0f} steps/CPU-s ({cpu / ds / n * 1e9:.1f} ns per particle-step), "
-          f"{dc / cpu:,.0f} contacts/CPU-s, {base_cpu_per_t:.3f} CPU-s per time unit, "
+          f"{ds / dur / base_cpu_per_t:,.0f} steps/CPU-s "
+          f"({base_cpu_per_t * dur / ds / n * 1e9:.1f} ns per particle-step), "
+          f"{dc / dur / base_cpu_per_t:,.0f} contacts/CPU-s, {base_cpu_per_t:.3f} CPU-s per time unit, "
           f"{e.list_rebuilds} list rebuilds")
 
     # ---- comparison with the event-driven engine (same initial state) ----
@@ -199,7 +206,8 @@ def main():
         ee = ts(pos, vel, L, contact_time=tau)
         c, dc, _ = cpu_run(ee, tdur)
         print(f"  tau_c={tau:<7g} rate/event-driven = {2 * dc / n / tdur / r_ed:.4f} "
-              f"(over {tdur} t.u.), {c / tdur:.3f} CPU-s per time unit")
+              f"(over {tdur} t.u.), {min(c / tdur, best_cpu_per_tu(ee, 0.1, 2)):.3f} CPU-s per "
+              f"time unit")
 
     # ---- relative cost of effects ----
     cases = [("inelastic e_n=0.9", dict(normal_restitution=0.9)),
@@ -210,8 +218,8 @@ def main():
     for name, kw in cases:
         ee = ts(pos, vel, L, **kw)
         ee.run_until(0.01)
-        c, _, _ = cpu_run(ee, dur / 2)
-        print(f"  {name:34s} {c / (dur / 2) / base_cpu_per_t:5.2f}x")
+        c = best_cpu_per_tu(ee, dur / 8)
+        print(f"  {name:34s} {c / base_cpu_per_t:5.2f}x")
 
     # ---- accuracy vs cost ----
     p4, v4, L4 = equilibrated(20, seed=1)
@@ -224,9 +232,9 @@ def main():
         rms, drift = energy_error(spc, p4, v4, L4, k=10 if q else 30)
         ee = ts(pos, vel, L, steps_per_contact=spc)
         ee.run_until(0.005)
-        c, _, _ = cpu_run(ee, 0.05 if q else 0.2)
+        c = best_cpu_per_tu(ee, 0.02 if q else 0.1)
         print(f"  {spc:13d} | {den:13.2e} | {b0:11.5f} | {rms:16.2e} | {drift:13.2e} | "
-              f"{c / (0.05 if q else 0.2):8.4f}")
+              f"{c:8.4f}")
 
 
 if __name__ == "__main__":

@@ -171,6 +171,18 @@ def test_two_body_head_on(en, tol):
         assert e.virial > 0
 
 
+@pytest.mark.parametrize("Rj,mj", [(1.5, 27.0), (0.25, 0.125)])
+def test_two_body_tracer_pair_type(Rj, mj):
+    """A tracer-bath pair (its own m_eff) has the same e_n and contact duration."""
+    for gap in (0.3, 0.300017):
+        e, pre = two_body(en=0.9, b=0.3, Rj=Rj, mj=mj, gap=gap)
+        o = outcome(e, pre)
+        assert e.collisions == 1
+        assert o["en"] == pytest.approx(0.9, abs=1e-3)
+        assert o["duration"] == pytest.approx(TAU, rel=0.02)
+        np.testing.assert_allclose(o["P1"], o["P0"], atol=1e-12)
+
+
 def test_two_body_phase_error_shrinks():
     """e_n error over touch phases decreases with steps_per_contact (and is < 1e-3 at 50)."""
     errs = {}
