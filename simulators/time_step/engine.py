@@ -69,16 +69,14 @@ import math
 
 import numpy as np
 
-from . import _kernel as K
+from granxr.simulators._common import InelasticCollapseError, engine_args
+from granxr.simulators._common import f64 as _f64
+from granxr.simulators.time_step import _kernel as K
 
 __all__ = ["Engine", "contact_law", "clamped_collision", "InelasticCollapseError"]
 
 #: largest overlap accepted by the constructor / set_state (fraction of the contact distance)
 MAX_INITIAL_OVERLAP = 0.1
-
-
-class InelasticCollapseError(RuntimeError):
-    """Never raised (soft contacts cannot collapse); exported for API parity."""
 
 
 def clamped_collision(zeta):
@@ -127,14 +125,6 @@ def contact_law(normal_restitution, tangential_restitution, contact_time):
     return omega0 * omega0, 2.0 * zeta * omega0, ot2, zeta
 
 
-def _f64(a, shape, name):
-    a = np.array(a, dtype=np.float64, copy=True)
-    if a.shape != shape:
-        raise ValueError(f"{name} must have shape {shape}, got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be finite")
-    return a
-
 
 class Engine:
     """Soft-disk time-step engine; see the module docstring for conventions."""
@@ -143,66 +133,20 @@ class Engine:
                  normal_restitution=1.0, tangential_restitution=None, friction=0.0,
                  contact_duration=None, heating=None, seed=0, collapse_rate=None,
                  contact_time=0.002, steps_per_contact=50, skin=None):
-        radius = np.array(radius, dtype=np.float64).ravel()
-        n = radius.shape[0]
-        if n < 1:
-            raise ValueError("need at least one particle")
-        pos = _f64(position, (n, 2), "position")
-        vel = _f64(velocity, (n, 2), "velocity")
-        mass = _f64(mass, (n,), "mass")
-        if np.any(radius <= 0) or not np.all(np.isfinite(radius)):
-            raise ValueError("radius must be positive and finite")
-        if np.any(mass <= 0):
-            raise ValueError("mass must be positive")
-        L = float(box)
-        if not (L > 0 and math.isfinite(L)):
-            raise ValueError("box must be a positive float (side of the square box)")
-        if boundary not in ("periodic", "reflecting"):
-            raise ValueError("boundary must be 'periodic' or 'reflecting'")
-        en = float(normal_restitution)
-        if not 0.0 <= en <= 1.0:
-            raise ValueError("normal_restitution must be in [0, 1]")
-        mu = float(friction)
-        if not mu >= 0.0:
-            raise ValueError("friction must be >= 0")
+        a = engine_args(position=position, velocity=velocity, radius=radius, mass=mass, box=box,
+                        boundary=boundary, inertia=inertia, spin=spin,
+                        normal_restitution=normal_restitution,
+                        tangential_restitution=tangential_restitution, friction=friction, heating=heating)
+        n, pos, vel, radius, mass, inertia, L = a.n, a.pos, a.vel, a.radius, a.mass, a.inertia, a.L
+        en, mu, rough, beta, heat = a.en, a.mu, a.rough, a.beta, a.heat
+        kick_std, interval, zero_mom = a.kick_std, a.interval, a.zero_mom
+        spin = a.spin if a.spin is not None else np.zeros(n)
         tc_ = float(contact_time)
         if not (tc_ > 0 and math.isfinite(tc_)):
             raise ValueError("contact_time must be positive")
         spc = int(steps_per_contact)
         if spc < 2:
             raise ValueError("steps_per_contact must be >= 2")
-        rough = tangential_restitution is not None or mu > 0.0
-        beta = None
-        if rough:
-            if tangential_restitution is None:
-                raise ValueError("friction > 0 needs tangential_restitution (beta0)")
-            beta = float(tangential_restitution)
-            if not -1.0 <= beta <= 1.0:
-                raise ValueError("tangential_restitution must be in [-1, 1]")
-            if inertia is None or spin is None:
-                raise ValueError("rough disks need inertia and spin arrays")
-            inertia = _f64(inertia, (n,), "inertia")
-            if np.any(inertia <= 0):
-                raise ValueError("inertia must be positive")
-            spin = _f64(spin, (n,), "spin")
-        else:
-            if spin is not None and np.any(np.asarray(spin) != 0):
-                raise ValueError("spin given but the collision law is smooth (no tangential law)")
-            inertia = np.ones(n)
-            spin = np.zeros(n)
-        heat = heating is not None
-        kick_std, interval, zero_mom = 0.0, 1.0, 0
-        if heat:
-            try:
-                eta0_sq, interval, zm = heating
-            except (TypeError, ValueError):
-                raise ValueError("heating must be (eta0_sq, interval, zero_momentum)") from None
-            eta0_sq = float(eta0_sq)
-            interval = float(interval)
-            if not (eta0_sq >= 0 and interval > 0 and math.isfinite(interval)):
-                raise ValueError("heating needs eta0_sq >= 0 and interval > 0")
-            kick_std = math.sqrt(eta0_sq * interval)
-            zero_mom = int(bool(zm))
         W2, G, OT2, zeta = contact_law(en, beta, tc_)
 
         self.periodic = boundary == "periodic"
@@ -225,8 +169,7 @@ class Engine:
             flags |= K.HEATING
         self.flags = flags
 
-        rs = np.sort(radius)
-        sigmax = rs[-1] + (rs[-2] if n > 1 else rs[-1])
+        sigmax = a.sigmax
         sk = 0.25 * sigmax if skin is None else float(skin)
         if not sk > 0:
             raise ValueError("skin must be > 0")

@@ -1,0 +1,121 @@
+"""What every engine with the common engine API validates the same way.
+
+:func:`engine_args` checks and normalises the constructor keywords shared by the event-driven
+and time-step engines (configuration arrays, box, boundary, collision law, heating) and returns
+an :class:`EngineArgs` of plain values and float64 arrays:
+
+- ``pos``, ``vel`` (N, 2); ``radius``, ``mass``, ``inertia`` (N,) (inertia = 1 for smooth disks);
+  ``spin`` (N,) or None (smooth disks: None; given non-zero spin for smooth disks is an error),
+- ``L``, ``periodic``, ``en`` ∈ [0, 1], ``mu`` ≥ 0 (may be inf), ``rough`` (a tangential law is
+  active), ``beta`` ∈ [−1, 1] or None (smooth),
+- heating: ``heat``, ``kick_std`` = √(η0²·δt), ``interval`` δt, ``zero_mom`` (0/1),
+- ``sigmax``: the largest contact distance (sum of the two largest radii), for cell sizes.
+
+Every invalid value raises ``ValueError`` naming the keyword.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+class InelasticCollapseError(RuntimeError):
+    """The collision rate of an inelastic hard-disk run exploded (use the TC model)."""
+
+
+def f64(a, shape, name):
+    """A float64 copy of ``a`` with the given shape and finite values, or ValueError."""
+    a = np.array(a, dtype=np.float64, copy=True)
+    if a.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be finite")
+    return a
+
+
+@dataclass
+class EngineArgs:
+    n: int
+    pos: np.ndarray
+    vel: np.ndarray
+    radius: np.ndarray
+    mass: np.ndarray
+    inertia: np.ndarray
+    spin: np.ndarray | None
+    L: float
+    periodic: bool
+    en: float
+    mu: float
+    rough: bool
+    beta: float | None
+    heat: bool
+    kick_std: float
+    interval: float
+    zero_mom: int
+    sigmax: float
+
+
+def engine_args(*, position, velocity, radius, mass, box, boundary, inertia=None, spin=None,
+                normal_restitution=1.0, tangential_restitution=None, friction=0.0,
+                heating=None) -> EngineArgs:
+    radius = np.array(radius, dtype=np.float64).ravel()
+    n = radius.shape[0]
+    if n < 1:
+        raise ValueError("need at least one particle")
+    pos = f64(position, (n, 2), "position")
+    vel = f64(velocity, (n, 2), "velocity")
+    mass = f64(mass, (n,), "mass")
+    if np.any(radius <= 0) or not np.all(np.isfinite(radius)):
+        raise ValueError("radius must be positive and finite")
+    if np.any(mass <= 0):
+        raise ValueError("mass must be positive")
+    L = float(box)
+    if not (L > 0 and math.isfinite(L)):
+        raise ValueError("box must be a positive float (side of the square box)")
+    if boundary not in ("periodic", "reflecting"):
+        raise ValueError("boundary must be 'periodic' or 'reflecting'")
+    en = float(normal_restitution)
+    if not 0.0 <= en <= 1.0:
+        raise ValueError("normal_restitution must be in [0, 1]")
+    mu = float(friction)
+    if not mu >= 0.0:
+        raise ValueError("friction must be >= 0")
+    rough = tangential_restitution is not None or mu > 0.0
+    beta = None
+    if rough:
+        if tangential_restitution is None:
+            raise ValueError("friction > 0 needs tangential_restitution (beta0)")
+        beta = float(tangential_restitution)
+        if not -1.0 <= beta <= 1.0:
+            raise ValueError("tangential_restitution must be in [-1, 1]")
+        if inertia is None or spin is None:
+            raise ValueError("rough disks need inertia and spin arrays")
+        inertia = f64(inertia, (n,), "inertia")
+        if np.any(inertia <= 0):
+            raise ValueError("inertia must be positive")
+        spin = f64(spin, (n,), "spin")
+    else:
+        if spin is not None and np.any(np.asarray(spin) != 0):
+            raise ValueError("spin given but the collision law is smooth (no tangential law)")
+        inertia = np.ones(n)
+        spin = None
+    heat = heating is not None
+    kick_std, interval, zero_mom = 0.0, 1.0, 0
+    if heat:
+        try:
+            eta0_sq, interval, zm = heating
+        except (TypeError, ValueError):
+            raise ValueError("heating must be (eta0_sq, interval, zero_momentum)") from None
+        eta0_sq = float(eta0_sq)
+        interval = float(interval)
+        if not (eta0_sq >= 0 and interval > 0 and math.isfinite(interval)):
+            raise ValueError("heating needs eta0_sq >= 0 and interval > 0")
+        kick_std = math.sqrt(eta0_sq * interval)
+        zero_mom = int(bool(zm))
+    rs = np.sort(radius)
+    sigmax = float(rs[-1] + (rs[-2] if n > 1 else rs[-1]))
+    return EngineArgs(n, pos, vel, radius, mass, inertia, spin, L, boundary == "periodic", en, mu,
+                      rough, beta, heat, kick_std, interval, zero_mom, sigmax)
