@@ -9,39 +9,24 @@ import math
 
 import numpy as np
 import pytest
-
+from granxr.analyses import theory
 from granxr.simulators.time_step import _kernel as K
 from granxr.simulators.time_step.engine import Engine, clamped_collision, contact_law
+
+from granxr.testing import lattice_config, make_engine
 
 R = 0.5
 TAU = 0.002
 
 
 # ----------------------------------------------------------------------------- helpers
-def lattice_config(n_side, phi, radius=R, seed=0, jitter=0.9, temperature=1.0, mass=1.0):
-    rng = np.random.default_rng(seed)
-    n = n_side * n_side
-    L = math.sqrt(n * math.pi * radius ** 2 / phi)
-    a = L / n_side
-    g = (np.arange(n_side) + 0.5) * a
-    X, Y = np.meshgrid(g, g)
-    pos = np.c_[X.ravel(), Y.ravel()]
-    pos += rng.uniform(-1, 1, pos.shape) * jitter * (a - 2 * radius) / 2
-    vel = rng.normal(scale=math.sqrt(temperature / mass), size=pos.shape)
-    vel -= vel.mean(0)
-    return pos, vel, L
-
-
 def make(pos, vel, L, boundary="periodic", radius=R, mass=1.0, **kw):
-    n = len(pos)
-    return Engine(position=pos, velocity=vel, radius=np.broadcast_to(radius, (n,)).copy(),
-                  mass=np.broadcast_to(mass, (n,)).copy(), box=L, boundary=boundary, **kw)
+    return make_engine(Engine, pos, vel, L, boundary=boundary, radius=radius, mass=mass, **kw)
 
 
 def enskog_rate(phi, T, sigma=2 * R, m=1.0):
-    n = phi / (math.pi * (sigma / 2) ** 2)
-    chi = (1 - 7 * phi / 16) / (1 - phi) ** 2
-    return 2 * n * sigma * chi * math.sqrt(math.pi * T / m)
+    n = theory.number_density(phi, sigma / 2)
+    return float(theory.enskog_rate(n, sigma, theory.chi_henderson(phi), T, m))
 
 
 def cross(a, b):

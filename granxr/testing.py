@@ -1,0 +1,36 @@
+"""Small, deterministic configurations for engine tests and benchmarks.
+
+:func:`lattice_config` returns a jittered square lattice of equal disks in a periodic box of the
+requested packing fraction, with Maxwellian velocities of zero total momentum:
+``pos`` (N, 2), ``vel`` (N, 2), ``L``; N = n_side². :func:`make_engine` builds any engine of the
+common engine API on it with equal radii and masses.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def lattice_config(n_side, phi, radius=0.5, seed=0, jitter=0.9, temperature=1.0, mass=1.0):
+    """Jittered square lattice at packing fraction ``phi``; velocities with variance T/m per
+    component and zero mean. Returns (pos, vel, L)."""
+    rng = np.random.default_rng(seed)
+    n = n_side * n_side
+    L = math.sqrt(n * math.pi * radius ** 2 / phi)
+    a = L / n_side
+    g = (np.arange(n_side) + 0.5) * a
+    X, Y = np.meshgrid(g, g)
+    pos = np.c_[X.ravel(), Y.ravel()]
+    pos += rng.uniform(-1, 1, pos.shape) * jitter * (a - 2 * radius) / 2
+    vel = rng.normal(scale=math.sqrt(temperature / mass), size=pos.shape)
+    vel -= vel.mean(0)
+    return pos, vel, L
+
+
+def make_engine(engine_cls, pos, vel, L, boundary="periodic", radius=0.5, mass=1.0, **kw):
+    """``engine_cls`` on (pos, vel) with equal radii and masses."""
+    n = len(pos)
+    return engine_cls(position=pos, velocity=vel, radius=np.broadcast_to(radius, (n,)).copy(),
+                      mass=np.broadcast_to(mass, (n,)).copy(), box=L, boundary=boundary, **kw)
