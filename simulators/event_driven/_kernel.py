@@ -477,6 +477,10 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, irec, head, ev_t, c
                     while j >= 0:
                         uj = np.uintp(j)
                         u8 = uj << np.uintp(3)
+                        if uj == i:
+                            # skip self (once per full scan; saves a whole pair evaluation)
+                            j = irf[u8 + np.uintp(6)]
+                            continue
                         dtj = tnow - pf[u8 + np.uintp(4)]
                         vx = vxi - pf[u8 + np.uintp(2)]
                         vy = vyi - pf[u8 + np.uintp(3)]
@@ -489,7 +493,7 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, irec, head, ev_t, c
                         disc = b * b - a * c
                         # branch-free, division-free: t = c / den, compared by cross-multiplication
                         den = math.sqrt(max(disc, 0.0)) - b
-                        ok = (b < 0.0) & (disc >= 0.0) & (uj != i) & (c * bden < bc * den)
+                        ok = (b < 0.0) & (disc >= 0.0) & (c * bden < bc * den)
                         bc = c if ok else bc
                         bden = den if ok else bden
                         cj = j if ok else cj

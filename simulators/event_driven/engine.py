@@ -29,8 +29,9 @@ Conventions / documented choices
 * ``set_state`` resets periodic image counts (from the new positions) and the TC clocks.
 * ``events`` counts processed events: pair collisions, wall collisions, cell crossings and heating
   kicks (predictions found stale at pop time are not counted).
-* Systems with N >= 4096 are kept internally sorted by cell (re-sorted every 20 N loop iterations)
-  for memory locality; this is invisible through the API (all arrays are in the caller's order).
+* Systems with N >= 4096 are kept internally sorted by cell (Z-order of the cells, re-sorted every
+  20 N loop iterations) for memory locality; this is invisible through the API (all arrays are in
+  the caller's order).
 * Cells: square, side >= the largest contact distance (sum of the two largest radii); a periodic box
   needs at least 3 cells per side (L >= 3 x that distance), else ValueError.
 * Walton's rule with ``friction=0`` and a tangential restitution given: no tangential impulse (smooth,
@@ -58,6 +59,20 @@ def _f64(a, shape, name):
     if not np.all(np.isfinite(a)):
         raise ValueError(f"{name} must be finite")
     return a
+
+
+def _morton(cx, cy):
+    """Z-order (Morton) key of cell coordinates: cells close in 2D are mostly close in memory, so
+    the 3 rows of a neighbourhood scan and the tournament-tree paths of neighbours share lines."""
+    def spread(v):
+        v = v.astype(np.uint64) & np.uint64(0xFFFFFFFF)
+        v = (v | (v << np.uint64(16))) & np.uint64(0x0000FFFF0000FFFF)
+        v = (v | (v << np.uint64(8))) & np.uint64(0x00FF00FF00FF00FF)
+        v = (v | (v << np.uint64(4))) & np.uint64(0x0F0F0F0F0F0F0F0F)
+        v = (v | (v << np.uint64(2))) & np.uint64(0x3333333333333333)
+        v = (v | (v << np.uint64(1))) & np.uint64(0x5555555555555555)
+        return v
+    return spread(cx) | (spread(cy) << np.uint64(1))
 
 
 class Engine:
@@ -296,10 +311,10 @@ class Engine:
         return o_pos, o_vel, o_img, o_spin, o_coll, o_pcoll
 
     def _resort(self):
-        """Permute the internal particle order into cell order (memory locality for large N).
+        """Permute the internal particle order into cell order (Z-order of the cells; memory
+        locality for large N).
         All particles are synchronised (kernel return); predictions are rebuilt afterwards."""
-        key = self.irec[:, 5] * self.nc + self.irec[:, 4]
-        order = np.argsort(key, kind="stable")
+        order = np.argsort(_morton(self.irec[:, 4], self.irec[:, 5]), kind="stable")
         self.ps = np.ascontiguousarray(self.ps[order])
         self._m = np.ascontiguousarray(self._m[order])
         self._I = np.ascontiguousarray(self._I[order])
