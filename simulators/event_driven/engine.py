@@ -43,22 +43,11 @@ import math
 
 import numpy as np
 
-from . import _kernel as K
+from granxr.simulators._common import InelasticCollapseError, engine_args
+from granxr.simulators._common import f64 as _f64
+from granxr.simulators.event_driven import _kernel as K
 
 __all__ = ["Engine", "InelasticCollapseError"]
-
-
-class InelasticCollapseError(RuntimeError):
-    """The collision rate exploded (inelastic collapse) — use the TC model (contact_duration)."""
-
-
-def _f64(a, shape, name):
-    a = np.array(a, dtype=np.float64, copy=True)
-    if a.shape != shape:
-        raise ValueError(f"{name} must have shape {shape}, got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be finite")
-    return a
 
 
 def _morton(cx, cy):
@@ -81,67 +70,21 @@ class Engine:
     def __init__(self, *, position, velocity, radius, mass, box, boundary, inertia=None, spin=None,
                  normal_restitution=1.0, tangential_restitution=None, friction=0.0,
                  contact_duration=None, heating=None, seed=0, collapse_rate=None):
-        radius = np.array(radius, dtype=np.float64).ravel()
-        n = radius.shape[0]
-        if n < 1:
-            raise ValueError("need at least one particle")
-        pos = _f64(position, (n, 2), "position")
-        vel = _f64(velocity, (n, 2), "velocity")
-        mass = _f64(mass, (n,), "mass")
-        if np.any(radius <= 0) or not np.all(np.isfinite(radius)):
-            raise ValueError("radius must be positive and finite")
-        if np.any(mass <= 0):
-            raise ValueError("mass must be positive")
-        L = float(box)
-        if not (L > 0 and math.isfinite(L)):
-            raise ValueError("box must be a positive float (side of the square box)")
-        if boundary not in ("periodic", "reflecting"):
-            raise ValueError("boundary must be 'periodic' or 'reflecting'")
-        en = float(normal_restitution)
-        if not 0.0 <= en <= 1.0:
-            raise ValueError("normal_restitution must be in [0, 1]")
-        mu = float(friction)
-        if not mu >= 0.0:
-            raise ValueError("friction must be >= 0")
-        rough = tangential_restitution is not None or mu > 0.0
-        beta = -1.0
-        if rough:
-            if tangential_restitution is None:
-                raise ValueError("friction > 0 needs tangential_restitution (beta0)")
-            beta = float(tangential_restitution)
-            if not -1.0 <= beta <= 1.0:
-                raise ValueError("tangential_restitution must be in [-1, 1]")
-            if inertia is None or spin is None:
-                raise ValueError("rough disks need inertia and spin arrays")
-            inertia = _f64(inertia, (n,), "inertia")
-            if np.any(inertia <= 0):
-                raise ValueError("inertia must be positive")
-            spin = _f64(spin, (n,), "spin")
-        else:
-            if spin is not None and np.any(np.asarray(spin) != 0):
-                raise ValueError("spin given but the collision law is smooth (no tangential law)")
-            inertia = np.ones(n)
+        a = engine_args(position=position, velocity=velocity, radius=radius, mass=mass, box=box,
+                        boundary=boundary, inertia=inertia, spin=spin,
+                        normal_restitution=normal_restitution,
+                        tangential_restitution=tangential_restitution, friction=friction, heating=heating)
+        n, pos, vel, radius, mass, inertia, L = a.n, a.pos, a.vel, a.radius, a.mass, a.inertia, a.L
+        en, mu, rough, heat = a.en, a.mu, a.rough, a.heat
+        beta = -1.0 if a.beta is None else a.beta
+        spin = a.spin
+        kick_std, interval, zero_mom = a.kick_std, a.interval, a.zero_mom
         tc = contact_duration is not None
         tcd = 0.0
         if tc:
             tcd = float(contact_duration)
             if not tcd >= 0:
                 raise ValueError("contact_duration must be >= 0")
-        heat = heating is not None
-        kick_std = 0.0
-        interval = 1.0
-        zero_mom = 0
-        if heat:
-            try:
-                eta0_sq, interval, zm = heating
-            except (TypeError, ValueError):
-                raise ValueError("heating must be (eta0_sq, interval, zero_momentum)") from None
-            eta0_sq = float(eta0_sq)
-            interval = float(interval)
-            if not (eta0_sq >= 0 and interval > 0 and math.isfinite(interval)):
-                raise ValueError("heating needs eta0_sq >= 0 and interval > 0")
-            kick_std = math.sqrt(eta0_sq * interval)
-            zero_mom = int(bool(zm))
         cr = 1e6 if collapse_rate is None else float(collapse_rate)
         if not cr > 0:
             raise ValueError("collapse_rate must be > 0")
@@ -165,8 +108,7 @@ class Engine:
         self.flags = flags
 
         # cells: side >= largest contact distance
-        rs = np.sort(radius)
-        sigmax = rs[-1] + (rs[-2] if n > 1 else rs[-1])
+        sigmax = a.sigmax
         nc = int(math.floor(L / sigmax * (1.0 - 1e-12)))
         if self.periodic and nc < 3:
             raise ValueError(f"periodic box L={L} too small: need L >= 3 x largest contact distance "
