@@ -7,7 +7,13 @@ the measurement protocols (stationary, escape) are the shared ones of :mod:`gran
 from __future__ import annotations
 
 from granxr.plugins import Simulator
-from granxr.protocols import ENGINE_EFFECTS, PROTOCOLS, RECORDS, engine_kwargs, run_protocol
+from granxr.protocols import (
+    ENGINE_EFFECTS,
+    PROTOCOLS,
+    RECORDS,
+    engine_kwargs,
+    run_protocol,
+)
 
 
 class EventDrivenSimulator(Simulator):

@@ -56,6 +56,7 @@ pairs (c < 0, b < 0) collide immediately (t = 0), which resolves round-off overl
 import math
 
 import numpy as np
+from granxr.simulators._rng import gauss_pair
 from numba import njit
 
 PERIODIC = 1
@@ -108,27 +109,6 @@ def effect_args(flags):
 
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
-
-
-@njit(**_JIT)
-def _mix64(z):
-    """splitmix64 finaliser (uint64 -> uint64)."""
-    z = z + np.uint64(0x9E3779B97F4A7C15)
-    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-    return z ^ (z >> np.uint64(31))
-
-
-@njit(**_JIT)
-def gauss_pair(seed, kick, i):
-    """Two independent standard normals, a pure function of (seed, kick index, particle)."""
-    h = _mix64(np.uint64(seed) ^ _mix64(np.uint64(kick) * np.uint64(0x2545F4914F6CDD1D)))
-    h = _mix64(h ^ (np.uint64(i) * np.uint64(0x9E3779B97F4A7C15)))
-    h2 = _mix64(h)
-    u1 = (np.float64(h >> np.uint64(11)) + 1.0) * (1.0 / 9007199254740992.0)
-    u2 = np.float64(h2 >> np.uint64(11)) * (1.0 / 9007199254740992.0)
-    r = math.sqrt(-2.0 * math.log(u1))
-    return r * math.cos(2.0 * math.pi * u2), r * math.sin(2.0 * math.pi * u2)
 
 
 @njit(**_JIT)

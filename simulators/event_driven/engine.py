@@ -42,7 +42,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
 from granxr.simulators._common import InelasticCollapseError, engine_args
 from granxr.simulators._common import f64 as _f64
 from granxr.simulators.event_driven import _kernel as K

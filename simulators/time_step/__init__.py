@@ -12,7 +12,13 @@ datasets. ``collisions`` counts contacts begun. Soft contacts cannot collapse, s
 from __future__ import annotations
 
 from granxr.plugins import Simulator, UnsupportedScene
-from granxr.protocols import ENGINE_EFFECTS, PROTOCOLS, RECORDS, engine_kwargs, run_protocol
+from granxr.protocols import (
+    ENGINE_EFFECTS,
+    PROTOCOLS,
+    RECORDS,
+    engine_kwargs,
+    run_protocol,
+)
 from granxr.scene import TimeStep
 
 #: the smallest e_n a clamped linear spring-dashpot reaches (critical damping)

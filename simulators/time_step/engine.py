@@ -68,7 +68,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
 from granxr.simulators._common import InelasticCollapseError, engine_args
 from granxr.simulators._common import f64 as _f64
 from granxr.simulators.time_step import _kernel as K
