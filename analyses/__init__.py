@@ -8,8 +8,15 @@ the run's attrs) without computing dask-backed data. Plotting lives in
 
 from granxr.analyses.angular import angular_momentum
 from granxr.analyses.collisions import collision_frequency
-from granxr.analyses.fits import (diffusion, heated_free_msd, langevin_fit, langevin_msd, langevin_v2,
-                                  power_law, v2)
+from granxr.analyses.fits import (
+                                  diffusion,
+                                  heated_free_msd,
+                                  langevin_fit,
+                                  langevin_msd,
+                                  langevin_v2,
+                                  power_law,
+                                  v2,
+)
 from granxr.analyses.inertia import diffusion_tensor, inertia
 from granxr.analyses.msd import msd
 from granxr.analyses.vacf import relaxation_time, vacf, vacf_integral

@@ -129,6 +129,8 @@ def blocked(da: xr.DataArray, dim: str, n_blocks: int | None = None, core: tuple
         bs = P
     bs = max(1, min(bs, P))
     da = drop_dim_coords(da, dim)
+    if bs == P and not is_dask(da):  # one block: a new axis, no coarsen/reshape machinery
+        return da.rename({dim: "member"}).expand_dims("block", axis=da.get_axis_num(dim))
     if is_dask(da):
         want = {d: -1 for d in core}
         want[dim] = bs
@@ -139,3 +141,57 @@ def blocked(da: xr.DataArray, dim: str, n_blocks: int | None = None, core: tuple
         if is_dask(da):
             da = da.chunk({dim: bs})
     return da.coarsen({dim: bs}).construct({dim: ("block", "member")})
+
+
+def _unlist(a):
+    while isinstance(a, list):  # blockwise(concatenate=False): one block per contracted index
+        a = a[0]
+    return a
+
+
+def _parts_task(*blocks, kernel, splits, kwargs):
+    outs = kernel(*(_unlist(b) for b in blocks), **kwargs)
+    lead = np.shape(outs[0])[:np.ndim(outs[0]) - (splits[0] is not None)]
+    return np.concatenate([np.reshape(o, lead + (-1,)) for o in outs], axis=-1)
+
+
+def map_parts(func, *args, ncore, out_sizes, **kwargs):
+    """``func(*args, **kwargs)`` -> tuple of arrays (lead + (s,)) or (lead) for s = None, for
+    arguments with the same leading (loop) dims and ``ncore`` trailing core dims each, as
+    :func:`xarray.apply_ufunc` with ``dask="allowed"`` hands them over.
+
+    numpy in: a plain call. dask in: one task per block of the leading dims, through
+    ``dask.array.blockwise(concatenate=False)``, so that the (single-chunk) core dims reach the
+    kernel as the blocks themselves -- ``apply_gufunc`` contracts them with ``concatenate3``,
+    which copies every input block once (~10 % of the CPU time and extra memory per task).
+    The outputs are packed into one array per task and split by slicing.
+    """
+    if not any(is_dask(a) for a in args):
+        return func(*args, **kwargs)
+    import dask.array as da
+
+    arrays = [a if is_dask(a) else np.asarray(a) for a in args]
+    nlead = max(np.ndim(a) - k for a, k in zip(arrays, ncore))
+    lead_shape = np.broadcast_shapes(*(np.shape(a)[:np.ndim(a) - k] for a, k in zip(arrays, ncore)))
+    ref = next(a for a, k in zip(arrays, ncore) if is_dask(a) and a.ndim - k == nlead)
+    lead_chunks = ref.chunks[:nlead]
+    lead_ind = tuple(f"l{i}" for i in range(nlead))
+    bargs = []
+    for j, (a, k) in enumerate(zip(arrays, ncore)):
+        core_shape = np.shape(a)[np.ndim(a) - k:]
+        a = da.broadcast_to(a, lead_shape + core_shape) if is_dask(a) else np.broadcast_to(a, lead_shape + core_shape)
+        if not is_dask(a):
+            a = da.from_array(np.ascontiguousarray(a), chunks=lead_chunks + tuple((s,) for s in core_shape))
+        a = a.rechunk(lead_chunks + tuple((s,) for s in core_shape))  # no-op when aligned
+        bargs += [a, lead_ind + tuple(f"c{j}_{i}" for i in range(k))]
+    sizes = [1 if s is None else int(s) for s in out_sizes]
+    total = int(sum(sizes))
+    packed = da.blockwise(_parts_task, lead_ind + ("out",), *bargs, concatenate=False,
+                          new_axes={"out": total}, dtype=np.float64, meta=np.empty((0,) * (nlead + 1)),
+                          kernel=func, splits=out_sizes, kwargs=kwargs)
+    outs, start = [], 0
+    for s, n in zip(out_sizes, sizes):
+        piece = packed[..., start:start + n]
+        outs.append(piece[..., 0] if s is None else piece)
+        start += n
+    return tuple(outs)

@@ -25,7 +25,19 @@ skipped. Positions are centred per particle (the MSD is invariant under a consta
 which keeps the cancellation in A + B - 2C small. That cancellation still costs
 ~log10(<r^2>/MSD(k)) digits at the shortest lags of long, nearly ballistic runs (2e-10 at k = 1
 for T = 2e4; tidynamics: 3e-9), so on the fast path lags k < SHORT_K (16) are summed directly
-(numba, O(K T)), which brings the relative error below ~2e-12 at every lag.
+(numba, O(K T)), which brings the relative error below ~3e-12 at every lag for T = 2e4 (8e-11
+at lag 16 for T = 2e5 x N = 10; SHORT_K = 8 would give 3e-10 there, hence 16).
+
+Passes over the data (fast path, per batch of BATCH particles; numba kernels from ``_jit``)
+------------------------------------------------------------------------------------------
+1. ``load``/``load_img``: one pass over the input in its own (time, particle, spatial) order,
+   unwrapping ``x + img * L`` on the fly, transposing into the zero-padded (b, D, n) buffer in
+   tiles of TILE frames, and summing every row (mean, finiteness check);
+2. ``center``: one pass per row while it is in cache: centre, accumulate ``sq_t``, and the
+   direct short-lag sums (8 lags per sweep);
+3. one real FFT per row (pocketfft, written into a preallocated spectrum buffer);
+4. ``power``: sum of |F|^2 over the batch.
+The padding of the buffer is never written. vacf uses 1, 3 and 4 (no centring).
 
 The caller forms ``MSD(k) = sum num / sum den`` over blocks (and sweeps), which is the
 pair-count weighted average over particles and time origins; with no missing data it equals the
@@ -43,11 +55,16 @@ Shapes
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import scipy.fft as sfft
 
 #: particles transformed together; bounds the FFT work buffers to ~BATCH * 2T * D complex
 BATCH = 32
+
+#: frames per tile of the transposing loads (see _jit)
+TILE = 128
 
 #: ``workers`` (scipy.fft threads): the xarray layer passes -1 (all cores) for in-memory
 #: inputs and 1 under dask, whose own threads/workers already run blocks in parallel.
@@ -64,52 +81,167 @@ def _valid(x: np.ndarray) -> np.ndarray:
     return np.isfinite(x.sum(axis=-1))
 
 
-_SHORT_JIT = None
+_JIT = None
 
 
-def _short_lags_py(xb: np.ndarray, K: int, T: int) -> np.ndarray:
-    xb = xb[..., :T]
-    out = np.zeros(K)
-    for k in range(1, K):
-        d = xb[..., k:] - xb[..., :-k]
-        out[k] = np.einsum("bdt,bdt->", d, d)
+def _jit():
+    """Numba kernels of the fast paths (compiled at first use, ``cache=True``, GIL released)."""
+    global _JIT
+    if _JIT is None:
+        import numba
+
+        opts = dict(cache=True, nogil=True)
+        fm = {"reassoc", "contract"}
+
+        # The loads transpose (time, particle, spatial)-ordered input into (particle, spatial,
+        # time) rows; tiles of TILE frames keep the strided reads and the row writes in cache
+        # (3x faster than a frame-by-frame loop on (T, 1400, 2) input).
+        tile = TILE
+
+        @numba.njit(**opts)
+        def load(x, s, b, out, sums):  # pragma: no cover - compiled
+            # out[i, d, t] = x[s + i, t, d]; sums[i, d] = sum_t (NaN/inf -> not finite)
+            T, D = x.shape[1], x.shape[2]
+            sums[:b] = 0.0
+            for t0 in range(0, T, tile):
+                t1 = min(T, t0 + tile)
+                for i in range(b):
+                    for d in range(D):
+                        acc = 0.0
+                        for t in range(t0, t1):
+                            val = x[s + i, t, d]
+                            out[i, d, t] = val
+                            acc += val
+                        sums[i, d] += acc
+
+        @numba.njit(**opts)
+        def load_img(x, img, L, s, b, out, sums):  # pragma: no cover - compiled
+            # as load, with x + img * L (a NaN image counts as 0)
+            T, D = x.shape[1], x.shape[2]
+            sums[:b] = 0.0
+            for t0 in range(0, T, tile):
+                t1 = min(T, t0 + tile)
+                for i in range(b):
+                    for d in range(D):
+                        acc = 0.0
+                        for t in range(t0, t1):
+                            im = img[s + i, t, d]
+                            val = x[s + i, t, d]
+                            if im == im:
+                                val = val + im * L
+                            out[i, d, t] = val
+                            acc += val
+                        sums[i, d] += acc
+
+        @numba.njit(fastmath=fm, **opts)
+        def center(buf, b, T, sums, good, K, sq, short, lo, tail):  # pragma: no cover - compiled
+            # centre the rows of good particles, sq[t] += sum_{i,d} x^2, short[k] += direct sums
+            D = buf.shape[1]
+            for i in range(b):
+                for d in range(D):
+                    row = buf[i, d]
+                    if not good[i]:
+                        row[:T] = 0.0
+                        continue
+                    m = sums[i, d] / T
+                    for t in range(T):
+                        val = row[t] - m
+                        row[t] = val
+                        sq[t] += val * val
+                    # lags k..k+7 in one sweep (8 accumulators: ~2x fewer loads than lag by lag)
+                    k = 1
+                    while k < K:
+                        a0 = a1 = a2 = a3 = a4 = a5 = a6 = a7 = 0.0
+                        m8 = max(T - k - 7, 0)
+                        for t in range(m8):
+                            c = row[t]
+                            e0 = row[t + k] - c
+                            e1 = row[t + k + 1] - c
+                            e2 = row[t + k + 2] - c
+                            e3 = row[t + k + 3] - c
+                            e4 = row[t + k + 4] - c
+                            e5 = row[t + k + 5] - c
+                            e6 = row[t + k + 6] - c
+                            e7 = row[t + k + 7] - c
+                            a0 += e0 * e0
+                            a1 += e1 * e1
+                            a2 += e2 * e2
+                            a3 += e3 * e3
+                            a4 += e4 * e4
+                            a5 += e5 * e5
+                            a6 += e6 * e6
+                            a7 += e7 * e7
+                        acc8 = (a0, a1, a2, a3, a4, a5, a6, a7)
+                        for j in range(8):
+                            kk = k + j
+                            if kk >= K:
+                                break
+                            acc = acc8[j]
+                            for t in range(m8, T - kk):  # the last frames of lag kk
+                                diff = row[t + kk] - row[t]
+                                acc += diff * diff
+                            short[kk] += acc
+                        k += 8
+                    # the last lags (T - k origins only) directly too: tail[k - lo], k >= lo
+                    for kk in range(lo, T):
+                        acc = 0.0
+                        for t in range(T - kk):
+                            diff = row[t + kk] - row[t]
+                            acc += diff * diff
+                        tail[kk - lo] += acc
+
+        @numba.njit(**opts)
+        def zero_bad(buf, b, T, good):  # pragma: no cover - compiled
+            for i in range(b):
+                if not good[i]:
+                    buf[i, :, :T] = 0.0
+
+        @numba.njit(fastmath=fm, **opts)
+        def power(F, b, spec):  # pragma: no cover - compiled
+            # spec[f] += sum_{i,d} |F[i, d, f]|^2
+            D, nf = F.shape[1], F.shape[2]
+            for i in range(b):
+                for d in range(D):
+                    for f in range(nf):
+                        z = F[i, d, f]
+                        spec[f] += z.real * z.real + z.imag * z.imag
+
+        _JIT = {"load": load, "load_img": load_img, "center": center, "zero_bad": zero_bad,
+                "power": power}
+    return _JIT
+
+
+try:  # pocketfft's r2c with a preallocated output (no page faults on a fresh array per batch)
+    from scipy.fft._pocketfft import pypocketfft as _pfft
+except ImportError:  # pragma: no cover
+    _pfft = None
+
+
+def _nthreads(workers: int) -> int:
+    if workers is None:
+        return 1
+    workers = int(workers)
+    return workers if workers > 0 else max(1, (os.cpu_count() or 1) + 1 + workers)
+
+
+def _rfft_into(a: np.ndarray, out: np.ndarray, workers: int) -> np.ndarray:
+    """rfft of the C-contiguous a (..., n) along the last axis, written into out (..., n//2 + 1)."""
+    global _pfft
+    if _pfft is not None:
+        try:
+            return _pfft.r2c(a, (a.ndim - 1,), True, 0, out, _nthreads(workers))
+        except (TypeError, AttributeError):  # pragma: no cover - private API changed
+            _pfft = None
+    out[...] = sfft.rfft(a, axis=-1, workers=workers)
     return out
 
 
-def _short_lags(xb: np.ndarray, K: int, T: int) -> np.ndarray:
-    """Direct sums sum_b,d sum_{t < T-k} (x_{t+k} - x_t)^2, lags 1 <= k < K; xb (b, D, >= T).
-
-    The global FFT formula A + B - 2C loses ~log10(<r^2>/MSD(k)) digits to cancellation, worst at
-    the shortest lags of long, nearly ballistic runs; K direct passes (numba, compiled at first
-    use with ``cache=True``, GIL released) make those lags exact to round-off for O(K T) work.
-    """
-    global _SHORT_JIT
-    if _SHORT_JIT is None:
-        try:
-            import numba
-
-            @numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
-            def _jit(xb, K, T):  # pragma: no cover - compiled
-                b, D = xb.shape[0], xb.shape[1]
-                out = np.zeros(K)
-                for i in range(b):
-                    for d in range(D):
-                        for k in range(1, K):
-                            acc = 0.0
-                            for t in range(T - k):
-                                diff = xb[i, d, t + k] - xb[i, d, t]
-                                acc += diff * diff
-                            out[k] += acc
-                return out
-
-            _SHORT_JIT = _jit
-        except ImportError:  # pragma: no cover
-            _SHORT_JIT = _short_lags_py
-    return _SHORT_JIT(np.ascontiguousarray(xb), K, T)
-
-
-#: lags k < SHORT_K are summed directly (see _short_lags)
+#: lags k < SHORT_K are summed directly (the ``center`` kernel of _jit)
 SHORT_K = 16
+
+#: and so are the last TAIL_K lags, where few time origins amplify the FFT round-off
+#: (eps T <r^2> / (T - k)): lazy and eager results then agree to ~1e-13 at every lag
+TAIL_K = 16
 
 
 def _img(img, L, idx):
@@ -138,32 +270,39 @@ def _msd_block(x: np.ndarray, img: np.ndarray | None = None, L: float = 0.0,
     # frame; it is zeroed out of the batch and handled by the masked path below
     spec = np.zeros(n // 2 + 1)
     sq = np.zeros(T)
-    short = np.zeros(K)
+    short = np.zeros(max(K, 1))
+    lo = max(K, T - TAIL_K)  # lags lo..T-1 summed directly as well (O(TAIL_K^2) per row)
+    tail = np.zeros(max(T - lo, 1))
     nfull = 0
     part = []
-    buf = np.zeros((min(BATCH, P), D, n))  # zero-padded work buffer, reused
+    J = _jit()
+    bmax = min(BATCH, P)
+    # zero-padded work buffer, reused; the padding is never written (calloc'ed pages that are
+    # only read map the zero page: no memset, no page zeroing)
+    buf = np.zeros((bmax, D, n))
+    F = np.empty((bmax, D, n // 2 + 1), dtype=np.complex128)
+    sums = np.empty((bmax, D))
+    fimg = None
+    if img is not None:
+        fimg = img if img.dtype.kind in "iuf" and img.dtype.isnative else img.astype(np.float64)
     for s in range(0, P, BATCH):
-        sel = x[s:s + BATCH]
-        if img is not None:  # elementwise in the input's memory order, then one transposing copy
-            sel = sel + _img(img, L, slice(s, s + BATCH))
-        b = sel.shape[0]
-        xb = buf[:b, :, :T]
-        xb[...] = np.moveaxis(sel, -1, -2)  # (b, D, T)
-        mean = xb.mean(axis=-1)  # (b, D)
-        bad = ~np.isfinite(mean).all(axis=-1)
-        if bad.any():
-            part.extend((s + np.flatnonzero(bad)).tolist())
-            if bad.all():
+        b = min(BATCH, P - s)
+        # one pass over the input (its own memory order): unwrap, transpose, per-row sums
+        if fimg is None:
+            J["load"](x, s, b, buf, sums)
+        else:
+            J["load_img"](x, fimg, float(L), s, b, buf, sums)
+        good = np.isfinite(sums[:b]).all(axis=-1)
+        ngood = int(good.sum())
+        if ngood < b:
+            part.extend((s + np.flatnonzero(~good)).tolist())
+            if ngood == 0:
                 continue
-            xb[bad] = 0.0
-            mean[bad] = 0.0
-        nfull += b - int(bad.sum())
-        xb -= mean[..., None]
-        sq += np.einsum("bdt,bdt->t", xb, xb)
-        Fv = sfft.rfft(buf[:b], axis=-1, workers=workers).view(np.float64)
-        spec += np.einsum("bdf,bdf->f", Fv, Fv).reshape(-1, 2).sum(axis=-1)  # sum |F|^2
-        if K:
-            short += _short_lags(buf[:b], K, T)
+        nfull += ngood
+        # one pass over the rows (in cache): centre, sum of squares, direct short-lag sums
+        J["center"](buf, b, T, sums, good, K, sq, short, lo, tail)
+        Fb = _rfft_into(buf[:b], F[:b], workers)
+        J["power"](Fb, b, spec)
     if nfull:
         C = sfft.irfft(spec, n=n)[:T]
         cs = np.concatenate(([0.0], np.cumsum(sq)))  # cs[j] = sum_{t<j} sq_t
@@ -171,7 +310,8 @@ def _msd_block(x: np.ndarray, img: np.ndarray | None = None, L: float = 0.0,
         B = cs[T] - cs[k]  # sum_{t=k}^{T-1} sq_t
         block = A + B - 2.0 * C
         if K:
-            block[:K] = short
+            block[:K] = short[:K]
+        block[lo:] = tail[:T - lo]
         num += block
         den += nfull * (T - k)
     if part:
@@ -254,24 +394,28 @@ def _vacf_block(v: np.ndarray, workers: int = 1):
     spec = np.zeros(n // 2 + 1)
     nfull = 0
     part = []
-    buf = np.zeros((min(BATCH, P), D, n))  # zero-padded work buffer, reused
+    J = _jit()
+    bmax = min(BATCH, P)
+    # zero-padded work buffer, reused; the padding is never written (calloc'ed pages that are
+    # only read map the zero page: no memset, no page zeroing)
+    buf = np.zeros((bmax, D, n))
+    F = np.empty((bmax, D, n // 2 + 1), dtype=np.complex128)
+    sums = np.empty((bmax, D))
     for s in range(0, P, BATCH):  # optimistic fast path, as in _msd_block
-        sel = v[s:s + BATCH]
-        b = sel.shape[0]
-        vb = buf[:b, :, :T]
-        vb[...] = np.moveaxis(sel, -1, -2)  # (b, D, T)
-        tot = vb.sum(axis=-1)  # (b, D)
-        bad = ~np.isfinite(tot).all(axis=-1)
-        if bad.any():
-            part.extend((s + np.flatnonzero(bad)).tolist())
-            if bad.all():
+        b = min(BATCH, P - s)
+        J["load"](v, s, b, buf, sums)
+        tot = sums[:b]
+        good = np.isfinite(tot).all(axis=-1)
+        ngood = int(good.sum())
+        if ngood < b:
+            part.extend((s + np.flatnonzero(~good)).tolist())
+            if ngood == 0:
                 continue
-            vb[bad] = 0.0
-            tot[bad] = 0.0
-        nfull += b - int(bad.sum())
-        vsum += tot.sum(axis=0)
-        Fv = sfft.rfft(buf[:b], axis=-1, workers=workers).view(np.float64)
-        spec += np.einsum("bdf,bdf->f", Fv, Fv).reshape(-1, 2).sum(axis=-1)
+            J["zero_bad"](buf, b, T, good)
+        nfull += ngood
+        vsum += tot[good].sum(axis=0)
+        Fb = _rfft_into(buf[:b], F[:b], workers)
+        J["power"](Fb, b, spec)
     pairs += nfull * (T - k)
     count += nfull * T
     if part:

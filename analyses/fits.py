@@ -27,12 +27,11 @@ from __future__ import annotations
 
 import numpy as np
 import xarray as xr
-
 from granxr.analyses import _common as C
 from granxr.analyses import theory
+from granxr.analyses._kernels import fit_window, linfit_window
 from granxr.analyses.theory import langevin_v2
 from granxr.analyses.theory import msd_between_collisions_heated as heated_free_msd
-from granxr.analyses._kernels import fit_window, linfit_window
 
 __all__ = ["diffusion", "v2", "langevin_v2", "langevin_msd", "langevin_fit", "heated_free_msd",
            "power_law"]

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import numpy as np
 import xarray as xr
-
 from granxr.analyses import _common as C
 
 __all__ = ["inertia", "diffusion_tensor"]

@@ -26,14 +26,16 @@ rechunk (and, on a distributed cluster, transfers between workers).
 
 Accuracy: relative error <= ~5e-12 against direct sums at every lag for T = 2e4 (lags < 16
 summed directly, see :mod:`granxr.analyses._kernels`); tidynamics' FFT MSD is off by ~4e-9 at
-lag 1 on the same data. Eager and lazy results agree to ~1e-12 (different summation order).
+lag 1 on the same data. Eager and lazy results agree to ~2e-13 (different summation order;
+the last 16 lags, with few time origins, are summed directly as well).
 """
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import xarray as xr
-
 from granxr.analyses import _common as C
 from granxr.analyses._kernels import msd_parts, msd_parts_pp
 
@@ -55,13 +57,12 @@ def msd_sums(ds: xr.Dataset, species: str | None = None, n_blocks: int | None = 
         args += [C.blocked(img, "particle", n_blocks, core=("time", "spatial"), fill=0), C.box_length(ds)]
         cores += [core, []]
     num, den = xr.apply_ufunc(
-        msd_parts, *args,
+        functools.partial(C.map_parts, msd_parts, ncore=[len(c) for c in cores], out_sizes=(T, T)),
+        *args,
         input_core_dims=cores,
         output_core_dims=[["lag"], ["lag"]],
         kwargs={"workers": 1 if C.is_dask(args[0]) else -1},
-        dask="parallelized",
-        output_dtypes=[np.float64, np.float64],
-        dask_gufunc_kwargs={"output_sizes": {"lag": T}},
+        dask="allowed",  # one blockwise task per particle block (C.map_parts)
     )
     lag = C.lag_coord(ds["time"])
     return num.assign_coords(lag=lag), den.assign_coords(lag=lag)

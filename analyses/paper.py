@@ -31,7 +31,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
 from granxr.analyses import theory as th
 
 SCALES: dict[str, dict[str, Any]] = {
@@ -207,7 +206,6 @@ def figures(summary: dict[str, Any], out: Path) -> list[Path]:
     """PNG figures of the study (matplotlib backend of hvplot)."""
     import holoviews as hv
     import xarray as xr
-
     from granxr.analyses import plot
 
     curves = summary["_curves"]

@@ -15,10 +15,9 @@ Importing this module imports hvplot/holoviews (seconds); ``granxr.analyses`` do
 
 from __future__ import annotations
 
-import xarray as xr
-
 import holoviews as hv
 import hvplot.xarray  # noqa: F401  (registers the .hvplot accessor)
+import xarray as xr
 
 __all__ = ["msd", "vacf", "vacf_integral", "v2", "inertia", "diffusion_tensor",
            "angular_momentum", "diffusion", "save"]

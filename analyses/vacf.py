@@ -18,9 +18,10 @@ Shapes: ``velocity`` (..., time, particle, spatial) or ``tracer_velocity``
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import xarray as xr
-
 from granxr.analyses import _common as C
 from granxr.analyses._kernels import first_zero, vacf_parts
 
@@ -44,13 +45,12 @@ def vacf(ds: xr.Dataset, species: str | None = None, all_data: bool = False) -> 
     T = v.sizes["time"]
     vb = C.blocked(v, member, None, core=("time", "spatial"))
     corr, pairs, vsum, count = xr.apply_ufunc(
-        vacf_parts, vb,
+        functools.partial(C.map_parts, vacf_parts, ncore=[3], out_sizes=(T, T, v.sizes["spatial"], None)),
+        vb,
         input_core_dims=[["time", "member", "spatial"]],  # time-major, as stored
         output_core_dims=[["lag"], ["lag"], ["spatial"], []],
         kwargs={"workers": 1 if C.is_dask(vb) else -1},
-        dask="parallelized",
-        output_dtypes=[np.float64] * 4,
-        dask_gufunc_kwargs={"output_sizes": {"lag": T, "spatial": v.sizes["spatial"]}},
+        dask="allowed",  # one blockwise task per particle block (C.map_parts)
     )
     corr, pairs = corr.sum("block"), pairs.sum("block")
     mean_v = vsum.sum("block") / count.sum("block")

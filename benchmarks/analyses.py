@@ -2,8 +2,8 @@
 
 Figures printed (``--quick`` shrinks every size by ~5-20x for a smoke run):
 
-1. T = 20 000 frames x N = 1400 particles x 2 (float64, 448 MB) written to a Zarr store with the
-   catalog's chunking (time 8192, particles 128), analysed lazily (dask threads) when opened
+1. T = 20 000 frames x N = 1400 particles x 2 (float64, 427 MiB) written to a Zarr store with the
+   catalog's chunking (time 2048, particles 128), analysed lazily (dask threads) when opened
    with the store chunks (the analysis rechunks time) and with time-contiguous dask chunks
    (``open_zarr(chunks={"time": -1, "particle": 128})``, no rechunk): wall and CPU time, peak
    traced memory (tracemalloc, separate pass) relative to the input size; then in memory (numpy)
@@ -12,7 +12,8 @@ Figures printed (``--quick`` shrinks every size by ~5-20x for a smoke run):
    64 lags for 8 particles.
 2. T = 200 000 x N = 10, in memory: granxr vs tidynamics.
 3. A sweep of 8 runs (stacked along ``box``) on a ``dask.distributed`` LocalCluster of 1 and of
-   2 single-threaded worker processes: wall time and speed-up.
+   2 single-threaded worker processes (zarr's decoding thread pool limited to 1 thread in each,
+   else a "single-threaded" worker decodes on every core): wall time and speed-up.
 
 Targets: >= 5x faster than tidynamics, peak memory <= 1.3x the input, <= 1e-10 relative error.
 """
@@ -151,6 +152,12 @@ def section_long(T, N):
               f"cpu {tcpu:5.2f} s | speed-up (cpu) {tcpu / cpu:4.1f}x | rel. diff {rel(out[1:T // 2], ref[1:T // 2]):.1e}")
 
 
+def _single_thread_zarr():
+    import zarr
+
+    zarr.config.set({"threading.max_workers": 1})
+
+
 def section_sweep(T, N, workdir):
     import distributed
 
@@ -170,6 +177,9 @@ def section_sweep(T, N, workdir):
     for n in (1, 2):
         with distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                       dashboard_address=None) as cl, distributed.Client(cl) as client:
+            # one thread per worker really: zarr decodes chunks in its own thread pool (default
+            # cpu_count + 4 threads), which lets a "single-threaded" worker use every core
+            client.run(_single_thread_zarr)
             m = A.msd(sweep())
             m.compute()  # warm-up (imports on workers)
             cpu0 = client.run(time.process_time)
