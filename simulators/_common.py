@@ -119,3 +119,54 @@ def engine_args(*, position, velocity, radius, mass, box, boundary, inertia=None
     sigmax = float(rs[-1] + (rs[-2] if n > 1 else rs[-1]))
     return EngineArgs(n, pos, vel, radius, mass, inertia, spin, L, boundary == "periodic", en, mu,
                       rough, beta, heat, kick_std, interval, zero_mom, sigmax)
+
+
+def sample_args(n, periodic, now, times, particles, stop_on_wall_of, slack=0.0):
+    """Validated ``sample()`` arguments → (times (k,), sel (m,) int64, stop_i or −1).
+
+    ``slack``: how far before ``now`` the first time may lie (a time-step engine stands at a step
+    boundary); relative round-off is always allowed.
+    """
+    times = np.array(times, dtype=np.float64).ravel()
+    if times.size == 0:
+        raise ValueError("times is empty")
+    if np.any(np.diff(times) < 0):
+        raise ValueError("times must be increasing")
+    if times[0] < now - slack - 1e-12 * max(1.0, abs(now)):
+        raise ValueError(f"times[0]={times[0]} is before the current time {now}")
+    if particles is None:
+        sel = np.arange(n, dtype=np.int64)
+    else:
+        sel = np.array(particles, dtype=np.int64).ravel()
+        if np.any((sel < 0) | (sel >= n)):
+            raise ValueError("particle index out of range")
+    stop_i = -1
+    if stop_on_wall_of is not None:
+        if periodic:
+            raise ValueError("stop_on_wall_of needs reflecting boundaries")
+        stop_i = int(stop_on_wall_of)
+        if not 0 <= stop_i < n:
+            raise ValueError("stop_on_wall_of index out of range")
+    return times, sel, stop_i
+
+
+def sample_buffers(k, m, periodic, rough):
+    """Output arrays a kernel fills for k frames of m particles:
+    (position, velocity, image, spin, collisions, particle_collisions)."""
+    return (np.empty((k, m, 2)), np.empty((k, m, 2)), np.zeros((k, m if periodic else 0, 2), np.int64),
+            np.empty((k, m if rough else 0)), np.empty(k, np.int64), np.empty((k, m), np.int64))
+
+
+def sample_dict(times, buffers, periodic, rough, exit_time=None):
+    """The ``sample()`` result: only the variables the effects produce (image: periodic, spin:
+    rough, exit_time: with ``stop_on_wall_of``)."""
+    o_pos, o_vel, o_img, o_spin, o_coll, o_pcoll = buffers
+    out = {"time": times, "position": o_pos, "velocity": o_vel, "collisions": o_coll,
+           "particle_collisions": o_pcoll}
+    if periodic:
+        out["image"] = o_img.astype(np.int32)
+    if rough:
+        out["spin"] = o_spin
+    if exit_time is not None:
+        out["exit_time"] = float(exit_time)
+    return out

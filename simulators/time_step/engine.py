@@ -68,7 +68,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from granxr.simulators._common import InelasticCollapseError, engine_args
+from granxr.simulators._common import (
+    InelasticCollapseError,
+    engine_args,
+    sample_args,
+    sample_buffers,
+    sample_dict,
+)
 from granxr.simulators._common import f64 as _f64
 from granxr.simulators.time_step import _kernel as K
 
@@ -267,12 +273,7 @@ class Engine:
         if sel is None:
             sel = np.zeros(0, np.int64)
         m = sel.shape[0]
-        o_pos = np.empty((k, m, 2))
-        o_vel = np.empty((k, m, 2))
-        o_img = np.zeros((k, m if self.periodic else 0, 2), np.int64)
-        o_spin = np.empty((k, m if self.rough else 0))
-        o_coll = np.empty(k, np.int64)
-        o_pcoll = np.empty((k, m), np.int64)
+        o_pos, o_vel, o_img, o_spin, o_coll, o_pcoll = sample_buffers(k, m, self.periodic, self.rough)
         status, self.nb_start, self.nb_j, self.nb_flag, self.nb_xi = K.run(
             *K.effect_args(self.flags), self.pos, self.vel, self.frc, self.vp, self.disp, self.img,
             self.spin, self.trq, self.radius, self.mass, self.imass, self.inertia, self.pcoll,
@@ -324,37 +325,11 @@ class Engine:
         self._call(np.zeros(0), None, target, -1, False)
 
     def sample(self, times, particles=None, stop_on_wall_of=None) -> dict:
-        times = np.array(times, dtype=np.float64).ravel()
-        if times.size == 0:
-            raise ValueError("times is empty")
-        if np.any(np.diff(times) < 0):
-            raise ValueError("times must be increasing")
-        if times[0] < self.time - K.TOL_FRAC * self.dt - 1e-12 * max(1.0, abs(self.time)):
-            raise ValueError(f"times[0]={times[0]} is before the current time {self.time} (the "
-                             f"engine stands at a step boundary; dt={self.dt})")
-        if particles is None:
-            sel = np.arange(self.n, dtype=np.int64)
-        else:
-            sel = np.array(particles, dtype=np.int64).ravel()
-            if np.any((sel < 0) | (sel >= self.n)):
-                raise ValueError("particle index out of range")
-        stop_i = -1
-        if stop_on_wall_of is not None:
-            if self.periodic:
-                raise ValueError("stop_on_wall_of needs reflecting boundaries")
-            stop_i = int(stop_on_wall_of)
-            if not 0 <= stop_i < self.n:
-                raise ValueError("stop_on_wall_of index out of range")
-        o_pos, o_vel, o_img, o_spin, o_coll, o_pcoll = self._call(times, sel, -1, stop_i, False)
-        out = {"time": times, "position": o_pos, "velocity": o_vel, "collisions": o_coll,
-               "particle_collisions": o_pcoll}
-        if self.periodic:
-            out["image"] = o_img.astype(np.int32)
-        if self.rough:
-            out["spin"] = o_spin
-        if stop_i >= 0:
-            out["exit_time"] = float(self.fst[K.F_EXIT])
-        return out
+        times, sel, stop_i = sample_args(self.n, self.periodic, self.time, times, particles, stop_on_wall_of,
+                                         slack=K.TOL_FRAC * self.dt)
+        buffers = self._call(times, sel, -1, stop_i, False)
+        return sample_dict(times, buffers, self.periodic, self.rough,
+                           float(self.fst[K.F_EXIT]) if stop_i >= 0 else None)
 
     def _v_full(self):
         """Full-step velocity v_k = v_k-1/2 + F_k dt / 2m (the kernel stores the half-step one)."""
