@@ -56,7 +56,7 @@ pairs (c < 0, b < 0) collide immediately (t = 0), which resolves round-off overl
 import math
 
 import numpy as np
-from granxr.simulators._rng import gauss_pair
+from granxr.simulators._jit import gauss_pair, wrap_periodic
 from numba import njit
 
 PERIODIC = 1
@@ -562,24 +562,8 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, irec, head, ev_t, c
                 if is_per:
                     ix = img[p, 0]
                     iy = img[p, 1]
-                    if x >= L:
-                        x -= L
-                        ix += 1
-                    elif x < 0.0:
-                        x += L
-                        ix -= 1
-                        if x >= L:
-                            x = 0.0
-                            ix += 1
-                    if y >= L:
-                        y -= L
-                        iy += 1
-                    elif y < 0.0:
-                        y += L
-                        iy -= 1
-                        if y >= L:
-                            y = 0.0
-                            iy += 1
+                    x, ix = wrap_periodic(x, ix, L)
+                    y, iy = wrap_periodic(y, iy, L)
                     o_img[frame, q, 0] = ix
                     o_img[frame, q, 1] = iy
                 o_pos[frame, q, 0] = x

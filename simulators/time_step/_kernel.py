@@ -51,7 +51,7 @@ Arrays (N particles, M neighbour-list entries, nc x nc cells)
 import math
 
 import numpy as np
-from granxr.simulators._rng import gauss_pair
+from granxr.simulators._jit import gauss_pair, wrap_periodic
 from numba import njit
 
 PERIODIC = 1
@@ -654,24 +654,10 @@ def run(per, inel, rough, heat, pos, vel, frc, vp, disp, img, spin, trq, rad, ma
             x = pos[uq, 0] + vx * dt
             y = pos[uq, 1] + vy * dt
             if is_per:
-                if x >= L:
-                    x -= L
-                    img[uq, 0] += 1
-                elif x < 0.0:
-                    x += L
-                    img[uq, 0] -= 1
-                    if x >= L:
-                        x = 0.0
-                        img[uq, 0] += 1
-                if y >= L:
-                    y -= L
-                    img[uq, 1] += 1
-                elif y < 0.0:
-                    y += L
-                    img[uq, 1] -= 1
-                    if y >= L:
-                        y = 0.0
-                        img[uq, 1] += 1
+                x, _w = wrap_periodic(x, img[uq, 0], L)
+                img[uq, 0] = _w
+                y, _w = wrap_periodic(y, img[uq, 1], L)
+                img[uq, 1] = _w
             pos[uq, 0] = x
             pos[uq, 1] = y
             d2 = vx * vx + vy * vy
@@ -717,24 +703,8 @@ def run(per, inel, rough, heat, pos, vel, frc, vp, disp, img, spin, trq, rad, ma
                     if is_per:
                         ix = b_img[q, 0]
                         iy = b_img[q, 1]
-                        if x >= L:
-                            x -= L
-                            ix += 1
-                        elif x < 0.0:
-                            x += L
-                            ix -= 1
-                            if x >= L:
-                                x = 0.0
-                                ix += 1
-                        if y >= L:
-                            y -= L
-                            iy += 1
-                        elif y < 0.0:
-                            y += L
-                            iy -= 1
-                            if y >= L:
-                                y = 0.0
-                                iy += 1
+                        x, ix = wrap_periodic(x, ix, L)
+                        y, iy = wrap_periodic(y, iy, L)
                         o_img[frame, q, 0] = ix
                         o_img[frame, q, 1] = iy
                     o_pos[frame, q, 0] = x

@@ -1,6 +1,7 @@
-"""Counter-based Gaussian random numbers shared by the engines' numba kernels.
+"""Small numba functions shared by the engines' kernels (scalars in, scalars out).
 
-``gauss_pair(seed, kick, i)`` → two independent standard normals, a pure function of
+``wrap_periodic(x, i, L)`` → (x, i): a coordinate moved back into [0, L) with its image count
+updated (handles x = −0 round-off landing on L). ``gauss_pair(seed, kick, i)`` → two independent standard normals, a pure function of
 (seed, kick index, particle id) built on the splitmix64 finaliser: heating kicks are therefore
 bit-identical for the same scene and seed whatever the chunking of a run, and the same in both
 engines. (numba's on-disk cache does not notice edits of this file in kernels that call it:
@@ -15,6 +16,21 @@ import numpy as np
 from numba import njit
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
+
+
+@njit(inline="always", **_JIT)
+def wrap_periodic(x, i, L):
+    """x in [−L, 2L) → (x in [0, L), image count i ± 1)."""
+    if x >= L:
+        x -= L
+        i += 1
+    elif x < 0.0:
+        x += L
+        i -= 1
+        if x >= L:
+            x = 0.0
+            i += 1
+    return x, i
 
 
 @njit(**_JIT)
