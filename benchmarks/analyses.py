@@ -29,10 +29,9 @@ import time
 import tracemalloc
 
 import dask
+import granxr.analyses as A
 import numpy as np
 import xarray as xr
-
-import granxr.analyses as A
 from granxr.analyses import testing
 
 

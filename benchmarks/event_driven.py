@@ -13,14 +13,12 @@ Pins itself to one core and reports CPU time (time.process_time):
 import argparse
 import math
 import os
-import subprocess
-import sys
-import tempfile
 import time
 
 import numpy as np
-
 from granxr.simulators.event_driven.engine import Engine
+
+from granxr.testing import compile_times as _compile_times
 
 R = 0.5
 
@@ -77,26 +75,8 @@ def measure(e, ncoll, warm=0.5, rescale=False):
     return dc / cpu, dev / cpu, dev / dc
 
 
-COMPILE_SNIPPET = """
-import time, numpy as np
-t0 = time.perf_counter()
-from granxr.simulators.event_driven.engine import Engine
-e = Engine(position=[[2.0, 2.0], [6.0, 6.0]], velocity=[[1.0, 0.3], [-0.2, 0.5]],
-           radius=[0.5, 0.5], mass=[1.0, 1.0], box=10.0, boundary="periodic")
-e.run_until(5.0)
-print(time.perf_counter() - t0)
-"""
-
-
 def compile_times():
-    with tempfile.TemporaryDirectory() as d:
-        env = dict(os.environ, NUMBA_CACHE_DIR=d)
-        out = []
-        for _ in range(2):
-            r = subprocess.run([sys.executable, "-c", COMPILE_SNIPPET], env=env, check=True,
-                               capture_output=True, text=True)
-            out.append(float(r.stdout.strip().splitlines()[-1]))
-    return out
+    return _compile_times("granxr.simulators.event_driven.engine", 5.0)
 
 
 def main():

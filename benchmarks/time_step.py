@@ -16,15 +16,13 @@ Pins itself to one core and reports CPU time (time.process_time):
 import argparse
 import math
 import os
-import subprocess
-import sys
-import tempfile
 import time
 
 import numpy as np
-
 from granxr.simulators.event_driven.engine import Engine as EDEngine
 from granxr.simulators.time_step.engine import Engine
+
+from granxr.testing import compile_times as _compile_times
 
 R = 0.5
 PHI = 0.30
@@ -127,26 +125,8 @@ def energy_error(spc, pos, vel, L, k=30, dt_meas=0.1):
     return float(np.sqrt(np.mean(np.diff(E) ** 2)) / E[0]), float((E[-1] - E[0]) / E[0])
 
 
-COMPILE_SNIPPET = """
-import time, numpy as np
-t0 = time.perf_counter()
-from granxr.simulators.time_step.engine import Engine
-e = Engine(position=[[2.0, 2.0], [6.0, 6.0]], velocity=[[1.0, 0.3], [-0.2, 0.5]],
-           radius=[0.5, 0.5], mass=[1.0, 1.0], box=10.0, boundary="periodic")
-e.run_until(0.5)
-print(time.perf_counter() - t0)
-"""
-
-
 def compile_times():
-    with tempfile.TemporaryDirectory() as d:
-        env = dict(os.environ, NUMBA_CACHE_DIR=d)
-        out = []
-        for _ in range(2):
-            r = subprocess.run([sys.executable, "-c", COMPILE_SNIPPET], env=env, check=True,
-                               capture_output=True, text=True)
-            out.append(float(r.stdout.strip().splitlines()[-1]))
-    return out
+    return _compile_times("granxr.simulators.time_step.engine", 0.5)
 
 
 def main():

@@ -34,3 +34,40 @@ def make_engine(engine_cls, pos, vel, L, boundary="periodic", radius=0.5, mass=1
     n = len(pos)
     return engine_cls(position=pos, velocity=vel, radius=np.broadcast_to(radius, (n,)).copy(),
                       mass=np.broadcast_to(mass, (n,)).copy(), box=L, boundary=boundary, **kw)
+
+
+def enskog_rate(phi, T, sigma=1.0, m=1.0):
+    """Enskog collisions per particle per unit time of equal disks of diameter ``sigma``."""
+    from granxr.analyses import theory
+
+    n = theory.number_density(phi, sigma / 2)
+    return float(theory.enskog_rate(n, sigma, theory.chi_henderson(phi), T, m))
+
+
+_COMPILE_SNIPPET = """
+import time
+t0 = time.perf_counter()
+from {module} import Engine
+e = Engine(position=[[2.0, 2.0], [6.0, 6.0]], velocity=[[1.0, 0.3], [-0.2, 0.5]],
+           radius=[0.5, 0.5], mass=[1.0, 1.0], box=10.0, boundary="periodic")
+e.run_until({run_time})
+print(time.perf_counter() - t0)
+"""
+
+
+def compile_times(module: str, run_time: float) -> list[float]:
+    """Wall seconds to import ``module`` and run its elastic periodic Engine briefly in a fresh
+    process: [cold numba cache, warm cache] (a private cache directory)."""
+    import os
+    import subprocess
+    import sys
+    import tempfile
+
+    code = _COMPILE_SNIPPET.format(module=module, run_time=run_time)
+    with tempfile.TemporaryDirectory() as d:
+        env = dict(os.environ, NUMBA_CACHE_DIR=d)
+        out = []
+        for _ in range(2):
+            r = subprocess.run([sys.executable, "-c", code], env=env, check=True, capture_output=True, text=True)
+            out.append(float(r.stdout.strip().splitlines()[-1]))
+    return out

@@ -170,3 +170,32 @@ def sample_dict(times, buffers, periodic, rough, exit_time=None):
     if exit_time is not None:
         out["exit_time"] = float(exit_time)
     return out
+
+
+def flag_bits(K, **on) -> int:
+    """The kernel's effect bit flags: ``flag_bits(K, periodic=True, inelastic=False, …)`` ORs
+    ``K.PERIODIC``, ``K.INELASTIC``, … for the effects that are on."""
+    bits = 0
+    for name, active in on.items():
+        if active:
+            bits |= getattr(K, name.upper())
+    return bits
+
+
+class KernelCounters:
+    """Counters every engine reads from its kernel state arrays (``self.ist``, ``self.fst``)
+    through the kernel module ``_K`` (indices ``S_COLL``, ``S_WALL``, ``F_VIRIAL``)."""
+
+    _K = None
+
+    @property
+    def collisions(self) -> int:
+        return int(self.ist[self._K.S_COLL])
+
+    @property
+    def wall_collisions(self) -> int:
+        return int(self.ist[self._K.S_WALL])
+
+    @property
+    def virial(self) -> float:
+        return float(self.fst[self._K.F_VIRIAL])

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
+import granxr.analyses as A
 import numpy as np
 import pytest
 import xarray as xr
-
-import granxr.analyses as A
 from granxr.analyses import testing
 
 

@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 import granxr.analyses as A
+import numpy as np
 from granxr.analyses import testing
 
 

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import dask
+import granxr.analyses as A
 import numpy as np
 import pytest
 import xarray as xr
-
-import granxr.analyses as A
 from granxr.analyses import testing
 
 

@@ -2,15 +2,15 @@
 
 from __future__ import annotations
 
+import granxr.analyses as A
 import numpy as np
 import pytest
 import tidynamics
+from granxr.analyses import testing
+from granxr.analyses._kernels import msd_parts
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import granxr.analyses as A
-from granxr.analyses import testing
-from granxr.analyses._kernels import msd_parts
 from granxr.schema import validate
 
 

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
+import granxr.analyses as A
 import numpy as np
 import pytest
 import xarray as xr
+from granxr.analyses import testing
 
 import granxr.accessor  # noqa: F401  (registers .gran)
-import granxr.analyses as A
-from granxr.analyses import testing
 
 PNG = b"\x89PNG\r\n\x1a\n"
 

@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
+import granxr.analyses as A
 import numpy as np
 import tidynamics
-
-import granxr.analyses as A
 from granxr.analyses import testing
 
 

@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from granxr.simulators.event_driven.engine import Engine as EventDriven  # noqa: I001
+from granxr.simulators.time_step.engine import Engine as TimeStep
 
 from granxr.boundary import make_boundary
 from granxr.initial import place_disks, zero_momenta
-from granxr.simulators.event_driven.engine import Engine as EventDriven  # noqa: I001
-from granxr.simulators.time_step.engine import Engine as TimeStep
 
 
 def _gas(seed=3, L=26.0, n_heavy=16, r_heavy=1.0, r_b=0.5, phi=0.3):

@@ -6,8 +6,8 @@ from __future__ import annotations
 import json
 
 import pytest
-
 from granxr.analyses import theory as th
+
 from granxr.cli import main
 
 

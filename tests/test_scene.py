@@ -181,10 +181,10 @@ def test_random_scenes_validate_or_raise_valueerror(changes):
 def test_cli_bad_packing_fraction_is_one_line_exit_2(tmp_path_factory, value):
     path = tmp_path_factory.mktemp("scene") / "s.toml"
     path.write_text("[system]\nbox = 30.0\npacking_fraction = 0.3\n[run]\nduration = 1.0\nsample_every = 0.1\n")
-    from granxr.cli import main
-
     import contextlib
     import io
+
+    from granxr.cli import main
 
     err = io.StringIO()
     with contextlib.redirect_stderr(err):

@@ -9,10 +9,10 @@ import math
 
 import numpy as np
 import pytest
-from granxr.analyses import theory
 from granxr.simulators.time_step import _kernel as K
 from granxr.simulators.time_step.engine import Engine, clamped_collision, contact_law
 
+from granxr.testing import enskog_rate as _enskog_rate
 from granxr.testing import lattice_config, make_engine
 
 R = 0.5
@@ -25,8 +25,7 @@ def make(pos, vel, L, boundary="periodic", radius=R, mass=1.0, **kw):
 
 
 def enskog_rate(phi, T, sigma=2 * R, m=1.0):
-    n = theory.number_density(phi, sigma / 2)
-    return float(theory.enskog_rate(n, sigma, theory.chi_henderson(phi), T, m))
+    return _enskog_rate(phi, T, sigma=sigma, m=m)
 
 
 def cross(a, b):

@@ -44,7 +44,9 @@ import math
 import numpy as np
 from granxr.simulators._common import (
     InelasticCollapseError,
+    KernelCounters,
     engine_args,
+    flag_bits,
     sample_args,
     sample_buffers,
     sample_dict,
@@ -69,8 +71,10 @@ def _morton(cx, cy):
     return spread(cx) | (spread(cy) << np.uint64(1))
 
 
-class Engine:
+class Engine(KernelCounters):
     """Event-driven hard-disk engine; see the module docstring for conventions."""
+
+    _K = K
 
     def __init__(self, *, position, velocity, radius, mass, box, boundary, inertia=None, spin=None,
                  normal_restitution=1.0, tangential_restitution=None, friction=0.0,
@@ -99,18 +103,8 @@ class Engine:
         self.rough = rough
         self.n = n
         self.box = L
-        flags = 0
-        if self.periodic:
-            flags |= K.PERIODIC
-        if en < 1.0:
-            flags |= K.INELASTIC
-        if rough:
-            flags |= K.ROUGH
-        if tc:
-            flags |= K.TC
-        if heat:
-            flags |= K.HEATING
-        self.flags = flags
+        self.flags = flag_bits(K, periodic=self.periodic, inelastic=en < 1.0, rough=rough, tc=tc,
+                               heating=heat)
 
         # cells: side >= largest contact distance
         sigmax = a.sigmax
@@ -276,20 +270,8 @@ class Engine:
         return float(self.fst[K.F_BASE] + self.fst[K.F_TNOW])
 
     @property
-    def collisions(self) -> int:
-        return int(self.ist[K.S_COLL])
-
-    @property
-    def wall_collisions(self) -> int:
-        return int(self.ist[K.S_WALL])
-
-    @property
     def events(self) -> int:
         return int(self.ist[K.S_EVENTS])
-
-    @property
-    def virial(self) -> float:
-        return float(self.fst[K.F_VIRIAL])
 
     @property
     def particle_collisions(self) -> np.ndarray:

@@ -70,7 +70,9 @@ import math
 import numpy as np
 from granxr.simulators._common import (
     InelasticCollapseError,
+    KernelCounters,
     engine_args,
+    flag_bits,
     sample_args,
     sample_buffers,
     sample_dict,
@@ -131,8 +133,10 @@ def contact_law(normal_restitution, tangential_restitution, contact_time):
 
 
 
-class Engine:
+class Engine(KernelCounters):
     """Soft-disk time-step engine; see the module docstring for conventions."""
+
+    _K = K
 
     def __init__(self, *, position, velocity, radius, mass, box, boundary, inertia=None, spin=None,
                  normal_restitution=1.0, tangential_restitution=None, friction=0.0,
@@ -163,16 +167,7 @@ class Engine:
         self.steps_per_contact = spc
         self.dt = tc_ / spc
         self.zeta = zeta
-        flags = 0
-        if self.periodic:
-            flags |= K.PERIODIC
-        if en < 1.0:
-            flags |= K.INELASTIC
-        if rough:
-            flags |= K.ROUGH
-        if heat:
-            flags |= K.HEATING
-        self.flags = flags
+        self.flags = flag_bits(K, periodic=self.periodic, inelastic=en < 1.0, rough=rough, heating=heat)
 
         sigmax = a.sigmax
         sk = 0.25 * sigmax if skin is None else float(skin)
@@ -292,24 +287,12 @@ class Engine:
         return int(self.ist[K.S_STEP])
 
     @property
-    def collisions(self) -> int:
-        return int(self.ist[K.S_COLL])
-
-    @property
-    def wall_collisions(self) -> int:
-        return int(self.ist[K.S_WALL])
-
-    @property
     def events(self) -> int:
         return int(self.ist[K.S_STEP])
 
     @property
     def list_rebuilds(self) -> int:
         return int(self.ist[K.S_REBUILD])
-
-    @property
-    def virial(self) -> float:
-        return float(self.fst[K.F_VIRIAL])
 
     @property
     def particle_collisions(self) -> np.ndarray:
