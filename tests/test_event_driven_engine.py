@@ -260,16 +260,20 @@ def test_sample_contract_and_images(elastic_run):
     e = r["e"]
     s0 = e.state()
     sel = [0, 5, 7]
-    s = e.sample(e.time + np.array([0.0, 0.5, 1.0]), particles=sel)
-    assert s["position"].shape == (3, 3, 2) and s["velocity"].shape == (3, 3, 2)
+    k = 201
+    dt = 1.0 / (k - 1)
+    s = e.sample(e.time + np.linspace(0.0, 1.0, k), particles=sel)
+    assert s["position"].shape == (k, 3, 2) and s["velocity"].shape == (k, 3, 2)
     assert s["image"].dtype == np.int32 and s["collisions"].dtype == np.int64
-    assert s["particle_collisions"].shape == (3, 3)
+    assert s["particle_collisions"].shape == (k, 3)
     np.testing.assert_array_equal(s["position"][0], s0["position"][sel])
     assert np.all(np.diff(s["collisions"]) >= 0)
-    # unwrapped displacement over 0.5 time units is below 0.5 * max speed
+    # unwrapped positions are continuous: between frames no disk moves farther than dt times the
+    # largest speed energy conservation allows (an image error would jump by L)
     unw = s["position"] + s["image"] * r["L"]
-    vmax = np.abs(s["velocity"]).max()
-    assert np.all(np.abs(np.diff(unw, axis=0)) <= 0.5 * vmax * 1.0 + 1e-9)
+    vbound = math.sqrt(2 * e.kinetic_energy() / 1.0)
+    assert dt * vbound < 0.01 * r["L"]
+    assert np.all(np.abs(np.diff(unw, axis=0)) <= dt * vbound)
     assert "spin" not in s
     assert np.array_equal(e.particle_collisions[sel], s["particle_collisions"][-1])
     assert e.particle_collisions.sum() == 2 * e.collisions
@@ -408,7 +412,7 @@ def test_heated_inelastic_steady_state():
     pos, vel, L = lattice_config(20, phi, seed=4)
     e = make(pos, vel, L, normal_restitution=en, heating=(eta0_sq, 0.01, True), seed=1)
     e.run_until(20.0)
-    s = e.sample(np.linspace(e.time, e.time + 40.0, 41))
+    s = e.sample(np.linspace(e.time, e.time + 200.0, 201)[1:])
     T = np.mean(s["velocity"] ** 2)
     n = phi / (math.pi * R * R)
     chi = (1 - 7 * phi / 16) / (1 - phi) ** 2
@@ -417,10 +421,13 @@ def test_heated_inelastic_steady_state():
     Tst = (eta0_sq / ((1 - en ** 2) * n * 2 * R * chi * math.sqrt(math.pi) * (1 + 3 * a2 / 16))) ** (2 / 3)
     # kinetic theory of the heated state: 10 % (velocity correlations at phi = 0.3)
     assert T == pytest.approx(Tst, rel=0.10)
-    # stationary: first and second half agree
-    T1 = np.mean(s["velocity"][:20] ** 2)
-    T2 = np.mean(s["velocity"][20:] ** 2)
-    assert abs(T1 - T2) / T < 0.05
+    # stationary: T(t) of a small heated box is correlated over ~5 time units (slow hydrodynamic
+    # modes), so compare the two halves with errors from blocks of 20 time units
+    blocks = np.mean(s["velocity"] ** 2, axis=(1, 2)).reshape(10, 20).mean(axis=1)
+    h1, h2 = blocks[:5], blocks[5:]
+    err = math.sqrt(h1.var(ddof=1) / h1.size + h2.var(ddof=1) / h2.size)
+    assert abs(h1.mean() - h2.mean()) < 4 * err, (h1.mean(), h2.mean(), err)
+    assert err < 0.05 * T
 
 
 def test_heating_kick_times_absolute():

@@ -24,18 +24,18 @@ Arrays (N particles, nc x nc cells, P = power of two >= max(N, 2))
                             (position at local clock tloc; tlast = time of previous collision, TC only)
     mass    (N,) float64, inertia (N,) float64 (ones if not rough)
     img     (N, 2) int64    periodic image counts (unwrapped = x + img * L)
-    irec    (N, 8) int64    per-particle integer record (one cache line): 0 ev_code, 1 cand (partner of
+    irec    (N, 8) int32    per-particle integer record (half a cache line): 0 ev_code, 1 cand (partner of
                             the collision candidate or -1), 2 cand_cnt (partner's counter at
                             prediction), 3 counter (incremented whenever the velocity changes),
                             4-5 cell coordinates cx, cy, 6-7 nxt/prv of the doubly linked cell list
-    head    (nc*nc,) int64  first particle of each cell (-1 empty)
+    head    (nc*nc,) int32  first particle of each cell (-1 empty)
     ev_t    (N + 1,) float64  predicted event time of each particle (ev_t[N] = inf sentinel)
     ev_code (irec col 0)    >= 0: collision partner; -1/-2 cross x+/x-; -3/-4 cross y+/y-;
                             -5/-6 wall x=L / x=0; -7/-8 wall y=L / y=0
     cand_t  (N,) float64    time of the collision candidate (irec cols 1-2: partner, its counter);
                             the event is min(candidate, cell crossing, wall).  After a crossing only
                             the 3 newly adjacent cells are scanned if the candidate is still valid.
-    tree    (2P,) int64     tournament tree of particle indices (tree[1] = next particle event);
+    tree    (2P,) int32     tournament tree of particle indices (tree[1] = next particle event);
                             updated leaf-to-root with the winner carried in registers (branch-free)
     pcoll   (N,) int64      per-particle pair-collision counts
     fpar    float64 params  see P_* constants below;  ipar int64 params (I_*)
@@ -415,10 +415,13 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, irec, head, ev_t, c
             cj = -1
             if pmode != 0:
                 oj = irec[i, 1]
-                if oj >= 0 and irec[i, 2] == irec[np.uintp(oj), 3]:
-                    bc = cand_t[i] - tnow
-                    bden = 1.0
-                    cj = oj
+                if oj < 0 or irec[i, 2] == irec[np.uintp(oj), 3]:
+                    # no candidate, or one whose partner is unchanged: every other pair with the
+                    # old neighbours is already predicted (by i before, or by the partner since)
+                    if oj >= 0:
+                        bc = cand_t[i] - tnow
+                        bden = 1.0
+                        cj = oj
                     if pmode == -1:
                         xlo = 1
                     elif pmode == -2:

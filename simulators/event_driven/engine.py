@@ -131,12 +131,12 @@ class Engine(KernelCounters):
         self.ps[:, 7] = -np.inf
         self.img = np.zeros((n, 2), np.int64)
         # integer record: ev_code, cand, cand_cnt, counter, cx, cy, nxt, prv (see _kernel)
-        self.irec = np.zeros((n, 8), np.int64)
+        self.irec = np.zeros((n, 8), np.int32)
         self.irec[:, 1] = -1
-        self.head = np.full(nc * nc, -1, np.int64)
+        self.head = np.full(nc * nc, -1, np.int32)
         self.ev_t = np.full(n + 1, np.inf)
         self.cand_t = np.full(n, np.inf)
-        self.tree = np.zeros(2 * p2, np.int64)
+        self.tree = np.zeros(2 * p2, np.int32)
         self.pcoll = np.zeros(n, np.int64)
         self.fpar = np.zeros(K.NFPAR)
         self.fpar[K.P_L] = L
@@ -257,7 +257,7 @@ class Engine(KernelCounters):
         self.img = np.ascontiguousarray(self.img[order])
         self.pcoll = np.ascontiguousarray(self.pcoll[order])
         self.ids = np.ascontiguousarray(self.ids[order])
-        self.irec = np.zeros((self.n, 8), np.int64)
+        self.irec = np.zeros((self.n, 8), np.int32)
         self.irec[:, 1] = -1
         self.inv = np.empty_like(self.ids)
         self.inv[self.ids] = np.arange(self.n)
