@@ -74,9 +74,10 @@ def select_species(ds: xr.Dataset, species: str | None) -> xr.Dataset:
     if sp.dims == ("particle",):
         # N short labels (metadata-sized): read them synchronously, never through a cluster
         labels = np.asarray(sp.data if not is_dask(sp) else sp.data.compute(scheduler="sync"))
-        idx = np.flatnonzero(labels.astype(str) == species)
+        labels = labels.astype(object).astype(str)  # fixed, object or StringDType (zarr vlen)
+        idx = np.flatnonzero(labels == species)
         if idx.size == 0:
-            raise ValueError(f"no particle of species {species!r}; present: {sorted(set(labels.astype(str)))}")
+            raise ValueError(f"no particle of species {species!r}; present: {sorted(set(labels))}")
         return ds.isel(particle=idx)
     return ds.where(sp == species)
 

@@ -60,8 +60,15 @@ import os
 import numpy as np
 import scipy.fft as sfft
 
-#: particles transformed together; bounds the FFT work buffers to ~BATCH * 2T * D complex
+#: particles transformed together: at most BATCH, and few enough that the reused work buffers
+#: (zero-padded rows + spectra, ~16 n D bytes per particle) stay within BATCH_BYTES (long runs:
+#: 32 particles x 2 rows of 4e5 points faulted in 200 MB of fresh pages per call)
 BATCH = 32
+BATCH_BYTES = 32 << 20
+
+
+def _batch(P: int, D: int, n: int) -> int:
+    return max(1, min(BATCH, P, BATCH_BYTES // (16 * D * n)))
 
 #: frames per tile of the transposing loads (see _jit)
 TILE = 128
@@ -276,7 +283,7 @@ def _msd_block(x: np.ndarray, img: np.ndarray | None = None, L: float = 0.0,
     nfull = 0
     part = []
     J = _jit()
-    bmax = min(BATCH, P)
+    bmax = _batch(P, D, n)
     # zero-padded work buffer, reused; the padding is never written (calloc'ed pages that are
     # only read map the zero page: no memset, no page zeroing)
     buf = np.zeros((bmax, D, n))
@@ -285,8 +292,8 @@ def _msd_block(x: np.ndarray, img: np.ndarray | None = None, L: float = 0.0,
     fimg = None
     if img is not None:
         fimg = img if img.dtype.kind in "iuf" and img.dtype.isnative else img.astype(np.float64)
-    for s in range(0, P, BATCH):
-        b = min(BATCH, P - s)
+    for s in range(0, P, bmax):
+        b = min(bmax, P - s)
         # one pass over the input (its own memory order): unwrap, transpose, per-row sums
         if fimg is None:
             J["load"](x, s, b, buf, sums)
@@ -395,14 +402,14 @@ def _vacf_block(v: np.ndarray, workers: int = 1):
     nfull = 0
     part = []
     J = _jit()
-    bmax = min(BATCH, P)
+    bmax = _batch(P, D, n)
     # zero-padded work buffer, reused; the padding is never written (calloc'ed pages that are
     # only read map the zero page: no memset, no page zeroing)
     buf = np.zeros((bmax, D, n))
     F = np.empty((bmax, D, n // 2 + 1), dtype=np.complex128)
     sums = np.empty((bmax, D))
-    for s in range(0, P, BATCH):  # optimistic fast path, as in _msd_block
-        b = min(BATCH, P - s)
+    for s in range(0, P, bmax):  # optimistic fast path, as in _msd_block
+        b = min(bmax, P - s)
         J["load"](v, s, b, buf, sums)
         tot = sums[:b]
         good = np.isfinite(tot).all(axis=-1)

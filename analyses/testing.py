@@ -58,7 +58,7 @@ def stationary(position, velocity=None, image=None, dt: float = 1.0, box: float 
         "time": _var("time", ("time",), np.arange(T) * dt),
         "particle": _var("particle", ("particle",), np.arange(N, dtype=np.int64)),
         "spatial": _var("spatial", ("spatial",), np.array(["x", "y"])),
-        "species": _var("species", ("particle",), np.asarray(species).astype(str)),
+        "species": _var("species", ("particle",), np.asarray(species).astype(str).astype(object)),
     }
     return xr.Dataset(data, coords=coords, attrs=_attrs("stationary", boundary, box, seed))
 

@@ -55,6 +55,17 @@ def timed(f, *args):
     return out, time.perf_counter() - w0, time.process_time() - c0
 
 
+def timed_median(f, *args, repeat=5):
+    """Warm-up call, then the median wall and CPU time of ``repeat`` calls (short workloads)."""
+    out = f(*args)
+    walls, cpus = [], []
+    for _ in range(repeat):
+        out, w, c = timed(f, *args)
+        walls.append(w)
+        cpus.append(c)
+    return out, float(np.median(walls)), float(np.median(cpus))
+
+
 def peak_traced(f):
     tracemalloc.start()
     tracemalloc.reset_peak()
@@ -141,12 +152,12 @@ def section_big(T, N, workdir):
 
 
 def section_long(T, N):
-    print(f"\n== {T} frames x {N} particles, in memory ==")
+    print(f"\n== {T} frames x {N} particles, in memory (median of 5 calls after a warm-up, both) ==")
     ds = make_run(T, N, seed=1)
     x = (ds["position"] + ds["image"] * 60.0).values
     for name, f, tf, arr in (("msd", A.msd, tidy_msd, x), ("vacf", A.vacf, tidy_vacf, ds["velocity"].values)):
-        out, wall, cpu = timed(lambda: f(ds).values)
-        ref, twall, tcpu = timed(tf, arr)
+        out, wall, cpu = timed_median(lambda: f(ds).values)
+        ref, twall, tcpu = timed_median(tf, arr)
         print(f"{name:5s}: granxr wall {wall:5.2f} s cpu {cpu:5.2f} s | tidynamics wall {twall:5.2f} s "
               f"cpu {tcpu:5.2f} s | speed-up (cpu) {tcpu / cpu:4.1f}x | rel. diff {rel(out[1:T // 2], ref[1:T // 2]):.1e}")
 
@@ -164,11 +175,13 @@ def section_sweep(T, N, workdir):
     paths = []
     for i in range(8):
         p = os.path.join(workdir, f"run{i}.zarr")
-        make_run(T, N, seed=10 + i).chunk({"particle": 128}).to_zarr(p)
+        make_run(T, N, seed=10 + i).chunk({"particle": 128}).to_zarr(p, zarr_format=3,
+                                                                     consolidated=False)
         paths.append(p)
 
     def sweep():
-        runs = [xr.open_zarr(p, chunks={"time": -1, "particle": 128}).drop_vars("species") for p in paths]
+        runs = [xr.open_zarr(p, chunks={"time": -1, "particle": 128}, consolidated=False)
+                .drop_vars("species") for p in paths]
         return xr.concat(runs, "box", coords="minimal", compat="override").assign_coords(box=np.arange(8.0))
 
     ref = None
@@ -197,15 +210,21 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small sizes (smoke run)")
     ap.add_argument("--no-sweep", action="store_true", help="skip the distributed sweep")
+    ap.add_argument("--only", choices=("big", "long", "sweep"), help="run one section")
     args = ap.parse_args(argv)
     big = (4000, 280) if args.quick else (20_000, 1400)
     long = (40_000, 10) if args.quick else (200_000, 10)
-    sweep = (2000, 128) if args.quick else (20_000, 256)
+    sweep = (2000, 128) if args.quick else (20_000, 512)
     workdir = tempfile.mkdtemp(prefix="granxr-bench-")
+    run = {"big", "long", "sweep"} if args.only is None else {args.only}
+    if args.no_sweep:
+        run.discard("sweep")
     try:
-        section_big(*big, workdir)
-        section_long(*long)
-        if not args.no_sweep:
+        if "big" in run:
+            section_big(*big, workdir)
+        if "long" in run:
+            section_long(*long)
+        if "sweep" in run:
             section_sweep(*sweep, workdir)
     finally:
         shutil.rmtree(workdir, ignore_errors=True)
