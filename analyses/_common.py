@@ -36,6 +36,23 @@ def protocol(ds: xr.Dataset) -> str:
     return "escape" if "tracer_position" in ds else "stationary"
 
 
+def is_escape(ds: xr.Dataset, species: str | None = None) -> bool:
+    """True for escape datasets (tracer only), which accept ``species`` None or "s" only."""
+    if protocol(ds) != "escape":
+        return False
+    if species not in (None, "s"):
+        raise ValueError(f"species={species!r}: escape datasets record only the tracer (species 's')")
+    return True
+
+
+def require_stationary(ds: xr.Dataset, what: str) -> None:
+    """Whole-system observables need every particle's positions (a stationary dataset)."""
+    if protocol(ds) == "escape" or "position" not in ds:
+        raise ValueError(f"{what}() needs every particle's positions (a stationary dataset); this "
+                         f"{protocol(ds)} dataset records only the tracer: use msd(), vacf(), v2(), "
+                         f"diffusion() or langevin_fit()")
+
+
 def box_length(ds: xr.Dataset):
     """Box side L: the ``box`` coordinate of a sweep if present, else ``attrs["box"]``."""
     if "box" in ds.coords:
@@ -77,7 +94,8 @@ def select_species(ds: xr.Dataset, species: str | None) -> xr.Dataset:
         labels = labels.astype(object).astype(str)  # fixed, object or StringDType (zarr vlen)
         idx = np.flatnonzero(labels == species)
         if idx.size == 0:
-            raise ValueError(f"no particle of species {species!r}; present: {sorted(set(labels))}")
+            present = ", ".join(repr(str(x)) for x in sorted(set(labels)))
+            raise ValueError(f"no particle of species {species!r}; present: {present}")
         return ds.isel(particle=idx)
     return ds.where(sp == species)
 

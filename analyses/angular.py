@@ -34,6 +34,7 @@ def _cross(a: xr.DataArray, b: xr.DataArray) -> xr.DataArray:
 
 def angular_momentum(ds: xr.Dataset, species: str | None = None) -> xr.Dataset:
     """Total L_z(t) about the centre of mass (wrapped positions) and per-frame crossing jumps."""
+    C.require_stationary(ds, "angular_momentum")
     sel = C.select_species(ds, species)
     r = sel["position"].astype(np.float64, copy=False)
     v = sel["velocity"].astype(np.float64, copy=False)

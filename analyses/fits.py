@@ -65,7 +65,8 @@ def _time_blocks(ds: xr.Dataset, species: str | None, n_blocks: int) -> xr.DataA
         c = (num.sum("block") / den.sum("block").where(lambda d: d > 0))
         curves.append(c.drop_vars("lag").pad(lag=(0, T - seg)))
     lag = C.lag_coord(ds["time"])
-    return xr.concat(curves, "block").assign_coords(lag=lag)
+    out = xr.concat(curves, "block").assign_coords(lag=lag)
+    return out.chunk({"lag": -1}) if C.is_dask(out) else out  # lag is a core dim of the fits
 
 
 def diffusion(ds: xr.Dataset, t_min: float | None = None, t_max: float | None = None,
@@ -79,7 +80,7 @@ def diffusion(ds: xr.Dataset, t_min: float | None = None, t_max: float | None = 
     """
     from granxr.analyses.msd import escape_displacement2, msd_sums
 
-    escape = C.protocol(ds) == "escape"
+    escape = C.is_escape(ds, species)
     if escape:
         d2 = escape_displacement2(ds, all_data=all_data)
         db = C.blocked(d2, "trajectory", n_blocks)
@@ -120,14 +121,18 @@ def diffusion(ds: xr.Dataset, t_min: float | None = None, t_max: float | None = 
     D = ft.isel(coef=0, drop=True) / 4.0
     Db = fb.isel(coef=0, drop=True) / 4.0
     nb = Db.notnull().sum("block")
-    err = Db.std("block", ddof=1, skipna=True) / np.sqrt(nb.where(nb > 1))
+    dev2 = ((Db - Db.mean("block", skipna=True)) ** 2).sum("block", skipna=True)
+    err = np.sqrt(dev2 / (nb * (nb - 1)).where(nb > 1))  # NaN (no warning) below 2 fitted blocks
     rule = ("MSD ~ 4 D t + c on [t_min, t_max]; default t_min: local log-log slope < 1.2; "
             f"default t_max: {frac:g} x longest lag" + ("" if escape else
             f", reflecting: before MSD reaches {saturation_fraction:g} x (L-2R)^2/3"))
     out = xr.Dataset(attrs=dict(ds.attrs))
     out["D"] = C.label(D, ds, "length^2/time", "diffusion coefficient D", window_rule=rule)
+    note = ("NaN unless at least 2 blocks have a fit: a single tracer's time segments (duration / "
+            "n_blocks) must be longer than t_max") if how == "time segments" else \
+        "NaN unless at least 2 blocks have a fit"
     out["D_err"] = C.label(err, ds, "length^2/time", f"standard error of D (blocks of {how})",
-                           n_blocks=int(blocks.sizes["block"]))
+                           n_blocks=int(blocks.sizes["block"]), note=note)
     out["intercept"] = C.label(ft.isel(coef=1, drop=True), ds, "length^2", "fit intercept c")
     out["t_min"] = C.label(lo.drop_vars("bound", errors="ignore"), ds, "time", "fit window start")
     out["t_max"] = C.label(hi.drop_vars("bound", errors="ignore"), ds, "time", "fit window end")
@@ -137,7 +142,7 @@ def diffusion(ds: xr.Dataset, t_min: float | None = None, t_max: float | None = 
 
 def v2(ds: xr.Dataset, species: str | None = None, all_data: bool = False) -> xr.DataArray:
     """Mean square velocity v^2(t) = <|v|^2> over particles or trajectories, dims (..., time)."""
-    if C.protocol(ds) == "escape":
+    if C.is_escape(ds, species):
         v = ds["tracer_velocity"].astype(np.float64, copy=False)
         s = (v ** 2).sum("spatial", skipna=False)
         if not all_data and "exit_time" in ds:

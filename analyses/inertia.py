@@ -43,7 +43,8 @@ def _eig(xx, xy, yy):
     return half - rad, half + rad
 
 
-def _gyration(ds: xr.Dataset, species: str | None, unwrap: bool):
+def _gyration(ds: xr.Dataset, species: str | None, unwrap: bool, what: str):
+    C.require_stationary(ds, what)
     sel = C.select_species(ds, species)
     r = C.positions(sel, unwrap=unwrap)
     valid = r.notnull().all("spatial")
@@ -74,7 +75,7 @@ def inertia(ds: xr.Dataset, species: str | None = None, unwrap: bool = False) ->
     (= lambda_n + lambda_p = sum m |r - r_cm|^2), ``angle`` (long-axis angle, unwrapped, rad),
     ``total_mass``, ``centre_of_mass`` (..., time, spatial). ``unwrap=True`` uses unwrapped periodic positions instead of wrapped ones.
     """
-    gxx, gxy, gyy, M, rc = _gyration(ds, species, unwrap)
+    gxx, gxy, gyy, M, rc = _gyration(ds, species, unwrap, "inertia")
     lam_n, lam_p = _eig(gxx, gxy, gyy)
     angle = _unwrap_half_angle(np.arctan2(2.0 * gxy, gxx - gyy))
     out = xr.Dataset(attrs=dict(ds.attrs))
@@ -95,7 +96,7 @@ def diffusion_tensor(ds: xr.Dataset, dt: float | None = None, species: str | Non
     ``dt`` is rounded to a whole number k >= 1 of frames (default one frame); the time
     coordinate is the left end t of each interval (length T - k).
     """
-    gxx, gxy, gyy, M, _ = _gyration(ds, species, unwrap)
+    gxx, gxy, gyy, M, _ = _gyration(ds, species, unwrap, "diffusion_tensor")
     step = C.frame_dt(ds["time"])
     k = 1 if dt is None else max(1, int(round(float(dt) / step)))
     T = ds.sizes["time"]

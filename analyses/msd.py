@@ -96,7 +96,7 @@ def msd(ds: xr.Dataset, species: str | None = None, per_particle: bool = False,
     -------
     DataArray (..., lag) float64, units length^2, lag coordinate in time units.
     """
-    if C.protocol(ds) == "escape":
+    if C.is_escape(ds, species):
         d2 = escape_displacement2(ds, all_data=all_data)
         out = d2 if per_particle else d2.mean("trajectory", skipna=True)
         what = "<|r(t) - r(0)|^2> over trajectories"

@@ -29,7 +29,7 @@ __all__ = ["vacf", "vacf_integral", "relaxation_time"]
 
 
 def _velocities(ds: xr.Dataset, species: str | None, all_data: bool):
-    if C.protocol(ds) == "escape":
+    if C.is_escape(ds, species):
         v = ds["tracer_velocity"].astype(np.float64, copy=False)
         if not all_data and "exit_time" in ds:
             v = v.where(~(ds["time"] >= ds["exit_time"].min("trajectory", skipna=True)))

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import granxr.analyses as A
+import granxr  # noqa: F401  (registers the ds.gran accessor)
 import numpy as np
+import pytest
 from granxr.analyses import testing
 
 
@@ -98,3 +100,23 @@ def test_centre_of_mass_at_rest_for_rigid_rotation():
     com = A.inertia(ds)["centre_of_mass"]
     assert com.dims == ("time", "spatial")
     np.testing.assert_allclose(com.values, 5.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["inertia", "diffusion_tensor", "angular_momentum"])
+def test_whole_system_observables_refuse_escape_data(name):
+    J, T = 3, 20
+    pos = np.zeros((J, T, 2)) + 5.0
+    ds = testing.escape(pos, np.zeros((J, T, 2)), np.full(J, np.nan), dt=0.1, box=10.0)
+    with pytest.raises(ValueError, match=f"{name}\\(\\) needs every particle's positions"):
+        getattr(ds.gran, name)()
+
+
+@pytest.mark.parametrize("name", ["msd", "vacf", "v2", "diffusion"])
+def test_escape_data_has_only_the_tracer_species(name):
+    J, T = 4, 50
+    rng = np.random.default_rng(0)
+    pos = 5.0 + np.cumsum(rng.normal(scale=0.01, size=(J, T, 2)), 1)
+    ds = testing.escape(pos, rng.normal(size=(J, T, 2)), np.full(J, np.nan), dt=0.1, box=10.0)
+    getattr(A, name)(ds, species="s")
+    with pytest.raises(ValueError, match="escape datasets record only the tracer"):
+        getattr(A, name)(ds, species="b")

@@ -42,6 +42,7 @@ ANALYSES = {
     "vacf_integral": lambda d: A.vacf_integral(A.vacf(d)),
     "relaxation_time": lambda d: A.relaxation_time(d),
     "diffusion": lambda d: A.diffusion(d, n_blocks=3),
+    "diffusion_s": lambda d: A.diffusion(d, species="s", n_blocks=4),  # one tracer: time blocks
     "v2": lambda d: A.v2(d, species="b"),
     "inertia": lambda d: A.inertia(d),
     "diffusion_tensor": lambda d: A.diffusion_tensor(d, dt=0.2),
