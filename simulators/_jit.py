@@ -2,7 +2,7 @@
 
 ``wrap_periodic(x, i, L)`` → (x, i): a coordinate moved back into [0, L) with its image count
 updated (handles x = −0 round-off landing on L). ``gauss_pair(seed, kick, i)`` → two independent standard normals, a pure function of
-(seed, kick index, particle id) built on the splitmix64 finaliser: heating kicks are therefore
+(seed, kick index, particle id): a ziggurat sampler (Marsaglia & Tsang) on a splitmix64 hash chain: heating kicks are therefore
 bit-identical for the same scene and seed whatever the chunking of a run, and the same in both
 engines. (numba's on-disk cache does not notice edits of this file in kernels that call it:
 bump those kernels' source, or clear ``__pycache__``, after changing it.)
@@ -42,13 +42,60 @@ def _mix64(z):
     return z ^ (z >> np.uint64(31))
 
 
+def _ziggurat_tables(n=256):
+    """Right edges x_0 > x_1 = r > ... > x_{n-1} > x_n = 0 of the n equal-area layers of the
+    standard normal density f(x) = exp(-x^2/2) (Marsaglia & Tsang 2000), and f at the edges."""
+    f = lambda x: math.exp(-0.5 * x * x)  # noqa: E731
+    r = 3.6541528853610084   # n = 256: the last layer then has the area v of the others
+    v = r * f(r) + math.sqrt(math.pi / 2) * math.erfc(r / math.sqrt(2))
+    x = [v / f(r), r]
+    for k in range(1, n - 1):
+        x.append(math.sqrt(-2.0 * math.log(v / x[k] + f(x[k]))))
+    x.append(0.0)
+    x = np.array(x)
+    return x, np.exp(-0.5 * x * x), r
+
+
+_ZX, _ZF, _ZR = _ziggurat_tables()
+
+
+@njit(inline="always", **_JIT)
+def _u53(h):
+    """Uniform in [0, 1) from the top 53 bits of h."""
+    return np.float64(h >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@njit(inline="always", **_JIT)
+def _normal(h):
+    """(standard normal, advanced hash state): ziggurat of 256 layers on the splitmix64 chain
+    starting at h (layer from bits 0-7, sign from bit 8, abscissa from bits 11-63)."""
+    while True:
+        h = _mix64(h)
+        k = np.intp(h & np.uint64(255))
+        neg = ((h >> np.uint64(8)) & np.uint64(1)) != np.uint64(0)
+        z = _u53(h) * _ZX[k]
+        if z < _ZX[k + 1]:          # inside the part of layer k under the curve (~99 %)
+            return (-z if neg else z), h
+        if k == 0:                  # base layer beyond r: the tail (Marsaglia 1964)
+            while True:
+                h = _mix64(h)
+                a = -math.log(1.0 - _u53(h)) / _ZR
+                h = _mix64(h)
+                b = -math.log(1.0 - _u53(h))
+                if 2.0 * b > a * a:
+                    z = _ZR + a
+                    return (-z if neg else z), h
+        h = _mix64(h)
+        y = _ZF[k] + _u53(h) * (_ZF[k + 1] - _ZF[k])
+        if y < math.exp(-0.5 * z * z):
+            return (-z if neg else z), h
+
+
 @njit(**_JIT)
 def gauss_pair(seed, kick, i):
     """Two independent standard normals, a pure function of (seed, kick index, particle)."""
     h = _mix64(np.uint64(seed) ^ _mix64(np.uint64(kick) * np.uint64(0x2545F4914F6CDD1D)))
     h = _mix64(h ^ (np.uint64(i) * np.uint64(0x9E3779B97F4A7C15)))
-    h2 = _mix64(h)
-    u1 = (np.float64(h >> np.uint64(11)) + 1.0) * (1.0 / 9007199254740992.0)
-    u2 = np.float64(h2 >> np.uint64(11)) * (1.0 / 9007199254740992.0)
-    r = math.sqrt(-2.0 * math.log(u1))
-    return r * math.cos(2.0 * math.pi * u2), r * math.sin(2.0 * math.pi * u2)
+    z1, h = _normal(h)
+    z2, h = _normal(h)
+    return z1, z2

@@ -401,12 +401,21 @@ def test_heating_zero_momentum_and_kick_variance():
     np.testing.assert_allclose(P, 0.0, atol=1e-12)
     assert e.collisions == 0 and e.wall_collisions == 0
     # 50 kicks of variance eta0^2 * interval per component, mass independent: <v^2> = 2 eta0^2 t
-    f = Engine(position=pos, velocity=np.zeros((n, 2)), heating=(2.0, 0.01, False), **kw)
+    # (v^2 of each disk is exponential with that mean: 4-sigma bounds from 256 disks)
+    g2 = np.arange(16) * 2.4 + 2.0
+    pos2 = np.c_[np.repeat(g2, 16), np.tile(g2, 16)]
+    m2 = rng.uniform(0.5, 4.0, len(pos2))
+    kw2 = dict(kw, radius=np.full(len(pos2), 0.01), mass=m2, inertia=0.5 * m2 * 1e-4,
+               spin=np.zeros(len(pos2)))
+    f = Engine(position=pos2, velocity=np.zeros_like(pos2), heating=(2.0, 0.01, False), **kw2)
     f.run_until(t)
+    assert f.collisions == 0 and f.wall_collisions == 0
     v2 = (f.state()["velocity"] ** 2).sum(1)
-    assert np.mean(v2) == pytest.approx(2 * 2.0 * t, rel=0.3)
-    heavy = m > np.median(m)
-    assert np.mean(v2[heavy]) == pytest.approx(np.mean(v2[~heavy]), rel=0.5)
+    mean = 2 * 2.0 * t
+    assert abs(np.mean(v2) - mean) < 4 * mean / math.sqrt(v2.size)
+    heavy = m2 > np.median(m2)
+    a, b = v2[heavy], v2[~heavy]
+    assert abs(a.mean() - b.mean()) < 4 * math.sqrt(a.var(ddof=1) / a.size + b.var(ddof=1) / b.size)
 
 
 def test_api_contract():

@@ -56,7 +56,7 @@ pairs (c < 0, b < 0) collide immediately (t = 0), which resolves round-off overl
 import math
 
 import numpy as np
-from granxr.simulators._jit import gauss_pair, wrap_periodic
+from granxr.simulators._jit import gauss_pair, wrap_periodic  # ziggurat normals (2026-12)
 from numba import njit
 
 PERIODIC = 1

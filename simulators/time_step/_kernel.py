@@ -51,7 +51,7 @@ Arrays (N particles, M neighbour-list entries, nc x nc cells)
 import math
 
 import numpy as np
-from granxr.simulators._jit import gauss_pair, wrap_periodic
+from granxr.simulators._jit import gauss_pair, wrap_periodic  # ziggurat normals (2026-12)
 from numba import njit
 
 PERIODIC = 1
