@@ -563,3 +563,57 @@ def test_cell_resort_is_transparent():
     np.testing.assert_array_equal(b.particle_collisions, a.particle_collisions)
     assert b.collisions == a.collisions
     assert b.min_gap() > -1e-10
+
+
+def _brute_candidates(pos, vel, rad, cells, nc, L, periodic):
+    """Earliest collision time of every disk with any disk of a neighbouring cell (O(N^2))."""
+    n = len(pos)
+    best = np.full(n, np.inf)
+    for i in range(n):
+        d = np.abs(cells - cells[i])
+        if periodic:
+            d = np.minimum(d, nc - d)
+        near = np.all(d <= 1, axis=1)
+        near[i] = False
+        r = pos[i] - pos[near]
+        if periodic:
+            r -= L * np.round(r / L)
+        v = vel[i] - vel[near]
+        b = (r * v).sum(1)
+        c = (r * r).sum(1) - (rad[i] + rad[near]) ** 2
+        a = (v * v).sum(1)
+        disc = b * b - a * c
+        ok = (b < 0) & (disc >= 0)
+        t = np.where(ok, c / (np.sqrt(np.maximum(disc, 0)) - b), np.inf)
+        if t.size:
+            best[i] = t.min()
+    return best
+
+
+@pytest.mark.parametrize("boundary,n_side,tracer", [("periodic", 12, 0.0), ("periodic", 5, 0.0),
+                                                    ("reflecting", 12, 0.0), ("periodic", 14, 2.0)])
+def test_symmetric_pair_pass_equals_brute_force(boundary, n_side, tracer):
+    # the half-shell pass that predicts every particle at once (start, kicks) finds, for each disk,
+    # the earliest collision with a disk of a neighbouring cell -- exactly what N full scans find
+    pos, vel, L = lattice_config(n_side, 0.3, seed=n_side)
+    rad = np.full(len(pos), R)
+    if tracer:
+        keep = np.linalg.norm(pos - L / 2, axis=1) > tracer + R + 0.05
+        pos, vel, rad = pos[keep], vel[keep], rad[keep]
+        pos, vel, rad = np.r_[[[L / 2, L / 2]], pos], np.r_[[[0.3, -0.2]], vel], np.r_[tracer, rad]
+    if boundary == "reflecting":
+        pos = np.clip(pos, rad[:, None] + 1e-3, L - rad[:, None] - 1e-3)
+    e = Engine(position=pos, velocity=vel, radius=rad, mass=np.ones(len(pos)), box=L,
+               boundary=boundary)
+    n = e.n
+    hb_c, hb_d, hb_j = np.empty(n), np.empty(n), np.empty(n, np.int64)
+    K.pair_candidates(True if boundary == "periodic" else None, e.ps, e.irec, e.head, e.box, e.nc,
+                      hb_c, hb_d, hb_j)
+    with np.errstate(divide="ignore"):
+        t = np.where(hb_d > 0, hb_c / np.where(hb_d > 0, hb_d, 1.0), np.inf)
+    ref = _brute_candidates(e.ps[:, :2], e.ps[:, 2:4], e.ps[:, 5], e.irec[:, 4:6], e.nc, e.box,
+                            boundary == "periodic")
+    assert np.isfinite(ref).sum() > n // 4
+    np.testing.assert_allclose(t, ref, rtol=1e-12)
+    fin = np.isfinite(ref)
+    assert np.all(hb_j[fin] >= 0) and np.all(hb_j[~fin] == -1)

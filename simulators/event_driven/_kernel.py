@@ -47,6 +47,10 @@ Arrays (N particles, nc x nc cells, P = power of two >= max(N, 2))
                             particles sorted by cell for memory locality); heating random numbers
                             are keyed by (seed, kick index, original id)
 
+When every particle must be predicted (start, after re-sorting, after a heating kick) the pair
+candidates come from :func:`pair_candidates`, one half-shell pass that evaluates each pair once
+(heating with kicks every 0.01 mean free times: 9.5x instead of 11.9x the elastic cost per collision).
+
 Event loop invariants: every particle holds exactly one predicted event (pair collision, cell
 crossing, wall) in the tree; a pair prediction is valid iff the partner's counter is unchanged;
 collision roots use the stable form t = c / (-b + sqrt(b^2 - a c)) (a = |v|^2, b = r.v, c = r^2 -
@@ -300,6 +304,84 @@ def min_gap(ps, cxy, head, nxt, L, nc, periodic):
 
 
 @njit(**_JIT)
+def pair_candidates(per, ps, irec, head, L, nc, hb_c, hb_d, hb_j):
+    """Earliest collision candidate of every particle, all synchronised (one clock), each pair
+    evaluated once: half shell of cells (own cell after i in its list, then E, NW, N, NE).
+    Writes hb_c / hb_d (candidate time = hb_c / hb_d, compared by cross-multiplication as in
+    :func:`run`; hb_d = 0: none) and hb_j (partner, or -1).  Used when *every* particle is
+    predicted (start, re-sorting, heating kicks): half the pair evaluations of N full scans."""
+    is_per = per is not None
+    hb_c[:] = 1.0
+    hb_d[:] = 0.0
+    hb_j[:] = -1
+    for c0 in range(nc * nc):
+        cy = c0 // nc
+        cx = c0 - cy * nc
+        i = head[np.uintp(c0)]
+        while i >= 0:
+            ui = np.uintp(i)
+            xi = ps[ui, 0]
+            yi = ps[ui, 1]
+            vxi = ps[ui, 2]
+            vyi = ps[ui, 3]
+            ri = ps[ui, 5]
+            bci = hb_c[ui]
+            bdi = hb_d[ui]
+            cji = hb_j[ui]
+            for k in range(5):
+                shx = 0.0
+                shy = 0.0
+                if k == 0:
+                    j = irec[ui, 6]  # own cell: the particles after i in its list
+                else:
+                    ddx = 1 if k == 1 else k - 3  # E (1, 0), then NW (-1, 1), N (0, 1), NE (1, 1)
+                    ddy = 0 if k == 1 else 1
+                    nx_ = cx + ddx
+                    ny_ = cy + ddy
+                    if is_per:
+                        if nx_ < 0:
+                            nx_ += nc
+                            shx = -L
+                        elif nx_ >= nc:
+                            nx_ -= nc
+                            shx = L
+                        if ny_ >= nc:
+                            ny_ -= nc
+                            shy = L
+                    elif nx_ < 0 or nx_ >= nc or ny_ >= nc:
+                        continue
+                    j = head[np.uintp(ny_ * nc + nx_)]
+                while j >= 0:
+                    uj = np.uintp(j)
+                    vx = vxi - ps[uj, 2]
+                    vy = vyi - ps[uj, 3]
+                    rx = xi - (ps[uj, 0] + shx)
+                    ry = yi - (ps[uj, 1] + shy)
+                    b = rx * vx + ry * vy
+                    sig = ri + ps[uj, 5]
+                    c = rx * rx + ry * ry - sig * sig
+                    a = vx * vx + vy * vy
+                    disc = b * b - a * c
+                    den = math.sqrt(max(disc, 0.0)) - b
+                    ok = (b < 0.0) & (disc >= 0.0)
+                    oki = ok & (c * bdi < bci * den)
+                    bci = c if oki else bci
+                    bdi = den if oki else bdi
+                    cji = j if oki else cji
+                    hc = hb_c[uj]
+                    hd = hb_d[uj]
+                    okj = ok & (c * hd < hc * den)
+                    hb_c[uj] = c if okj else hc
+                    hb_d[uj] = den if okj else hd
+                    hb_j[uj] = i if okj else hb_j[uj]
+                    j = irec[uj, 6]
+            hb_c[ui] = bci
+            hb_d[ui] = bdi
+            hb_j[ui] = cji
+            i = irec[ui, 6]
+
+
+@njit(**_JIT)
 def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, irec, head, ev_t, cand_t,
         tree,
         pcoll, fpar, ipar, fst, ist, times, sel, o_pos, o_vel, o_img, o_spin, o_coll, o_pcoll,
@@ -346,8 +428,20 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, irec, head, ev_t, c
     fst[F_EXIT] = np.nan
     next_rebase = ist[S_ITER] + rebase_every
 
+    hb_c = np.empty(n)
+    hb_d = np.empty(n)
+    hb_j = np.empty(n, np.int64)
     while True:
         # ---------------- (re)predict pending particles ----------------
+        if rebuild:
+            # every particle: synchronise, then all pair candidates in one symmetric pass
+            for q in range(n):
+                uq = np.uintp(q)
+                dtq = tnow - ps[uq, 4]
+                ps[uq, 0] += ps[uq, 2] * dtq
+                ps[uq, 1] += ps[uq, 3] * dtq
+                ps[uq, 4] = tnow
+            pair_candidates(per, ps, irec, head, L, nc, hb_c, hb_d, hb_j)
         for q in range(npend):
             ii = pending[np.uintp(q)]
             i = np.uintp(ii)
@@ -413,7 +507,12 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, irec, head, ev_t, c
             bc = 1.0
             bden = 0.0
             cj = -1
-            if pmode != 0:
+            if rebuild:
+                bc = hb_c[i]
+                bden = hb_d[i]
+                cj = hb_j[i]
+                ylo = 2  # candidate from the symmetric pass: no scan
+            elif pmode != 0:
                 oj = irec[i, 1]
                 if oj < 0 or irec[i, 2] == irec[np.uintp(oj), 3]:
                     # no candidate, or one whose partner is unchanged: every other pair with the
