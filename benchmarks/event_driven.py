@@ -6,9 +6,9 @@ Pins itself to one core and reports CPU time (time.process_time):
   * compile time of the elastic periodic variant, cold (fresh NUMBA_CACHE_DIR, in a subprocess)
     and cached (second subprocess on the same cache);
   * collisions and events per CPU-second at N = 1369, phi = 0.30, elastic periodic;
-  * the same at N ~ 1e5 and the cost-per-collision ratio to N = 1369;
+  * the same at N ~ 1e5 and the cost-per-collision ratio to N = 1369 (measured before and after);
   * relative cost per collision of each effect (inelastic, rough, reflecting, heating at two
-    kick intervals), compile time excluded.
+    kick intervals), compile time excluded: medians of 3 alternating base / case runs.
 """
 import argparse
 import math
@@ -106,9 +106,12 @@ def main():
     ns = int(round(math.sqrt(args.large)))
     el = make(ns)
     big, bevs, _ = measure(el, max(ncoll, 2 * el.n), warm=0.2)
+    after, _, _ = measure(e, ncoll // 2)  # the small system again: the machine drifts
+    ref = 0.5 * (base + after)
     print(f"N={el.n} phi=0.30 elastic periodic: {big / 1e6:.3f} M collisions/CPU-s, "
           f"{bevs / 1e6:.3f} M events/CPU-s; cost per collision ratio vs N={e.n}: "
-          f"{base / big:.2f}")
+          f"{ref / big:.2f} (N={e.n} measured before and after: {base / 1e6:.3f}, "
+          f"{after / 1e6:.3f} M/CPU-s)")
     del el
 
     cases = [
@@ -122,13 +125,21 @@ def main():
     ]
     print(f"relative cost vs elastic periodic (N={e.n}, mean free time ~0.4; cooling runs are "
           f"rescaled to T=1 whenever T<0.5, they develop clusters/vortices, hence more "
-          f"events per collision):")
+          f"events per collision); each ratio is the median of 3 alternating base/case runs "
+          f"(a shared machine drifts between cases):")
     for name, kw, rescale in cases:
         ee = make(37, **kw)
         ee.run_until(0.01)
-        r, re_, epc = measure(ee, ncoll // 2, rescale=rescale)
-        print(f"  {name:34s} {base / r:5.2f}x per collision, {evs / re_:5.2f}x per event "
-              f"({r / 1e6:.3f} M coll/CPU-s, {epc:.2f} ev/coll)")
+        rc, rev, ratios, eratios = [], [], [], []
+        for _ in range(3):
+            b_c, b_ev, _ = measure(e, ncoll // 6)
+            r, re_, epc = measure(ee, ncoll // 6, rescale=rescale)
+            rc.append(r)
+            rev.append(re_)
+            ratios.append(b_c / r)
+            eratios.append(b_ev / re_)
+        print(f"  {name:34s} {np.median(ratios):5.2f}x per collision, {np.median(eratios):5.2f}x per "
+              f"event ({np.median(rc) / 1e6:.3f} M coll/CPU-s, {epc:.2f} ev/coll)")
 
 
 if __name__ == "__main__":
