@@ -11,8 +11,11 @@
 * :func:`langevin_msd` -- eq. lang5:
   <|r(t)-r(0)|^2> = (v0^2 - q/gamma)(1 - e^{-gamma t})^2/gamma^2 + 2 q t/gamma^2
                     - 2 q (1 - e^{-gamma t})/gamma^3,  q = gamma v2_inf;  D = v2_inf / (2 gamma).
-* :func:`langevin_fit` -- gamma, v2_0, v2_inf (and standard errors from the covariance of
-  ``scipy.optimize.curve_fit``) of eq. lang4 fitted to v^2(t), mapped over leading dims.
+* :func:`langevin_fit` -- gamma, v2_0, v2_inf of eq. lang4 fitted to v^2(t), mapped over leading
+  dims. Given a *dataset*, the standard errors come from ``n_blocks`` blocks of trajectories /
+  particles (each block's v^2(t) fitted; err = std_b / sqrt(n_b)): the points of one v^2(t)
+  curve are correlated in time, so the covariance of ``curve_fit`` (the errors given for a bare
+  v^2 curve) underestimates them several-fold.
 * :func:`heated_free_msd` -- eq. r2-ine, v2_0 t^2 + (2/3) eta0^2 t^3 (heated, between collisions).
 * :func:`power_law` -- y = A x^b along a sweep coordinate (eq. stat2: exponent 2/3 in eta0^2).
 
@@ -140,19 +143,23 @@ def diffusion(ds: xr.Dataset, t_min: float | None = None, t_max: float | None = 
     return out
 
 
-def v2(ds: xr.Dataset, species: str | None = None, all_data: bool = False) -> xr.DataArray:
-    """Mean square velocity v^2(t) = <|v|^2> over particles or trajectories, dims (..., time)."""
+def _speed2(ds: xr.Dataset, species: str | None, all_data: bool) -> tuple[xr.DataArray, str]:
+    """|v|^2 (..., time, member) and the member dim ("trajectory" or "particle")."""
     if C.is_escape(ds, species):
         v = ds["tracer_velocity"].astype(np.float64, copy=False)
         s = (v ** 2).sum("spatial", skipna=False)
         if not all_data and "exit_time" in ds:
             s = s.where(~(ds["time"] >= ds["exit_time"].min("trajectory", skipna=True)))
-        out = s.mean("trajectory", skipna=True)
-    else:
-        v = C.select_species(ds, species)["velocity"].astype(np.float64, copy=False)
-        out = (v ** 2).sum("spatial", skipna=False).mean("particle", skipna=True)
-    return C.label(out, ds, "length^2/time^2", "mean square velocity v^2", name="v2",
-                   species=species if species is not None else "all")
+        return s, "trajectory"
+    v = C.select_species(ds, species)["velocity"].astype(np.float64, copy=False)
+    return (v ** 2).sum("spatial", skipna=False), "particle"
+
+
+def v2(ds: xr.Dataset, species: str | None = None, all_data: bool = False) -> xr.DataArray:
+    """Mean square velocity v^2(t) = <|v|^2> over particles or trajectories, dims (..., time)."""
+    s, member = _speed2(ds, species, all_data)
+    return C.label(s.mean(member, skipna=True), ds, "length^2/time^2", "mean square velocity v^2",
+                   name="v2", species=species if species is not None else "all")
 
 
 def langevin_msd(t, gamma, v2_0, q=None, v2_inf=None):
@@ -203,12 +210,36 @@ def _lang_fit(y, t, t_min, t_max):
     return res.reshape(y.shape[:-1] + (6,))
 
 
-def langevin_fit(v2: xr.DataArray, t_min: float | None = None, t_max: float | None = None,
-                 dim: str | None = None) -> xr.Dataset:
+def langevin_fit(v2: xr.DataArray | xr.Dataset, t_min: float | None = None,
+                 t_max: float | None = None, dim: str | None = None, species: str | None = None,
+                 all_data: bool = False, n_blocks: int = 8) -> xr.Dataset:
     """Fit eq. lang4 to v^2(t) -> Dataset gamma, v2_0, v2_inf (+ ``*_err``), D = v2_inf/(2 gamma).
 
-    ``dim``: the time dimension (default ``time``, or ``lag``); other dims are mapped over.
+    ``v2``: a v^2(t) curve (errors: fit covariance, which treats its points as independent), or
+    a trajectory dataset (v^2 from :func:`v2` with ``species``/``all_data``; errors from
+    ``n_blocks`` blocks of trajectories or particles). ``dim``: the time dimension (default
+    ``time``, or ``lag``); other dims are mapped over.
     """
+    if isinstance(v2, xr.Dataset):
+        ds = v2
+        out = langevin_fit(globals()["v2"](ds, species=species, all_data=all_data), t_min, t_max)
+        s, member = _speed2(ds, species, all_data)
+        nb = min(int(n_blocks), s.sizes[member])
+        if nb >= 2:
+            curves = C.blocked(s, member, nb, core=("time",)).mean("member", skipna=True)
+            fb = langevin_fit(curves, t_min, t_max)
+            n = fb["gamma"].notnull().sum("block")
+            for k in ("gamma", "v2_0", "v2_inf"):
+                b = fb[k]
+                dev2 = ((b - b.mean("block", skipna=True)) ** 2).sum("block", skipna=True)
+                err = np.sqrt(dev2 / (n * (n - 1)).where(n > 1))
+                out[k + "_err"] = err.assign_attrs(out[k + "_err"].attrs, n_blocks=nb,
+                                                   long_name=out[k + "_err"].attrs["long_name"]
+                                                   + f" (blocks of {member}s)")
+        else:  # one trajectory / particle: the curve's fit covariance is all there is
+            for k in ("gamma", "v2_0", "v2_inf"):
+                out[k + "_err"].attrs["long_name"] += " (fit covariance: underestimates)"
+        return out
     dim = dim or ("time" if "time" in v2.dims else "lag")
     if C.is_dask(v2):
         v2 = v2.chunk({dim: -1})

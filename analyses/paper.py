@@ -169,7 +169,7 @@ def analyse(cat, scenes: dict[str, list]) -> dict[str, Any]:
     (s,) = scenes["langevin"]
     ds = cat.open(s.key)
     v2 = an.v2(ds).compute()
-    fit = an.langevin_fit(v2).compute()
+    fit = an.langevin_fit(ds).compute()  # errors from blocks of escape trajectories
     tt = _tracer_theory(s.tracer.radius, _f(fit["v2_inf"]))
     out["langevin"] = {"R_s": s.tracer.radius, "gamma_fit": _f(fit["gamma"]), "gamma_fit_err": _f(fit["gamma_err"]),
                        "v2_inf_fit": _f(fit["v2_inf"]), "v2_inf_equipartition": V2_B * m_b / (4 / 3 * math.pi * s.tracer.radius**3),

@@ -59,9 +59,9 @@ class GranDatasetAccessor:
     def v2(self, species=None, all_data=False):
         return _an().v2(self._ds, species=species, all_data=all_data)
 
-    def langevin_fit(self, species=None, t_min=None, t_max=None, all_data=False):
-        return _an().langevin_fit(_an().v2(self._ds, species=species, all_data=all_data),
-                                  t_min=t_min, t_max=t_max)
+    def langevin_fit(self, species=None, t_min=None, t_max=None, all_data=False, n_blocks=8):
+        return _an().langevin_fit(self._ds, t_min=t_min, t_max=t_max, species=species,
+                                  all_data=all_data, n_blocks=n_blocks)
 
     def inertia(self, species=None, unwrap=False):
         return _an().inertia(self._ds, species=species, unwrap=unwrap)
@@ -138,8 +138,9 @@ class GranDataTreeAccessor:
     def v2(self, species=None, all_data=False):
         return self._map("v2", species=species, all_data=all_data)
 
-    def langevin_fit(self, species=None, t_min=None, t_max=None, all_data=False):
-        return self._map("langevin_fit", species=species, t_min=t_min, t_max=t_max, all_data=all_data)
+    def langevin_fit(self, species=None, t_min=None, t_max=None, all_data=False, n_blocks=8):
+        return self._map("langevin_fit", species=species, t_min=t_min, t_max=t_max,
+                         all_data=all_data, n_blocks=n_blocks)
 
     def inertia(self, species=None, unwrap=False):
         return self._map("inertia", species=species, unwrap=unwrap)

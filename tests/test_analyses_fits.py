@@ -152,3 +152,23 @@ def test_power_law_exponent():
     assert fit["exponent"].dims == ("e_n",)
     np.testing.assert_allclose(fit["exponent"].values, 2 / 3, atol=4 * fit["exponent_err"].values.max() + 1e-3)
     np.testing.assert_allclose(fit["prefactor"].values, [3.0, 6.0], rtol=0.03)
+
+
+def test_langevin_fit_block_errors_match_the_scatter_of_independent_ensembles():
+    # six independent ensembles of OU tracers: the spread of their fitted gamma is the honest
+    # error; block errors from one dataset must agree with it (the covariance of one v^2 curve,
+    # whose points share the trajectories, is several times too small)
+    g, dt = 1.5, 0.02
+    fits, cov_err = [], []
+    for seed in range(6):
+        pos, v = langevin_tracers(J=240, T=300, dt=dt, gamma=g, seed=10 + seed)
+        ds = testing.escape(pos, v, np.full(pos.shape[0], np.nan), dt=dt, box=100.0)
+        fits.append(A.langevin_fit(ds, n_blocks=8))
+        cov_err.append(float(A.langevin_fit(A.v2(ds))["gamma_err"]))
+    gam = np.array([float(f["gamma"]) for f in fits])
+    err = np.array([float(f["gamma_err"]) for f in fits])
+    scatter = gam.std(ddof=1)
+    assert 0.4 < np.mean(err) / scatter < 2.5, (err, scatter)
+    assert np.mean(cov_err) < 0.5 * np.mean(err)
+    assert abs(gam.mean() - g) < 4 * scatter / np.sqrt(gam.size)
+    assert fits[0]["gamma_err"].attrs["n_blocks"] == 8
