@@ -20,8 +20,13 @@ to a :class:`granxr.catalog.RunWriter`:
     moved to the centre (bath disks in the way are re-inserted at random free spots), given a
     Maxwellian velocity with ⟨v_s²⟩ = ``tracer.v2`` (default: equipartition with the current bath,
     m_s⟨v_s²⟩ = m_b⟨v_b²⟩), followed until it first touches a wall (or ``run.duration``), then
-    the bath evolves ``protocol.decorrelate`` before the next release. Only the tracer is recorded
-    (``tracer_position``, ``tracer_velocity``, ``tracer_collisions``: NaN after exit; ``exit_time``).
+    the bath evolves ``protocol.decorrelate`` before the next release. Each release conserves the
+    translational kinetic energy: the bath velocities are rescaled by the energy the new tracer
+    velocity takes or gives (without this, a heavy tracer released from rest drains ~its
+    equipartition energy from the bath at every release, and 500 releases cool the bath several
+    fold). Only the tracer is recorded (``tracer_position``, ``tracer_velocity``,
+    ``tracer_collisions``: NaN after exit; ``exit_time``); run attrs ``bath_v2_first`` /
+    ``bath_v2_last``: the bath ⟨v²⟩ at the first and the last release.
 """
 
 from __future__ import annotations
@@ -117,6 +122,8 @@ def escape(scene, state, engine, writer) -> None:
     engine.run_until(run.equilibrate)
     mb = float(state.mass[1]) if len(state.mass) > 1 else float(state.mass[0])
     ms = float(state.mass[0])
+    m = np.asarray(state.mass, float)
+    bath_v2 = []
     for j in range(proto.trajectories):
         st = engine.state()
         pos, vel = st["position"].copy(), st["velocity"].copy()
@@ -128,7 +135,13 @@ def escape(scene, state, engine, writer) -> None:
             v2s = scene.tracer.v2
         else:
             v2s = float(np.mean((vel[1:] ** 2).sum(1))) * mb / ms
+        ke = 0.5 * float(np.sum(m[:, None] * vel * vel))
         vel[0] = rng.standard_normal(2) * math.sqrt(v2s / 2)
+        ke_bath = 0.5 * float(np.sum(m[1:, None] * vel[1:] * vel[1:]))
+        target = ke - 0.5 * ms * float(vel[0] @ vel[0])
+        if ke_bath > 0 and target > 0:  # the bath gives (or takes) the tracer's new energy
+            vel[1:] *= math.sqrt(target / ke_bath)
+        bath_v2.append(float(np.mean((vel[1:] ** 2).sum(1))) if len(vel) > 1 else math.nan)
         engine.set_state(pos, vel, st.get("spin"))
         t_release = engine.time
         c_release = int(engine.particle_collisions[0])
@@ -145,4 +158,6 @@ def escape(scene, state, engine, writer) -> None:
         engine.run_until(engine.time + proto.decorrelate)
         writer.progress(j + 1, proto.trajectories)
     writer.attrs.update(tracer_radius=float(state.radius[0]), tracer_mass=ms,
-                        bath_radius=float(state.radius[-1]), bath_mass=mb)
+                        bath_radius=float(state.radius[-1]), bath_mass=mb,
+                        bath_v2_first=bath_v2[0] if bath_v2 else math.nan,
+                        bath_v2_last=bath_v2[-1] if bath_v2 else math.nan)

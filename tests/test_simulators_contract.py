@@ -121,3 +121,21 @@ def test_escape_contract(tmp_path, sim):
     # initial speeds drawn with <v_s^2(0)> = 9 (6 draws: loose bound, exact centre start)
     v0 = ds.tracer_velocity.values[:, 0]
     assert 0.5 < np.mean((v0**2).sum(1)) < 40
+
+
+def test_escape_releases_keep_the_bath_temperature(tmp_path):
+    # a heavy tracer (m_s = 27 m_b) released from rest takes ~its equipartition energy from the
+    # bath on every release; the protocol gives it back by rescaling the bath, so after 40
+    # releases the elastic bath has the temperature it started with and the tracer reaches
+    # equipartition, m_s <v_s^2> = m_b <v_b^2>, before it escapes
+    s = _scene(**{"boundary.kind": "reflecting", "tracer.radius": 1.5, "tracer.v2": 0.0,
+                  "protocol.kind": "escape", "protocol.trajectories": 40,
+                  "protocol.decorrelate": 0.5, "run.duration": 8.0, "system.box": 16.0})
+    ds = granxr.simulate(s, catalog=tmp_path)
+    first, last = ds.attrs["bath_v2_first"], ds.attrs["bath_v2_last"]
+    assert last == pytest.approx(first, rel=1e-6)
+    assert first == pytest.approx(s.initial.v2, rel=0.02)
+    v = ds.tracer_velocity.where(ds.time >= 3.0)  # 1/(2 gamma) ~ 0.5: relaxed by t = 3
+    v2s = float((v**2).sum("spatial", skipna=False).mean(skipna=True))
+    ratio = ds.attrs["tracer_mass"] * v2s / (ds.attrs["bath_mass"] * first)
+    assert ratio == pytest.approx(1.0, abs=0.25)
