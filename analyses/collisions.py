@@ -40,5 +40,6 @@ def collision_frequency(ds: xr.Dataset) -> xr.Dataset:
         rate = 2.0 * (c.max("time") - c.min("time")) / (n * dt.where(dt > 0))
         how = "2 x pair collisions / (N x duration)"
     rate = C.label(rate, ds, "1/time", "collision frequency per particle", method=how)
-    tau = C.label(1.0 / rate, ds, "time", "mean time between collisions tau_c")
+    tau = C.label(1.0 / rate.where(rate > 0), ds, "time",
+                  "mean time between collisions tau_c (NaN without collisions)")
     return xr.Dataset({"frequency": rate, "tau_c": tau}, attrs=dict(ds.attrs))

@@ -57,7 +57,7 @@ def stationary(position, velocity=None, image=None, dt: float = 1.0, box: float 
     coords = {
         "time": _var("time", ("time",), np.arange(T) * dt),
         "particle": _var("particle", ("particle",), np.arange(N, dtype=np.int64)),
-        "spatial": _var("spatial", ("spatial",), np.array(["x", "y"])),
+        "spatial": _var("spatial", ("spatial",), np.array(["x", "y"], dtype=object)),
         "species": _var("species", ("particle",), np.asarray(species).astype(str).astype(object)),
     }
     return xr.Dataset(data, coords=coords, attrs=_attrs("stationary", boundary, box, seed))
@@ -80,6 +80,6 @@ def escape(position, velocity, exit_time, dt: float = 1.0, box: float = 10.0,
     coords = {
         "time": _var("time", ("time",), np.arange(T) * dt),
         "trajectory": _var("trajectory", ("trajectory",), np.arange(J, dtype=np.int64)),
-        "spatial": _var("spatial", ("spatial",), np.array(["x", "y"])),
+        "spatial": _var("spatial", ("spatial",), np.array(["x", "y"], dtype=object)),
     }
     return xr.Dataset(data, coords=coords, attrs=_attrs("escape", boundary, box, seed))

@@ -30,7 +30,8 @@ def _run(seed, L=8.0, T=120, N=30, boundary="periodic"):
 def store(tmp_path_factory):
     path = tmp_path_factory.mktemp("zarr") / "run.zarr"
     ds = _run(0)
-    ds.chunk({"particle": 8, "time": 40}).to_zarr(path)  # time chunked on disk: analyses rechunk
+    c = ds.chunk({"particle": 8, "time": 40})  # time chunked on disk: analyses rechunk
+    c.assign_coords(species=ds["species"]).to_zarr(path, zarr_format=3, consolidated=False)
     return ds, path
 
 
@@ -57,13 +58,16 @@ def _assert_equal(lazy, eager, rtol=1e-12):
             _assert_equal(lazy[k], eager[k], rtol)
         return
     assert lazy.dims == eager.dims
+    if np.all(np.isnan(eager.values)):
+        assert np.all(np.isnan(lazy.values))
+        return
     np.testing.assert_allclose(lazy.values, eager.values, rtol=rtol, atol=rtol * np.nanmax(np.abs(eager.values)))
 
 
 @pytest.mark.parametrize("name", sorted(ANALYSES))
 def test_zarr_lazy_equals_eager(store, name):
     eager_ds, path = store
-    lazy_ds = xr.open_zarr(path)
+    lazy_ds = xr.open_zarr(path, consolidated=False)
     assert lazy_ds["position"].chunks is not None
     f = ANALYSES[name]
     with dask.config.set(scheduler=_no_compute):
@@ -106,7 +110,7 @@ def test_distributed_cluster_matches_eager(store):
     eager_ds, path = store
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
                                   dashboard_address=None) as cluster, distributed.Client(cluster):
-        lazy_ds = xr.open_zarr(path)
+        lazy_ds = xr.open_zarr(path, consolidated=False)
         m, c = dask.compute(A.msd(lazy_ds), A.vacf(lazy_ds))
     np.testing.assert_allclose(m.values, A.msd(eager_ds).values, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(c.values, A.vacf(eager_ds).values, rtol=1e-12, atol=1e-12)
@@ -126,8 +130,8 @@ def test_escape_lazy_equals_eager(tmp_path):
         pos[j, f:] = np.nan
         v[j, f:] = np.nan
     ds = testing.escape(pos, v, np.where(ef < T, ef * dt, np.nan), dt=dt, box=40.0)
-    ds.chunk({"trajectory": 16}).to_zarr(tmp_path / "esc.zarr")
-    lazy_ds = xr.open_zarr(tmp_path / "esc.zarr")
+    ds.chunk({"trajectory": 16}).to_zarr(tmp_path / "esc.zarr", zarr_format=3, consolidated=False)
+    lazy_ds = xr.open_zarr(tmp_path / "esc.zarr", consolidated=False)
     fs = {
         "msd": lambda d: A.msd(d), "msd_all": lambda d: A.msd(d, all_data=True),
         "vacf": lambda d: A.vacf(d), "v2": lambda d: A.v2(d),
