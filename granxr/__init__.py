@@ -25,7 +25,8 @@ except ModuleNotFoundError as _exc:  # pragma: no cover - only while the module 
 
 
 def simulate(scene: Scene | str, simulator: str | None = None, catalog=None, progress: bool = False):
-    """Run ``scene`` (or reuse the complete run with the same key) and return its lazy Dataset.
+    """Run ``scene`` (or reuse the complete run with the same key, made by the same simulator
+    version: a run of an older version is re-run and replaced) and return its lazy Dataset.
 
     ``scene`` may be a :class:`Scene` or a path to a TOML file; ``simulator`` overrides
     ``scene.simulator``; ``catalog`` is a :class:`Catalog`, a folder, or None for the default.
@@ -37,7 +38,7 @@ def simulate(scene: Scene | str, simulator: str | None = None, catalog=None, pro
         scene = scene.with_overrides({"simulator": simulator})
     sim = get_simulator(scene.simulator, scene)
     cat = open_catalog(catalog)
-    if not cat.is_complete(scene.key):
+    if not cat.is_current(scene.key, sim):
         with cat.writer(scene, sim, progress=progress) as writer:
             sim.run(scene, writer)
     return cat.open(scene.key)

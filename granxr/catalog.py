@@ -247,8 +247,13 @@ class RunWriter:
         try:
             os.rename(self.path, final)
         except OSError:
-            if self.catalog.is_complete(self.key):  # a concurrent twin finished first
+            if self.catalog.is_current(self.key, self.simulator):  # a concurrent twin finished first
                 shutil.rmtree(self.path, ignore_errors=True)
+            elif final.exists():  # an outdated (older simulator version) or broken run: replace it
+                old = self.catalog.tmp_dir / f"{self.key}.replaced-{os.getpid()}"
+                os.rename(final, old)
+                os.rename(self.path, final)
+                shutil.rmtree(old, ignore_errors=True)
             else:
                 raise
         if self._bar is not None:
@@ -305,6 +310,16 @@ class Catalog:
             return bool(self._read_attrs(self.path_of(key)).get("complete"))
         except (OSError, ValueError):
             return False
+
+    def is_current(self, key: str, simulator: Any) -> bool:
+        """Complete *and* made by this version of ``simulator``: a run of an older version
+        (whose trajectories may differ) is re-run, never silently reused."""
+        try:
+            a = self._read_attrs(self.path_of(key))
+        except (OSError, ValueError):
+            return False
+        return (bool(a.get("complete")) and a.get("simulator") == simulator.name
+                and str(a.get("simulator_version")) == str(simulator.version))
 
     def writer(self, scene: Scene, simulator: Any, progress: bool = False) -> RunWriter:
         return RunWriter(self, scene, simulator, progress=progress)

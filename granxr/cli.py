@@ -119,8 +119,12 @@ def _cmd_sweep(args) -> int:
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     if args.dry_run:
+        from granxr.plugins import get_simulator
+
         for s in scenes:
-            print(f"{s.key}  {'complete' if cat.is_complete(s.key) else 'to run  '}  {s.name}")
+            state = ("complete" if cat.is_current(s.key, get_simulator(s.simulator, s)) else
+                     "outdated" if cat.is_complete(s.key) else "to run  ")
+            print(f"{s.key}  {state}  {s.name}")
         return 0
     keys = run_sweep(scenes, catalog=cat, scheduler=args.scheduler, n_workers=args.workers,
                      progress=sys.stderr.isatty())

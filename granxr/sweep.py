@@ -93,9 +93,8 @@ def run_sweep(scenes: list[Scene], catalog=None, scheduler: str | None = None, n
     from granxr.plugins import get_simulator
 
     cat = open_catalog(catalog)
-    for s in scenes:  # refuse unsupported scenes before any work
-        get_simulator(s.simulator, s)
-    todo = [s for s in {s.key: s for s in scenes}.values() if not cat.is_complete(s.key)]
+    sims = {s.key: get_simulator(s.simulator, s) for s in scenes}  # refuse unsupported scenes first
+    todo = [s for s in {s.key: s for s in scenes}.values() if not cat.is_current(s.key, sims[s.key])]
     keys = [s.key for s in scenes]
     if not todo:
         return keys

@@ -279,3 +279,17 @@ def test_writer_memory_does_not_grow_with_run_length(tmp_path, monkeypatch):
         assert cat.open(s.key).sizes["time"] == s.run.n_frames
     data_80 = 1601 * 400 * 2 * 8 * 2.5
     assert peaks[80.0] < 1.5 * peaks[20.0] and peaks[80.0] < 0.5 * data_80
+
+
+def test_run_of_an_older_simulator_version_is_rerun_and_replaced(tmp_path):
+    cat = Catalog(tmp_path)
+    s = scene()
+    old = type("BallisticV0", (Ballistic,), {"version": "0"})()
+    write(cat, s, old)
+    new = Ballistic()
+    assert cat.is_complete(s.key) and cat.is_current(s.key, old) and not cat.is_current(s.key, new)
+    with cat.writer(s, new) as w:  # what simulate() does for an outdated run
+        new.run(s, w)
+    assert cat.is_current(s.key, new)
+    assert cat.open(s.key).attrs["simulator_version"] == "1"
+    assert len(cat.index) == 1 and not list(cat.tmp_dir.glob("*"))

@@ -139,3 +139,18 @@ def test_escape_releases_keep_the_bath_temperature(tmp_path):
     v2s = float((v**2).sum("spatial", skipna=False).mean(skipna=True))
     ratio = ds.attrs["tracer_mass"] * v2s / (ds.attrs["bath_mass"] * first)
     assert ratio == pytest.approx(1.0, abs=0.25)
+
+
+def test_simulate_reruns_a_run_of_an_older_simulator_version(tmp_path):
+    import json
+
+    s = _scene()
+    ds = granxr.simulate(s, catalog=tmp_path)
+    meta_path = tmp_path / "runs" / f"{s.key}.zarr" / "zarr.json"
+    meta = json.loads(meta_path.read_text())
+    current = meta["attributes"]["simulator_version"]
+    meta["attributes"]["simulator_version"] = "0"  # as if made by an older engine
+    meta_path.write_text(json.dumps(meta))
+    ds2 = granxr.simulate(s, catalog=tmp_path)
+    assert ds2.attrs["simulator_version"] == current
+    np.testing.assert_array_equal(ds2.position.values, ds.position.values)  # same scene + seed
