@@ -123,13 +123,22 @@ def analyse(cat, scenes: dict[str, list]) -> dict[str, Any]:
                      "enskog_D": float(th.enskog_diffusion(n, 2 * R_B, chi, T, m_b)),
                      "henderson_Z": float(th.z_henderson(PHI))}
 
+    # one common fit window for every box and both boundaries: from 1 time unit (past the
+    # ballistic regime) to the smallest exit time of all escape runs (capped at 2): the default
+    # windows grow with L, and the 2D long-time tail makes the local slope grow with the lag
+    exits = [_f(cat.open(s.key).exit_time.min()) for s in scenes["escape"]]
+    common = (1.0, max(1.2, min([2.0] + [e for e in exits if math.isfinite(e)])))
+    out["common_window"] = list(common)
+
     rows = []
     for s in scenes["periodic"]:
         ds = cat.open(s.key)
         d = an.diffusion(ds).compute()
+        dc = an.diffusion(ds, t_min=common[0], t_max=common[1]).compute()
         rt = an.relaxation_time(ds).compute()
         c = an.vacf(ds)
         rows.append({"box": s.system.box, "N": s.n_total, "D": _f(d["D"]), "D_err": _f(d["D_err"]),
+                     "D_common": _f(dc["D"]), "D_common_err": _f(dc["D_err"]),
                      "tau_r": _f(rt["tau_r"]), "collisions_per_particle_in_tau_r": _f(rt["collisions"]),
                      "vacf_integral_end": _f(an.vacf_integral(c).isel(lag=-1)),
                      "Z": float(ds.attrs.get("Z", math.nan)),
@@ -142,7 +151,9 @@ def analyse(cat, scenes: dict[str, list]) -> dict[str, Any]:
     for s in scenes["escape"]:
         ds = cat.open(s.key)
         d = an.diffusion(ds).compute()
+        dc = an.diffusion(ds, t_min=common[0], t_max=common[1]).compute()
         rows.append({"box": s.system.box, "D": _f(d["D"]), "D_err": _f(d["D_err"]),
+                     "D_common": _f(dc["D"]), "D_common_err": _f(dc["D_err"]),
                      "t_max": _f(d["t_max"]), "min_exit_time": _f(ds.exit_time.min())})
         curves[f"msd_escape_L{s.system.box:g}"] = an.msd(ds).compute()
     out["escape"] = rows
@@ -247,14 +258,19 @@ def report(summary: dict[str, Any]) -> str:
     lines = [f"Enskog: collision rate {t['enskog_rate']:.3f}/particle/time, D_E = {t['enskog_D']:.3f}; "
              f"Henderson Z = {t['henderson_Z']:.4f}",
              "", "periodic boundaries (elastic, R = 0.5, phi = 0.30): D grows with L",
-             f"{'L':>6} {'N':>6} {'D':>8} {'±':>6} {'tau_r':>7} {'coll/tau_r':>10} {'Z':>7} {'rate':>7}"]
+             f"(D: default window; D_c: common window t = {summary['common_window'][0]:g}-"
+             f"{summary['common_window'][1]:.3g} for every box and both boundaries)",
+             f"{'L':>6} {'N':>6} {'D':>8} {'±':>6} {'D_c':>7} {'±':>6} {'tau_r':>7} {'coll/tau_r':>10} "
+             f"{'Z':>7} {'rate':>7}"]
     for r in summary["periodic"]:
-        lines.append(f"{r['box']:6g} {r['N']:6d} {r['D']:8.3f} {r['D_err']:6.3f} {r['tau_r']:7.2f} "
+        lines.append(f"{r['box']:6g} {r['N']:6d} {r['D']:8.3f} {r['D_err']:6.3f} {r['D_common']:7.3f} "
+                     f"{r['D_common_err']:6.3f} {r['tau_r']:7.2f} "
                      f"{r['collisions_per_particle_in_tau_r']:10.1f} {r['Z']:7.4f} {r['collision_rate']:7.3f}")
     lines += ["", "reflecting walls, escape from the centre: D independent of L",
-              f"{'L':>6} {'D':>8} {'±':>6} {'min t_w':>8}"]
+              f"{'L':>6} {'D':>8} {'±':>6} {'D_c':>7} {'±':>6} {'min t_w':>8}"]
     for r in summary["escape"]:
-        lines.append(f"{r['box']:6g} {r['D']:8.3f} {r['D_err']:6.3f} {r['min_exit_time']:8.2f}")
+        lines.append(f"{r['box']:6g} {r['D']:8.3f} {r['D_err']:6.3f} {r['D_common']:7.3f} "
+                     f"{r['D_common_err']:6.3f} {r['min_exit_time']:8.2f}")
     lg = summary["langevin"]
     lines += ["", f"Langevin, tracer R_s = {lg['R_s']:g} from rest: gamma_fit = {lg['gamma_fit']:.4f} ± "
               f"{lg['gamma_fit_err']:.4f}, v2(inf) = {lg['v2_inf_fit']:.3f} (equipartition {lg['v2_inf_equipartition']:.3f}); "
