@@ -244,18 +244,28 @@ class RunWriter:
         group.attrs.update(attrs)
         final = self.catalog.path_of(self.key)
         final.parent.mkdir(parents=True, exist_ok=True)
-        try:
-            os.rename(self.path, final)
-        except OSError:
-            if self.catalog.is_current(self.key, self.simulator):  # a concurrent twin finished first
-                shutil.rmtree(self.path, ignore_errors=True)
-            elif final.exists():  # an outdated (older simulator version) or broken run: replace it
-                old = self.catalog.tmp_dir / f"{self.key}.replaced-{os.getpid()}"
-                os.rename(final, old)
+        replaced = []
+        for attempt in range(5):
+            try:
                 os.rename(self.path, final)
-                shutil.rmtree(old, ignore_errors=True)
-            else:
-                raise
+                break
+            except OSError:
+                if self.catalog.is_current(self.key, self.simulator):  # a concurrent twin won
+                    shutil.rmtree(self.path, ignore_errors=True)
+                    break
+                if not final.exists():
+                    raise
+                # an outdated (older simulator version) or broken run: move it aside, retry
+                old = self.catalog.tmp_dir / f"{self.key}.replaced-{os.getpid()}-{attempt}"
+                try:
+                    os.rename(final, old)
+                    replaced.append(old)
+                except OSError:
+                    pass  # moved by a concurrent writer meanwhile
+        else:
+            raise RuntimeError(f"could not move run {self.key} into {final}")
+        for old in replaced:
+            shutil.rmtree(old, ignore_errors=True)
         if self._bar is not None:
             self._bar.close()
         return final
