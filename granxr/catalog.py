@@ -350,6 +350,7 @@ class Catalog:
                 continue
             row = scene.flat()
             row.update(key=attrs.get("key", path.stem), simulator=attrs.get("simulator"),
+                       simulator_version=str(attrs.get("simulator_version")),
                        wall_time_s=attrs.get("wall_time_s"), created=attrs.get("created"),
                        collisions_total=attrs.get("collisions_total"), path=str(path))
             rows.append(row)
@@ -421,7 +422,7 @@ class Catalog:
                 raise ValueError(f"no run in the catalog for {dict(zip(axes, combo))}")
             if len(sub) > 1:
                 varying = [c for c in sub.columns if c not in ("key", "path", "created", "wall_time_s",
-                                                                "collisions_total")
+                                                                "collisions_total", "simulator_version")
                            and sub[c].astype(str).nunique() > 1]
                 raise ValueError(f"{len(sub)} runs match {dict(zip(axes, combo))}; they differ in "
                                  f"{', '.join(varying) or 'nothing but key'} — add it to the sweep")
