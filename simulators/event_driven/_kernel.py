@@ -34,7 +34,8 @@ Arrays (N particles, nc x nc cells, P = power of two >= max(N, 2))
                             -5/-6 wall x=L / x=0; -7/-8 wall y=L / y=0
     cand_t  (N,) float64    time of the collision candidate (irec cols 1-2: partner, its counter);
                             the event is min(candidate, cell crossing, wall).  After a crossing only
-                            the 3 newly adjacent cells are scanned if the candidate is still valid.
+                            the 3 newly adjacent cells are scanned if the candidate is still valid
+                            (or there is none).
     tree    (2P,) int32     tournament tree of particle indices (tree[1] = next particle event);
                             updated leaf-to-root with the winner carried in registers (branch-free)
     pcoll   (N,) int64      per-particle pair-collision counts
