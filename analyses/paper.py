@@ -35,7 +35,7 @@ from granxr.analyses import theory as th
 
 SCALES: dict[str, dict[str, Any]] = {
     "tiny": dict(boxes=[10.0, 14.0], duration=6.0, trajectories=8, langevin_box=14.0,
-                 langevin_trajectories=8, radii=[0.5, 1.0], radii_box=14.0, eta0_sq=[25.0, 100.0],
+                 langevin_trajectories=8, radii=[0.5, 1.5], radii_box=14.0, eta0_sq=[25.0, 100.0],
                  heated_box=10.0, heated_duration=2.0),
     "quick": dict(boxes=[16.0, 24.0, 32.0], duration=30.0, trajectories=60, langevin_box=24.0,
                   langevin_trajectories=120, radii=[0.25, 0.5, 1.0, 1.5], radii_box=24.0,
@@ -186,7 +186,33 @@ def analyse(cat, scenes: dict[str, list]) -> dict[str, Any]:
                        "v2_inf_fit": _f(fit["v2_inf"]), "v2_inf_equipartition": V2_B * m_b / (4 / 3 * math.pi * s.tracer.radius**3),
                        **tt}
     curves["langevin_v2"] = v2
+    curves["langevin_fit"] = fit
     curves["langevin_msd"] = an.msd(ds).compute()
+    # beyond eq. lang4: the same tracer released with equilibrium velocities (the radii scene of
+    # this R_s and box) gives C(t) from the release; a Gaussian velocity process then predicts the
+    # release from rest, v^2(t) = v2_eq (1 - C(t)^2), with no fitted parameter
+    twin = [r for r in scenes["radii"] if r.tracer.radius == s.tracer.radius and r.system.box == s.system.box]
+    if twin:
+        dr = cat.open(twin[0].key)
+        vr = dr["tracer_velocity"].where(dr["time"] < dr["exit_time"].min("trajectory", skipna=True))
+        v0 = vr.isel(time=0)
+        c = ((vr * v0).sum("spatial", skipna=False).mean("trajectory", skipna=True)
+             / (v0**2).sum("spatial").mean("trajectory")).compute()
+        v2_eq = out["langevin"]["v2_inf_equipartition"]
+        pred = th.v2_from_vacf(c, v2_eq)
+        lang = th.langevin_v2(v2["time"], fit["gamma"], fit["v2_0"], fit["v2_inf"])
+        both = v2.notnull() & pred.notnull()
+        sp2 = (ds["tracer_velocity"] ** 2).sum("spatial", skipna=False)
+        se = sp2.std("trajectory", skipna=True) / np.sqrt(sp2.notnull().sum("trajectory"))
+
+        def rms(x):
+            return _f(np.sqrt((x**2).where(both).mean())) / v2_eq
+
+        out["langevin"]["vacf_prediction_rms_dev"] = rms(v2 - pred)
+        out["langevin"]["lang4_fit_rms_dev"] = rms(v2 - lang)
+        out["langevin"]["v2_standard_error_rms"] = rms(se)
+        out["langevin"]["vacf_prediction_t_max"] = _f(v2["time"].where(both).max())
+        curves["langevin_v2_from_vacf"] = pred.rename("v2")
 
     rows = []
     for s in scenes["radii"]:
@@ -232,7 +258,9 @@ def figures(summary: dict[str, Any], out: Path) -> list[Path]:
         ("fig_perio_vacf_integral.png", plot.vacf_integral(stack("vacfint_periodic_", "box"))),
         ("fig_R2_wall.png", plot.msd(stack("msd_escape_", "box"))),
         ("fig_D1D2.png", plot.diffusion_tensor(curves["diffusion_tensor"])),
-        ("fig_lange_v2.png", plot.v2(curves["langevin_v2"])),
+        ("fig_lange_v2.png", plot.v2(curves["langevin_v2"], curves.get("langevin_fit"))
+         * (plot.v2(curves["langevin_v2_from_vacf"].rename("v2_eq (1 - C^2)"))
+            if "langevin_v2_from_vacf" in curves else hv.Overlay([]))),
         ("fig_lange_msd.png", plot.msd(curves["langevin_msd"])),
     ]:
         made.append(Path(plot.save(obj, str(out / name))))
@@ -275,7 +303,13 @@ def report(summary: dict[str, Any]) -> str:
     lines += ["", f"Langevin, tracer R_s = {lg['R_s']:g} from rest: gamma_fit = {lg['gamma_fit']:.4f} ± "
               f"{lg['gamma_fit_err']:.4f}, v2(inf) = {lg['v2_inf_fit']:.3f} (equipartition {lg['v2_inf_equipartition']:.3f}); "
               f"gamma paper eq. = {lg['gamma_paper']:.4f}, flux-weighted = {lg['gamma_flux']:.4f}, "
-              f"kinetic theory = {lg['gamma_enskog']:.4f}",
+              f"kinetic theory = {lg['gamma_enskog']:.4f}"]
+    if "vacf_prediction_rms_dev" in lg:
+        lines.append(f"  v2(t) from rest, t <= {lg['vacf_prediction_t_max']:.1f}, rms deviation / v2_eq: "
+                     f"from v2_eq (1 - C(t)^2) with C of equilibrium releases (no fit) "
+                     f"{lg['vacf_prediction_rms_dev']:.3f}; eq. lang4 fitted {lg['lang4_fit_rms_dev']:.3f}; "
+                     f"statistical error of v2(t) {lg['v2_standard_error_rms']:.3f}")
+    lines += [
               "", "tracer radius: D (simulation) vs v2/(2 gamma)",
               f"{'R_s':>6} {'D':>8} {'±':>6} {'D_paper':>8} {'D_flux':>8} {'D_enskog':>9}"]
     for r in summary["radii"]:

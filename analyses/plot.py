@@ -64,7 +64,16 @@ def v2(da: xr.DataArray, fit: xr.Dataset | None = None):
         curve = langevin_v2(da[dim], fit["gamma"], fit["v2_0"], fit["v2_inf"])
         curve = curve.transpose(*da.dims).rename("Langevin fit")
         curve.attrs = dict(da.attrs)
-        p = p * _line(curve, dim).opts(hv.opts.Curve(linestyle="dashed"), backend="matplotlib")
+        p = p * _dashed(_line(curve, dim))
+    return p
+
+
+def _dashed(p):
+    """Dashed curves in every loaded plotting backend (options of a backend that is not loaded
+    cannot be set; an unloaded one simply draws solid lines)."""
+    for backend, opt in (("matplotlib", {"linestyle": "dashed"}), ("bokeh", {"line_dash": "dashed"})):
+        if _loaded(backend):
+            p = p.opts(hv.opts.Curve(**opt), backend=backend)
     return p
 
 

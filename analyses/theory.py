@@ -152,6 +152,14 @@ def langevin_v2(t, gamma, v2_0, v2_inf):
     return v2_inf + (v2_0 - v2_inf) * np.exp(-2 * gamma * t)
 
 
+def v2_from_vacf(c, v2_inf, v2_0=0.0):
+    """⟨|v(t)|²⟩ of a tracer released with |v(0)|² = v2_0 when its velocity is a stationary
+    Gaussian process with normalised VACF C(t): v²(t) = v²(∞) + (v²(0) − v²(∞)) C(t)².
+    Eq. (lang4) is the case C = e^{−γt}; a VACF with a slow (hydrodynamic) tail gives the slow
+    final approach to v²(∞) that one exponential cannot follow."""
+    return v2_inf + (v2_0 - v2_inf) * c**2
+
+
 def langevin_msd(t, gamma, v2_0, v2_inf):
     """Paper eq. (lang5) with q = γ v²(∞):
     ⟨(r(t) − r(0))²⟩ = (v0² − q/γ)(1 − e^{−γt})²/γ² + 2qt/γ² − 2q(1 − e^{−γt})/γ³

@@ -172,3 +172,23 @@ def test_langevin_fit_block_errors_match_the_scatter_of_independent_ensembles():
     assert np.mean(cov_err) < 0.5 * np.mean(err)
     assert abs(gam.mean() - g) < 4 * scatter / np.sqrt(gam.size)
     assert fits[0]["gamma_err"].attrs["n_blocks"] == 8
+
+
+def test_release_from_rest_predicted_by_the_equilibrium_vacf():
+    # exact OU tracers: v^2(t) after a release from rest equals v2_eq (1 - C(t)^2) with C(t) the
+    # VACF measured from releases with equilibrium velocities; eq. lang4 is this with C = e^-gt
+    from granxr.analyses import theory
+
+    g, dt, J = 1.2, 0.02, 4000
+    t = np.arange(200) * dt
+    np.testing.assert_allclose(theory.v2_from_vacf(np.exp(-g * t), 1.0, 0.3),
+                               theory.langevin_v2(t, g, 0.3, 1.0), rtol=1e-14)
+    _, v_rest = langevin_tracers(J=J, T=200, dt=dt, gamma=g, v2_0=0.0, seed=1)
+    _, v_eq = langevin_tracers(J=J, T=200, dt=dt, gamma=g, v2_0=1.0, seed=2)
+    c = (v_eq * v_eq[:, :1]).sum(-1).mean(0) / (v_eq[:, 0] ** 2).sum(-1).mean()
+    sp2 = (v_rest ** 2).sum(-1)
+    v2, se = sp2.mean(0), sp2.std(0) / np.sqrt(J)
+    pred = theory.v2_from_vacf(c, 1.0)
+    z = (v2 - pred)[1:] / np.hypot(se[1:], 2 * np.abs(c[1:]) / np.sqrt(J))  # v2 and C errors
+    assert np.sqrt(np.mean(z**2)) < 2.0 and np.abs(z).max() < 5.0
+    assert np.abs(c - np.exp(-g * t)).max() < 5 / np.sqrt(J)

@@ -24,7 +24,10 @@ def test_paper_job_tiny(tmp_path, capsys):
         assert row["collision_rate"] == pytest.approx(summary["theory"]["enskog_rate"], rel=0.08)
         assert row["D"] > 0 and row["tau_r"] > 0
     for row in summary["escape"] + summary["radii"]:
-        assert row["D"] > 0
+        assert row["D"] > 0 and row.get("D_common", 1.0) > 0
+    # the parameter-free prediction of the release from rest from the equilibrium releases' VACF
+    lg = summary["langevin"]
+    assert 0 <= lg["vacf_prediction_rms_dev"] < 1 and lg["v2_standard_error_rms"] > 0
     # v2(inf) grows with the heating strength, sub-linearly (paper: exponent 2/3)
     for fit in summary["heating"]["power_law"].values():
         assert 0.4 < fit["exponent"] < 0.95
