@@ -18,9 +18,14 @@ Parts (paper section → figure):
     against eq. (lang5); γ also from the paper's eq. (gamma) and from kinetic theory.
 ``radii`` (III → Fig. D-el)
     D of tracers of several R_s (escape protocol) against v²(∞)/(2γ) with the paper's γ.
-``heating`` (IV → Fig. v2-more a)
+``heating`` (IV → Fig. v2-more)
     rough inelastic acetate disks (e_n = 0.87 and 0.4, e_s = 0.4, μ = 0.25) under random kicks:
-    v²(∞) ∝ (η0²)^b, the paper finds b = 2/3.
+    v²(∞) ∝ (η0²)^b, the paper finds b = 2/3; and the energy balance v²(∞) = η0² τ_c / P
+    (eq. stat2), P the relative energy loss per collision (the paper: P ≈ 0.145 for acetate).
+``heated_radii`` (IV.B → Fig. res-ine)
+    tracers of several R_s in the heated acetate gas, η0² chosen (from the ``heating`` runs) so
+    that v_b² = 25 as in the elastic part: v_s²(∞) against R_s, D (escape protocol) against
+    v²(∞)/(2γ), τ_r. Run as a second stage, once the ``heating`` runs exist.
 """
 
 from __future__ import annotations
@@ -34,13 +39,14 @@ import numpy as np
 from granxr.analyses import theory as th
 
 SCALES: dict[str, dict[str, Any]] = {
-    "tiny": dict(boxes=[10.0, 14.0], duration=6.0, trajectories=8, langevin_box=14.0,
+    "tiny": dict(boxes=[10.0, 14.0], duration=6.0, trajectories=8, langevin_box=14.0, heated_trajectories=6,
                  langevin_trajectories=8, radii=[0.5, 1.5], radii_box=14.0, eta0_sq=[25.0, 100.0],
                  heated_box=10.0, heated_duration=2.0),
-    "quick": dict(boxes=[16.0, 24.0, 32.0], duration=30.0, trajectories=60, langevin_box=24.0,
+    "quick": dict(boxes=[16.0, 24.0, 32.0], duration=30.0, trajectories=60, langevin_box=24.0, heated_trajectories=60,
                   langevin_trajectories=120, radii=[0.25, 0.5, 1.0, 1.5], radii_box=24.0,
                   eta0_sq=[12.5, 50.0, 200.0], heated_box=16.0, heated_duration=10.0),
     "full": dict(boxes=[20.0, 30.0, 40.0, 50.0, 60.0], duration=100.0, trajectories=500, langevin_box=40.0,
+                 heated_trajectories=200,
                  langevin_trajectories=500, radii=[0.25, 0.5, 1.0, 1.5, 2.0, 3.0], radii_box=40.0,
                  eta0_sq=[6.25, 12.5, 25.0, 50.0, 100.0, 200.0], heated_box=30.0, heated_duration=50.0),
 }
@@ -67,14 +73,18 @@ def _escape(name, box, seed, trajectories, tracer, duration=80.0, **sections):
                   protocol={"kind": "escape", "trajectories": trajectories, "decorrelate": 2.0}, **sections)
 
 
-def paper_scenes(scale: str = "quick") -> dict[str, list]:
-    """Scenes of each part of the study (see module docstring)."""
+ACETATE = {"normal_restitution": 0.87, "tangential_restitution": 0.4, "friction": 0.25,
+           "contact_duration": 1e-4}
+
+
+def paper_scenes(scale: str = "quick", heated_eta0_sq: float | None = None) -> dict[str, list]:
+    """Scenes of each part of the study (see module docstring); ``heated_radii`` only when the
+    kick strength ``heated_eta0_sq`` of the heated tracer part is given (second stage)."""
     if scale not in SCALES:
         raise ValueError(f"scale must be one of {', '.join(SCALES)}, got {scale!r}")
     p = SCALES[scale]
-    acetate = {"normal_restitution": 0.87, "tangential_restitution": 0.4, "friction": 0.25,
-               "contact_duration": 1e-4}
-    return {
+    acetate = ACETATE
+    out = {
         "periodic": [_scene(f"periodic-L{L:g}", L, "periodic", 100 + i, p["duration"])
                      for i, L in enumerate(p["boxes"])],
         "escape": [_escape(f"escape-L{L:g}", L, 200 + i, p["trajectories"], {"radius": R_B})
@@ -89,6 +99,20 @@ def paper_scenes(scale: str = "quick") -> dict[str, list]:
                            run={"equilibrate": 10.0, "duration": p["heated_duration"], "sample_every": 0.1})
                     for j, en in enumerate((0.87, 0.4)) for i, eta in enumerate(p["eta0_sq"])],
     }
+    if heated_eta0_sq is not None:
+        out["heated_radii"] = [
+            _escape(f"heated-escape-Rs{r:g}", p["radii_box"], 600 + i, p["heated_trajectories"],
+                    {"radius": r}, collisions=dict(acetate),
+                    heating={"eta0_sq": float(heated_eta0_sq), "interval": 0.01})
+            for i, r in enumerate(p["radii"])]
+    return out
+
+
+def heated_eta0_sq(summary: dict[str, Any], v2_b: float = V2_B, e_n: float = 0.87) -> float:
+    """η0² giving v_b²(∞) = ``v2_b`` in the heated acetate gas, from the power law fitted to the
+    ``heating`` runs (4 significant digits: it becomes part of the scenes)."""
+    f = summary["heating"]["power_law"][str(e_n)]
+    return float(f"{(v2_b / f['prefactor']) ** (1 / f['exponent']):.4g}")
 
 
 def _f(x) -> float:
@@ -106,6 +130,31 @@ def _tracer_theory(r_s: float, v2_s: float, v2_b: float = V2_B) -> dict[str, flo
             "gamma_paper": g_p, "gamma_flux": g_f, "gamma_enskog": g_e,
             "D_paper": float(th.langevin_diffusion(g_p, v2_s)), "D_flux": float(th.langevin_diffusion(g_f, v2_s)),
             "D_enskog": float(th.langevin_diffusion(g_e, v2_s))}
+
+
+def analyse_heating(cat, scenes: dict[str, list]) -> dict[str, Any]:
+    """The ``heating`` part: v²(∞)(η0²) power laws, τ_c and the energy-loss factor P per run."""
+    from granxr import analyses as an
+
+    rows = []
+    for s in scenes["heating"]:
+        ds = cat.open(s.key)
+        v = ds.velocity.where(ds.species == "b")
+        v2_inf = _f((v**2).sum("spatial").mean())
+        tau_c = _f(an.collision_frequency(ds)["tau_c"])
+        rows.append({"normal_restitution": s.collisions.normal_restitution, "eta0_sq": s.heating.eta0_sq,
+                     "v2_inf": v2_inf, "tau_c": tau_c,
+                     # energy balance (eq. stat2): P omega_c m v^2 = m eta0^2
+                     "P": s.heating.eta0_sq * tau_c / v2_inf})
+    fits = {}
+    for en in sorted({r["normal_restitution"] for r in rows}):
+        pts = [(r["eta0_sq"], r["v2_inf"]) for r in rows if r["normal_restitution"] == en]
+        x, y = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
+        b, a = np.polyfit(x, y, 1)
+        fits[str(en)] = {"exponent": float(b), "prefactor": float(math.exp(a))}
+    P = {str(en): float(np.mean([r["P"] for r in rows if r["normal_restitution"] == en])) for en in
+         sorted({r["normal_restitution"] for r in rows})}
+    return {"heating": {"runs": rows, "power_law": fits, "paper_exponent": 2 / 3, "P": P, "paper_P_acetate": 0.145}}
 
 
 def analyse(cat, scenes: dict[str, list]) -> dict[str, Any]:
@@ -223,19 +272,20 @@ def analyse(cat, scenes: dict[str, list]) -> dict[str, Any]:
                      **_tracer_theory(s.tracer.radius, v2s)})
     out["radii"] = rows
 
+    out.update(analyse_heating(cat, scenes))
+
     rows = []
-    for s in scenes["heating"]:
+    for s in scenes.get("heated_radii", []):
         ds = cat.open(s.key)
-        v = ds.velocity.where(ds.species == "b")
-        rows.append({"normal_restitution": s.collisions.normal_restitution, "eta0_sq": s.heating.eta0_sq,
-                     "v2_inf": _f((v**2).sum("spatial").mean())})
-    fits = {}
-    for en in sorted({r["normal_restitution"] for r in rows}):
-        pts = [(r["eta0_sq"], r["v2_inf"]) for r in rows if r["normal_restitution"] == en]
-        x, y = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
-        b, a = np.polyfit(x, y, 1)
-        fits[str(en)] = {"exponent": float(b), "prefactor": float(math.exp(a))}
-    out["heating"] = {"runs": rows, "power_law": fits, "paper_exponent": 2 / 3}
+        d = an.diffusion(ds).compute()
+        v2s = _f(an.v2(ds).mean("time"))
+        v2b = 0.5 * (float(ds.attrs["bath_v2_first"]) + float(ds.attrs["bath_v2_last"]))
+        rt = an.relaxation_time(ds).compute()
+        rows.append({"R_s": s.tracer.radius, "eta0_sq": s.heating.eta0_sq, "v2_s": v2s, "v2_b": v2b,
+                     "D": _f(d["D"]), "D_err": _f(d["D_err"]), "tau_r": _f(rt["tau_r"]),
+                     **_tracer_theory(s.tracer.radius, v2s, v2b)})
+    if rows:
+        out["heated_radii"] = rows
     return out
 
 
@@ -277,6 +327,16 @@ def figures(summary: dict[str, Any], out: Path) -> list[Path]:
                            "eta0_sq", "v2_inf", label=f"e_n={en:g}")
                 for en in sorted({r["normal_restitution"] for r in runs})]
     made.append(Path(plot.save(hv.Overlay(curves_h).opts(logx=True, logy=True), str(out / "fig_v2_eta.png"))))
+    hr = summary.get("heated_radii")
+    if hr:
+        v2s = hv.Curve([(r["R_s"], r["v2_s"]) for r in hr], "R_s", "v2_s", label="v_s^2(inf)") \
+            * hv.Scatter([(r["R_s"], r["v2_s"]) for r in hr], "R_s", "v2_s")
+        made.append(Path(plot.save(v2s.opts(title="heated gas: v_s^2 vs R_s"), str(out / "fig_res_ine_v2.png"))))
+        d = hv.Scatter([(r["R_s"], r["D"]) for r in hr], "R_s", "D", label="simulation")
+        lines = [hv.Curve([(r["R_s"], r[k]) for r in hr], "R_s", "D", label=lab)
+                 for k, lab in (("D_paper", "v2/2γ, paper eq."), ("D_flux", "v2/2γ, flux-weighted"))]
+        made.append(Path(plot.save(hv.Overlay([d, *lines]).opts(title="heated gas: D vs R_s"),
+                                   str(out / "fig_res_ine_D.png"))))
     return made
 
 
@@ -315,9 +375,21 @@ def report(summary: dict[str, Any]) -> str:
     for r in summary["radii"]:
         lines.append(f"{r['R_s']:6g} {r['D']:8.3f} {r['D_err']:6.3f} {r['D_paper']:8.3f} {r['D_flux']:8.3f} "
                      f"{r['D_enskog']:9.3f}")
-    lines += ["", "random heating: v2(inf) ~ (eta0^2)^b (paper: b = 2/3)"]
-    for en, f in summary["heating"]["power_law"].items():
-        lines.append(f"  e_n = {en}: b = {f['exponent']:.3f}")
+    h = summary["heating"]
+    lines += ["", "random heating: v2(inf) ~ (eta0^2)^b (paper: b = 2/3); energy balance "
+              "v2(inf) = eta0^2 tau_c / P (paper: P = 0.145 for acetate, e_n = 0.87)"]
+    for en, f in h["power_law"].items():
+        Ps = [r["P"] for r in h["runs"] if str(r["normal_restitution"]) == en]
+        lines.append(f"  e_n = {en}: b = {f['exponent']:.3f}; P = {np.mean(Ps):.3f} "
+                     f"(range {min(Ps):.3f}-{max(Ps):.3f} over eta0^2)")
+    if "heated_radii" in summary:
+        hr = summary["heated_radii"]
+        lines += ["", f"heated acetate gas, tracer radius (eta0^2 = {hr[0]['eta0_sq']:g} for v_b^2 = 25; "
+                  f"paper Fig. res-ine): D vs v2_s/(2 gamma)",
+                  f"{'R_s':>6} {'v2_s':>7} {'v2_b':>7} {'D':>8} {'±':>6} {'D_paper':>8} {'D_flux':>8} {'tau_r':>7}"]
+        for r in hr:
+            lines.append(f"{r['R_s']:6g} {r['v2_s']:7.3f} {r['v2_b']:7.2f} {r['D']:8.3f} {r['D_err']:6.3f} "
+                         f"{r['D_paper']:8.3f} {r['D_flux']:8.3f} {r['tau_r']:7.3f}")
     return "\n".join(lines)
 
 
@@ -330,6 +402,9 @@ def run_paper(scale: str = "quick", catalog=None, out: str | Path | None = None,
     cat = open_catalog(catalog)
     scenes = paper_scenes(scale)
     run_sweep([s for part in scenes.values() for s in part], catalog=cat, n_workers=n_workers, progress=progress)
+    # second stage: the heated tracers need the kick strength that gives v_b^2 = 25
+    scenes = paper_scenes(scale, heated_eta0_sq(analyse_heating(cat, scenes)))
+    run_sweep(scenes["heated_radii"], catalog=cat, n_workers=n_workers, progress=progress)
     summary = analyse(cat, scenes)
     out = Path(out) if out is not None else Path(cat.root) / "paper" / scale
     out.mkdir(parents=True, exist_ok=True)

@@ -28,9 +28,16 @@ def test_paper_job_tiny(tmp_path, capsys):
     # the parameter-free prediction of the release from rest from the equilibrium releases' VACF
     lg = summary["langevin"]
     assert 0 <= lg["vacf_prediction_rms_dev"] < 1 and lg["v2_standard_error_rms"] > 0
-    # v2(inf) grows with the heating strength, sub-linearly (paper: exponent 2/3)
+    # v2(inf) grows with the heating strength, sub-linearly (paper: exponent 2/3); the energy
+    # balance v2 = eta0^2 tau_c / P gives P of order the paper's 0.145 for acetate
     for fit in summary["heating"]["power_law"].values():
         assert 0.4 < fit["exponent"] < 0.95
+    assert 0.05 < summary["heating"]["P"]["0.87"] < 0.3
+    # second stage: heated tracers at the kick strength that gives v_b^2 ~ 25
+    hr = summary["heated_radii"]
+    assert [r["R_s"] for r in hr] == [0.5, 1.5]
+    for r in hr:
+        assert r["D"] > 0 and 10 < r["v2_b"] < 60 and r["eta0_sq"] > 0
     pngs = [p for p in summary["figures"]]
     assert len(pngs) >= 9
     for p in pngs:
