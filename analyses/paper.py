@@ -327,6 +327,16 @@ def figures(summary: dict[str, Any], out: Path) -> list[Path]:
                            "eta0_sq", "v2_inf", label=f"e_n={en:g}")
                 for en in sorted({r["normal_restitution"] for r in runs})]
     made.append(Path(plot.save(hv.Overlay(curves_h).opts(logx=True, logy=True), str(out / "fig_v2_eta.png"))))
+    # Fig. nu-theta (theory): nu(theta) for R_s = 0.25 among R_b = 0.5 disks with v_b^2 = 25,
+    # the tracer at equipartition (v_s > v_b: no collision beyond pi - theta_c)
+    r_s = 0.25
+    m_s, m_b = (r_s / R_B) ** 3, 1.0
+    v_s, v_b = th.mean_speed(V2_B * m_b / m_s), th.mean_speed(V2_B)
+    theta = np.linspace(0.0, math.pi, 721)
+    nu = th.nu_theta(theta, float(v_s), float(v_b), m_s, m_b)
+    ok = np.isfinite(nu)
+    made.append(Path(plot.save(hv.Curve((theta[ok], nu[ok]), "theta", "nu").opts(
+        title=f"nu(theta), R_s = {r_s:g}, R_b = {R_B:g}, v_b^2 = {V2_B:g}"), str(out / "fig_nu_theta.png"))))
     hr = summary.get("heated_radii")
     if hr:
         v2s = hv.Curve([(r["R_s"], r["v2_s"]) for r in hr], "R_s", "v2_s", label="v_s^2(inf)") \
