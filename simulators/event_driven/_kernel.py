@@ -116,6 +116,17 @@ def effect_args(flags):
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 
 
+@njit(inline="always", **_JIT)
+def wrap_cell(c, nc, L):
+    """Cell coordinate c in [-1, nc] of a periodic grid -> (c in [0, nc), shift of the
+    neighbour's positions to its image next to the cell being scanned)."""
+    if c < 0:
+        return c + nc, -L
+    if c >= nc:
+        return c - nc, L
+    return c, 0.0
+
+
 @njit(**_JIT)
 def impulse(nx, ny, gx, gy, meff, mt, en, beta, mu, rough):
     """Impulse (on particle i) of a collision with unit normal n (from j to i) and contact-point
@@ -340,15 +351,8 @@ def pair_candidates(per, ps, irec, head, L, nc, hb_c, hb_d, hb_j):
                     nx_ = cx + ddx
                     ny_ = cy + ddy
                     if is_per:
-                        if nx_ < 0:
-                            nx_ += nc
-                            shx = -L
-                        elif nx_ >= nc:
-                            nx_ -= nc
-                            shx = L
-                        if ny_ >= nc:
-                            ny_ -= nc
-                            shy = L
+                        nx_, shx = wrap_cell(nx_, nc, L)
+                        ny_, shy = wrap_cell(ny_, nc, L)
                     elif nx_ < 0 or nx_ >= nc or ny_ >= nc:
                         continue
                     j = head[np.uintp(ny_ * nc + nx_)]
@@ -534,28 +538,16 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, irec, head, ev_t, c
                 ny_ = cy + ddy
                 shy = 0.0
                 if is_per:
-                    if ny_ < 0:
-                        ny_ += nc
-                        shy = -L
-                    elif ny_ >= nc:
-                        ny_ -= nc
-                        shy = L
-                else:
-                    if ny_ < 0 or ny_ >= nc:
-                        continue
+                    ny_, shy = wrap_cell(ny_, nc, L)
+                elif ny_ < 0 or ny_ >= nc:
+                    continue
                 for ddx in range(xlo, xhi + 1):
                     nx_ = cx + ddx
                     shx = 0.0
                     if is_per:
-                        if nx_ < 0:
-                            nx_ += nc
-                            shx = -L
-                        elif nx_ >= nc:
-                            nx_ -= nc
-                            shx = L
-                    else:
-                        if nx_ < 0 or nx_ >= nc:
-                            continue
+                        nx_, shx = wrap_cell(nx_, nc, L)
+                    elif nx_ < 0 or nx_ >= nc:
+                        continue
                     j = head[np.uintp(ny_ * nc + nx_)]
                     while j >= 0:
                         uj = np.uintp(j)
