@@ -128,6 +128,17 @@ def wrap_cell(c, nc, L):
 
 
 @njit(**_JIT)
+def advance_all(ps, t):
+    """Move every particle to its position at time t (free flight from its local clock)."""
+    for q in range(ps.shape[0]):
+        uq = np.uintp(q)
+        dtq = t - ps[uq, 4]
+        ps[uq, 0] += ps[uq, 2] * dtq
+        ps[uq, 1] += ps[uq, 3] * dtq
+        ps[uq, 4] = t
+
+
+@njit(**_JIT)
 def impulse(nx, ny, gx, gy, meff, mt, en, beta, mu, rough):
     """Impulse (on particle i) of a collision with unit normal n (from j to i) and contact-point
     relative velocity g = v_i - v_j (incl. spin terms).  Returns (dpx, dpy, sticking)."""
@@ -440,12 +451,7 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, irec, head, ev_t, c
         # ---------------- (re)predict pending particles ----------------
         if rebuild:
             # every particle: synchronise, then all pair candidates in one symmetric pass
-            for q in range(n):
-                uq = np.uintp(q)
-                dtq = tnow - ps[uq, 4]
-                ps[uq, 0] += ps[uq, 2] * dtq
-                ps[uq, 1] += ps[uq, 3] * dtq
-                ps[uq, 4] = tnow
+            advance_all(ps, tnow)
             pair_candidates(per, ps, irec, head, L, nc, hb_c, hb_d, hb_j)
         for q in range(npend):
             ii = pending[np.uintp(q)]
@@ -685,12 +691,9 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, irec, head, ev_t, c
                 mx = 0.0
                 my = 0.0
                 mt_ = 0.0
+                advance_all(ps, tnow)  # positions move with the velocities before the kick
                 for q in range(n):
                     uq = np.uintp(q)
-                    dtq = tnow - ps[uq, 4]
-                    ps[uq, 0] += ps[uq, 2] * dtq
-                    ps[uq, 1] += ps[uq, 3] * dtq
-                    ps[uq, 4] = tnow
                     gx_, gy_ = gauss_pair(seed, kk, ids[uq])
                     ps[uq, 2] += std * gx_
                     ps[uq, 3] += std * gy_
@@ -877,11 +880,9 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, irec, head, ev_t, c
     # ---------------- synchronise everybody and re-base ----------------
     ist[S_FRAME] = frame
     if status != 1:
+        advance_all(ps, tnow)
         for q in range(n):
             uq = np.uintp(q)
-            dtq = tnow - ps[uq, 4]
-            ps[uq, 0] += ps[uq, 2] * dtq
-            ps[uq, 1] += ps[uq, 3] * dtq
             ps[uq, 4] = 0.0
             ev_t[uq] -= tnow
             cand_t[uq] -= tnow
