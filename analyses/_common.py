@@ -53,6 +53,14 @@ def require_stationary(ds: xr.Dataset, what: str) -> None:
                          f"diffusion() or langevin_fit()")
 
 
+def block_stderr(b: xr.DataArray, dim: str = "block") -> xr.DataArray:
+    """Standard error of the mean of the estimates ``b`` along ``dim``, std / sqrt(n) over the
+    non-NaN ones; NaN (and no warning) where fewer than 2 are finite."""
+    n = b.notnull().sum(dim)
+    dev2 = ((b - b.mean(dim, skipna=True)) ** 2).sum(dim, skipna=True)
+    return np.sqrt(dev2 / (n * (n - 1)).where(n > 1))
+
+
 def box_length(ds: xr.Dataset):
     """Box side L: the ``box`` coordinate of a sweep if present, else ``attrs["box"]``."""
     if "box" in ds.coords:

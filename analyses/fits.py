@@ -123,9 +123,7 @@ def diffusion(ds: xr.Dataset, t_min: float | None = None, t_max: float | None = 
     ft, fb = fit(total), fit(blocks)
     D = ft.isel(coef=0, drop=True) / 4.0
     Db = fb.isel(coef=0, drop=True) / 4.0
-    nb = Db.notnull().sum("block")
-    dev2 = ((Db - Db.mean("block", skipna=True)) ** 2).sum("block", skipna=True)
-    err = np.sqrt(dev2 / (nb * (nb - 1)).where(nb > 1))  # NaN (no warning) below 2 fitted blocks
+    err = C.block_stderr(Db)
     rule = ("MSD ~ 4 D t + c on [t_min, t_max]; default t_min: local log-log slope < 1.2; "
             f"default t_max: {frac:g} x longest lag" + ("" if escape else
             f", reflecting: before MSD reaches {saturation_fraction:g} x (L-2R)^2/3"))
@@ -155,11 +153,14 @@ def _speed2(ds: xr.Dataset, species: str | None, all_data: bool) -> tuple[xr.Dat
     return (v ** 2).sum("spatial", skipna=False), "particle"
 
 
-def v2(ds: xr.Dataset, species: str | None = None, all_data: bool = False) -> xr.DataArray:
-    """Mean square velocity v^2(t) = <|v|^2> over particles or trajectories, dims (..., time)."""
-    s, member = _speed2(ds, species, all_data)
+def _v2_of(s: xr.DataArray, member: str, ds: xr.Dataset, species: str | None) -> xr.DataArray:
     return C.label(s.mean(member, skipna=True), ds, "length^2/time^2", "mean square velocity v^2",
                    name="v2", species=species if species is not None else "all")
+
+
+def v2(ds: xr.Dataset, species: str | None = None, all_data: bool = False) -> xr.DataArray:
+    """Mean square velocity v^2(t) = <|v|^2> over particles or trajectories, dims (..., time)."""
+    return _v2_of(*_speed2(ds, species, all_data), ds, species)
 
 
 def langevin_msd(t, gamma, v2_0, q=None, v2_inf=None):
@@ -222,18 +223,14 @@ def langevin_fit(v2: xr.DataArray | xr.Dataset, t_min: float | None = None,
     """
     if isinstance(v2, xr.Dataset):
         ds = v2
-        out = langevin_fit(globals()["v2"](ds, species=species, all_data=all_data), t_min, t_max)
         s, member = _speed2(ds, species, all_data)
+        out = langevin_fit(_v2_of(s, member, ds, species), t_min, t_max)
         nb = min(int(n_blocks), s.sizes[member])
         if nb >= 2:
             curves = C.blocked(s, member, nb, core=("time",)).mean("member", skipna=True)
             fb = langevin_fit(curves, t_min, t_max)
-            n = fb["gamma"].notnull().sum("block")
             for k in ("gamma", "v2_0", "v2_inf"):
-                b = fb[k]
-                dev2 = ((b - b.mean("block", skipna=True)) ** 2).sum("block", skipna=True)
-                err = np.sqrt(dev2 / (n * (n - 1)).where(n > 1))
-                out[k + "_err"] = err.assign_attrs(out[k + "_err"].attrs, n_blocks=nb,
+                out[k + "_err"] = C.block_stderr(fb[k]).assign_attrs(out[k + "_err"].attrs, n_blocks=nb,
                                                    long_name=out[k + "_err"].attrs["long_name"]
                                                    + f" (blocks of {member}s)")
         else:  # one trajectory / particle: the curve's fit covariance is all there is

@@ -157,9 +157,10 @@ def analyse_heating(cat, scenes: dict[str, list]) -> dict[str, Any]:
     return {"heating": {"runs": rows, "power_law": fits, "paper_exponent": 2 / 3, "P": P, "paper_P_acetate": 0.145}}
 
 
-def analyse(cat, scenes: dict[str, list]) -> dict[str, Any]:
+def analyse(cat, scenes: dict[str, list], heating: dict[str, Any] | None = None) -> dict[str, Any]:
     """Analyse the runs of :func:`paper_scenes` in catalog ``cat``; returns the summary dict and
-    keeps the curves needed by the figures under the private key ``_curves``."""
+    keeps the curves needed by the figures under the private key ``_curves`` (``heating``: the
+    result of :func:`analyse_heating` when the caller already has it)."""
     from granxr import analyses as an
 
     out: dict[str, Any] = {"_curves": {}}
@@ -272,7 +273,7 @@ def analyse(cat, scenes: dict[str, list]) -> dict[str, Any]:
                      **_tracer_theory(s.tracer.radius, v2s)})
     out["radii"] = rows
 
-    out.update(analyse_heating(cat, scenes))
+    out.update(heating if heating is not None else analyse_heating(cat, scenes))
 
     rows = []
     for s in scenes.get("heated_radii", []):
@@ -413,9 +414,10 @@ def run_paper(scale: str = "quick", catalog=None, out: str | Path | None = None,
     scenes = paper_scenes(scale)
     run_sweep([s for part in scenes.values() for s in part], catalog=cat, n_workers=n_workers, progress=progress)
     # second stage: the heated tracers need the kick strength that gives v_b^2 = 25
-    scenes = paper_scenes(scale, heated_eta0_sq(analyse_heating(cat, scenes)))
+    heating = analyse_heating(cat, scenes)
+    scenes = paper_scenes(scale, heated_eta0_sq(heating))
     run_sweep(scenes["heated_radii"], catalog=cat, n_workers=n_workers, progress=progress)
-    summary = analyse(cat, scenes)
+    summary = analyse(cat, scenes, heating)
     out = Path(out) if out is not None else Path(cat.root) / "paper" / scale
     out.mkdir(parents=True, exist_ok=True)
     if draw:
