@@ -56,6 +56,7 @@ Shapes
 from __future__ import annotations
 
 import os
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import scipy.fft as sfft
@@ -228,7 +229,15 @@ def _nthreads(workers: int) -> int:
     if workers is None:
         return 1
     workers = int(workers)
-    return workers if workers > 0 else max(1, (os.cpu_count() or 1) + 1 + workers)
+    return workers if workers > 0 else max(1, _cores() + 1 + workers)
+
+
+def _cores() -> int:
+    """Cores this process may run on (its CPU affinity, e.g. under taskset or a pinned worker)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not on Linux
+        return os.cpu_count() or 1
 
 
 def _rfft_into(a: np.ndarray, out: np.ndarray, workers: int) -> np.ndarray:
@@ -259,12 +268,40 @@ def _img(img, L, idx):
     return im * L
 
 
+def _over_particles(block, arrays, workers: int):
+    """``block(*arrays, workers)`` -> tuple of additive sums over particles (axis 0 of every
+    array; None passes through), computed on ``workers`` contiguous particle ranges in as many
+    threads (one FFT thread each) and added.  The kernels (numba ``nogil``, pocketfft) release
+    the GIL, so load, centring, FFT and power sums all run in parallel, at the CPU cost of the
+    serial computation (a multi-threaded FFT of a batch's few rows spends ~30 % more CPU for a
+    ~10 % shorter wall time).  One range (or one particle): ``block`` gets ``workers`` itself."""
+    P = arrays[0].shape[0]
+    nt = min(_nthreads(workers), P)
+    if nt <= 1:
+        return block(*arrays, workers)
+    edges = np.linspace(0, P, nt + 1).astype(int)
+
+    def part(r):
+        return block(*(None if a is None else a[r[0]:r[1]] for a in arrays), 1)
+
+    with ThreadPoolExecutor(nt) as ex:
+        parts = list(ex.map(part, zip(edges[:-1], edges[1:])))
+    return tuple(sum(vals) for vals in zip(*parts))
+
+
 def _msd_block(x: np.ndarray, img: np.ndarray | None = None, L: float = 0.0,
                workers: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """x (P, T, D) float64, NaN allowed -> num (T,), den (T,) summed over particles.
 
-    With ``img`` (P, T, D) the positions are unwrapped on the fly: x + img * L.
+    With ``img`` (P, T, D) the positions are unwrapped on the fly: x + img * L.  ``workers``
+    threads (-1: all cores) share the particles (:func:`_over_particles`).
     """
+    return _over_particles(lambda xa, ia, w: _msd_serial(xa, ia, L, w), (x, img), workers)
+
+
+def _msd_serial(x: np.ndarray, img: np.ndarray | None, L: float,
+                workers: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_msd_block` in one thread (``workers`` FFT threads)."""
     P, T, D = x.shape
     num = np.zeros(T)
     den = np.zeros(T)
@@ -388,7 +425,13 @@ def msd_parts_pp(x: np.ndarray, workers: int = 1) -> tuple[np.ndarray, np.ndarra
 
 
 def _vacf_block(v: np.ndarray, workers: int = 1):
-    """v (P, T, D) -> corr (T,), pairs (T,), vsum (D,), count ()."""
+    """v (P, T, D) -> corr (T,), pairs (T,), vsum (D,), count (); ``workers`` threads share the
+    particles (:func:`_over_particles`)."""
+    return _over_particles(_vacf_serial, (v,), workers)
+
+
+def _vacf_serial(v: np.ndarray, workers: int):
+    """:func:`_vacf_block` in one thread (``workers`` FFT threads)."""
     P, T, D = v.shape
     corr = np.zeros(T)
     pairs = np.zeros(T)

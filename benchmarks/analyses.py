@@ -55,17 +55,6 @@ def timed(f, *args):
     return out, time.perf_counter() - w0, time.process_time() - c0
 
 
-def timed_median(f, *args, repeat=5):
-    """Warm-up call, then the median wall and CPU time of ``repeat`` calls (short workloads)."""
-    out = f(*args)
-    walls, cpus = [], []
-    for _ in range(repeat):
-        out, w, c = timed(f, *args)
-        walls.append(w)
-        cpus.append(c)
-    return out, float(np.median(walls)), float(np.median(cpus))
-
-
 def peak_traced(f):
     tracemalloc.start()
     tracemalloc.reset_peak()
@@ -151,15 +140,41 @@ def section_big(T, N, workdir):
     return nbytes
 
 
-def section_long(T, N):
-    print(f"\n== {T} frames x {N} particles, in memory (median of 5 calls after a warm-up, both) ==")
+def section_long(T, N, repeat=7):
+    print(f"\n== {T} frames x {N} particles, in memory, both on one core (a warm-up, then "
+          f"{repeat} alternating granxr / tidynamics calls: the speed-up is the median of the "
+          "per-pair CPU-time ratios, as the shared machine's memory bandwidth drifts between "
+          "calls) ==")
+    allowed = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {max(allowed)})  # granxr then uses one thread (its affinity)
+    try:
+        _long(T, N, repeat)
+    finally:
+        os.sched_setaffinity(0, allowed)
+    ds = make_run(T, N, seed=1)
+    for name, f in (("msd", A.msd), ("vacf", A.vacf)):
+        f(ds).values
+        walls = [timed(lambda: f(ds).values)[1] for _ in range(5)]
+        print(f"{name:5s}: granxr wall on all {len(allowed)} cores (threads share the particles): "
+              f"{np.median(walls):.2f} s (median of 5)")
+
+
+def _long(T, N, repeat):
     ds = make_run(T, N, seed=1)
     x = (ds["position"] + ds["image"] * 60.0).values
     for name, f, tf, arr in (("msd", A.msd, tidy_msd, x), ("vacf", A.vacf, tidy_vacf, ds["velocity"].values)):
-        out, wall, cpu = timed_median(lambda: f(ds).values)
-        ref, twall, tcpu = timed_median(tf, arr)
+        out, ref = f(ds).values, tf(arr)
+        g, t = [], []
+        for _ in range(repeat):
+            g.append(timed(lambda: f(ds).values))
+            t.append(timed(tf, arr))
+        wall, cpu = np.median([r[1] for r in g]), np.median([r[2] for r in g])
+        twall, tcpu = np.median([r[1] for r in t]), np.median([r[2] for r in t])
+        ratio = np.median([b[2] / a[2] for a, b in zip(g, t)])
+        lo, hi = np.min([b[2] / a[2] for a, b in zip(g, t)]), np.max([b[2] / a[2] for a, b in zip(g, t)])
         print(f"{name:5s}: granxr wall {wall:5.2f} s cpu {cpu:5.2f} s | tidynamics wall {twall:5.2f} s "
-              f"cpu {tcpu:5.2f} s | speed-up (cpu) {tcpu / cpu:4.1f}x | rel. diff {rel(out[1:T // 2], ref[1:T // 2]):.1e}")
+              f"cpu {tcpu:5.2f} s | speed-up (cpu) {ratio:4.1f}x (range {lo:.1f}-{hi:.1f}) | "
+              f"rel. diff {rel(out[1:T // 2], ref[1:T // 2]):.1e}")
 
 
 def _single_thread_zarr():

@@ -101,6 +101,30 @@ def test_nan_frames_and_padded_particles():
     np.testing.assert_allclose(m, naive_msd(x), rtol=1e-10, atol=1e-10)
 
 
+@pytest.mark.parametrize("threads", [2, 3, 7])
+def test_particle_threads_match_naive(threads):
+    """Threads sharing the particles (in-memory inputs) give the serial sums: ranges holding
+    masked, padded and clean particles, images unwrapped, vacf sums as well."""
+    from granxr.analyses._kernels import vacf_parts
+
+    x = random_walk(300, 7, seed=8)
+    x[50:80, 0] = np.nan
+    x[:, 5] = np.nan
+    img = np.floor(x / 4.0)
+    img[np.isnan(img)] = 0
+    wrapped = x - 4.0 * img
+    num, den = msd_parts(wrapped, img, 4.0, workers=threads)
+    n1, d1 = msd_parts(wrapped, img, 4.0, workers=1)
+    np.testing.assert_allclose(num, n1, rtol=1e-12, atol=1e-9)
+    np.testing.assert_array_equal(den, d1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        np.testing.assert_allclose(np.where(den > 0, num / den, np.nan), naive_msd(x), rtol=1e-10)
+    got = vacf_parts(np.diff(x, axis=0), workers=threads)
+    ref = vacf_parts(np.diff(x, axis=0), workers=1)
+    for a, b in zip(got, ref):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-9)
+
+
 @settings(max_examples=25, deadline=None)
 @given(T=st.integers(2, 40), N=st.integers(1, 5), seed=st.integers(0, 10_000), frac=st.floats(0, 0.6))
 def test_masked_kernel_property(T, N, seed, frac):
