@@ -65,7 +65,7 @@ def _time_blocks(ds: xr.Dataset, species: str | None, n_blocks: int) -> xr.DataA
     curves = []
     for i in range(n_blocks):
         num, den = msd_sums(ds.isel(time=slice(i * seg, (i + 1) * seg)), species)
-        c = (num.sum("block") / den.sum("block").where(lambda d: d > 0))
+        c = (num.sum("block", skipna=False) / den.sum("block", skipna=False).where(lambda d: d > 0))
         curves.append(c.drop_vars("lag").pad(lag=(0, T - seg)))
     lag = C.lag_coord(ds["time"])
     out = xr.concat(curves, "block").assign_coords(lag=lag)
@@ -93,7 +93,7 @@ def diffusion(ds: xr.Dataset, t_min: float | None = None, t_max: float | None = 
     else:
         s, n = msd_sums(ds, species, n_blocks=n_blocks)
         frac = 0.25
-    total = s.sum("block") / n.sum("block").where(lambda x: x > 0)
+    total = s.sum("block", skipna=False) / n.sum("block", skipna=False).where(lambda x: x > 0)
     blocks = s / n.where(n > 0)
     how = "trajectories" if escape else "particles"
     if blocks.sizes["block"] < 2 and not escape:  # a single tracer: blocks of time instead

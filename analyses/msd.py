@@ -121,7 +121,7 @@ def msd(ds: xr.Dataset, species: str | None = None, per_particle: bool = False,
         return C.label(out, ds, "length^2", "mean square displacement", name="msd",
                        msd_estimator="per particle, time-origin average")
     num, den = msd_sums(ds, species)
-    out = num.sum("block") / den.sum("block").where(lambda d: d > 0)
+    out = num.sum("block", skipna=False) / den.sum("block", skipna=False).where(lambda d: d > 0)
     return C.label(out, ds, "length^2", "mean square displacement", name="msd",
                    msd_estimator="time-origin and particle average (FFT)",
                    species=species if species is not None else "all")

@@ -52,8 +52,9 @@ def vacf(ds: xr.Dataset, species: str | None = None, all_data: bool = False) -> 
         kwargs={"workers": 1 if C.is_dask(vb) else -1},
         dask="allowed",  # one blockwise task per particle block (C.map_parts)
     )
-    corr, pairs = corr.sum("block"), pairs.sum("block")
-    mean_v = vsum.sum("block") / count.sum("block")
+    # partial sums of the kernels are finite (NaN frames are masked): plain sums, no NaN pass
+    corr, pairs = corr.sum("block", skipna=False), pairs.sum("block", skipna=False)
+    mean_v = vsum.sum("block", skipna=False) / count.sum("block", skipna=False)
     m2 = (mean_v ** 2).sum("spatial")
     cvv = corr / pairs.where(pairs > 0)
     out = (cvv - m2) / (cvv.isel(lag=0) - m2)
