@@ -1,6 +1,6 @@
 """Speed figures of the event-driven engine (not a test).
 
-    python benchmarks/event_driven.py [--quick] [--no-compile] [--large N]
+    python benchmarks/event_driven.py [--quick] [--no-compile] [--large N] [--scan]
 
 Pins itself to one core and reports CPU time (time.process_time):
   * compile time of the elastic periodic variant, cold (fresh NUMBA_CACHE_DIR, in a subprocess)
@@ -8,7 +8,9 @@ Pins itself to one core and reports CPU time (time.process_time):
   * collisions and events per CPU-second at N = 1369, phi = 0.30, elastic periodic;
   * the same at N ~ 1e5 and the cost-per-collision ratio to N = 1369 (measured before and after);
   * relative cost per collision of each effect (inelastic, rough, reflecting, heating at two
-    kick intervals), compile time excluded: medians of 3 alternating base / case runs.
+    kick intervals), compile time excluded: medians of 3 alternating base / case runs;
+  * ``--scan``: cost per collision against N (1369 ... 1e5, with the hot per-particle working set
+    in MiB): where it leaves the L2 and the L3 cache of the machine.
 """
 import argparse
 import math
@@ -79,11 +81,33 @@ def compile_times():
     return _compile_times("granxr.simulators.event_driven.engine", 5.0)
 
 
+def working_set(e):
+    """Bytes per particle touched by the elastic event loop: float and integer records, event
+    and candidate times, mass, collision count, tournament tree (2P int32)."""
+    return e.ps.itemsize * e.ps.shape[1] + e.irec.itemsize * e.irec.shape[1] + 8 * 4 + \
+        8 * (1 << max(1, (e.n - 1).bit_length())) / e.n
+
+
+def scan(e, ncoll):
+    """Cost per collision against N, each size between two runs of the small system."""
+    print("cost per collision against N (elastic periodic, phi = 0.30); ratio to N = "
+          f"{e.n} measured just before and after each size:")
+    for side in (37, 60, 100, 160, 224, 316):
+        b0 = measure(e, ncoll)[0]
+        el = make(side)
+        el.run_until(0.01)
+        r = measure(el, ncoll, warm=0.2)[0]
+        b1 = measure(e, ncoll)[0]
+        print(f"  N = {el.n:6d}  working set {el.n * working_set(el) / 2**20:5.1f} MiB: "
+              f"{r / 1e6:.3f} M collisions/CPU-s, cost ratio {0.5 * (b0 + b1) / r:.2f}", flush=True)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--no-compile", action="store_true")
     ap.add_argument("--large", type=int, default=100_000)
+    ap.add_argument("--scan", action="store_true", help="cost per collision against N only")
     args = ap.parse_args()
     try:  # one core (the last allowed one; override with GRANXR_BENCH_CPU)
         cpu = int(os.environ.get("GRANXR_BENCH_CPU", sorted(os.sched_getaffinity(0))[-1]))
@@ -99,6 +123,8 @@ def main():
 
     e = make(37)
     e.run_until(0.01)  # compile / load outside the timing
+    if args.scan:
+        return scan(e, ncoll // 5)
     base, evs, epc = measure(e, ncoll)
     print(f"N={e.n} phi=0.30 elastic periodic: {base / 1e6:.3f} M collisions/CPU-s, "
           f"{evs / 1e6:.3f} M events/CPU-s ({epc:.2f} events/collision)")
