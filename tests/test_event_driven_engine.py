@@ -591,8 +591,10 @@ def _brute_candidates(pos, vel, rad, cells, nc, L, periodic):
 
 
 @pytest.mark.parametrize("boundary,n_side,tracer", [("periodic", 12, 0.0), ("periodic", 5, 0.0),
-                                                    ("reflecting", 12, 0.0), ("periodic", 14, 2.0)])
+                                                    ("reflecting", 12, 0.0), ("periodic", 14, 2.0),
+                                                    ("periodic", 8, 3.2), ("reflecting", 5, 2.7)])
 def test_symmetric_pair_pass_equals_brute_force(boundary, n_side, tracer):
+    # (the last two: 3 x 3 periodic cells, where every half shell wraps; 2 x 2 cells with walls)
     # the half-shell pass that predicts every particle at once (start, kicks) finds, for each disk,
     # the earliest collision with a disk of a neighbouring cell -- exactly what N full scans find
     pos, vel, L = lattice_config(n_side, 0.3, seed=n_side)
@@ -607,7 +609,9 @@ def test_symmetric_pair_pass_equals_brute_force(boundary, n_side, tracer):
                boundary=boundary)
     n = e.n
     hb_c, hb_d, hb_j = np.empty(n), np.empty(n), np.empty(n, np.int64)
-    K.pair_candidates(True if boundary == "periodic" else None, e.ps, e.irec, e.head, e.box, e.nc,
+    work = (np.empty(e.nc * e.nc + 1, np.int64), np.empty(n, np.int64), np.empty((n, 8)),
+            np.empty(n, np.int64))
+    K.pair_candidates(True if boundary == "periodic" else None, e.ps, e.irec, e.box, e.nc, *work,
                       hb_c, hb_d, hb_j)
     with np.errstate(divide="ignore"):
         t = np.where(hb_d > 0, hb_c / np.where(hb_d > 0, hb_d, 1.0), np.inf)

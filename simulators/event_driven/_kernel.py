@@ -327,74 +327,137 @@ def min_gap(ps, cxy, head, nxt, L, nc, periodic):
 
 
 @njit(**_JIT)
-def pair_candidates(per, ps, irec, head, L, nc, hb_c, hb_d, hb_j):
+def pair_candidates(per, ps, irec, L, nc, start, order, rec, jb, hb_c, hb_d, hb_j):
     """Earliest collision candidate of every particle, all synchronised (one clock), each pair
-    evaluated once: half shell of cells (own cell after i in its list, then E, NW, N, NE).
+    evaluated once: half shell of cells (own cell after i, then E, NW, N, NE).
     Writes hb_c / hb_d (candidate time = hb_c / hb_d, compared by cross-multiplication as in
     :func:`run`; hb_d = 0: none) and hb_j (partner, or -1).  Used when *every* particle is
-    predicted (start, re-sorting, heating kicks): half the pair evaluations of N full scans."""
+    predicted (start, re-sorting, heating kicks): half the pair evaluations of N full scans.
+
+    The particles are first counting-sorted by cell into ``rec`` (N, 8) float64 (x, y, vx, vy,
+    radius, best c, best den; ``order`` (N,) int64 sorted position -> particle, ``start``
+    (nc*nc + 1,) int64 first sorted position of each cell, ``jb`` (N,) int64 partner's sorted
+    position): a half shell is then at most 4 contiguous ranges (own cell + E, the 3 cells
+    above, a wrapped E / NW / NE cell), scanned without per-cell branches on empty cells."""
     is_per = per is not None
-    hb_c[:] = 1.0
-    hb_d[:] = 0.0
-    hb_j[:] = -1
-    for c0 in range(nc * nc):
-        cy = c0 // nc
-        cx = c0 - cy * nc
-        i = head[np.uintp(c0)]
-        while i >= 0:
-            ui = np.uintp(i)
-            xi = ps[ui, 0]
-            yi = ps[ui, 1]
-            vxi = ps[ui, 2]
-            vyi = ps[ui, 3]
-            ri = ps[ui, 5]
-            bci = hb_c[ui]
-            bdi = hb_d[ui]
-            cji = hb_j[ui]
-            for k in range(5):
-                shx = 0.0
-                shy = 0.0
-                if k == 0:
-                    j = irec[ui, 6]  # own cell: the particles after i in its list
-                else:
-                    ddx = 1 if k == 1 else k - 3  # E (1, 0), then NW (-1, 1), N (0, 1), NE (1, 1)
-                    ddy = 0 if k == 1 else 1
-                    nx_ = cx + ddx
-                    ny_ = cy + ddy
-                    if is_per:
-                        nx_, shx = wrap_cell(nx_, nc, L)
-                        ny_, shy = wrap_cell(ny_, nc, L)
-                    elif nx_ < 0 or nx_ >= nc or ny_ >= nc:
-                        continue
-                    j = head[np.uintp(ny_ * nc + nx_)]
-                while j >= 0:
-                    uj = np.uintp(j)
-                    vx = vxi - ps[uj, 2]
-                    vy = vyi - ps[uj, 3]
-                    rx = xi - (ps[uj, 0] + shx)
-                    ry = yi - (ps[uj, 1] + shy)
-                    b = rx * vx + ry * vy
-                    sig = ri + ps[uj, 5]
-                    c = rx * rx + ry * ry - sig * sig
-                    a = vx * vx + vy * vy
-                    disc = b * b - a * c
-                    den = math.sqrt(max(disc, 0.0)) - b
-                    ok = (b < 0.0) & (disc >= 0.0)
-                    oki = ok & (c * bdi < bci * den)
-                    bci = c if oki else bci
-                    bdi = den if oki else bdi
-                    cji = j if oki else cji
-                    hc = hb_c[uj]
-                    hd = hb_d[uj]
-                    okj = ok & (c * hd < hc * den)
-                    hb_c[uj] = c if okj else hc
-                    hb_d[uj] = den if okj else hd
-                    hb_j[uj] = i if okj else hb_j[uj]
-                    j = irec[uj, 6]
-            hb_c[ui] = bci
-            hb_d[ui] = bdi
-            hb_j[ui] = cji
-            i = irec[ui, 6]
+    n = ps.shape[0]
+    ncell = nc * nc
+    start[:] = 0
+    for i in range(n):
+        start[np.uintp(irec[i, 5] * nc + irec[i, 4] + 1)] += 1
+    for c in range(ncell):
+        start[c + 1] += start[c]
+    for i in range(n):  # ascending: start[c] ends at the first position of cell c + 1
+        c = np.uintp(irec[i, 5] * nc + irec[i, 4])
+        k = start[c]
+        order[np.uintp(k)] = i
+        start[c] = k + 1
+    for c in range(ncell, 0, -1):
+        start[c] = start[c - 1]
+    start[0] = 0
+    for k in range(n):
+        uk = np.uintp(k)
+        i = np.uintp(order[uk])
+        rec[uk, 0] = ps[i, 0]
+        rec[uk, 1] = ps[i, 1]
+        rec[uk, 2] = ps[i, 2]
+        rec[uk, 3] = ps[i, 3]
+        rec[uk, 4] = ps[i, 5]
+        rec[uk, 5] = 1.0
+        rec[uk, 6] = 0.0
+        jb[uk] = -1
+    rf = rec.reshape(n * 8)
+    seg = np.empty((4, 2), np.int64)
+    sh = np.empty((4, 2))
+    for k in range(n):
+        uk = np.uintp(k)
+        i = np.uintp(order[uk])
+        cx = irec[i, 4]
+        cy = irec[i, 5]
+        row = cy * nc
+        # the ranges of the half shell (sorted positions, periodic image shift of the partners)
+        ns = 0
+        seg[0, 0] = k + 1
+        seg[0, 1] = start[np.uintp(row + cx + (2 if cx + 1 < nc else 1))]
+        sh[0, 0] = 0.0
+        sh[0, 1] = 0.0
+        ns = 1
+        if is_per and cx + 1 == nc:  # E wraps to cell (0, cy)
+            seg[1, 0] = start[np.uintp(row)]
+            seg[1, 1] = start[np.uintp(row + 1)]
+            sh[1, 0] = L
+            sh[1, 1] = 0.0
+            ns = 2
+        ry = cy + 1
+        shy = 0.0
+        if ry == nc:
+            ry = 0 if is_per else -1
+            shy = L
+        if ry >= 0:
+            ra = ry * nc
+            seg[ns, 0] = start[np.uintp(ra + max(cx - 1, 0))]
+            seg[ns, 1] = start[np.uintp(ra + min(cx + 1, nc - 1) + 1)]
+            sh[ns, 0] = 0.0
+            sh[ns, 1] = shy
+            ns += 1
+            if is_per and cx == 0:  # NW wraps to cell (nc - 1, ry)
+                seg[ns, 0] = start[np.uintp(ra + nc - 1)]
+                seg[ns, 1] = start[np.uintp(ra + nc)]
+                sh[ns, 0] = -L
+                sh[ns, 1] = shy
+                ns += 1
+            elif is_per and cx == nc - 1:  # NE wraps to cell (0, ry)
+                seg[ns, 0] = start[np.uintp(ra)]
+                seg[ns, 1] = start[np.uintp(ra + 1)]
+                sh[ns, 0] = L
+                sh[ns, 1] = shy
+                ns += 1
+        u8 = uk << np.uintp(3)
+        xi = rf[u8]
+        yi = rf[u8 + np.uintp(1)]
+        vxi = rf[u8 + np.uintp(2)]
+        vyi = rf[u8 + np.uintp(3)]
+        ri = rf[u8 + np.uintp(4)]
+        bci = rf[u8 + np.uintp(5)]
+        bdi = rf[u8 + np.uintp(6)]
+        cji = jb[uk]
+        for q in range(ns):
+            shx = sh[q, 0]
+            shy = sh[q, 1]
+            for m in range(seg[q, 0], seg[q, 1]):
+                um = np.uintp(m)
+                m8 = um << np.uintp(3)
+                vx = vxi - rf[m8 + np.uintp(2)]
+                vy = vyi - rf[m8 + np.uintp(3)]
+                rx = xi - (rf[m8] + shx)
+                ry_ = yi - (rf[m8 + np.uintp(1)] + shy)
+                b = rx * vx + ry_ * vy
+                sig = ri + rf[m8 + np.uintp(4)]
+                c = rx * rx + ry_ * ry_ - sig * sig
+                a = vx * vx + vy * vy
+                disc = b * b - a * c
+                den = math.sqrt(max(disc, 0.0)) - b
+                ok = (b < 0.0) & (disc >= 0.0)
+                oki = ok & (c * bdi < bci * den)
+                bci = c if oki else bci
+                bdi = den if oki else bdi
+                cji = m if oki else cji
+                hc = rf[m8 + np.uintp(5)]
+                hd = rf[m8 + np.uintp(6)]
+                okj = ok & (c * hd < hc * den)
+                rf[m8 + np.uintp(5)] = c if okj else hc
+                rf[m8 + np.uintp(6)] = den if okj else hd
+                jb[um] = k if okj else jb[um]
+        rf[u8 + np.uintp(5)] = bci
+        rf[u8 + np.uintp(6)] = bdi
+        jb[uk] = cji
+    for k in range(n):
+        uk = np.uintp(k)
+        i = np.uintp(order[uk])
+        hb_c[i] = rec[uk, 5]
+        hb_d[i] = rec[uk, 6]
+        m = jb[uk]
+        hb_j[i] = order[np.uintp(m)] if m >= 0 else -1
 
 
 @njit(**_JIT)
@@ -447,12 +510,16 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, irec, head, ev_t, c
     hb_c = np.empty(n)
     hb_d = np.empty(n)
     hb_j = np.empty(n, np.int64)
+    cs_start = np.empty(nc * nc + 1, np.int64)  # work arrays of pair_candidates
+    cs_order = np.empty(n, np.int64)
+    cs_rec = np.empty((n, 8))
+    cs_jb = np.empty(n, np.int64)
     while True:
         # ---------------- (re)predict pending particles ----------------
         if rebuild:
             # every particle: synchronise, then all pair candidates in one symmetric pass
             advance_all(ps, tnow)
-            pair_candidates(per, ps, irec, head, L, nc, hb_c, hb_d, hb_j)
+            pair_candidates(per, ps, irec, L, nc, cs_start, cs_order, cs_rec, cs_jb, hb_c, hb_d, hb_j)
         for q in range(npend):
             ii = pending[np.uintp(q)]
             i = np.uintp(ii)
