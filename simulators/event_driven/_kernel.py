@@ -50,7 +50,9 @@ Arrays (N particles, nc x nc cells, P = power of two >= max(N, 2))
 
 When every particle must be predicted (start, after re-sorting, after a heating kick) the pair
 candidates come from :func:`pair_candidates`, one half-shell pass that evaluates each pair once
-(heating with kicks every 0.01 mean free times: 9.5x instead of 11.9x the elastic cost per collision).
+(heating with kicks every 0.01 mean free times: 9.5x instead of 11.9x the elastic cost per collision)
+over the particles counting-sorted by cell (contiguous ranges instead of linked cells: heated runs
+another 4-9 % faster).
 
 Event loop invariants: every particle holds exactly one predicted event (pair collision, cell
 crossing, wall) in the tree; a pair prediction is valid iff the partner's counter is unchanged;
