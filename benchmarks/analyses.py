@@ -10,10 +10,11 @@ Figures printed (``--quick`` shrinks every size by ~5-20x for a smoke run):
    against a ``tidynamics.msd`` / ``tidynamics.acf`` per-particle loop (loading not timed for
    tidynamics); relative error of granxr against tidynamics and against direct O(T) sums at
    64 lags for 8 particles.
-2. T = 200 000 x N = 10, in memory: granxr vs tidynamics.
+2. T = 200 000 x N = 10, in memory, both on one core: granxr vs tidynamics, alternating calls
+   (median of the per-pair CPU-time ratios); then granxr's wall time on all cores.
 3. A sweep of 8 runs (stacked along ``box``) on a ``dask.distributed`` LocalCluster of 1 and of
    2 single-threaded worker processes (zarr's decoding thread pool limited to 1 thread in each,
-   else a "single-threaded" worker decodes on every core): wall time and speed-up.
+   else a "single-threaded" worker decodes on every core), two rounds: wall time and speed-up.
 
 Targets: >= 5x faster than tidynamics, peak memory <= 1.3x the input, <= 1e-10 relative error.
 """
@@ -183,42 +184,49 @@ def _single_thread_zarr():
     zarr.config.set({"threading.max_workers": 1})
 
 
-def section_sweep(T, N, workdir):
+def section_sweep(T, N, workdir, rounds=2):
     import distributed
 
-    print(f"\n== sweep of 8 runs ({T} x {N}) on dask.distributed ==")
+    print(f"\n== sweep of 8 runs ({T} x {N}) on dask.distributed: {rounds} rounds of a fresh "
+          "cluster of 1, then of 2 single-threaded worker processes (the speed-up is the median "
+          "of the per-round wall-time ratios) ==")
     paths = []
     for i in range(8):
         p = os.path.join(workdir, f"run{i}.zarr")
-        make_run(T, N, seed=10 + i).chunk({"particle": 128}).to_zarr(p, zarr_format=3,
-                                                                     consolidated=False)
+        make_run(T, N, seed=10 + i).drop_vars("species").chunk({"particle": 128}).to_zarr(
+            p, zarr_format=3, consolidated=False)
         paths.append(p)
 
     def sweep():
         runs = [xr.open_zarr(p, chunks={"time": -1, "particle": 128}, consolidated=False)
-                .drop_vars("species") for p in paths]
+                for p in paths]
         return xr.concat(runs, "box", coords="minimal", compat="override").assign_coords(box=np.arange(8.0))
 
-    ref = None
-    times = {}
+    walls = {1: [], 2: []}
+    busy = {1: [], 2: []}
+    outs = {}
+    for _ in range(rounds):
+        for n in (1, 2):
+            with distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                          dashboard_address=None) as cl, distributed.Client(cl) as client:
+                # one thread per worker really: zarr decodes chunks in its own thread pool
+                # (default cpu_count + 4 threads), which lets a "single-threaded" worker use
+                # every core
+                client.run(_single_thread_zarr)
+                A.msd(sweep().isel(box=slice(0, n))).compute()  # warm-up: imports, numba cache
+                cpu0 = client.run(time.process_time)
+                outs[n], wall, _ = timed(lambda: A.msd(sweep()).compute().values)
+                cpu1 = client.run(time.process_time)
+            walls[n].append(wall)
+            busy[n].append(sum(cpu1[w] - cpu0[w] for w in cpu0))
     for n in (1, 2):
-        with distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                      dashboard_address=None) as cl, distributed.Client(cl) as client:
-            # one thread per worker really: zarr decodes chunks in its own thread pool (default
-            # cpu_count + 4 threads), which lets a "single-threaded" worker use every core
-            client.run(_single_thread_zarr)
-            m = A.msd(sweep())
-            m.compute()  # warm-up (imports on workers)
-            cpu0 = client.run(time.process_time)
-            out, wall, _ = timed(lambda: A.msd(sweep()).compute().values)
-            cpu1 = client.run(time.process_time)
-        busy = sum(cpu1[w] - cpu0[w] for w in cpu0)
-        times[n] = wall
-        ref = out if ref is None else ref
-        print(f"{n} worker(s): msd of the sweep (dims box, lag) in {wall:.2f} s wall, "
-              f"workers' CPU {busy:.2f} s (parallel efficiency {busy / (n * wall):.0%})")
-    print(f"speed-up 2 vs 1 worker: {times[1] / times[2]:.2f}x; results equal: "
-          f"{np.allclose(out, ref, rtol=1e-12)}")
+        w, b = np.median(walls[n]), np.median(busy[n])
+        print(f"{n} worker(s): msd of the sweep (dims box, lag) in {w:.2f} s wall (median; range "
+              f"{min(walls[n]):.2f}-{max(walls[n]):.2f}), workers' CPU {b:.2f} s (parallel "
+              f"efficiency {b / (n * w):.0%})")
+    ratios = np.array(walls[1]) / np.array(walls[2])
+    print(f"speed-up 2 vs 1 worker: {np.median(ratios):.2f}x (range {ratios.min():.2f}-"
+          f"{ratios.max():.2f}); results equal: {np.allclose(outs[1], outs[2], rtol=1e-12)}")
 
 
 def main(argv=None):
