@@ -74,8 +74,10 @@ def _batch(P: int, D: int, n: int) -> int:
 #: frames per tile of the transposing loads (see _jit)
 TILE = 128
 
-#: ``workers`` (scipy.fft threads): the xarray layer passes -1 (all cores) for in-memory
-#: inputs and 1 under dask, whose own threads/workers already run blocks in parallel.
+#: ``workers``: the xarray layer passes -1 (all cores of the process's CPU affinity) for
+#: in-memory inputs, where that many threads share the particles (:func:`_over_particles`, each
+#: with its own work buffers, one FFT thread each), and 1 under dask, whose own threads/workers
+#: already run blocks in parallel.
 
 
 def _nfft(T: int) -> int:
