@@ -129,6 +129,20 @@ def wrap_cell(c, nc, L):
     return c, 0.0
 
 
+@njit(inline="always", **_JIT)
+def approach(rx, ry, vx, vy, sig):
+    """Collision root of a pair at separation r, relative velocity v, contact distance sig, as
+    (c, den, ok): time = c / den (c = r^2 - sig^2, den = sqrt(b^2 - a c) - b, the stable form),
+    ok iff approaching (b = r.v < 0) with a real root.  Branch-free, division-free: callers
+    compare candidates by cross-multiplication.  Scalars only."""
+    b = rx * vx + ry * vy
+    c = rx * rx + ry * ry - sig * sig
+    a = vx * vx + vy * vy
+    disc = b * b - a * c
+    den = math.sqrt(max(disc, 0.0)) - b
+    return c, den, (b < 0.0) & (disc >= 0.0)
+
+
 @njit(**_JIT)
 def advance_all(ps, t):
     """Move every particle to its position at time t (free flight from its local clock)."""
@@ -429,17 +443,9 @@ def pair_candidates(per, ps, irec, L, nc, start, order, rec, jb, hb_c, hb_d, hb_
             for m in range(seg[q, 0], seg[q, 1]):
                 um = np.uintp(m)
                 m8 = um << np.uintp(3)
-                vx = vxi - rf[m8 + np.uintp(2)]
-                vy = vyi - rf[m8 + np.uintp(3)]
-                rx = xi - (rf[m8] + shx)
-                ry_ = yi - (rf[m8 + np.uintp(1)] + shy)
-                b = rx * vx + ry_ * vy
-                sig = ri + rf[m8 + np.uintp(4)]
-                c = rx * rx + ry_ * ry_ - sig * sig
-                a = vx * vx + vy * vy
-                disc = b * b - a * c
-                den = math.sqrt(max(disc, 0.0)) - b
-                ok = (b < 0.0) & (disc >= 0.0)
+                c, den, ok = approach(xi - (rf[m8] + shx), yi - (rf[m8 + np.uintp(1)] + shy),
+                                      vxi - rf[m8 + np.uintp(2)], vyi - rf[m8 + np.uintp(3)],
+                                      ri + rf[m8 + np.uintp(4)])
                 oki = ok & (c * bdi < bci * den)
                 bci = c if oki else bci
                 bdi = den if oki else bdi
@@ -632,18 +638,12 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, irec, head, ev_t, c
                             j = irf[u8 + np.uintp(6)]
                             continue
                         dtj = tnow - pf[u8 + np.uintp(4)]
-                        vx = vxi - pf[u8 + np.uintp(2)]
-                        vy = vyi - pf[u8 + np.uintp(3)]
-                        rx = xi - (pf[u8 + np.uintp(0)] + pf[u8 + np.uintp(2)] * dtj + shx)
-                        ry = yi - (pf[u8 + np.uintp(1)] + pf[u8 + np.uintp(3)] * dtj + shy)
-                        b = rx * vx + ry * vy
-                        sig = ri + pf[u8 + np.uintp(5)]
-                        c = rx * rx + ry * ry - sig * sig
-                        a = vx * vx + vy * vy
-                        disc = b * b - a * c
-                        # branch-free, division-free: t = c / den, compared by cross-multiplication
-                        den = math.sqrt(max(disc, 0.0)) - b
-                        ok = (b < 0.0) & (disc >= 0.0) & (c * bden < bc * den)
+                        c, den, ok = approach(
+                            xi - (pf[u8 + np.uintp(0)] + pf[u8 + np.uintp(2)] * dtj + shx),
+                            yi - (pf[u8 + np.uintp(1)] + pf[u8 + np.uintp(3)] * dtj + shy),
+                            vxi - pf[u8 + np.uintp(2)], vyi - pf[u8 + np.uintp(3)],
+                            ri + pf[u8 + np.uintp(5)])
+                        ok = ok & (c * bden < bc * den)  # earlier than the best so far
                         bc = c if ok else bc
                         bden = den if ok else bden
                         cj = j if ok else cj
