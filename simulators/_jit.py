@@ -2,7 +2,7 @@
 
 ``wrap_periodic(x, i, L)`` → (x, i): a coordinate moved back into [0, L) with its image count
 updated (handles x = −0 round-off landing on L). ``gauss_pair(seed, kick, i)`` → two independent standard normals, a pure function of
-(seed, kick index, particle id): a ziggurat sampler (Marsaglia & Tsang) on a splitmix64 hash chain: heating kicks are therefore
+(seed, kick index, particle id) (``gauss_pair_h(kick_hash(seed, kick), i)`` in loops over particles): a ziggurat sampler (Marsaglia & Tsang) on a splitmix64 hash chain: heating kicks are therefore
 bit-identical for the same scene and seed whatever the chunking of a run, and the same in both
 engines. (numba's on-disk cache does not notice edits of this file in kernels that call it:
 bump those kernels' source, or clear ``__pycache__``, after changing it.)
@@ -91,11 +91,23 @@ def _normal(h):
             return (-z if neg else z), h
 
 
+@njit(inline="always", **_JIT)
+def kick_hash(seed, kick):
+    """The hash of (seed, kick index) that :func:`gauss_pair_h` starts from (one per kick)."""
+    return _mix64(np.uint64(seed) ^ _mix64(np.uint64(kick) * np.uint64(0x2545F4914F6CDD1D)))
+
+
 @njit(**_JIT)
-def gauss_pair(seed, kick, i):
-    """Two independent standard normals, a pure function of (seed, kick index, particle)."""
-    h = _mix64(np.uint64(seed) ^ _mix64(np.uint64(kick) * np.uint64(0x2545F4914F6CDD1D)))
-    h = _mix64(h ^ (np.uint64(i) * np.uint64(0x9E3779B97F4A7C15)))
+def gauss_pair_h(hk, i):
+    """:func:`gauss_pair` from the kick's hash ``hk = kick_hash(seed, kick)`` (hoisted out of
+    the loop over particles: half the hashing of a kick)."""
+    h = _mix64(np.uint64(hk) ^ (np.uint64(i) * np.uint64(0x9E3779B97F4A7C15)))
     z1, h = _normal(h)
     z2, h = _normal(h)
     return z1, z2
+
+
+@njit(**_JIT)
+def gauss_pair(seed, kick, i):
+    """Two independent standard normals, a pure function of (seed, kick index, particle)."""
+    return gauss_pair_h(kick_hash(seed, kick), i)

@@ -55,3 +55,18 @@ def test_pure_function_of_its_key():
     a = _draw(7, 3, 5)
     np.testing.assert_array_equal(a, _draw(7, 3, 5))
     assert not np.any(a == _draw(8, 3, 5))
+
+
+def test_stream_is_pinned():
+    # heating kicks are part of a run's identity (scene + seed -> bit-identical trajectory, and
+    # the catalog reuses runs of the same simulator version): these values must never change
+    # silently; the hoisted per-kick form gives the same numbers
+    from granxr.simulators._jit import gauss_pair_h, kick_hash
+
+    pinned = {(12345, 7, 0): (-0.720050650948708, -0.8725667918486018),
+              (12345, 7, 1): (0.535556992041318, -0.611038992273879),
+              (12345, 7, 999): (1.3353239189884498, 1.1681389319602602),
+              (2**62 + 3, 2**40, 123456): (0.23432647850808958, -0.10312161299185475)}
+    for (seed, kick, i), want in pinned.items():
+        assert gauss_pair(seed, kick, i) == want
+        assert gauss_pair_h(kick_hash(seed, kick), i) == want

@@ -63,7 +63,7 @@ pairs (c < 0, b < 0) collide immediately (t = 0), which resolves round-off overl
 import math
 
 import numpy as np
-from granxr.simulators._jit import gauss_pair, wrap_periodic  # ziggurat normals (2026-12)
+from granxr.simulators._jit import gauss_pair_h, kick_hash, wrap_periodic  # ziggurat normals (2026-12)
 from numba import njit
 
 PERIODIC = 1
@@ -756,14 +756,14 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, irec, head, ev_t, c
                     tnow = tkick
                 std = fpar[P_KICK_STD]
                 kk = ist[S_KICK]
-                seed = ipar[I_SEED]
+                hk = kick_hash(ipar[I_SEED], kk)  # once per kick
                 mx = 0.0
                 my = 0.0
                 mt_ = 0.0
                 advance_all(ps, tnow)  # positions move with the velocities before the kick
                 for q in range(n):
                     uq = np.uintp(q)
-                    gx_, gy_ = gauss_pair(seed, kk, ids[uq])
+                    gx_, gy_ = gauss_pair_h(hk, ids[uq])
                     ps[uq, 2] += std * gx_
                     ps[uq, 3] += std * gy_
                     mx += mass[uq] * gx_

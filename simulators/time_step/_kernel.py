@@ -51,7 +51,7 @@ Arrays (N particles, M neighbour-list entries, nc x nc cells)
 import math
 
 import numpy as np
-from granxr.simulators._jit import gauss_pair, wrap_periodic  # ziggurat normals (2026-12)
+from granxr.simulators._jit import gauss_pair_h, kick_hash, wrap_periodic  # ziggurat normals (2026-12)
 from numba import njit
 
 PERIODIC = 1
@@ -593,13 +593,13 @@ def run(per, inel, rough, heat, pos, vel, frc, vp, disp, img, spin, trq, rad, ma
             while ist[S_KICK] * interval <= t + tol:
                 std = fpar[P_KICK_STD]
                 kk = ist[S_KICK]
-                seed = ipar[I_SEED]
+                hk = kick_hash(ipar[I_SEED], kk)  # once per kick
                 mx = 0.0
                 my = 0.0
                 mt_ = 0.0
                 for q in range(n):
                     uq = np.uintp(q)
-                    gx_, gy_ = gauss_pair(seed, kk, q)
+                    gx_, gy_ = gauss_pair_h(hk, q)
                     vel[uq, 0] += std * gx_
                     vel[uq, 1] += std * gy_
                     mx += mass[uq] * gx_
