@@ -195,9 +195,15 @@ def _lang_fit_1d(y, t, t_min, t_max):
     t_half = tt0[cross[0]] if cross.size and tt0[cross[0]] > 0 else 0.1 * tt0[-1]
     g0 = np.log(2.0) / (2.0 * t_half)
     try:
-        p, cov = curve_fit(lambda t, g, a, b: langevin_v2(t, g, a, b), tt, yy, p0=(g0, v0, vinf),
-                           jac=_lang_jac, maxfev=20000, ftol=1e-15, xtol=1e-15, gtol=1e-15)
+        # trial steps of the optimiser may try gamma < 0, where exp(-2 gamma t) overflows: expected
+        # on short noisy curves, and a non-finite result is discarded below
+        with np.errstate(over="ignore", invalid="ignore"):
+            p, cov = curve_fit(lambda t, g, a, b: langevin_v2(t, g, a, b), tt, yy,
+                               p0=(g0, v0, vinf), jac=_lang_jac, maxfev=20000, ftol=1e-15,
+                               xtol=1e-15, gtol=1e-15)
     except (RuntimeError, ValueError):
+        return out
+    if not np.all(np.isfinite(p)):
         return out
     out[:3] = p
     out[3:] = np.sqrt(np.abs(np.diag(cov)))

@@ -12,7 +12,8 @@
   (the paper does this) by a rigid shift and rotation of the bath velocities,
 - ``spin`` (N,) or None: only for rough disks; Gaussian with I⟨w²⟩ = T_b, total spin momentum 0.
 
-The same scene and seed give bit-identical arrays (numpy ``Generator(PCG64(seed))``).
+The same scene and seed give bit-identical arrays (numpy ``Generator(PCG64(seed))``; the
+momentum and energy sums are exactly rounded, :mod:`granxr.exact`: the same on every machine).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import numba
 import numpy as np
 
 from granxr.boundary import Boundary, make_boundary
+from granxr.exact import solve3, xsum
 from granxr.scene import Scene
 
 
@@ -205,18 +207,19 @@ def lattice_disks(radius: np.ndarray, boundary: Boundary, rng: np.random.Generat
 def zero_momenta(position, velocity, mass, free, boundary: Boundary):
     """Shift and rotate the velocities of particles ``free`` (bool mask) rigidly so that the total
     momentum and the angular momentum about the centre of mass vanish (exactly, 3×3 solve)."""
-    c = (mass[:, None] * position).sum(0) / mass.sum()
+    # exactly rounded sums (granxr.exact): the same bits on every machine and particle order
+    c = xsum(mass[:, None] * position, axis=0) / xsum(mass)
     r = position - c
     mf = mass[free]
     rf = r[free]
     # unknowns a (2) and ω: v_f' = v_f − a − ω ẑ×r_f, ẑ×r = (−y, x)
-    P = (mass[:, None] * velocity).sum(0)
-    L = float((mass * (r[:, 0] * velocity[:, 1] - r[:, 1] * velocity[:, 0])).sum())
-    M = mf.sum()
-    Sx, Sy = (mf * rf[:, 0]).sum(), (mf * rf[:, 1]).sum()
-    I = (mf * (rf**2).sum(1)).sum()
-    A = np.array([[M, 0.0, -Sy], [0.0, M, Sx], [-Sy, Sx, I]])
-    a0, a1, w = np.linalg.solve(A, np.array([P[0], P[1], L]))
+    P = xsum(mass[:, None] * velocity, axis=0)
+    L = xsum(mass * (r[:, 0] * velocity[:, 1] - r[:, 1] * velocity[:, 0]))
+    M = xsum(mf)
+    Sx, Sy = xsum(mf * rf[:, 0]), xsum(mf * rf[:, 1])
+    I = xsum(mf * (rf[:, 0] * rf[:, 0] + rf[:, 1] * rf[:, 1]))
+    A = [[M, 0.0, -Sy], [0.0, M, Sx], [-Sy, Sx, I]]
+    a0, a1, w = solve3(A, [P[0], P[1], L])
     out = velocity.copy()
     out[free, 0] -= a0 - w * rf[:, 1]
     out[free, 1] -= a1 + w * rf[:, 0]
@@ -258,7 +261,7 @@ def initial_state(scene: Scene, rng: np.random.Generator | None = None) -> Initi
     if free.sum() >= 3:
         for _ in range(60):
             velocity = zero_momenta(position, velocity, mass, free, boundary)
-            scale = np.sqrt(v2_bath / np.mean((velocity[bath] ** 2).sum(1)))
+            scale = np.sqrt(v2_bath / (xsum(velocity[bath] ** 2) / int(np.count_nonzero(bath))))
             velocity[free] *= scale
             if abs(scale - 1) < 1e-15:
                 break
@@ -268,7 +271,7 @@ def initial_state(scene: Scene, rng: np.random.Generator | None = None) -> Initi
         T = 0.5 * mb * v2_bath
         spin = rng.standard_normal(n) * np.sqrt(T / inertia)
         if n > 1:
-            spin -= (inertia * spin).sum() / inertia.sum()
+            spin -= xsum(inertia * spin) / xsum(inertia)
     return InitialState(position, velocity, radius, mass, inertia, species, spin, boundary)
 
 

@@ -19,7 +19,7 @@ from granxr.protocols import (
 class EventDrivenSimulator(Simulator):
     name = "event-driven"
     description = "event-driven hard disks (numba): elastic, inelastic, rough (Walton), TC, walls, random heating"
-    version = "2"  # 2: ziggurat heating kicks, energy-conserving escape releases
+    version = "3"  # 2: ziggurat heating kicks, energy-conserving escape releases; 3: exactly rounded momentum and energy sums (initial states, escape releases)
     supports = ENGINE_EFFECTS
     protocols = PROTOCOLS
     records = RECORDS
