@@ -39,6 +39,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 MAX_PACKING = 0.80
 #: the box must hold this many of the largest diameters along a side
 MIN_BOX_DIAMETERS = 4.0
+#: most bath particles a scene may ask for (directly or through the packing fraction)
+MAX_PARTICLES = 10_000_000
 
 
 class _Section(BaseModel):
@@ -48,7 +50,7 @@ class _Section(BaseModel):
 class System(_Section):
     box: float = Field(gt=0, allow_inf_nan=False, description="side L of the square box")
     packing_fraction: float | None = Field(default=None, gt=0, le=MAX_PACKING, allow_inf_nan=False)
-    n_particles: int | None = Field(default=None, ge=1, le=10_000_000)
+    n_particles: int | None = Field(default=None, ge=1, le=MAX_PARTICLES)
     radius: float = Field(default=0.5, gt=0, allow_inf_nan=False, description="bath radius R_b")
     mass: Literal["sphere", "disk"] = "sphere"
     density: float = Field(default=1.0, gt=0, allow_inf_nan=False)
@@ -172,6 +174,14 @@ class Scene(BaseModel):
         if s.box < MIN_BOX_DIAMETERS * 2 * largest:
             raise ValueError(f"system.box must be >= {MIN_BOX_DIAMETERS:g} largest diameters "
                              f"({MIN_BOX_DIAMETERS * 2 * largest:g}), got {s.box}")
+        if s.packing_fraction is not None:
+            # N_b from phi, L and R_b without forming R_b^2 (which underflows for tiny radii)
+            ratio = s.box / s.radius
+            est = s.packing_fraction / math.pi * ratio * ratio  # inf, not OverflowError
+            if not est <= MAX_PARTICLES:
+                raise ValueError(f"system.packing_fraction = {s.packing_fraction:g} with system.radius = "
+                                 f"{s.radius:g} and system.box = {s.box:g} gives {est:.3g} bath "
+                                 f"particles, allowed at most {MAX_PARTICLES}")
         phi = self.packing_fraction
         if not 0 < phi <= MAX_PACKING:
             raise ValueError(f"system.n_particles gives packing fraction {phi:.3f}, allowed (0, {MAX_PACKING}]")

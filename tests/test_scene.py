@@ -204,3 +204,12 @@ def test_cli_subprocess_bad_scene_no_traceback(tmp_path):
     assert "Traceback" not in out.stderr
     out = subprocess.run([sys.executable, "-m", "granxr.cli", "run", str(path), "--bogus"], capture_output=True, text=True)
     assert out.returncode == 2 and out.stderr.strip().count("\n") == 0
+
+
+@pytest.mark.parametrize("radius", [1.5234755619664975e-215, 5e-324, 1e-3])
+def test_too_many_particles_from_packing_fraction_is_a_clean_error(radius):
+    # found by hypothesis: R_b^2 underflowed to 0 and N_b = phi L^2 / (pi R_b^2) divided by zero
+    data = base()
+    data["system"]["radius"] = radius
+    with pytest.raises(ValueError, match="bath particles, allowed at most 10000000"):
+        Scene.model_validate(data)
