@@ -171,8 +171,8 @@ def _long(T, N, repeat):
             t.append(timed(tf, arr))
         wall, cpu = np.median([r[1] for r in g]), np.median([r[2] for r in g])
         twall, tcpu = np.median([r[1] for r in t]), np.median([r[2] for r in t])
-        ratio = np.median([b[2] / a[2] for a, b in zip(g, t)])
-        lo, hi = np.min([b[2] / a[2] for a, b in zip(g, t)]), np.max([b[2] / a[2] for a, b in zip(g, t)])
+        ratios = np.array([b[2] / a[2] for a, b in zip(g, t)])
+        ratio, lo, hi = np.median(ratios), ratios.min(), ratios.max()
         print(f"{name:5s}: granxr wall {wall:5.2f} s cpu {cpu:5.2f} s | tidynamics wall {twall:5.2f} s "
               f"cpu {tcpu:5.2f} s | speed-up (cpu) {ratio:4.1f}x (range {lo:.1f}-{hi:.1f}) | "
               f"rel. diff {rel(out[1:T // 2], ref[1:T // 2]):.1e}")

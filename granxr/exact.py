@@ -8,7 +8,8 @@ and energy bookkeeping of initial states and escape releases) it is computed her
 every machine and for any order of the particles.
 
 ``xsum(a)`` -> float, sum of every element; ``xsum(a, axis=0)`` for (N, D) -> (D,) float64;
-``xdot2(v)`` -> |v|^2 of a 2-vector; ``solve3(A, b)`` -> x of a 3 x 3 system by Cramer's rule in
+``mean_square(v)`` -> <|v_i|^2> over the rows of v (N, D); ``xdot2(v)`` -> |v|^2 of a
+2-vector; ``solve3(A, b)`` -> x of a 3 x 3 system by Cramer's rule in
 Python floats (no LAPACK kernel choice).
 """
 
@@ -29,10 +30,10 @@ def xsum(a, axis: int | None = None):
     return np.array([math.fsum(col) for col in a.T.tolist()])
 
 
-def xmean(a) -> float:
-    """Exactly rounded sum of all elements divided by their number."""
-    a = np.asarray(a)
-    return xsum(a) / a.size
+def mean_square(v) -> float:
+    """<|v_i|^2> over the rows of v (N, D): exactly rounded sum of squares, divided by N."""
+    v = np.asarray(v, dtype=np.float64)
+    return xsum(v * v) / v.shape[0]
 
 
 def xdot2(v) -> float:

@@ -24,7 +24,7 @@ import numba
 import numpy as np
 
 from granxr.boundary import Boundary, make_boundary
-from granxr.exact import solve3, xsum
+from granxr.exact import mean_square, solve3, xsum
 from granxr.scene import Scene
 
 
@@ -261,7 +261,7 @@ def initial_state(scene: Scene, rng: np.random.Generator | None = None) -> Initi
     if free.sum() >= 3:
         for _ in range(60):
             velocity = zero_momenta(position, velocity, mass, free, boundary)
-            scale = np.sqrt(v2_bath / (xsum(velocity[bath] ** 2) / int(np.count_nonzero(bath))))
+            scale = np.sqrt(v2_bath / mean_square(velocity[bath]))
             velocity[free] *= scale
             if abs(scale - 1) < 1e-15:
                 break

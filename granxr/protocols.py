@@ -36,7 +36,7 @@ import time
 
 import numpy as np
 
-from granxr.exact import xdot2, xsum
+from granxr.exact import mean_square, xdot2, xsum
 from granxr.initial import initial_state, reinsert
 
 #: frames sampled per engine call (one compiled call per block)
@@ -135,7 +135,7 @@ def escape(scene, state, engine, writer) -> None:
         if scene.tracer.v2 is not None:
             v2s = scene.tracer.v2
         else:
-            v2s = xsum(vel[1:] ** 2) / (len(vel) - 1) * mb / ms
+            v2s = mean_square(vel[1:]) * mb / ms
         # energy bookkeeping with exactly rounded sums (granxr.exact): a rescaling that differs
         # by an ulp between machines would give another (chaotic) trajectory
         ke = 0.5 * xsum(m[:, None] * vel * vel)
@@ -144,7 +144,7 @@ def escape(scene, state, engine, writer) -> None:
         target = ke - 0.5 * ms * xdot2(vel[0])
         if ke_bath > 0 and target > 0:  # the bath gives (or takes) the tracer's new energy
             vel[1:] *= math.sqrt(target / ke_bath)
-        bath_v2.append(xsum(vel[1:] ** 2) / (len(vel) - 1) if len(vel) > 1 else math.nan)
+        bath_v2.append(mean_square(vel[1:]) if len(vel) > 1 else math.nan)
         engine.set_state(pos, vel, st.get("spin"))
         t_release = engine.time
         c_release = int(engine.particle_collisions[0])

@@ -392,7 +392,6 @@ def pair_candidates(per, ps, irec, L, nc, start, order, rec, jb, hb_c, hb_d, hb_
         cy = irec[i, 5]
         row = cy * nc
         # the ranges of the half shell (sorted positions, periodic image shift of the partners)
-        ns = 0
         seg[0, 0] = k + 1
         seg[0, 1] = start[np.uintp(row + cx + (2 if cx + 1 < nc else 1))]
         sh[0, 0] = 0.0
