@@ -176,25 +176,99 @@ def _unlist(a):
     return a
 
 
-def _parts_task(*blocks, kernel, splits, kwargs):
-    outs = kernel(*(_unlist(b) for b in blocks), **kwargs)
-    lead = np.shape(outs[0])[:np.ndim(outs[0]) - (splits[0] is not None)]
+def pack(outs, out_sizes):
+    """Kernel outputs (lead + (s,), or lead for s = None) -> one array lead + (sum s,)."""
+    lead = np.shape(outs[0])[:np.ndim(outs[0]) - (out_sizes[0] is not None)]
     return np.concatenate([np.reshape(o, lead + (-1,)) for o in outs], axis=-1)
+
+
+def unpack(p, out_sizes):
+    """Inverse of :func:`pack` along the last axis (numpy or dask): a tuple of slices."""
+    outs, start = [], 0
+    for s in out_sizes:
+        n = 1 if s is None else int(s)
+        piece = p[..., start:start + n]
+        outs.append(piece[..., 0] if s is None else piece)
+        start += n
+    return tuple(outs)
+
+
+def _parts_task(*blocks, kernel, splits, kwargs):
+    return pack(kernel(*(_unlist(b) for b in blocks), **kwargs), splits)
+
+
+def reduce_blocks(packed: xr.DataArray, finish, n_lag: int, **kwargs) -> xr.DataArray:
+    """Sum packed per-block partial sums (..., block, out) over ``block`` (one reduction for
+    every output of the kernel) and ``finish(p (..., out), **kwargs) -> (..., n_lag)`` the sums
+    into the observable: (..., lag).  The finishing step fuses with the reduction (one task per
+    sweep member on dask)."""
+    tot = packed.sum("block", skipna=False)  # the kernels' partial sums are finite by construction
+    return xr.apply_ufunc(finish, tot, input_core_dims=[["out"]], output_core_dims=[["lag"]],
+                          kwargs=kwargs, dask="parallelized", output_dtypes=[np.float64],
+                          dask_gufunc_kwargs={"output_sizes": {"lag": n_lag}})
+
+
+def fuse_inputs(arr):
+    """``arr`` (dask) with each of its output tasks fused with every upstream task that only it
+    needs (its blocks' reads, reshapes, transposes) and with the small data nodes it shares
+    (the stores' array handles, copied into each task): the tasks become roots, which the
+    distributed scheduler spreads evenly over the workers.
+
+    Why: a kernel task takes several inputs (positions and image counts are separate Zarr
+    arrays). Unfused, their reads are separate tasks that ``dask.distributed`` may run on
+    different workers, and the kernel's worker then fetches a whole block over the network
+    (~20 % of the input in a sweep on 2 workers). dask's own ``fuse_roots`` covers this only
+    when every layer in between is blockwise; a sweep's ``concat`` and the particle blocking
+    (``coarsen.construct``) are not, and blockwise fusion stops at a contraction
+    (``concatenate=False``).  Fused, the kernel reads its own blocks wherever it runs.
+    """
+    import dask
+    import dask.array as da
+    from dask._task_spec import DataNode, GraphNode, cull
+    from dask.core import reverse_dict
+    from dask.highlevelgraph import HighLevelGraph
+    from dask.sizeof import sizeof
+
+    (opt,) = dask.optimize(arr)
+    dsk = dict(opt.__dask_graph__())
+    deps = {k: set(v.dependencies) for k, v in dsk.items()}
+    users = reverse_dict(deps)
+    out_keys = list(dask.core.flatten(opt.__dask_keys__()))
+
+    def small_data(node):  # e.g. a store's array handle: copied into every task that reads it
+        return isinstance(node, DataNode) and sizeof(node.value) <= 2**16
+
+    for key in out_keys:
+        group, todo = {key}, list(deps[key])
+        while todo:  # upstream tasks whose every user is in the group
+            k = todo.pop()
+            if k in group or k not in dsk or not (users[k] <= group or small_data(dsk[k])):
+                continue
+            group.add(k)
+            todo.extend(deps[k])
+        if len(group) > 1:
+            dsk[key] = GraphNode.fuse(*(dsk[k] for k in group), key=key)
+    dsk = cull(dsk, out_keys)  # drops what was fused
+    graph = HighLevelGraph.from_collections(opt.name, dsk, dependencies=())
+    return da.Array(graph, opt.name, opt.chunks, meta=opt._meta)
 
 
 def map_parts(func, *args, ncore, out_sizes, **kwargs):
     """``func(*args, **kwargs)`` -> tuple of arrays (lead + (s,)) or (lead) for s = None, for
     arguments with the same leading (loop) dims and ``ncore`` trailing core dims each, as
-    :func:`xarray.apply_ufunc` with ``dask="allowed"`` hands them over.
+    :func:`xarray.apply_ufunc` with ``dask="allowed"`` hands them over; returned packed into one
+    array lead + (sum s,) (:func:`pack`; :func:`unpack` splits it), so that the per-block partial
+    sums of every output are reduced over blocks together, one task per sweep member.
 
     numpy in: a plain call. dask in: one task per block of the leading dims, through
     ``dask.array.blockwise(concatenate=False)``, so that the (single-chunk) core dims reach the
     kernel as the blocks themselves -- ``apply_gufunc`` contracts them with ``concatenate3``,
     which copies every input block once (~10 % of the CPU time and extra memory per task).
-    The outputs are packed into one array per task and split by slicing.
+    Each task is fused with the tasks that only it needs (reading its blocks from the store,
+    see :func:`fuse_inputs`).
     """
     if not any(is_dask(a) for a in args):
-        return func(*args, **kwargs)
+        return pack(func(*args, **kwargs), out_sizes)
     import dask.array as da
 
     arrays = [a if is_dask(a) else np.asarray(a) for a in args]
@@ -211,14 +285,8 @@ def map_parts(func, *args, ncore, out_sizes, **kwargs):
             a = da.from_array(np.ascontiguousarray(a), chunks=lead_chunks + tuple((s,) for s in core_shape))
         a = a.rechunk(lead_chunks + tuple((s,) for s in core_shape))  # no-op when aligned
         bargs += [a, lead_ind + tuple(f"c{j}_{i}" for i in range(k))]
-    sizes = [1 if s is None else int(s) for s in out_sizes]
-    total = int(sum(sizes))
+    total = sum(1 if s is None else int(s) for s in out_sizes)
     packed = da.blockwise(_parts_task, lead_ind + ("out",), *bargs, concatenate=False,
                           new_axes={"out": total}, dtype=np.float64, meta=np.empty((0,) * (nlead + 1)),
                           kernel=func, splits=out_sizes, kwargs=kwargs)
-    outs, start = [], 0
-    for s, n in zip(out_sizes, sizes):
-        piece = packed[..., start:start + n]
-        outs.append(piece[..., 0] if s is None else piece)
-        start += n
-    return tuple(outs)
+    return fuse_inputs(packed)

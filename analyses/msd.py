@@ -42,8 +42,8 @@ from granxr.analyses._kernels import msd_parts, msd_parts_pp
 __all__ = ["msd", "msd_sums", "escape_displacement2"]
 
 
-def msd_sums(ds: xr.Dataset, species: str | None = None, n_blocks: int | None = None):
-    """Per-block partial sums (num, den), dims (..., block, lag), of the stationary MSD."""
+def _packed_sums(ds: xr.Dataset, species: str | None, n_blocks: int | None) -> xr.DataArray:
+    """Per-block partial sums of the stationary MSD, packed (..., block, out = [num | den])."""
     ds = C.select_species(ds, species)
     x = C.positions(ds, unwrap=False)
     T = x.sizes["time"]
@@ -56,16 +56,29 @@ def msd_sums(ds: xr.Dataset, species: str | None = None, n_blocks: int | None = 
             img = img.chunk(dict(zip(x.dims, x.variable.chunks)))
         args += [C.blocked(img, "particle", n_blocks, core=("time", "spatial"), fill=0), C.box_length(ds)]
         cores += [core, []]
-    num, den = xr.apply_ufunc(
+    return xr.apply_ufunc(
         functools.partial(C.map_parts, msd_parts, ncore=[len(c) for c in cores], out_sizes=(T, T)),
         *args,
         input_core_dims=cores,
-        output_core_dims=[["lag"], ["lag"]],
+        output_core_dims=[["out"]],
         kwargs={"workers": 1 if C.is_dask(args[0]) else -1},
         dask="allowed",  # one blockwise task per particle block (C.map_parts)
     )
+
+
+def msd_sums(ds: xr.Dataset, species: str | None = None, n_blocks: int | None = None):
+    """Per-block partial sums (num, den), dims (..., block, lag), of the stationary MSD."""
+    p = _packed_sums(ds, species, n_blocks)
+    T = ds.sizes["time"]
     lag = C.lag_coord(ds["time"])
-    return num.assign_coords(lag=lag), den.assign_coords(lag=lag)
+    num, den = (p.isel(out=slice(a, a + T)).rename(out="lag").assign_coords(lag=lag) for a in (0, T))
+    return num, den
+
+
+def _ratio(p):
+    """Packed block-summed [num | den] -> num / den (NaN where no pair of frames)."""
+    num, den = C.unpack(p, (p.shape[-1] // 2,) * 2)
+    return num / np.where(den > 0, den, np.nan)
 
 
 def escape_displacement2(ds: xr.Dataset, all_data: bool = False) -> xr.DataArray:
@@ -120,8 +133,8 @@ def msd(ds: xr.Dataset, species: str | None = None, per_particle: bool = False,
         out = (num / den.where(den > 0)).assign_coords(lag=C.lag_coord(sel["time"]))
         return C.label(out, ds, "length^2", "mean square displacement", name="msd",
                        msd_estimator="per particle, time-origin average")
-    num, den = msd_sums(ds, species)
-    out = num.sum("block", skipna=False) / den.sum("block", skipna=False).where(lambda d: d > 0)
+    out = C.reduce_blocks(_packed_sums(ds, species, None), _ratio, ds.sizes["time"])
+    out = out.assign_coords(lag=C.lag_coord(ds["time"]))
     return C.label(out, ds, "length^2", "mean square displacement", name="msd",
                    msd_estimator="time-origin and particle average (FFT)",
                    species=species if species is not None else "all")

@@ -38,26 +38,31 @@ def _velocities(ds: xr.Dataset, species: str | None, all_data: bool):
     return sel["velocity"].astype(np.float64, copy=False), "particle"
 
 
+def _normalised(p, sizes):
+    """Packed block-summed [corr | pairs | sum v | count] -> C(t) (..., lag)."""
+    corr, pairs, vsum, count = C.unpack(p, sizes)
+    with np.errstate(invalid="ignore", divide="ignore"):  # no valid sample: NaN
+        m2 = ((vsum / count[..., None]) ** 2).sum(-1)[..., None]  # |<v>|^2
+        cvv = corr / np.where(pairs > 0, pairs, np.nan)
+        return (cvv - m2) / (cvv[..., :1] - m2)
+
+
 def vacf(ds: xr.Dataset, species: str | None = None, all_data: bool = False) -> xr.DataArray:
     """Normalised VACF C(t), dims (..., lag). ``species`` selects "s"/"b" particles; for escape
     data ``all_data=False`` stops at the smallest exit time like :func:`granxr.analyses.msd`."""
     v, member = _velocities(ds, species, all_data)
     T = v.sizes["time"]
     vb = C.blocked(v, member, None, core=("time", "spatial"))
-    corr, pairs, vsum, count = xr.apply_ufunc(
-        functools.partial(C.map_parts, vacf_parts, ncore=[3], out_sizes=(T, T, v.sizes["spatial"], None)),
+    sizes = (T, T, v.sizes["spatial"], None)
+    packed = xr.apply_ufunc(
+        functools.partial(C.map_parts, vacf_parts, ncore=[3], out_sizes=sizes),
         vb,
         input_core_dims=[["time", "member", "spatial"]],  # time-major, as stored
-        output_core_dims=[["lag"], ["lag"], ["spatial"], []],
+        output_core_dims=[["out"]],
         kwargs={"workers": 1 if C.is_dask(vb) else -1},
         dask="allowed",  # one blockwise task per particle block (C.map_parts)
     )
-    # partial sums of the kernels are finite (NaN frames are masked): plain sums, no NaN pass
-    corr, pairs = corr.sum("block", skipna=False), pairs.sum("block", skipna=False)
-    mean_v = vsum.sum("block", skipna=False) / count.sum("block", skipna=False)
-    m2 = (mean_v ** 2).sum("spatial")
-    cvv = corr / pairs.where(pairs > 0)
-    out = (cvv - m2) / (cvv.isel(lag=0) - m2)
+    out = C.reduce_blocks(packed, _normalised, T, sizes=sizes)
     out = out.assign_coords(lag=C.lag_coord(ds["time"]))
     return C.label(out, ds, "1", "velocity autocorrelation C(t)", name="C",
                    species=species if species is not None else "all")

@@ -12,9 +12,10 @@ Figures printed (``--quick`` shrinks every size by ~5-20x for a smoke run):
    64 lags for 8 particles.
 2. T = 200 000 x N = 10, in memory, both on one core: granxr vs tidynamics, alternating calls
    (median of the per-pair CPU-time ratios); then granxr's wall time on all cores.
-3. A sweep of 8 runs (stacked along ``box``) on a ``dask.distributed`` LocalCluster of 1 and of
-   2 single-threaded worker processes (zarr's decoding thread pool limited to 1 thread in each,
-   else a "single-threaded" worker decodes on every core), two rounds: wall time and speed-up.
+3. A sweep of 8 runs (stacked along ``box``, stored as the catalog stores runs) on a
+   ``dask.distributed`` LocalCluster of 1 and of 2 single-threaded worker processes
+   (:func:`granxr.cluster.local_cluster`: zarr on one thread per worker, lean monitoring), two
+   rounds: wall time and speed-up of the computation and end to end.
 
 Targets: >= 5x faster than tidynamics, peak memory <= 1.3x the input, <= 1e-10 relative error.
 """
@@ -90,17 +91,22 @@ def rel(a, b):
     return float(np.max(np.abs(a[ok] - b[ok]) / scale[ok]))
 
 
+def write_like_catalog(ds, path):
+    """Store ``ds`` as the catalog writer stores runs (granxr.catalog.RunWriter): time chunks of
+    2048 frames, particles of 128, floats uncompressed; ``Catalog.open`` then reads time whole."""
+    enc = {k: {"chunks": tuple(min(s, c) for s, c in zip(ds[k].shape, (2048, 128, 2)))}
+           for k in ("position", "velocity", "image") if k in ds}
+    for k in ("position", "velocity"):
+        if k in ds:
+            enc[k]["compressors"] = None
+    ds.to_zarr(path, encoding=enc, zarr_format=3, consolidated=False)
+
+
 def section_big(T, N, workdir):
     print(f"\n== {T} frames x {N} particles x 2 float64 from Zarr ==")
     ds = make_run(T, N)
     path = os.path.join(workdir, "big.zarr")
-    # stored as the catalog writer stores runs: time chunks of 2048, particles of 128, floats
-    # uncompressed (granxr.catalog.RunWriter), opened as Catalog.open does (time whole)
-    enc = {k: {"chunks": tuple(min(s, c) for s, c in zip(ds[k].shape, (2048, 128, 2)))}
-           for k in ("position", "velocity", "image")}
-    for k in ("position", "velocity"):
-        enc[k]["compressors"] = None
-    ds.to_zarr(path, encoding=enc, zarr_format=3, consolidated=False)
+    write_like_catalog(ds, path)
     nbytes = ds["position"].nbytes
     print(f"input position array: {nbytes / 2**20:.0f} MiB; store chunks (time 2048, particle 128), "
           "floats uncompressed as the catalog writes them")
@@ -178,23 +184,18 @@ def _long(T, N, repeat):
               f"rel. diff {rel(out[1:T // 2], ref[1:T // 2]):.1e}")
 
 
-def _single_thread_zarr():
-    import zarr
-
-    zarr.config.set({"threading.max_workers": 1})
-
-
 def section_sweep(T, N, workdir, rounds=2):
-    import distributed
+    from granxr.cluster import local_cluster
 
-    print(f"\n== sweep of 8 runs ({T} x {N}) on dask.distributed: {rounds} rounds of a fresh "
-          "cluster of 1, then of 2 single-threaded worker processes (the speed-up is the median "
-          "of the per-round wall-time ratios) ==")
+    print(f"\n== sweep of 8 runs ({T} x {N}, stored as the catalog stores runs) on "
+          f"dask.distributed: {rounds} rounds of a fresh granxr.cluster.local_cluster of 1, then "
+          "of 2 single-threaded worker processes; the speed-up is the median of the per-round "
+          "wall-time ratios, of the computation (workers) and end to end (+ opening the 8 stores "
+          "and building the graph in the client) ==")
     paths = []
     for i in range(8):
         p = os.path.join(workdir, f"run{i}.zarr")
-        make_run(T, N, seed=10 + i).drop_vars("species").chunk({"particle": 128}).to_zarr(
-            p, zarr_format=3, consolidated=False)
+        write_like_catalog(make_run(T, N, seed=10 + i).drop_vars("species"), p)
         paths.append(p)
 
     def sweep():
@@ -203,30 +204,29 @@ def section_sweep(T, N, workdir, rounds=2):
         return xr.concat(runs, "box", coords="minimal", compat="override").assign_coords(box=np.arange(8.0))
 
     walls = {1: [], 2: []}
+    builds = {1: [], 2: []}
     busy = {1: [], 2: []}
     outs = {}
     for _ in range(rounds):
         for n in (1, 2):
-            with distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                          dashboard_address=None) as cl, distributed.Client(cl) as client:
-                # one thread per worker really: zarr decodes chunks in its own thread pool
-                # (default cpu_count + 4 threads), which lets a "single-threaded" worker use
-                # every core
-                client.run(_single_thread_zarr)
+            with local_cluster(n) as client:  # lean monitoring, zarr on one thread per worker
                 A.msd(sweep().isel(box=slice(0, n))).compute()  # warm-up: imports, numba cache
                 cpu0 = client.run(time.process_time)
-                outs[n], wall, _ = timed(lambda: A.msd(sweep()).compute().values)
+                lazy, build, _ = timed(lambda: A.msd(sweep()))
+                outs[n], wall, _ = timed(lambda: lazy.compute().values)
                 cpu1 = client.run(time.process_time)
             walls[n].append(wall)
+            builds[n].append(build)
             busy[n].append(sum(cpu1[w] - cpu0[w] for w in cpu0))
     for n in (1, 2):
         w, b = np.median(walls[n]), np.median(busy[n])
-        print(f"{n} worker(s): msd of the sweep (dims box, lag) in {w:.2f} s wall (median; range "
-              f"{min(walls[n]):.2f}-{max(walls[n]):.2f}), workers' CPU {b:.2f} s (parallel "
-              f"efficiency {b / (n * w):.0%})")
-    ratios = np.array(walls[1]) / np.array(walls[2])
-    print(f"speed-up 2 vs 1 worker: {np.median(ratios):.2f}x (range {ratios.min():.2f}-"
-          f"{ratios.max():.2f}); results equal: {np.allclose(outs[1], outs[2], rtol=1e-12)}")
+        print(f"{n} worker(s): msd of the sweep (dims box, lag) computed in {w:.2f} s wall (median; "
+              f"range {min(walls[n]):.2f}-{max(walls[n]):.2f}), workers' CPU {b:.2f} s (parallel "
+              f"efficiency {b / (n * w):.0%}); opening + graph {np.median(builds[n]):.2f} s")
+    for what, r in (("computation", np.array(walls[1]) / np.array(walls[2])),
+                    ("end to end", (np.add(walls[1], builds[1])) / np.add(walls[2], builds[2]))):
+        print(f"speed-up 2 vs 1 worker, {what}: {np.median(r):.2f}x (range {r.min():.2f}-{r.max():.2f})")
+    print(f"results equal: {np.allclose(outs[1], outs[2], rtol=1e-12)}")
 
 
 def main(argv=None):

@@ -13,8 +13,9 @@ and optional fixed overrides::
 :func:`expand` validates every scene before anything runs (one bad combination names its field);
 :func:`run_sweep` skips runs already complete in the catalog, warms the numba cache once in this
 process (concurrent compiles into one cache directory can race), then maps the rest over a
-``LocalCluster`` (one single-threaded worker process per core by default) or an existing
-scheduler, with a progress bar. Each run is written atomically by its worker.
+``LocalCluster`` (:func:`granxr.cluster.local_cluster`: one single-threaded worker process per
+core of the CPU affinity by default) or an existing scheduler, with a progress bar. Each run is
+written atomically by its worker.
 """
 
 from __future__ import annotations
@@ -22,7 +23,6 @@ from __future__ import annotations
 import itertools
 import tomllib
 from pathlib import Path
-from typing import Any
 
 from granxr.catalog import open_catalog
 from granxr.scene import Scene
@@ -86,10 +86,9 @@ def _warm(scenes: list[Scene]) -> None:
 def run_sweep(scenes: list[Scene], catalog=None, scheduler: str | None = None, n_workers: int | None = None,
               progress: bool = True) -> list[str]:
     """Run the scenes not yet complete in ``catalog``; return every scene's key (input order)."""
-    import os
+    from dask.distributed import Client, as_completed
 
-    from dask.distributed import Client, LocalCluster, as_completed
-
+    from granxr.cluster import local_cluster
     from granxr.plugins import get_simulator
 
     cat = open_catalog(catalog)
@@ -100,11 +99,8 @@ def run_sweep(scenes: list[Scene], catalog=None, scheduler: str | None = None, n
         return keys
     _warm(todo)
     root = str(Path(cat.root).resolve())
-    cluster: Any = None
     if scheduler is None:
-        cluster = LocalCluster(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1,
-                               processes=True, dashboard_address=":0")
-        client = Client(cluster)
+        client = local_cluster(n_workers, dashboard=True)
     else:
         client = Client(scheduler)
     try:
@@ -122,7 +118,5 @@ def run_sweep(scenes: list[Scene], catalog=None, scheduler: str | None = None, n
         if bar is not None:
             bar.close()
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        client.close()  # and the LocalCluster it owns
     return keys

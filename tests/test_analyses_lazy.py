@@ -164,3 +164,43 @@ def test_catalog_like_sweep_with_different_particle_counts():
             np.testing.assert_allclose(got.sel(box=L).values, f(runs[i]).values, rtol=1e-11, atol=1e-12)
     I = A.inertia(lazy).compute()
     np.testing.assert_allclose(I["trace"].sel(box=9.0).values, A.inertia(runs[1])["trace"].values, rtol=1e-12)
+
+
+def test_blocks_are_read_where_they_are_computed(tmp_path):
+    """On a multi-process cluster each kernel task reads its own position and image blocks:
+    no input block crosses between workers (fused reads, granxr.analyses._common.fuse_inputs),
+    and the results equal the eager ones."""
+    from granxr.cluster import local_cluster
+
+    runs, paths = [], []
+    for i, L in enumerate((6.0, 8.0, 10.0, 12.0)):
+        ds = _run(10 + i, L=L, T=400, N=64).drop_vars("species")
+        p = tmp_path / f"r{i}.zarr"
+        enc = {k: {"chunks": (100, 32, 2) if ds[k].ndim == 3 else (32,)}  # time chunked
+               for k in ds.variables if "particle" in ds[k].dims and k != "particle"}
+        ds.to_zarr(p, encoding=enc, zarr_format=3, consolidated=False)
+        runs.append(ds)
+        paths.append(p)
+
+    def sweep():
+        lazy = [xr.open_zarr(p, chunks={"time": -1, "particle": 32}, consolidated=False) for p in paths]
+        return xr.concat(lazy, "box", coords="minimal", compat="override").assign_coords(
+            box=[6.0, 8.0, 10.0, 12.0])
+
+    graph = dict(dask.optimize(A.msd(sweep()).data)[0].__dask_graph__())
+    assert not [k for k in graph if "open_dataset" in str(k)], "store reads left as separate tasks"
+    n_blocks = 4 * 2
+    assert len([k for k in graph if "parts_task" in str(k)]) >= n_blocks
+
+    def incoming(dask_worker):
+        return sum(e.get("total", 0) for e in dask_worker.transfer_incoming_log)
+
+    with local_cluster(2) as client:
+        before = sum(client.run(incoming).values())
+        m, c = dask.compute(A.msd(sweep()), A.vacf(sweep()))
+        moved = sum(client.run(incoming).values()) - before
+    block_bytes = 400 * 32 * 2 * (8 + 4)  # one block of positions and image counts
+    assert moved < block_bytes, f"{moved} bytes moved between workers"
+    for i, ds in enumerate(runs):
+        np.testing.assert_allclose(m.isel(box=i).values, A.msd(ds).values, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(c.isel(box=i).values, A.vacf(ds).values, rtol=1e-12, atol=1e-12)

@@ -1,0 +1,84 @@
+"""A ``dask.distributed`` LocalCluster set up for granxr's work: CPU-bound numba and FFT tasks.
+
+    from granxr.cluster import local_cluster
+    with local_cluster() as client:          # one single-threaded worker process per core
+        msd = cat.open_sweep(boundary=["periodic", "reflecting"]).gran.msd().compute()
+
+Contract: :func:`local_cluster` returns a connected :class:`distributed.Client` that owns its
+cluster (``close()`` or the ``with`` exit shuts both down); ``n_workers`` single-threaded worker
+processes (default: the cores of this process's CPU affinity); extra keyword arguments go to
+:class:`distributed.LocalCluster`.  :func:`run_sweep <granxr.sweep.run_sweep>` and the
+benchmarks use it; any other cluster works too (analyses are plain dask graphs).
+
+What it changes from a default ``LocalCluster`` and why (measured on 2 cores, msd of an
+8-run sweep, ``python benchmarks/analyses.py --only sweep``):
+
+* workers' statistical profiler off (``distributed.worker.profile.enabled``): it samples every
+  thread's Python stack every 10 ms, ~10 % of a busy worker's CPU here;
+* the event-loop tick (20 ms -> 1 s), system monitor (0.5 s -> 2 s) and nanny memory monitor
+  (0.1 s -> 1 s) intervals relaxed: with them the scheduler, client and nannies took ~0.7 s of
+  CPU per 6 s of computing, on the same cores as the workers (0.25 s relaxed);
+* Zarr's decoding thread pool limited to one thread per worker (:class:`SingleThreadZarr`):
+  zarr (v3) decodes chunks in its own pool of ``cpu_count + 4`` threads, so a
+  "single-threaded" worker would decode on every core and compete with the others.
+
+The dashboard's profile page is empty as a consequence; pass ``profile=True`` to keep it.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+from distributed import Client
+from distributed.diagnostics.plugin import WorkerPlugin
+
+#: dask config for the cluster's scheduler, nannies and workers (set while they start)
+LEAN_CONFIG: dict[str, Any] = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.worker.memory.monitor-interval": "1s",
+}
+
+
+def cores() -> int:
+    """Cores this process may run on (its CPU affinity, not the machine's count)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+class SingleThreadZarr(WorkerPlugin):
+    """Worker plugin: zarr decodes in one thread in each worker (see module docs)."""
+
+    name = "granxr-single-thread-zarr"
+
+    def setup(self, worker):
+        import zarr
+
+        zarr.config.set({"threading.max_workers": 1})
+
+
+def local_cluster(n_workers: int | None = None, profile: bool = False, dashboard: bool = False,
+                  **kwargs) -> Client:
+    """A Client on a new LocalCluster (closed with the client) of ``n_workers`` single-threaded
+    worker processes; ``profile=True`` keeps the workers' profiler, ``dashboard=True`` serves
+    the dashboard on a free port."""
+    import dask
+
+    config = dict(LEAN_CONFIG)
+    if profile:
+        del config["distributed.worker.profile.enabled"]
+    kwargs.setdefault("threads_per_worker", 1)
+    kwargs.setdefault("processes", True)
+    kwargs.setdefault("dashboard_address", ":0" if dashboard else None)
+    with dask.config.set(config):
+        client = Client(n_workers=n_workers or cores(), **kwargs)  # owns its LocalCluster
+    try:
+        client.register_plugin(SingleThreadZarr())
+    except BaseException:
+        client.close()
+        raise
+    return client
