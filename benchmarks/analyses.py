@@ -15,7 +15,7 @@ Figures printed (``--quick`` shrinks every size by ~5-20x for a smoke run):
 3. A sweep of 8 runs (stacked along ``box``, stored as the catalog stores runs) on a
    ``dask.distributed`` LocalCluster of 1 and of 2 single-threaded worker processes
    (:func:`granxr.cluster.local_cluster`: zarr on one thread per worker, lean monitoring), two
-   rounds: wall time and speed-up of the computation and end to end.
+   rounds (order alternating): wall time and speed-up of the computation and end to end.
 
 Targets: >= 5x faster than tidynamics, peak memory <= 1.3x the input, <= 1e-10 relative error.
 """
@@ -184,12 +184,12 @@ def _long(T, N, repeat):
               f"rel. diff {rel(out[1:T // 2], ref[1:T // 2]):.1e}")
 
 
-def section_sweep(T, N, workdir, rounds=2):
+def section_sweep(T, N, workdir, rounds=3):
     from granxr.cluster import local_cluster
 
     print(f"\n== sweep of 8 runs ({T} x {N}, stored as the catalog stores runs) on "
-          f"dask.distributed: {rounds} rounds of a fresh granxr.cluster.local_cluster of 1, then "
-          "of 2 single-threaded worker processes; the speed-up is the median of the per-round "
+          f"dask.distributed: {rounds} rounds of a fresh granxr.cluster.local_cluster of 1 and "
+          "of 2 single-threaded worker processes (order alternating); the speed-up is the median of the per-round "
           "wall-time ratios, of the computation (workers) and end to end (+ opening the 8 stores "
           "and building the graph in the client) ==")
     paths = []
@@ -207,8 +207,8 @@ def section_sweep(T, N, workdir, rounds=2):
     builds = {1: [], 2: []}
     busy = {1: [], 2: []}
     outs = {}
-    for _ in range(rounds):
-        for n in (1, 2):
+    for r in range(rounds):
+        for n in ((1, 2) if r % 2 == 0 else (2, 1)):  # alternating order: the machine drifts
             with local_cluster(n) as client:  # lean monitoring, zarr on one thread per worker
                 A.msd(sweep().isel(box=slice(0, n))).compute()  # warm-up: imports, numba cache
                 cpu0 = client.run(time.process_time)

@@ -18,6 +18,11 @@ What it changes from a default ``LocalCluster`` and why (measured on 2 cores, ms
 * the event-loop tick (20 ms -> 1 s), system monitor (0.5 s -> 2 s) and nanny memory monitor
   (0.1 s -> 1 s) intervals relaxed: with them the scheduler, client and nannies took ~0.7 s of
   CPU per 6 s of computing, on the same cores as the workers (0.25 s relaxed);
+* glibc's mmap threshold at its maximum, 32 MiB (``MALLOC_MMAP_THRESHOLD_``): dask sets
+  ``MALLOC_TRIM_THRESHOLD_`` for its workers, which turns glibc's adaptive threshold off, so
+  every buffer above 128 KiB (zarr chunk reads, FFT work buffers) was a fresh ``mmap`` whose
+  pages the kernel faults in and zeroes on first touch: 1.27 M page faults per sweep, 0.40 M
+  with the threshold raised, and ~20 % less worker CPU;
 * Zarr's decoding thread pool limited to one thread per worker (:class:`SingleThreadZarr`):
   zarr (v3) decodes chunks in its own pool of ``cpu_count + 4`` threads, so a
   "single-threaded" worker would decode on every core and compete with the others.
@@ -40,6 +45,10 @@ LEAN_CONFIG: dict[str, Any] = {
     "distributed.admin.system-monitor.interval": "2s",
     "distributed.worker.memory.monitor-interval": "1s",
 }
+
+
+#: environment of the worker processes (on top of dask's ``distributed.nanny.pre-spawn-environ``)
+WORKER_ENVIRON: dict[str, Any] = {"MALLOC_MMAP_THRESHOLD_": 32 << 20}
 
 
 def cores() -> int:
@@ -69,6 +78,9 @@ def local_cluster(n_workers: int | None = None, profile: bool = False, dashboard
     import dask
 
     config = dict(LEAN_CONFIG)
+    environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ", {}))
+    environ.update(WORKER_ENVIRON)
+    config["distributed.nanny.pre-spawn-environ"] = environ
     if profile:
         del config["distributed.worker.profile.enabled"]
     kwargs.setdefault("threads_per_worker", 1)
