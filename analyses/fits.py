@@ -55,7 +55,7 @@ def _saturation(ds: xr.Dataset, species: str | None):
 
 def _time_blocks(ds: xr.Dataset, species: str | None, n_blocks: int) -> xr.DataArray:
     """MSD of ``n_blocks`` consecutive time segments (..., block, lag), NaN beyond a segment."""
-    from granxr.analyses.msd import msd_sums
+    from granxr.analyses.msd import msd, msd_sums
 
     T = ds.sizes["time"]
     seg = T // max(1, n_blocks)
@@ -64,8 +64,7 @@ def _time_blocks(ds: xr.Dataset, species: str | None, n_blocks: int) -> xr.DataA
         return (num / den.where(den > 0)).isel(block=slice(0, 1)) * np.nan
     curves = []
     for i in range(n_blocks):
-        num, den = msd_sums(ds.isel(time=slice(i * seg, (i + 1) * seg)), species)
-        c = (num.sum("block", skipna=False) / den.sum("block", skipna=False).where(lambda d: d > 0))
+        c = msd(ds.isel(time=slice(i * seg, (i + 1) * seg)), species)
         curves.append(c.drop_vars("lag").pad(lag=(0, T - seg)))
     lag = C.lag_coord(ds["time"])
     out = xr.concat(curves, "block").assign_coords(lag=lag)
