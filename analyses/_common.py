@@ -224,10 +224,14 @@ def fuse_inputs(arr):
     """
     import dask
     import dask.array as da
-    from dask._task_spec import DataNode, GraphNode, cull
     from dask.core import reverse_dict
     from dask.highlevelgraph import HighLevelGraph
     from dask.sizeof import sizeof
+
+    try:  # dask's task objects (2025+); older dask: the graph as it is (correct, unfused)
+        from dask._task_spec import DataNode, GraphNode, cull
+    except ImportError:  # pragma: no cover - dask < 2025
+        return arr
 
     (opt,) = dask.optimize(arr)
     dsk = dict(opt.__dask_graph__())
