@@ -15,6 +15,9 @@ selected, which turns the selection into a cheap positional ``isel``.
 * :func:`label` -- ``units`` / ``long_name`` plus the run's attrs carried over.
 * :func:`blocked` -- reshape dim ``particle`` (or ``trajectory``) of size P into
   (``block``, ``member``) with NaN padding, aligned with dask chunks, for per-block reductions.
+* :func:`map_parts` -- a kernel over blocks, its outputs packed along ``out`` (one dask task per
+  block, fused with its own reads: :func:`fuse_inputs`); :func:`reduce_blocks` sums the packed
+  partial sums over blocks and finishes them into the observable (one task per sweep member).
 """
 
 from __future__ import annotations
