@@ -14,7 +14,7 @@ Figures printed (``--quick`` shrinks every size by ~5-20x for a smoke run):
    (median of the per-pair CPU-time ratios); then granxr's wall time on all cores.
 3. A sweep of 8 runs (stacked along ``box``, stored as the catalog stores runs) on a
    ``dask.distributed`` LocalCluster of 1 and of 2 single-threaded worker processes
-   (:func:`granxr.cluster.local_cluster`: zarr on one thread per worker, lean monitoring), two
+   (:func:`granxr.cluster.local_cluster`: zarr on one thread per worker, lean monitoring), three
    rounds (order alternating): wall time and speed-up of the computation and end to end.
 
 Targets: >= 5x faster than tidynamics, peak memory <= 1.3x the input, <= 1e-10 relative error.
