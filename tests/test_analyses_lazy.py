@@ -195,7 +195,15 @@ def test_blocks_are_read_where_they_are_computed(tmp_path):
     def incoming(dask_worker):
         return sum(e.get("total", 0) for e in dask_worker.transfer_incoming_log)
 
+    def setup(dask_worker):  # what local_cluster promises its workers
+        import os
+
+        import zarr
+        return (dask_worker.state.nthreads, zarr.config.get("threading.max_workers"),
+                os.environ.get("MALLOC_MMAP_THRESHOLD_"), dask.config.get("distributed.worker.profile.enabled"))
+
     with local_cluster(2) as client:
+        assert list(client.run(setup).values()) == [(1, 1, str(32 << 20), False)] * 2
         before = sum(client.run(incoming).values())
         m, c = dask.compute(A.msd(sweep()), A.vacf(sweep()))
         moved = sum(client.run(incoming).values()) - before
