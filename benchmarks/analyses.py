@@ -92,14 +92,12 @@ def rel(a, b):
 
 
 def write_like_catalog(ds, path):
-    """Store ``ds`` as the catalog writer stores runs (granxr.catalog.RunWriter): time chunks of
-    2048 frames, particles of 128, floats uncompressed; ``Catalog.open`` then reads time whole."""
-    enc = {k: {"chunks": tuple(min(s, c) for s, c in zip(ds[k].shape, (2048, 128, 2)))}
-           for k in ("position", "velocity", "image") if k in ds}
-    for k in ("position", "velocity"):
-        if k in ds:
-            enc[k]["compressors"] = None
-    ds.to_zarr(path, encoding=enc, zarr_format=3, consolidated=False)
+    """Store ``ds`` as the catalog writer stores runs (:func:`granxr.catalog.store_encoding`:
+    time chunks of 2048 frames here, particles of 128, floats uncompressed); ``Catalog.open``
+    then reads time whole."""
+    from granxr.catalog import store_encoding
+
+    ds.to_zarr(path, encoding=store_encoding(ds, "time", 2048), zarr_format=3, consolidated=False)
 
 
 def section_big(T, N, workdir):

@@ -46,6 +46,26 @@ BUFFER_BYTES = 4 * 2**20
 #: the most the writer buffers (all variables, all particles) before appending a block
 BUFFER_TOTAL_BYTES = 256 * 2**20
 
+
+
+def store_encoding(ds: xr.Dataset, append_dim: str, chunk_len: int) -> dict[str, dict[str, Any]]:
+    """Zarr encoding of a run as the catalog stores it: ``chunk_len`` along ``append_dim``,
+    particles and trajectories in blocks of PARTICLE_CHUNK / TRAJECTORY_CHUNK, other dims whole;
+    float trajectories uncompressed."""
+    fixed = {"particle": PARTICLE_CHUNK, "trajectory": TRAJECTORY_CHUNK}
+    enc: dict[str, dict[str, Any]] = {}
+    for name, var in ds.variables.items():
+        if not var.dims:
+            continue
+        enc[str(name)] = {"chunks": tuple(
+            chunk_len if d == append_dim else min(fixed.get(d, n), n)
+            for d, n in zip(var.dims, var.shape))}
+        if var.dtype.kind == "f" and var.ndim >= 2:
+            # trajectories barely compress (~9 %) and decoding triples the read cost
+            enc[str(name)]["compressors"] = None
+    return enc
+
+
 warnings.filterwarnings("ignore", message=".*Consolidated metadata is currently not part.*")
 
 
@@ -158,18 +178,7 @@ class RunWriter:
         return max((v.shape[1] for v in block.values() if v.ndim >= 2), default=1)
 
     def _encoding(self, ds: xr.Dataset) -> dict[str, dict[str, Any]]:
-        fixed = {"particle": PARTICLE_CHUNK, "trajectory": TRAJECTORY_CHUNK}
-        enc: dict[str, dict[str, Any]] = {}
-        for name, var in ds.variables.items():
-            if not var.dims:
-                continue
-            enc[str(name)] = {"chunks": tuple(
-                self._chunk_len if d == self._append_dim else min(fixed.get(d, n), n)
-                for d, n in zip(var.dims, var.shape))}
-            if var.dtype.kind == "f" and var.ndim >= 2:
-                # trajectories barely compress (~9 %) and decoding triples the read cost
-                enc[str(name)]["compressors"] = None
-        return enc
+        return store_encoding(ds, self._append_dim, self._chunk_len)
 
     def _flush(self, n: int | None = None) -> None:
         if not self._buffer:

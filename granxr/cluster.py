@@ -32,11 +32,12 @@ The dashboard's profile page is empty as a consequence; pass ``profile=True`` to
 
 from __future__ import annotations
 
-import os
 from typing import Any
 
 from distributed import Client
 from distributed.diagnostics.plugin import WorkerPlugin
+
+from granxr.analyses._kernels import _cores as cores  # the CPU affinity's cores
 
 #: dask config for the cluster's scheduler, nannies and workers (set while they start)
 LEAN_CONFIG: dict[str, Any] = {
@@ -49,14 +50,6 @@ LEAN_CONFIG: dict[str, Any] = {
 
 #: environment of the worker processes (on top of dask's ``distributed.nanny.pre-spawn-environ``)
 WORKER_ENVIRON: dict[str, Any] = {"MALLOC_MMAP_THRESHOLD_": 32 << 20}
-
-
-def cores() -> int:
-    """Cores this process may run on (its CPU affinity, not the machine's count)."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not Linux
-        return os.cpu_count() or 1
 
 
 class SingleThreadZarr(WorkerPlugin):
