@@ -17,7 +17,8 @@ selected, which turns the selection into a cheap positional ``isel``.
   (``block``, ``member``) with NaN padding, aligned with dask chunks, for per-block reductions.
 * :func:`map_parts` -- a kernel over blocks, its outputs packed along ``out`` (one dask task per
   block, fused with its own reads: :func:`fuse_inputs`); :func:`reduce_blocks` sums the packed
-  partial sums over blocks and finishes them into the observable (one task per sweep member).
+  partial sums over blocks and finishes them into the observable (one task per sweep member),
+  with every linear chain of tasks fused under its top key (:func:`fuse_chains`).
 """
 
 from __future__ import annotations
@@ -206,9 +207,10 @@ def reduce_blocks(packed: xr.DataArray, finish, n_lag: int, **kwargs) -> xr.Data
     into the observable: (..., lag).  The finishing step fuses with the reduction (one task per
     sweep member on dask)."""
     tot = packed.sum("block", skipna=False)  # the kernels' partial sums are finite by construction
-    return xr.apply_ufunc(finish, tot, input_core_dims=[["out"]], output_core_dims=[["lag"]],
-                          kwargs=kwargs, dask="parallelized", output_dtypes=[np.float64],
-                          dask_gufunc_kwargs={"output_sizes": {"lag": n_lag}})
+    out = xr.apply_ufunc(finish, tot, input_core_dims=[["out"]], output_core_dims=[["lag"]],
+                         kwargs=kwargs, dask="parallelized", output_dtypes=[np.float64],
+                         dask_gufunc_kwargs={"output_sizes": {"lag": n_lag}})
+    return out.copy(data=fuse_chains(out.data)) if is_dask(out.data) else out
 
 
 def fuse_inputs(arr):
@@ -226,9 +228,7 @@ def fuse_inputs(arr):
     (``concatenate=False``).  Fused, the kernel reads its own blocks wherever it runs.
     """
     import dask
-    import dask.array as da
     from dask.core import reverse_dict
-    from dask.highlevelgraph import HighLevelGraph
     from dask.sizeof import sizeof
 
     try:  # dask's task objects (2025+); older dask: the graph as it is (correct, unfused)
@@ -255,7 +255,50 @@ def fuse_inputs(arr):
             todo.extend(deps[k])
         if len(group) > 1:
             dsk[key] = GraphNode.fuse(*(dsk[k] for k in group), key=key)
-    dsk = cull(dsk, out_keys)  # drops what was fused
+    return _rebuilt(opt, cull(dsk, out_keys))  # cull drops what was fused
+
+
+def fuse_chains(arr):
+    """``arr`` (dask) with every linear chain of tasks (each link the single user of the one
+    below, which is its only dependency) fused into one task under the chain's top key.
+
+    Why: dask's own linear fusion renames the fused task and leaves an ``Alias`` task under the
+    old key, which the distributed scheduler still schedules, runs and reports (~3 ms each);
+    in a sweep's msd that was 40 of its 80 tasks (a per-block sum after each kernel, a
+    transpose after each finish).
+    """
+    import dask
+    from dask.core import reverse_dict
+
+    try:
+        from dask._task_spec import GraphNode, cull
+    except ImportError:  # pragma: no cover - dask < 2025
+        return arr
+    (opt,) = dask.optimize(arr)
+    dsk = dict(opt.__dask_graph__())
+    deps = {k: set(v.dependencies) for k, v in dsk.items()}
+    users = reverse_dict(deps)
+    out_keys = list(dask.core.flatten(opt.__dask_keys__()))
+    outs = set(out_keys)
+
+    def absorbed(k):  # k is fused into its single user
+        return k not in outs and len(users[k]) == 1 and len(deps[next(iter(users[k]))]) == 1
+
+    for key in [k for k in dsk if not absorbed(k)]:
+        chain, k = [key], key
+        while len(deps[k]) == 1 and next(iter(deps[k])) in dsk and absorbed(next(iter(deps[k]))):
+            k = next(iter(deps[k]))
+            chain.append(k)
+        if len(chain) > 1:
+            dsk[key] = GraphNode.fuse(*(dsk[c] for c in chain), key=key)
+    return _rebuilt(opt, cull(dsk, out_keys))
+
+
+def _rebuilt(opt, dsk):
+    """The dask array ``opt`` (optimised) with its graph replaced by the task dict ``dsk``."""
+    import dask.array as da
+    from dask.highlevelgraph import HighLevelGraph
+
     graph = HighLevelGraph.from_collections(opt.name, dsk, dependencies=())
     return da.Array(graph, opt.name, opt.chunks, meta=opt._meta)
 

@@ -23,6 +23,11 @@ What it changes from a default ``LocalCluster`` and why (measured on 2 cores, ms
   every buffer above 128 KiB (zarr chunk reads, FFT work buffers) was a fresh ``mmap`` whose
   pages the kernel faults in and zeroes on first touch: 1.27 M page faults per sweep, 0.40 M
   with the threshold raised, and ~20 % less worker CPU;
+* glibc's trim threshold 256 MiB instead of dask's 64 KiB (``MALLOC_TRIM_THRESHOLD_``): with
+  64 KiB, the memory a task frees at the top of the heap goes back to the kernel and the next
+  task faults it in again (~10 k page faults per 128-particle msd task, ~1 k at 256 MiB);
+  the workers' CPU per sweep fell another 10-15 %.  A worker keeps at most 256 MiB of free
+  heap, well below its memory limit;
 * Zarr's decoding thread pool limited to one thread per worker (:class:`SingleThreadZarr`):
   zarr (v3) decodes chunks in its own pool of ``cpu_count + 4`` threads, so a
   "single-threaded" worker would decode on every core and compete with the others.
@@ -49,7 +54,7 @@ LEAN_CONFIG: dict[str, Any] = {
 
 
 #: environment of the worker processes (on top of dask's ``distributed.nanny.pre-spawn-environ``)
-WORKER_ENVIRON: dict[str, Any] = {"MALLOC_MMAP_THRESHOLD_": 32 << 20}
+WORKER_ENVIRON: dict[str, Any] = {"MALLOC_MMAP_THRESHOLD_": 32 << 20, "MALLOC_TRIM_THRESHOLD_": 256 << 20}
 
 
 class SingleThreadZarr(WorkerPlugin):

@@ -169,7 +169,8 @@ def test_catalog_like_sweep_with_different_particle_counts():
 def test_blocks_are_read_where_they_are_computed(tmp_path):
     """On a multi-process cluster each kernel task reads its own position and image blocks:
     no input block crosses between workers (fused reads, granxr.analyses._common.fuse_inputs),
-    and the results equal the eager ones."""
+    the graph holds one task per block and one per run (fuse_chains), and the results equal the
+    eager ones."""
     from granxr.cluster import local_cluster
 
     runs, paths = [], []
@@ -187,10 +188,15 @@ def test_blocks_are_read_where_they_are_computed(tmp_path):
         return xr.concat(lazy, "box", coords="minimal", compat="override").assign_coords(
             box=[6.0, 8.0, 10.0, 12.0])
 
+    from dask._task_spec import Alias
+
     graph = dict(dask.optimize(A.msd(sweep()).data)[0].__dask_graph__())
     assert not [k for k in graph if "open_dataset" in str(k)], "store reads left as separate tasks"
-    n_blocks = 4 * 2
-    assert len([k for k in graph if "parts_task" in str(k)]) >= n_blocks
+    n_blocks, n_runs = 4 * 2, 4
+    roots = [k for k, t in graph.items() if not t.dependencies]
+    assert len(roots) == n_blocks, "each kernel task (with its reads and block sum) is one root"
+    # one finishing task per run, fused with its block reduction (fuse_chains): no alias left
+    assert len(graph) == n_blocks + n_runs and not [t for t in graph.values() if isinstance(t, Alias)]
 
     def incoming(dask_worker):
         return sum(e.get("total", 0) for e in dask_worker.transfer_incoming_log)
@@ -200,10 +206,11 @@ def test_blocks_are_read_where_they_are_computed(tmp_path):
 
         import zarr
         return (dask_worker.state.nthreads, zarr.config.get("threading.max_workers"),
-                os.environ.get("MALLOC_MMAP_THRESHOLD_"), dask.config.get("distributed.worker.profile.enabled"))
+                os.environ.get("MALLOC_MMAP_THRESHOLD_"), os.environ.get("MALLOC_TRIM_THRESHOLD_"),
+                dask.config.get("distributed.worker.profile.enabled"))
 
     with local_cluster(2) as client:
-        assert list(client.run(setup).values()) == [(1, 1, str(32 << 20), False)] * 2
+        assert list(client.run(setup).values()) == [(1, 1, str(32 << 20), str(256 << 20), False)] * 2
         before = sum(client.run(incoming).values())
         m, c = dask.compute(A.msd(sweep()), A.vacf(sweep()))
         moved = sum(client.run(incoming).values()) - before
