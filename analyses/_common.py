@@ -227,20 +227,13 @@ def fuse_inputs(arr):
     (``coarsen.construct``) are not, and blockwise fusion stops at a contraction
     (``concatenate=False``).  Fused, the kernel reads its own blocks wherever it runs.
     """
-    import dask
-    from dask.core import reverse_dict
     from dask.sizeof import sizeof
 
-    try:  # dask's task objects (2025+); older dask: the graph as it is (correct, unfused)
-        from dask._task_spec import DataNode, GraphNode, cull
-    except ImportError:  # pragma: no cover - dask < 2025
+    graph = _task_graph(arr)
+    if graph is None:  # older dask: the graph as it is (correct, unfused)
         return arr
-
-    (opt,) = dask.optimize(arr)
-    dsk = dict(opt.__dask_graph__())
-    deps = {k: set(v.dependencies) for k, v in dsk.items()}
-    users = reverse_dict(deps)
-    out_keys = list(dask.core.flatten(opt.__dask_keys__()))
+    opt, dsk, deps, users, out_keys = graph
+    from dask._task_spec import DataNode, GraphNode
 
     def small_data(node):  # e.g. a store's array handle: copied into every task that reads it
         return isinstance(node, DataNode) and sizeof(node.value) <= 2**16
@@ -255,7 +248,7 @@ def fuse_inputs(arr):
             todo.extend(deps[k])
         if len(group) > 1:
             dsk[key] = GraphNode.fuse(*(dsk[k] for k in group), key=key)
-    return _rebuilt(opt, cull(dsk, out_keys))  # cull drops what was fused
+    return _rebuilt(opt, dsk, out_keys)
 
 
 def fuse_chains(arr):
@@ -267,18 +260,12 @@ def fuse_chains(arr):
     in a sweep's msd that was 40 of its 80 tasks (a per-block sum after each kernel, a
     transpose after each finish).
     """
-    import dask
-    from dask.core import reverse_dict
-
-    try:
-        from dask._task_spec import GraphNode, cull
-    except ImportError:  # pragma: no cover - dask < 2025
+    graph = _task_graph(arr)
+    if graph is None:
         return arr
-    (opt,) = dask.optimize(arr)
-    dsk = dict(opt.__dask_graph__())
-    deps = {k: set(v.dependencies) for k, v in dsk.items()}
-    users = reverse_dict(deps)
-    out_keys = list(dask.core.flatten(opt.__dask_keys__()))
+    opt, dsk, deps, users, out_keys = graph
+    from dask._task_spec import GraphNode
+
     outs = set(out_keys)
 
     def absorbed(k):  # k is fused into its single user
@@ -291,13 +278,34 @@ def fuse_chains(arr):
             chain.append(k)
         if len(chain) > 1:
             dsk[key] = GraphNode.fuse(*(dsk[c] for c in chain), key=key)
-    return _rebuilt(opt, cull(dsk, out_keys))
+    return _rebuilt(opt, dsk, out_keys)
 
 
-def _rebuilt(opt, dsk):
-    """The dask array ``opt`` (optimised) with its graph replaced by the task dict ``dsk``."""
+def _task_graph(arr):
+    """(opt, dsk, deps, users, out_keys) of the dask array ``arr``: ``opt`` optimised, its task
+    dict, each key's dependencies and users (sets), its output keys; None on dask without task
+    objects (< 2025), where the graph cannot be rewritten task by task."""
+    import dask
+    from dask.core import reverse_dict
+
+    try:
+        import dask._task_spec  # noqa: F401
+    except ImportError:  # pragma: no cover - dask < 2025
+        return None
+    (opt,) = dask.optimize(arr)
+    dsk = dict(opt.__dask_graph__())
+    deps = {k: set(v.dependencies) for k, v in dsk.items()}
+    return opt, dsk, deps, reverse_dict(deps), list(dask.core.flatten(opt.__dask_keys__()))
+
+
+def _rebuilt(opt, dsk, out_keys):
+    """The dask array ``opt`` (optimised) with its graph replaced by the task dict ``dsk``, less
+    the tasks that were fused into others (culled from ``out_keys``)."""
     import dask.array as da
+    from dask._task_spec import cull
     from dask.highlevelgraph import HighLevelGraph
+
+    dsk = cull(dsk, out_keys)
 
     graph = HighLevelGraph.from_collections(opt.name, dsk, dependencies=())
     return da.Array(graph, opt.name, opt.chunks, meta=opt._meta)
