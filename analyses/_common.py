@@ -268,14 +268,18 @@ def fuse_chains(arr):
 
     outs = set(out_keys)
 
-    def absorbed(k):  # k is fused into its single user
-        return k not in outs and len(users[k]) == 1 and len(deps[next(iter(users[k]))]) == 1
+    def below(k):  # k's one dependency if it is fused into k (k its single user, it k's only input)
+        if len(deps[k]) != 1:
+            return None
+        (d,) = deps[k]
+        return d if d in dsk and d not in outs and len(users[d]) == 1 else None
 
-    for key in [k for k in dsk if not absorbed(k)]:
-        chain, k = [key], key
-        while len(deps[k]) == 1 and next(iter(deps[k])) in dsk and absorbed(next(iter(deps[k]))):
-            k = next(iter(deps[k]))
+    tops = [k for k in dsk if not (len(users[k]) == 1 and below(next(iter(users[k]))) == k)]
+    for key in tops:
+        chain, k = [key], below(key)
+        while k is not None:
             chain.append(k)
+            k = below(k)
         if len(chain) > 1:
             dsk[key] = GraphNode.fuse(*(dsk[c] for c in chain), key=key)
     return _rebuilt(opt, dsk, out_keys)
@@ -306,7 +310,6 @@ def _rebuilt(opt, dsk, out_keys):
     from dask.highlevelgraph import HighLevelGraph
 
     dsk = cull(dsk, out_keys)
-
     graph = HighLevelGraph.from_collections(opt.name, dsk, dependencies=())
     return da.Array(graph, opt.name, opt.chunks, meta=opt._meta)
 

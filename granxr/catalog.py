@@ -47,7 +47,6 @@ BUFFER_BYTES = 4 * 2**20
 BUFFER_TOTAL_BYTES = 256 * 2**20
 
 
-
 def store_encoding(ds: xr.Dataset, append_dim: str, chunk_len: int) -> dict[str, dict[str, Any]]:
     """Zarr encoding of a run as the catalog stores it: ``chunk_len`` along ``append_dim``,
     particles and trajectories in blocks of PARTICLE_CHUNK / TRAJECTORY_CHUNK, other dims whole;
