@@ -17,16 +17,26 @@ to a :class:`granxr.catalog.RunWriter`:
     2D), the mean kinetic energy and the collisions recorded.
 ``escape``
     bath and tracer equilibrated with walls; then, ``protocol.trajectories`` times: the tracer is
-    moved to the centre (bath disks in the way are re-inserted at random free spots), given a
-    Maxwellian velocity with ⟨v_s²⟩ = ``tracer.v2`` (default: equipartition with the current bath,
-    m_s⟨v_s²⟩ = m_b⟨v_b²⟩), followed until it first touches a wall (or ``run.duration``), then
-    the bath evolves ``protocol.decorrelate`` before the next release. Each release conserves the
-    translational kinetic energy: the bath velocities are rescaled by the energy the new tracer
-    velocity takes or gives (without this, a heavy tracer released from rest drains ~its
-    equipartition energy from the bath at every release, and 500 releases cool the bath several
-    fold). Only the tracer is recorded (``tracer_position``, ``tracer_velocity``,
-    ``tracer_collisions``: NaN after exit; ``exit_time``); run attrs ``bath_v2_first`` /
-    ``bath_v2_last``: the bath ⟨v²⟩ at the first and the last release.
+    moved to the centre (bath disks in the way are re-inserted at random free spots) and
+    followed until it first touches a wall (or ``run.duration``), then the whole gas evolves
+    ``protocol.decorrelate`` before the next release. The release velocity:
+
+    * elastic and unheated runs: a Maxwellian with ⟨v_s²⟩ = ``tracer.v2`` (default: equipartition
+      with the current bath, m_s⟨v_s²⟩ = m_b⟨v_b²⟩), and the release conserves the translational
+      kinetic energy: the bath velocities are rescaled by the energy the new tracer velocity
+      takes or gives (without this, a heavy tracer released from rest drains ~its equipartition
+      energy from the bath at every release, and 500 releases cool the bath several fold);
+    * heated runs: the bath is never rescaled (its energy is set by the balance of heating and
+      dissipation, not conserved), and the tracer keeps the velocity it has from moving among
+      the heated bath since the previous exit (the first time: since the start), turned by a
+      uniformly random angle, i.e. it starts from its own heated steady state (not
+      equipartition, which heating breaks); an explicit ``tracer.v2`` gives a Maxwellian with
+      that ⟨v_s²⟩ instead (e.g. 0 for a release from rest).
+
+    Only the tracer is recorded (``tracer_position``, ``tracer_velocity``, ``tracer_collisions``:
+    NaN after exit; ``exit_time``); run attrs ``bath_v2_first`` / ``bath_v2_last`` /
+    ``bath_v2_mean``: the bath ⟨v²⟩ at the first, the last and averaged over the releases;
+    ``tracer_v2_release``: the mean of |v_s|² at release.
 """
 
 from __future__ import annotations
@@ -112,6 +122,7 @@ def stationary(scene, state, engine, writer) -> None:
     writer.attrs["kinetic_energy_mean"] = ekin
     writer.attrs["collisions_recorded"] = int(engine.collisions) - c0
 
+
 def escape(scene, state, engine, writer) -> None:
     """Repeated releases of the tracer from the centre until it touches a wall."""
     run, proto = scene.run, scene.protocol
@@ -124,7 +135,8 @@ def escape(scene, state, engine, writer) -> None:
     mb = float(state.mass[1]) if len(state.mass) > 1 else float(state.mass[0])
     ms = float(state.mass[0])
     m = np.asarray(state.mass, float)
-    bath_v2 = []
+    heated = scene.heating is not None
+    bath_v2, release_v2 = [], []
     for j in range(proto.trajectories):
         st = engine.state()
         pos, vel = st["position"].copy(), st["velocity"].copy()
@@ -132,18 +144,23 @@ def escape(scene, state, engine, writer) -> None:
         d = np.hypot(*(pos[1:] - centre).T)
         blocking = 1 + np.flatnonzero(d < state.radius[0] + state.radius[1:])
         pos = reinsert(pos, state.radius, state.boundary, blocking, rng)
+        ke = 0.5 * xsum(m[:, None] * vel * vel) if not heated else math.nan
         if scene.tracer.v2 is not None:
-            v2s = scene.tracer.v2
+            vel[0] = rng.standard_normal(2) * math.sqrt(scene.tracer.v2 / 2)
+        elif heated:  # its own heated steady state, carried, in a random direction
+            a = rng.uniform(0.0, 2.0 * math.pi)
+            c, sn = math.cos(a), math.sin(a)
+            vel[0] = (c * vel[0, 0] - sn * vel[0, 1], sn * vel[0, 0] + c * vel[0, 1])
         else:
-            v2s = mean_square(vel[1:]) * mb / ms
-        # energy bookkeeping with exactly rounded sums (granxr.exact): a rescaling that differs
-        # by an ulp between machines would give another (chaotic) trajectory
-        ke = 0.5 * xsum(m[:, None] * vel * vel)
-        vel[0] = rng.standard_normal(2) * math.sqrt(v2s / 2)
-        ke_bath = 0.5 * xsum(m[1:, None] * vel[1:] * vel[1:])
-        target = ke - 0.5 * ms * xdot2(vel[0])
-        if ke_bath > 0 and target > 0:  # the bath gives (or takes) the tracer's new energy
-            vel[1:] *= math.sqrt(target / ke_bath)
+            vel[0] = rng.standard_normal(2) * math.sqrt(mean_square(vel[1:]) * mb / ms / 2)
+        if not heated:
+            # energy bookkeeping with exactly rounded sums (granxr.exact): a rescaling that
+            # differs by an ulp between machines would give another (chaotic) trajectory
+            ke_bath = 0.5 * xsum(m[1:, None] * vel[1:] * vel[1:])
+            target = ke - 0.5 * ms * xdot2(vel[0])
+            if ke_bath > 0 and target > 0:  # the bath gives (or takes) the tracer's new energy
+                vel[1:] *= math.sqrt(target / ke_bath)
+        release_v2.append(xdot2(vel[0]))
         bath_v2.append(mean_square(vel[1:]) if len(vel) > 1 else math.nan)
         engine.set_state(pos, vel, st.get("spin"))
         t_release = engine.time
@@ -163,4 +180,6 @@ def escape(scene, state, engine, writer) -> None:
     writer.attrs.update(tracer_radius=float(state.radius[0]), tracer_mass=ms,
                         bath_radius=float(state.radius[-1]), bath_mass=mb,
                         bath_v2_first=bath_v2[0] if bath_v2 else math.nan,
-                        bath_v2_last=bath_v2[-1] if bath_v2 else math.nan)
+                        bath_v2_last=bath_v2[-1] if bath_v2 else math.nan,
+                        bath_v2_mean=float(np.mean(bath_v2)) if bath_v2 else math.nan,
+                        tracer_v2_release=float(np.mean(release_v2)) if release_v2 else math.nan)

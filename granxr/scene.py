@@ -68,7 +68,9 @@ class Initial(_Section):
 
 class Tracer(_Section):
     radius: float = Field(gt=0, allow_inf_nan=False, description="tracer radius R_s")
-    v2: float | None = Field(default=None, ge=0, allow_inf_nan=False)
+    v2: float | None = Field(default=None, ge=0, allow_inf_nan=False, description=(
+        "escape releases: tracer <v_s²> at release; default: equipartition with the bath "
+        "(unheated runs) or the tracer's own heated velocity, carried (heated runs)"))
 
 
 class BoundarySpec(_Section):
@@ -91,7 +93,10 @@ class Collisions(_Section):
 class Heating(_Section):
     eta0_sq: float = Field(gt=0, allow_inf_nan=False, description="η0², variance per unit time")
     interval: float = Field(gt=0, allow_inf_nan=False, description="δt between kicks")
-    zero_momentum: bool = True
+    zero_momentum: bool = Field(default=True, description=(
+        "remove the mean kick, with equal weight per particle (every particle keeps the same "
+        "acceleration noise, as in the paper; total momentum stays zero exactly when all "
+        "masses are equal, a heavy tracer in a periodic box makes it random-walk)"))
 
 
 class Run(_Section):

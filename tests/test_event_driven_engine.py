@@ -407,6 +407,32 @@ def test_heating_energy_balance_elastic():
     assert abs(incs.mean() - expect) < 4 * se + 1e-3, (incs.mean(), expect, se)
 
 
+def test_heavy_tracer_keeps_its_acceleration_noise():
+    """The mean kick is removed with equal weight per particle: a disk 1000x heavier than the
+    others gets <v^2> = 2 eta0^2 t (1 - 1/N) like every other disk (the paper's acceleration
+    noise is mass independent); a mass-weighted removal would cut it by (1 - m_s/M)^2 ~ 1e-4."""
+    n, L, eta0_sq, t = 9, 30.0, 1.0, 2.0
+    g = np.arange(3) * 9.0 + 6.0
+    pos = np.c_[np.repeat(g, 3), np.tile(g, 3)]
+    mass = np.ones(n)
+    mass[4] = 1000.0
+    heavy, light = [], []
+    for seed in range(40):
+        e = make(pos, np.zeros((n, 2)), L, radius=0.01, mass=mass, heating=(eta0_sq, 0.01, True),
+                 seed=seed)
+        e.run_until(t)
+        assert e.collisions == 0
+        v2 = (e.state()["velocity"] ** 2).sum(1)
+        heavy.append(v2[4])
+        light.extend(np.delete(v2, 4))
+        np.testing.assert_allclose(e.state()["velocity"].mean(0), 0.0, atol=1e-12)
+    expect = 2 * eta0_sq * t * (1 - 1 / n)
+    heavy, light = np.array(heavy), np.array(light)
+    # |v|^2 of one disk is exponential (2D Gaussian): sd = mean
+    assert abs(heavy.mean() - expect) < 4 * expect / math.sqrt(heavy.size)
+    assert abs(light.mean() - expect) < 4 * expect / math.sqrt(light.size)
+
+
 def test_heated_inelastic_steady_state():
     phi, en, eta0_sq = 0.3, 0.8, 1.0
     pos, vel, L = lattice_config(20, phi, seed=4)

@@ -397,8 +397,11 @@ def test_heating_zero_momentum_and_kick_variance():
               seed=3)
     e = Engine(position=pos, velocity=np.zeros((n, 2)), heating=(2.0, 0.01, True), **kw)
     s = e.sample(np.linspace(0, t, 51))
+    # the mean kick is removed with equal weight per particle: the mean velocity stays zero (not
+    # the momentum: these masses differ), and every disk keeps the same acceleration noise
+    np.testing.assert_allclose(s["velocity"].mean(1), 0.0, atol=1e-12)
     P = (m[None, :, None] * s["velocity"]).sum(1)
-    np.testing.assert_allclose(P, 0.0, atol=1e-12)
+    assert np.abs(P[-1]).max() > 1e-3
     assert e.collisions == 0 and e.wall_collisions == 0
     # 50 kicks of variance eta0^2 * interval per component, mass independent: <v^2> = 2 eta0^2 t
     # (v^2 of each disk is exponential with that mean: 4-sigma bounds from 256 disks)

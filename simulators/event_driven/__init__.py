@@ -19,7 +19,7 @@ from granxr.protocols import (
 class EventDrivenSimulator(Simulator):
     name = "event-driven"
     description = "event-driven hard disks (numba): elastic, inelastic, rough (Walton), TC, walls, random heating"
-    version = "3"  # 2: ziggurat heating kicks, energy-conserving escape releases; 3: exactly rounded momentum and energy sums (initial states, escape releases)
+    version = "4"  # 2: ziggurat heating kicks, energy-conserving escape releases; 3: exactly rounded momentum and energy sums (initial states, escape releases); 4: mean heating kick removed with equal weight per particle, heated escape releases keep the tracer's own velocity and never rescale the bath
     supports = ENGINE_EFFECTS
     protocols = PROTOCOLS
     records = RECORDS

@@ -765,12 +765,13 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, irec, head, ev_t, c
                     gx_, gy_ = gauss_pair_h(hk, ids[uq])
                     ps[uq, 2] += std * gx_
                     ps[uq, 3] += std * gy_
-                    mx += mass[uq] * gx_
-                    my += mass[uq] * gy_
-                    mt_ += mass[uq]
+                    mx += gx_
+                    my += gy_
+                    mt_ += 1.0
                     irec[uq, 3] += 1
                     pending[uq] = q
-                # zero momentum: remove the mass-weighted mean kick
+                # remove the mean kick, equal weight per particle (the paper's acceleration noise
+                # is independent of the mass)
                 if ipar[I_ZEROMOM] != 0:
                     mx = std * mx / mt_
                     my = std * my / mt_

@@ -28,7 +28,7 @@ MIN_RESTITUTION = 0.1356
 class TimeStepSimulator(Simulator):
     name = "time-step"
     description = "time-step soft disks (numba): linear spring-dashpot, Cundall-Strack friction, walls, random heating"
-    version = "3"  # 2: ziggurat heating kicks, energy-conserving escape releases; 3: exactly rounded momentum and energy sums (initial states, escape releases)
+    version = "4"  # 2: ziggurat heating kicks, energy-conserving escape releases; 3: exactly rounded momentum and energy sums (initial states, escape releases); 4: mean heating kick removed with equal weight per particle, heated escape releases keep the tracer's own velocity and never rescale the bath
     supports = ENGINE_EFFECTS
     protocols = PROTOCOLS
     records = RECORDS

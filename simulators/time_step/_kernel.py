@@ -602,9 +602,9 @@ def run(per, inel, rough, heat, pos, vel, frc, vp, disp, img, spin, trq, rad, ma
                     gx_, gy_ = gauss_pair_h(hk, q)
                     vel[uq, 0] += std * gx_
                     vel[uq, 1] += std * gy_
-                    mx += mass[uq] * gx_
-                    my += mass[uq] * gy_
-                    mt_ += mass[uq]
+                    mx += gx_
+                    my += gy_
+                    mt_ += 1.0
                 if ipar[I_ZEROMOM] != 0:
                     mx = std * mx / mt_
                     my = std * my / mt_

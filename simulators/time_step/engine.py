@@ -55,7 +55,7 @@ Contact law and documented choices
 * Heating: kick k (k = 1, 2, ...) is applied at the first step boundary >= k * interval (several per
   step if interval < dt) with per-component variance eta0_sq * interval; random numbers are a
   counter-based hash of (seed, k, particle) (same generator as the event-driven engine): reruns are
-  bit-identical and independent of chunking.  zero_momentum removes the mass-weighted mean kick.
+  bit-identical and independent of chunking.  zero_momentum removes the mean kick with equal weight per particle.
 * ``contact_duration`` (TC model) and ``collapse_rate`` are accepted and ignored: soft contacts cannot
   collapse.
 * ``set_state`` (and the constructor) accept small overlaps (< 10 % of the contact distance, e.g. a
