@@ -13,16 +13,18 @@ from granxr.analyses.fits import (
                                   heated_free_msd,
                                   langevin_fit,
                                   langevin_msd,
+                                  langevin_msd_rms,
                                   langevin_v2,
                                   power_law,
                                   v2,
 )
-from granxr.analyses.inertia import diffusion_tensor, inertia
+from granxr.analyses.inertia import diffusion_tensor, inertia, rotation_persistence
 from granxr.analyses.msd import msd
-from granxr.analyses.vacf import relaxation_time, vacf, vacf_integral
+from granxr.analyses.vacf import relaxation_time, vacf, vacf_error, vacf_integral
 
 __all__ = [
-    "msd", "vacf", "vacf_integral", "relaxation_time", "diffusion", "v2", "langevin_fit",
-    "langevin_msd", "langevin_v2", "inertia", "diffusion_tensor", "angular_momentum",
-    "collision_frequency", "heated_free_msd", "power_law",
+    "msd", "vacf", "vacf_error", "vacf_integral", "relaxation_time", "diffusion", "v2",
+    "langevin_fit", "langevin_msd", "langevin_msd_rms", "langevin_v2", "inertia",
+    "diffusion_tensor", "rotation_persistence", "angular_momentum", "collision_frequency",
+    "heated_free_msd", "power_law",
 ]

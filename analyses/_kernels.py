@@ -50,7 +50,15 @@ Shapes
 ``msd_parts_pp(x)``: x (..., T, D) -> num (..., T), den (..., T)             (no reduction)
 ``vacf_parts(v)``: v (..., T, P, D) -> corr (..., T), pairs (..., T), vsum (..., D), count (...)
 ``first_zero(c, t)``: c (..., K), t (K,) -> (...,) first zero crossing, linear interpolation
+``first_crossing(c, t, level)``: c (..., K), level (...) -> (...,) first time c <= level (interpolated)
+``noise_cutoff(c, err, t, sigmas)``: c, err (..., K) -> (...,) first lag with c < sigmas err or c <= 0
+``integral_to(c, t, t_end)``: c (..., K), t_end (...) -> (...,) int_{t_0}^{t_end} c dt (trapezoid)
 ``linfit_window(y, t, tmin, tmax)``: y (..., K) -> (..., 2) slope, intercept
+``fit_window(msd, t, ...)``: msd (..., K) -> (..., 2) default window [t_min, t_max]
+``window_slope(msd, t, tmin, tmax, slope_max)``: msd (..., K) -> (..., 2) [diffusive (1/0), mean slope]
+``autocorr(x)``: x (..., K) -> (..., K) <x_t x_t+k> / <x^2> about zero, NaN samples masked
+``gaussian_smooth(x, fwhm)``: x (..., K) -> (..., K) Gaussian moving average, NaN where it overhangs
+``sign_runs(x, dt)``: x (..., K) -> (..., 2) [mean duration of the runs of constant sign, complete runs]
 """
 
 from __future__ import annotations
@@ -513,19 +521,63 @@ def vacf_parts(v: np.ndarray, workers: int = 1):
 
 def first_zero(c: np.ndarray, t: np.ndarray) -> np.ndarray:
     """First time where c (..., K) reaches zero, linear interpolation; NaN if it never does."""
+    return first_crossing(c, t, 0.0)
+
+
+def first_crossing(c: np.ndarray, t: np.ndarray, level=0.0) -> np.ndarray:
+    """First time where c (..., K) falls to ``level`` (c <= level; level scalar or (...)), by linear
+    interpolation between the bracketing samples; t[0] if c[0] <= level; NaN if it never does."""
     c = np.asarray(c, dtype=np.float64)
     t = np.asarray(t, dtype=np.float64)
-    hit = c <= 0.0
+    lev = np.asarray(level, dtype=np.float64)
+    hit = c <= lev[..., None]
     any_hit = hit.any(axis=-1)
-    j = np.argmax(hit, axis=-1)  # first index with c <= 0
+    j = np.argmax(hit, axis=-1)  # first index with c <= level
     jm = np.maximum(j - 1, 0)
     c1 = np.take_along_axis(c, j[..., None], -1)[..., 0]
     c0 = np.take_along_axis(c, jm[..., None], -1)[..., 0]
     t1, t0 = t[j], t[jm]
     with np.errstate(invalid="ignore", divide="ignore"):
-        frac = np.where(c0 != c1, c0 / (c0 - c1), 0.0)
+        frac = np.where(c0 != c1, (c0 - lev) / (c0 - c1), 0.0)
     out = np.where(j == 0, t1, t0 + frac * (t1 - t0))
     return np.where(any_hit, out, np.nan)
+
+
+def noise_cutoff(c: np.ndarray, err: np.ndarray, t: np.ndarray, sigmas: float = 2.0) -> np.ndarray:
+    """First lag t* where c (..., K) drops below its noise floor, c < ``sigmas`` x err (err
+    (..., K), the standard error of c at each lag), or reaches c <= 0, whichever comes first.
+    A lag (no interpolation); NaN where neither happens (a NaN err never counts as a floor)."""
+    c = np.asarray(c, dtype=np.float64)
+    err = np.broadcast_to(np.asarray(err, dtype=np.float64), c.shape)
+    t = np.asarray(t, dtype=np.float64)
+    with np.errstate(invalid="ignore"):
+        hit = (c <= 0.0) | (c < sigmas * err)
+    j = np.argmax(hit, axis=-1)
+    return np.where(hit.any(axis=-1), t[j], np.nan)
+
+
+def integral_to(c: np.ndarray, t: np.ndarray, t_end) -> np.ndarray:
+    """int_{t[0]}^{t_end} c dt of c (..., K) sampled at t (K,), trapezoid rule (exact for the
+    piecewise-linear interpolant of c, so t_end need not be a sample); t_end scalar or (...).
+    NaN where t_end is NaN or outside [t[0], t[-1]], or c is NaN before t_end."""
+    c = np.asarray(c, dtype=np.float64)
+    t = np.asarray(t, dtype=np.float64)
+    te = np.broadcast_to(np.asarray(t_end, dtype=np.float64), c.shape[:-1])
+    K = c.shape[-1]
+    cum = np.zeros(c.shape)
+    if K > 1:
+        cum[..., 1:] = np.cumsum(0.5 * (c[..., 1:] + c[..., :-1]) * np.diff(t), axis=-1)
+    ok = np.isfinite(te) & (te >= t[0]) & (te <= t[-1])
+    tq = np.where(ok, te, t[0])
+    j = np.clip(np.searchsorted(t, tq, side="right") - 1, 0, K - 1)  # last sample <= t_end
+    j1 = np.minimum(j + 1, K - 1)
+    cj = np.take_along_axis(c, j[..., None], -1)[..., 0]
+    cj1 = np.take_along_axis(c, j1[..., None], -1)[..., 0]
+    h = tq - t[j]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ce = np.where(j1 > j, cj + (cj1 - cj) * h / (t[j1] - t[j]), cj)
+    out = np.take_along_axis(cum, j[..., None], -1)[..., 0] + np.where(h > 0, 0.5 * h * (cj + ce), 0.0)
+    return np.where(ok, out, np.nan)
 
 
 def linfit_window(y: np.ndarray, t: np.ndarray, tmin: np.ndarray, tmax: np.ndarray) -> np.ndarray:
@@ -558,7 +610,9 @@ def fit_window(msd: np.ndarray, t: np.ndarray, saturation: np.ndarray, tmin: np.
     t_max: the smallest of (i) ``frac_max`` x the longest lag with data, (ii) the first lag where
     the MSD exceeds ``sat_frac`` x ``saturation`` (reflecting plateau (L-2R)^2/3; inf disables).
     t_min: the first lag > 0 where the local log-log slope d ln MSD / d ln t falls below
-    ``slope_max`` (end of the ballistic regime), at most t_max / 2. Given (finite) tmin/tmax win.
+    ``slope_max`` (end of the ballistic regime), at most t_max / 2; the first lag > 0 if the slope
+    never gets there. Either way the window may still be ballistic (:func:`window_slope` tells).
+    Given (finite) tmin/tmax win.
     """
     msd = np.asarray(msd, dtype=np.float64)
     t = np.asarray(t, dtype=np.float64)
@@ -583,10 +637,121 @@ def fit_window(msd: np.ndarray, t: np.ndarray, saturation: np.ndarray, tmin: np.
         if np.isfinite(tmin_in[i]):
             lo = tmin_in[i]
         else:
-            with np.errstate(invalid="ignore", divide="ignore"):
-                slope = np.gradient(np.log(np.maximum(yv, 1e-300)), np.log(tv))
+            _, slope = _local_loglog_slope(y, t)
             below = np.flatnonzero(slope < slope_max)
             lo = tv[below[0]] if below.size else tv[0]
             lo = min(lo, 0.5 * hi)
         flat_o[i] = (lo, hi)
     return out
+
+
+def _local_loglog_slope(y: np.ndarray, t: np.ndarray):
+    """(t_v, slope): lags t > 0 with finite y and d ln y / d ln t there (``np.gradient``), as
+    used by :func:`fit_window` to find the end of the ballistic regime."""
+    ok = np.isfinite(y) & (t > 0)
+    tv, yv = t[ok], y[ok]
+    if tv.size < 2:
+        return tv, np.full(tv.size, np.nan)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return tv, np.gradient(np.log(np.maximum(yv, 1e-300)), np.log(tv))
+
+
+def window_slope(msd: np.ndarray, t: np.ndarray, tmin, tmax, slope_max: float = 1.2) -> np.ndarray:
+    """Is the fitting window of msd (..., K) past the ballistic regime? -> (..., 2):
+
+    [0] diffusive: 1.0 if the local log-log slope d ln MSD / d ln t falls below ``slope_max`` at
+        some lag <= tmax / 2 (the rule of :func:`fit_window`, which otherwise silently takes
+        t_min = t_max / 2, or the first lag if the slope never falls), else 0.0 (also for NaN tmax);
+    [1] the mean of the local slope over the lags of the window tmin <= t <= tmax (NaN if none).
+    tmin, tmax: (...) window bounds (e.g. the output of :func:`fit_window`).
+    """
+    msd = np.asarray(msd, dtype=np.float64)
+    t = np.asarray(t, dtype=np.float64)
+    lead = msd.shape[:-1]
+    flat = msd.reshape(-1, msd.shape[-1])
+    lo = np.broadcast_to(np.asarray(tmin, dtype=np.float64), lead).reshape(-1)
+    hi = np.broadcast_to(np.asarray(tmax, dtype=np.float64), lead).reshape(-1)
+    out = np.full((flat.shape[0], 2), np.nan)
+    out[:, 0] = 0.0
+    for i in range(flat.shape[0]):
+        tv, sl = _local_loglog_slope(flat[i], t)
+        if tv.size < 3 or not np.isfinite(hi[i]):
+            continue
+        out[i, 0] = float(np.any((sl < slope_max) & (tv <= 0.5 * hi[i])))
+        win = (tv >= lo[i]) & (tv <= hi[i]) & np.isfinite(sl)
+        if win.any():
+            out[i, 1] = sl[win].mean()
+    return out.reshape(lead + (2,))
+
+
+def autocorr(x: np.ndarray) -> np.ndarray:
+    """Normalised autocorrelation about zero (not about the mean), time-origin average over the
+    valid (finite) pairs: rho(k) = <x_t x_t+k> / <x_t^2>, x (..., K) -> (..., K); FFT, O(K log K).
+    NaN where a lag has no valid pair or x is 0 / NaN everywhere."""
+    x = np.asarray(x, dtype=np.float64)
+    K = x.shape[-1]
+    if K == 0:
+        return x.copy()
+    w = np.isfinite(x).astype(np.float64)
+    xw = np.where(w > 0, x, 0.0)
+    n = _nfft(K)
+    num = sfft.irfft(np.abs(sfft.rfft(xw, n=n, axis=-1)) ** 2, n=n, axis=-1)[..., :K]
+    den = np.rint(sfft.irfft(np.abs(sfft.rfft(w, n=n, axis=-1)) ** 2, n=n, axis=-1)[..., :K])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cov = num / np.where(den > 0, den, np.nan)
+        return cov / cov[..., :1]
+
+
+#: a Gaussian of full width at half maximum 1 has standard deviation FWHM_SIGMA
+FWHM_SIGMA = 1.0 / (2.0 * np.sqrt(2.0 * np.log(2.0)))
+
+
+def gaussian_smooth(x: np.ndarray, fwhm: float) -> np.ndarray:
+    """Gaussian-weighted moving average of x (..., K) along the last axis; ``fwhm`` (samples) the
+    full width at half maximum of the weights (sigma = fwhm / 2.3548, truncated at 4 sigma).
+    Same shape; NaN within 4 sigma of either end (where the window would overhang the data) and
+    wherever the window meets a NaN sample. fwhm <= 1 (or None): x unchanged."""
+    x = np.asarray(x, dtype=np.float64)
+    if fwhm is None or not fwhm > 1.0:
+        return x.copy()
+    sig = float(fwhm) * FWHM_SIGMA
+    h = int(np.ceil(4.0 * sig))
+    K = x.shape[-1]
+    out = np.full(x.shape, np.nan)
+    if K < 2 * h + 1:
+        return out
+    g = np.exp(-0.5 * (np.arange(-h, h + 1) / sig) ** 2)
+    g /= g.sum()
+    flat_x = x.reshape(-1, K)
+    flat_o = out.reshape(-1, K)
+    for i in range(flat_x.shape[0]):
+        flat_o[i, h:K - h] = np.convolve(flat_x[i], g, mode="valid")  # NaN spreads over its window
+    return out
+
+
+def sign_runs(x: np.ndarray, dt: float = 1.0) -> np.ndarray:
+    """Runs of constant sign of x (..., K) -> (..., 2): [mean run duration, complete runs].
+
+    NaN samples are dropped; zeros continue the current run (leading zeros join the first
+    signed run). A run lasting n samples lasts n dt. The mean is taken over the *complete*
+    runs, bounded by a sign change at both ends; the first and last runs are cut by the ends
+    of the record and are used only when there is no complete run (then the mean of all runs,
+    a lower bound, and [1] = 0). NaN where x has no nonzero finite sample.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    lead = x.shape[:-1]
+    flat = x.reshape(-1, x.shape[-1])
+    out = np.full((flat.shape[0], 2), np.nan)
+    for i in range(flat.shape[0]):
+        s = np.sign(flat[i][np.isfinite(flat[i])])
+        nz = np.flatnonzero(s)
+        if nz.size == 0:
+            continue
+        # forward-fill zeros with the last sign (leading zeros: the first nonzero sign)
+        idx = np.maximum.accumulate(np.where(s != 0, np.arange(s.size), 0))
+        s = np.where(np.arange(s.size) < nz[0], s[nz[0]], s[idx])
+        edges = np.concatenate(([0], np.flatnonzero(np.diff(s) != 0) + 1, [s.size]))
+        runs = np.diff(edges) * float(dt)
+        inner = runs[1:-1]
+        out[i] = (inner.mean(), inner.size) if inner.size else (runs.mean(), 0.0)
+    return out.reshape(lead + (2,))

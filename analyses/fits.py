@@ -6,6 +6,11 @@
   the variables ``t_min``/``t_max``): t_min = end of the ballistic regime (local log-log slope of
   the MSD below 1.2), t_max = 1/4 of the longest lag (stationary) or the smallest exit time
   (escape), and for reflecting walls also before the MSD reaches 5 % of its plateau (L - 2R)^2/3.
+  Also ``diffusive`` (bool): the local log-log slope d ln MSD / d ln t fell below ``slope_max``
+  (1.2) at some lag <= t_max / 2, i.e. the window is past the ballistic regime (otherwise the
+  default t_min is t_max / 2, or the first lag if the slope never falls, and D is the slope of a
+  still ballistic curve: report it as "not diffusive"); and ``slope``, the mean local log-log
+  slope over the lags of the window (~1 when diffusive, 2 ballistic). D is computed as before.
 * :func:`v2` -- v^2(t) = <|v|^2> over particles (species selectable) or escape trajectories.
 * :func:`langevin_v2` -- eq. lang4: v^2(t) = v2_inf + (v2_0 - v2_inf) exp(-2 gamma t).
 * :func:`langevin_msd` -- eq. lang5:
@@ -15,7 +20,13 @@
   dims. Given a *dataset*, the standard errors come from ``n_blocks`` blocks of trajectories /
   particles (each block's v^2(t) fitted; err = std_b / sqrt(n_b)): the points of one v^2(t)
   curve are correlated in time, so the covariance of ``curve_fit`` (the errors given for a bare
-  v^2 curve) underestimates them several-fold.
+  v^2 curve) underestimates them several-fold. ``v2_0`` and/or ``v2_inf`` given (floats or
+  DataArrays broadcasting against the leading dims; NaN entries stay free) are held fixed and
+  only the other parameters (at least gamma) are fitted (the paper's one-parameter fit: gamma
+  with v2_0, v2_inf fixed); a fixed parameter has err 0 and is listed in ``attrs["fixed"]``.
+* :func:`langevin_msd_rms` -- relative rms deviation of a measured MSD from eq. lang5,
+  sqrt( mean_k [(MSD(t_k) - M_lang5(t_k)) / MSD(t_k)]^2 ) over the lags t_min < t_k <= t_max
+  with finite MSD > 0 (default: every lag t_k > 0).
 * :func:`heated_free_msd` -- eq. r2-ine, v2_0 t^2 + (2/3) eta0^2 t^3 (heated, between collisions).
 * :func:`power_law` -- y = A x^b along a sweep coordinate (eq. stat2: exponent 2/3 in eta0^2).
 
@@ -23,7 +34,8 @@ A single tracer (``species="s"`` with one particle) has no particle blocks: its 
 from ``n_blocks`` consecutive time segments instead (each fitted on the same window, lags
 beyond a segment dropped).
 
-Shapes: MSD (..., lag) -> Dataset of (...) scalars; v^2 (..., time) -> Dataset of (...) scalars.
+Shapes: MSD (..., lag) -> Dataset of (...) scalars; v^2 (..., time) -> Dataset of (...) scalars;
+:func:`langevin_msd_rms` -> (...) DataArray.
 """
 
 from __future__ import annotations
@@ -32,12 +44,12 @@ import numpy as np
 import xarray as xr
 from granxr.analyses import _common as C
 from granxr.analyses import theory
-from granxr.analyses._kernels import fit_window, linfit_window
+from granxr.analyses._kernels import fit_window, linfit_window, window_slope
 from granxr.analyses.theory import langevin_v2
 from granxr.analyses.theory import msd_between_collisions_heated as heated_free_msd
 
-__all__ = ["diffusion", "v2", "langevin_v2", "langevin_msd", "langevin_fit", "heated_free_msd",
-           "power_law"]
+__all__ = ["diffusion", "v2", "langevin_v2", "langevin_msd", "langevin_fit", "langevin_msd_rms",
+           "heated_free_msd", "power_law"]
 
 
 def _saturation(ds: xr.Dataset, species: str | None):
@@ -73,12 +85,17 @@ def _time_blocks(ds: xr.Dataset, species: str | None, n_blocks: int) -> xr.DataA
 
 def diffusion(ds: xr.Dataset, t_min: float | None = None, t_max: float | None = None,
               species: str | None = None, n_blocks: int = 8, all_data: bool = False,
-              saturation_fraction: float = 0.05) -> xr.Dataset:
-    """D from MSD ~ 4 D t + c on [t_min, t_max]; Dataset D, D_err, intercept, t_min, t_max.
+              saturation_fraction: float = 0.05, slope_max: float = 1.2) -> xr.Dataset:
+    """D from MSD ~ 4 D t + c on [t_min, t_max]; Dataset D, D_err, intercept, t_min, t_max,
+    diffusive, slope.
 
     ``saturation_fraction``: for reflecting walls the default window ends where the MSD reaches
     this fraction of the plateau (L - 2R)^2/3; confinement already lowers the fitted D by ~10 %
     at 0.05 (scale-free for a walk in a box), which is why the paper uses the escape protocol.
+    ``slope_max``: the default t_min is the first lag where d ln MSD / d ln t < slope_max;
+    ``diffusive`` is False when that never happens at a lag <= t_max / 2 (then the default window
+    is still ballistic and D is not a diffusion coefficient); ``slope``: the mean local slope
+    over the window.
     """
     from granxr.analyses.msd import escape_displacement2, msd_sums
 
@@ -105,11 +122,18 @@ def diffusion(ds: xr.Dataset, t_min: float | None = None, t_max: float | None = 
     win = xr.apply_ufunc(
         fit_window, total, lag, sat,
         input_core_dims=[["lag"], ["lag"], []], output_core_dims=[["bound"]],
-        kwargs={"tmin": tmin_in, "tmax": tmax_in, "frac_max": frac, "sat_frac": saturation_fraction},
+        kwargs={"tmin": tmin_in, "tmax": tmax_in, "frac_max": frac, "sat_frac": saturation_fraction,
+                "slope_max": float(slope_max)},
         dask="parallelized", output_dtypes=[np.float64],
         dask_gufunc_kwargs={"output_sizes": {"bound": 2}},
     )
     lo, hi = win.isel(bound=0), win.isel(bound=1)
+    diag = xr.apply_ufunc(
+        window_slope, total, lag, lo, hi,
+        input_core_dims=[["lag"], ["lag"], [], []], output_core_dims=[["coef"]],
+        kwargs={"slope_max": float(slope_max)}, dask="parallelized", output_dtypes=[np.float64],
+        dask_gufunc_kwargs={"output_sizes": {"coef": 2}},
+    )
 
     def fit(y):
         return xr.apply_ufunc(
@@ -123,7 +147,7 @@ def diffusion(ds: xr.Dataset, t_min: float | None = None, t_max: float | None = 
     D = ft.isel(coef=0, drop=True) / 4.0
     Db = fb.isel(coef=0, drop=True) / 4.0
     err = C.block_stderr(Db)
-    rule = ("MSD ~ 4 D t + c on [t_min, t_max]; default t_min: local log-log slope < 1.2; "
+    rule = (f"MSD ~ 4 D t + c on [t_min, t_max]; default t_min: local log-log slope < {slope_max:g}; "
             f"default t_max: {frac:g} x longest lag" + ("" if escape else
             f", reflecting: before MSD reaches {saturation_fraction:g} x (L-2R)^2/3"))
     out = xr.Dataset(attrs=dict(ds.attrs))
@@ -136,6 +160,13 @@ def diffusion(ds: xr.Dataset, t_min: float | None = None, t_max: float | None = 
     out["intercept"] = C.label(ft.isel(coef=1, drop=True), ds, "length^2", "fit intercept c")
     out["t_min"] = C.label(lo.drop_vars("bound", errors="ignore"), ds, "time", "fit window start")
     out["t_max"] = C.label(hi.drop_vars("bound", errors="ignore"), ds, "time", "fit window end")
+    diffusive = diag.isel(coef=0, drop=True) == 1.0
+    out["diffusive"] = C.label(diffusive.drop_vars("bound", errors="ignore"), ds, "1",
+                               "window past the ballistic regime",
+                               definition=f"local log-log slope d ln MSD / d ln t < {slope_max:g} "
+                                          "at some lag <= t_max / 2")
+    out["slope"] = C.label(diag.isel(coef=1, drop=True).drop_vars("bound", errors="ignore"), ds, "1",
+                           "mean local log-log slope d ln MSD / d ln t over the fit window")
     out.attrs["window_rule"] = rule
     return out
 
@@ -178,68 +209,109 @@ def _lang_jac(t, g, a, b):
     return np.stack([-2.0 * t * (a - b) * e, e, 1.0 - e], axis=-1)
 
 
-def _lang_fit_1d(y, t, t_min, t_max):
+_PARAMS = ("gamma", "v2_0", "v2_inf")
+
+
+def _lang_fit_1d(y, t, t_min, t_max, v2_0=np.nan, v2_inf=np.nan):
+    """Eq. lang4 fitted to one curve -> [gamma, v2_0, v2_inf, their errors]; a finite v2_0 /
+    v2_inf is held fixed (error 0) and only the other parameters are fitted."""
     from scipy.optimize import curve_fit
 
     out = np.full(6, np.nan)
+    fixed = np.array([False, np.isfinite(v2_0), np.isfinite(v2_inf)])
+    free = ~fixed
     ok = np.isfinite(y) & (t >= t_min) & (t <= t_max)
-    if ok.sum() < 4:
+    if ok.sum() < max(4, free.sum() + 1):
         return out
     tt, yy = t[ok], y[ok]
     tt0 = tt - tt[0]
-    v0 = yy[0]
-    vinf = np.mean(yy[-max(1, yy.size // 5):])
+    v0 = v2_0 if fixed[1] else yy[0]
+    vinf = v2_inf if fixed[2] else np.mean(yy[-max(1, yy.size // 5):])
     half = 0.5 * (v0 + vinf)
     cross = np.flatnonzero((yy - half) * np.sign(v0 - vinf) <= 0)
     t_half = tt0[cross[0]] if cross.size and tt0[cross[0]] > 0 else 0.1 * tt0[-1]
     g0 = np.log(2.0) / (2.0 * t_half)
+    full = np.array([g0, v0, vinf], dtype=np.float64)
+
+    def params(p):
+        q = full.copy()
+        q[free] = p
+        return q
+
+    def model(t, *p):
+        return langevin_v2(t, *params(p))
+
+    def jac(t, *p):
+        return _lang_jac(t, *params(p))[:, free]
+
     try:
         # trial steps of the optimiser may try gamma < 0, where exp(-2 gamma t) overflows: expected
         # on short noisy curves, and a non-finite result is discarded below
         with np.errstate(over="ignore", invalid="ignore"):
-            p, cov = curve_fit(lambda t, g, a, b: langevin_v2(t, g, a, b), tt, yy,
-                               p0=(g0, v0, vinf), jac=_lang_jac, maxfev=20000, ftol=1e-15,
+            p, cov = curve_fit(model, tt, yy, p0=full[free], jac=jac, maxfev=20000, ftol=1e-15,
                                xtol=1e-15, gtol=1e-15)
     except (RuntimeError, ValueError):
         return out
     if not np.all(np.isfinite(p)):
         return out
-    out[:3] = p
-    out[3:] = np.sqrt(np.abs(np.diag(cov)))
+    out[:3] = params(p)
+    err = np.zeros(3)
+    err[free] = np.sqrt(np.abs(np.diag(np.atleast_2d(cov))))
+    out[3:] = err
     return out
 
 
-def _lang_fit(y, t, t_min, t_max):
+def _lang_fit(y, t, v2_0, v2_inf, t_min, t_max):
     y = np.asarray(y, dtype=np.float64)
+    lead = y.shape[:-1]
     flat = y.reshape(-1, y.shape[-1])
-    res = np.stack([_lang_fit_1d(r, np.asarray(t, dtype=np.float64), t_min, t_max) for r in flat])
-    return res.reshape(y.shape[:-1] + (6,))
+    f0 = np.broadcast_to(np.asarray(v2_0, dtype=np.float64), lead).reshape(-1)
+    finf = np.broadcast_to(np.asarray(v2_inf, dtype=np.float64), lead).reshape(-1)
+    t = np.asarray(t, dtype=np.float64)
+    res = np.stack([_lang_fit_1d(r, t, t_min, t_max, a, b) for r, a, b in zip(flat, f0, finf)])
+    return res.reshape(lead + (6,))
+
+
+def _fixed_arg(x):
+    """A fixed parameter as an apply_ufunc argument: NaN (free) when None."""
+    if x is None:
+        return np.nan
+    return x.astype(np.float64) if isinstance(x, xr.DataArray) else float(x)
 
 
 def langevin_fit(v2: xr.DataArray | xr.Dataset, t_min: float | None = None,
                  t_max: float | None = None, dim: str | None = None, species: str | None = None,
-                 all_data: bool = False, n_blocks: int = 8) -> xr.Dataset:
+                 all_data: bool = False, n_blocks: int = 8, v2_0=None, v2_inf=None) -> xr.Dataset:
     """Fit eq. lang4 to v^2(t) -> Dataset gamma, v2_0, v2_inf (+ ``*_err``), D = v2_inf/(2 gamma).
 
     ``v2``: a v^2(t) curve (errors: fit covariance, which treats its points as independent), or
     a trajectory dataset (v^2 from :func:`v2` with ``species``/``all_data``; errors from
     ``n_blocks`` blocks of trajectories or particles). ``dim``: the time dimension (default
-    ``time``, or ``lag``); other dims are mapped over.
+    ``time``, or ``lag``); other dims are mapped over. ``v2_0`` / ``v2_inf``: hold v^2(0) /
+    v^2(infinity) fixed at these values (floats or DataArrays broadcasting against the leading
+    dims, NaN entries free) and fit only the rest; fixed parameters get err 0, and
+    ``attrs["fixed"]`` (dataset) lists them, e.g. "v2_0, v2_inf" ("" when all were fitted).
     """
+    fixed_names = [k for k, x in (("v2_0", v2_0), ("v2_inf", v2_inf)) if x is not None]
     if isinstance(v2, xr.Dataset):
         ds = v2
         s, member = _speed2(ds, species, all_data)
-        out = langevin_fit(_v2_of(s, member, ds, species), t_min, t_max)
+        out = langevin_fit(_v2_of(s, member, ds, species), t_min, t_max, v2_0=v2_0, v2_inf=v2_inf)
         nb = min(int(n_blocks), s.sizes[member])
         if nb >= 2:
+            plural = "trajectories" if member == "trajectory" else "particles"
             curves = C.blocked(s, member, nb, core=("time",)).mean("member", skipna=True)
-            fb = langevin_fit(curves, t_min, t_max)
-            for k in ("gamma", "v2_0", "v2_inf"):
-                out[k + "_err"] = C.block_stderr(fb[k]).assign_attrs(out[k + "_err"].attrs, n_blocks=nb,
+            fb = langevin_fit(curves, t_min, t_max, v2_0=v2_0, v2_inf=v2_inf)
+            for k in _PARAMS:
+                err = C.block_stderr(fb[k])
+                fix = {"v2_0": v2_0, "v2_inf": v2_inf}.get(k)
+                if fix is not None:  # exactly 0, not the round-off of identical block values
+                    err = err.where(~np.isfinite(_fixed_arg(fix)), 0.0)
+                out[k + "_err"] = err.assign_attrs(out[k + "_err"].attrs, n_blocks=nb,
                                                    long_name=out[k + "_err"].attrs["long_name"]
-                                                   + f" (blocks of {member}s)")
+                                                   + f" (blocks of {plural})")
         else:  # one trajectory / particle: the curve's fit covariance is all there is
-            for k in ("gamma", "v2_0", "v2_inf"):
+            for k in _PARAMS:
                 out[k + "_err"].attrs["long_name"] += " (fit covariance: underestimates)"
         return out
     dim = dim or ("time" if "time" in v2.dims else "lag")
@@ -248,23 +320,65 @@ def langevin_fit(v2: xr.DataArray | xr.Dataset, t_min: float | None = None,
     lo = -np.inf if t_min is None else float(t_min)
     hi = np.inf if t_max is None else float(t_max)
     res = xr.apply_ufunc(
-        _lang_fit, v2, v2[dim], input_core_dims=[[dim], [dim]], output_core_dims=[["param"]],
+        _lang_fit, v2, v2[dim], _fixed_arg(v2_0), _fixed_arg(v2_inf),
+        input_core_dims=[[dim], [dim], [], []], output_core_dims=[["param"]],
         kwargs={"t_min": lo, "t_max": hi}, dask="parallelized", output_dtypes=[np.float64],
         dask_gufunc_kwargs={"output_sizes": {"param": 6}},
     )
-    base = {k: v for k, v in v2.attrs.items() if k not in ("units", "long_name")}
+    base = {k: v for k, v in v2.attrs.items() if k not in ("units", "long_name", "fixed")}
     names = [("gamma", "1/time", "Langevin friction gamma"),
              ("v2_0", "length^2/time^2", "v^2(0)"),
              ("v2_inf", "length^2/time^2", "v^2(infinity)")]
-    out = xr.Dataset(attrs=base)
+    out = xr.Dataset(attrs=dict(base, fixed=", ".join(fixed_names)))
     for i, (nm, u, ln) in enumerate(names):
         val = res.isel(param=i, drop=True)
         err = res.isel(param=i + 3, drop=True)
-        out[nm] = C.label(val, None, u, ln, **base)
-        out[nm + "_err"] = C.label(err, None, u, "standard error of " + ln, **base)
+        extra = {"fixed": 1} if nm in fixed_names else {}
+        out[nm] = C.label(val, None, u, ln + (" (fixed)" if extra else ""), **base, **extra)
+        out[nm + "_err"] = C.label(err, None, u, "standard error of " + ln, **base, **extra)
     out["D"] = C.label(out["v2_inf"] / (2.0 * out["gamma"]), None, "length^2/time",
                        "Langevin D = v2_inf / (2 gamma)", **base)
     return out
+
+
+def langevin_msd_rms(msd: xr.DataArray | xr.Dataset, gamma, v2_0=None, v2_inf=None,
+                     t_max: float | None = None, t_min: float | None = None,
+                     species: str | None = None, all_data: bool = False) -> xr.DataArray:
+    """Relative rms deviation of a measured MSD from eq. lang5, dims (...):
+
+        rms = sqrt( mean_k [ (MSD(t_k) - M(t_k)) / MSD(t_k) ]^2 ),  M = theory.langevin_msd
+
+    over the lags t_min < t_k <= t_max (defaults: every lag > 0) where the MSD is finite and > 0;
+    dimensionless (0.05 = a 5 % typical deviation). ``msd``: a (..., lag) MSD or a trajectory
+    dataset (its :func:`granxr.analyses.msd` with ``species`` / ``all_data``). ``gamma``,
+    ``v2_0``, ``v2_inf``: floats or DataArrays broadcasting against the leading dims, or
+    ``gamma`` the Dataset of :func:`langevin_fit` (its gamma, v2_0, v2_inf, unless given).
+    Lazy on dask (plain xarray arithmetic and a mean over ``lag``).
+    """
+    if isinstance(msd, xr.Dataset):
+        from granxr.analyses.msd import msd as msd_of
+
+        msd = msd_of(msd, species=species, all_data=all_data)
+    if isinstance(gamma, xr.Dataset):
+        fit = gamma
+        gamma = fit["gamma"]
+        v2_0 = fit["v2_0"] if v2_0 is None else v2_0
+        v2_inf = fit["v2_inf"] if v2_inf is None else v2_inf
+    if v2_0 is None or v2_inf is None:
+        raise ValueError("give v2_0 and v2_inf (or a langevin_fit Dataset as gamma)")
+    lag = msd["lag"]
+    model = theory.langevin_msd(lag, gamma, v2_0, v2_inf)
+    sel = (lag > (0.0 if t_min is None else float(t_min))) & (msd > 0)
+    if t_max is not None:
+        sel = sel & (lag <= float(t_max))
+    m = msd.where(sel)
+    rel = (m - model) / m
+    rms = np.sqrt((rel ** 2).mean("lag", skipna=True))
+    base = {k: v for k, v in msd.attrs.items() if k not in ("units", "long_name")}
+    lo = 0.0 if t_min is None else float(t_min)
+    win = f"{lo:g} < t <= " + ("the longest lag" if t_max is None else f"{float(t_max):g}")
+    return C.label(rms, None, "1", "relative rms deviation of the MSD from eq. lang5", name="msd_rms",
+                   definition="sqrt(mean_t [(MSD - M_lang5) / MSD]^2) over " + win, **base)
 
 
 def _loglog_fit(y, x):

@@ -49,22 +49,45 @@ class GranDatasetAccessor:
     def vacf_integral(self, species=None, all_data=False):
         return _an().vacf_integral(_an().vacf(self._ds, species=species, all_data=all_data))
 
-    def relaxation_time(self, species=None):
-        return _an().relaxation_time(self._ds, species=species)
+    def vacf_error(self, species=None, all_data=False, n_blocks=8):
+        """Standard error of C(t) from blocks: :func:`granxr.analyses.vacf_error`."""
+        return _an().vacf_error(self._ds, species=species, all_data=all_data, n_blocks=n_blocks)
 
-    def diffusion(self, t_min=None, t_max=None, species=None, n_blocks=8, all_data=False):
+    def relaxation_time(self, species=None, c=None, all_data=False, n_blocks=8, floor_sigmas=2.0,
+                        c_err=None):
+        """tau_r (first zero of C), tau_e (1/e), tau_int (to the noise floor) of the VACF."""
+        return _an().relaxation_time(self._ds, species=species, c=c, all_data=all_data,
+                                     n_blocks=n_blocks, floor_sigmas=floor_sigmas, c_err=c_err)
+
+    def diffusion(self, t_min=None, t_max=None, species=None, n_blocks=8, all_data=False,
+                  saturation_fraction=0.05, slope_max=1.2):
+        """D, D_err and whether the window is diffusive: :func:`granxr.analyses.diffusion`."""
         return _an().diffusion(self._ds, t_min=t_min, t_max=t_max, species=species,
-                               n_blocks=n_blocks, all_data=all_data)
+                               n_blocks=n_blocks, all_data=all_data,
+                               saturation_fraction=saturation_fraction, slope_max=slope_max)
 
     def v2(self, species=None, all_data=False):
         return _an().v2(self._ds, species=species, all_data=all_data)
 
-    def langevin_fit(self, species=None, t_min=None, t_max=None, all_data=False, n_blocks=8):
+    def langevin_fit(self, species=None, t_min=None, t_max=None, all_data=False, n_blocks=8,
+                     v2_0=None, v2_inf=None):
+        """Eq. lang4 fit of v^2(t) (gamma, v2_0, v2_inf; v2_0 / v2_inf optionally held fixed)."""
         return _an().langevin_fit(self._ds, t_min=t_min, t_max=t_max, species=species,
-                                  all_data=all_data, n_blocks=n_blocks)
+                                  all_data=all_data, n_blocks=n_blocks, v2_0=v2_0, v2_inf=v2_inf)
+
+    def langevin_msd_rms(self, gamma, v2_0=None, v2_inf=None, t_max=None, t_min=None, species=None,
+                         all_data=False):
+        """Relative rms deviation of the MSD from eq. lang5 with the given Langevin parameters."""
+        return _an().langevin_msd_rms(self._ds, gamma, v2_0=v2_0, v2_inf=v2_inf, t_max=t_max,
+                                      t_min=t_min, species=species, all_data=all_data)
 
     def inertia(self, species=None, unwrap=False):
         return _an().inertia(self._ds, species=species, unwrap=unwrap)
+
+    def rotation_persistence(self, species=None, unwrap=False, smooth=None):
+        """How long the principal axis of :meth:`inertia` turns one way: ``rotation_persistence``."""
+        inertia = _an().inertia(self._ds, species=species, unwrap=unwrap)
+        return _an().rotation_persistence(inertia, smooth=smooth)
 
     def diffusion_tensor(self, dt=None, species=None, unwrap=False):
         return _an().diffusion_tensor(self._ds, dt=dt, species=species, unwrap=unwrap)
@@ -128,22 +151,37 @@ class GranDataTreeAccessor:
     def vacf_integral(self, species=None, all_data=False):
         return self._map("vacf_integral", species=species, all_data=all_data)
 
-    def relaxation_time(self, species=None):
-        return self._map("relaxation_time", species=species)
+    def vacf_error(self, species=None, all_data=False, n_blocks=8):
+        """:meth:`GranDatasetAccessor.vacf_error` of every run."""
+        return self._map("vacf_error", species=species, all_data=all_data, n_blocks=n_blocks)
 
-    def diffusion(self, t_min=None, t_max=None, species=None, n_blocks=8, all_data=False):
+    def relaxation_time(self, species=None, all_data=False, n_blocks=8, floor_sigmas=2.0):
+        """:meth:`GranDatasetAccessor.relaxation_time` of every run."""
+        return self._map("relaxation_time", species=species, all_data=all_data, n_blocks=n_blocks,
+                         floor_sigmas=floor_sigmas)
+
+    def diffusion(self, t_min=None, t_max=None, species=None, n_blocks=8, all_data=False,
+                  saturation_fraction=0.05, slope_max=1.2):
+        """:meth:`GranDatasetAccessor.diffusion` of every run."""
         return self._map("diffusion", t_min=t_min, t_max=t_max, species=species,
-                         n_blocks=n_blocks, all_data=all_data)
+                         n_blocks=n_blocks, all_data=all_data,
+                         saturation_fraction=saturation_fraction, slope_max=slope_max)
 
     def v2(self, species=None, all_data=False):
         return self._map("v2", species=species, all_data=all_data)
 
-    def langevin_fit(self, species=None, t_min=None, t_max=None, all_data=False, n_blocks=8):
+    def langevin_fit(self, species=None, t_min=None, t_max=None, all_data=False, n_blocks=8,
+                     v2_0=None, v2_inf=None):
+        """:meth:`GranDatasetAccessor.langevin_fit` of every run (v2_0 / v2_inf floats)."""
         return self._map("langevin_fit", species=species, t_min=t_min, t_max=t_max,
-                         all_data=all_data, n_blocks=n_blocks)
+                         all_data=all_data, n_blocks=n_blocks, v2_0=v2_0, v2_inf=v2_inf)
 
     def inertia(self, species=None, unwrap=False):
         return self._map("inertia", species=species, unwrap=unwrap)
+
+    def rotation_persistence(self, species=None, unwrap=False, smooth=None):
+        """:meth:`GranDatasetAccessor.rotation_persistence` of every run."""
+        return self._map("rotation_persistence", species=species, unwrap=unwrap, smooth=smooth)
 
     def diffusion_tensor(self, dt=None, species=None, unwrap=False):
         return self._map("diffusion_tensor", dt=dt, species=species, unwrap=unwrap)

@@ -192,3 +192,183 @@ def test_release_from_rest_predicted_by_the_equilibrium_vacf():
     z = (v2 - pred)[1:] / np.hypot(se[1:], 2 * np.abs(c[1:]) / np.sqrt(J))  # v2 and C errors
     assert np.sqrt(np.mean(z**2)) < 2.0 and np.abs(z).max() < 5.0
     assert np.abs(c - np.exp(-g * t)).max() < 5 / np.sqrt(J)
+
+
+# ---------------------------------------------------------------- fixed-parameter Langevin fits
+def noisy_lang4(gammas=(0.5, 1.0, 2.0), v2_0=4.0, v2_inf=1.0, noise=0.03, seed=1):
+    t = np.linspace(0, 5, 300)
+    g = np.asarray(gammas)
+    rng = np.random.default_rng(seed)
+    y = A.langevin_v2(t[None], g[:, None], v2_0, v2_inf) + rng.normal(scale=noise, size=(g.size, t.size))
+    return xr.DataArray(y, dims=("tracer_radius", "time"),
+                        coords={"time": t, "tracer_radius": [0.25, 0.5, 1.5][:g.size]}), g
+
+
+def test_langevin_fit_with_fixed_limits_recovers_gamma():
+    da, g = noisy_lang4()
+    free = A.langevin_fit(da)
+    assert free.attrs["fixed"] == ""
+    one = A.langevin_fit(da, v2_0=4.0, v2_inf=1.0)  # the paper's one-parameter fit
+    assert one.attrs["fixed"] == "v2_0, v2_inf" and one["v2_inf"].attrs["fixed"] == 1
+    assert "fixed" not in one["gamma"].attrs
+    assert set(one.data_vars) == set(free.data_vars)
+    np.testing.assert_array_equal(one["v2_0"].values, 4.0)
+    np.testing.assert_array_equal(one["v2_inf"].values, 1.0)
+    np.testing.assert_array_equal(one["v2_0_err"].values, 0.0)
+    np.testing.assert_array_equal(one["v2_inf_err"].values, 0.0)
+    err = one["gamma_err"].values
+    assert (np.abs(one["gamma"].values - g) < 4 * err).all()
+    assert (err < free["gamma_err"].values).all()  # fewer free parameters: tighter gamma
+    np.testing.assert_allclose(one["D"].values, 1.0 / (2 * one["gamma"].values))
+    # only v2_inf fixed: gamma and v2_0 fitted
+    part = A.langevin_fit(da, v2_inf=1.0)
+    assert part.attrs["fixed"] == "v2_inf" and (part["v2_0_err"].values > 0).all()
+    assert (np.abs(part["gamma"].values - g) < 4 * part["gamma_err"].values).all()
+    assert (np.abs(part["v2_0"].values - 4.0) < 4 * part["v2_0_err"].values).all()
+
+
+def test_fixing_v2_inf_wrong_biases_gamma_in_the_expected_direction():
+    # a cooling curve (v2_0 > v2_inf): an asymptote fixed too low can only meet the late data,
+    # still at v2_inf, with a slower decay (smaller gamma); one fixed too high, a faster one
+    da, g = noisy_lang4()
+    lo = A.langevin_fit(da, v2_0=4.0, v2_inf=0.9)
+    hi = A.langevin_fit(da, v2_0=4.0, v2_inf=1.1)
+    ok = A.langevin_fit(da, v2_0=4.0, v2_inf=1.0)
+    assert (lo["gamma"].values < g - 5 * ok["gamma_err"].values).all()
+    assert (hi["gamma"].values > g + 5 * ok["gamma_err"].values).all()
+    # and the other way round for a heating curve (v2_0 < v2_inf)
+    up, _ = noisy_lang4(v2_0=0.5, v2_inf=2.0)
+    assert (A.langevin_fit(up, v2_0=0.5, v2_inf=1.8)["gamma"].values > g).all()
+    assert (A.langevin_fit(up, v2_0=0.5, v2_inf=2.2)["gamma"].values < g).all()
+
+
+def test_langevin_fit_fixed_dataarray_broadcasts_and_is_lazy():
+    import dask
+
+    da, g = noisy_lang4(v2_inf=1.0)
+    vinf = xr.DataArray([1.0, np.nan, 1.0], dims="tracer_radius", coords={"tracer_radius": da["tracer_radius"]})
+    eager = A.langevin_fit(da, v2_inf=vinf)  # NaN entry: v2_inf free there
+    np.testing.assert_array_equal(eager["v2_inf_err"].values[[0, 2]], 0.0)
+    assert eager["v2_inf_err"].values[1] > 0 and eager["v2_inf"].values[1] != 1.0
+    lazy_in = da.chunk({"tracer_radius": 1})
+
+    def no_compute(*args, **kwargs):
+        raise AssertionError("computed dask data while building the fit")
+
+    with dask.config.set(scheduler=no_compute):
+        lazy = A.langevin_fit(lazy_in, v2_inf=vinf.chunk({"tracer_radius": 1}))
+    assert lazy["gamma"].chunks is not None
+    got = lazy.compute(scheduler="sync")
+    for k in eager.data_vars:
+        np.testing.assert_allclose(got[k].values, eager[k].values, rtol=1e-12, err_msg=k)
+
+
+def test_langevin_fit_dataset_with_fixed_limits_block_errors():
+    g, dt = 1.5, 0.02
+    pos, v = langevin_tracers(J=600, T=300, gamma=g, dt=dt, seed=3)
+    ds = testing.escape(pos, v, np.full(pos.shape[0], np.nan), dt=dt, box=100.0)
+    fit = A.langevin_fit(ds, v2_0=9.0, v2_inf=1.0)
+    assert fit.attrs["fixed"] == "v2_0, v2_inf"
+    assert float(fit["v2_0_err"]) == 0.0 and float(fit["v2_inf_err"]) == 0.0
+    assert fit["gamma_err"].attrs["n_blocks"] == 8 and "trajectories" in fit["gamma_err"].attrs["long_name"]
+    e = float(fit["gamma_err"])
+    assert 0 < e < 0.05 * g and abs(float(fit["gamma"]) - g) < 4 * e
+
+
+def test_langevin_msd_rms():
+    g, v0, vinf = 2.0, 3.0, 1.5
+    t = np.arange(200) * 0.05
+    exact = xr.DataArray(A.langevin_msd(t, g, v0, v2_inf=vinf), dims="lag", coords={"lag": t})
+    np.testing.assert_allclose(float(A.langevin_msd_rms(exact, g, v0, vinf)), 0.0, atol=1e-12)
+    # 10 % too high everywhere: (1.1 M - M) / (1.1 M) at every lag
+    r = A.langevin_msd_rms(exact * 1.1, g, v0, vinf)
+    np.testing.assert_allclose(float(r), 0.1 / 1.1, rtol=1e-10)
+    assert r.attrs["units"] == "1" and "lang5" in r.attrs["long_name"]
+    # deviations only beyond t = 2: invisible with t_max = 2; half the lags 20 % off otherwise
+    bent = exact.where(exact["lag"] <= 2.0, exact * 1.25)
+    assert float(A.langevin_msd_rms(bent, g, v0, vinf, t_max=2.0)) < 1e-12
+    n_off = int((t > 2.0).sum())
+    np.testing.assert_allclose(float(A.langevin_msd_rms(bent, g, v0, vinf)),
+                               0.2 * np.sqrt(n_off / (t.size - 1)), rtol=1e-10)
+    # a wrong gamma is seen
+    assert float(A.langevin_msd_rms(exact, 1.5 * g, v0, vinf)) > 0.1
+    # measured tracers against their own fit (a langevin_fit Dataset as parameters), lazily too
+    pos, v = langevin_tracers(J=600, T=300, gamma=1.5, dt=0.02, seed=5)
+    ds = testing.escape(pos, v, np.full(pos.shape[0], np.nan), dt=0.02, box=100.0)
+    fit = A.langevin_fit(ds)
+    rms = float(A.langevin_msd_rms(ds, fit, t_max=4.0))
+    assert 0 < rms < 0.06
+    lazy = A.langevin_msd_rms(A.msd(ds).chunk(), fit["gamma"], fit["v2_0"], fit["v2_inf"], t_max=4.0)
+    assert lazy.chunks is not None
+    np.testing.assert_allclose(float(lazy.compute()), rms, rtol=1e-12)
+
+
+# ---------------------------------------------------------------- is the fitting window diffusive?
+def test_ballistic_msd_is_not_diffusive():
+    rng = np.random.default_rng(9)
+    T, N, dt = 400, 10, 0.05
+    vel = rng.normal(size=(N, 2))
+    x = 500.0 + np.arange(T)[:, None, None] * dt * vel[None]
+    res = A.diffusion(testing.stationary(x, np.broadcast_to(vel, (T, N, 2)), dt=dt, box=1000.0))
+    assert res["diffusive"].dtype == bool and not bool(res["diffusive"])
+    np.testing.assert_allclose(float(res["slope"]), 2.0, atol=1e-6)
+    # the slope never fell: t_min is the first lag (D is still reported: the caller decides)
+    assert float(res["t_min"]) == pytest.approx(dt)
+    assert np.isfinite(float(res["D"]))
+
+
+def ou_positions(T, N, dt, gamma, seed):
+    rng = np.random.default_rng(seed)
+    a = np.exp(-gamma * dt)
+    v = np.empty((T, N, 2))
+    v[0] = rng.normal(size=(N, 2))
+    for k in range(1, T):
+        v[k] = a * v[k - 1] + np.sqrt(1 - a * a) * rng.normal(size=(N, 2))
+    return 500.0 + np.cumsum(v, 0) * dt, v
+
+
+def test_ou_msd_is_diffusive_with_slope_one():
+    # tau = 1/gamma = 0.5 << t_max = 50: MSD = 4 D [t - tau (1 - e^{-t/tau})], D = <v_x^2> tau
+    T, N, dt, gamma = 2000, 32, 0.1, 2.0
+    x, v = ou_positions(T, N, dt, gamma, seed=10)
+    res = A.diffusion(testing.stationary(x, v, dt=dt, box=1000.0))
+    assert bool(res["diffusive"])
+    assert abs(float(res["slope"]) - 1.0) < 0.1
+    assert abs(float(res["D"]) - 1 / gamma) < max(4 * float(res["D_err"]), 0.05)
+    assert res["diffusive"].attrs["definition"].startswith("local log-log slope")
+    # the kernel on the exact curve: the slope t (1 - e^-t) / (t - 1 + e^-t) (tau = 1) reaches
+    # 1.2 at t_c = 5.903; diffusive iff t_c <= t_max / 2
+    from granxr.analyses._kernels import fit_window, window_slope
+
+    t = np.arange(20001) * 0.01
+    m = 2.0 * (t + np.expm1(-t))
+    for hi, want in ((2 * 5.903 * 0.95, 0.0), (2 * 5.903 * 1.05, 1.0)):
+        lo_hi = fit_window(m, t, np.inf, np.nan, hi)
+        d, s = window_slope(m, t, *lo_hi)
+        assert d == want and 1.0 < s < 1.25
+    d, s = window_slope(m, t, *fit_window(m, t, np.inf, np.nan, np.nan))
+    assert d == 1.0 and abs(s - 1.0) < 0.06
+    # a stricter slope_max needs a longer window: slope 1.01 only at t ~ 101 > t_max / 2 = 50
+    assert window_slope(m, t, 5.0, 100.0, slope_max=1.01)[0] == 0.0
+    assert window_slope(m, t, 5.0, 2 * 102.0, slope_max=1.01)[0] == 1.0
+    # capped: the slope falls below 1.2 only after t_max / 2, t_min = t_max / 2, not diffusive
+    lo_hi = fit_window(m, t, np.inf, np.nan, 8.0)
+    assert lo_hi[0] == 4.0 and window_slope(m, t, *lo_hi)[0] == 0.0
+
+
+def test_accessor_passes_the_new_parameters():
+    import granxr.accessor  # noqa: F401  (registers .gran)
+
+    x, v = ou_positions(600, 8, 0.1, 2.0, seed=12)
+    ds = testing.stationary(x, v, dt=0.1, box=1000.0)
+    xr.testing.assert_identical(ds.gran.diffusion(slope_max=1.5, saturation_fraction=0.1),
+                                A.diffusion(ds, slope_max=1.5, saturation_fraction=0.1))
+    pos, vt = langevin_tracers(J=64, T=120, seed=13)
+    esc = testing.escape(pos, vt, np.full(64, np.nan), dt=0.02, box=100.0)
+    fit = esc.gran.langevin_fit(v2_inf=1.0, n_blocks=4)
+    xr.testing.assert_identical(fit, A.langevin_fit(esc, v2_inf=1.0, n_blocks=4))
+    assert fit.attrs["fixed"] == "v2_inf"
+    xr.testing.assert_identical(esc.gran.langevin_msd_rms(fit, t_max=1.0),
+                                A.langevin_msd_rms(esc, fit, t_max=1.0))
+    tree = xr.DataTree.from_dict({"/a": esc})
+    assert tree.gran.langevin_fit(v2_inf=1.0, n_blocks=4)["a"].attrs["fixed"] == "v2_inf"

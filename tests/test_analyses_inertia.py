@@ -120,3 +120,87 @@ def test_escape_data_has_only_the_tracer_species(name):
     getattr(A, name)(ds, species="s")
     with pytest.raises(ValueError, match="escape datasets record only the tracer"):
         getattr(A, name)(ds, species="b")
+
+
+# ---------------------------------------------------------------- persistence of the axis rotation
+def angle_da(theta, dt):
+    import xarray as xr
+
+    return xr.DataArray(theta, dims="time", coords={"time": np.arange(theta.size) * dt},
+                        attrs={"units": "rad"})
+
+
+def zigzag(durations, dt, rate=0.3, theta0=1.0):
+    """theta(t) piecewise linear: slope +rate, -rate, +rate... for the given segment durations."""
+    om = np.concatenate([np.full(int(round(d / dt)), rate * (-1) ** k) for k, d in enumerate(durations)])
+    return np.concatenate([[theta0], theta0 + np.cumsum(om * dt)])
+
+
+def test_rotation_persistence_of_piecewise_linear_angle():
+    dt, d, M = 0.1, 2.5, 41
+    out = A.rotation_persistence(angle_da(zigzag([d] * M, dt), dt))
+    np.testing.assert_allclose(float(out["persistence"]), d, rtol=1e-12)
+    assert float(out["complete_runs"]) == M - 2
+    np.testing.assert_allclose(float(out["turns"]), 0.3 * d, rtol=1e-12)  # one more up than down
+    # triangle-wave autocorrelation 1 - 2t/d: first zero d/2, integral d/4
+    np.testing.assert_allclose(float(out["omega_corr_time"]), d / 4, rtol=0.05)
+    assert out["persistence"].attrs["units"] == "time" and out["turns"].attrs["units"] == "rad"
+    # alternating durations, the record cut mid-run at both ends: the complete runs only
+    alt = A.rotation_persistence(angle_da(zigzag([0.4] + [1.0, 3.0] * 10 + [0.3], dt), dt))
+    np.testing.assert_allclose(float(alt["persistence"]), 2.0, rtol=1e-12)
+    assert float(alt["complete_runs"]) == 20
+    # mild smoothing (FWHM << d) does not move the sign changes of a symmetric zig-zag
+    sm = A.rotation_persistence(angle_da(zigzag([d] * M, dt), dt), smooth=0.5)
+    np.testing.assert_allclose(float(sm["persistence"]), d, rtol=0.02)
+    assert sm.attrs["smooth"] == 0.5
+
+
+def test_rotation_persistence_of_noise_is_the_smoothing_scale():
+    # theta = const + white noise: d theta/dt has no persistence beyond the smoothing window:
+    # Rice's formula for Gaussian smoothing (sigma = FWHM / 2.3548) gives persistence
+    # pi sigma sqrt(2/3) = 1.089 FWHM and omega_corr_time sqrt(2) e^-1/2 sigma = 0.364 FWHM
+    dt = 0.1
+    th = angle_da(0.5 + 0.01 * np.random.default_rng(0).normal(size=40000), dt)
+    raw = A.rotation_persistence(th)
+    np.testing.assert_allclose(float(raw["persistence"]), 1.5 * dt, rtol=0.03)  # sign flips w.p. 2/3
+    np.testing.assert_allclose(float(raw["turns"]), float(th[-1] - th[0]), rtol=1e-12)
+    for smooth in (1.0, 3.0):
+        out = A.rotation_persistence(th, smooth=smooth)
+        np.testing.assert_allclose(float(out["persistence"]), 1.0893 * smooth, rtol=0.08)
+        np.testing.assert_allclose(float(out["omega_corr_time"]), 0.3643 * smooth, rtol=0.08)
+
+
+def test_rotation_persistence_of_a_rigid_rotation_via_accessor():
+    ds, r0, m, t, omega = rigid_rotation(T=300)
+    out = ds.gran.rotation_persistence()
+    expect = A.rotation_persistence(A.inertia(ds))
+    for k in expect.data_vars:
+        np.testing.assert_array_equal(out[k].values, expect[k].values)
+    np.testing.assert_allclose(float(out["turns"]), omega * t[-1], rtol=1e-9)
+    # one run cut at both ends: no complete run, the record length as a lower bound
+    assert float(out["complete_runs"]) == 0
+    np.testing.assert_allclose(float(out["persistence"]), t[-1], rtol=1e-12)
+    assert np.isnan(float(out["omega_corr_time"]))  # a steady rotation never decorrelates
+    assert out.attrs["seed"] == ds.attrs["seed"]
+
+
+def test_rotation_persistence_lazy_sweep():
+    import dask
+    import xarray as xr
+
+    dt = 0.1
+    ths = [zigzag([d] * 21, dt) for d in (1.0, 2.0, 4.0)]
+    n = min(len(x) for x in ths)
+    da = xr.concat([angle_da(x[:n], dt) for x in ths], "segment").assign_coords(segment=[1.0, 2.0, 4.0])
+    eager = A.rotation_persistence(da)
+
+    def no_compute(*args, **kwargs):
+        raise AssertionError("computed dask data while building")
+
+    with dask.config.set(scheduler=no_compute):
+        lazy = A.rotation_persistence(da.chunk({"segment": 1, "time": 50}))
+    assert lazy["persistence"].dims == ("segment",) and lazy["persistence"].chunks is not None
+    got = lazy.compute(scheduler="sync")
+    for k in eager.data_vars:
+        np.testing.assert_allclose(got[k].values, eager[k].values, rtol=1e-12)
+    np.testing.assert_allclose(eager["persistence"].values, [1.0, 2.0, 4.0], rtol=1e-12)
