@@ -3,7 +3,10 @@
 Pure functions on floats or numpy arrays (broadcasting); 2D, k_B = 1, T per translational degree
 of freedom (⟨v²⟩ = 2T/m). n is the bath number density φ/(πR_b²) (the paper's d), σ a contact
 distance. References: Henrique, Batrouni & Bideau (the paper; equation labels in brackets),
-``shared/PHYSICS.md`` (Henderson, Enskog, Haff, van Noije & Ernst).
+Henderson, Mol. Phys. 30, 971 (1975) (hard-disk χ, Z); Chapman & Cowling, *The Mathematical
+Theory of Non-uniform Gases* (Enskog rate and D); Jenkins & Mancini, J. Appl. Mech. 54, 27 (1987)
+(2D mixture contact value); Haff, J. Fluid Mech. 134, 401 (1983) (cooling); van Noije & Ernst,
+Granular Matter 1, 57 (1998) (Sonine a2, heated steady state).
 
 Equilibrium hard disks
     :func:`chi_henderson` χ(φ) = (1 − 7φ/16)/(1 − φ)²; :func:`z_henderson` Z = (1 + φ²/8)/(1 − φ)²;
@@ -201,7 +204,7 @@ def sonine_a2(e_n, heated=False):
 
 
 def heated_temperature(eta0_sq, e_n, n, sigma, chi, m, a2=None):
-    """Steady temperature of a white-noise heated gas (PHYSICS.md):
+    """Steady temperature of a white-noise heated gas (van Noije & Ernst 1998):
     T_st = [m ξ0² / ((1 − e_n²) nσχ √(π/m) (1 + 3a2/16))]^(2/3), ξ0² = η0²."""
     if a2 is None:
         a2 = sonine_a2(e_n, heated=True)

@@ -124,7 +124,7 @@ def test_single_tracer_error_from_time_blocks():
 
 
 def test_heated_free_flight_msd():
-    # free particles kicked every dt with per-component variance s^2: eta0^2 = s^2 / dt (PHYSICS.md)
+    # free particles kicked every dt with per-component variance s^2: eta0^2 = s^2 / dt (white noise)
     rng = np.random.default_rng(7)
     J, T, dt, s = 4000, 60, 0.01, 0.3
     v = np.empty((J, T, 2))

@@ -1,7 +1,8 @@
 """Physics tests of the event-driven engine (granxr.simulators.event_driven.engine).
 
 Everything here is a physical or contract assertion (no timing).  Analytic two-body results are
-computed independently of the engine (in this file) from the laws in shared/PHYSICS.md.
+computed independently of the engine (in this file) from the laws in the literature (Walton's rough-disk rule, Mech. Mater. 16, 239 (1993);
+Enskog rates, Chapman & Cowling; Haff cooling; van Noije & Ernst's heated state).
 """
 import math
 
@@ -344,7 +345,7 @@ def test_stop_on_wall():
 def test_haff_law():
     """Homogeneous cooling, e_n = 0.9, phi = 0.1, N = 400, up to t0/2 (before clustering)."""
     phi, en = 0.1, 0.9
-    ratios = []
+    ratios, cooled = [], []
     for seed in range(12):
         pos, vel, L = lattice_config(20, phi, seed=seed)
         e = make(pos, vel, L)
@@ -358,11 +359,13 @@ def test_haff_law():
         s = e.sample(ts)
         T = np.mean(s["velocity"] ** 2, axis=(1, 2))
         ratios.append(T[1:] / (1 / (1 + ts[1:] / t0) ** 2))
+        cooled.append(T[2] / T[0])
     ratios = np.array(ratios)
     m, se = ratios.mean(0), ratios.std(0, ddof=1) / math.sqrt(len(ratios))
     # statistical error (4 sigma) + 1 % for the Sonine / finite-size corrections
     assert np.all(np.abs(m - 1) < 4 * se + 0.01), (m, se)
-    assert np.all(m < 0.75 ** -1)  # it did cool (T(t0/2)/T0 = 0.444)
+    # the gas did cool: T(t0/2)/T(0) = 0.444 by Haff's law, 1 without dissipation
+    assert np.mean(cooled) < 0.6, cooled
 
 
 def test_collapse_raises_without_tc_and_tc_prevents_it():

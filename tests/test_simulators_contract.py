@@ -38,19 +38,19 @@ CASES = {
 EXPECTED_VARS = {"position", "velocity", "radius", "mass", "collisions"}
 
 
-def _runs(sim):
-    cls = list_simulators()[sim]
-    for name, over in CASES.items():
-        s = _scene(**over, simulator=sim)
-        if s.effects <= cls.supports:
-            yield name, s
-
-
-PAIRS = [(sim, name, s) for sim in SIMULATORS for name, s in _runs(sim)]
+PAIRS = [(sim, name, _scene(**over, simulator=sim)) for sim in SIMULATORS for name, over in CASES.items()]
 
 
 @pytest.mark.parametrize("sim,case,scene", PAIRS, ids=[f"{a}-{b}" for a, b, _ in PAIRS])
 def test_stationary_contract(tmp_path, sim, case, scene):
+    from granxr.plugins import UnsupportedScene
+
+    if not scene.effects <= list_simulators()[sim].supports:
+        # a scene asking for an effect the simulator lacks is refused before any work
+        with pytest.raises(UnsupportedScene, match="does not support"):
+            granxr.simulate(scene, catalog=tmp_path)
+        assert granxr.open_catalog(tmp_path).index.empty
+        return
     ds = granxr.simulate(scene, catalog=tmp_path)
     schema.validate(ds)
     want = set(EXPECTED_VARS)

@@ -2,7 +2,8 @@
 (granxr.simulators.time_step.engine).
 
 Physical / contract assertions only (no timing).  Reference values are computed here, independently
-of the engine, from the laws in shared/PHYSICS.md; the two-body contact law is checked against a
+of the engine, from the laws in the literature (linear spring-dashpot: Schäfer, Dippel & Wolf, J. Phys. I 6, 5
+(1996)); the two-body contact law is checked against a
 fine RK4 integration of the clamped spring-dashpot ODE.
 """
 import math
@@ -336,7 +337,7 @@ def test_haff_cooling():
     Tolerance: 4 standard errors + 2 % (at phi = 0.3 the Enskog rate of this small system is a few %
     off: the event-driven engine, same initial states, gives T/T_Haff = 1.01 at t0/4, 1.05 at t0/2)."""
     phi, en = 0.3, 0.9
-    ratios = []
+    ratios, cooled = [], []
     for seed in range(4):
         pos, vel, L = lattice_config(20, phi, seed=seed)
         el = make(pos, vel, L)
@@ -350,10 +351,12 @@ def test_haff_cooling():
         s = e.sample(e.time + ts)
         T = np.mean(s["velocity"] ** 2, axis=(1, 2))
         ratios.append(T[1:] / (1 / (1 + ts[1:] / t0) ** 2))
+        cooled.append(T[2] / T[0])
     ratios = np.array(ratios)
     m, se = ratios.mean(0), ratios.std(0, ddof=1) / math.sqrt(len(ratios))
     assert np.all(np.abs(m - 1) < 4 * se + 0.02), (m, se)
-    assert np.all(m < 0.75 ** -1)  # it did cool (T(t0/2)/T0 = 0.444)
+    # the gas did cool: T(t0/2)/T(0) = 0.444 by Haff's law, 1 without dissipation
+    assert np.mean(cooled) < 0.6, cooled
 
 
 def test_determinism_and_chunking():
@@ -457,7 +460,7 @@ def test_exit_when_already_touching():
 
 def test_heated_steady_state_temperature():
     """Random heating balances collisional loss: T_st = [m xi0^2 / ((1 - e^2) n sigma chi sqrt(pi/m)
-    (1 + 3 a2 / 16))]^(2/3) (PHYSICS.md); xi0^2 chosen for T_st = 1, start at T = 1.  Tolerance 8 %
+    (1 + 3 a2 / 16))]^(2/3) (van Noije & Ernst 1998); xi0^2 chosen for T_st = 1, start at T = 1.  Tolerance 8 %
     (Enskog rate at phi = 0.3 for N = 400, cf. the Haff test; statistical error ~2 %)."""
     phi, en = 0.3, 0.9
     pos, vel, L = lattice_config(20, phi, seed=0)
