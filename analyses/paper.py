@@ -1,126 +1,234 @@
-"""The paper's study as one job: simulate, analyse, compare with theory, draw the figures.
+"""The paper's study as one job: simulate, analyse, decide every claim, draw the figures.
 
-:func:`paper_scenes` builds the scenes of Henrique, Batrouni & Bideau at two scales
-(``"quick"``: minutes on two cores, the README's main job; ``"full"``: the paper's sizes);
-:func:`run_paper` runs the missing ones on ``dask.distributed`` (:func:`granxr.sweep.run_sweep`),
-then analyses them lazily from the catalog and returns a JSON-able summary; figures (PNG through
-hvplot's matplotlib backend) go to ``out``.
+:func:`paper_scenes` builds the scenes of Henrique, Batrouni & Bideau at three scales
+(``"tiny"``: seconds, the tests; ``"quick"``: ~2-3 minutes on two cores, the README's main job;
+``"full"``: the paper's sizes); :func:`run_paper` runs the missing ones on ``dask.distributed``
+(:func:`granxr.sweep.run_sweep`), analyses them from the catalog (:func:`analyse`), decides the
+paper's claims (:func:`granxr.analyses.claims.claims`) and writes ``summary.json``,
+``summary.txt`` and the figures (PNG and HTML) to ``out``.
 
-Parts (paper section → figure):
+Every measured number comes with the standard error over *independent runs* (seeds): blocks
+of particles of one run share its collective (hydrodynamic) modes and give errors that are too
+small. Parts (paper section -> figures / claims):
 
-``boundaries`` (II.A, II.B → Figs. perio, R2_wall)
-    elastic disks R = 0.5, φ = 0.30, boxes L: periodic stationary runs give D(L), τ_r(L) and
-    ∫C(t)dt growing with L; escape runs between walls give an MSD independent of L.
-``rotation`` (II.A → Figs. D1D2, lz-t)
-    inertia eigenvalues λ_n ≤ λ_p and D1, D2 of a periodic box; L_z(t) for a small and a large box.
-``langevin`` (III → Fig. lange)
-    a tracer R_s = 3R_b released from rest: v²(t) fitted with eq. (lang4) → γ, then the MSD
-    against eq. (lang5); γ also from the paper's eq. (gamma) and from kinetic theory.
-``radii`` (III → Fig. D-el)
-    D of tracers of several R_s (escape protocol) against v²(∞)/(2γ) with the paper's γ.
-``heating`` (IV → Fig. v2-more)
-    rough inelastic acetate disks (e_n = 0.87 and 0.4, e_s = 0.4, μ = 0.25) under random kicks:
-    v²(∞) ∝ (η0²)^b, the paper finds b = 2/3; and the energy balance v²(∞) = η0² τ_c / P
-    (eq. stat2), P the relative energy loss per collision (the paper: P ≈ 0.145 for acetate).
-``heated_radii`` (IV.B → Fig. res-ine)
-    tracers of several R_s in the heated acetate gas, η0² chosen (from the ``heating`` runs) so
-    that v_b² = 25 as in the elastic part: v_s²(∞) against R_s, D (escape protocol) against
-    v²(∞)/(2γ), τ_r. Run as a second stage, once the ``heating`` runs exist.
+``periodic`` (II.A -> perio, perio-vacf, tau_r, inertia, lz, D1D2)
+    elastic disks R = 0.5, phi = 0.30 in periodic boxes L, ``seeds`` runs each, recorded for
+    4 L^2/``periodic_divisor`` (the box's hydrodynamic time grows as L^2); D fitted on
+    t = 1 .. L^2/``periodic_divisor`` and, like the walls, on the common window.
+``escape`` (II.B -> R2_wall)
+    the same gas between reflecting walls, tracer R_s = R_b released at the centre; D on the
+    common window t = 1 .. min(2, smallest exit time of every escape run).
+``langevin`` (III -> lange-v2, lange-msd)
+    a tracer R_s = 3 R_b released from rest: eq. lang4 fitted with three parameters and with the
+    paper's one (v^2(0) = 0, v^2(inf) at equipartition); eq. lang5 against the MSD.
+``radii`` (III -> D_el, nu_theta, nu-three-collisions)
+    escape runs of tracers of several R_s: D against v^2/(2 gamma); the tracer's C(t) gives the
+    relaxation per collision that nu~ predicts.
+``heating`` (IV.A -> v2_eta, energy-P)
+    rough inelastic acetate disks (e_n = 0.87 and 0.4, e_s = 0.4, mu = 0.25, walls as inelastic)
+    under random kicks at the tracer runs' box size: v^2(inf) ~ (eta0^2)^b and P = eta0^2 tau_c / v^2.
+``heating_radii`` (IV.A -> v2-more-b)
+    monodisperse heated acetate gases of several disk radii R (box L = ``heating_box_radii`` R,
+    so N is the same), one eta0^2: v^2(inf) against tau_c.
+``inelastic_periodic`` (II.A -> inelastic-periodic)
+    heated acetate gases in periodic boxes: D / D_Enskog(T) against L.
+``engines`` (II.A -> engines-agree)
+    periodic elastic scenes run by both simulators.
+``heated_tracers``, ``heated_radii`` (IV.B -> res-ine-v2, res-ine-D, tau_r-inset; second stage)
+    at the eta0^2 that gives v_b^2 = 25 (calibrated on the ``heating`` runs at the same box):
+    stationary heated runs with the tracer give v_s^2(inf); escape runs (the tracer keeps its own
+    heated velocity at each release, the bath is never rescaled) give D and tau_r.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import time
+from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from granxr.analyses import claims as cl
 from granxr.analyses import theory as th
 
+_COMMON = dict(periodic_divisor=40.0, sample_every=0.1, escape_sample=0.05, decorrelate=2.0)
 SCALES: dict[str, dict[str, Any]] = {
-    "tiny": dict(boxes=[10.0, 14.0], duration=6.0, trajectories=8, langevin_box=14.0, heated_trajectories=6,
-                 langevin_trajectories=8, radii=[0.5, 1.5], radii_box=14.0, eta0_sq=[25.0, 100.0],
-                 heated_box=10.0, heated_duration=2.0),
-    "quick": dict(boxes=[16.0, 24.0, 32.0], duration=30.0, trajectories=60, langevin_box=24.0, heated_trajectories=60,
-                  langevin_trajectories=120, radii=[0.25, 0.5, 1.0, 1.5], radii_box=24.0,
-                  eta0_sq=[12.5, 50.0, 200.0], heated_box=16.0, heated_duration=10.0),
-    "full": dict(boxes=[20.0, 30.0, 40.0, 50.0, 60.0], duration=100.0, trajectories=500, langevin_box=40.0,
-                 heated_trajectories=200,
-                 langevin_trajectories=500, radii=[0.25, 0.5, 1.0, 1.5, 2.0, 3.0], radii_box=40.0,
-                 eta0_sq=[6.25, 12.5, 25.0, 50.0, 100.0, 200.0], heated_box=30.0, heated_duration=50.0),
+    "tiny": dict(_COMMON, boxes=[10.0, 12.0, 14.0], seeds=2, min_duration=8.0,
+                 escape_seeds=2, escape_trajectories=12, escape_duration=4.0,
+                 langevin_box=12.0, langevin_seeds=2, langevin_trajectories=8, langevin_duration=6.0,
+                 radii=[0.25, 0.5, 1.0], radii_box=12.0, radii_seeds=2, radii_trajectories=8, radii_duration=5.0,
+                 eta0_sq=[25.0, 100.0], heating_seeds=2, heating_duration=2.0,
+                 heating_R=[0.5, 1.0], heating_box_radii=24.0, heating_R_eta0_sq=50.0,
+                 heated_seeds=2, heated_duration=6.0, heated_trajectories=6, heated_escape_duration=4.0,
+                 inel_boxes=[10.0, 12.0, 14.0], inel_seeds=1,
+                 engine_boxes=[10.0], engine_seeds=2),
+    "quick": dict(_COMMON, boxes=[16.0, 24.0, 32.0], seeds=3, min_duration=20.0,
+                  escape_seeds=3, escape_trajectories=60, escape_duration=5.0,
+                  langevin_box=24.0, langevin_seeds=3, langevin_trajectories=40, langevin_duration=20.0,
+                  radii=[0.25, 0.5, 1.0, 1.5], radii_box=24.0, radii_seeds=3, radii_trajectories=30,
+                  radii_duration=12.0,
+                  eta0_sq=[12.5, 50.0, 200.0], heating_seeds=2, heating_duration=8.0,
+                  heating_R=[0.25, 0.5, 1.0], heating_box_radii=40.0, heating_R_eta0_sq=50.0,
+                  heated_seeds=3, heated_duration=40.0, heated_trajectories=25, heated_escape_duration=10.0,
+                  inel_boxes=[16.0, 24.0, 32.0], inel_seeds=2,
+                  engine_boxes=[16.0], engine_seeds=3),
+    "full": dict(_COMMON, boxes=[20.0, 30.0, 40.0, 50.0, 60.0], seeds=8, min_duration=40.0,
+                 escape_seeds=8, escape_trajectories=250, escape_duration=6.0,
+                 langevin_box=40.0, langevin_seeds=4, langevin_trajectories=125, langevin_duration=60.0,
+                 radii=[0.25, 0.5, 1.0, 1.5, 2.0, 3.0], radii_box=40.0, radii_seeds=4,
+                 radii_trajectories=125, radii_duration=40.0,
+                 eta0_sq=[6.25, 12.5, 25.0, 50.0, 100.0, 200.0], heating_seeds=3, heating_duration=40.0,
+                 heating_R=[0.25, 0.5, 1.0], heating_box_radii=64.0, heating_R_eta0_sq=50.0,
+                 heated_seeds=4, heated_duration=200.0, heated_trajectories=125, heated_escape_duration=20.0,
+                 inel_boxes=[20.0, 40.0, 60.0], inel_seeds=4,
+                 engine_boxes=[20.0, 30.0], engine_seeds=4),
 }
 
 R_B = 0.5
 PHI = 0.30
 V2_B = 25.0
+ACETATE = {"normal_restitution": 0.87, "tangential_restitution": 0.4, "friction": 0.25,
+           "contact_duration": 1e-4}
+KICK_INTERVAL = 0.01
+TIME_STEP = {"contact_time": 0.002, "steps_per_contact": 20}
 
 
-def _scene(name: str, box: float, boundary: str, seed: int, duration: float, **sections) -> Any:
+def _scene(name: str, box: float, boundary: str, seed: int, duration: float, sample_every: float,
+           equilibrate: float = 10.0, radius: float = R_B, **sections) -> Any:
     from granxr.scene import Scene
 
     d: dict[str, Any] = {"name": name, "seed": seed,
-                         "system": {"box": box, "packing_fraction": PHI, "radius": R_B, "mass": "sphere"},
+                         "system": {"box": box, "packing_fraction": PHI, "radius": radius, "mass": "sphere"},
                          "initial": {"v2": V2_B}, "boundary": {"kind": boundary},
-                         "run": {"equilibrate": 10.0, "duration": duration, "sample_every": 0.05}}
-    for k, v in sections.items():
-        d[k] = {**d.get(k, {}), **v} if isinstance(v, dict) else v
+                         "run": {"equilibrate": equilibrate, "duration": duration, "sample_every": sample_every}}
+    d.update(sections)
     return Scene.model_validate(d)
 
 
-def _escape(name, box, seed, trajectories, tracer, duration=80.0, **sections):
-    return _scene(name, box, "reflecting", seed, duration, tracer=tracer,
-                  protocol={"kind": "escape", "trajectories": trajectories, "decorrelate": 2.0}, **sections)
+def _escape(p, name, box, seed, trajectories, tracer, duration, **sections):
+    return _scene(name, box, "reflecting", seed, duration, p["escape_sample"], tracer=tracer,
+                  protocol={"kind": "escape", "trajectories": trajectories, "decorrelate": p["decorrelate"]},
+                  **sections)
 
 
-ACETATE = {"normal_restitution": 0.87, "tangential_restitution": 0.4, "friction": 0.25,
-           "contact_duration": 1e-4}
+def periodic_window(p: dict[str, Any], box: float) -> tuple[float, float]:
+    """The periodic fit window t = 1 .. L^2 / periodic_divisor (scales with the hydrodynamic time)."""
+    return 1.0, max(2.0, box**2 / p["periodic_divisor"])
+
+
+def _periodic_duration(p, box):
+    return max(p["min_duration"], 4 * periodic_window(p, box)[1])
+
+
+def _heated(eta0_sq):
+    return {"eta0_sq": float(eta0_sq), "interval": KICK_INTERVAL}
 
 
 def paper_scenes(scale: str = "quick", heated_eta0_sq: float | None = None) -> dict[str, list]:
-    """Scenes of each part of the study (see module docstring); ``heated_radii`` only when the
-    kick strength ``heated_eta0_sq`` of the heated tracer part is given (second stage)."""
+    """Scenes of each part of the study (module docstring); the second-stage parts
+    ``heated_tracers`` and ``heated_radii`` only when their kick strength is given."""
     if scale not in SCALES:
         raise ValueError(f"scale must be one of {', '.join(SCALES)}, got {scale!r}")
     p = SCALES[scale]
-    acetate = ACETATE
-    out = {
-        "periodic": [_scene(f"periodic-L{L:g}", L, "periodic", 100 + i, p["duration"])
-                     for i, L in enumerate(p["boxes"])],
-        "escape": [_escape(f"escape-L{L:g}", L, 200 + i, p["trajectories"], {"radius": R_B})
-                   for i, L in enumerate(p["boxes"])],
-        "langevin": [_escape("langevin-Rs1.5", p["langevin_box"], 300, p["langevin_trajectories"],
-                             {"radius": 3 * R_B, "v2": 0.0}, duration=60.0)],
-        "radii": [_escape(f"escape-Rs{r:g}", p["radii_box"], 400 + i, p["trajectories"], {"radius": r})
-                  for i, r in enumerate(p["radii"])],
-        "heating": [_scene(f"heated-en{en:g}-eta{eta:g}", p["heated_box"], "reflecting", 500 + 10 * j + i,
-                           p["heated_duration"], collisions={**acetate, "normal_restitution": en},
-                           heating={"eta0_sq": eta, "interval": 0.01},
-                           run={"equilibrate": 10.0, "duration": p["heated_duration"], "sample_every": 0.1})
-                    for j, en in enumerate((0.87, 0.4)) for i, eta in enumerate(p["eta0_sq"])],
+    seeds = range(p["seeds"])
+    out: dict[str, list] = {
+        "periodic": [_scene(f"periodic-L{L:g}", L, "periodic", 1000 * i + k, _periodic_duration(p, L),
+                            p["sample_every"])
+                     for i, L in enumerate(p["boxes"]) for k in seeds],
+        "escape": [_escape(p, f"escape-L{L:g}", L, 20000 + 1000 * i + k, p["escape_trajectories"],
+                           {"radius": R_B}, p["escape_duration"])
+                   for i, L in enumerate(p["boxes"]) for k in range(p["escape_seeds"])],
+        "langevin": [_escape(p, "langevin-Rs1.5", p["langevin_box"], 30000 + k, p["langevin_trajectories"],
+                             {"radius": 3 * R_B, "v2": 0.0}, p["langevin_duration"])
+                     for k in range(p["langevin_seeds"])],
+        "radii": [_escape(p, f"escape-Rs{r:g}", p["radii_box"], 40000 + 1000 * i + k, p["radii_trajectories"],
+                          {"radius": r}, p["radii_duration"])
+                  for i, r in enumerate(p["radii"]) for k in range(p["radii_seeds"])],
+        "heating": [_scene(f"heated-en{en:g}-eta{eta:g}", p["radii_box"], "reflecting",
+                           50000 + 1000 * j + 100 * i + k, p["heating_duration"], 0.1,
+                           collisions={**ACETATE, "normal_restitution": en}, heating=_heated(eta))
+                    for j, en in enumerate((0.87, 0.4)) for i, eta in enumerate(p["eta0_sq"])
+                    for k in range(p["heating_seeds"])],
+        "heating_radii": [_scene(f"heated-R{r:g}", p["heating_box_radii"] * r, "reflecting", 60000 + 100 * i + k,
+                                 p["heating_duration"], 0.1, radius=r, collisions=dict(ACETATE),
+                                 heating=_heated(p["heating_R_eta0_sq"]))
+                          for i, r in enumerate(p["heating_R"]) for k in range(p["heating_seeds"])],
+        "inelastic_periodic": [_scene(f"heated-periodic-L{L:g}", L, "periodic", 70000 + 1000 * i + k,
+                                      _periodic_duration(p, L), p["sample_every"], collisions=dict(ACETATE),
+                                      heating=_heated(p["heating_R_eta0_sq"]))
+                               for i, L in enumerate(p["inel_boxes"]) for k in range(p["inel_seeds"])],
+        "engines": [_scene(f"engines-L{L:g}", L, "periodic", 80000 + 1000 * i + 10 * k + j, _periodic_duration(p, L),
+                           p["sample_every"], simulator=sim, time_step=dict(TIME_STEP))
+                    for i, L in enumerate(p["engine_boxes"]) for k in range(p["engine_seeds"])
+                    for j, sim in enumerate(("event-driven", "time-step"))],
     }
     if heated_eta0_sq is not None:
+        out["heated_tracers"] = [
+            _scene(f"heated-tracer-Rs{r:g}", p["radii_box"], "reflecting", 90000 + 1000 * i + k,
+                   p["heated_duration"], 0.5, equilibrate=20.0, tracer={"radius": r},
+                   collisions=dict(ACETATE), heating=_heated(heated_eta0_sq))
+            for i, r in enumerate(p["radii"]) for k in range(p["heated_seeds"])]
         out["heated_radii"] = [
-            _escape(f"heated-escape-Rs{r:g}", p["radii_box"], 600 + i, p["heated_trajectories"],
-                    {"radius": r}, collisions=dict(acetate),
-                    heating={"eta0_sq": float(heated_eta0_sq), "interval": 0.01})
-            for i, r in enumerate(p["radii"])]
+            _escape(p, f"heated-escape-Rs{r:g}", p["radii_box"], 100000 + 1000 * i + k, p["heated_trajectories"],
+                    {"radius": r}, p["heated_escape_duration"], collisions=dict(ACETATE),
+                    heating=_heated(heated_eta0_sq))
+            for i, r in enumerate(p["radii"]) for k in range(p["heated_seeds"])]
     return out
 
 
-def heated_eta0_sq(summary: dict[str, Any], v2_b: float = V2_B, e_n: float = 0.87) -> float:
-    """η0² giving v_b²(∞) = ``v2_b`` in the heated acetate gas, from the power law fitted to the
-    ``heating`` runs (4 significant digits: it becomes part of the scenes)."""
-    f = summary["heating"]["power_law"][str(e_n)]
-    return float(f"{(v2_b / f['prefactor']) ** (1 / f['exponent']):.4g}")
-
-
+# ---------------------------------------------------------------------- helpers
 def _f(x) -> float:
-    return float(np.asarray(x.compute() if hasattr(x, "compute") else x))
+    v = np.asarray(x.compute() if hasattr(x, "compute") else x, dtype=float)
+    return float(v) if v.ndim == 0 else float(v.ravel()[0])
 
 
-def _tracer_theory(r_s: float, v2_s: float, v2_b: float = V2_B) -> dict[str, float]:
-    m_s, m_b = 4 / 3 * math.pi * r_s**3, 4 / 3 * math.pi * R_B**3
+def _groups(scenes, key):
+    g: dict[Any, list] = defaultdict(list)
+    for s in scenes:
+        g[key(s)].append(s)
+    return dict(sorted(g.items()))
+
+
+def _me(values):
+    m, e, n = cl.mean_err(values)
+    return m, e
+
+
+def _stat(rows: list[dict], names: list[str]) -> dict[str, float]:
+    """Mean and standard error over independent runs of each named per-run value."""
+    out: dict[str, float] = {}
+    for k in names:
+        out[k], out[k + "_err"] = _me([r[k] for r in rows])
+    return out
+
+
+def _pool(dss):
+    """Escape runs of one scene (several seeds) as one dataset of all their trajectories."""
+    import xarray as xr
+
+    out = xr.concat([d.drop_vars("trajectory", errors="ignore") for d in dss], "trajectory",
+                    data_vars="minimal", coords="minimal", compat="override", join="override")
+    n = out.sizes["trajectory"]
+    return out.assign_coords(trajectory=np.arange(n)).assign_attrs(dss[0].attrs)
+
+
+def _mean_curve(curves):
+    import xarray as xr
+
+    c = xr.concat([x.compute() for x in curves], "run", coords="minimal", compat="override", join="override")
+    return c.mean("run"), (c.std("run", ddof=1) / math.sqrt(c.sizes["run"]) if c.sizes["run"] > 1 else c * np.nan)
+
+
+def _masses(r_s):
+    return 4 / 3 * math.pi * r_s**3, 4 / 3 * math.pi * R_B**3
+
+
+def tracer_theory(r_s: float, v2_s: float, v2_b: float = V2_B) -> dict[str, float]:
+    """ω_c (eq. wc), γ from eq. gamma (ν̃ averaged as written and flux-weighted), γ_E (kinetic
+    theory) and the Langevin D = v_s²/(2γ) of each, for a tracer of radius ``r_s``."""
+    m_s, m_b = _masses(r_s)
     n = th.number_density(PHI, R_B)
     chi = float(th.chi_tracer(PHI, r_s, R_B))
     g_p = float(th.gamma_paper(chi, r_s, R_B, n, v2_s, v2_b, m_s, m_b))
@@ -132,298 +240,457 @@ def _tracer_theory(r_s: float, v2_s: float, v2_b: float = V2_B) -> dict[str, flo
             "D_enskog": float(th.langevin_diffusion(g_e, v2_s))}
 
 
+def _anisotropy_ideal(n: int, box: float, samples: int = 400, seed: int = 0) -> tuple[float, float]:
+    """(λ_p − λ_n)/(λ_p + λ_n) of n uncorrelated uniform positions in the box: mean, its error."""
+    rng = np.random.default_rng([seed, n])
+    x = rng.uniform(0, box, (samples, n, 2))
+    d = x - x.mean(1, keepdims=True)
+    gxx, gyy, gxy = (d[..., 0] ** 2).sum(1), (d[..., 1] ** 2).sum(1), (d[..., 0] * d[..., 1]).sum(1)
+    a = np.sqrt((gxx - gyy) ** 2 + 4 * gxy**2) / (gxx + gyy)
+    return float(a.mean()), float(a.std(ddof=1) / math.sqrt(samples))
+
+
+def _walkers_ratio(n: int, box: float, D: float, T: float, samples: int = 400, seed: int = 0):
+    """Eigenvalue ratio of (I(T) − I(0))/(N m T) for n independent random walkers (D, uniform
+    start in the box, centre of mass removed): the finite-N value of the D1/D2 estimator."""
+    rng = np.random.default_rng([seed, n, 1])
+    x0 = rng.uniform(0, box, (samples, n, 2))
+    x1 = x0 + rng.normal(0, math.sqrt(2 * D * T), (samples, n, 2))
+    r = []
+    for x in (x0, x1):
+        d = x - x.mean(1, keepdims=True)
+        r.append(np.stack([(d[..., 1] ** 2).sum(1), -(d[..., 0] * d[..., 1]).sum(1), (d[..., 0] ** 2).sum(1)]))
+    dxx, dxy, dyy = r[1] - r[0]
+    tr, det = dxx + dyy, np.sqrt(((dxx - dyy) / 2) ** 2 + dxy**2)
+    lam1, lam2 = tr / 2 + det, tr / 2 - det
+    with np.errstate(divide="ignore", invalid="ignore"):
+        q = np.abs(lam1 / lam2)
+    q = q[np.isfinite(q)]
+    return float(np.median(q)), float(1.2533 * q.std(ddof=1) / math.sqrt(q.size))
+
+
+def _ratio_of(tensor_end, tensor_start):
+    d = np.asarray(tensor_end) - np.asarray(tensor_start)
+    w = np.linalg.eigvalsh(0.5 * (d + d.T))
+    return float(abs(w[-1] / w[0])) if w[0] != 0 else math.nan
+
+
+# ---------------------------------------------------------------------- the parts
 def analyse_heating(cat, scenes: dict[str, list]) -> dict[str, Any]:
-    """The ``heating`` part: v²(∞)(η0²) power laws, τ_c and the energy-loss factor P per run."""
+    """``heating`` and ``heating_radii``: v²(∞)(η0²) power laws, P per run, v²(∞) against τ_c."""
+    from granxr import analyses as an
+
+    def one(s):
+        ds = cat.open(s.key)
+        v = ds.velocity.where(ds.species == "b")
+        v2 = _f((v**2).sum("spatial").mean())
+        tau_c = _f(an.collision_frequency(ds)["tau_c"])
+        n = int(ds.sizes["particle"])
+        # energy balance (eq. stat2): P omega_c m v^2 = m eta0^2 (1 - 1/N) (the mean kick removed)
+        return {"v2": v2, "tau_c": tau_c, "P": s.heating.eta0_sq * (1 - 1 / n) * tau_c / v2}
+
+    rows = []
+    for (en, eta), group in _groups(scenes["heating"], lambda s: (s.collisions.normal_restitution,
+                                                                  s.heating.eta0_sq)).items():
+        per = [one(s) for s in group]
+        rows.append({"normal_restitution": en, "eta0_sq": eta, "seeds": len(per), **_stat(per, ["v2", "tau_c", "P"])})
+    fits, P = {}, {}
+    for en in sorted({r["normal_restitution"] for r in rows}):
+        sub = [r for r in rows if r["normal_restitution"] == en]
+        t = cl.trend(np.log([r["eta0_sq"] for r in sub]), np.log([r["v2"] for r in sub]),
+                     [_rel(r["v2_err"], r["v2"]) for r in sub])
+        b = t["slope"]
+        x, y = np.log([r["eta0_sq"] for r in sub]), np.log([r["v2"] for r in sub])
+        a = float(np.mean(y - b * x)) if math.isfinite(b) else math.nan
+        if not math.isfinite(b):  # fewer than 3 points: the plain line
+            b, a = np.polyfit(x, y, 1)
+        fits[str(en)] = {"exponent": float(b), "exponent_err": t["slope_err"], "prefactor": float(math.exp(a))}
+        m, e, n = cl.mean_err([q["P"] for q in [one(s) for s in scenes["heating"]
+                                                  if s.collisions.normal_restitution == en]])
+        P[str(en)] = {"mean": m, "err": e, "n": n}
+    rr = []
+    for r, group in _groups(scenes["heating_radii"], lambda s: s.system.radius).items():
+        per = [one(s) for s in group]
+        rr.append({"radius": r, "seeds": len(per), **_stat(per, ["v2", "tau_c"])})
+    t = cl.trend(np.log([r["tau_c"] for r in rr]), np.log([r["v2"] for r in rr]),
+                 [_rel(r["v2_err"], r["v2"]) for r in rr])
+    if not math.isfinite(t["slope"]) and len(rr) >= 2:
+        t["slope"] = float(np.polyfit(np.log([r["tau_c"] for r in rr]), np.log([r["v2"] for r in rr]), 1)[0])
+    return {"heating": {"runs": rows, "power_law": fits, "paper_exponent": 2 / 3, "P": P, "paper_P_acetate": 0.145},
+            "heating_radii": {"runs": rr, "eta0_sq": scenes["heating_radii"][0].heating.eta0_sq,
+                              "power_law": {"exponent": t["slope"], "exponent_err": t["slope_err"]}}}
+
+
+def _rel(err, v):
+    return err / v if math.isfinite(err) and err > 0 else 0.05
+
+
+def heated_eta0_sq(summary: dict[str, Any], v2_b: float = V2_B, e_n: float = 0.87) -> float:
+    """η0² giving v_b²(∞) = ``v2_b`` in the heated acetate gas, from the power law fitted to the
+    ``heating`` runs at the tracers' box size (4 significant digits: it becomes part of the scenes)."""
+    f = summary["heating"]["power_law"][str(e_n)]
+    return float(f"{(v2_b / f['prefactor']) ** (1 / f['exponent']):.4g}")
+
+
+def _periodic(cat, scenes, p, common, curves, out):
+    from granxr import analyses as an
+
+    rows, inertia_rows, lz_rows, d_rows = [], [], [], []
+    groups = _groups(scenes["periodic"], lambda s: s.system.box)
+    t_fix = min(periodic_window(p, L)[1] for L in groups)
+    for L, group in groups.items():
+        lo, hi = periodic_window(p, L)
+        per, msds, ints, lzs = [], [], [], []
+        for s in group:
+            ds = cat.open(s.key)
+            d = an.diffusion(ds, t_min=lo, t_max=hi).compute()
+            dc = an.diffusion(ds, t_min=common[0], t_max=common[1]).compute()
+            c = an.vacf(ds)
+            rt = an.relaxation_time(ds, c=c).compute()
+            v2 = _f((ds.velocity**2).sum("spatial").mean())
+            integral = an.vacf_integral(c).compute()
+            inert = an.inertia(ds).compute()
+            lam_n, lam_p = inert["lambda_n"], inert["lambda_p"]
+            rp = an.rotation_persistence(inert, smooth=0.5).compute()
+            lz = an.angular_momentum(ds).compute()["L_z"]
+            m = float(ds["mass"].values[0])
+            d2 = _f((inert["trace"] / inert["total_mass"]).mean())
+            tens = an.inertia(ds, unwrap=True)["tensor"].isel(time=[0, -1]).compute().values
+            dt_ = an.diffusion_tensor(ds, dt=1.0, unwrap=True).compute()
+            T_span = float(ds.time[-1] - ds.time[0])
+            per.append({"D": _f(d["D"]), "D_common": _f(dc["D"]), "tau_r": _f(rt["tau_r"]),
+                        "tau_e": _f(rt["tau_e"]), "tau_int": _f(rt["tau_int"]),
+                        "coll_r": _f(rt["collisions"]), "coll_int": _f(rt["collisions_int"]),
+                        "coll_e": _f(rt["collisions_e"]),
+                        "D_gk": 0.5 * v2 * _f(integral.sel(lag=t_fix, method="nearest")),
+                        "Z": float(ds.attrs.get("Z", math.nan)),
+                        "collision_rate": _f(an.collision_frequency(ds)["frequency"]),
+                        "anisotropy": _f(((lam_p - lam_n) / (lam_p + lam_n)).mean()),
+                        "persistence": _f(rp["persistence"]), "omega_corr_time": _f(rp["omega_corr_time"]),
+                        "Lz_std": _f(lz.std()),
+                        "Lz_std_scaled": _f(lz.std()) / (m * math.sqrt(len(ds.particle) * d2 * v2 / 2)),
+                        "D1": _f(dt_["D1"].mean()), "D2": _f(dt_["D2"].mean()),
+                        "ratio": _ratio_of(tens[1], tens[0]), "T_span": T_span,
+                        "diffusive": bool(d["diffusive"].values)})
+            msds.append(an.msd(ds))
+            ints.append(integral)
+            lzs.append(lz)
+        N = group[0].n_total
+        st = _stat(per, ["D", "D_common", "tau_r", "tau_e", "tau_int", "coll_r", "coll_int", "coll_e", "D_gk", "Z",
+                         "collision_rate", "anisotropy", "persistence", "omega_corr_time", "Lz_std",
+                         "Lz_std_scaled", "D1", "D2", "ratio"])
+        rows.append({"box": L, "N": N, "seeds": len(per), "window": [lo, hi],
+                     "diffusive": all(r["diffusive"] for r in per), **st})
+        a_id = _anisotropy_ideal(N, L)
+        inertia_rows.append({"box": L, "N": N, "anisotropy": st["anisotropy"], "anisotropy_err": st["anisotropy_err"],
+                             "anisotropy_ideal": a_id[0], "anisotropy_ideal_err": a_id[1],
+                             "persistence": st["persistence"], "persistence_err": st["persistence_err"],
+                             "omega_corr_time": st["omega_corr_time"], "omega_corr_time_err": st["omega_corr_time_err"],
+                             "tau_int": st["tau_int"]})
+        lz_rows.append({"box": L, "N": N, **{k: st[k] for k in ("Lz_std", "Lz_std_err", "Lz_std_scaled",
+                                                                 "Lz_std_scaled_err")}})
+        q = _walkers_ratio(N, L, st["D"], per[0]["T_span"])
+        d_rows.append({"box": L, "N": N, **{k: st[k] for k in ("D1", "D1_err", "D2", "D2_err", "ratio", "ratio_err")},
+                       "ratio_ideal": q[0], "ratio_ideal_err": q[1]})
+        curves[f"msd_periodic_L{L:g}"] = _mean_curve(msds)
+        curves[f"vacfint_periodic_L{L:g}"] = _mean_curve(ints)[0]
+        curves[f"lz_L{L:g}"] = lzs[0]
+    big = max(groups)
+    ds = cat.open(groups[big][0].key)
+    curves["inertia"] = an.inertia(ds).compute()
+    curves["diffusion_tensor"] = an.diffusion_tensor(ds, dt=1.0, unwrap=True).compute()
+    out.update(periodic=rows, inertia=inertia_rows, lz=lz_rows, D1D2=d_rows, vacf_integral_lag=t_fix)
+
+
+def _escape_part(cat, scenes, common, curves):
     from granxr import analyses as an
 
     rows = []
-    for s in scenes["heating"]:
-        ds = cat.open(s.key)
-        v = ds.velocity.where(ds.species == "b")
-        v2_inf = _f((v**2).sum("spatial").mean())
-        tau_c = _f(an.collision_frequency(ds)["tau_c"])
-        rows.append({"normal_restitution": s.collisions.normal_restitution, "eta0_sq": s.heating.eta0_sq,
-                     "v2_inf": v2_inf, "tau_c": tau_c,
-                     # energy balance (eq. stat2): P omega_c m v^2 = m eta0^2
-                     "P": s.heating.eta0_sq * tau_c / v2_inf})
-    fits = {}
-    for en in sorted({r["normal_restitution"] for r in rows}):
-        pts = [(r["eta0_sq"], r["v2_inf"]) for r in rows if r["normal_restitution"] == en]
-        x, y = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
-        b, a = np.polyfit(x, y, 1)
-        fits[str(en)] = {"exponent": float(b), "prefactor": float(math.exp(a))}
-    P = {str(en): float(np.mean([r["P"] for r in rows if r["normal_restitution"] == en])) for en in
-         sorted({r["normal_restitution"] for r in rows})}
-    return {"heating": {"runs": rows, "power_law": fits, "paper_exponent": 2 / 3, "P": P, "paper_P_acetate": 0.145}}
+    for L, group in _groups(scenes["escape"], lambda s: s.system.box).items():
+        dss = [cat.open(s.key) for s in group]
+        per = [{"D_common": _f(an.diffusion(d, t_min=common[0], t_max=common[1])["D"]),
+                "min_exit": _f(d.exit_time.min())} for d in dss]
+        st = _stat(per, ["D_common"])
+        pooled = _pool(dss)
+        rows.append({"box": L, "seeds": len(per), "trajectories": int(pooled.sizes["trajectory"]),
+                     "min_exit_time": min(r["min_exit"] for r in per), **st})
+        curves[f"msd_escape_L{L:g}"] = an.msd(pooled).compute()
+    return rows
 
 
-def analyse(cat, scenes: dict[str, list], heating: dict[str, Any] | None = None) -> dict[str, Any]:
-    """Analyse the runs of :func:`paper_scenes` in catalog ``cat``; returns the summary dict and
-    keeps the curves needed by the figures under the private key ``_curves`` (``heating``: the
-    result of :func:`analyse_heating` when the caller already has it)."""
+def _langevin(cat, scenes, curves):
     from granxr import analyses as an
 
-    out: dict[str, Any] = {"_curves": {}}
+    group = scenes["langevin"]
+    dss = [cat.open(s.key) for s in group]
+    r_s = group[0].tracer.radius
+    m_s, m_b = _masses(r_s)
+    per = []
+    for d in dss:
+        v2_b = float(d.attrs.get("bath_v2_mean", V2_B))
+        f3 = an.langevin_fit(d).compute()
+        f1 = an.langevin_fit(d, v2_0=0.0, v2_inf=v2_b * m_b / m_s).compute()
+        dd = an.diffusion(d).compute()
+        per.append({"gamma_fit": _f(f3["gamma"]), "v2_inf_fit": _f(f3["v2_inf"]), "gamma_fit1": _f(f1["gamma"]),
+                    "D": _f(dd["D"]), "D_lang": _f(f3["v2_inf"]) / (2 * _f(f3["gamma"])), "v2_b": v2_b})
+    st = _stat(per, ["gamma_fit", "v2_inf_fit", "gamma_fit1", "D", "D_lang", "v2_b"])
+    pooled = _pool(dss)
+    v2 = an.v2(pooled).compute()
+    fit3 = an.langevin_fit(pooled).compute()
+    v2_eq = st["v2_b"] * m_b / m_s
+    fit1 = an.langevin_fit(pooled, v2_0=0.0, v2_inf=v2_eq).compute()
+    msd = an.msd(pooled).compute()
+    t_max = float(msd["lag"].where(msd.notnull(), drop=True).max())
+    rms3 = _f(an.langevin_msd_rms(msd, fit3))
+    rms1 = _f(an.langevin_msd_rms(msd, fit1))
+    lang = th.langevin_v2(v2["time"], fit3["gamma"], fit3["v2_0"], fit3["v2_inf"])
+    sp2 = (pooled["tracer_velocity"] ** 2).sum("spatial", skipna=False)
+    se = (sp2.std("trajectory", skipna=True) / np.sqrt(sp2.notnull().sum("trajectory"))).compute()
+    both = v2.notnull() & se.notnull()
+    lg = {"R_s": r_s, "seeds": len(per), "trajectories": int(pooled.sizes["trajectory"]), **st,
+          "v2_inf_equipartition": v2_eq,
+          "lang4_fit_rms_dev": _f(np.sqrt(((v2 - lang) ** 2).where(both).mean())) / v2_eq,
+          "v2_standard_error_rms": _f(np.sqrt((se**2).where(both).mean())) / v2_eq,
+          "lang5_rms_rel": rms3, "lang5_rms_rel1": rms1, "lang5_t_max": t_max,
+          **tracer_theory(r_s, v2_eq, st["v2_b"])}
+    curves.update(langevin_v2=v2, langevin_fit=fit3, langevin_fit1=fit1, langevin_msd=msd)
+    return lg
+
+
+def _radii(cat, scenes, curves):
+    from granxr import analyses as an
+
+    rows = []
+    for r_s, group in _groups(scenes["radii"], lambda s: s.tracer.radius).items():
+        per = []
+        for s in group:
+            d = cat.open(s.key)
+            dd = an.diffusion(d).compute()
+            rt = an.relaxation_time(d).compute()
+            rate = _f(an.collision_frequency(d)["frequency"])
+            per.append({"D": _f(dd["D"]), "v2_s": _f(an.v2(d).mean("time")), "tau_e": _f(rt["tau_e"]),
+                        "omega": rate, "coll_e": _f(rt["tau_e"]) * rate, "nu_sim": -1 / (_f(rt["tau_e"]) * rate),
+                        "diffusive": bool(dd["diffusive"].values), "v2_b": float(d.attrs.get("bath_v2_mean", V2_B))})
+        st = _stat(per, ["D", "v2_s", "tau_e", "omega", "coll_e", "nu_sim", "v2_b"])
+        rows.append({"R_s": r_s, "seeds": len(per), "diffusive": all(x["diffusive"] for x in per), **st,
+                     **tracer_theory(r_s, st["v2_s"], st["v2_b"])})
+    return rows
+
+
+def _nu(rows, r_s):
+    """Simulated relaxation per collision of the tracer closest to ``r_s`` against the paper's ν̃
+    (averaged as written, and flux-weighted) at its release state: equipartition with the bath."""
+    r = min(rows, key=lambda x: abs(x["R_s"] - r_s))
+    m_s, m_b = _masses(r["R_s"])
+    v2_s = r["v2_b"] * m_b / m_s
+    vs, vb = th.mean_speed(v2_s), th.mean_speed(r["v2_b"])
+    return {"R_s": r["R_s"], "nu_sim": r["nu_sim"], "nu_sim_err": r["nu_sim_err"],
+            "collisions_sim": r["coll_e"], "collisions_sim_err": r["coll_e_err"],
+            "nu_uniform": float(th.nu_tilde(float(vs), float(vb), m_s, m_b)),
+            "nu_flux": float(th.nu_tilde(float(vs), float(vb), m_s, m_b, weighting="flux"))}
+
+
+def _inelastic_periodic(cat, scenes, p):
+    from granxr import analyses as an
+
+    rows = []
+    m = _masses(R_B)[1]
+    n, chi = th.number_density(PHI, R_B), float(th.chi_henderson(PHI))
+    for L, group in _groups(scenes["inelastic_periodic"], lambda s: s.system.box).items():
+        lo, hi = periodic_window(p, L)
+        per = []
+        for s in group:
+            ds = cat.open(s.key)
+            D = _f(an.diffusion(ds, t_min=lo, t_max=hi)["D"])
+            v2 = _f((ds.velocity**2).sum("spatial").mean())
+            per.append({"D": D, "v2": v2, "D_rel": D / float(th.enskog_diffusion(n, 2 * R_B, chi, m * v2 / 2, m))})
+        rows.append({"box": L, "seeds": len(per), "window": [lo, hi], **_stat(per, ["D", "v2", "D_rel"])})
+    return rows
+
+
+def _engines(cat, scenes, p):
+    from granxr import analyses as an
+
+    rows = []
+    for L, group in _groups(scenes["engines"], lambda s: s.system.box).items():
+        lo, hi = periodic_window(p, L)
+        res: dict[str, list] = defaultdict(list)
+        for s in group:
+            ds = cat.open(s.key)
+            res[s.simulator].append({"D": _f(an.diffusion(ds, t_min=lo, t_max=hi)["D"]),
+                                     "tau": _f(an.relaxation_time(ds)["tau_int"])})
+        ed, ts = _stat(res["event-driven"], ["D", "tau"]), _stat(res["time-step"], ["D", "tau"])
+        rows.append({"box": L, "seeds": len(res["event-driven"]), "window": [lo, hi],
+                     "D_ed": ed["D"], "D_ed_err": ed["D_err"], "D_ts": ts["D"], "D_ts_err": ts["D_err"],
+                     "tau_ed": ed["tau"], "tau_ed_err": ed["tau_err"], "tau_ts": ts["tau"], "tau_ts_err": ts["tau_err"]})
+    return rows
+
+
+def _heated_tracers(cat, scenes):
+    rows = []
+    for r_s, group in _groups(scenes.get("heated_tracers", []), lambda s: s.tracer.radius).items():
+        per = []
+        for s in group:
+            ds = cat.open(s.key)
+            v2 = (ds.velocity**2).sum("spatial")
+            sp = ds.species.values
+            per.append({"v2_s": _f(v2.isel(particle=int(np.flatnonzero(sp == "s")[0])).mean()),
+                        "v2_b": _f(v2.isel(particle=np.flatnonzero(sp == "b")).mean())})
+        rows.append({"R_s": r_s, "eta0_sq": group[0].heating.eta0_sq, "seeds": len(per),
+                     **_stat(per, ["v2_s", "v2_b"])})
+    return rows
+
+
+def _heated_radii(cat, scenes, tracers):
+    from granxr import analyses as an
+
+    v2_of = {r["R_s"]: r for r in tracers}
+    rows = []
+    for r_s, group in _groups(scenes.get("heated_radii", []), lambda s: s.tracer.radius).items():
+        per = []
+        for s in group:
+            d = cat.open(s.key)
+            dd = an.diffusion(d).compute()
+            rt = an.relaxation_time(d).compute()
+            per.append({"D": _f(dd["D"]), "tau_e": _f(rt["tau_e"]), "diffusive": bool(dd["diffusive"].values),
+                        "slope": _f(dd["slope"]), "v2_release": float(d.attrs.get("tracer_v2_release", math.nan)),
+                        "v2_b": float(d.attrs.get("bath_v2_mean", math.nan)),
+                        "bath_v2_first": float(d.attrs.get("bath_v2_first", math.nan)),
+                        "bath_v2_last": float(d.attrs.get("bath_v2_last", math.nan))})
+        st = _stat(per, ["D", "tau_e", "slope", "v2_release", "v2_b", "bath_v2_first", "bath_v2_last"])
+        ref = v2_of.get(r_s, {})
+        v2_s = ref.get("v2_s", st["v2_release"])
+        rows.append({"R_s": r_s, "eta0_sq": group[0].heating.eta0_sq, "seeds": len(per),
+                     "diffusive": all(x["diffusive"] for x in per), **st, "v2_s": v2_s,
+                     **tracer_theory(r_s, v2_s, ref.get("v2_b", st["v2_b"]))})
+    return rows
+
+
+def analyse(cat, scenes: dict[str, list], scale: str = "quick", heating: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Analyse the runs of :func:`paper_scenes` in catalog ``cat``: the summary dict (with the
+    ``claims``), plus the curves the figures need under the private key ``_curves``."""
+    from granxr import analyses as an
+
+    p = SCALES[scale]
+    out: dict[str, Any] = {"scale": scale, "R_b": R_B, "phi": PHI, "_curves": {}}
     curves = out["_curves"]
-    m_b = 4 / 3 * math.pi * R_B**3
+    m_b = _masses(R_B)[1]
     n = th.number_density(PHI, R_B)
     chi = float(th.chi_henderson(PHI))
     T = m_b * V2_B / 2
     out["theory"] = {"enskog_rate": float(th.enskog_rate(n, 2 * R_B, chi, T, m_b)),
                      "enskog_D": float(th.enskog_diffusion(n, 2 * R_B, chi, T, m_b)),
-                     "henderson_Z": float(th.z_henderson(PHI))}
-
-    # one common fit window for every box and both boundaries: from 1 time unit (past the
-    # ballistic regime) to the smallest exit time of all escape runs (capped at 2): the default
-    # windows grow with L, and the 2D long-time tail makes the local slope grow with the lag
+                     "henderson_Z": float(th.z_henderson(PHI)),
+                     "D_paper_equal": tracer_theory(R_B, V2_B)["D_paper"]}
+    # one common window for both boundaries: from t = 1 (past the ballistic regime) to the smallest
+    # exit time of all escape runs, capped at 2 (the 2D long-time tail makes the local slope grow)
     exits = [_f(cat.open(s.key).exit_time.min()) for s in scenes["escape"]]
     common = (1.0, max(1.2, min([2.0] + [e for e in exits if math.isfinite(e)])))
     out["common_window"] = list(common)
-
-    rows = []
-    for s in scenes["periodic"]:
-        ds = cat.open(s.key)
-        d = an.diffusion(ds).compute()
-        dc = an.diffusion(ds, t_min=common[0], t_max=common[1]).compute()
-        rt = an.relaxation_time(ds).compute()
-        c = an.vacf(ds)
-        rows.append({"box": s.system.box, "N": s.n_total, "D": _f(d["D"]), "D_err": _f(d["D_err"]),
-                     "D_common": _f(dc["D"]), "D_common_err": _f(dc["D_err"]),
-                     "tau_r": _f(rt["tau_r"]), "collisions_per_particle_in_tau_r": _f(rt["collisions"]),
-                     "vacf_integral_end": _f(an.vacf_integral(c).isel(lag=-1)),
-                     "Z": float(ds.attrs.get("Z", math.nan)),
-                     "collision_rate": _f(an.collision_frequency(ds)["frequency"])})
-        curves[f"msd_periodic_L{s.system.box:g}"] = an.msd(ds).compute()
-        curves[f"vacfint_periodic_L{s.system.box:g}"] = an.vacf_integral(c).compute()
-    out["periodic"] = rows
-
-    rows = []
-    for s in scenes["escape"]:
-        ds = cat.open(s.key)
-        d = an.diffusion(ds).compute()
-        dc = an.diffusion(ds, t_min=common[0], t_max=common[1]).compute()
-        rows.append({"box": s.system.box, "D": _f(d["D"]), "D_err": _f(d["D_err"]),
-                     "D_common": _f(dc["D"]), "D_common_err": _f(dc["D_err"]),
-                     "t_max": _f(d["t_max"]), "min_exit_time": _f(ds.exit_time.min())})
-        curves[f"msd_escape_L{s.system.box:g}"] = an.msd(ds).compute()
-    out["escape"] = rows
-
-    rot = {}
-    for s in scenes["periodic"]:
-        ds = cat.open(s.key)
-        if s.system.box in (min(x.system.box for x in scenes["periodic"]), max(x.system.box for x in scenes["periodic"])):
-            lz = an.angular_momentum(ds).compute()
-            curves[f"lz_L{s.system.box:g}"] = lz
-            rot[f"L{s.system.box:g}"] = {"Lz_std": _f(lz["L_z"].std()) if "L_z" in lz else math.nan}
-    s = scenes["periodic"][len(scenes["periodic"]) // 2]
-    ds = cat.open(s.key)
-    dt = an.diffusion_tensor(ds, dt=1.0, unwrap=True).compute()
-    curves["diffusion_tensor"] = dt
-    inert = an.inertia(ds, unwrap=True).compute()
-    rot["diffusion_tensor_box"] = s.system.box
-    rot["D1_mean"] = _f(dt[list(dt.data_vars)[0]].mean()) if len(dt.data_vars) else math.nan
-    rot["D2_mean"] = _f(dt[list(dt.data_vars)[1]].mean()) if len(dt.data_vars) > 1 else math.nan
-    lam = [v for v in inert.data_vars]
-    rot["inertia_vars"] = lam
-    out["rotation"] = rot
-
-    (s,) = scenes["langevin"]
-    ds = cat.open(s.key)
-    v2 = an.v2(ds).compute()
-    fit = an.langevin_fit(ds).compute()  # errors from blocks of escape trajectories
-    tt = _tracer_theory(s.tracer.radius, _f(fit["v2_inf"]))
-    out["langevin"] = {"R_s": s.tracer.radius, "gamma_fit": _f(fit["gamma"]), "gamma_fit_err": _f(fit["gamma_err"]),
-                       "v2_inf_fit": _f(fit["v2_inf"]), "v2_inf_equipartition": V2_B * m_b / (4 / 3 * math.pi * s.tracer.radius**3),
-                       **tt}
-    curves["langevin_v2"] = v2
-    curves["langevin_fit"] = fit
-    curves["langevin_msd"] = an.msd(ds).compute()
-    # beyond eq. lang4: the same tracer released with equilibrium velocities (the radii scene of
-    # this R_s and box) gives C(t) from the release; a Gaussian velocity process then predicts the
-    # release from rest, v^2(t) = v2_eq (1 - C(t)^2), with no fitted parameter
-    twin = [r for r in scenes["radii"] if r.tracer.radius == s.tracer.radius and r.system.box == s.system.box]
-    if twin:
-        dr = cat.open(twin[0].key)
-        vr = dr["tracer_velocity"].where(dr["time"] < dr["exit_time"].min("trajectory", skipna=True))
-        v0 = vr.isel(time=0)
-        c = ((vr * v0).sum("spatial", skipna=False).mean("trajectory", skipna=True)
-             / (v0**2).sum("spatial").mean("trajectory")).compute()
-        v2_eq = out["langevin"]["v2_inf_equipartition"]
-        pred = th.v2_from_vacf(c, v2_eq)
-        lang = th.langevin_v2(v2["time"], fit["gamma"], fit["v2_0"], fit["v2_inf"])
-        both = v2.notnull() & pred.notnull()
-        sp2 = (ds["tracer_velocity"] ** 2).sum("spatial", skipna=False)
-        se = sp2.std("trajectory", skipna=True) / np.sqrt(sp2.notnull().sum("trajectory"))
-
-        def rms(x):
-            return _f(np.sqrt((x**2).where(both).mean())) / v2_eq
-
-        out["langevin"]["vacf_prediction_rms_dev"] = rms(v2 - pred)
-        out["langevin"]["lang4_fit_rms_dev"] = rms(v2 - lang)
-        out["langevin"]["v2_standard_error_rms"] = rms(se)
-        out["langevin"]["vacf_prediction_t_max"] = _f(v2["time"].where(both).max())
-        curves["langevin_v2_from_vacf"] = pred.rename("v2")
-
-    rows = []
-    for s in scenes["radii"]:
-        ds = cat.open(s.key)
-        d = an.diffusion(ds).compute()
-        v2s = _f(an.v2(ds).mean("time"))
-        rows.append({"R_s": s.tracer.radius, "D": _f(d["D"]), "D_err": _f(d["D_err"]), "v2_s": v2s,
-                     **_tracer_theory(s.tracer.radius, v2s)})
-    out["radii"] = rows
-
+    out["windows"] = {"periodic_divisor": p["periodic_divisor"], "common": list(common),
+                      "periodic": {f"{L:g}": list(periodic_window(p, L)) for L in p["boxes"]}}
+    _periodic(cat, scenes, p, common, curves, out)
+    out["escape"] = _escape_part(cat, scenes, common, curves)
+    tp = cl.trend([r["box"] for r in out["periodic"]], [r["D_common"] for r in out["periodic"]],
+                  [r["D_common_err"] for r in out["periodic"]])
+    tw = cl.trend([r["box"] for r in out["escape"]], [r["D_common"] for r in out["escape"]],
+                  [r["D_common_err"] for r in out["escape"]])
+    out["boundary_test"] = {"periodic_slope": tp["slope"], "reflecting_slope": tw["slope"],
+                            **cl.compare(tp["slope"], tp["slope_err"], tw["slope"], tw["slope_err"])}
+    out["langevin"] = _langevin(cat, scenes, curves)
+    out["radii"] = _radii(cat, scenes, curves)
+    out["nu"] = _nu(out["radii"], 0.25)
+    out["nu_equal"] = _nu(out["radii"], R_B)
     out.update(heating if heating is not None else analyse_heating(cat, scenes))
-
-    rows = []
-    for s in scenes.get("heated_radii", []):
-        ds = cat.open(s.key)
-        d = an.diffusion(ds).compute()
-        v2s = _f(an.v2(ds).mean("time"))
-        v2b = 0.5 * (float(ds.attrs["bath_v2_first"]) + float(ds.attrs["bath_v2_last"]))
-        rt = an.relaxation_time(ds).compute()
-        rows.append({"R_s": s.tracer.radius, "eta0_sq": s.heating.eta0_sq, "v2_s": v2s, "v2_b": v2b,
-                     "D": _f(d["D"]), "D_err": _f(d["D_err"]), "tau_r": _f(rt["tau_r"]),
-                     **_tracer_theory(s.tracer.radius, v2s, v2b)})
-    if rows:
-        out["heated_radii"] = rows
+    out["inelastic_periodic"] = _inelastic_periodic(cat, scenes, p)
+    out["engines"] = _engines(cat, scenes, p)
+    out["heated_tracers"] = _heated_tracers(cat, scenes)
+    out["heated_radii"] = _heated_radii(cat, scenes, out["heated_tracers"])
+    out["claims"] = cl.claims(out)
     return out
 
 
-def figures(summary: dict[str, Any], out: Path) -> list[Path]:
-    """PNG figures of the study (matplotlib backend of hvplot)."""
-    import holoviews as hv
-    import xarray as xr
-    from granxr.analyses import plot
-
-    curves = summary["_curves"]
-    out.mkdir(parents=True, exist_ok=True)
-    made = []
-
-    def stack(prefix: str, dim: str) -> xr.DataArray:
-        keys = sorted((k for k in curves if k.startswith(prefix)), key=lambda k: float(k.rsplit("L", 1)[1]))
-        return xr.concat([curves[k] for k in keys], dim).assign_coords({dim: [float(k.rsplit("L", 1)[1]) for k in keys]})
-
-    for name, obj in [
-        ("fig_perio_msd.png", plot.msd(stack("msd_periodic_", "box"))),
-        ("fig_perio_vacf_integral.png", plot.vacf_integral(stack("vacfint_periodic_", "box"))),
-        ("fig_R2_wall.png", plot.msd(stack("msd_escape_", "box"))),
-        ("fig_D1D2.png", plot.diffusion_tensor(curves["diffusion_tensor"])),
-        ("fig_lange_v2.png", plot.v2(curves["langevin_v2"], curves.get("langevin_fit"))
-         * (plot.v2(curves["langevin_v2_from_vacf"].rename("v2_eq (1 - C^2)"))
-            if "langevin_v2_from_vacf" in curves else hv.Overlay([]))),
-        ("fig_lange_msd.png", plot.msd(curves["langevin_msd"])),
-    ]:
-        made.append(Path(plot.save(obj, str(out / name))))
-    for k in sorted(k for k in curves if k.startswith("lz_L")):
-        made.append(Path(plot.save(plot.angular_momentum(curves[k]), str(out / f"fig_{k}.png"))))
-    radii = summary["radii"]
-    d = hv.Scatter([(r["R_s"], r["D"]) for r in radii], "R_s", "D", label="simulation")
-    lines = [hv.Curve([(r["R_s"], r[k]) for r in radii], "R_s", "D", label=lab)
-             for k, lab in (("D_paper", "v2/2γ, paper eq."), ("D_flux", "v2/2γ, flux-weighted"),
-                            ("D_enskog", "v2/2γ_E, kinetic theory"))]
-    made.append(Path(plot.save(hv.Overlay([d, *lines]).opts(title="D vs R_s"), str(out / "fig_D_el.png"))))
-    runs = summary["heating"]["runs"]
-    curves_h = [hv.Scatter([(r["eta0_sq"], r["v2_inf"]) for r in runs if r["normal_restitution"] == en],
-                           "eta0_sq", "v2_inf", label=f"e_n={en:g}")
-                for en in sorted({r["normal_restitution"] for r in runs})]
-    made.append(Path(plot.save(hv.Overlay(curves_h).opts(logx=True, logy=True), str(out / "fig_v2_eta.png"))))
-    # Fig. nu-theta (theory): nu(theta) for R_s = 0.25 among R_b = 0.5 disks with v_b^2 = 25,
-    # the tracer at equipartition (v_s > v_b: no collision beyond pi - theta_c)
-    r_s = 0.25
-    m_s, m_b = (r_s / R_B) ** 3, 1.0
-    v_s, v_b = th.mean_speed(V2_B * m_b / m_s), th.mean_speed(V2_B)
-    theta = np.linspace(0.0, math.pi, 721)
-    nu = th.nu_theta(theta, float(v_s), float(v_b), m_s, m_b)
-    ok = np.isfinite(nu)
-    made.append(Path(plot.save(hv.Curve((theta[ok], nu[ok]), "theta", "nu").opts(
-        title=f"nu(theta), R_s = {r_s:g}, R_b = {R_B:g}, v_b^2 = {V2_B:g}"), str(out / "fig_nu_theta.png"))))
-    hr = summary.get("heated_radii")
-    if hr:
-        v2s = hv.Curve([(r["R_s"], r["v2_s"]) for r in hr], "R_s", "v2_s", label="v_s^2(inf)") \
-            * hv.Scatter([(r["R_s"], r["v2_s"]) for r in hr], "R_s", "v2_s")
-        made.append(Path(plot.save(v2s.opts(title="heated gas: v_s^2 vs R_s"), str(out / "fig_res_ine_v2.png"))))
-        d = hv.Scatter([(r["R_s"], r["D"]) for r in hr], "R_s", "D", label="simulation")
-        lines = [hv.Curve([(r["R_s"], r[k]) for r in hr], "R_s", "D", label=lab)
-                 for k, lab in (("D_paper", "v2/2γ, paper eq."), ("D_flux", "v2/2γ, flux-weighted"))]
-        made.append(Path(plot.save(hv.Overlay([d, *lines]).opts(title="heated gas: D vs R_s"),
-                                   str(out / "fig_res_ine_D.png"))))
-    return made
-
-
+# ---------------------------------------------------------------------- report and job
 def report(summary: dict[str, Any]) -> str:
-    """The summary as a few plain-text tables."""
+    """The summary as plain text: the verdict table first, then the main numbers."""
     t = summary["theory"]
-    lines = [f"Enskog: collision rate {t['enskog_rate']:.3f}/particle/time, D_E = {t['enskog_D']:.3f}; "
-             f"Henderson Z = {t['henderson_Z']:.4f}",
-             "", "periodic boundaries (elastic, R = 0.5, phi = 0.30): D grows with L",
-             f"(D: default window; D_c: common window t = {summary['common_window'][0]:g}-"
-             f"{summary['common_window'][1]:.3g} for every box and both boundaries)",
-             f"{'L':>6} {'N':>6} {'D':>8} {'±':>6} {'D_c':>7} {'±':>6} {'tau_r':>7} {'coll/tau_r':>10} "
-             f"{'Z':>7} {'rate':>7}"]
+    lines = ["verdicts on the paper's claims (errors: standard errors over independent runs)", "",
+             cl.table(summary["claims"]), "",
+             f"Enskog: collision rate {t['enskog_rate']:.3f}/particle/time, D_E = {t['enskog_D']:.3f}; "
+             f"Henderson Z = {t['henderson_Z']:.4f}", "",
+             "periodic boundaries (elastic, R = 0.5, phi = 0.30); D on t = 1 .. L^2/"
+             f"{summary['windows']['periodic_divisor']:g}, D_c on the common window t = "
+             f"{summary['common_window'][0]:g}-{summary['common_window'][1]:.3g}",
+             f"{'L':>5} {'N':>5} {'runs':>4} {'D':>7} {'±':>6} {'D_c':>7} {'±':>6} {'tau_int':>7} {'±':>6} "
+             f"{'tau_r':>6} {'coll_int':>8} {'Z':>6} {'rate':>6}"]
     for r in summary["periodic"]:
-        lines.append(f"{r['box']:6g} {r['N']:6d} {r['D']:8.3f} {r['D_err']:6.3f} {r['D_common']:7.3f} "
-                     f"{r['D_common_err']:6.3f} {r['tau_r']:7.2f} "
-                     f"{r['collisions_per_particle_in_tau_r']:10.1f} {r['Z']:7.4f} {r['collision_rate']:7.3f}")
-    lines += ["", "reflecting walls, escape from the centre: D independent of L",
-              f"{'L':>6} {'D':>8} {'±':>6} {'D_c':>7} {'±':>6} {'min t_w':>8}"]
+        lines.append(f"{r['box']:5g} {r['N']:5d} {r['seeds']:4d} {r['D']:7.3f} {r['D_err']:6.3f} {r['D_common']:7.3f} "
+                     f"{r['D_common_err']:6.3f} {r['tau_int']:7.3f} {r['tau_int_err']:6.3f} {r['tau_r']:6.2f} "
+                     f"{r['coll_int']:8.1f} {r['Z']:6.3f} {r['collision_rate']:6.3f}")
+    lines += ["", "reflecting walls, escape from the centre (common window)",
+              f"{'L':>5} {'escapes':>7} {'D_c':>7} {'±':>6} {'min t_w':>7}"]
     for r in summary["escape"]:
-        lines.append(f"{r['box']:6g} {r['D']:8.3f} {r['D_err']:6.3f} {r['D_common']:7.3f} "
-                     f"{r['D_common_err']:6.3f} {r['min_exit_time']:8.2f}")
-    lg = summary["langevin"]
-    lines += ["", f"Langevin, tracer R_s = {lg['R_s']:g} from rest: gamma_fit = {lg['gamma_fit']:.4f} ± "
-              f"{lg['gamma_fit_err']:.4f}, v2(inf) = {lg['v2_inf_fit']:.3f} (equipartition {lg['v2_inf_equipartition']:.3f}); "
-              f"gamma paper eq. = {lg['gamma_paper']:.4f}, flux-weighted = {lg['gamma_flux']:.4f}, "
-              f"kinetic theory = {lg['gamma_enskog']:.4f}"]
-    if "vacf_prediction_rms_dev" in lg:
-        lines.append(f"  v2(t) from rest, t <= {lg['vacf_prediction_t_max']:.1f}, rms deviation / v2_eq: "
-                     f"from v2_eq (1 - C(t)^2) with C of equilibrium releases (no fit) "
-                     f"{lg['vacf_prediction_rms_dev']:.3f}; eq. lang4 fitted {lg['lang4_fit_rms_dev']:.3f}; "
-                     f"statistical error of v2(t) {lg['v2_standard_error_rms']:.3f}")
-    lines += [
-              "", "tracer radius: D (simulation) vs v2/(2 gamma)",
-              f"{'R_s':>6} {'D':>8} {'±':>6} {'D_paper':>8} {'D_flux':>8} {'D_enskog':>9}"]
+        lines.append(f"{r['box']:5g} {r['trajectories']:7d} {r['D_common']:7.3f} {r['D_common_err']:6.3f} "
+                     f"{r['min_exit_time']:7.2f}")
+    lines += ["", "tracer radius (elastic): D vs v_s^2/(2 gamma)",
+              f"{'R_s':>5} {'D':>7} {'±':>6} {'D_paper':>8} {'D_flux':>7} {'D_enskog':>8} {'coll/tau_e':>10}"]
     for r in summary["radii"]:
-        lines.append(f"{r['R_s']:6g} {r['D']:8.3f} {r['D_err']:6.3f} {r['D_paper']:8.3f} {r['D_flux']:8.3f} "
-                     f"{r['D_enskog']:9.3f}")
-    h = summary["heating"]
-    lines += ["", "random heating: v2(inf) ~ (eta0^2)^b (paper: b = 2/3); energy balance "
-              "v2(inf) = eta0^2 tau_c / P (paper: P = 0.145 for acetate, e_n = 0.87)"]
-    for en, f in h["power_law"].items():
-        Ps = [r["P"] for r in h["runs"] if str(r["normal_restitution"]) == en]
-        lines.append(f"  e_n = {en}: b = {f['exponent']:.3f}; P = {np.mean(Ps):.3f} "
-                     f"(range {min(Ps):.3f}-{max(Ps):.3f} over eta0^2)")
-    if "heated_radii" in summary:
-        hr = summary["heated_radii"]
-        lines += ["", f"heated acetate gas, tracer radius (eta0^2 = {hr[0]['eta0_sq']:g} for v_b^2 = 25; "
-                  f"paper Fig. res-ine): D vs v2_s/(2 gamma)",
-                  f"{'R_s':>6} {'v2_s':>7} {'v2_b':>7} {'D':>8} {'±':>6} {'D_paper':>8} {'D_flux':>8} {'tau_r':>7}"]
-        for r in hr:
-            lines.append(f"{r['R_s']:6g} {r['v2_s']:7.3f} {r['v2_b']:7.2f} {r['D']:8.3f} {r['D_err']:6.3f} "
-                         f"{r['D_paper']:8.3f} {r['D_flux']:8.3f} {r['tau_r']:7.3f}")
+        lines.append(f"{r['R_s']:5g} {r['D']:7.3f} {r['D_err']:6.3f} {r['D_paper']:8.3f} {r['D_flux']:7.3f} "
+                     f"{r['D_enskog']:8.3f} {r['coll_e']:10.2f}")
+    if summary.get("heated_radii"):
+        lines += ["", f"heated acetate gas, eta0^2 = {summary['heated_radii'][0]['eta0_sq']:g} (v_b^2 = 25): tracers",
+                  f"{'R_s':>5} {'v2_s':>7} {'±':>6} {'v2_b':>6} {'D':>7} {'±':>6} {'diffusive':>9} "
+                  f"{'D_paper':>8} {'tau_e':>6}"]
+        for r in summary["heated_radii"]:
+            D = f"{r['D']:7.3f} {r['D_err']:6.3f}" if r["diffusive"] else f"{'—':>7} {'':>6}"
+            lines.append(f"{r['R_s']:5g} {r['v2_s']:7.2f} {summary_err(summary, r['R_s']):>6} {r['v2_b']:6.2f} {D} "
+                         f"{str(r['diffusive']):>9} {r['D_paper']:8.3f} {r['tau_e']:6.3f}")
     return "\n".join(lines)
+
+
+def summary_err(summary, r_s) -> str:
+    for r in summary.get("heated_tracers", []):
+        if r["R_s"] == r_s:
+            return f"{r['v2_s_err']:.2f}"
+    return ""
 
 
 def run_paper(scale: str = "quick", catalog=None, out: str | Path | None = None, n_workers: int | None = None,
               draw: bool = True, progress: bool = False) -> dict[str, Any]:
-    """Simulate what is missing, analyse, write ``summary.json`` (and figures) to ``out``."""
+    """Simulate what is missing, analyse, decide the claims, write ``summary.json``,
+    ``summary.txt`` (and the figures) to ``out``."""
     from granxr.catalog import open_catalog
+    from granxr.plugins import get_simulator
     from granxr.sweep import run_sweep
 
+    t0 = time.perf_counter()
     cat = open_catalog(catalog)
+    counts = {"computed": 0, "reused": 0}
+
+    def sweep(todo):
+        missing = sum(not cat.is_current(s.key, get_simulator(s.simulator, s)) for s in {s.key: s for s in todo}.values())
+        counts["computed"] += missing
+        counts["reused"] += len({s.key for s in todo}) - missing
+        run_sweep(todo, catalog=cat, n_workers=n_workers, progress=progress)
+
     scenes = paper_scenes(scale)
-    run_sweep([s for part in scenes.values() for s in part], catalog=cat, n_workers=n_workers, progress=progress)
+    sweep([s for part in scenes.values() for s in part])
     # second stage: the heated tracers need the kick strength that gives v_b^2 = 25
     heating = analyse_heating(cat, scenes)
     scenes = paper_scenes(scale, heated_eta0_sq(heating))
-    run_sweep(scenes["heated_radii"], catalog=cat, n_workers=n_workers, progress=progress)
-    summary = analyse(cat, scenes, heating)
+    sweep(scenes["heated_tracers"] + scenes["heated_radii"])
+    t_sim = time.perf_counter() - t0
+    summary = analyse(cat, scenes, scale, heating)
     out = Path(out) if out is not None else Path(cat.root) / "paper" / scale
     out.mkdir(parents=True, exist_ok=True)
     if draw:
+        from granxr.analyses.paper_figures import figures
+
         summary["figures"] = [str(p) for p in figures(summary, out)]
+    summary["wall_time_s"] = {"simulations": t_sim, "total": time.perf_counter() - t0}
+    summary["runs"] = counts
     public = {k: v for k, v in summary.items() if not k.startswith("_")}
-    (out / "summary.json").write_text(json.dumps(public, indent=2))
+    (out / "summary.json").write_text(json.dumps(cl._clean(public), indent=2))
     summary["report"] = report(summary)
     (out / "summary.txt").write_text(summary["report"] + "\n")
     return summary

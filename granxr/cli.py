@@ -55,7 +55,7 @@ def _parser() -> argparse.ArgumentParser:
 
     pp = sub.add_parser("paper", help="the paper's study: simulate, analyse, compare with theory, draw figures")
     pp.add_argument("--scale", choices=["tiny", "quick", "full"], default="quick",
-                    help="tiny: seconds (tests); quick: ~20 s on 2 cores (default); full: the paper's sizes, ~5 min")
+                    help="tiny: seconds (tests); quick: 2-3 min on 2 cores (default); full: the paper's sizes")
     pp.add_argument("--catalog", help="catalog folder (default: $GRANXR_CATALOG or ./catalog)")
     pp.add_argument("--out", help="folder for summary.json, summary.txt and figures (default: CATALOG/paper/SCALE)")
     pp.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes (default: cores)")

@@ -1,0 +1,487 @@
+"""The paper's claims decided one by one from the study's numbers (:mod:`granxr.analyses.paper`).
+
+:func:`claims` turns the summary of :func:`granxr.analyses.paper.analyse` into a list of
+verdicts, one per figure or stated result of Henrique, Batrouni & Bideau, each a dict::
+
+    {"id": "perio",            # the paper's label (figure or result)
+     "paper": "...",           # what the paper says, with its numbers where it gives them
+     "measured": "...",        # ours, with the error (standard error over independent runs)
+     "verdict": "agrees" | "disagrees" | "undecided",
+     "why": "...",             # one sentence: the test that decided it
+     "numbers": {...}}         # the values behind `measured`
+
+Nothing here is tuned to agree: each verdict is a fixed statistical rule stated in ``why``.
+
+Statistics (pure functions on floats; errors are standard errors):
+
+* :func:`mean_err` -- mean and standard error over independent runs (seeds): std/√n.
+* :func:`trend` -- weighted least-squares line y = a + b x with the errors of y; the slope's
+  standard error (scaled by √(χ²/dof) when the points scatter more than their errors say), the
+  two-sided p-value of b = 0 (Student t, n − 2 dof) and the relative change over the x range
+  Δ = b (x_max − x_min) / ȳ with its error: "grows" is p < 0.05 with b > 0; "does not change by
+  more than 5 %" is |Δ| + 2σ_Δ < 0.05.
+* :func:`compare` -- z = (a − b)/√(σ_a² + σ_b²) and its two-sided p-value.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+VERDICTS = ("agrees", "disagrees", "undecided")
+CLAIM_IDS = ("perio", "perio-vacf", "tau_r", "inertia", "lz", "D1D2", "R2_wall", "lange-v2",
+             "lange-msd", "nu_theta", "nu-three-collisions", "D_el", "v2_eta", "v2-more-b",
+             "energy-P", "res-ine-v2", "res-ine-D", "tau_r-inset", "inelastic-periodic",
+             "engines-agree")
+#: a relative change smaller than this is "independent of L"
+FLAT = 0.05
+#: significance level of every test
+ALPHA = 0.05
+
+
+def mean_err(values: Sequence[float]) -> tuple[float, float, int]:
+    """Mean, standard error (std with ddof 1 over √n; NaN for n < 2) and n of the finite values."""
+    x = np.asarray([v for v in values if v is not None and math.isfinite(v)], float)
+    n = x.size
+    if n == 0:
+        return math.nan, math.nan, 0
+    return float(x.mean()), float(x.std(ddof=1) / math.sqrt(n)) if n > 1 else math.nan, n
+
+
+def trend(x: Sequence[float], y: Sequence[float], err: Sequence[float]) -> dict[str, float]:
+    """Weighted line through (x, y ± err): slope, slope_err, p (b = 0), rel_change and its error."""
+    x, y, e = (np.asarray(a, float) for a in (x, y, err))
+    ok = np.isfinite(x) & np.isfinite(y) & np.isfinite(e) & (e > 0)
+    x, y, e = x[ok], y[ok], e[ok]
+    n = x.size
+    nan = {"slope": math.nan, "slope_err": math.nan, "p": math.nan, "rel_change": math.nan,
+           "rel_change_err": math.nan, "n": n}
+    if n < 3:
+        return nan
+    w = 1 / e**2
+    xm, ym = (w * x).sum() / w.sum(), (w * y).sum() / w.sum()
+    sxx = (w * (x - xm) ** 2).sum()
+    b = (w * (x - xm) * (y - ym)).sum() / sxx
+    a = ym - b * xm
+    chi2 = float((w * (y - a - b * x) ** 2).sum())
+    dof = n - 2
+    se = math.sqrt(1 / sxx) * max(1.0, math.sqrt(chi2 / dof))
+    p = float(2 * stats.t.sf(abs(b) / se, dof))
+    span = float(x.max() - x.min())
+    ybar = float(y.mean())
+    return {"slope": float(b), "slope_err": se, "p": p, "rel_change": b * span / ybar,
+            "rel_change_err": se * span / abs(ybar), "n": n, "chi2_dof": chi2 / dof}
+
+
+def compare(a: float, ea: float, b: float, eb: float) -> dict[str, float]:
+    """z-score of a − b with independent errors and its two-sided p-value."""
+    s = math.hypot(ea, eb) if math.isfinite(ea) and math.isfinite(eb) else math.nan
+    z = (a - b) / s if s and math.isfinite(s) and s > 0 else math.nan
+    return {"z": z, "p": float(2 * stats.norm.sf(abs(z))) if math.isfinite(z) else math.nan}
+
+
+def _pm(v: float, e: float, digits: int = 3) -> str:
+    if not math.isfinite(v):
+        return "n/a"
+    if not math.isfinite(e):
+        return f"{v:.{digits}g}"
+    return f"{v:.{digits}g} ± {e:.2g}"
+
+
+def _claim(cid: str, paper: str, measured: str, verdict: str, why: str, **numbers) -> dict[str, Any]:
+    assert cid in CLAIM_IDS and verdict in VERDICTS
+    return {"id": cid, "paper": paper, "measured": measured, "verdict": verdict, "why": why,
+            "numbers": {k: _clean(v) for k, v in numbers.items()}}
+
+
+def _clean(v):
+    if isinstance(v, dict):
+        return {k: _clean(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_clean(x) for x in v]
+    if isinstance(v, (float, np.floating)):
+        return float(v) if math.isfinite(v) else None
+    return v
+
+
+def grows(t: dict[str, float]) -> str:
+    """Verdict of "y grows with x" from :func:`trend`."""
+    if not math.isfinite(t["p"]):
+        return "undecided"
+    if t["p"] < ALPHA and t["slope"] > 0:
+        return "agrees"
+    if t["rel_change"] + 2 * t["rel_change_err"] < FLAT:  # excluded even a 5 % growth
+        return "disagrees"
+    return "undecided"
+
+
+def flat(t: dict[str, float]) -> str:
+    """Verdict of "y does not depend on x" (by more than :data:`FLAT` over the range)."""
+    if not math.isfinite(t["p"]):
+        return "undecided"
+    if t["p"] < ALPHA:
+        return "disagrees"
+    if abs(t["rel_change"]) + 2 * t["rel_change_err"] < FLAT:
+        return "agrees"
+    return "undecided"
+
+
+def _trend_text(t: dict[str, float], what: str = "relative change over the range") -> str:
+    return f"{what} {100 * t['rel_change']:+.1f} ± {100 * t['rel_change_err']:.1f} %, p = {t['p']:.2g}"
+
+
+def _rows(summary, part):
+    rows = summary.get(part)
+    if not rows:
+        raise KeyError(f"no {part} runs")
+    return rows
+
+
+def claims(summary: dict[str, Any]) -> list[dict[str, Any]]:
+    """One verdict per paper item (see module docstring), in the order of :data:`CLAIM_IDS`."""
+    out = []
+    for cid in CLAIM_IDS:
+        f = _BUILDERS[cid]
+        try:
+            out.append(f(summary))
+        except (KeyError, IndexError, TypeError, ZeroDivisionError) as exc:
+            out.append(_claim(cid, _PAPER[cid], "n/a", "undecided",
+                              f"the study has no data for it ({type(exc).__name__}: {exc})"))
+    return out
+
+
+_PAPER = {
+    "perio": "Fig. perio a: with periodic boundaries the MSD slope, D, increases with L (20-60), "
+             "already at short times",
+    "perio-vacf": "Fig. perio b: the integral of C(t), proportional to D, and tau_r increase with L",
+    "tau_r": "tau_r ~ 20, about 200 collisions per particle, at L = 60 (periodic, N ~ 1400)",
+    "inertia": "the periodic system becomes an ellipsoid (lambda_n < lambda_p); its axes rotate and "
+               "keep one direction of rotation for ~tau_r",
+    "lz": "Fig. lz-t: L_z(t) fluctuates (not conserved with periodic boundaries), more for L = 50 "
+          "than for L = 20",
+    "D1D2": "Fig. D1D2: the eigenvalues D1, D2 of the diffusion tensor from I(t) differ strongly and "
+            "depend on L",
+    "R2_wall": "Fig. R2_wall: with reflecting walls (escape protocol, 500 releases) the MSD does not "
+               "depend on L",
+    "lange-v2": "Fig. lange a: v^2(t) of a tracer R_s = 3 R_b released from rest follows eq. lang4",
+    "lange-msd": "Fig. lange b: eq. lang5 with the fitted gamma matches the simulated MSD; "
+                 "D = v^2(inf)/(2 gamma)",
+    "nu_theta": "Fig. nu-theta, eqs. sol1/sol2: the mean relative loss nu(theta) gives gamma = "
+                "-nu~ omega_c",
+    "nu-three-collisions": "R_s = R_b: relaxation takes about three collisions (from nu~)",
+    "D_el": "Fig. D-el: D(R_s) from simulation agrees very well with v^2(inf)/(2 gamma), gamma from "
+            "eq. gamma",
+    "v2_eta": "Fig. v2-more a: v^2(inf) ~ (eta0^2)^(2/3) for e_n = 0.87 and 0.4",
+    "v2-more-b": "Fig. v2-more b: v^2(inf) ~ tau_c (disks of several R)",
+    "energy-P": "P(m, m) ~ 0.145 for acetate (energy balance Gamma = P omega_c m v^2)",
+    "res-ine-v2": "Fig. res-ine a: heated v_s^2(inf) decreases with R_s below R_b and increases "
+                  "above",
+    "res-ine-D": "Fig. res-ine b: heated D is larger than v^2/(2 gamma)",
+    "tau_r-inset": "Fig. res-ine b inset: tau_r = 1/gamma increases with R_s (heated)",
+    "inelastic-periodic": "the growth of D with L is also seen for inelastic (heated) periodic gases",
+    "engines-agree": "the time-step and the event-driven algorithms give the same results",
+}
+
+
+def _perio(s):
+    rows = _rows(s, "periodic")
+    t = trend([r["box"] for r in rows], [r["D"] for r in rows], [r["D_err"] for r in rows])
+    tc = trend([r["box"] for r in rows], [r["D_common"] for r in rows], [r["D_common_err"] for r in rows])
+    diff = s.get("boundary_test", {})
+    meas = ("D(L) = " + ", ".join(f"{r['box']:g}: {_pm(r['D'], r['D_err'])}" for r in rows)
+            + f" (windows t = 1 .. L^2/{s['windows']['periodic_divisor']:g}); " + _trend_text(t)
+            + f"; in the short common window: {_trend_text(tc)}")
+    if diff:
+        meas += f"; periodic minus reflecting slope p = {diff['p']:.2g}"
+    return _claim("perio", _PAPER["perio"], meas, grows(t),
+                  "weighted line D(L) over independent seeds: grows if the slope is > 0 at p < 0.05",
+                  trend=t, trend_common=tc, boundary_test=diff)
+
+
+def _perio_vacf(s):
+    rows = _rows(s, "periodic")
+    box = [r["box"] for r in rows]
+    ti = trend(box, [r["D_gk"] for r in rows], [r["D_gk_err"] for r in rows])
+    tt = trend(box, [r["tau_int"] for r in rows], [r["tau_int_err"] for r in rows])
+    v = grows(ti) if grows(ti) == grows(tt) else "undecided"
+    meas = ("Green-Kubo D = <v^2>/2 int C at the window end: " + ", ".join(
+        f"{b:g}: {_pm(r['D_gk'], r['D_gk_err'])}" for b, r in zip(box, rows)) + f" ({_trend_text(ti)}); "
+            "tau_int: " + ", ".join(f"{b:g}: {_pm(r['tau_int'], r['tau_int_err'])}" for b, r in zip(box, rows))
+            + f" ({_trend_text(tt)})")
+    return _claim("perio-vacf", _PAPER["perio-vacf"], meas, v,
+                  "both the Green-Kubo integral and tau_int (integral of C to its noise floor) must "
+                  "grow with L at p < 0.05", trend_integral=ti, trend_tau=tt)
+
+
+def _tau_r(s):
+    r = _rows(s, "periodic")[-1]
+    paper_tau, paper_coll = 20.0, 200.0
+    est = {k: (r[k], r[k + "_err"]) for k in ("tau_r", "tau_e", "tau_int")}
+    within = [abs(v - paper_tau) <= 0.5 * paper_tau for v, _ in est.values() if math.isfinite(v)]
+    verdict = "agrees" if within and all(within) else ("disagrees" if within and not any(within) else "undecided")
+    meas = (f"L = {r['box']:g}: first zero of C {_pm(*est['tau_r'])}, 1/e time {_pm(*est['tau_e'])}, "
+            f"integral {_pm(*est['tau_int'])}; collisions per particle within tau_int "
+            f"{_pm(r['coll_int'], r['coll_int_err'])} (within the first zero "
+            f"{_pm(r['coll_r'], r['coll_r_err'])})")
+    return _claim("tau_r", _PAPER["tau_r"], meas, verdict,
+                  "agrees if every estimator is within a factor 1.5 of the paper's 20 (10-30), "
+                  "disagrees if none is", paper_tau=paper_tau, paper_collisions=paper_coll,
+                  box=r["box"], **{k: v for k, (v, _) in est.items()})
+
+
+def _inertia(s):
+    rows = _rows(s, "inertia")
+    worst = []
+    for r in rows:
+        c = compare(r["anisotropy"], r["anisotropy_err"], r["anisotropy_ideal"], r["anisotropy_ideal_err"])
+        worst.append((r, c))
+    above = [c["z"] > 2 for _, c in worst]
+    rot = [(r["omega_corr_time"], r["omega_corr_time_err"], r["tau_int"]) for r in rows]
+    meas = "; ".join(f"L = {r['box']:g}: <(lambda_p - lambda_n)/(lambda_p + lambda_n)> = "
+                     f"{_pm(r['anisotropy'], r['anisotropy_err'])} vs {_pm(r['anisotropy_ideal'], r['anisotropy_ideal_err'])} "
+                     f"for uncorrelated positions; axis turning-direction persistence "
+                     f"{_pm(r['persistence'], r['persistence_err'])}, angular-velocity correlation time "
+                     f"{_pm(r['omega_corr_time'], r['omega_corr_time_err'])} vs tau_int {r['tau_int']:.3g}"
+                     for r, _ in worst)
+    if all(above):
+        longer = all(w >= 0.5 * t for w, _, t in rot)
+        verdict = "agrees" if longer else "undecided"
+    elif not any(above):
+        verdict = "disagrees"
+    else:
+        verdict = "undecided"
+    return _claim("inertia", _PAPER["inertia"], meas, verdict,
+                  "anomalous ellipse only if the anisotropy exceeds that of the same number of "
+                  "uncorrelated positions in the box by > 2 sigma at every L (and the axis' "
+                  "rotation then stays correlated for >= tau_r/2)", rows=rows)
+
+
+def _lz(s):
+    rows = _rows(s, "lz")
+    t = trend([r["box"] for r in rows], [r["Lz_std"] for r in rows], [r["Lz_std_err"] for r in rows])
+    meas = "std L_z: " + ", ".join(f"L = {r['box']:g}: {_pm(r['Lz_std'], r['Lz_std_err'])} "
+                                   f"({_pm(r['Lz_std_scaled'], r['Lz_std_scaled_err'])} of m sqrt(N <r^2> <v^2>/2))"
+                                   for r in rows) + f"; {_trend_text(t)}"
+    return _claim("lz", _PAPER["lz"], meas, grows(t),
+                  "the standard deviation of L_z(t) over independent seeds must grow with L at p < 0.05",
+                  trend=t, rows=rows)
+
+
+def _d1d2(s):
+    rows = _rows(s, "D1D2")
+    z = [compare(r["ratio"], r["ratio_err"], r["ratio_ideal"], r["ratio_ideal_err"])["z"] for r in rows]
+    meas = "; ".join(f"L = {r['box']:g}: time means D1 = {_pm(r['D1'], r['D1_err'])}, D2 = {_pm(r['D2'], r['D2_err'])}; "
+                     f"eigenvalue ratio of the run-averaged tensor {_pm(r['ratio'], r['ratio_err'])} vs "
+                     f"{_pm(r['ratio_ideal'], r['ratio_ideal_err'])} for independent random walkers"
+                     for r in rows)
+    fin = [v for v in z if math.isfinite(v)]
+    verdict = "undecided" if not fin else ("agrees" if all(v > 2 for v in fin) else
+                                           ("disagrees" if all(v < 2 for v in fin) else "undecided"))
+    return _claim("D1D2", _PAPER["D1D2"], meas, verdict,
+                  "a real anisotropy must exceed the ratio that the same estimator gives for as many "
+                  "independent random walkers (finite-N noise) by > 2 sigma at every L", rows=rows)
+
+
+def _r2_wall(s):
+    rows = _rows(s, "escape")
+    t = trend([r["box"] for r in rows], [r["D_common"] for r in rows], [r["D_common_err"] for r in rows])
+    res = 2 * t["rel_change_err"]
+    meas = ("D in the common window t = " + "-".join(f"{x:.3g}" for x in s["common_window"]) + ": "
+            + ", ".join(f"{r['box']:g}: {_pm(r['D_common'], r['D_common_err'])} ({r['trajectories']} escapes)"
+                        for r in rows) + f"; {_trend_text(t)}; resolves a change of {100 * res:.1f} % (2 sigma)")
+    v = flat(t)
+    why = ("independent of L if no trend at p < 0.05 and |change| + 2 sigma < 5 %; "
+           + ("the escapes resolve 5 %" if res < FLAT else "these escapes cannot resolve a 5 % change"))
+    return _claim("R2_wall", _PAPER["R2_wall"], meas, v, why, trend=t, resolution=res)
+
+
+def _lange_v2(s):
+    lg = s["langevin"]
+    ratio = lg["lang4_fit_rms_dev"] / lg["v2_standard_error_rms"]
+    v = "agrees" if ratio < 1.5 else "disagrees"
+    meas = (f"R_s = {lg['R_s']:g}: gamma (3 parameters) {_pm(lg['gamma_fit'], lg['gamma_fit_err'])}, "
+            f"gamma (paper's 1 parameter: v^2(0) = 0, v^2(inf) from equipartition) "
+            f"{_pm(lg['gamma_fit1'], lg['gamma_fit1_err'])}; rms deviation of the fit / statistical "
+            f"error of v^2(t) = {ratio:.2f}; theory: eq. gamma {lg['gamma_paper']:.3g}, kinetic "
+            f"theory {lg['gamma_enskog']:.3g}")
+    return _claim("lange-v2", _PAPER["lange-v2"], meas, v,
+                  "eq. lang4 describes v^2(t) if its rms deviation is < 1.5 x the statistical error "
+                  "of the curve", ratio=ratio, **{k: lg[k] for k in ("gamma_fit", "gamma_fit1", "gamma_paper", "gamma_enskog")})
+
+
+def _lange_msd(s):
+    lg = s["langevin"]
+    c = compare(lg["D_lang"], lg["D_lang_err"], lg["D"], lg["D_err"])
+    ok = lg["lang5_rms_rel"] < 0.1 and abs(c["z"]) < 2
+    meas = (f"rms relative deviation of eq. lang5 (fitted gamma) from the MSD for t <= "
+            f"{lg['lang5_t_max']:.3g}: {100 * lg['lang5_rms_rel']:.1f} % (1-parameter gamma: "
+            f"{100 * lg['lang5_rms_rel1']:.1f} %); v^2/(2 gamma_fit) = {_pm(lg['D_lang'], lg['D_lang_err'])} "
+            f"vs D = {_pm(lg['D'], lg['D_err'])} (z = {c['z']:.2f})")
+    return _claim("lange-msd", _PAPER["lange-msd"], meas, "agrees" if ok else "disagrees",
+                  "agrees if eq. lang5 is within 10 % rms of the MSD and v^2/(2 gamma) within 2 sigma of D",
+                  z=c["z"], rms=lg["lang5_rms_rel"])
+
+
+def _nu_theta(s):
+    r = s["nu"]
+    cu = compare(r["nu_sim"], r["nu_sim_err"], r["nu_uniform"], 0.0)
+    cf = compare(r["nu_sim"], r["nu_sim_err"], r["nu_flux"], 0.0)
+    meas = (f"R_s = {r['R_s']:g}: simulated nu~ = -1/(omega_c tau_e) = {_pm(r['nu_sim'], r['nu_sim_err'])}; "
+            f"paper's average as written {r['nu_uniform']:.3f} (z = {cu['z']:.1f}), flux-weighted "
+            f"{r['nu_flux']:.3f} (z = {cf['z']:.1f})")
+    v = "agrees" if abs(cu["z"]) < 2 else "disagrees"
+    return _claim("nu_theta", _PAPER["nu_theta"], meas, v,
+                  "the paper's nu~ must match the relaxation per collision that the tracer's C(t) shows "
+                  "(within 2 sigma)", z_uniform=cu["z"], z_flux=cf["z"], **r)
+
+
+def _three(s):
+    r = s["nu_equal"]
+    v = "agrees" if 2.0 <= r["collisions_sim"] <= 4.5 else "disagrees"
+    meas = (f"R_s = R_b: collisions within the 1/e time of C, simulated {_pm(r['collisions_sim'], r['collisions_sim_err'])}; "
+            f"paper's average as written 1/|nu~| = {1 / abs(r['nu_uniform']):.2f} (nu~ = {r['nu_uniform']:.3f}), "
+            f"flux-weighted {1 / abs(r['nu_flux']):.2f} (nu~ = {r['nu_flux']:.3f})")
+    return _claim("nu-three-collisions", _PAPER["nu-three-collisions"], meas, v,
+                  "'about three' read as 2 to 4.5 collisions per 1/e relaxation of the velocity", **r)
+
+
+def _d_el(s):
+    rows = _rows(s, "radii")
+    ratios = [(r["R_s"], r["D"] / r["D_paper"], r["D_err"] / r["D_paper"]) for r in rows]
+    ok = [abs(q - 1) < max(0.1, 2 * e) for _, q, e in ratios]
+    en = [(r["D"] / r["D_enskog"]) for r in rows]
+    meas = ("D / [v^2/(2 gamma_paper)]: " + ", ".join(f"R_s = {a:g}: {q:.2f} ± {e:.2f}" for a, q, e in ratios)
+            + "; D / [v^2/(2 gamma_E)] (kinetic theory): " + ", ".join(f"{q:.2f}" for q in en)
+            + f"; the paper's omega_c with nu~ at R_s = R_b implies D = {s['theory']['D_paper_equal']:.2f} "
+            f"vs Enskog {s['theory']['enskog_D']:.2f}")
+    v = "agrees" if all(ok) else ("disagrees" if not any(ok) or sum(ok) < len(ok) / 2 else "undecided")
+    return _claim("D_el", _PAPER["D_el"], meas, v,
+                  "agreement means D within max(10 %, 2 sigma) of v^2/(2 gamma) at every R_s",
+                  ratios=ratios, enskog_ratios=en)
+
+
+def _v2_eta(s):
+    h = s["heating"]["power_law"]
+    parts, oks = [], []
+    for en, f in h.items():
+        c = compare(f["exponent"], f["exponent_err"], 2 / 3, 0.0)
+        oks.append(abs(c["z"]) < 2 or abs(f["exponent"] - 2 / 3) < 0.02)
+        parts.append(f"e_n = {en}: exponent {_pm(f['exponent'], f['exponent_err'])}")
+    return _claim("v2_eta", _PAPER["v2_eta"], "; ".join(parts), "agrees" if all(oks) else "disagrees",
+                  "each fitted exponent within 2 sigma (or 0.02) of 2/3", fits=h)
+
+
+def _v2_tau(s):
+    f = s["heating_radii"]["power_law"]
+    c = compare(f["exponent"], f["exponent_err"], 1.0, 0.0)
+    v = "agrees" if abs(c["z"]) < 2 or abs(f["exponent"] - 1) < 0.03 else "disagrees"
+    rows = s["heating_radii"]["runs"]
+    meas = (", ".join(f"R = {r['radius']:g}: v^2 = {_pm(r['v2'], r['v2_err'])}, tau_c = {r['tau_c']:.4g}" for r in rows)
+            + f"; v^2 ~ tau_c^b, b = {_pm(f['exponent'], f['exponent_err'])}")
+    return _claim("v2-more-b", _PAPER["v2-more-b"], meas, v, "exponent within 2 sigma (or 0.03) of 1", fit=f)
+
+
+def _energy_p(s):
+    P = s["heating"]["P"]["0.87"]
+    ok = abs(P["mean"] - 0.145) <= max(0.1 * 0.145, 2 * P["err"])
+    meas = (f"acetate (e_n = 0.87, e_s = 0.4, mu = 0.25): P = eta0^2 tau_c / v^2 = {_pm(P['mean'], P['err'])} "
+            f"over {P['n']} runs; e_n = 0.4: {_pm(s['heating']['P']['0.4']['mean'], s['heating']['P']['0.4']['err'])}")
+    return _claim("energy-P", _PAPER["energy-P"], meas, "agrees" if ok else "disagrees",
+                  "within max(10 %, 2 sigma) of 0.145 ('approximately')", P=P)
+
+
+def _res_ine_v2(s):
+    rows = _rows(s, "heated_tracers")
+    by = {r["R_s"]: r for r in rows}
+    rb = s["R_b"]
+    small = [r for r in rows if r["R_s"] < rb]
+    big = [r for r in rows if r["R_s"] > rb]
+    mid = by.get(rb)
+    meas = ("v_s^2(inf), stationary heated runs: " + ", ".join(f"R_s = {r['R_s']:g}: {_pm(r['v2_s'], r['v2_s_err'])}"
+                                                              for r in rows)
+            + (f" (bath {_pm(mid['v2_b'], mid['v2_b_err'])})" if mid else ""))
+    if not (small and big and mid):
+        return _claim("res-ine-v2", _PAPER["res-ine-v2"], meas, "undecided", "needs radii below, at and above R_b")
+    dec = all(compare(r["v2_s"], r["v2_s_err"], mid["v2_s"], mid["v2_s_err"])["z"] > 2 for r in small)
+    inc = any(compare(r["v2_s"], r["v2_s_err"], mid["v2_s"], mid["v2_s_err"])["z"] > 2 for r in big)
+    notdec = all(compare(r["v2_s"], r["v2_s_err"], mid["v2_s"], mid["v2_s_err"])["z"] < -2 for r in small)
+    v = "agrees" if dec and inc else ("disagrees" if notdec else "undecided")
+    return _claim("res-ine-v2", _PAPER["res-ine-v2"], meas, v,
+                  "v_s^2 at R_s < R_b above that at R_b by > 2 sigma, and some R_s > R_b above it by > 2 sigma")
+
+
+def _res_ine_d(s):
+    rows = _rows(s, "heated_radii")
+    parts, larger, smaller = [], 0, 0
+    for r in rows:
+        if not r["diffusive"]:
+            parts.append(f"R_s = {r['R_s']:g}: not diffusive in its window (slope {r['slope']:.2f})")
+            continue
+        c = compare(r["D"], r["D_err"], r["D_paper"], 0.0)
+        larger += c["z"] > 2
+        smaller += c["z"] < -2
+        parts.append(f"R_s = {r['R_s']:g}: D = {_pm(r['D'], r['D_err'])} vs v^2/(2 gamma_paper) {r['D_paper']:.3g} "
+                     f"(kinetic theory {r['D_enskog']:.3g})")
+    n = sum(r["diffusive"] for r in rows)
+    v = "undecided" if n == 0 else ("agrees" if larger > n / 2 else ("disagrees" if smaller > n / 2 else "undecided"))
+    return _claim("res-ine-D", _PAPER["res-ine-D"], "; ".join(parts), v,
+                  "D above v^2/(2 gamma) by > 2 sigma for most diffusive R_s (non-diffusive windows are "
+                  "not counted)", larger=larger, smaller=smaller, diffusive=n)
+
+
+def _tau_inset(s):
+    rows = _rows(s, "heated_radii")
+    t_th = trend([r["R_s"] for r in rows], [1 / r["gamma_paper"] for r in rows], [1e-9 + 1e-3 / r["gamma_paper"] for r in rows])
+    t_sim = trend([r["R_s"] for r in rows], [r["tau_e"] for r in rows], [r["tau_e_err"] for r in rows])
+    meas = ("1/gamma (eq. gamma with measured v^2): " + ", ".join(f"{r['R_s']:g}: {1 / r['gamma_paper']:.3g}" for r in rows)
+            + "; simulated 1/e time of C: " + ", ".join(f"{r['R_s']:g}: {_pm(r['tau_e'], r['tau_e_err'])}" for r in rows)
+            + f" ({_trend_text(t_sim)})")
+    return _claim("tau_r-inset", _PAPER["tau_r-inset"], meas, grows(t_sim),
+                  "the simulated relaxation time must grow with R_s at p < 0.05", trend=t_sim, trend_theory=t_th)
+
+
+def _inel_perio(s):
+    rows = _rows(s, "inelastic_periodic")
+    t = trend([r["box"] for r in rows], [r["D_rel"] for r in rows], [r["D_rel_err"] for r in rows])
+    meas = ("heated acetate gas, periodic, D / D_Enskog(T measured): " + ", ".join(
+        f"L = {r['box']:g}: {_pm(r['D_rel'], r['D_rel_err'])} (D = {_pm(r['D'], r['D_err'])}, v^2 = {r['v2']:.3g})"
+        for r in rows) + f"; {_trend_text(t)}")
+    return _claim("inelastic-periodic", _PAPER["inelastic-periodic"], meas, grows(t),
+                  "D scaled by the Enskog value at each run's temperature must grow with L at p < 0.05", trend=t)
+
+
+def _engines(s):
+    rows = _rows(s, "engines")
+    zs, parts = [], []
+    for r in rows:
+        cd = compare(r["D_ed"], r["D_ed_err"], r["D_ts"], r["D_ts_err"])
+        ct = compare(r["tau_ed"], r["tau_ed_err"], r["tau_ts"], r["tau_ts_err"])
+        zs += [cd["z"], ct["z"]]
+        parts.append(f"L = {r['box']:g}: D event-driven {_pm(r['D_ed'], r['D_ed_err'])} vs time-step "
+                     f"{_pm(r['D_ts'], r['D_ts_err'])} (z = {cd['z']:.1f}); tau_int {_pm(r['tau_ed'], r['tau_ed_err'])} "
+                     f"vs {_pm(r['tau_ts'], r['tau_ts_err'])} (z = {ct['z']:.1f})")
+    fin = [abs(z) for z in zs if math.isfinite(z)]
+    v = "undecided" if not fin else ("agrees" if max(fin) < 3 else "disagrees")
+    return _claim("engines-agree", _PAPER["engines-agree"], "; ".join(parts), v,
+                  "every |z| < 3 between the two engines on the same scenes (independent seeds)", z=zs)
+
+
+_BUILDERS = {"perio": _perio, "perio-vacf": _perio_vacf, "tau_r": _tau_r, "inertia": _inertia, "lz": _lz,
+             "D1D2": _d1d2, "R2_wall": _r2_wall, "lange-v2": _lange_v2, "lange-msd": _lange_msd,
+             "nu_theta": _nu_theta, "nu-three-collisions": _three, "D_el": _d_el, "v2_eta": _v2_eta,
+             "v2-more-b": _v2_tau, "energy-P": _energy_p, "res-ine-v2": _res_ine_v2, "res-ine-D": _res_ine_d,
+             "tau_r-inset": _tau_inset, "inelastic-periodic": _inel_perio, "engines-agree": _engines}
+
+
+def table(items: list[dict[str, Any]]) -> str:
+    """The claims as plain text: id, verdict, then the paper's statement, ours and why."""
+    lines = [f"{'claim':<20} {'verdict':<10} measured", "-" * 100]
+    for c in items:
+        lines.append(f"{c['id']:<20} {c['verdict']:<10} {c['measured']}")
+        lines.append(f"{'':<20} {'':<10} paper: {c['paper']}")
+        lines.append(f"{'':<20} {'':<10} why: {c['why']}")
+    return "\n".join(lines)
