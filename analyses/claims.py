@@ -17,9 +17,11 @@ Statistics (pure functions on floats; errors are standard errors):
 * :func:`mean_err` -- mean and standard error over independent runs (seeds): std/√n.
 * :func:`trend` -- weighted least-squares line y = a + b x with the errors of y; the slope's
   standard error (scaled by √(χ²/dof) when the points scatter more than their errors say), the
-  two-sided p-value of b = 0 (Student t, n − 2 dof) and the relative change over the x range
-  Δ = b (x_max − x_min) / ȳ with its error: "grows" is p < 0.05 with b > 0; "does not change by
-  more than 5 %" is |Δ| + 2σ_Δ < 0.05.
+  two-sided p-value of b = 0 (Student t, n − 2 dof), the relative change over the x range
+  Δ = b (x_max − x_min) / ȳ with its error, and the z-score of the end-to-end change
+  y(x_max) − y(x_min): "grows" is p < 0.05 with b > 0, or an end-to-end rise of more than
+  3σ (a monotone but curved rise that the line's χ² scaling blurs); "does not change by
+  more than 5 %" is no trend at p < 0.05, |end-to-end z| < 2 and |Δ| + 2σ_Δ < 0.05.
 * :func:`compare` -- z = (a − b)/√(σ_a² + σ_b²) and its two-sided p-value.
 """
 
@@ -53,13 +55,14 @@ def mean_err(values: Sequence[float]) -> tuple[float, float, int]:
 
 
 def trend(x: Sequence[float], y: Sequence[float], err: Sequence[float]) -> dict[str, float]:
-    """Weighted line through (x, y ± err): slope, slope_err, p (b = 0), rel_change and its error."""
+    """Weighted line through (x, y ± err): slope, slope_err, p (b = 0), rel_change and its error,
+    and ``end_z``: the z-score of y at the largest x minus y at the smallest x."""
     x, y, e = (np.asarray(a, float) for a in (x, y, err))
     ok = np.isfinite(x) & np.isfinite(y) & np.isfinite(e) & (e > 0)
     x, y, e = x[ok], y[ok], e[ok]
     n = x.size
     nan = {"slope": math.nan, "slope_err": math.nan, "p": math.nan, "rel_change": math.nan,
-           "rel_change_err": math.nan, "n": n}
+           "rel_change_err": math.nan, "n": n, "end_z": math.nan}
     if n < 3:
         return nan
     w = 1 / e**2
@@ -73,8 +76,10 @@ def trend(x: Sequence[float], y: Sequence[float], err: Sequence[float]) -> dict[
     p = float(2 * stats.t.sf(abs(b) / se, dof))
     span = float(x.max() - x.min())
     ybar = float(y.mean())
+    lo, hi = int(np.argmin(x)), int(np.argmax(x))
     return {"slope": float(b), "slope_err": se, "p": p, "rel_change": b * span / ybar,
-            "rel_change_err": se * span / abs(ybar), "n": n, "chi2_dof": chi2 / dof}
+            "rel_change_err": se * span / abs(ybar), "n": n, "chi2_dof": chi2 / dof,
+            "end_z": float((y[hi] - y[lo]) / math.hypot(e[hi], e[lo]))}
 
 
 def compare(a: float, ea: float, b: float, eb: float) -> dict[str, float]:
@@ -112,7 +117,7 @@ def grows(t: dict[str, float]) -> str:
     """Verdict of "y grows with x" from :func:`trend`."""
     if not math.isfinite(t["p"]):
         return "undecided"
-    if t["p"] < ALPHA and t["slope"] > 0:
+    if (t["p"] < ALPHA and t["slope"] > 0) or t["end_z"] > 3:
         return "agrees"
     if t["rel_change"] + 2 * t["rel_change_err"] < FLAT:  # excluded even a 5 % growth
         return "disagrees"
@@ -123,15 +128,16 @@ def flat(t: dict[str, float]) -> str:
     """Verdict of "y does not depend on x" (by more than :data:`FLAT` over the range)."""
     if not math.isfinite(t["p"]):
         return "undecided"
-    if t["p"] < ALPHA:
+    if t["p"] < ALPHA or abs(t["end_z"]) > 3:
         return "disagrees"
-    if abs(t["rel_change"]) + 2 * t["rel_change_err"] < FLAT:
+    if abs(t["rel_change"]) + 2 * t["rel_change_err"] < FLAT and abs(t["end_z"]) < 2:
         return "agrees"
     return "undecided"
 
 
 def _trend_text(t: dict[str, float], what: str = "relative change over the range") -> str:
-    return f"{what} {100 * t['rel_change']:+.1f} ± {100 * t['rel_change_err']:.1f} %, p = {t['p']:.2g}"
+    return (f"{what} {100 * t['rel_change']:+.1f} ± {100 * t['rel_change_err']:.1f} %, p = {t['p']:.2g}, "
+            f"end to end {t['end_z']:+.1f} sigma")
 
 
 def _rows(summary, part):
@@ -198,7 +204,7 @@ def _perio(s):
     if diff:
         meas += f"; periodic minus reflecting slope p = {diff['p']:.2g}"
     return _claim("perio", _PAPER["perio"], meas, grows(t),
-                  "weighted line D(L) over independent seeds: grows if the slope is > 0 at p < 0.05",
+                  "weighted line D(L) over independent seeds: grows if the slope is > 0 at p < 0.05 or D rises from the smallest to the largest L by > 3 sigma",
                   trend=t, trend_common=tc, boundary_test=diff)
 
 
@@ -214,23 +220,29 @@ def _perio_vacf(s):
             + f" ({_trend_text(tt)})")
     return _claim("perio-vacf", _PAPER["perio-vacf"], meas, v,
                   "both the Green-Kubo integral and tau_int (integral of C to its noise floor) must "
-                  "grow with L at p < 0.05", trend_integral=ti, trend_tau=tt)
+                  "grow with L (the rule of 'perio')", trend_integral=ti, trend_tau=tt)
 
 
 def _tau_r(s):
     r = _rows(s, "periodic")[-1]
     paper_tau, paper_coll = 20.0, 200.0
     est = {k: (r[k], r[k + "_err"]) for k in ("tau_r", "tau_e", "tau_int")}
-    within = [abs(v - paper_tau) <= 0.5 * paper_tau for v, _ in est.values() if math.isfinite(v)]
-    verdict = "agrees" if within and all(within) else ("disagrees" if within and not any(within) else "undecided")
-    meas = (f"L = {r['box']:g}: first zero of C {_pm(*est['tau_r'])}, 1/e time {_pm(*est['tau_e'])}, "
-            f"integral {_pm(*est['tau_int'])}; collisions per particle within tau_int "
-            f"{_pm(r['coll_int'], r['coll_int_err'])} (within the first zero "
-            f"{_pm(r['coll_r'], r['coll_r_err'])})")
+    tau0, coll0 = r["tau_r"], r["coll_r"]
+    if not (math.isfinite(tau0) and math.isfinite(coll0)):
+        verdict = "undecided"
+    elif paper_tau / 1.5 <= tau0 <= 1.5 * paper_tau and paper_coll / 2 <= coll0 <= 2 * paper_coll:
+        verdict = "agrees"
+    else:
+        verdict = "disagrees"
+    meas = (f"L = {r['box']:g}: first zero of C {_pm(*est['tau_r'])} ({_pm(coll0, r['coll_r_err'])} "
+            f"collisions per particle); the velocity memory itself: 1/e time {_pm(*est['tau_e'])}, "
+            f"integral of C {_pm(*est['tau_int'])} ({_pm(r['coll_int'], r['coll_int_err'])} collisions)")
     return _claim("tau_r", _PAPER["tau_r"], meas, verdict,
-                  "agrees if every estimator is within a factor 1.5 of the paper's 20 (10-30), "
-                  "disagrees if none is", paper_tau=paper_tau, paper_collisions=paper_coll,
-                  box=r["box"], **{k: v for k, (v, _) in est.items()})
+                  "the paper's tau_r is the first zero of C: it agrees if that is within a factor 1.5 "
+                  "of 20 and its collisions within a factor 2 of 200; the 1/e and integral times say "
+                  "how many collisions the memory of the velocity really lasts",
+                  paper_tau=paper_tau, paper_collisions=paper_coll, box=r["box"],
+                  **{k: v for k, (v, _) in est.items()})
 
 
 def _inertia(s):
@@ -267,7 +279,7 @@ def _lz(s):
                                    f"({_pm(r['Lz_std_scaled'], r['Lz_std_scaled_err'])} of m sqrt(N <r^2> <v^2>/2))"
                                    for r in rows) + f"; {_trend_text(t)}"
     return _claim("lz", _PAPER["lz"], meas, grows(t),
-                  "the standard deviation of L_z(t) over independent seeds must grow with L at p < 0.05",
+                  "the standard deviation of L_z(t) over independent seeds must grow with L (the rule of 'perio'); the ratio to m sqrt(N <r^2> <v^2>/2) compares it with uncorrelated particles",
                   trend=t, rows=rows)
 
 
@@ -294,7 +306,7 @@ def _r2_wall(s):
             + ", ".join(f"{r['box']:g}: {_pm(r['D_common'], r['D_common_err'])} ({r['trajectories']} escapes)"
                         for r in rows) + f"; {_trend_text(t)}; resolves a change of {100 * res:.1f} % (2 sigma)")
     v = flat(t)
-    why = ("independent of L if no trend at p < 0.05 and |change| + 2 sigma < 5 %; "
+    why = ("independent of L if no trend at p < 0.05, no end-to-end change > 2 sigma and |change| + 2 sigma < 5 %; "
            + ("the escapes resolve 5 %" if res < FLAT else "these escapes cannot resolve a 5 % change"))
     return _claim("R2_wall", _PAPER["R2_wall"], meas, v, why, trend=t, resolution=res)
 
@@ -435,13 +447,12 @@ def _res_ine_d(s):
 
 def _tau_inset(s):
     rows = _rows(s, "heated_radii")
-    t_th = trend([r["R_s"] for r in rows], [1 / r["gamma_paper"] for r in rows], [1e-9 + 1e-3 / r["gamma_paper"] for r in rows])
     t_sim = trend([r["R_s"] for r in rows], [r["tau_e"] for r in rows], [r["tau_e_err"] for r in rows])
     meas = ("1/gamma (eq. gamma with measured v^2): " + ", ".join(f"{r['R_s']:g}: {1 / r['gamma_paper']:.3g}" for r in rows)
             + "; simulated 1/e time of C: " + ", ".join(f"{r['R_s']:g}: {_pm(r['tau_e'], r['tau_e_err'])}" for r in rows)
             + f" ({_trend_text(t_sim)})")
     return _claim("tau_r-inset", _PAPER["tau_r-inset"], meas, grows(t_sim),
-                  "the simulated relaxation time must grow with R_s at p < 0.05", trend=t_sim, trend_theory=t_th)
+                  "the simulated relaxation time must grow with R_s (the rule of 'perio')", trend=t_sim)
 
 
 def _inel_perio(s):
@@ -451,7 +462,7 @@ def _inel_perio(s):
         f"L = {r['box']:g}: {_pm(r['D_rel'], r['D_rel_err'])} (D = {_pm(r['D'], r['D_err'])}, v^2 = {r['v2']:.3g})"
         for r in rows) + f"; {_trend_text(t)}")
     return _claim("inelastic-periodic", _PAPER["inelastic-periodic"], meas, grows(t),
-                  "D scaled by the Enskog value at each run's temperature must grow with L at p < 0.05", trend=t)
+                  "D scaled by the Enskog value at each run's temperature must grow with L (the rule of 'perio')", trend=t)
 
 
 def _engines(s):
@@ -485,3 +496,14 @@ def table(items: list[dict[str, Any]]) -> str:
         lines.append(f"{'':<20} {'':<10} paper: {c['paper']}")
         lines.append(f"{'':<20} {'':<10} why: {c['why']}")
     return "\n".join(lines)
+
+
+def markdown(items: list[dict[str, Any]], title: str = "The paper's claims") -> str:
+    """The claims as a Markdown page: a table of id and verdict, then each claim in full."""
+    esc = (lambda t: str(t).replace("|", "\\|"))
+    lines = [f"# {title}", "", "| claim | verdict | the paper says |", "|---|---|---|"]
+    lines += [f"| `{c['id']}` | **{c['verdict']}** | {esc(c['paper'])} |" for c in items]
+    for c in items:
+        lines += ["", f"## `{c['id']}`: {c['verdict']}", "", f"- paper: {c['paper']}",
+                  f"- measured: {c['measured']}", f"- why: {c['why']}"]
+    return "\n".join(lines) + "\n"

@@ -413,7 +413,9 @@ def _escape_part(cat, scenes, common, curves):
         st = _stat(per, ["D_common"])
         pooled = _pool(dss)
         rows.append({"box": L, "seeds": len(per), "trajectories": int(pooled.sizes["trajectory"]),
-                     "min_exit_time": min(r["min_exit"] for r in per), **st})
+                     "recorded": group[0].run.duration,
+                     "min_exit_time": min((r["min_exit"] for r in per if math.isfinite(r["min_exit"])), default=math.nan),
+                     **st})
         curves[f"msd_escape_L{L:g}"] = an.msd(pooled).compute()
     return rows
 
@@ -630,8 +632,8 @@ def report(summary: dict[str, Any]) -> str:
     lines += ["", "reflecting walls, escape from the centre (common window)",
               f"{'L':>5} {'escapes':>7} {'D_c':>7} {'±':>6} {'min t_w':>7}"]
     for r in summary["escape"]:
-        lines.append(f"{r['box']:5g} {r['trajectories']:7d} {r['D_common']:7.3f} {r['D_common_err']:6.3f} "
-                     f"{r['min_exit_time']:7.2f}")
+        t_w = f"{r['min_exit_time']:7.2f}" if math.isfinite(r["min_exit_time"]) else f"{'>' + format(r['recorded'], 'g'):>7}"
+        lines.append(f"{r['box']:5g} {r['trajectories']:7d} {r['D_common']:7.3f} {r['D_common_err']:6.3f} {t_w}")
     lines += ["", "tracer radius (elastic): D vs v_s^2/(2 gamma)",
               f"{'R_s':>5} {'D':>7} {'±':>6} {'D_paper':>8} {'D_flux':>7} {'D_enskog':>8} {'coll/tau_e':>10}"]
     for r in summary["radii"]:
@@ -693,4 +695,6 @@ def run_paper(scale: str = "quick", catalog=None, out: str | Path | None = None,
     (out / "summary.json").write_text(json.dumps(cl._clean(public), indent=2))
     summary["report"] = report(summary)
     (out / "summary.txt").write_text(summary["report"] + "\n")
+    (out / "claims.md").write_text(cl.markdown(
+        summary["claims"], f"The paper's claims, `granxr paper --scale {scale}`"))
     return summary

@@ -59,3 +59,15 @@ def test_a_claim_without_data_is_undecided_not_an_error():
     assert [c["id"] for c in out] == list(cl.CLAIM_IDS)
     assert {c["verdict"] for c in out} == {"undecided"}
     assert all(c["why"] and c["paper"] for c in out)
+
+
+def test_a_curved_monotone_rise_grows():
+    # a saturating rise (tau_r against R_s): the straight line fits badly and its chi^2 scaling
+    # blurs the slope, but the end-to-end rise is many sigma
+    x = [0.25, 0.5, 1.0, 1.5, 2.0]
+    y = [0.061, 0.139, 0.743, 1.39, 1.59]
+    e = [0.001, 0.001, 0.014, 0.027, 0.066]
+    t = cl.trend(x, y, e)
+    assert t["end_z"] > 20
+    assert cl.grows(t) == "agrees" and cl.flat(t) == "disagrees"
+    assert cl.grows(cl.trend(x, y[::-1], e[::-1])) != "agrees"
