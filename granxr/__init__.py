@@ -25,23 +25,32 @@ except ModuleNotFoundError as _exc:  # pragma: no cover - only while the module 
 
 
 def simulate(scene: Scene | str, simulator: str | None = None, catalog=None, progress: bool = False):
-    """Run ``scene`` (or reuse the complete run with the same key, made by the same simulator
-    version: a run of an older version is re-run and replaced) and return its lazy Dataset.
+    """Run ``scene`` (or reuse the complete run with the same key made by the same simulator
+    version) and return its lazy Dataset.
+
+    The key (:func:`granxr.scene.run_key`) is the physics as the simulator uses it: renaming a
+    scene, adding a section the simulator ignores or writing a default explicitly reuses the run.
+    A run of another simulator version is re-run; the old store is kept in the catalog's
+    ``outdated/`` folder (:attr:`Catalog.outdated`), never deleted. A catalog written under an
+    older key scheme is re-keyed once on first use (:meth:`Catalog.reindex`).
 
     ``scene`` may be a :class:`Scene` or a path to a TOML file; ``simulator`` overrides
     ``scene.simulator``; ``catalog`` is a :class:`Catalog`, a folder, or None for the default.
     A scene the simulator cannot simulate is refused before any work.
     """
+    from granxr.scene import run_key
+
     if not isinstance(scene, Scene):
         scene = Scene.from_toml(scene)
     if simulator is not None and simulator != scene.simulator:
         scene = scene.with_overrides({"simulator": simulator})
     sim = get_simulator(scene.simulator, scene)
     cat = open_catalog(catalog)
-    if not cat.is_current(scene.key, sim):
+    key = run_key(scene, sim)
+    if not cat.is_current(key, sim):
         with cat.writer(scene, sim, progress=progress) as writer:
             sim.run(scene, writer)
-    return cat.open(scene.key)
+    return cat.open(key)
 
 
 __all__ = ["Catalog", "Scene", "SchemaError", "Simulator", "UnsupportedScene", "get_simulator",

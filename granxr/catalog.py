@@ -2,14 +2,39 @@
 
 Layout under the catalog root (argument, else ``$GRANXR_CATALOG``, else ``./catalog``)::
 
-    runs/<key>.zarr     complete runs (key = Scene.key: hash of scene + seed + simulator)
+    runs/<key>.zarr          the run of each key (key = granxr.scene.run_key: the physics as the
+                             simulator uses it, seed and simulator; not the name, not the version)
+    outdated/<key>.v<version>[-<n>].zarr
+                             superseded stores, kept with their attrs intact: runs of another
+                             simulator version replaced by a recomputation, duplicates and
+                             broken stores met while re-keying (``.broken`` instead of ``.v…``)
     .tmp/<key>-<uuid>.zarr   runs being written; renamed into runs/ only when complete
+    .keys.json               the key scheme the names in runs/ follow (see "Re-keying")
 
 A run is written by a :class:`RunWriter` that buffers frames and appends them in chunks (memory
 bounded by one chunk, whatever the run length), writes the attrs last (``complete = True``) and
 renames the store into ``runs/``. A crashed or interrupted run therefore never appears in
 :attr:`Catalog.index`, and a store that is somehow incomplete or unreadable is listed in
 :attr:`Catalog.broken` instead of breaking the index.
+
+Nothing is deleted to make room. When a store must go to ``runs/<key>.zarr`` and another is
+already there, the better one stays the run (complete over broken, then the newer simulator
+version; on a tie the one in place) and the other moves, by one atomic rename, to
+``outdated/``; only a fresh run that exactly duplicates a current one (a concurrent twin) is
+discarded. :attr:`Catalog.index` marks each run ``status`` = ``current`` / ``outdated`` (made by
+another version than the installed simulator's) / ``unknown`` (simulator not installed);
+:attr:`Catalog.outdated` lists the superseded stores.
+
+Re-keying: :meth:`Catalog.reindex` reads every store's ``scene`` and ``simulator`` attrs,
+computes its key with the current rule and renames the stores whose name is not their key (the
+first scheme hashed the whole scene, name included), resolving clashes as above. It then writes
+``.keys.json`` (the key scheme, each installed simulator's sections). A catalog whose
+``.keys.json`` is missing or different is re-keyed once, automatically, the first time a
+:class:`Catalog` reads it (``index``, ``is_current``, ``open``, …: so ``granxr.simulate``,
+``granxr sweep`` and ``granxr run`` find old-keyed runs). Every step is one atomic rename (or an
+atomic rewrite of a ``zarr.json``: the ``key`` attr follows the name, the old one is kept as
+``previous_key``); an interrupted re-keying resumes at the next read, and incomplete stores are
+never moved into place.
 
 Chunking suits the analyses: time long (whole run when it fits ~4 MB a chunk), particles split
 in blocks of :data:`PARTICLE_CHUNK`, escape trajectories in blocks of :data:`TRAJECTORY_CHUNK`.
@@ -25,6 +50,7 @@ import datetime as _dt
 import itertools
 import json
 import os
+import re
 import shutil
 import time as _time
 import uuid
@@ -37,7 +63,7 @@ import pandas as pd
 import xarray as xr
 
 from granxr import schema
-from granxr.scene import Scene
+from granxr.scene import PROTOCOL_FIELDS, Scene, run_key
 
 PARTICLE_CHUNK = 128
 TRAJECTORY_CHUNK = 64
@@ -45,6 +71,9 @@ TRAJECTORY_CHUNK = 64
 BUFFER_BYTES = 4 * 2**20
 #: the most the writer buffers (all variables, all particles) before appending a block
 BUFFER_TOTAL_BYTES = 256 * 2**20
+#: the key rule (granxr.scene.run_key); 1 was the hash of the whole canonical scene
+KEY_SCHEME = 2
+KEYS_FILE = ".keys.json"
 
 
 def store_encoding(ds: xr.Dataset, append_dim: str, chunk_len: int) -> dict[str, dict[str, Any]]:
@@ -109,7 +138,7 @@ class RunWriter:
         self.catalog = catalog
         self.scene = scene
         self.simulator = simulator
-        self.key = scene.key
+        self.key = run_key(scene, simulator)
         self.path = catalog.tmp_dir / f"{self.key}-{uuid.uuid4().hex[:8]}.zarr"
         self.attrs: dict[str, Any] = {}
         self._static: dict[str, xr.Variable] = {}
@@ -231,7 +260,8 @@ class RunWriter:
 
     # ---------------------------------------------------------------- completion
     def commit(self) -> Path:
-        """Flush, write the final attrs and move the store into ``runs/`` atomically."""
+        """Flush, write the final attrs and move the store into ``runs/`` atomically (see the
+        module docstring for a store already there); returns where the store went."""
         import zarr
 
         if self._buffer:
@@ -250,30 +280,9 @@ class RunWriter:
         attrs.update({k: _jsonable(v) for k, v in self.attrs.items()})
         schema.validate(xr.open_zarr(self.path, consolidated=False).assign_attrs(attrs))
         group.attrs.update(attrs)
-        final = self.catalog.path_of(self.key)
-        final.parent.mkdir(parents=True, exist_ok=True)
-        replaced = []
-        for attempt in range(5):
-            try:
-                os.rename(self.path, final)
-                break
-            except OSError:
-                if self.catalog.is_current(self.key, self.simulator):  # a concurrent twin won
-                    shutil.rmtree(self.path, ignore_errors=True)
-                    break
-                if not final.exists():
-                    raise
-                # an outdated (older simulator version) or broken run: move it aside, retry
-                old = self.catalog.tmp_dir / f"{self.key}.replaced-{os.getpid()}-{attempt}"
-                try:
-                    os.rename(final, old)
-                    replaced.append(old)
-                except OSError:
-                    pass  # moved by a concurrent writer meanwhile
-        else:
-            raise RuntimeError(f"could not move run {self.key} into {final}")
-        for old in replaced:
-            shutil.rmtree(old, ignore_errors=True)
+        # an outdated (older simulator version) or broken run in place goes to outdated/;
+        # a concurrent twin (complete, same version) already in place wins, this one is dropped
+        final, _ = self.catalog._install(self.path, self.key, keep_equal=False)
         if self._bar is not None:
             self._bar.close()
         return final
@@ -293,6 +302,12 @@ class RunWriter:
             self.abort()
 
 
+def _version_order(version: Any) -> tuple:
+    """Sort key of a simulator version: numeric parts as numbers ("10" > "9"), then text."""
+    return tuple((0, int(p), "") if p.isdigit() else (1, 0, p)
+                 for p in re.split(r"[.\-+_]", str(version)))
+
+
 def _jsonable(v: Any) -> Any:
     if isinstance(v, np.generic):
         return v.item()
@@ -302,10 +317,16 @@ def _jsonable(v: Any) -> Any:
 
 
 class Catalog:
-    """A folder of runs (see module docstring). Cheap to create; the index is read on demand."""
+    """A folder of runs (see module docstring). Cheap to create; the index is read on demand.
+
+    The first read of a catalog whose store names follow an older key scheme re-keys it
+    (:meth:`reindex`), once per :class:`Catalog` object."""
 
     def __init__(self, root: str | os.PathLike | None = None):
         self.root = Path(root) if root is not None else default_root()
+        self._keys_checked = False
+        #: key -> store that could not be renamed to its key (read-only catalog), read in place
+        self._aliases: dict[str, Path] = {}
 
     # ---------------------------------------------------------------- paths
     @property
@@ -313,37 +334,270 @@ class Catalog:
         return self.root / "runs"
 
     @property
+    def outdated_dir(self) -> Path:
+        return self.root / "outdated"
+
+    @property
     def tmp_dir(self) -> Path:
         return self.root / ".tmp"
 
     def path_of(self, key: str) -> Path:
+        """Where the run of ``key`` lives (``runs/<key>.zarr``), whether or not it exists."""
         return self.runs_dir / f"{key}.zarr"
+
+    def _run_path(self, key: str) -> Path:
+        """The store to read for ``key`` (after re-keying the catalog if it needs it)."""
+        self._ensure_keys()
+        path = self.path_of(key)
+        if key in self._aliases and not path.exists():
+            return self._aliases[key]
+        return path
 
     def _read_attrs(self, path: Path) -> dict[str, Any]:
         meta = json.loads((path / "zarr.json").read_text())
         return meta.get("attributes", {})
 
-    def is_complete(self, key: str) -> bool:
+    def _attrs_or_none(self, path: Path) -> dict[str, Any] | None:
         try:
-            return bool(self._read_attrs(self.path_of(key)).get("complete"))
+            attrs = self._read_attrs(path)
         except (OSError, ValueError):
-            return False
+            return None
+        return attrs if isinstance(attrs, dict) else None
+
+    def is_complete(self, key: str) -> bool:
+        a = self._attrs_or_none(self._run_path(key))
+        return bool(a and a.get("complete"))
 
     def is_current(self, key: str, simulator: Any) -> bool:
         """Complete *and* made by this version of ``simulator``: a run of an older version
         (whose trajectories may differ) is re-run, never silently reused."""
-        try:
-            a = self._read_attrs(self.path_of(key))
-        except (OSError, ValueError):
-            return False
-        return (bool(a.get("complete")) and a.get("simulator") == simulator.name
+        a = self._attrs_or_none(self._run_path(key))
+        return (bool(a and a.get("complete")) and a.get("simulator") == simulator.name
                 and str(a.get("simulator_version")) == str(simulator.version))
 
     def writer(self, scene: Scene, simulator: Any, progress: bool = False) -> RunWriter:
         return RunWriter(self, scene, simulator, progress=progress)
 
+    # ---------------------------------------------------------------- placing stores
+    def _rank(self, path: Path) -> tuple:
+        """Which of two stores for one key is the run: complete over not, then newer version."""
+        a = self._attrs_or_none(path)
+        if not (a and a.get("complete")):
+            return (0, ())
+        return (1, _version_order(a.get("simulator_version")))
+
+    def _move_aside(self, path: Path, key: str) -> Path | None:
+        """Rename ``path`` into ``outdated/<key>.v<version>[-n].zarr`` (``.broken`` when it is not
+        complete); None if it was gone (moved by a concurrent process)."""
+        a = self._attrs_or_none(path) or {}
+        tag = (f"v{a['simulator_version']}" if a.get("complete") and "simulator_version" in a
+               else "broken")
+        tag = re.sub(r"[^\w.+-]", "_", tag)
+        self.outdated_dir.mkdir(parents=True, exist_ok=True)
+        for n in itertools.count(1):
+            dest = self.outdated_dir / (f"{key}.{tag}.zarr" if n == 1 else f"{key}.{tag}-{n}.zarr")
+            if dest.exists():
+                continue
+            try:
+                os.rename(path, dest)
+                return dest
+            except OSError:
+                if not path.exists():
+                    return None
+                if dest.exists():  # taken meanwhile
+                    continue
+                raise
+        raise AssertionError("unreachable")  # pragma: no cover
+
+    def _make_runs_dir(self) -> None:
+        if self.runs_dir.is_dir():
+            return
+        self.root.mkdir(parents=True, exist_ok=True)
+        try:
+            self.runs_dir.mkdir()
+        except FileExistsError:
+            return
+        self._write_keys_file()  # a new catalog: every name it gets follows this key scheme
+
+    def _install(self, src: Path, key: str, keep_equal: bool) -> tuple[Path, list[Path]]:
+        """Move the store ``src`` to ``runs/<key>.zarr`` by an atomic rename. If a store is
+        already there, the better (:meth:`_rank`) stays the run, the other goes to outdated/;
+        on a tie the store in place stays and ``src`` goes to outdated/ (``keep_equal``) or is
+        deleted (a fresh twin of a current run). Returns (where ``src`` went, stores moved aside)."""
+        final = self.path_of(key)
+        self._make_runs_dir()
+        aside: list[Path] = []
+        error: OSError | None = None
+        for _ in range(20):
+            try:
+                os.rename(src, final)
+                return final, aside
+            except OSError as exc:
+                if not src.exists():
+                    raise
+                error = exc
+            if not final.exists():
+                continue  # moved away meanwhile: retry
+            mine, theirs = self._rank(src), self._rank(final)
+            if mine > theirs:
+                moved = self._move_aside(final, key)
+                if moved is not None:
+                    aside.append(moved)
+                continue
+            if mine == theirs and not keep_equal:
+                shutil.rmtree(src, ignore_errors=True)
+                return final, aside
+            moved = self._move_aside(src, key)
+            if moved is None:
+                raise FileNotFoundError(f"store {src} vanished while being placed")
+            return moved, aside
+        raise RuntimeError(f"could not move run {key} into {final}: {error}")
+
+    # ---------------------------------------------------------------- re-keying
+    @staticmethod
+    def _key_rule() -> tuple[dict[str, Any], dict[str, list[str]]]:
+        """What the names in runs/ depend on: (the key scheme, the default sections and the
+        protocol fields each protocol reads; the sections each installed simulator reads)."""
+        from granxr.plugins import Simulator, list_simulators
+
+        rule = {"key_scheme": KEY_SCHEME, "default_sections": sorted(Simulator.sections),
+                "protocol_fields": {k: sorted(v) for k, v in PROTOCOL_FIELDS.items()}}
+        return rule, {name: sorted(cls.sections) for name, cls in list_simulators(warn=False).items()}
+
+    def _read_keys_file(self) -> dict[str, Any]:
+        try:
+            data = json.loads((self.root / KEYS_FILE).read_text())
+        except (OSError, ValueError):
+            return {}
+        return data if isinstance(data, dict) else {}
+
+    def _write_keys_file(self) -> None:
+        """Record the key rule the names follow; simulators recorded by another installation
+        (not installed here) are kept, so environments with other plugins share a catalog."""
+        rule, sims = self._key_rule()
+        old = self._read_keys_file()
+        if all(old.get(k) == v for k, v in rule.items()) and isinstance(old.get("simulators"), dict):
+            sims = {**old["simulators"], **sims}
+        tmp = self.root / f"{KEYS_FILE}.{uuid.uuid4().hex[:8]}"
+        tmp.write_text(json.dumps({**rule, "simulators": sims}, sort_keys=True, indent=1))
+        os.replace(tmp, self.root / KEYS_FILE)
+
+    def _keys_file_current(self) -> bool:
+        """The names follow the current rule for every simulator installed here."""
+        rule, sims = self._key_rule()
+        old = self._read_keys_file()
+        recorded = old.get("simulators")
+        if not isinstance(recorded, dict) or any(old.get(k) != v for k, v in rule.items()):
+            return False
+        return all(recorded.get(name, rule["default_sections"]) == sections
+                   for name, sections in sims.items())
+
+    def _ensure_keys(self) -> None:
+        """Re-key the catalog once if its ``.keys.json`` is missing or out of date."""
+        if self._keys_checked:
+            return
+        self._keys_checked = True
+        if not self.runs_dir.is_dir() or self._keys_file_current():
+            return
+        try:
+            self.reindex()
+        except OSError as exc:  # e.g. a read-only catalog: its runs are read where they are
+            warnings.warn(f"granxr: could not re-key catalog {self.root} ({exc}); run "
+                          f"`granxr catalog reindex` with write access", RuntimeWarning, stacklevel=3)
+
+    def _set_attrs(self, path: Path, **attrs: Any) -> None:
+        """Update a store's attrs by an atomic rewrite of its zarr.json."""
+        meta_path = path / "zarr.json"
+        meta = json.loads(meta_path.read_text())
+        meta.setdefault("attributes", {}).update(attrs)
+        self.tmp_dir.mkdir(parents=True, exist_ok=True)
+        tmp = self.tmp_dir / f"zarr-json-{uuid.uuid4().hex[:8]}"
+        try:
+            tmp.write_text(json.dumps(meta, indent=2))
+            os.replace(tmp, meta_path)
+        finally:
+            tmp.unlink(missing_ok=True)
+
+    def reindex(self) -> list[dict[str, str]]:
+        """Rename every complete store in ``runs/`` whose name is not its key (computed from its
+        ``scene`` and ``simulator`` attrs by the current rule) to its key; nothing is deleted.
+
+        A clash (the key's store exists: e.g. two old runs of scenes that differ only by name)
+        keeps the better store as the run (complete, then newer simulator version, then the one
+        in place) and moves the other to ``outdated/``. Incomplete or unreadable stores are left
+        where they are (:attr:`broken`), and so are the runs of a simulator not installed here
+        (the sections it reads are unknown). Stores an interrupted older granxr left in ``.tmp/``
+        (``*.replaced-*``) are moved to ``outdated/``. Then writes ``.keys.json``.
+
+        Returns one dict per store moved: ``store`` (its old name), ``key``, ``path`` (where it
+        went) and ``action``: ``renamed`` | ``outdated`` or ``duplicate`` (kept in outdated/, the
+        run of its key being of another or the same simulator version) | ``displaced`` (a store
+        that was at the key, ranked lower and went to outdated/).
+        """
+        from granxr.plugins import simulator_class
+
+        moves: list[dict[str, str]] = []
+        failed: list[str] = []
+        if self.tmp_dir.is_dir():
+            for old in sorted(self.tmp_dir.glob("*.replaced-*")):
+                try:
+                    dest = self._move_aside(old, old.name.split(".")[0])
+                except OSError as exc:
+                    failed.append(f"{old}: {exc}")
+                    continue
+                if dest is not None:
+                    moves.append({"store": old.name, "key": dest.name.split(".")[0],
+                                  "path": str(dest), "action": "outdated"})
+        for path in sorted(self.runs_dir.glob("*.zarr")) if self.runs_dir.is_dir() else []:
+            try:
+                attrs = self._read_attrs(path)
+                if not attrs.get("complete"):
+                    continue
+                scene = Scene.model_validate_json(attrs["scene"])
+                cls = simulator_class(str(attrs.get("simulator") or scene.simulator))
+                if cls is None:  # its sections are unknown here: left under the name it has
+                    continue
+                key = run_key(scene, cls)
+            except Exception:  # noqa: BLE001 - broken (or moved meanwhile): left as it is
+                continue
+            if path.stem == key:
+                continue
+            try:
+                self._set_attrs(path, key=key, previous_key=attrs.get("key", path.stem))
+                dest, aside = self._install(path, key, keep_equal=True)
+            except FileNotFoundError:  # re-keyed by a concurrent process
+                continue
+            except (OSError, RuntimeError) as exc:  # e.g. read-only: read it where it is
+                self._aliases.setdefault(key, path)
+                failed.append(f"{path}: {exc}")
+                continue
+            for a in aside:
+                moves.append({"store": key, "key": key, "path": str(a), "action": "displaced"})
+            if dest == self.path_of(key):
+                action = "renamed"
+            else:  # kept in outdated/: the same version as the run (a duplicate) or another
+                run = self._attrs_or_none(self.path_of(key)) or {}
+                same = str(run.get("simulator_version")) == str(attrs.get("simulator_version"))
+                action = "duplicate" if same else "outdated"
+            moves.append({"store": path.stem, "key": key, "path": str(dest), "action": action})
+        self._keys_checked = True
+        if failed:  # .keys.json stays out of date: the next read tries again
+            raise OSError(f"could not re-key {len(failed)} store(s): {'; '.join(failed[:3])}")
+        if self.runs_dir.is_dir():
+            self._write_keys_file()
+        return moves
+
     # ---------------------------------------------------------------- index
+    def _status(self, attrs: dict[str, Any]) -> str:
+        from granxr.plugins import simulator_class
+
+        cls = simulator_class(str(attrs.get("simulator")))
+        if cls is None:
+            return "unknown"
+        return "current" if str(cls.version) == str(attrs.get("simulator_version")) else "outdated"
+
     def _scan(self) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+        self._ensure_keys()
         rows, broken = [], []
         if not self.runs_dir.is_dir():
             return rows, broken
@@ -357,8 +611,9 @@ class Catalog:
                 broken.append({"key": path.stem, "path": str(path), "reason": f"{type(exc).__name__}: {exc}"})
                 continue
             row = scene.flat()
-            row.update(key=attrs.get("key", path.stem), simulator=attrs.get("simulator"),
+            row.update(key=path.stem, simulator=attrs.get("simulator"),
                        simulator_version=str(attrs.get("simulator_version")),
+                       status=self._status(attrs),
                        wall_time_s=attrs.get("wall_time_s"), created=attrs.get("created"),
                        collisions_total=attrs.get("collisions_total"), path=str(path))
             rows.append(row)
@@ -366,18 +621,47 @@ class Catalog:
 
     @property
     def index(self) -> pd.DataFrame:
-        """One row per complete run: key, simulator, flat scene fields, wall time, created."""
+        """One row per complete run in ``runs/``: key, simulator, status (current | outdated |
+        unknown), flat scene fields (name included), wall time, created."""
         rows, _ = self._scan()
         df = pd.DataFrame(rows)
         if df.empty:
-            return pd.DataFrame(columns=["key", "simulator", "name", "wall_time_s", "created"])
-        first = ["key", "simulator", "name", "protocol", "boundary", "box", "n_particles"]
+            return pd.DataFrame(columns=["key", "simulator", "name", "status", "wall_time_s", "created"])
+        first = ["key", "simulator", "name", "status", "protocol", "boundary", "box", "n_particles"]
         return df[first + [c for c in df.columns if c not in first]].set_index("key", drop=False)
 
     @property
     def broken(self) -> pd.DataFrame:
         _, broken = self._scan()
         return pd.DataFrame(broken, columns=["key", "path", "reason"])
+
+    @property
+    def outdated(self) -> pd.DataFrame:
+        """The superseded stores kept in ``outdated/``: key, name, simulator, simulator_version,
+        status (``outdated``: another version than the key's run, or no run left | ``duplicate``:
+        the same version as the key's run | ``broken``), created, path."""
+        cols = ["key", "name", "simulator", "simulator_version", "status", "created", "path"]
+        self._ensure_keys()
+        rows = []
+        for path in sorted(self.outdated_dir.glob("*.zarr")) if self.outdated_dir.is_dir() else []:
+            a = self._attrs_or_none(path) or {}
+            key = str(a.get("key") or path.name.split(".")[0])
+            try:
+                name = json.loads(a["scene"]).get("name")
+            except (KeyError, TypeError, ValueError):
+                name = None
+            version = str(a["simulator_version"]) if "simulator_version" in a else None
+            run = self._attrs_or_none(self.path_of(key))
+            if not a.get("complete"):
+                status = "broken"
+            elif run and run.get("complete") and str(run.get("simulator_version")) == version:
+                status = "duplicate"
+            else:
+                status = "outdated"
+            rows.append({"key": key, "name": name, "simulator": a.get("simulator"),
+                         "simulator_version": version, "status": status,
+                         "created": a.get("created"), "path": str(path)})
+        return pd.DataFrame(rows, columns=cols)
 
     def search(self, **fields: Any) -> pd.DataFrame:
         """Rows whose flat fields equal the given values (a list/tuple means any of them)."""
@@ -403,7 +687,7 @@ class Catalog:
         """The run's Dataset, dask-backed: by default the whole time axis in one chunk (what
         MSD and C(t) need, read straight from the stored chunks without a rechunk), particles
         and trajectories in blocks of the stored size; ``chunks`` overrides."""
-        path = self.path_of(key)
+        path = self._run_path(key)
         if not self.is_complete(key):
             raise KeyError(f"no complete run {key!r} in catalog {self.root}")
         if chunks is None:
@@ -430,7 +714,8 @@ class Catalog:
                 raise ValueError(f"no run in the catalog for {dict(zip(axes, combo))}")
             if len(sub) > 1:
                 varying = [c for c in sub.columns if c not in ("key", "path", "created", "wall_time_s",
-                                                                "collisions_total", "simulator_version")
+                                                                "collisions_total", "simulator_version",
+                                                                "status")
                            and sub[c].astype(str).nunique() > 1]
                 raise ValueError(f"{len(sub)} runs match {dict(zip(axes, combo))}; they differ in "
                                  f"{', '.join(varying) or 'nothing but key'} — add it to the sweep")
@@ -461,15 +746,19 @@ class Catalog:
         return xr.DataTree.from_dict(mapping)
 
     def remove(self, key: str) -> None:
+        """Delete the run of ``key`` (an explicit request: nothing else in granxr deletes runs)."""
         shutil.rmtree(self.path_of(key), ignore_errors=True)
 
     def clean(self) -> int:
         """Delete leftovers of interrupted runs in ``.tmp/``; returns how many."""
         if not self.tmp_dir.is_dir():
             return 0
-        stale = list(self.tmp_dir.glob("*.zarr"))
+        stale = list(self.tmp_dir.glob("*.zarr")) + list(self.tmp_dir.glob("zarr-json-*"))
         for p in stale:
-            shutil.rmtree(p, ignore_errors=True)
+            if p.is_dir():
+                shutil.rmtree(p, ignore_errors=True)
+            else:
+                p.unlink(missing_ok=True)
         return len(stale)
 
     # ---------------------------------------------------------------- display
@@ -477,18 +766,25 @@ class Catalog:
         return len(self.index)
 
     def __repr__(self) -> str:
-        n_broken = len(self.broken)
-        return f"<granxr.Catalog {self.root} · {len(self)} runs" + (f", {n_broken} broken>" if n_broken else ">")
+        n_broken, n_outdated = len(self.broken), len(self.outdated)
+        return (f"<granxr.Catalog {self.root} · {len(self)} runs"
+                + (f", {n_outdated} superseded in outdated/" if n_outdated else "")
+                + (f", {n_broken} broken" if n_broken else "") + ">")
 
     def _repr_html_(self) -> str:
         df = self.index
-        cols = [c for c in ("key", "simulator", "name", "protocol", "boundary", "box", "n_particles",
-                            "tracer_radius", "normal_restitution", "wall_time_s", "created") if c in df]
+        cols = [c for c in ("key", "simulator", "name", "status", "protocol", "boundary", "box",
+                            "n_particles", "tracer_radius", "normal_restitution", "wall_time_s",
+                            "created") if c in df]
         head = f"<p><b>granxr catalog</b> <code>{self.root}</code>: {len(df)} complete runs"
-        broken = self.broken
+        broken, outdated = self.broken, self.outdated
+        if len(outdated):
+            head += f", {len(outdated)} superseded (outdated/)"
         if len(broken):
             head += f", <span style='color:#b00'>{len(broken)} broken</span>"
         html = head + "</p>" + (df[cols].to_html(index=False) if len(df) else "")
+        if len(outdated):
+            html += "<p>superseded, kept in outdated/:</p>" + outdated.to_html(index=False)
         if len(broken):
             html += "<p>broken:</p>" + broken.to_html(index=False)
         return html

@@ -7,8 +7,15 @@
     granxr paper [--scale tiny|quick|full] [--catalog DIR] [--out DIR] [--workers N] [--no-figures]
     granxr catalog list [--catalog DIR]
     granxr catalog show KEY [--catalog DIR]
+    granxr catalog reindex [--catalog DIR]
     granxr catalog clean [--catalog DIR]
     granxr simulators
+
+``catalog list`` prints one line per run (its ``status``: current, outdated = made by another
+version than the installed simulator's, unknown = simulator not installed), then the superseded
+stores kept in ``outdated/`` and the broken ones. ``catalog reindex`` renames the stores whose
+name is not their key (a catalog of an older key scheme; every command that reads a catalog does
+it once automatically) and prints what it moved; it never deletes a store.
 
 A bad scene, option or value exits with status 2 and one line on stderr (no traceback); an
 interrupted run exits 130 and leaves nothing complete in the catalog.
@@ -63,8 +70,9 @@ def _parser() -> argparse.ArgumentParser:
 
     c = sub.add_parser("catalog", help="browse the catalog")
     csub = c.add_subparsers(dest="action", required=True, parser_class=_Parser)
-    for name, text in (("list", "one line per complete run (and broken stores)"),
+    for name, text in (("list", "one line per complete run (and outdated and broken stores)"),
                        ("show", "attributes and variables of one run"),
+                       ("reindex", "rename stores of an older key scheme to their key (deletes nothing)"),
                        ("clean", "delete leftovers of interrupted runs")):
         a = csub.add_parser(name, help=text)
         if name == "show":
@@ -151,12 +159,15 @@ def _cmd_catalog(args) -> int:
     cat = granxr.open_catalog(args.catalog)
     if args.action == "list":
         df = cat.index
-        cols = [c for c in ("key", "simulator", "name", "protocol", "boundary", "box", "n_particles",
-                            "tracer_radius", "wall_time_s") if c in df.columns]
+        cols = [c for c in ("key", "simulator", "name", "status", "protocol", "boundary", "box",
+                            "n_particles", "tracer_radius", "wall_time_s") if c in df.columns]
         if len(df):
             print(df[cols].to_string(index=False))
         else:
             print(f"(no complete runs in {cat.root})")
+        for _, row in cat.outdated.iterrows():
+            print(f"{row['status'].upper()} {row['key']}  {row['simulator'] or '?'} "
+                  f"v{row['simulator_version'] or '?'}  {row['name'] or '?'}: {row['path']}")
         for _, row in cat.broken.iterrows():
             print(f"BROKEN {row['key']}: {row['reason']}")
     elif args.action == "show":
@@ -165,6 +176,12 @@ def _cmd_catalog(args) -> int:
         attrs["scene"] = json.loads(attrs["scene"])
         print(json.dumps(attrs, indent=2, default=str))
         print(ds)
+    elif args.action == "reindex":
+        moves = cat.reindex()
+        for m in moves:
+            print(f"{m['store']} -> {m['key']}  {m['action']}: {m['path']}")
+        print(f"{sum(m['action'] == 'renamed' for m in moves)} store(s) re-keyed, "
+              f"{sum(m['action'] != 'renamed' for m in moves)} kept in {cat.outdated_dir}")
     else:
         print(f"removed {cat.clean()} leftover(s) of interrupted runs")
     return 0

@@ -10,7 +10,15 @@ A simulator is a class registered in the entry-point group ``granxr.simulators``
         supports = frozenset({"collisions", "periodic", "walls", ...})   # effects it can simulate
         protocols = frozenset({"stationary"})
         records = frozenset({"position", "velocity", ...})                  # variables it may write
+        sections = Simulator.sections | {"my_section"}                      # scene sections it reads
         def run(self, scene, writer) -> None: ...                           # stream frames to writer
+
+``sections`` names the scene sections the simulator reads: the physics sections every simulator
+reads (:data:`granxr.scene.PHYSICS_SECTIONS`, the default) plus its own optional ones (the
+time-step simulator adds ``time_step``). The run key (:func:`granxr.scene.run_key`) hashes only
+these, so a section a simulator ignores never makes another run. ``version`` is provenance: it is
+stored in the run's attrs, not hashed into the key; a run of another version is recomputed and
+kept beside the new one (:mod:`granxr.catalog`).
 
 :func:`get_simulator` refuses a scene whose effects or protocol the simulator lacks *before* any
 work (:class:`UnsupportedScene`, a ``ValueError``). A plugin that fails to import warns and is
@@ -20,9 +28,12 @@ skipped: it never breaks ``import granxr`` (as xarray's backend plugins).
 from __future__ import annotations
 
 import importlib
+import sys
 import warnings
 from importlib.metadata import entry_points
 from typing import TYPE_CHECKING, ClassVar
+
+from granxr.scene import PHYSICS_SECTIONS
 
 if TYPE_CHECKING:
     from granxr.catalog import RunWriter
@@ -50,6 +61,8 @@ class Simulator:
     supports: ClassVar[frozenset[str]] = frozenset()
     protocols: ClassVar[frozenset[str]] = frozenset({"stationary"})
     records: ClassVar[frozenset[str]] = frozenset()
+    #: the scene sections this simulator reads (the run key hashes only these, see module docstring)
+    sections: ClassVar[frozenset[str]] = PHYSICS_SECTIONS
     #: the deepest overlap (disk–disk or disk–wall) the model allows, relative to the radius:
     #: ~0 for hard disks, a few per cent for soft contacts
     max_overlap: ClassVar[float] = 0.0
@@ -73,23 +86,53 @@ def _load(target: str) -> type[Simulator]:
     return getattr(importlib.import_module(module), attr)
 
 
-def list_simulators() -> dict[str, type[Simulator]]:
-    """Name → class of every simulator that loads; broken plugins warn and are skipped."""
+def _checked(cls: object) -> type[Simulator]:
+    if not (isinstance(cls, type) and issubclass(cls, Simulator)):
+        raise TypeError(f"{cls!r} is not a granxr.plugins.Simulator subclass")
+    return cls
+
+
+def list_simulators(warn: bool = True) -> dict[str, type[Simulator]]:
+    """Name → class of every simulator that loads; broken plugins warn (unless ``warn=False``)
+    and are skipped."""
     found: dict[str, str | object] = dict(BUILTINS)
     for ep in entry_points(group=GROUP):
         found[ep.name] = ep
     out: dict[str, type[Simulator]] = {}
     for name, target in sorted(found.items()):
         try:
-            cls = _load(target) if isinstance(target, str) else target.load()
-            if not (isinstance(cls, type) and issubclass(cls, Simulator)):
-                raise TypeError(f"{cls!r} is not a granxr.plugins.Simulator subclass")
+            cls = _checked(_load(target) if isinstance(target, str) else target.load())
         except Exception as exc:  # noqa: BLE001 - a broken plugin must not break the host
-            warnings.warn(f"granxr: simulator plugin {name!r} failed to load: {exc}", RuntimeWarning,
-                          stacklevel=2)
+            if warn:
+                warnings.warn(f"granxr: simulator plugin {name!r} failed to load: {exc}",
+                              RuntimeWarning, stacklevel=2)
             continue
         out[name] = cls
     return out
+
+
+_CLASS_CACHE: dict[tuple, type[Simulator] | None] = {}
+
+
+def simulator_class(name: str) -> type[Simulator] | None:
+    """The class of simulator ``name``, or None if it is unknown or fails to load (quietly: the
+    run key of a scene whose simulator is not installed uses the :class:`Simulator` defaults).
+    Cached per name, builtin target and ``sys.path`` (entry points are looked up once)."""
+    target = BUILTINS.get(name)
+    memo = (name, target, tuple(sys.path))
+    if memo in _CLASS_CACHE:
+        return _CLASS_CACHE[memo]
+    cls: type[Simulator] | None = None
+    try:
+        eps = [ep for ep in entry_points(group=GROUP) if ep.name == name]
+        if eps:  # an installed entry point wins over the builtin table, as in list_simulators
+            cls = _checked(eps[-1].load())
+        elif target is not None:
+            cls = _checked(_load(target))
+    except Exception:  # noqa: BLE001 - reported by get_simulator when the simulator is used
+        cls = None
+    _CLASS_CACHE[memo] = cls
+    return cls
 
 
 def get_simulator(name: str, scene: Scene | None = None) -> Simulator:

@@ -3,8 +3,25 @@
 A :class:`Scene` is a pydantic model loaded from TOML (:meth:`Scene.from_toml`) or a dict
 (:meth:`Scene.model_validate`) and written back with :meth:`Scene.to_toml`; the round trip is
 exact. Absent sections mean absent physics: :attr:`Scene.effects` is the frozen set of effects a
-scene switches on, and simulators specialise on it. :attr:`Scene.key` is a stable hash of the
-canonical scene (seed and simulator included) that names the run in the catalog.
+scene switches on, and simulators specialise on it.
+
+The run key (:func:`run_key`, :attr:`Scene.key`) names the run in the catalog. It hashes the
+physics, the scene *as the chosen simulator uses it* (the rule, exactly):
+
+* the sha256 (first 16 hex digits) of the sorted, compact JSON of
+  ``model_dump(mode="json", exclude_defaults=True)``, i.e. every field written with its default
+  value hashes exactly like an omitted one (a new defaulted field never re-keys a catalog);
+* ``seed`` and ``simulator`` always included; ``name`` never (renaming a scene reuses its run);
+* only the sections the simulator reads (``Simulator.sections``: :data:`PHYSICS_SECTIONS` by
+  default, ``time_step`` too for the time-step simulator), so ``[time_step]`` does not key an
+  event-driven run;
+* in ``[protocol]`` only the fields its kind reads (:data:`PROTOCOL_FIELDS`: ``trajectories``
+  and ``decorrelate`` only for ``escape``);
+* a section left empty by these rules is dropped, so it hashes like the absent section (an
+  empty ``[collisions]`` is the absent one: elastic, smooth).
+
+The simulator's version is *not* hashed: it is provenance (the run's attrs). The whole scene as
+written, name included, is stored with the run (attrs ``scene``, :meth:`Scene.to_json`).
 
 TOML layout (the contract; fields may be added, never renamed)::
 
@@ -124,10 +141,22 @@ class Protocol(_Section):
     decorrelate: float = Field(default=5.0, ge=0, allow_inf_nan=False)
 
 
+#: the fields of [protocol] each protocol kind reads (the others are not part of the run key)
+PROTOCOL_FIELDS: dict[str, frozenset[str]] = {
+    "stationary": frozenset({"kind"}),
+    "escape": frozenset({"kind", "trajectories", "decorrelate"}),
+}
+
+
 class TimeStep(_Section):
     contact_time: float = Field(default=0.002, gt=0, allow_inf_nan=False)
     steps_per_contact: int = Field(default=50, ge=4, le=100_000)
 
+
+#: the sections every simulator reads (the physics); simulators add their own optional ones
+#: (``Simulator.sections``, e.g. ``time_step``)
+PHYSICS_SECTIONS: frozenset[str] = frozenset({
+    "system", "initial", "tracer", "boundary", "collisions", "heating", "run", "protocol"})
 
 #: flat index names of scene fields: static knowledge in one table (section, field) -> column
 FLAT_NAMES: dict[tuple[str, str], str] = {
@@ -253,7 +282,8 @@ class Scene(BaseModel):
 
     # ------------------------------------------------------------------ identity
     def canonical(self) -> dict[str, Any]:
-        """JSON-able dict without unset optionals; the basis of :attr:`key` and of stored attrs."""
+        """JSON-able dict without unset optionals, name included: the scene as written, stored
+        in the run's attrs (the key hashes :func:`keyed`, not this)."""
         return self.model_dump(mode="json", exclude_none=True)
 
     def to_json(self) -> str:
@@ -261,8 +291,8 @@ class Scene(BaseModel):
 
     @cached_property
     def key(self) -> str:
-        """Stable 16-hex-digit hash of the canonical scene (seed and simulator included)."""
-        return hashlib.sha256(self.to_json().encode()).hexdigest()[:16]
+        """The run key, :func:`run_key` with the scene's own simulator (``self.simulator``)."""
+        return run_key(self)
 
     def flat(self) -> dict[str, Any]:
         """Flat fields for the catalog index (names from :data:`FLAT_NAMES`)."""
@@ -305,6 +335,42 @@ class Scene(BaseModel):
         for dotted, value in overrides.items():
             set_dotted(data, dotted, value)
         return Scene.model_validate(data)
+
+
+# ---------------------------------------------------------------------- run key
+def _simulator_sections(simulator: Any) -> tuple[str, frozenset[str]]:
+    """(name, sections) of a simulator given as a name, a class or an instance."""
+    from granxr import plugins
+
+    if isinstance(simulator, str):
+        cls = plugins.simulator_class(simulator)
+        return simulator, (cls or plugins.Simulator).sections
+    return str(simulator.name), frozenset(simulator.sections)
+
+
+def keyed(scene: Scene, simulator: Any = None) -> dict[str, Any]:
+    """What the run key hashes (rule in the module docstring): the scene as ``simulator`` (a
+    name, class or instance; default ``scene.simulator``) uses it, defaults omitted."""
+    name, sections = _simulator_sections(scene.simulator if simulator is None else simulator)
+    data = scene.model_dump(mode="json", exclude_defaults=True)
+    out: dict[str, Any] = {"seed": scene.seed, "simulator": name}
+    for section, fields in data.items():
+        if not isinstance(fields, dict) or section not in sections:
+            continue
+        if section == "protocol":
+            used = PROTOCOL_FIELDS[scene.protocol.kind]
+            fields = {k: v for k, v in fields.items() if k in used}
+        if fields:
+            out[section] = fields
+    return out
+
+
+def run_key(scene: Scene, simulator: Any = None) -> str:
+    """The 16-hex-digit run key of ``scene`` run by ``simulator`` (a name, class or instance;
+    default ``scene.simulator``, resolved through :mod:`granxr.plugins`; an unknown simulator
+    reads the :class:`granxr.plugins.Simulator` default sections)."""
+    text = json.dumps(keyed(scene, simulator), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 # ---------------------------------------------------------------------- helpers

@@ -15,7 +15,9 @@ and optional fixed overrides::
 process (concurrent compiles into one cache directory can race), then maps the rest over a
 ``LocalCluster`` (:func:`granxr.cluster.local_cluster`: one single-threaded worker process per
 core of the CPU affinity by default) or an existing scheduler, with a progress bar. Each run is
-written atomically by its worker.
+written atomically by its worker. Runs are matched by key (:func:`granxr.scene.run_key`: scenes
+that differ only by name, by ignored sections or by defaults written out are one run); a catalog
+of an older key scheme is re-keyed before anything is checked (:meth:`Catalog.reindex`).
 """
 
 from __future__ import annotations

@@ -3,6 +3,7 @@ open and sweeps, DataTree browsing, broken stores, schema validation."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import signal
@@ -293,3 +294,212 @@ def test_run_of_an_older_simulator_version_is_rerun_and_replaced(tmp_path):
     assert cat.is_current(s.key, new)
     assert cat.open(s.key).attrs["simulator_version"] == "1"
     assert len(cat.index) == 1 and not list(cat.tmp_dir.glob("*"))
+    # the old run is kept beside the new one, attrs intact, and listed as outdated
+    (row,) = cat.outdated.itertuples()
+    assert row.key == s.key and row.simulator_version == "0" and row.status == "outdated"
+    assert Path(row.path) == cat.outdated_dir / f"{s.key}.v0.zarr"
+    assert xr.open_zarr(row.path, consolidated=False).attrs["simulator_version"] == "0"
+
+
+# ---------------------------------------------------------------------- keys and migration
+def legacy_key(s):
+    """The first key scheme: the whole canonical scene, name included."""
+    text = json.dumps(s.canonical(), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def old_scheme_store(root, s, sim=None):
+    """A store as granxr with the first key scheme left it: named (and keyed) by legacy_key."""
+    cat = Catalog(root)
+    sim = sim or Ballistic()
+    with cat.writer(s, sim) as w:  # no read of the catalog: that would re-key the others
+        sim.run(s, w)
+    old = cat.runs_dir / f"{legacy_key(s)}.zarr"
+    os.rename(cat.path_of(s.key), old)
+    meta = json.loads((old / "zarr.json").read_text())
+    meta["attributes"]["key"] = legacy_key(s)
+    (old / "zarr.json").write_text(json.dumps(meta))
+    (Path(root) / ".keys.json").unlink(missing_ok=True)  # the first scheme wrote none
+    return old
+
+
+def _stores(root):
+    return sorted(p.name for p in Path(root).rglob("*.zarr") if p.parent.name != ".tmp")
+
+
+def _mtimes(path):
+    return {str(f.relative_to(path)): f.stat().st_mtime_ns for f in Path(path).rglob("*") if f.is_file()}
+
+
+@pytest.fixture
+def ballistic_plugin(monkeypatch):
+    """Register Ballistic as the simulator "ballistic" (so granxr.simulate can run it)."""
+    import granxr.plugins as plugins
+
+    monkeypatch.setitem(plugins.BUILTINS, "ballistic", f"{__name__}:Ballistic")
+    monkeypatch.setitem(sys.modules, __name__, sys.modules[Ballistic.__module__])
+
+
+def test_same_physics_reuses_the_run(tmp_path, ballistic_plugin):
+    s = scene()
+    ds = granxr.simulate(s, catalog=tmp_path)
+    meta = Catalog(tmp_path).path_of(s.key) / "zarr.json"
+    mtime = os.path.getmtime(meta)
+    for same in (s.with_overrides({"name": "renamed"}),                  # another name
+                 s.with_overrides({"time_step.contact_time": 0.001}),    # a section it ignores
+                 s.with_overrides({"initial.v2": 1.0, "protocol.decorrelate": 5.0,
+                                   "boundary.kind": "periodic"})):       # defaults written out
+        again = granxr.simulate(same, catalog=tmp_path)
+        assert again.attrs["created"] == ds.attrs["created"] and again.attrs["key"] == s.key
+    assert os.path.getmtime(meta) == mtime
+    idx = Catalog(tmp_path).index
+    assert len(idx) == 1 and idx.iloc[0]["name"] == "t" and idx.iloc[0]["status"] == "current"
+    assert json.loads(ds.attrs["scene"])["name"] == "t"        # the scene as written is stored
+    other = granxr.simulate(s.with_overrides({"seed": 3}), catalog=tmp_path)
+    assert other.attrs["key"] != s.key and len(Catalog(tmp_path).index) == 2
+
+
+def test_reindex_renames_old_scheme_stores_and_simulate_reuses_them(tmp_path, ballistic_plugin):
+    s = scene()
+    old = old_scheme_store(tmp_path, s)
+    assert legacy_key(s) != s.key
+    before = Catalog(tmp_path)._read_attrs(old)
+    data_mtimes = {k: v for k, v in _mtimes(old).items() if k != "zarr.json"}
+    moves = Catalog(tmp_path).reindex()
+    assert moves == [{"store": legacy_key(s), "key": s.key, "path": str(Catalog(tmp_path).path_of(s.key)),
+                      "action": "renamed"}]
+    cat = Catalog(tmp_path)
+    assert not old.exists() and cat.is_complete(s.key)
+    assert json.loads((tmp_path / ".keys.json").read_text())["key_scheme"] == 2
+    after = cat._read_attrs(cat.path_of(s.key))
+    assert after["key"] == s.key and after["previous_key"] == legacy_key(s)
+    assert {k: v for k, v in after.items() if k not in ("key", "previous_key")} == \
+        {k: v for k, v in before.items() if k != "key"}          # every other attr intact
+    assert {k: v for k, v in _mtimes(cat.path_of(s.key)).items() if k != "zarr.json"} == data_mtimes
+    mtime = os.path.getmtime(cat.path_of(s.key) / "zarr.json")
+    ds = granxr.simulate(s, catalog=tmp_path)                    # reused, not recomputed
+    assert ds.attrs["wall_time_s"] == before["wall_time_s"] and ds.attrs["created"] == before["created"]
+    assert os.path.getmtime(cat.path_of(s.key) / "zarr.json") == mtime
+    assert cat.reindex() == [] and _stores(tmp_path) == [f"{s.key}.zarr"]
+
+
+def test_old_scheme_catalog_is_rekeyed_on_first_use(tmp_path, ballistic_plugin):
+    s, r = scene(), scene(**{"boundary.kind": "reflecting"})
+    old_scheme_store(tmp_path, s)
+    old_scheme_store(tmp_path, r)
+    before = Catalog(tmp_path)._read_attrs(tmp_path / "runs" / f"{legacy_key(s)}.zarr")
+    ds = granxr.simulate(s, catalog=tmp_path)                    # no explicit reindex
+    assert ds.attrs["created"] == before["created"] and ds.attrs["wall_time_s"] == before["wall_time_s"]
+    assert _stores(tmp_path) == sorted([f"{s.key}.zarr", f"{r.key}.zarr"])
+    cat = Catalog(tmp_path)
+    assert set(cat.index["key"]) == {s.key, r.key} and cat.open(r.key).attrs["boundary"] == "reflecting"
+    # and so does any reader of a catalog: open() by the new key
+    old_scheme_store(tmp_path / "b", r)
+    assert Catalog(tmp_path / "b").open(r.key).attrs["key"] == r.key
+
+
+def test_reindex_clash_keeps_every_store(tmp_path, ballistic_plugin):
+    # two runs of one physics under the old scheme (scenes that differed only by name) and one
+    # of an older simulator version: one run of the newest version stays, the others are kept
+    s = scene()
+    v2 = type("BallisticV2", (Ballistic,), {"version": "2"})()
+    v10 = type("BallisticV10", (Ballistic,), {"version": "10"})()
+    old_scheme_store(tmp_path, s.with_overrides({"name": "a"}), v2)
+    old_scheme_store(tmp_path, s.with_overrides({"name": "b"}), v10)
+    old_scheme_store(tmp_path, s.with_overrides({"name": "c"}), v10)
+    assert len(_stores(tmp_path)) == 3
+    moves = Catalog(tmp_path).reindex()
+    cat = Catalog(tmp_path)
+    assert len(_stores(tmp_path)) == 3 and len(moves) >= 3     # nothing deleted
+    (run,) = cat.index.itertuples()
+    assert run.key == s.key and run.simulator_version == "10"  # "10" is newer than "2"
+    out = cat.outdated.sort_values("simulator_version")
+    assert list(out["simulator_version"]) == ["10", "2"]
+    assert list(out["status"]) == ["duplicate", "outdated"] and set(out["key"]) == {s.key}
+    assert {run.name, *out["name"]} == {"a", "b", "c"}
+    assert cat.reindex() == []
+
+
+def test_reindex_never_moves_an_incomplete_store_into_place(tmp_path, ballistic_plugin):
+    s = scene()
+    old = old_scheme_store(tmp_path, s)
+    meta = json.loads((old / "zarr.json").read_text())
+    meta["attributes"]["complete"] = False                   # as a crashed write would be
+    (old / "zarr.json").write_text(json.dumps(meta))
+    cat = Catalog(tmp_path)
+    cat.reindex()
+    assert old.exists() and not cat.path_of(s.key).exists() and not cat.is_complete(s.key)
+    assert list(cat.broken["key"]) == [legacy_key(s)] and len(cat.index) == 0
+
+
+def test_interrupted_reindex_resumes_and_keys_file_skips_the_scan(tmp_path, ballistic_plugin, monkeypatch):
+    scenes = [scene(seed=k) for k in range(3)]
+    for s in scenes:
+        old_scheme_store(tmp_path, s)
+    real, calls = Catalog._install, []
+
+    def interrupted(self, src, key, keep_equal):
+        calls.append(key)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(self, src, key, keep_equal)
+
+    monkeypatch.setattr(Catalog, "_install", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        Catalog(tmp_path).reindex()
+    monkeypatch.setattr(Catalog, "_install", real)
+    assert not (tmp_path / ".keys.json").exists() and len(_stores(tmp_path)) == 3
+    cat = Catalog(tmp_path)                      # the next reader finishes the job
+    assert set(cat.index["key"]) == {s.key for s in scenes} and len(cat.broken) == 0
+    assert (tmp_path / ".keys.json").exists()
+
+    def boom(self):
+        raise AssertionError("a catalog whose .keys.json is current is not scanned")
+
+    monkeypatch.setattr(Catalog, "reindex", boom)
+    assert len(Catalog(tmp_path).index) == 3
+    write(Catalog(tmp_path / "new"), scenes[0])   # a new catalog is born with its .keys.json
+    assert (tmp_path / "new" / ".keys.json").exists() and len(Catalog(tmp_path / "new").index) == 1
+
+
+def test_reindex_leaves_runs_of_a_simulator_not_installed(tmp_path):
+    s = scene()  # "ballistic" is not registered here: the sections it reads are unknown
+    old = old_scheme_store(tmp_path, s)
+    cat = Catalog(tmp_path)
+    assert cat.reindex() == [] and old.exists()
+    (row,) = cat.index.itertuples()
+    assert row.key == legacy_key(s) and row.status == "unknown"
+    assert cat.open(legacy_key(s)).attrs["simulator"] == "ballistic"
+
+
+def test_broken_store_in_place_is_kept_when_recomputed(tmp_path):
+    cat = Catalog(tmp_path)
+    s = scene()
+    bad = cat.path_of(s.key)
+    bad.mkdir(parents=True)
+    (bad / "zarr.json").write_text("{not json")
+    write(cat, s)
+    assert cat.is_complete(s.key)
+    (row,) = cat.outdated.itertuples()
+    assert row.status == "broken" and (Path(row.path) / "zarr.json").read_text() == "{not json"
+
+
+def test_simulate_recomputes_an_older_version_and_keeps_the_old_store(tmp_path, ballistic_plugin):
+    s = scene()
+    granxr.simulate(s, catalog=tmp_path)
+    meta_path = Catalog(tmp_path).path_of(s.key) / "zarr.json"
+    meta = json.loads(meta_path.read_text())
+    meta["attributes"]["simulator_version"] = "0"  # as if made by an older engine
+    meta_path.write_text(json.dumps(meta))
+    assert Catalog(tmp_path).index.iloc[0]["status"] == "outdated"
+    ds = granxr.simulate(s, catalog=tmp_path)
+    assert ds.attrs["simulator_version"] == "1" and ds.attrs["created"] >= meta["attributes"]["created"]
+    cat = Catalog(tmp_path)
+    assert list(cat.index["status"]) == ["current"]
+    (row,) = cat.outdated.itertuples()
+    assert row.status == "outdated" and row.simulator_version == "0" and row.name == "t"
+    kept = json.loads((Path(row.path) / "zarr.json").read_text())["attributes"]
+    assert kept == meta["attributes"]                           # attrs intact
+    np.testing.assert_array_equal(xr.open_zarr(row.path, consolidated=False).position.values,
+                                  ds.position.values)           # and its data
+    assert "outdated" in repr(cat)

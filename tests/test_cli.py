@@ -3,6 +3,8 @@ help on every command, catalog root resolution."""
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
 import subprocess
 import sys
@@ -44,7 +46,7 @@ def test_simulators_and_help():
     out = granxr("simulators")
     assert out.returncode == 0 and "event-driven" in out.stdout and "walls" in out.stdout
     for args in (["--help"], ["run", "--help"], ["catalog", "--help"], ["catalog", "list", "--help"],
-                 ["catalog", "show", "--help"], ["simulators", "--help"]):
+                 ["catalog", "show", "--help"], ["catalog", "reindex", "--help"], ["simulators", "--help"]):
         h = granxr(*args)
         assert h.returncode == 0 and "usage" in h.stdout, args
 
@@ -74,3 +76,46 @@ def test_catalog_root_resolution(tmp_path, monkeypatch):
     env = dict(os.environ, GRANXR_CATALOG=str(tmp_path / "envcat"))
     out = granxr("catalog", "list", env=env)
     assert out.returncode == 0 and "envcat" in out.stdout
+
+
+def test_reindex_old_scheme_catalog_then_reuse_and_keep_outdated(tmp_path):
+    cat = tmp_path / "cat"
+    args = ["run", str(QUICK), "--catalog", str(cat), "--set", "run.duration=1.0",
+            "--set", "run.equilibrate=0.2", "--set", "system.box=12.0"]
+    out = granxr(*args)
+    assert out.returncode == 0, out.stderr
+    key = out.stdout.split()[0]
+    # turn it into a store of the first key scheme (whole canonical scene hashed, name included)
+    store = Catalog(cat).path_of(key)
+    meta = json.loads((store / "zarr.json").read_text())
+    old = hashlib.sha256(meta["attributes"]["scene"].encode()).hexdigest()[:16]
+    assert old != key
+    meta["attributes"]["key"] = old
+    (store / "zarr.json").write_text(json.dumps(meta))
+    os.rename(store, store.with_name(f"{old}.zarr"))
+    (cat / ".keys.json").unlink()
+    re = granxr("catalog", "reindex", "--catalog", str(cat))
+    assert re.returncode == 0, re.stderr
+    assert f"{old} -> {key}  renamed" in re.stdout and "1 store(s) re-keyed" in re.stdout
+    mtime = os.path.getmtime(store / "zarr.json")
+    # reused, under another name too: not recomputed
+    again = granxr(*args, "--set", 'name="renamed"')
+    assert again.returncode == 0 and again.stdout.split()[0] == key
+    assert os.path.getmtime(store / "zarr.json") == mtime
+    attrs = json.loads((store / "zarr.json").read_text())["attributes"]
+    assert attrs["wall_time_s"] == meta["attributes"]["wall_time_s"] and attrs["previous_key"] == old
+    listing = granxr("catalog", "list", "--catalog", str(cat))
+    assert listing.returncode == 0 and key in listing.stdout and "quickstart" in listing.stdout
+    assert "current" in listing.stdout
+    # a run of an older simulator version: listed as such, recomputed, the old store kept
+    attrs["simulator_version"] = "0"
+    meta["attributes"] = attrs
+    (store / "zarr.json").write_text(json.dumps(meta))
+    assert "outdated" in granxr("catalog", "list", "--catalog", str(cat)).stdout
+    rerun = granxr(*args)
+    assert rerun.returncode == 0 and rerun.stdout.split()[0] == key
+    listing = granxr("catalog", "list", "--catalog", str(cat)).stdout
+    kept = cat / "outdated" / f"{key}.v0.zarr"
+    assert f"OUTDATED {key}  event-driven v0  quickstart: {kept}" in listing
+    assert json.loads((kept / "zarr.json").read_text())["attributes"] == attrs
+    assert len(Catalog(cat).index) == 1

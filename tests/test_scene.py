@@ -119,6 +119,83 @@ def test_key_is_stable_and_sensitive():
     assert len(a.key) == 16
 
 
+def test_key_ignores_the_name_unused_sections_and_explicit_defaults():
+    a = Scene.model_validate(base(name="first", heating={"eta0_sq": 1.0, "interval": 0.1}))
+    same = [
+        a.with_overrides({"name": "renamed"}),                                  # name: not physics
+        a.with_overrides({"time_step.contact_time": 0.001}),                    # event-driven ignores it
+        a.with_overrides({"time_step.steps_per_contact": 80, "name": "x"}),
+        a.with_overrides({"heating.zero_momentum": True}),                      # defaults written out
+        a.with_overrides({"protocol.decorrelate": 5.0}),
+        a.with_overrides({"protocol.kind": "stationary", "protocol.trajectories": 500}),
+        a.with_overrides({"initial.v2": 1.0}),
+        a.with_overrides({"initial.v2": 1}),                                    # int of a float default
+        a.with_overrides({"boundary.kind": "periodic", "system.radius": 0.5, "system.mass": "sphere"}),
+        a.with_overrides({"run.equilibrate": 0.0, "seed": 0, "simulator": "event-driven"}),
+        a.with_overrides({"collisions.normal_restitution": 1.0}),              # = absent: elastic, smooth
+        # a stationary run reads neither protocol.trajectories nor protocol.decorrelate
+        a.with_overrides({"protocol.trajectories": 7, "protocol.decorrelate": 0.5}),
+    ]
+    for s in same:
+        assert s.key == a.key, s.canonical()
+    # the scene as written is what is stored (name included), not what is hashed
+    assert same[0].canonical()["name"] == "renamed" and same[0].to_json() != a.to_json()
+
+
+@pytest.mark.parametrize("override", [
+    {"seed": 1}, {"simulator": "time-step"}, {"system.box": 31.0}, {"system.radius": 0.4},
+    {"system.mass": "disk"}, {"system.density": 2.0}, {"initial.v2": 2.0},
+    {"boundary.kind": "reflecting"}, {"collisions.normal_restitution": 0.9},
+    {"collisions.tangential_restitution": 0.4}, {"heating.zero_momentum": False},
+    {"heating.eta0_sq": 2.0}, {"heating.interval": 0.2}, {"run.equilibrate": 1.0},
+    {"run.duration": 3.0}, {"run.sample_every": 0.05}, {"tracer.radius": 1.0},
+    {"tracer.radius": 1.0, "tracer.v2": 0.0},
+], ids=lambda o: ",".join(o))
+def test_key_changes_with_every_physics_field(override):
+    a = Scene.model_validate(base(heating={"eta0_sq": 1.0, "interval": 0.1}))
+    assert a.with_overrides(override).key != a.key
+
+
+def test_escape_key_reads_its_protocol_fields():
+    esc = Scene.model_validate(base(tracer={"radius": 1.0}, boundary={"kind": "reflecting"},
+                                    protocol={"kind": "escape"}))
+    assert esc.with_overrides({"protocol.trajectories": 500, "protocol.decorrelate": 5.0}).key == esc.key
+    assert esc.with_overrides({"protocol.trajectories": 7}).key != esc.key
+    assert esc.with_overrides({"protocol.decorrelate": 1.0}).key != esc.key
+    assert esc.with_overrides({"protocol.kind": "stationary"}).key != esc.key
+
+
+def test_time_step_key_depends_on_its_section():
+    from granxr.plugins import Simulator, simulator_class
+    from granxr.scene import PHYSICS_SECTIONS, keyed, run_key
+
+    assert simulator_class("time-step").sections == PHYSICS_SECTIONS | {"time_step"}
+    assert simulator_class("event-driven").sections == Simulator.sections == PHYSICS_SECTIONS
+    ts = Scene.model_validate(base(simulator="time-step"))
+    assert ts.with_overrides({"time_step.contact_time": 0.001}).key != ts.key
+    assert ts.with_overrides({"time_step.steps_per_contact": 80}).key != ts.key
+    # absent [time_step] means its defaults: written out, they hash the same
+    assert ts.with_overrides({"time_step.contact_time": 0.002, "time_step.steps_per_contact": 50}).key == ts.key
+    assert "time_step" in keyed(ts.with_overrides({"time_step.contact_time": 0.001}))
+    # the key follows the simulator the run uses (name, class or instance)
+    cls = simulator_class("time-step")
+    ed = Scene.model_validate(base(time_step={"contact_time": 0.001}))
+    assert run_key(ed, "time-step") == run_key(ed, cls) == run_key(ed, cls()) == \
+        ed.with_overrides({"simulator": "time-step"}).key
+    # an unknown simulator reads the default sections
+    assert keyed(ed, "nowhere")["simulator"] == "nowhere" and "time_step" not in keyed(ed, "nowhere")
+
+
+def test_simulator_version_is_not_in_the_key():
+    from granxr.plugins import simulator_class
+    from granxr.scene import run_key
+
+    s = Scene.model_validate(base())
+    cls = simulator_class("event-driven")
+    newer = type("Newer", (cls,), {"version": str(int(cls.version) + 1)})
+    assert run_key(s, newer) == run_key(s, cls) == s.key
+
+
 BAD = [
     (base(system={"radius": -1.0}), "system.radius"),
     (base(system={"box": 0.0}), "system.box"),

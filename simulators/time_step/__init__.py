@@ -6,7 +6,8 @@ scene's e_n and lasts ``time_step.contact_time``; Cundall–Strack tangential sp
 cap for rough disks; velocity Verlet with dt = contact_time / steps_per_contact. The measurement
 protocols are the shared ones of :mod:`granxr.protocols`, so both simulators write the same
 datasets. ``collisions`` counts contacts begun. Soft contacts cannot collapse, so the TC model
-(``collisions.contact_duration``) is accepted and has nothing to do.
+(``collisions.contact_duration``) is accepted and has nothing to do. It reads the
+``[time_step]`` section (``sections``), so its run key depends on it (absent = the defaults).
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ class TimeStepSimulator(Simulator):
     supports = ENGINE_EFFECTS
     protocols = PROTOCOLS
     records = RECORDS
+    sections = Simulator.sections | {"time_step"}  # the time step is part of its run key
     max_overlap = 0.1
 
     def check(self, scene) -> None:
