@@ -4,6 +4,8 @@
 ``position``, ``velocity``, optional ``image``, ``radius``, ``mass`` (N,), ``collisions`` (T,),
 coordinates time/particle/spatial/species and every required attr (schema, scene, protocol...).
 ``escape(position, velocity, exit_time, ...)``: arrays (J, T, 2), (J,) -> escape layout.
+``ou_velocities(T, N, gamma, dt, seed, drift)``: exact Ornstein-Uhlenbeck velocities (T, N, 2)
+(C(t) = exp(-gamma t), unit variance per component), a process with known relaxation times.
 Units and long names come from :func:`granxr.schema.attrs_for`.
 """
 
@@ -16,7 +18,19 @@ import xarray as xr
 
 from granxr.schema import SCHEMA, attrs_for
 
-__all__ = ["stationary", "escape"]
+__all__ = ["stationary", "escape", "ou_velocities"]
+
+
+def ou_velocities(T: int, N: int, gamma: float, dt: float, seed: int = 0, drift=(0.0, 0.0)) -> np.ndarray:
+    """Exact Ornstein-Uhlenbeck velocities (T, N, 2), unit stationary variance per component,
+    sampled every ``dt``: v(t + dt) = a v(t) + sqrt(1 - a^2) xi, a = exp(-gamma dt); plus ``drift``."""
+    rng = np.random.default_rng(seed)
+    a = np.exp(-gamma * dt)
+    v = np.empty((T, N, 2))
+    v[0] = rng.normal(size=(N, 2))
+    for t in range(1, T):
+        v[t] = a * v[t - 1] + np.sqrt(1 - a * a) * rng.normal(size=(N, 2))
+    return v + np.asarray(drift)
 
 
 def _attrs(protocol: str, boundary: str, box: float, seed: int) -> dict:

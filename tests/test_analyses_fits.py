@@ -318,12 +318,7 @@ def test_ballistic_msd_is_not_diffusive():
 
 
 def ou_positions(T, N, dt, gamma, seed):
-    rng = np.random.default_rng(seed)
-    a = np.exp(-gamma * dt)
-    v = np.empty((T, N, 2))
-    v[0] = rng.normal(size=(N, 2))
-    for k in range(1, T):
-        v[k] = a * v[k - 1] + np.sqrt(1 - a * a) * rng.normal(size=(N, 2))
+    v = testing.ou_velocities(T, N, gamma, dt, seed=seed)
     return 500.0 + np.cumsum(v, 0) * dt, v
 
 

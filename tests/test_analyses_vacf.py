@@ -8,15 +8,7 @@ import tidynamics
 from granxr.analyses import testing
 
 
-def ou_velocities(T, N, gamma, dt, seed=0, drift=(0.0, 0.0)):
-    """Exact Ornstein-Uhlenbeck velocities (unit stationary variance per component)."""
-    rng = np.random.default_rng(seed)
-    a = np.exp(-gamma * dt)
-    v = np.empty((T, N, 2))
-    v[0] = rng.normal(size=(N, 2))
-    for t in range(1, T):
-        v[t] = a * v[t - 1] + np.sqrt(1 - a * a) * rng.normal(size=(N, 2))
-    return v + np.asarray(drift)
+ou_velocities = testing.ou_velocities
 
 
 def naive_vacf(v):
