@@ -92,6 +92,13 @@ V2_B = 25.0
 ACETATE = {"normal_restitution": 0.87, "tangential_restitution": 0.4, "friction": 0.25,
            "contact_duration": 1e-4}
 KICK_INTERVAL = 0.01
+#: how the study's heated and escape runs are made (stated in the summary)
+PROTOCOL_NOTES = (
+    "heating: a Gaussian kick of variance eta0^2 dt per component every dt = 0.01 to every disk, the "
+    "mean kick removed with equal weight per particle (every disk keeps the same acceleration noise, "
+    "as in the paper); escape releases in heated gases keep the tracer's own heated velocity (turned "
+    "by a random angle) and never rescale the bath; unheated releases draw the tracer at "
+    "equipartition and rescale the bath to conserve the kinetic energy")
 TIME_STEP = {"contact_time": 0.002, "steps_per_contact": 20}
 
 
@@ -386,7 +393,7 @@ def _periodic(cat, scenes, p, common, curves, out):
                              "anisotropy_ideal": a_id[0], "anisotropy_ideal_err": a_id[1],
                              "persistence": st["persistence"], "persistence_err": st["persistence_err"],
                              "omega_corr_time": st["omega_corr_time"], "omega_corr_time_err": st["omega_corr_time_err"],
-                             "tau_int": st["tau_int"]})
+                             "tau_int": st["tau_int"], "tau_int_err": st["tau_int_err"]})
         lz_rows.append({"box": L, "N": N, **{k: st[k] for k in ("Lz_std", "Lz_std_err", "Lz_std_scaled",
                                                                  "Lz_std_scaled_err")}})
         q = _walkers_ratio(N, L, st["D"], per[0]["T_span"])
@@ -608,6 +615,7 @@ def analyse(cat, scenes: dict[str, list], scale: str = "quick", heating: dict[st
     out["engines"] = _engines(cat, scenes, p)
     out["heated_tracers"] = _heated_tracers(cat, scenes)
     out["heated_radii"] = _heated_radii(cat, scenes, out["heated_tracers"])
+    out["protocol_notes"] = PROTOCOL_NOTES
     out["claims"] = cl.claims(out)
     return out
 
@@ -617,7 +625,7 @@ def report(summary: dict[str, Any]) -> str:
     """The summary as plain text: the verdict table first, then the main numbers."""
     t = summary["theory"]
     lines = ["verdicts on the paper's claims (errors: standard errors over independent runs)", "",
-             cl.table(summary["claims"]), "",
+             cl.table(summary["claims"]), "", f"protocols: {summary['protocol_notes']}", "",
              f"Enskog: collision rate {t['enskog_rate']:.3f}/particle/time, D_E = {t['enskog_D']:.3f}; "
              f"Henderson Z = {t['henderson_Z']:.4f}", "",
              "periodic boundaries (elastic, R = 0.5, phi = 0.30); D on t = 1 .. L^2/"

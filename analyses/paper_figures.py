@@ -68,14 +68,27 @@ def figures(summary: dict[str, Any], out: Path) -> list[Path]:
                       _pts(ine, "box", "anisotropy_ideal", "uncorrelated positions"),
                       title="Inertia anisotropy (lambda_p - lambda_n)/(lambda_p + lambda_n) against L",
                       xlabel="L", ylabel="anisotropy"), "fig_inertia_anisotropy")
+    ang = c["inertia"]["angle"]
+    save(plot.overlay(plot.curve(ang["time"].values, ang.values, "principal-axis angle (unwrapped)"),
+                      title="Inertia tensor: principal-axis angle against t (largest periodic box)",
+                      xlabel="t", ylabel="angle (rad)"), "fig_inertia_angle")
+    save(plot.overlay(_pts(ine, "box", "persistence", "runs of one turning direction"),
+                      _pts(ine, "box", "omega_corr_time", "angular-velocity correlation time"),
+                      _pts(ine, "box", "tau_int", "tau_int of C(t)", err="tau_int_err"),
+                      title="Principal axis: how long it keeps turning one way, against L",
+                      xlabel="L", ylabel="time"), "fig_inertia_rotation")
     save(plot.diffusion_tensor(c["diffusion_tensor"], title="Fig. D1D2: D1, D2 against t (largest periodic box)"),
          "fig_D1D2")
+    save(plot.overlay(_pts(summary["D1D2"], "box", "D1", "D1 (time mean)"),
+                      _pts(summary["D1D2"], "box", "D2", "D2 (time mean)"),
+                      title="Fig. D1D2: D1, D2 against L", xlabel="L", ylabel="D1, D2"), "fig_D1D2_L")
     save(plot.overlay(_pts(summary["D1D2"], "box", "ratio", "simulation"),
                       _pts(summary["D1D2"], "box", "ratio_ideal", "independent random walkers"),
                       title="Fig. D1D2: eigenvalue ratio of the run-averaged diffusion tensor",
                       xlabel="L", ylabel="D1/D2"), "fig_D1D2_ratio")
     lzk = sorted((k for k in c if k.startswith("lz_L")), key=lambda k: float(k[4:]))
-    for k in (lzk[0], lzk[-1]) if lzk else ():
+    paper_pair = [k for k in lzk if float(k[4:]) in (20.0, 50.0)]  # the paper's Fig. lz-t sizes
+    for k in (paper_pair if len(paper_pair) == 2 else (lzk[0], lzk[-1]) if lzk else ()):
         save(plot.angular_momentum(xr.Dataset({"L_z": c[k]}), title=f"Fig. lz-t: L_z(t), L = {k[4:]}"), f"fig_{k}")
     save(plot.overlay(_pts(summary["lz"], "box", "Lz_std", "std of L_z(t)"),
                       title="Fig. lz-t: L_z fluctuations against L", xlabel="L", ylabel="std L_z"), "fig_lz_std")
@@ -134,6 +147,9 @@ def figures(summary: dict[str, Any], out: Path) -> list[Path]:
     eng = summary["engines"]
     save(plot.overlay(_pts(eng, "box", "D_ed", "event-driven"), _pts(eng, "box", "D_ts", "time-step"),
                       title="Both engines, same periodic scenes: D", xlabel="L", ylabel="D"), "fig_engines")
+    save(plot.overlay(_pts(eng, "box", "tau_ed", "event-driven"), _pts(eng, "box", "tau_ts", "time-step"),
+                      title="Both engines, same periodic scenes: tau_int", xlabel="L", ylabel="tau_int"),
+         "fig_engines_tau")
     ht, hd = summary.get("heated_tracers"), summary.get("heated_radii")
     if ht:
         save(plot.overlay(_pts(ht, "R_s", "v2_s", "tracer v_s²(∞), stationary heated runs"),
