@@ -450,7 +450,14 @@ def _langevin(cat, scenes, curves):
     fit1 = an.langevin_fit(pooled, v2_0=0.0, v2_inf=v2_eq).compute()
     msd = an.msd(pooled).compute()
     t_max = float(msd["lag"].where(msd.notnull(), drop=True).max())
-    rms3 = _f(an.langevin_msd_rms(msd, fit3))
+    # the MSD's own statistical error, from the scatter of the independent runs' MSDs
+    per_msd = [an.msd(d).compute().sel(lag=msd["lag"]) for d in dss]
+    se_msd = _mean_curve(per_msd)[1]
+    ok = (msd["lag"] > 0) & (msd["lag"] <= t_max) & msd.notnull() & se_msd.notnull()
+    msd_se_rel = _f(np.sqrt(((se_msd / msd) ** 2).where(ok).mean()))
+    # eq. lang5 with "all the parameters known": v0 = the release speed (0), gamma and v2(inf) fitted
+    v0 = float(group[0].tracer.v2 or 0.0)
+    rms3 = _f(an.langevin_msd_rms(msd, fit3["gamma"], v2_0=v0, v2_inf=fit3["v2_inf"]))
     rms1 = _f(an.langevin_msd_rms(msd, fit1))
     lang = th.langevin_v2(v2["time"], fit3["gamma"], fit3["v2_0"], fit3["v2_inf"])
     sp2 = (pooled["tracer_velocity"] ** 2).sum("spatial", skipna=False)
@@ -460,7 +467,8 @@ def _langevin(cat, scenes, curves):
           "v2_inf_equipartition": v2_eq,
           "lang4_fit_rms_dev": _f(np.sqrt(((v2 - lang) ** 2).where(both).mean())) / v2_eq,
           "v2_standard_error_rms": _f(np.sqrt((se**2).where(both).mean())) / v2_eq,
-          "lang5_rms_rel": rms3, "lang5_rms_rel1": rms1, "lang5_t_max": t_max,
+          "lang5_rms_rel": rms3, "lang5_rms_rel1": rms1, "lang5_t_max": t_max, "release_v2": v0,
+          "msd_standard_error_rel": msd_se_rel,
           **tracer_theory(r_s, v2_eq, st["v2_b"])}
     curves.update(langevin_v2=v2, langevin_fit=fit3, langevin_fit1=fit1, langevin_msd=msd)
     return lg

@@ -106,8 +106,10 @@ def figures(summary: dict[str, Any], out: Path) -> list[Path]:
     lag = m["lag"].values
     fit = c["langevin_fit"]
     save(plot.overlay(plot.points(lag, m.values, None, label="simulation"),
-                      plot.curve(lag, th.langevin_msd(lag, float(fit["gamma"]), float(fit["v2_0"]), float(fit["v2_inf"])),
+                      plot.curve(lag, th.langevin_msd(lag, float(fit["gamma"]), lg["release_v2"], float(fit["v2_inf"])),
                                  "eq. lang5, fitted gamma"),
+                      plot.curve(lag, th.langevin_msd(lag, lg["gamma_fit1"], lg["release_v2"], lg["v2_inf_equipartition"]),
+                                 "eq. lang5, one-parameter gamma", dashed=True),
                       plot.curve(lag, 4 * lg["D_lang"] * lag, "4 D t, D = v²/(2 gamma)", dashed=True),
                       title=f"Fig. lange b: MSD, R_s = {lg['R_s']:g}", xlabel="t", ylabel="MSD", logx=True, logy=True),
          "fig_lange_msd")
