@@ -36,89 +36,139 @@ class GranDatasetAccessor:
         self._ds = ds
 
     def validate(self) -> xr.Dataset:
+        """Check the dataset against the granxr.trajectory/1 schema. See
+        :func:`granxr.schema.validate`.
+        """
         from granxr.schema import validate
 
         return validate(self._ds)
 
     def msd(self, species=None, per_particle=False, all_data=False):
+        """Mean square displacement <|r(t0 + t) - r(t0)|^2> (stationary) or <|r(t) - r(0)|^2>
+        (escape). See :func:`granxr.analyses.msd`.
+        """
         return _an().msd(self._ds, species=species, per_particle=per_particle, all_data=all_data)
 
     def vacf(self, species=None, all_data=False):
+        """Normalised VACF C(t), dims (..., lag). See :func:`granxr.analyses.vacf`."""
         return _an().vacf(self._ds, species=species, all_data=all_data)
 
     def vacf_integral(self, species=None, all_data=False):
+        """Cumulative trapezoid int_0^t C(t') dt' along ``lag`` (units: time). See
+        :func:`granxr.analyses.vacf_integral` of :func:`granxr.analyses.vacf`.
+        """
         return _an().vacf_integral(_an().vacf(self._ds, species=species, all_data=all_data))
 
     def vacf_error(self, species=None, all_data=False, n_blocks=8):
-        """Standard error of C(t) from blocks: :func:`granxr.analyses.vacf_error`."""
+        """Standard error of :func:`vacf` at each lag, dims (..., lag): C_b(t) of ``n_blocks``
+        blocks of particles / trajectories, std_b / sqrt(n_b) (one particle: blocks of time).
+        See :func:`granxr.analyses.vacf_error`.
+        """
         return _an().vacf_error(self._ds, species=species, all_data=all_data, n_blocks=n_blocks)
 
     def relaxation_time(self, species=None, c=None, all_data=False, n_blocks=8, floor_sigmas=2.0,
                         c_err=None):
-        """tau_r (first zero of C), tau_e (1/e), tau_int (to the noise floor) of the VACF."""
+        """Relaxation times of C(t): Dataset ``tau_r`` (first zero), ``tau_e`` (1/e), ``tau_int``
+        (integral of C up to the noise-floor cutoff ``t_star``), ``tau_e_err``, ``tau_int_err``
+        and, when collisions are recorded, ``collisions`` / ``collisions_e`` /
+        ``collisions_int`` (tau x collision rate per particle: 2 dN_coll / (N dt). See
+        :func:`granxr.analyses.relaxation_time`.
+        """
         return _an().relaxation_time(self._ds, species=species, c=c, all_data=all_data,
                                      n_blocks=n_blocks, floor_sigmas=floor_sigmas, c_err=c_err)
 
     def diffusion(self, t_min=None, t_max=None, species=None, n_blocks=8, all_data=False,
                   saturation_fraction=0.05, slope_max=1.2):
-        """D, D_err and whether the window is diffusive: :func:`granxr.analyses.diffusion`."""
+        """D from MSD ~ 4 D t + c on [t_min, t_max]. See :func:`granxr.analyses.diffusion`."""
         return _an().diffusion(self._ds, t_min=t_min, t_max=t_max, species=species,
                                n_blocks=n_blocks, all_data=all_data,
                                saturation_fraction=saturation_fraction, slope_max=slope_max)
 
     def v2(self, species=None, all_data=False):
+        """Mean square velocity v^2(t) = <|v|^2> over particles or trajectories, dims (..., time).
+        See :func:`granxr.analyses.v2`.
+        """
         return _an().v2(self._ds, species=species, all_data=all_data)
 
-    def langevin_fit(self, species=None, t_min=None, t_max=None, all_data=False, n_blocks=8,
+    def langevin_fit(self, t_min=None, t_max=None, dim=None, species=None, all_data=False, n_blocks=8,
                      v2_0=None, v2_inf=None):
-        """Eq. lang4 fit of v^2(t) (gamma, v2_0, v2_inf; v2_0 / v2_inf optionally held fixed)."""
-        return _an().langevin_fit(self._ds, t_min=t_min, t_max=t_max, species=species,
+        """Fit eq. lang4 to v^2(t) -> Dataset gamma, v2_0, v2_inf (+ ``*_err``), D = v2_inf/(2
+        gamma). See :func:`granxr.analyses.langevin_fit`.
+        """
+        return _an().langevin_fit(self._ds, t_min=t_min, t_max=t_max, dim=dim, species=species,
                                   all_data=all_data, n_blocks=n_blocks, v2_0=v2_0, v2_inf=v2_inf)
 
     def langevin_msd_rms(self, gamma, v2_0=None, v2_inf=None, t_max=None, t_min=None, species=None,
                          all_data=False):
-        """Relative rms deviation of the MSD from eq. lang5 with the given Langevin parameters."""
+        """Relative rms deviation of a measured MSD from eq. lang5, dims (...). See
+        :func:`granxr.analyses.langevin_msd_rms`.
+        """
         return _an().langevin_msd_rms(self._ds, gamma, v2_0=v2_0, v2_inf=v2_inf, t_max=t_max,
                                       t_min=t_min, species=species, all_data=all_data)
 
     def inertia(self, species=None, unwrap=False):
+        """Inertia tensor about the centre of mass and its principal values / axis, dims (...,
+        time). See :func:`granxr.analyses.inertia`.
+        """
         return _an().inertia(self._ds, species=species, unwrap=unwrap)
 
     def rotation_persistence(self, species=None, unwrap=False, smooth=None):
-        """How long the principal axis of :meth:`inertia` turns one way: ``rotation_persistence``."""
+        """How long the principal axis keeps turning one way: Dataset ``persistence``,
+        ``complete_runs``, ``omega_corr_time``, ``turns`` (dims (...)) from the ``angle`` (...,
+        time) of :func:`inertia` (or that angle itself). See
+        :func:`granxr.analyses.rotation_persistence` of :func:`granxr.analyses.inertia`.
+        """
         inertia = _an().inertia(self._ds, species=species, unwrap=unwrap)
         return _an().rotation_persistence(inertia, smooth=smooth)
 
     def diffusion_tensor(self, dt=None, species=None, unwrap=False):
+        """D(t) = (I(t + dt) - I(t)) / (N m dt) and eigenvalues D1 >= D2, dims (..., time). See
+        :func:`granxr.analyses.diffusion_tensor`.
+        """
         return _an().diffusion_tensor(self._ds, dt=dt, species=species, unwrap=unwrap)
 
     def angular_momentum(self, species=None):
+        """Total L_z(t) about the centre of mass (wrapped positions) and per-frame crossing jumps.
+        See :func:`granxr.analyses.angular_momentum`.
+        """
         return _an().angular_momentum(self._ds, species=species)
 
     def collision_frequency(self):
+        """Collision rate per particle ``frequency`` and mean free time ``tau_c`` = 1/frequency.
+        See :func:`granxr.analyses.collision_frequency`.
+        """
         return _an().collision_frequency(self._ds)
 
     # ---- figures (hvplot)
     def plot_msd(self, species=None, all_data=False):
+        """MSD vs lag, log-log (lag 0 dropped). See :func:`granxr.analyses.plot.msd`."""
         return _plot().msd(self.msd(species=species, all_data=all_data))
 
     def plot_vacf(self, species=None):
+        """C(t) vs lag (lag 0 dropped on a log x axis). See :func:`granxr.analyses.plot.vacf`."""
         return _plot().vacf(self.vacf(species=species))
 
     def plot_vacf_integral(self, species=None):
+        """int_0^t C dt' vs lag. See :func:`granxr.analyses.plot.vacf_integral`."""
         return _plot().vacf_integral(self.vacf_integral(species=species))
 
     def plot_v2(self, species=None, fit=False):
+        """v^2(t). See :func:`granxr.analyses.plot.v2`."""
         v = self.v2(species=species)
         return _plot().v2(v, _an().langevin_fit(v) if fit else None)
 
     def plot_inertia(self, species=None):
+        """lambda_n(t), lambda_p(t) of the inertia tensor. See
+        :func:`granxr.analyses.plot.inertia`.
+        """
         return _plot().inertia(self.inertia(species=species))
 
     def plot_diffusion_tensor(self, dt=None):
+        """D1(t), D2(t) (paper fig. 2). See :func:`granxr.analyses.plot.diffusion_tensor`."""
         return _plot().diffusion_tensor(self.diffusion_tensor(dt=dt))
 
     def plot_angular_momentum(self):
+        """L_z(t) (paper fig. 4). See :func:`granxr.analyses.plot.angular_momentum`."""
         return _plot().angular_momentum(self.angular_momentum())
 
 
@@ -143,12 +193,15 @@ class GranDataTreeAccessor:
         return self._tree.map_over_datasets(one)
 
     def msd(self, species=None, per_particle=False, all_data=False):
+        """:meth:`GranDatasetAccessor.msd` of every run."""
         return self._map("msd", species=species, per_particle=per_particle, all_data=all_data)
 
     def vacf(self, species=None, all_data=False):
+        """:meth:`GranDatasetAccessor.vacf` of every run."""
         return self._map("vacf", species=species, all_data=all_data)
 
     def vacf_integral(self, species=None, all_data=False):
+        """:meth:`GranDatasetAccessor.vacf_integral` of every run."""
         return self._map("vacf_integral", species=species, all_data=all_data)
 
     def vacf_error(self, species=None, all_data=False, n_blocks=8):
@@ -168,15 +221,17 @@ class GranDataTreeAccessor:
                          saturation_fraction=saturation_fraction, slope_max=slope_max)
 
     def v2(self, species=None, all_data=False):
+        """:meth:`GranDatasetAccessor.v2` of every run."""
         return self._map("v2", species=species, all_data=all_data)
 
-    def langevin_fit(self, species=None, t_min=None, t_max=None, all_data=False, n_blocks=8,
+    def langevin_fit(self, t_min=None, t_max=None, dim=None, species=None, all_data=False, n_blocks=8,
                      v2_0=None, v2_inf=None):
         """:meth:`GranDatasetAccessor.langevin_fit` of every run (v2_0 / v2_inf floats)."""
-        return self._map("langevin_fit", species=species, t_min=t_min, t_max=t_max,
+        return self._map("langevin_fit", t_min=t_min, t_max=t_max, dim=dim, species=species,
                          all_data=all_data, n_blocks=n_blocks, v2_0=v2_0, v2_inf=v2_inf)
 
     def inertia(self, species=None, unwrap=False):
+        """:meth:`GranDatasetAccessor.inertia` of every run."""
         return self._map("inertia", species=species, unwrap=unwrap)
 
     def rotation_persistence(self, species=None, unwrap=False, smooth=None):
@@ -184,10 +239,13 @@ class GranDataTreeAccessor:
         return self._map("rotation_persistence", species=species, unwrap=unwrap, smooth=smooth)
 
     def diffusion_tensor(self, dt=None, species=None, unwrap=False):
+        """:meth:`GranDatasetAccessor.diffusion_tensor` of every run."""
         return self._map("diffusion_tensor", dt=dt, species=species, unwrap=unwrap)
 
     def angular_momentum(self, species=None):
+        """:meth:`GranDatasetAccessor.angular_momentum` of every run."""
         return self._map("angular_momentum", species=species)
 
     def collision_frequency(self):
+        """:meth:`GranDatasetAccessor.collision_frequency` of every run."""
         return self._map("collision_frequency")
