@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import math
 import time
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -58,6 +59,33 @@ ENGINE_EFFECTS = frozenset({"collisions", "periodic", "walls", "restitution", "c
 PROTOCOLS = frozenset({"stationary", "escape"})
 RECORDS = frozenset({"position", "image", "velocity", "spin", "radius", "mass", "collisions",
                      "tracer_position", "tracer_velocity", "tracer_collisions", "exit_time"})
+
+
+@runtime_checkable
+class Engine(Protocol):
+    """The engine API the shared protocols drive (module docstring); every simulator that runs
+    through :func:`run_protocol` returns one from its ``engine_for(scene, state)``, and the
+    contract suite checks it (``isinstance`` and the method signatures) for each of them."""
+
+    time: float
+    collisions: int
+    wall_collisions: int
+    events: int
+    virial: float
+    particle_collisions: np.ndarray  # (N,)
+
+    def run_until(self, t: float) -> None:
+        """Advance the system to time ``t`` (absolute)."""
+
+    def sample(self, times: Any, particles: Any = None, stop_on_wall_of: Any = None) -> dict[str, Any]:
+        """Frames at the absolute ``times`` (k,): position/velocity (k, n, 2), collisions (k,),
+        particle_collisions (k, n), image (periodic), spin (rough), exit_time."""
+
+    def state(self) -> dict[str, np.ndarray]:
+        """The current configuration: position, velocity (N, 2), spin (N,) for rough disks."""
+
+    def set_state(self, position: np.ndarray, velocity: np.ndarray, spin: np.ndarray | None = None) -> None:
+        """Replace the configuration at the current time (re-predicting every event)."""
 
 
 def engine_kwargs(scene, state) -> dict:

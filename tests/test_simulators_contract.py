@@ -154,3 +154,36 @@ def test_simulate_reruns_a_run_of_an_older_simulator_version(tmp_path):
     ds2 = granxr.simulate(s, catalog=tmp_path)
     assert ds2.attrs["simulator_version"] == current
     np.testing.assert_array_equal(ds2.position.values, ds.position.values)  # same scene + seed
+
+
+ENGINE_SIMS = [sim for sim in SIMULATORS if hasattr(list_simulators()[sim], "engine_for")]
+
+
+@pytest.mark.parametrize("sim", ENGINE_SIMS)
+def test_engine_follows_the_engine_protocol(sim):
+    """Every simulator run by the shared protocols returns an engine with the engine API
+    (granxr.protocols.Engine): the members exist, the methods take the protocol's parameters,
+    and a run advances time and samples frames of the documented shapes."""
+    import inspect
+
+    from granxr.initial import initial_state
+    from granxr.protocols import Engine
+
+    scene = _scene(simulator=sim, **{"boundary.kind": "reflecting"})
+    state = initial_state(scene)
+    engine = list_simulators()[sim].engine_for(scene, state)
+    assert isinstance(engine, Engine)
+    for name in ("run_until", "sample", "state", "set_state"):
+        want = list(inspect.signature(getattr(Engine, name)).parameters)[1:]
+        got = list(inspect.signature(getattr(engine, name)).parameters)
+        assert got[:len(want)] == want, (sim, name, got)
+    n = len(state.radius)
+    engine.run_until(0.5)
+    assert engine.time == pytest.approx(0.5, abs=0.01) and engine.collisions > 0
+    s = engine.sample(np.array([0.6, 0.7]))
+    assert s["position"].shape == (2, n, 2) and s["velocity"].shape == (2, n, 2)
+    assert s["collisions"].shape == (2,) and s["particle_collisions"].shape == (2, n)
+    st = engine.state()
+    assert st["position"].shape == (n, 2)
+    engine.set_state(st["position"], -st["velocity"])
+    np.testing.assert_array_equal(engine.state()["velocity"], -st["velocity"])
