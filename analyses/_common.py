@@ -24,6 +24,7 @@ selected, which turns the selection into a cheap positional ``isel``.
 from __future__ import annotations
 
 import math
+from typing import cast
 
 import numpy as np
 import xarray as xr
@@ -62,7 +63,8 @@ def block_stderr(b: xr.DataArray, dim: str = "block") -> xr.DataArray:
     non-NaN ones; NaN (and no warning) where fewer than 2 are finite."""
     n = b.notnull().sum(dim)
     dev2 = ((b - b.mean(dim, skipna=True)) ** 2).sum(dim, skipna=True)
-    return np.sqrt(dev2 / (n * (n - 1)).where(n > 1))
+    # np.sqrt of a DataArray is a DataArray (__array_ufunc__); numpy's stubs say ndarray
+    return cast(xr.DataArray, np.sqrt(dev2 / (n * (n - 1)).where(n > 1)))
 
 
 def box_length(ds: xr.Dataset):
@@ -155,7 +157,9 @@ def blocked(da: xr.DataArray, dim: str, n_blocks: int | None = None, core: tuple
     if n_blocks:
         bs = max(1, math.ceil(P / int(n_blocks)))
     elif is_dask(da):
-        bs = int(da.variable.chunks[da.get_axis_num(dim)][0])
+        chunks = da.variable.chunks
+        assert chunks is not None  # dask-backed, hence chunked
+        bs = int(chunks[da.get_axis_num(dim)][0])
     else:
         bs = P
     bs = max(1, min(bs, P))

@@ -328,7 +328,7 @@ def _msd_serial(x: np.ndarray, img: np.ndarray | None, L: float,
     lo = max(K, T - TAIL_K)  # lags lo..T-1 summed directly as well (O(TAIL_K^2) per row)
     tail = np.zeros(max(T - lo, 1))
     nfull = 0
-    part = []
+    bad: list[int] = []  # particles with a missing frame (masked path)
     J = _jit()
     bmax = _batch(P, D, n)
     # zero-padded work buffer, reused; the padding is never written (calloc'ed pages that are
@@ -349,7 +349,7 @@ def _msd_serial(x: np.ndarray, img: np.ndarray | None, L: float,
         good = np.isfinite(sums[:b]).all(axis=-1)
         ngood = int(good.sum())
         if ngood < b:
-            part.extend((s + np.flatnonzero(~good)).tolist())
+            bad.extend((s + np.flatnonzero(~good)).tolist())
             if ngood == 0:
                 continue
         nfull += ngood
@@ -368,8 +368,8 @@ def _msd_serial(x: np.ndarray, img: np.ndarray | None, L: float,
         block[lo:] = tail[:T - lo]
         num += block
         den += nfull * (T - k)
-    if part:
-        part = np.asarray(part)
+    part = np.asarray(bad)
+    if bad:
         w_all = np.zeros((P, T), dtype=bool)
         w_all[part] = _valid(x[part])
         part = part[w_all[part].any(axis=-1)]  # all-NaN (padding) particles contribute nothing
@@ -453,7 +453,7 @@ def _vacf_serial(v: np.ndarray, workers: int):
     k = np.arange(T)
     spec = np.zeros(n // 2 + 1)
     nfull = 0
-    part = []
+    bad: list[int] = []  # particles with a missing frame (masked path)
     J = _jit()
     bmax = _batch(P, D, n)
     # zero-padded work buffer, reused; the padding is never written (calloc'ed pages that are
@@ -468,7 +468,7 @@ def _vacf_serial(v: np.ndarray, workers: int):
         good = np.isfinite(tot).all(axis=-1)
         ngood = int(good.sum())
         if ngood < b:
-            part.extend((s + np.flatnonzero(~good)).tolist())
+            bad.extend((s + np.flatnonzero(~good)).tolist())
             if ngood == 0:
                 continue
             J["zero_bad"](buf, b, T, good)
@@ -478,8 +478,8 @@ def _vacf_serial(v: np.ndarray, workers: int):
         J["power"](Fb, b, spec)
     pairs += nfull * (T - k)
     count += nfull * T
-    if part:
-        part = np.asarray(part)
+    part = np.asarray(bad)
+    if bad:
         w_part = _valid(v[part])
         keep = w_part.any(axis=-1)
         part, w_part = part[keep], w_part[keep]

@@ -32,6 +32,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy import stats
 
 VERDICTS = ("agrees", "disagrees", "undecided")
@@ -54,32 +55,32 @@ def mean_err(values: Sequence[float]) -> tuple[float, float, int]:
     return float(x.mean()), float(x.std(ddof=1) / math.sqrt(n)) if n > 1 else math.nan, n
 
 
-def trend(x: Sequence[float], y: Sequence[float], err: Sequence[float]) -> dict[str, float]:
+def trend(x: ArrayLike, y: ArrayLike, err: ArrayLike) -> dict[str, float]:
     """Weighted line through (x, y ± err): slope, slope_err, p (b = 0), rel_change and its error,
     and ``end_z``: the z-score of y at the largest x minus y at the smallest x."""
-    x, y, e = (np.asarray(a, float) for a in (x, y, err))
-    ok = np.isfinite(x) & np.isfinite(y) & np.isfinite(e) & (e > 0)
-    x, y, e = x[ok], y[ok], e[ok]
-    n = x.size
+    xa, ya, e = (np.asarray(a, float) for a in (x, y, err))
+    ok = np.isfinite(xa) & np.isfinite(ya) & np.isfinite(e) & (e > 0)
+    xa, ya, e = xa[ok], ya[ok], e[ok]
+    n = xa.size
     nan = {"slope": math.nan, "slope_err": math.nan, "p": math.nan, "rel_change": math.nan,
            "rel_change_err": math.nan, "n": n, "end_z": math.nan}
     if n < 3:
         return nan
     w = 1 / e**2
-    xm, ym = (w * x).sum() / w.sum(), (w * y).sum() / w.sum()
-    sxx = (w * (x - xm) ** 2).sum()
-    b = (w * (x - xm) * (y - ym)).sum() / sxx
+    xm, ym = (w * xa).sum() / w.sum(), (w * ya).sum() / w.sum()
+    sxx = (w * (xa - xm) ** 2).sum()
+    b = (w * (xa - xm) * (ya - ym)).sum() / sxx
     a = ym - b * xm
-    chi2 = float((w * (y - a - b * x) ** 2).sum())
+    chi2 = float((w * (ya - a - b * xa) ** 2).sum())
     dof = n - 2
     se = math.sqrt(1 / sxx) * max(1.0, math.sqrt(chi2 / dof))
     p = float(2 * stats.t.sf(abs(b) / se, dof))
-    span = float(x.max() - x.min())
-    ybar = float(y.mean())
-    lo, hi = int(np.argmin(x)), int(np.argmax(x))
+    span = float(xa.max() - xa.min())
+    ybar = float(ya.mean())
+    lo, hi = int(np.argmin(xa)), int(np.argmax(xa))
     return {"slope": float(b), "slope_err": se, "p": p, "rel_change": b * span / ybar,
             "rel_change_err": se * span / abs(ybar), "n": n, "chi2_dof": chi2 / dof,
-            "end_z": float((y[hi] - y[lo]) / math.hypot(e[hi], e[lo]))}
+            "end_z": float((ya[hi] - ya[lo]) / math.hypot(e[hi], e[lo]))}
 
 
 def compare(a: float, ea: float, b: float, eb: float) -> dict[str, float]:

@@ -40,6 +40,8 @@ Shapes: MSD (..., lag) -> Dataset of (...) scalars; v^2 (..., time) -> Dataset o
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import xarray as xr
 from granxr.analyses import _common as C
@@ -333,7 +335,7 @@ def langevin_fit(v2: xr.DataArray | xr.Dataset, t_min: float | None = None,
     for i, (nm, u, ln) in enumerate(names):
         val = res.isel(param=i, drop=True)
         err = res.isel(param=i + 3, drop=True)
-        extra = {"fixed": 1} if nm in fixed_names else {}
+        extra: dict[str, Any] = {"fixed": 1} if nm in fixed_names else {}  # extra attrs
         out[nm] = C.label(val, None, u, ln + (" (fixed)" if extra else ""), **base, **extra)
         out[nm + "_err"] = C.label(err, None, u, "standard error of " + ln, **base, **extra)
     out["D"] = C.label(out["v2_inf"] / (2.0 * out["gamma"]), None, "length^2/time",

@@ -53,7 +53,9 @@ def _packed_sums(ds: xr.Dataset, species: str | None, n_blocks: int | None) -> x
     if "image" in ds:  # unwrapped inside the kernel (x + image * L), saving a pass over the data
         img = C.drop_dim_coords(ds["image"], "particle")
         if C.is_dask(x):  # same particle blocks as x
-            img = img.chunk(dict(zip(x.dims, x.variable.chunks)))
+            x_chunks = x.variable.chunks
+            assert x_chunks is not None  # dask-backed, hence chunked
+            img = img.chunk(dict(zip(x.dims, x_chunks)))
         args += [C.blocked(img, "particle", n_blocks, core=("time", "spatial"), fill=0), C.box_length(ds)]
         cores += [core, []]
     return xr.apply_ufunc(

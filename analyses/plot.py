@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import importlib
 import json
+from collections.abc import Hashable
 from functools import reduce
 
 import holoviews as hv
@@ -254,7 +255,7 @@ def _for_backend(obj, backend: str):
 
 # ---- helpers
 
-def _label(da, default: str) -> str:
+def _label(da, default: Hashable) -> str:
     attrs = getattr(da, "attrs", {}) or {}
     name = attrs.get("long_name") or getattr(da, "name", None) or default
     units = attrs.get("units")
@@ -279,7 +280,7 @@ def _line(da: xr.DataArray, x: str, logx: bool = False, logy: bool = False, titl
                    legend=True if extra else None)
 
 
-def _hv_line(da: xr.DataArray, x: str, extra: list[str]):
+def _hv_line(da: xr.DataArray, x: str, extra: list[Hashable]):
     """What ``da.hvplot.line(x=x, by=extra)`` draws, with HoloViews alone (no hvplot)."""
     xd = hv.Dimension(x, label=_label(da[x], x))
     yd = hv.Dimension(da.name, label=_label(da, da.name))
@@ -378,7 +379,7 @@ def diffusion(ds: xr.Dataset, x: str | None = None, title: str = "diffusion coef
     err = ds["D_err"].load() if hasattr(ds["D_err"].data, "dask") else ds["D_err"]
     if D.ndim == 0:
         D, err = D.expand_dims(run=[0]), err.expand_dims(run=[0])
-    x = x or D.dims[0]
+    x = x or str(D.dims[0])
     line = _line(D.rename("D"), x, title=title)
     if D.ndim != 1:
         return line
@@ -477,15 +478,15 @@ def overlay(*items, title: str = "", xlabel: str | None = None, ylabel: str | No
     first item. Each series (an item, or a line of a figure with colour dims) without a colour
     of its own gets the next colour of the default cycle, the same for its points and error
     bars. The items are not modified."""
-    items = [it.map(lambda e: e.clone(), clone=True) for it in items if it is not None]
-    if not items:
+    series = [it.map(lambda e: e.clone(), clone=True) for it in items if it is not None]
+    if not series:
         raise ValueError("overlay() needs at least one item")
     # series without any (finite) point: matplotlib leaves them out of the legend, bokeh not
-    full = [it for it in items if any(len(e) for e in it.traverse(lambda e: e, [hv.Element]))]
-    items = full or items[:1]
-    items = _colour_series(items)
-    dx, dy = _axis_labels(items)
-    obj = reduce(lambda a, b: a * b, items)
+    full = [it for it in series if any(len(e) for e in it.traverse(lambda e: e, [hv.Element]))]
+    series = full or series[:1]
+    series = _colour_series(series)
+    dx, dy = _axis_labels(series)
+    obj = reduce(lambda a, b: a * b, series)
     if not isinstance(obj, hv.Overlay):
         obj = hv.Overlay([obj])
     return _finish(obj, title=title, xlabel=xlabel or dx, ylabel=ylabel or dy, logx=logx,

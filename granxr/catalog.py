@@ -55,8 +55,9 @@ import shutil
 import time as _time
 import uuid
 import warnings
+from collections.abc import Hashable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 import pandas as pd
@@ -64,6 +65,9 @@ import xarray as xr
 
 from granxr import schema
 from granxr.scene import PROTOCOL_FIELDS, Scene, run_key
+
+if TYPE_CHECKING:
+    from tqdm import tqdm
 
 PARTICLE_CHUNK = 128
 TRAJECTORY_CHUNK = 64
@@ -80,7 +84,7 @@ def store_encoding(ds: xr.Dataset, append_dim: str, chunk_len: int) -> dict[str,
     """Zarr encoding of a run as the catalog stores it: ``chunk_len`` along ``append_dim``,
     particles and trajectories in blocks of PARTICLE_CHUNK / TRAJECTORY_CHUNK, other dims whole;
     float trajectories uncompressed."""
-    fixed = {"particle": PARTICLE_CHUNK, "trajectory": TRAJECTORY_CHUNK}
+    fixed: dict[Hashable, int] = {"particle": PARTICLE_CHUNK, "trajectory": TRAJECTORY_CHUNK}
     enc: dict[str, dict[str, Any]] = {}
     for name, var in ds.variables.items():
         if not var.dims:
@@ -148,7 +152,7 @@ class RunWriter:
         self._chunk_len: int | None = None
         self._created = False
         self._t0 = _time.perf_counter()
-        self._bar = None
+        self._bar: tqdm[Any] | None = None
         self._progress = progress
         self.n_appended = 0
 
@@ -206,6 +210,8 @@ class RunWriter:
         return max((v.shape[1] for v in block.values() if v.ndim >= 2), default=1)
 
     def _encoding(self, ds: xr.Dataset) -> dict[str, dict[str, Any]]:
+        # only called when flushing appended data: the first append set both
+        assert self._append_dim is not None and self._chunk_len is not None
         return store_encoding(ds, self._append_dim, self._chunk_len)
 
     def _flush(self, n: int | None = None) -> None:
@@ -372,7 +378,7 @@ class Catalog:
         """Complete *and* made by this version of ``simulator``: a run of an older version
         (whose trajectories may differ) is re-run, never silently reused."""
         a = self._attrs_or_none(self._run_path(key))
-        return (bool(a and a.get("complete")) and a.get("simulator") == simulator.name
+        return (a is not None and bool(a.get("complete")) and a.get("simulator") == simulator.name
                 and str(a.get("simulator_version")) == str(simulator.version))
 
     def writer(self, scene: Scene, simulator: Any, progress: bool = False) -> RunWriter:
@@ -598,7 +604,8 @@ class Catalog:
 
     def _scan(self) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
         self._ensure_keys()
-        rows, broken = [], []
+        rows: list[dict[str, Any]] = []
+        broken: list[dict[str, Any]] = []
         if not self.runs_dir.is_dir():
             return rows, broken
         for path in sorted(self.runs_dir.glob("*.zarr")):
@@ -683,7 +690,7 @@ class Catalog:
         return df
 
     # ---------------------------------------------------------------- opening
-    def open(self, key: str, chunks: dict[str, int] | str | None = None) -> xr.Dataset:
+    def open(self, key: str, chunks: dict[str, int] | Literal["auto"] | None = None) -> xr.Dataset:
         """The run's Dataset, dask-backed: by default the whole time axis in one chunk (what
         MSD and C(t) need, read straight from the stored chunks without a rechunk), particles
         and trajectories in blocks of the stored size; ``chunks`` overrides."""
@@ -742,7 +749,7 @@ class Catalog:
         """All complete runs as a DataTree: ``/<protocol>/<boundary>/<key>``."""
         mapping: dict[str, xr.Dataset] = {"/": xr.Dataset(attrs={"catalog": str(self.root)})}
         for key, row in self.index.iterrows():
-            mapping[f"/{row['protocol']}/{row['boundary']}/{key}"] = self.open(key)
+            mapping[f"/{row['protocol']}/{row['boundary']}/{key}"] = self.open(str(key))
         return xr.DataTree.from_dict(mapping)
 
     def remove(self, key: str) -> None:

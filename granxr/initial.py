@@ -170,6 +170,7 @@ def lattice_disks(radius: np.ndarray, boundary: Boundary, rng: np.random.Generat
             gap = min(dx, np.hypot(dx / 2, dy), 2 * dy) if ny > 1 else dx
             if best is None or gap > best[0]:
                 best = (gap, nx, ny, dx, dy)
+        assert best is not None  # the range of nx above is never empty
         gap, nx, ny, dx, dy = best
         jy, jx = np.meshgrid(np.arange(ny), np.arange(nx), indexing="ij")
         sites = np.stack([(jx + 0.5 * (jy % 2)) * dx, jy * dy], axis=-1).reshape(-1, 2)
@@ -232,12 +233,13 @@ def initial_state(scene: Scene, rng: np.random.Generator | None = None) -> Initi
         rng = np.random.default_rng(scene.seed)
     boundary = make_boundary(scene.boundary.kind, scene.system.box)
     nb = scene.n_particles
-    has_tracer = scene.tracer is not None
+    tracer = scene.tracer
+    has_tracer = tracer is not None
     n = nb + int(has_tracer)
     radius = np.full(n, scene.system.radius)
     species = np.full(n, "b", dtype="<U1")
-    if has_tracer:
-        radius[0] = scene.tracer.radius
+    if tracer is not None:
+        radius[0] = tracer.radius
         species[0] = "s"
     mass = np.array([scene.mass_of(r) for r in radius])
     inertia = np.array([scene.inertia_of(r) for r in radius])
@@ -250,9 +252,9 @@ def initial_state(scene: Scene, rng: np.random.Generator | None = None) -> Initi
     v2_bath = scene.initial.v2
     mb = scene.mass_of(scene.system.radius)
     v2 = np.full(n, v2_bath)
-    tracer_fixed = has_tracer and scene.tracer.v2 is not None
-    if has_tracer:
-        v2[0] = scene.tracer.v2 if tracer_fixed else v2_bath * mb / mass[0]
+    tracer_fixed = tracer is not None and tracer.v2 is not None
+    if tracer is not None:
+        v2[0] = tracer.v2 if tracer.v2 is not None else v2_bath * mb / mass[0]
     velocity = rng.standard_normal((n, 2)) * np.sqrt(v2 / 2)[:, None]
     free = bath.copy() if tracer_fixed else np.ones(n, bool)
     if tracer_fixed:  # the requested ⟨v_s²⟩ holds exactly: |v_s|² = v2
@@ -303,8 +305,8 @@ def reinsert(position: np.ndarray, radius: np.ndarray, boundary: Boundary, mover
         head[c] = i
     lo = np.empty(n)
     hi = np.empty(n)
-    for i in range(n):
-        lo[i], hi[i] = boundary.admissible_centre(radius[i])
+    for k in range(n):
+        lo[k], hi[k] = boundary.admissible_centre(radius[k])
     placed = 0
     for _ in range(max_batches):
         placed = _insert(pos, radius, placed, movers, rng.random((1024, 2)), lo, hi, box,

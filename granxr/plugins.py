@@ -30,7 +30,7 @@ from __future__ import annotations
 import importlib
 import sys
 import warnings
-from importlib.metadata import entry_points
+from importlib.metadata import EntryPoint, entry_points
 from typing import TYPE_CHECKING, ClassVar
 
 from granxr.scene import PHYSICS_SECTIONS
@@ -95,7 +95,7 @@ def _checked(cls: object) -> type[Simulator]:
 def list_simulators(warn: bool = True) -> dict[str, type[Simulator]]:
     """Name → class of every simulator that loads; broken plugins warn (unless ``warn=False``)
     and are skipped."""
-    found: dict[str, str | object] = dict(BUILTINS)
+    found: dict[str, str | EntryPoint] = dict(BUILTINS)
     for ep in entry_points(group=GROUP):
         found[ep.name] = ep
     out: dict[str, type[Simulator]] = {}

@@ -235,6 +235,7 @@ class Scene(BaseModel):
         s = self.system
         if s.n_particles is not None:
             return s.n_particles
+        assert s.packing_fraction is not None  # System requires exactly one of the two
         area = s.packing_fraction * s.box**2 - (math.pi * self.tracer.radius**2 if self.tracer else 0.0)
         return max(0, int(round(area / (math.pi * s.radius**2))))
 

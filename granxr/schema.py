@@ -125,9 +125,9 @@ def validate(ds: xr.Dataset) -> xr.Dataset:
         raise SchemaError(f"attrs['boundary'] is {ds.attrs['boundary']!r}, allowed: periodic, reflecting")
     if not float(ds.attrs["box"]) > 0:
         raise SchemaError(f"attrs['box'] must be > 0, got {ds.attrs['box']!r}")
-    for name in REQUIRED[protocol]:
-        if name not in ds.variables:
-            raise SchemaError(f"{protocol} dataset lacks required variable {name!r}")
+    for required in REQUIRED[protocol]:
+        if required not in ds.variables:
+            raise SchemaError(f"{protocol} dataset lacks required variable {required!r}")
     if protocol == "stationary" and ds.attrs["boundary"] == "periodic" and "image" not in ds:
         raise SchemaError("periodic stationary dataset lacks 'image' (box crossings)")
     for name, var in ds.variables.items():

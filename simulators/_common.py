@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
@@ -182,20 +183,34 @@ def flag_bits(K, **on) -> int:
     return bits
 
 
+class CounterIndices(Protocol):
+    """What :class:`KernelCounters` reads from a kernel module (a module satisfies this)."""
+
+    S_COLL: int
+    S_WALL: int
+    F_VIRIAL: int
+
+
 class KernelCounters:
     """Counters every engine reads from its kernel state arrays (``self.ist``, ``self.fst``)
     through the kernel module ``_K`` (indices ``S_COLL``, ``S_WALL``, ``F_VIRIAL``)."""
 
-    _K = None
+    _K: CounterIndices | None = None   # the engine's kernel module
+    ist: np.ndarray   # integer kernel state, set by the engine
+    fst: np.ndarray   # float kernel state, set by the engine
+
+    def _indices(self) -> CounterIndices:
+        assert self._K is not None, "an engine sets _K to its kernel module"
+        return self._K
 
     @property
     def collisions(self) -> int:
-        return int(self.ist[self._K.S_COLL])
+        return int(self.ist[self._indices().S_COLL])
 
     @property
     def wall_collisions(self) -> int:
-        return int(self.ist[self._K.S_WALL])
+        return int(self.ist[self._indices().S_WALL])
 
     @property
     def virial(self) -> float:
-        return float(self.fst[self._K.F_VIRIAL])
+        return float(self.fst[self._indices().F_VIRIAL])

@@ -11,11 +11,21 @@ bump those kernels' source, or clear ``__pycache__``, after changing it.)
 from __future__ import annotations
 
 import math
+from typing import Literal, TypedDict
 
 import numpy as np
 from numba import njit
 
-_JIT = dict(cache=True, nogil=True, error_model="numpy")
+
+class JitOptions(TypedDict):
+    """The keyword options the kernels pass to ``numba.njit`` (typed so ``**`` unpacking checks)."""
+
+    cache: bool
+    nogil: bool
+    error_model: Literal["python", "numpy"]
+
+
+_JIT: JitOptions = dict(cache=True, nogil=True, error_model="numpy")
 
 
 @njit(inline="always", **_JIT)

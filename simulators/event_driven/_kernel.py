@@ -63,7 +63,7 @@ pairs (c < 0, b < 0) collide immediately (t = 0), which resolves round-off overl
 import math
 
 import numpy as np
-from granxr.simulators._jit import gauss_pair_h, kick_hash, wrap_periodic  # ziggurat normals (2026-12)
+from granxr.simulators._jit import JitOptions, gauss_pair_h, kick_hash, wrap_periodic  # ziggurat normals (2026-12)
 from numba import njit
 
 PERIODIC = 1
@@ -115,7 +115,7 @@ def effect_args(flags):
     return tuple(True if flags & b else None for b in (PERIODIC, INELASTIC, ROUGH, TC, HEATING))
 
 
-_JIT = dict(cache=True, nogil=True, error_model="numpy")
+_JIT: JitOptions = dict(cache=True, nogil=True, error_model="numpy")
 
 
 @njit(inline="always", **_JIT)

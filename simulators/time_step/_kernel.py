@@ -51,7 +51,7 @@ Arrays (N particles, M neighbour-list entries, nc x nc cells)
 import math
 
 import numpy as np
-from granxr.simulators._jit import gauss_pair_h, kick_hash, wrap_periodic  # ziggurat normals (2026-12)
+from granxr.simulators._jit import JitOptions, gauss_pair_h, kick_hash, wrap_periodic  # ziggurat normals (2026-12)
 from numba import njit
 
 PERIODIC = 1
@@ -99,7 +99,7 @@ def effect_args(flags):
     return tuple(True if flags & b else None for b in (PERIODIC, INELASTIC, ROUGH, HEATING))
 
 
-_JIT = dict(cache=True, nogil=True, error_model="numpy")
+_JIT: JitOptions = dict(cache=True, nogil=True, error_model="numpy")
 
 
 @njit(**_JIT)
