@@ -50,7 +50,7 @@ from functools import cached_property
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 #: the most a packing fraction may be (hard-disk fluid/solid; random insertion stops ~0.55)
 MAX_PACKING = 0.80
@@ -91,7 +91,16 @@ class Tracer(_Section):
 
 
 class BoundarySpec(_Section):
-    kind: Literal["periodic", "reflecting"] = "periodic"
+    kind: str = Field(default="periodic", description="boundary kind, one of granxr.boundary.BOUNDARIES")
+
+    @field_validator("kind")
+    @classmethod
+    def _known(cls, v: str) -> str:
+        from granxr.boundary import BOUNDARIES
+
+        if v not in BOUNDARIES:
+            raise ValueError(f"must be one of {', '.join(BOUNDARIES)}, got {v!r}")
+        return v
 
 
 class Collisions(_Section):

@@ -121,8 +121,10 @@ def validate(ds: xr.Dataset) -> xr.Dataset:
     protocol = ds.attrs["protocol"]
     if protocol not in REQUIRED:
         raise SchemaError(f"attrs['protocol'] is {protocol!r}, allowed: {sorted(REQUIRED)}")
-    if ds.attrs["boundary"] not in ("periodic", "reflecting"):
-        raise SchemaError(f"attrs['boundary'] is {ds.attrs['boundary']!r}, allowed: periodic, reflecting")
+    from granxr.boundary import BOUNDARIES
+
+    if ds.attrs["boundary"] not in BOUNDARIES:
+        raise SchemaError(f"attrs['boundary'] is {ds.attrs['boundary']!r}, allowed: {', '.join(BOUNDARIES)}")
     if not float(ds.attrs["box"]) > 0:
         raise SchemaError(f"attrs['box'] must be > 0, got {ds.attrs['box']!r}")
     for required in REQUIRED[protocol]:

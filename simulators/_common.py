@@ -76,8 +76,11 @@ def engine_args(*, position, velocity, radius, mass, box, boundary, inertia=None
     L = float(box)
     if not (L > 0 and math.isfinite(L)):
         raise ValueError("box must be a positive float (side of the square box)")
-    if boundary not in ("periodic", "reflecting"):
-        raise ValueError("boundary must be 'periodic' or 'reflecting'")
+    from granxr.boundary import BOUNDARIES
+
+    # the kernels implement the boundaries of codes 0 (periodic) and 1 (reflecting walls)
+    if boundary not in BOUNDARIES or BOUNDARIES[boundary].code not in (0, 1):
+        raise ValueError(f"boundary must be one the engines implement (periodic, reflecting), got {boundary!r}")
     en = float(normal_restitution)
     if not 0.0 <= en <= 1.0:
         raise ValueError("normal_restitution must be in [0, 1]")
