@@ -190,7 +190,9 @@ class RunWriter:
         if self._bar is None:
             from tqdm.auto import tqdm
 
-            self._bar = tqdm(total=float(total), desc=self.scene.name, unit="t", leave=False)
+            self._bar = tqdm(total=float(total), desc=self.scene.name, unit="t", leave=False,
+                             bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.4g}/{total:.4g} "
+                                        "[{elapsed}<{remaining}]")
         self._bar.n = min(float(done), float(total))
         self._bar.refresh()
 

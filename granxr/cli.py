@@ -105,15 +105,24 @@ def _cmd_run(args) -> int:
     import granxr
     from granxr.scene import Scene
 
+    from granxr.plugins import get_simulator
+    from granxr.scene import run_key
+
     scene = Scene.from_toml(args.scene)
     if args.overrides:
         scene = scene.with_overrides(_overrides(args.overrides))
-    ds = granxr.simulate(scene, simulator=args.simulator, catalog=args.catalog,
-                         progress=not args.no_progress and sys.stderr.isatty())
+    if args.simulator is not None:
+        scene = scene.with_overrides({"simulator": args.simulator})
+    sim = get_simulator(scene.simulator, scene)
+    reused = granxr.open_catalog(args.catalog).is_current(run_key(scene, sim), sim)
+    ds = granxr.simulate(scene, catalog=args.catalog, progress=not args.no_progress and sys.stderr.isatty())
     a = ds.attrs
     print(f"{a['key']}  {a['simulator']}  {scene.name}: {a['protocol']} {a['boundary']} L={a['box']:g} "
           f"N={a.get('n_particles', '?')}  collisions={a.get('collisions_total', '?')}  "
           f"wall {a['wall_time_s']:.2f} s" + (f"  Z={a['Z']:.4f}" if "Z" in a else ""))
+    when = str(a.get("created", "?"))[:10]
+    print(f"  reused {a['key'][:8]}… (computed {when}, {a['wall_time_s']:.2f} s)" if reused
+          else f"  computed {a['key'][:8]}… in {a['wall_time_s']:.2f} s")
     print(f"  -> {granxr.open_catalog(args.catalog).path_of(a['key'])}")
     return 0
 

@@ -39,6 +39,8 @@ def test_run_list_show(tmp_path):
     again = granxr("run", str(QUICK), "--catalog", str(cat), "--set", "run.duration=1.0",
                    "--set", "run.equilibrate=0.2", "--set", "seed=4", "--set", "system.box=12.0")
     assert again.returncode == 0 and again.stdout.split()[0] == key
+    assert f"reused {key[:8]}" in again.stdout and "computed" in again.stdout
+    assert f"computed {key[:8]}" in out.stdout and "reused" not in out.stdout
     assert len(Catalog(cat).index) == 1
 
 
@@ -101,6 +103,8 @@ def test_reindex_old_scheme_catalog_then_reuse_and_keep_outdated(tmp_path):
     # reused, under another name too: not recomputed
     again = granxr(*args, "--set", 'name="renamed"')
     assert again.returncode == 0 and again.stdout.split()[0] == key
+    assert f"reused {key[:8]}" in again.stdout and "computed" in again.stdout
+    assert f"computed {key[:8]}" in out.stdout and "reused" not in out.stdout
     assert os.path.getmtime(store / "zarr.json") == mtime
     attrs = json.loads((store / "zarr.json").read_text())["attributes"]
     assert attrs["wall_time_s"] == meta["attributes"]["wall_time_s"] and attrs["previous_key"] == old
