@@ -324,6 +324,13 @@ def _jsonable(v: Any) -> Any:
     return v
 
 
+def _is_range(v: Any) -> bool:
+    """A search range: a 2-tuple of numbers or None (not a list of two values)."""
+    return (isinstance(v, tuple) and len(v) == 2 and any(x is not None for x in v)
+            and all(x is None or (isinstance(x, (int, float, np.number)) and not isinstance(x, bool))
+                    for x in v))
+
+
 class Catalog:
     """A folder of runs (see module docstring). Cheap to create; the index is read on demand.
 
@@ -672,23 +679,48 @@ class Catalog:
                          "created": a.get("created"), "path": str(path)})
         return pd.DataFrame(rows, columns=cols)
 
-    def search(self, **fields: Any) -> pd.DataFrame:
-        """Rows whose flat fields equal the given values (a list/tuple means any of them)."""
+    def search(self, query: str | None = None, **fields: Any) -> pd.DataFrame:
+        """Rows of :attr:`index` matching every field, then the pandas ``query`` string if given
+        (e.g. ``"box >= 30 and seed < 4"``). A field's value may be:
+
+        * a value: equal (numbers to a relative 1e-12);
+        * a list, set or array: any of its values;
+        * a 2-tuple of numbers ``(lo, hi)``: the closed range lo <= value <= hi (``None`` leaves
+          an end open), e.g. ``box=(20, 40)``;
+        * ``None``: runs without the field (e.g. ``tracer_radius=None``: no tracer).
+        """
         df = self.index
         if df.empty:
             return df
         for name, want in fields.items():
             if name not in df.columns:
                 raise ValueError(f"unknown catalog field {name!r}; known: {', '.join(sorted(df.columns))}")
-            values = list(want) if isinstance(want, (list, tuple, set, np.ndarray)) else [want]
             col = df[name]
+            if _is_range(want):
+                lo, hi = want
+                num = pd.to_numeric(col, errors="coerce")
+                mask = num.notna().to_numpy().copy()
+                if lo is not None:
+                    mask &= (num >= lo).to_numpy()
+                if hi is not None:
+                    mask &= (num <= hi).to_numpy()
+                df = df[mask]
+                continue
+            values = list(want) if isinstance(want, (list, tuple, set, np.ndarray)) else [want]
             mask = np.zeros(len(df), bool)
             for v in values:
-                if isinstance(v, (int, float)) and not isinstance(v, bool) and col.dtype.kind in "fi":
+                if v is None:
+                    mask |= col.isna().to_numpy()
+                elif isinstance(v, (int, float)) and not isinstance(v, bool) and col.dtype.kind in "fi":
                     mask |= np.isclose(col.astype(float), float(v), rtol=1e-12, atol=0)
                 else:
                     mask |= (col == v).to_numpy()
             df = df[mask]
+        if query:
+            try:
+                df = df.query(query)
+            except Exception as exc:  # pandas raises many kinds (syntax, undefined names)
+                raise ValueError(f"catalog query {query!r} failed: {exc}") from None
         return df
 
     # ---------------------------------------------------------------- opening
@@ -713,6 +745,7 @@ class Catalog:
         axes = {k: list(v) for k, v in fields.items() if isinstance(v, (list, tuple, np.ndarray))}
         if not axes:
             raise ValueError("open_sweep needs at least one field given as a list of values")
+        fields = {k: (axes[k] if k in axes else v) for k, v in fields.items()}  # axes: any of their values
         df = self.search(**fields)
         grid: list[Any] = []
         keys: dict[tuple, str] = {}

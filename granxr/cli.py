@@ -129,7 +129,7 @@ def _cmd_run(args) -> int:
 
 def _cmd_sweep(args) -> int:
     import granxr
-    from granxr.sweep import expand, run_sweep
+    from granxr.sweep import expand, grid_values, run_sweep
 
     scenes = expand(args.sweep)
     cat = granxr.open_catalog(args.catalog)
@@ -141,7 +141,8 @@ def _cmd_sweep(args) -> int:
         for s in scenes:
             state = ("complete" if cat.is_current(s.key, get_simulator(s.simulator, s)) else
                      "outdated" if cat.is_complete(s.key) else "to run  ")
-            print(f"{s.key}  {state}  {s.name}")
+            values = "  ".join(f"{k}={v}" for k, v in grid_values(args.sweep, s).items())
+            print(f"{s.key}  {state}  {s.name}  {values}")
         return 0
     keys = run_sweep(scenes, catalog=cat, scheduler=args.scheduler, n_workers=args.workers,
                      progress=sys.stderr.isatty())

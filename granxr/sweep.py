@@ -58,6 +58,19 @@ def expand(path: str | Path) -> list[Scene]:
     return scenes
 
 
+def grid_values(path: str | Path, scene: Scene) -> dict[str, object]:
+    """The values of the sweep file's grid fields (dotted names) in one of its scenes."""
+    grid = tomllib.loads(Path(path).read_text()).get("grid", {})
+    data = scene.model_dump(mode="json")
+    out: dict[str, object] = {}
+    for dotted in grid:
+        node: object = data
+        for part in dotted.split("."):
+            node = node.get(part) if isinstance(node, dict) else None
+        out[dotted] = node
+    return out
+
+
 def _run_one(scene_json: str, root: str) -> str:
     import granxr
 

@@ -121,6 +121,13 @@ def test_index_search_and_broken(tmp_path):
     assert len(cat.search(boundary="periodic")) == 2
     assert len(cat.search(boundary="periodic", box=12)) == 1
     assert len(cat.search(box=[10, 12])) == 4
+    # ranges, missing fields, pandas queries
+    assert len(cat.search(box=(11, 20))) == 2 and len(cat.search(box=(None, 10.5))) == 2
+    assert len(cat.search(box=(10, 12), boundary="reflecting")) == 2
+    assert len(cat.search(tracer_radius=None)) == 4 and len(cat.search(tracer_radius=1.0)) == 0
+    assert len(cat.search(query="box > 11 and boundary == 'periodic'")) == 1
+    with pytest.raises(ValueError, match="catalog query"):
+        cat.search(query="nonsense_column > 1")
     with pytest.raises(ValueError, match="unknown catalog field"):
         cat.search(boxx=1)
     # a damaged store is listed as broken and does not break the index

@@ -34,7 +34,7 @@ def test_expand_grid_and_shipped_sweeps(tmp_path):
         expand(bad)
 
 
-def test_sweep_on_local_cluster_skips_complete(tmp_path):
+def test_sweep_on_local_cluster_skips_complete(tmp_path, capsys):
     p = _sweep_file(tmp_path, '"boundary.kind" = ["periodic", "reflecting"]\n"seed" = [1, 2]')
     scenes = expand(p)
     cat = Catalog(tmp_path / "cat")
@@ -48,3 +48,6 @@ def test_sweep_on_local_cluster_skips_complete(tmp_path):
     assert run_sweep(scenes, catalog=cat, n_workers=2, progress=False) == keys
     assert dict(zip(cat.index["key"], cat.index["created"])) == created
     assert main(["sweep", str(p), "--catalog", str(cat.root), "--dry-run"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 4 and all("complete" in line for line in lines)
+    assert "boundary.kind=reflecting  seed=2" in lines[-1] and "boundary.kind=periodic  seed=1" in lines[0]
