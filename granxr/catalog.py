@@ -679,6 +679,16 @@ class Catalog:
                          "created": a.get("created"), "path": str(path)})
         return pd.DataFrame(rows, columns=cols)
 
+    def resolve(self, prefix: str) -> str:
+        """The key of the one complete run whose key starts with ``prefix`` (like git's short
+        hashes); ValueError naming the candidates when none or several match."""
+        keys = [k for k in self.index.get("key", []) if str(k).startswith(prefix)] if prefix else []
+        if len(keys) == 1:
+            return str(keys[0])
+        if not keys:
+            raise ValueError(f"no complete run whose key starts with {prefix!r} in {self.root}")
+        raise ValueError(f"key prefix {prefix!r} is ambiguous: {', '.join(sorted(map(str, keys))[:8])}")
+
     def search(self, query: str | None = None, **fields: Any) -> pd.DataFrame:
         """Rows of :attr:`index` matching every field, then the pandas ``query`` string if given
         (e.g. ``"box >= 30 and seed < 4"``). A field's value may be:

@@ -76,7 +76,13 @@ def _parser() -> argparse.ArgumentParser:
                        ("clean", "delete leftovers of interrupted runs")):
         a = csub.add_parser(name, help=text)
         if name == "show":
-            a.add_argument("key")
+            a.add_argument("key", help="a run's key, or a unique prefix of it")
+        if name == "list":
+            a.add_argument("--where", action="append", default=[], metavar="FIELD=VALUE",
+                           help="only runs whose index field equals VALUE, e.g. --where box=40 (repeatable)")
+            fmt = a.add_mutually_exclusive_group()
+            fmt.add_argument("--json", action="store_true", help="the listed rows as JSON records")
+            fmt.add_argument("--csv", action="store_true", help="the listed rows as CSV")
         a.add_argument("--catalog", help="catalog folder (default: $GRANXR_CATALOG or ./catalog)")
 
     sub.add_parser("simulators", help="list the simulator plugins and what they support")
@@ -168,20 +174,24 @@ def _cmd_catalog(args) -> int:
 
     cat = granxr.open_catalog(args.catalog)
     if args.action == "list":
-        df = cat.index
-        cols = [c for c in ("key", "simulator", "name", "status", "protocol", "boundary", "box",
-                            "n_particles", "tracer_radius", "wall_time_s") if c in df.columns]
+        df = cat.search(**_overrides(args.where)) if args.where else cat.index
+        if args.json:
+            print(df.to_json(orient="records", indent=1))
+            return 0
+        if args.csv:
+            print(df.to_csv(index=False), end="")
+            return 0
         if len(df):
-            print(df[cols].to_string(index=False))
+            print(df[list_columns(df)].to_string(index=False))
         else:
-            print(f"(no complete runs in {cat.root})")
+            print(f"(no complete runs in {cat.root}" + (" matching --where" if args.where else "") + ")")
         for _, row in cat.outdated.iterrows():
             print(f"{row['status'].upper()} {row['key']}  {row['simulator'] or '?'} "
                   f"v{row['simulator_version'] or '?'}  {row['name'] or '?'}: {row['path']}")
         for _, row in cat.broken.iterrows():
             print(f"BROKEN {row['key']}: {row['reason']}")
     elif args.action == "show":
-        ds = cat.open(args.key)
+        ds = cat.open(cat.resolve(args.key))
         attrs = dict(ds.attrs)
         attrs["scene"] = json.loads(attrs["scene"])
         print(json.dumps(attrs, indent=2, default=str))
@@ -195,6 +205,22 @@ def _cmd_catalog(args) -> int:
     else:
         print(f"removed {cat.clean()} leftover(s) of interrupted runs")
     return 0
+
+
+#: index columns that are bookkeeping, not physics (never chosen as "varying")
+_BOOKKEEPING = {"key", "name", "status", "path", "created", "wall_time_s", "collisions_total",
+                "simulator_version"}
+
+
+def list_columns(df) -> list[str]:
+    """Columns of ``catalog list``: key, name, status and the fields that differ between the
+    listed runs (a few identifying ones when there is only one run)."""
+    varying = [c for c in df.columns if c not in _BOOKKEEPING
+               and df[c].astype(str).nunique(dropna=False) > 1]
+    if not varying:
+        varying = [c for c in ("simulator", "protocol", "boundary", "box", "n_particles", "seed")
+                   if c in df.columns]
+    return [c for c in ("key", "name", "status") if c in df.columns] + varying + ["wall_time_s"]
 
 
 def _cmd_simulators(args) -> int:

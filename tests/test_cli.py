@@ -123,3 +123,34 @@ def test_reindex_old_scheme_catalog_then_reuse_and_keep_outdated(tmp_path):
     assert f"OUTDATED {key}  event-driven v0  quickstart: {kept}" in listing
     assert json.loads((kept / "zarr.json").read_text())["attributes"] == attrs
     assert len(Catalog(cat).index) == 1
+
+
+def test_catalog_list_filters_formats_and_key_prefixes(tmp_path, capsys):
+    from granxr.cli import main
+
+    cat = tmp_path / "cat"
+    base = ["run", str(QUICK), "--catalog", str(cat), "--no-progress", "--set", "run.duration=0.5",
+            "--set", "run.equilibrate=0.0", "--set", "system.box=10.0"]
+    for seed in (1, 2):
+        for kind in ("periodic", "reflecting"):
+            assert main([*base, "--set", f"seed={seed}", "--set", f"boundary.kind={kind}"]) == 0
+    capsys.readouterr()
+    # the listing shows what differs between the runs, not the fields they share
+    assert main(["catalog", "list", "--catalog", str(cat)]) == 0
+    header = capsys.readouterr().out.splitlines()[0].split()
+    assert {"key", "name", "boundary", "seed"} <= set(header) and "box" not in header
+    assert main(["catalog", "list", "--catalog", str(cat), "--where", "boundary=reflecting",
+                 "--where", "seed=2", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert len(rows) == 1 and rows[0]["boundary"] == "reflecting" and rows[0]["seed"] == 2
+    assert main(["catalog", "list", "--catalog", str(cat), "--csv"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 5 and lines[0].startswith("key,")
+    # `show` takes a unique prefix of a key, like git; an ambiguous or unknown one is one line
+    key = rows[0]["key"]
+    assert main(["catalog", "show", key[:6], "--catalog", str(cat)]) == 0
+    assert f'"key": "{key}"' in capsys.readouterr().out
+    assert main(["catalog", "show", "", "--catalog", str(cat)]) == 2
+    assert main(["catalog", "show", "zzzz", "--catalog", str(cat)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 2 and "no complete run whose key starts with 'zzzz'" in err
