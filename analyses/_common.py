@@ -71,6 +71,11 @@ def box_length(ds: xr.Dataset):
     """Box side L: the ``box`` coordinate of a sweep if present, else ``attrs["box"]``."""
     if "box" in ds.coords:
         return ds["box"].astype(np.float64)
+    if "box" not in ds.attrs:
+        raise ValueError("this dataset has no attrs['box'] (the side L of the square box), which this "
+                         "analysis needs; a dataset from elsewhere needs attrs box, boundary ('periodic' "
+                         "or 'reflecting') and protocol ('stationary' or 'escape'), e.g. "
+                         "ds.attrs.update(box=40.0, boundary='periodic', protocol='stationary')")
     return float(ds.attrs["box"])
 
 

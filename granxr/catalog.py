@@ -324,6 +324,11 @@ def _jsonable(v: Any) -> Any:
     return v
 
 
+#: index columns that describe a run's bookkeeping, not its physics
+_NOT_PHYSICS = frozenset({"key", "name", "status", "path", "created", "wall_time_s", "collisions_total",
+                          "simulator_version"})
+
+
 def _is_range(v: Any) -> bool:
     """A search range: a 2-tuple of numbers or None (not a list of two values)."""
     return (isinstance(v, tuple) and len(v) == 2 and any(x is not None for x in v)
@@ -791,10 +796,34 @@ class Catalog:
         return out
 
     def open_tree(self) -> xr.DataTree:
-        """All complete runs as a DataTree: ``/<protocol>/<boundary>/<key>``."""
+        """All complete runs as a DataTree whose paths name the parameter values:
+        ``/<protocol>/<boundary>/<field>=<value>/...``, one level per index field that differs
+        between the runs (e.g. ``/stationary/reflecting/box=40/seed=1``); a run that these do not
+        tell apart from another ends in its key; fields that follow from the ones already chosen
+        (``phi`` from ``box`` at a fixed N) are left out. Each leaf's attrs hold the run's ``key``."""
+        df = self.index
         mapping: dict[str, xr.Dataset] = {"/": xr.Dataset(attrs={"catalog": str(self.root)})}
-        for key, row in self.index.iterrows():
-            mapping[f"/{row['protocol']}/{row['boundary']}/{key}"] = self.open(str(key))
+        skip = _NOT_PHYSICS | {"protocol", "boundary"}
+        varying: list[str] = []  # the fields that tell runs apart, each one splitting them further
+        groups = 1
+        for c in df.columns:
+            if c in skip:
+                continue
+            n = len(df[varying + [c]].astype(str).drop_duplicates())
+            if n > groups:
+                varying.append(c)
+                groups = n
+
+        def value(v: Any) -> str:
+            return f"{v:g}" if isinstance(v, (float, np.floating)) else str(v).replace("/", "_")
+
+        paths = {key: "/".join([f"/{row['protocol']}/{row['boundary']}"]
+                               + [f"{c}={value(row[c])}" for c in varying])
+                 for key, row in df.iterrows()}
+        counts = pd.Series(list(paths.values())).value_counts()
+        for key, path in paths.items():
+            path = path if counts[path] == 1 else f"{path}/{key}"
+            mapping[path] = self.open(str(key))
         return xr.DataTree.from_dict(mapping)
 
     def remove(self, key: str) -> None:

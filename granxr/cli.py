@@ -207,15 +207,12 @@ def _cmd_catalog(args) -> int:
     return 0
 
 
-#: index columns that are bookkeeping, not physics (never chosen as "varying")
-_BOOKKEEPING = {"key", "name", "status", "path", "created", "wall_time_s", "collisions_total",
-                "simulator_version"}
-
-
 def list_columns(df) -> list[str]:
     """Columns of ``catalog list``: key, name, status and the fields that differ between the
     listed runs (a few identifying ones when there is only one run)."""
-    varying = [c for c in df.columns if c not in _BOOKKEEPING
+    from granxr.catalog import _NOT_PHYSICS
+
+    varying = [c for c in df.columns if c not in _NOT_PHYSICS
                and df[c].astype(str).nunique(dropna=False) > 1]
     if not varying:
         varying = [c for c in ("simulator", "protocol", "boundary", "box", "n_particles", "seed")

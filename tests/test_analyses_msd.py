@@ -192,3 +192,12 @@ def test_short_lag_windows_exact(T):
     lags = np.r_[np.arange(0, 40), np.arange(40, T, 97), T - 1]
     ref = np.array([((x[k:] - x[: T - k]) ** 2).sum(-1).mean() for k in lags])
     np.testing.assert_allclose(m[lags], ref, rtol=2e-11, atol=0)
+
+
+def test_a_dataset_without_box_gets_a_clear_error():
+    rng = np.random.default_rng(5)
+    x = 5.0 + np.cumsum(rng.normal(scale=0.1, size=(20, 3, 2)), axis=0)
+    ds = testing.stationary(x, image=np.zeros((20, 3, 2), int), boundary="periodic")
+    del ds.attrs["box"]
+    with pytest.raises(ValueError, match=r"no attrs\['box'\].*boundary.*protocol"):
+        A.msd(ds)

@@ -228,7 +228,16 @@ def test_open_tree(tmp_path):
     assert isinstance(tree, xr.DataTree)
     assert set(tree.children) == {"stationary"}
     assert set(tree["stationary"].children) == {"periodic", "reflecting"}
-    assert tree[f"stationary/periodic/{a.key}"].dataset.sizes["particle"] == 40
+    # nothing else differs between the two runs: the boundary names them
+    assert tree["stationary/periodic"].dataset.attrs["key"] == a.key
+    assert tree["stationary/periodic"].dataset.sizes["particle"] == 40
+    # paths name the values of the fields that tell the runs apart (not those that follow from
+    # them, like phi from box at a fixed N), e.g. /stationary/reflecting/box=12/seed=3
+    write(cat, scene(**{"boundary.kind": "reflecting", "system.box": 12.0}))
+    write(cat, scene(**{"boundary.kind": "reflecting", "system.box": 12.0, "seed": 3}))
+    names = {node.path for node in cat.open_tree().subtree if not node.children}
+    assert names == {"/stationary/periodic/box=10/seed=0", "/stationary/reflecting/box=10/seed=0",
+                     "/stationary/reflecting/box=12/seed=0", "/stationary/reflecting/box=12/seed=3"}
 
 
 def test_simulate_reuses_complete_run(tmp_path, monkeypatch):
