@@ -329,6 +329,19 @@ _NOT_PHYSICS = frozenset({"key", "name", "status", "path", "created", "wall_time
                           "simulator_version"})
 
 
+def display_columns(df: pd.DataFrame) -> list[str]:
+    """The index columns worth showing for these runs (``catalog list``, the notebook view): key,
+    name, status and the fields that differ between the runs (a few identifying ones when there
+    is only one run), then the wall time."""
+    varying = [c for c in df.columns if c not in _NOT_PHYSICS
+               and df[c].astype(str).nunique(dropna=False) > 1]
+    if not varying:
+        varying = [c for c in ("simulator", "protocol", "boundary", "box", "n_particles", "seed")
+                   if c in df.columns]
+    return [c for c in ("key", "name", "status") if c in df.columns] + varying + \
+        [c for c in ("wall_time_s",) if c in df.columns]
+
+
 def _is_range(v: Any) -> bool:
     """A search range: a 2-tuple of numbers or None (not a list of two values)."""
     return (isinstance(v, tuple) and len(v) == 2 and any(x is not None for x in v)
@@ -854,9 +867,7 @@ class Catalog:
 
     def _repr_html_(self) -> str:
         df = self.index
-        cols = [c for c in ("key", "simulator", "name", "status", "protocol", "boundary", "box",
-                            "n_particles", "tracer_radius", "normal_restitution", "wall_time_s",
-                            "created") if c in df]
+        cols = display_columns(df) + [c for c in ("created",) if c in df]  # what differs, not None columns
         head = f"<p><b>granxr catalog</b> <code>{self.root}</code>: {len(df)} complete runs"
         broken, outdated = self.broken, self.outdated
         if len(outdated):

@@ -171,6 +171,7 @@ def _cmd_paper(args) -> int:
 
 def _cmd_catalog(args) -> int:
     import granxr
+    from granxr.catalog import display_columns
 
     cat = granxr.open_catalog(args.catalog)
     if args.action == "list":
@@ -182,7 +183,7 @@ def _cmd_catalog(args) -> int:
             print(df.to_csv(index=False), end="")
             return 0
         if len(df):
-            print(df[list_columns(df)].to_string(index=False))
+            print(df[display_columns(df)].to_string(index=False))
         else:
             print(f"(no complete runs in {cat.root}" + (" matching --where" if args.where else "") + ")")
         for _, row in cat.outdated.iterrows():
@@ -205,19 +206,6 @@ def _cmd_catalog(args) -> int:
     else:
         print(f"removed {cat.clean()} leftover(s) of interrupted runs")
     return 0
-
-
-def list_columns(df) -> list[str]:
-    """Columns of ``catalog list``: key, name, status and the fields that differ between the
-    listed runs (a few identifying ones when there is only one run)."""
-    from granxr.catalog import _NOT_PHYSICS
-
-    varying = [c for c in df.columns if c not in _NOT_PHYSICS
-               and df[c].astype(str).nunique(dropna=False) > 1]
-    if not varying:
-        varying = [c for c in ("simulator", "protocol", "boundary", "box", "n_particles", "seed")
-                   if c in df.columns]
-    return [c for c in ("key", "name", "status") if c in df.columns] + varying + ["wall_time_s"]
 
 
 def _cmd_simulators(args) -> int:

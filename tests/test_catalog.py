@@ -136,7 +136,12 @@ def test_index_search_and_broken(tmp_path):
     (bad / "zarr.json").write_text("{not json")
     assert len(cat.index) == 4
     assert list(cat.broken["key"]) == ["deadbeefdeadbeef"]
-    assert "broken" in cat._repr_html_() and "<table" in cat._repr_html_()
+    html = cat._repr_html_()
+    assert "broken" in html and "<table" in html
+    # the notebook view shows what differs between the runs, not columns of None
+    head = html.split("<thead>")[1].split("</thead>")[0]
+    assert "<th>box</th>" in head and "<th>boundary</th>" in head
+    assert "tracer_radius" not in head and "normal_restitution" not in head
 
 
 def test_failed_run_leaves_nothing(tmp_path):
