@@ -63,7 +63,7 @@ pairs (c < 0, b < 0) collide immediately (t = 0), which resolves round-off overl
 import math
 
 import numpy as np
-from granxr.simulators._jit import JitOptions, gauss_pair_h, kick_hash, wrap_periodic  # ziggurat normals (2026-12)
+from granxr.simulators._jit import JitOptions, gauss_pair_h, kick_hash, wrap_periodic  # ziggurat normals
 from numba import njit
 
 PERIODIC = 1

@@ -51,7 +51,7 @@ Arrays (N particles, M neighbour-list entries, nc x nc cells)
 import math
 
 import numpy as np
-from granxr.simulators._jit import JitOptions, gauss_pair_h, kick_hash, wrap_periodic  # ziggurat normals (2026-12)
+from granxr.simulators._jit import JitOptions, gauss_pair_h, kick_hash, wrap_periodic  # ziggurat normals
 from numba import njit
 
 PERIODIC = 1
