@@ -101,14 +101,15 @@ def _pm(v: float, e: float, digits: int = 3) -> str:
 def _claim(cid: str, paper: str, measured: str, verdict: str, why: str, **numbers) -> dict[str, Any]:
     assert cid in CLAIM_IDS and verdict in VERDICTS
     return {"id": cid, "paper": paper, "measured": measured, "verdict": verdict, "why": why,
-            "numbers": {k: _clean(v) for k, v in numbers.items()}}
+            "numbers": {k: jsonable(v) for k, v in numbers.items()}}
 
 
-def _clean(v):
+def jsonable(v):
+    """``v`` with numpy floats as floats and NaN/inf as None, recursively (for JSON)."""
     if isinstance(v, dict):
-        return {k: _clean(x) for k, x in v.items()}
+        return {k: jsonable(x) for k, x in v.items()}
     if isinstance(v, (list, tuple)):
-        return [_clean(x) for x in v]
+        return [jsonable(x) for x in v]
     if isinstance(v, (float, np.floating)):
         return float(v) if math.isfinite(v) else None
     return v

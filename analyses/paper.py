@@ -296,36 +296,39 @@ def analyse_heating(cat, scenes: dict[str, list]) -> dict[str, Any]:
         # energy balance (eq. stat2): P omega_c m v^2 = m eta0^2 (1 - 1/N) (the mean kick removed)
         return {"v2": v2, "tau_c": tau_c, "P": s.heating.eta0_sq * (1 - 1 / n) * tau_c / v2}
 
+    runs = {s.key: one(s) for s in scenes["heating"] + scenes["heating_radii"]}  # each run read once
     rows = []
     for (en, eta), group in _groups(scenes["heating"], lambda s: (s.collisions.normal_restitution,
                                                                   s.heating.eta0_sq)).items():
-        per = [one(s) for s in group]
+        per = [runs[s.key] for s in group]
         rows.append({"normal_restitution": en, "eta0_sq": eta, "seeds": len(per), **_stat(per, ["v2", "tau_c", "P"])})
     fits, P = {}, {}
     for en in sorted({r["normal_restitution"] for r in rows}):
         sub = [r for r in rows if r["normal_restitution"] == en]
-        t = cl.trend(np.log([r["eta0_sq"] for r in sub]), np.log([r["v2"] for r in sub]),
-                     [_rel(r["v2_err"], r["v2"]) for r in sub])
-        b = t["slope"]
-        x, y = np.log([r["eta0_sq"] for r in sub]), np.log([r["v2"] for r in sub])
-        a = float(np.mean(y - b * x)) if math.isfinite(b) else math.nan
-        if not math.isfinite(b):  # fewer than 3 points: the plain line
-            b, a = np.polyfit(x, y, 1)
-        fits[str(en)] = {"exponent": float(b), "exponent_err": t["slope_err"], "prefactor": float(math.exp(a))}
-        m, e, n = cl.mean_err([q["P"] for q in [one(s) for s in scenes["heating"]
-                                                  if s.collisions.normal_restitution == en]])
+        fits[str(en)] = _power_law([r["eta0_sq"] for r in sub], [r["v2"] for r in sub], [r["v2_err"] for r in sub])
+        m, e, n = cl.mean_err([runs[s.key]["P"] for s in scenes["heating"] if s.collisions.normal_restitution == en])
         P[str(en)] = {"mean": m, "err": e, "n": n}
     rr = []
     for r, group in _groups(scenes["heating_radii"], lambda s: s.system.radius).items():
-        per = [one(s) for s in group]
+        per = [runs[s.key] for s in group]
         rr.append({"radius": r, "seeds": len(per), **_stat(per, ["v2", "tau_c"])})
-    t = cl.trend(np.log([r["tau_c"] for r in rr]), np.log([r["v2"] for r in rr]),
-                 [_rel(r["v2_err"], r["v2"]) for r in rr])
-    if not math.isfinite(t["slope"]) and len(rr) >= 2:
-        t["slope"] = float(np.polyfit(np.log([r["tau_c"] for r in rr]), np.log([r["v2"] for r in rr]), 1)[0])
+    f = _power_law([r["tau_c"] for r in rr], [r["v2"] for r in rr], [r["v2_err"] for r in rr])
     return {"heating": {"runs": rows, "power_law": fits, "paper_exponent": 2 / 3, "P": P, "paper_P_acetate": 0.145},
             "heating_radii": {"runs": rr, "eta0_sq": scenes["heating_radii"][0].heating.eta0_sq,
-                              "power_law": {"exponent": t["slope"], "exponent_err": t["slope_err"]}}}
+                              "power_law": {"exponent": f["exponent"], "exponent_err": f["exponent_err"]}}}
+
+
+def _power_law(x, y, err) -> dict[str, float]:
+    """y = A x^b by a weighted line in log-log (errors of log y: err/y), the exponent's error from
+    :func:`granxr.analyses.claims.trend`; with fewer than 3 points the plain line, no error."""
+    lx, ly = np.log(x), np.log(y)
+    t = cl.trend(lx, ly, [_rel(e, v) for e, v in zip(err, y)])
+    b = t["slope"]
+    if math.isfinite(b):
+        a = float(np.mean(ly - b * lx))
+    else:
+        b, a = np.polyfit(lx, ly, 1) if len(lx) >= 2 else (math.nan, math.nan)
+    return {"exponent": float(b), "exponent_err": t["slope_err"], "prefactor": float(math.exp(a))}
 
 
 def _rel(err, v):
@@ -661,12 +664,12 @@ def report(summary: dict[str, Any]) -> str:
                   f"{'D_paper':>8} {'tau_e':>6}"]
         for r in summary["heated_radii"]:
             D = f"{r['D']:7.3f} {r['D_err']:6.3f}" if r["diffusive"] else f"{'—':>7} {'':>6}"
-            lines.append(f"{r['R_s']:5g} {r['v2_s']:7.2f} {summary_err(summary, r['R_s']):>6} {r['v2_b']:6.2f} {D} "
+            lines.append(f"{r['R_s']:5g} {r['v2_s']:7.2f} {_v2_s_err(summary, r['R_s']):>6} {r['v2_b']:6.2f} {D} "
                          f"{str(r['diffusive']):>9} {r['D_paper']:8.3f} {r['tau_e']:6.3f}")
     return "\n".join(lines)
 
 
-def summary_err(summary, r_s) -> str:
+def _v2_s_err(summary, r_s) -> str:
     for r in summary.get("heated_tracers", []):
         if r["R_s"] == r_s:
             return f"{r['v2_s_err']:.2f}"
@@ -708,7 +711,7 @@ def run_paper(scale: str = "quick", catalog=None, out: str | Path | None = None,
     summary["wall_time_s"] = {"simulations": t_sim, "total": time.perf_counter() - t0}
     summary["runs"] = counts
     public = {k: v for k, v in summary.items() if not k.startswith("_")}
-    (out / "summary.json").write_text(json.dumps(cl._clean(public), indent=2))
+    (out / "summary.json").write_text(json.dumps(cl.jsonable(public), indent=2))
     summary["report"] = report(summary)
     (out / "summary.txt").write_text(summary["report"] + "\n")
     (out / "claims.md").write_text(cl.markdown(
