@@ -41,10 +41,11 @@ class InitialState:
 
 
 @numba.njit(cache=True)
-def _insert(pos, radius, placed, order, candidates, lo, hi, box, periodic, head, nxt, ncell, cell):
+def _insert(pos, radius, placed, order, candidates, lo, hi, box, px, py, head, nxt, ncell, cell):
     """Random sequential insertion: try ``candidates`` (K, 2) in [0,1)² for the disks in ``order``.
 
-    ``pos`` (N, 2) holds accepted centres; ``placed`` counts how many of ``order`` are done;
+    ``lo``/``hi`` (N, 2): the admissible centres per disk and axis; ``px``/``py``: the axis is
+    periodic. ``pos`` (N, 2) holds accepted centres; ``placed`` counts how many of ``order`` are done;
     ``head``/``nxt`` form a cell linked list (cell size ``cell`` ≥ largest contact distance).
     Returns the new ``placed``.
     """
@@ -53,8 +54,8 @@ def _insert(pos, radius, placed, order, candidates, lo, hi, box, periodic, head,
     while placed < n_order and k < candidates.shape[0]:
         i = order[placed]
         ri = radius[i]
-        x = lo[i] + candidates[k, 0] * (hi[i] - lo[i])
-        y = lo[i] + candidates[k, 1] * (hi[i] - lo[i])
+        x = lo[i, 0] + candidates[k, 0] * (hi[i, 0] - lo[i, 0])
+        y = lo[i, 1] + candidates[k, 1] * (hi[i, 1] - lo[i, 1])
         k += 1
         cx = int(x / cell) % ncell
         cy = int(y / cell) % ncell
@@ -65,17 +66,21 @@ def _insert(pos, radius, placed, order, candidates, lo, hi, box, periodic, head,
             for dy in range(-1, 2):
                 ax = cx + dx
                 ay = cy + dy
-                if periodic:
+                if px:
                     ax %= ncell
+                elif ax < 0 or ax >= ncell:
+                    continue
+                if py:
                     ay %= ncell
-                elif ax < 0 or ay < 0 or ax >= ncell or ay >= ncell:
+                elif ay < 0 or ay >= ncell:
                     continue
                 j = head[ax * ncell + ay]
                 while j >= 0:
                     ddx = x - pos[j, 0]
                     ddy = y - pos[j, 1]
-                    if periodic:
+                    if px:
                         ddx -= box * np.floor(ddx / box + 0.5)
+                    if py:
                         ddy -= box * np.floor(ddy / box + 0.5)
                     s = ri + radius[j]
                     if ddx * ddx + ddy * ddy < s * s * (1.0 + 1e-9):
@@ -104,10 +109,7 @@ def place_disks(radius: np.ndarray, boundary: Boundary, rng: np.random.Generator
     n = radius.shape[0]
     box = boundary.box
     periodic = boundary.records_images
-    lo = np.empty(n)
-    hi = np.empty(n)
-    for i in range(n):
-        lo[i], hi[i] = boundary.admissible_centre(radius[i])
+    lo, hi = _admissible(boundary, radius)
     # cells: a large tracer is checked against bath disks through a coarser grid when needed
     cell_min = 2 * radius.max()
     ncell = max(1, int(box / cell_min))
@@ -132,12 +134,21 @@ def place_disks(radius: np.ndarray, boundary: Boundary, rng: np.random.Generator
         batch = max(1024, 4 * (free.size - placed))
         before = placed
         placed = _insert(pos, radius, placed, free, rng.random((batch, 2)), lo, hi, box,
-                         periodic, head, nxt, ncell, cell)
+                         *boundary.periodic, head, nxt, ncell, cell)
         accepted = placed - before
         stalls = stalls + 1 if accepted < max(1, 0.002 * (free.size - placed)) else 0
         if stalls >= 3 and placed < free.size:
             return lattice_disks(radius, boundary, rng, fixed)
     return pos
+
+
+def _admissible(boundary: Boundary, radius: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) (N, 2): where the centre of each disk may lie, per axis."""
+    lo = np.empty((radius.shape[0], 2))
+    hi = np.empty((radius.shape[0], 2))
+    for i in range(radius.shape[0]):
+        lo[i], hi[i] = boundary.admissible_centre(radius[i])
+    return lo, hi
 
 
 def lattice_disks(radius: np.ndarray, boundary: Boundary, rng: np.random.Generator,
@@ -155,18 +166,18 @@ def lattice_disks(radius: np.ndarray, boundary: Boundary, rng: np.random.Generat
     rest = np.array([i for i in range(n) if i not in fixed], np.int64)
     r = radius[rest].max() if rest.size else 0.0
     lo, hi = boundary.admissible_centre(r)
-    periodic = boundary.records_images
-    span = box if periodic else hi - lo
+    px, py = boundary.periodic
+    span = np.where(boundary.axes, box, hi - lo)
     target = rest.size
     while True:
         best = None
         root = int(np.sqrt(target))
         for nx in range(max(1, root // 2), 4 * root + 8):
             ny = int(np.ceil(target / nx))
-            if periodic and ny % 2:
+            if py and ny % 2:  # a periodic triangular lattice needs an even number of rows
                 ny += 1
-            dx = span / nx if periodic else (span / (nx - 0.5) if nx > 1 else 2 * span)
-            dy = span / ny if periodic else (span / (ny - 1) if ny > 1 else 2 * span)
+            dx = span[0] / nx if px else (span[0] / (nx - 0.5) if nx > 1 else 2 * span[0])
+            dy = span[1] / ny if py else (span[1] / (ny - 1) if ny > 1 else 2 * span[1])
             gap = min(dx, np.hypot(dx / 2, dy), 2 * dy) if ny > 1 else dx
             if best is None or gap > best[0]:
                 best = (gap, nx, ny, dx, dy)
@@ -174,7 +185,7 @@ def lattice_disks(radius: np.ndarray, boundary: Boundary, rng: np.random.Generat
         gap, nx, ny, dx, dy = best
         jy, jx = np.meshgrid(np.arange(ny), np.arange(nx), indexing="ij")
         sites = np.stack([(jx + 0.5 * (jy % 2)) * dx, jy * dy], axis=-1).reshape(-1, 2)
-        sites = boundary.wrap(sites if periodic else sites + lo)
+        sites = boundary.wrap(sites + lo)  # lo = 0 along periodic axes
         keep = np.ones(len(sites), bool)
         for i, c in fixed.items():
             d = boundary.displacement(sites, np.asarray(c))
@@ -195,7 +206,7 @@ def lattice_disks(radius: np.ndarray, boundary: Boundary, rng: np.random.Generat
         for i, c in fixed.items():
             d = boundary.displacement(cand, np.asarray(c))
             ok = ok and bool(np.all(np.hypot(d[:, 0], d[:, 1]) >= radius[i] + r))
-        inside = np.all((cand >= lo) & (cand <= hi), axis=1) if not boundary.records_images else True
+        inside = np.all(boundary.axes | ((cand >= lo) & (cand <= hi)), axis=1)
         if ok:
             sites = np.where(np.asarray(inside)[..., None], boundary.wrap(cand), sites)
     pos = np.empty((n, 2))
@@ -205,9 +216,12 @@ def lattice_disks(radius: np.ndarray, boundary: Boundary, rng: np.random.Generat
     return pos
 
 
-def zero_momenta(position, velocity, mass, free, boundary: Boundary):
+def zero_momenta(position, velocity, mass, free):
     """Shift and rotate the velocities of particles ``free`` (bool mask) rigidly so that the total
-    momentum and the angular momentum about the centre of mass vanish (exactly, 3×3 solve)."""
+    momentum and the angular momentum about the centre of mass vanish (exactly, 3×3 solve).
+
+    The positions are taken as they lie in the box, whatever the boundary (the paper zeroes both
+    in its periodic and its walled boxes)."""
     # exactly rounded sums (granxr.exact): the same bits on every machine and particle order
     c = xsum(mass[:, None] * position, axis=0) / xsum(mass)
     r = position - c
@@ -262,12 +276,12 @@ def initial_state(scene: Scene, rng: np.random.Generator | None = None) -> Initi
         velocity[0] *= np.sqrt(v2[0]) / speed if speed > 0 else 0.0
     if free.sum() >= 3:
         for _ in range(60):
-            velocity = zero_momenta(position, velocity, mass, free, boundary)
+            velocity = zero_momenta(position, velocity, mass, free)
             scale = np.sqrt(v2_bath / mean_square(velocity[bath]))
             velocity[free] *= scale
             if abs(scale - 1) < 1e-15:
                 break
-        velocity = zero_momenta(position, velocity, mass, free, boundary)
+        velocity = zero_momenta(position, velocity, mass, free)
     spin = None
     if scene.collisions is not None and scene.collisions.rough:
         T = 0.5 * mb * v2_bath
@@ -303,14 +317,11 @@ def reinsert(position: np.ndarray, radius: np.ndarray, boundary: Boundary, mover
         c = (int(pos[i, 0] / cell) % ncell) * ncell + int(pos[i, 1] / cell) % ncell
         nxt[i] = head[c]
         head[c] = i
-    lo = np.empty(n)
-    hi = np.empty(n)
-    for k in range(n):
-        lo[k], hi[k] = boundary.admissible_centre(radius[k])
+    lo, hi = _admissible(boundary, radius)
     placed = 0
     for _ in range(max_batches):
         placed = _insert(pos, radius, placed, movers, rng.random((1024, 2)), lo, hi, box,
-                         boundary.records_images, head, nxt, ncell, cell)
+                         *boundary.periodic, head, nxt, ncell, cell)
         if placed == movers.size:
             return pos
     raise ValueError(f"no room to reinsert {movers.size - placed} disks")

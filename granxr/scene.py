@@ -29,7 +29,7 @@ TOML layout (the contract; fields may be added, never renamed)::
     [system]     box, packing_fraction | n_particles, radius, mass ("sphere"|"disk"), density
     [initial]    v2
     [tracer]     radius, v2 (optional; default equipartition m_s<v_s²> = m_b<v_b²>), at_centre
-    [boundary]   kind ("periodic"|"reflecting")
+    [boundary]   kind ("periodic"|"reflecting"|"channel": periodic in x, walls in y)
     [collisions] normal_restitution, tangential_restitution, friction, contact_duration
     [heating]    eta0_sq, interval, zero_momentum
     [run]        equilibrate, duration, sample_every
@@ -51,6 +51,8 @@ from pathlib import Path
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from granxr.boundary import BOUNDARIES, make_boundary
 
 #: the most a packing fraction may be (hard-disk fluid/solid; random insertion stops ~0.55)
 MAX_PACKING = 0.80
@@ -96,8 +98,6 @@ class BoundarySpec(_Section):
     @field_validator("kind")
     @classmethod
     def _known(cls, v: str) -> str:
-        from granxr.boundary import BOUNDARIES
-
         if v not in BOUNDARIES:
             raise ValueError(f"must be one of {', '.join(BOUNDARIES)}, got {v!r}")
         return v
@@ -233,8 +233,10 @@ class Scene(BaseModel):
         if self.protocol.kind == "escape":
             if self.tracer is None:
                 raise ValueError("protocol.kind = 'escape' needs a [tracer] section")
-            if self.boundary.kind != "reflecting":
-                raise ValueError("protocol.kind = 'escape' needs boundary.kind = 'reflecting'")
+            if not make_boundary(self.boundary.kind, s.box).walls:
+                walled = [k for k, b in BOUNDARIES.items() if not all(b.periodic)]
+                raise ValueError(f"protocol.kind = 'escape' needs walls: boundary.kind one of "
+                                 f"{', '.join(walled)}, got {self.boundary.kind!r}")
         return self
 
     # ------------------------------------------------------------------ derived numbers
@@ -275,7 +277,7 @@ class Scene(BaseModel):
     def effects(self) -> frozenset[str]:
         """The physics this scene switches on (absent sections mean absent physics)."""
         fx = {"collisions"}
-        fx.add("walls" if self.boundary.kind == "reflecting" else "periodic")
+        fx |= make_boundary(self.boundary.kind, self.system.box).effects
         c = self.collisions
         if c is not None:
             if c.normal_restitution < 1:

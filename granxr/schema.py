@@ -12,7 +12,7 @@ Two layouts, told apart by ``ds.attrs["protocol"]``:
     variable       dims                        notes
     =============  ==========================  ==========================================
     position       (time, particle, spatial)   inside the box [0, L)², float64
-    image          (time, particle, spatial)   periodic only: box crossings (int32);
+    image          (time, particle, spatial)   with a periodic axis: box crossings (int32, 0 along walls);
                                                unwrapped = position + image * L
     velocity       (time, particle, spatial)   float64
     spin           (time, particle)            only for rough disks (friction/tangential)
@@ -30,7 +30,7 @@ escape), ``particle`` (int64), ``spatial`` = ["x", "y"], ``trajectory`` (int64),
 
 Required dataset attrs (:data:`REQUIRED_ATTRS`): ``schema``, ``scene`` (canonical JSON),
 ``simulator``, ``simulator_version``, ``granxr_version``, ``seed``, ``protocol``, ``boundary``
-("periodic" | "reflecting"), ``box`` (side L), ``wall_time_s``.
+(a kind of granxr.boundary.BOUNDARIES), ``box`` (side L), ``wall_time_s``.
 """
 
 from __future__ import annotations
@@ -121,7 +121,7 @@ def validate(ds: xr.Dataset) -> xr.Dataset:
     protocol = ds.attrs["protocol"]
     if protocol not in REQUIRED:
         raise SchemaError(f"attrs['protocol'] is {protocol!r}, allowed: {sorted(REQUIRED)}")
-    from granxr.boundary import BOUNDARIES
+    from granxr.boundary import BOUNDARIES, make_boundary
 
     if ds.attrs["boundary"] not in BOUNDARIES:
         raise SchemaError(f"attrs['boundary'] is {ds.attrs['boundary']!r}, allowed: {', '.join(BOUNDARIES)}")
@@ -130,8 +130,9 @@ def validate(ds: xr.Dataset) -> xr.Dataset:
     for required in REQUIRED[protocol]:
         if required not in ds.variables:
             raise SchemaError(f"{protocol} dataset lacks required variable {required!r}")
-    if protocol == "stationary" and ds.attrs["boundary"] == "periodic" and "image" not in ds:
-        raise SchemaError("periodic stationary dataset lacks 'image' (box crossings)")
+    if (protocol == "stationary" and make_boundary(ds.attrs["boundary"], ds.attrs["box"]).records_images
+            and "image" not in ds):
+        raise SchemaError(f"{ds.attrs['boundary']} stationary dataset lacks 'image' (box crossings)")
     for name, var in ds.variables.items():
         spec = VARIABLES.get(str(name)) or COORDS.get(str(name))
         if spec is None:

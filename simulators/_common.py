@@ -6,12 +6,19 @@ an :class:`EngineArgs` of plain values and float64 arrays:
 
 - ``pos``, ``vel`` (N, 2); ``radius``, ``mass``, ``inertia`` (N,) (inertia = 1 for smooth disks);
   ``spin`` (N,) or None (smooth disks: None; given non-zero spin for smooth disks is an error),
-- ``L``, ``periodic``, ``en`` ∈ [0, 1], ``mu`` ≥ 0 (may be inf), ``rough`` (a tangential law is
-  active), ``beta`` ∈ [−1, 1] or None (smooth),
-- heating: ``heat``, ``kick_std`` = √(η0²·δt), ``interval`` δt, ``zero_mom`` (0/1),
+- ``L``, ``boundary`` (the :class:`granxr.boundary.Boundary` value of the ``boundary`` kind),
+  ``en`` ∈ [0, 1], ``mu`` ≥ 0 (may be inf), ``rough`` (a tangential law is active), ``beta`` ∈
+  [−1, 1] or None (smooth),
+- ``heat``: the kernels' ``Heat`` record (kick_std = √(η0²·δt), interval δt, zero_momentum,
+  seed) or None,
 - ``sigmax``: the largest contact distance (sum of the two largest radii), for cell sizes.
 
-Every invalid value raises ``ValueError`` naming the keyword.
+Every invalid value raises ``ValueError`` naming the keyword. The bounds are those of the scene's
+sections (:class:`granxr.scene.Collisions`, :class:`granxr.scene.Heating`), checked by them.
+
+The rest is what both engines do the same way around their kernels: :func:`box_state` (positions
+into the box, image counts, the wall check), :func:`wrapped` (the same for a synchronised state),
+:func:`set_state_args`, :func:`sample_args` and :func:`sample_dict`.
 """
 
 from __future__ import annotations
@@ -21,6 +28,8 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
+from granxr.boundary import Boundary, make_boundary
+from granxr.simulators import _kernel_parts as KP
 
 
 class InelasticCollapseError(RuntimeError):
@@ -47,21 +56,18 @@ class EngineArgs:
     inertia: np.ndarray
     spin: np.ndarray | None
     L: float
-    periodic: bool
+    boundary: Boundary
     en: float
     mu: float
     rough: bool
     beta: float | None
-    heat: bool
-    kick_std: float
-    interval: float
-    zero_mom: int
+    heat: KP.Heat | None
     sigmax: float
 
 
 def engine_args(*, position, velocity, radius, mass, box, boundary, inertia=None, spin=None,
                 normal_restitution=1.0, tangential_restitution=None, friction=0.0,
-                heating=None) -> EngineArgs:
+                heating=None, seed=0) -> EngineArgs:
     radius = np.array(radius, dtype=np.float64).ravel()
     n = radius.shape[0]
     if n < 1:
@@ -76,25 +82,19 @@ def engine_args(*, position, velocity, radius, mass, box, boundary, inertia=None
     L = float(box)
     if not (L > 0 and math.isfinite(L)):
         raise ValueError("box must be a positive float (side of the square box)")
-    from granxr.boundary import BOUNDARIES
+    bnd = make_boundary(boundary, L)
+    from granxr.scene import Collisions, Heating
 
-    # the kernels implement the boundaries of codes 0 (periodic) and 1 (reflecting walls)
-    if boundary not in BOUNDARIES or BOUNDARIES[boundary].code not in (0, 1):
-        raise ValueError(f"boundary must be one the engines implement (periodic, reflecting), got {boundary!r}")
-    en = float(normal_restitution)
-    if not 0.0 <= en <= 1.0:
-        raise ValueError("normal_restitution must be in [0, 1]")
     mu = float(friction)
-    if not mu >= 0.0:
-        raise ValueError("friction must be >= 0")
+    law = Collisions(normal_restitution=normal_restitution, tangential_restitution=tangential_restitution,
+                     friction=None if mu == math.inf else mu)  # the scene's bounds
+    en = law.normal_restitution
     rough = tangential_restitution is not None or mu > 0.0
     beta = None
     if rough:
         if tangential_restitution is None:
             raise ValueError("friction > 0 needs tangential_restitution (beta0)")
-        beta = float(tangential_restitution)
-        if not -1.0 <= beta <= 1.0:
-            raise ValueError("tangential_restitution must be in [-1, 1]")
+        beta = law.tangential_restitution
         if inertia is None or spin is None:
             raise ValueError("rough disks need inertia and spin arrays")
         inertia = f64(inertia, (n,), "inertia")
@@ -106,26 +106,75 @@ def engine_args(*, position, velocity, radius, mass, box, boundary, inertia=None
             raise ValueError("spin given but the collision law is smooth (no tangential law)")
         inertia = np.ones(n)
         spin = None
-    heat = heating is not None
-    kick_std, interval, zero_mom = 0.0, 1.0, 0
-    if heat:
+    heat = None
+    if heating is not None:
         try:
             eta0_sq, interval, zm = heating
         except (TypeError, ValueError):
             raise ValueError("heating must be (eta0_sq, interval, zero_momentum)") from None
-        eta0_sq = float(eta0_sq)
-        interval = float(interval)
-        if not (eta0_sq >= 0 and interval > 0 and math.isfinite(interval)):
-            raise ValueError("heating needs eta0_sq >= 0 and interval > 0")
-        kick_std = math.sqrt(eta0_sq * interval)
-        zero_mom = int(bool(zm))
+        h = Heating(eta0_sq=eta0_sq, interval=interval, zero_momentum=bool(zm))
+        heat = KP.heat(math.sqrt(h.eta0_sq * h.interval), h.interval, h.zero_momentum, seed)
     rs = np.sort(radius)
     sigmax = float(rs[-1] + (rs[-2] if n > 1 else rs[-1]))
-    return EngineArgs(n, pos, vel, radius, mass, inertia, spin, L, boundary == "periodic", en, mu,
-                      rough, beta, heat, kick_std, interval, zero_mom, sigmax)
+    return EngineArgs(n, pos, vel, radius, mass, inertia, spin, L, bnd, en, mu, rough, beta, heat, sigmax)
 
 
-def sample_args(n, periodic, now, times, particles, stop_on_wall_of, slack=0.0):
+def box_state(boundary: Boundary, pos, radius, tol: float, clip: bool):
+    """Positions (N, 2) into the box and their image counts (N, 2) int64: wrapped into [0, L)
+    along periodic axes (images floor(x / L), so unwrapped positions keep them; 0 along walls);
+    along walled axes a centre more than ``tol`` · R beyond R from a wall is a ValueError, and
+    with ``clip`` smaller excursions are clipped back."""
+    L = boundary.box
+    axes = boundary.axes
+    img = np.zeros(pos.shape, np.int64)
+    if boundary.records_images:
+        img = np.where(axes, np.floor(pos / L).astype(np.int64), 0)
+        pos = pos - img * L
+        pos[(pos >= L) & axes] -= L
+        pos[(pos < 0) & axes] = 0.0
+    if boundary.walls:
+        r = radius[:, None]
+        lo, hi = r, L - r
+        bad = ~axes & ((pos < lo - tol * r) | (pos > hi + tol * r))
+        if np.any(bad):
+            i = int(np.nonzero(bad.any(axis=1))[0][0])
+            raise ValueError(f"particle {i} at {pos[i]} crosses a wall (radius {radius[i]}, box {L})")
+        if clip:
+            pos = np.where(axes, pos, np.clip(pos, lo, hi))
+    return pos, img
+
+
+def wrapped(boundary: Boundary, pos, img):
+    """A synchronised state's positions (N, 2) moved into [0, L) along periodic axes, with the
+    image counts (N, 2) updated (in place)."""
+    if boundary.records_images:
+        L = boundary.box
+        axes = boundary.axes
+        hi = (pos >= L) & axes
+        pos[hi] -= L
+        img[hi] += 1
+        lo = (pos < 0) & axes
+        pos[lo] += L
+        img[lo] -= 1
+        pos[(pos >= L) & axes] = 0.0
+    return pos, img
+
+
+def set_state_args(n, position, velocity, spin, rough, current_spin):
+    """Validated ``set_state`` arguments → (position, velocity (N, 2), spin (N,) or None): a rough
+    engine keeps ``current_spin()`` when ``spin`` is None; a smooth one refuses non-zero spins."""
+    pos = f64(position, (n, 2), "position")
+    vel = f64(velocity, (n, 2), "velocity")
+    if rough:
+        spin = f64(current_spin() if spin is None else spin, (n,), "spin")
+    elif spin is not None and np.any(np.asarray(spin) != 0):
+        raise ValueError("spin given but the collision law is smooth")
+    else:
+        spin = None
+    return pos, vel, spin
+
+
+def sample_args(n, boundary: Boundary, now, times, particles, stop_on_wall_of, slack=0.0):
     """Validated ``sample()`` arguments → (times (k,), sel (m,) int64, stop_i or −1).
 
     ``slack``: how far before ``now`` the first time may lie (a time-step engine stands at a step
@@ -146,44 +195,26 @@ def sample_args(n, periodic, now, times, particles, stop_on_wall_of, slack=0.0):
             raise ValueError("particle index out of range")
     stop_i = -1
     if stop_on_wall_of is not None:
-        if periodic:
-            raise ValueError("stop_on_wall_of needs reflecting boundaries")
+        if not boundary.walls:
+            raise ValueError(f"stop_on_wall_of needs walls (boundary {boundary.kind!r} has none)")
         stop_i = int(stop_on_wall_of)
         if not 0 <= stop_i < n:
             raise ValueError("stop_on_wall_of index out of range")
     return times, sel, stop_i
 
 
-def sample_buffers(k, m, periodic, rough):
-    """Output arrays a kernel fills for k frames of m particles:
-    (position, velocity, image, spin, collisions, particle_collisions)."""
-    return (np.empty((k, m, 2)), np.empty((k, m, 2)), np.zeros((k, m if periodic else 0, 2), np.int64),
-            np.empty((k, m if rough else 0)), np.empty(k, np.int64), np.empty((k, m), np.int64))
-
-
-def sample_dict(times, buffers, periodic, rough, exit_time=None):
-    """The ``sample()`` result: only the variables the effects produce (image: periodic, spin:
-    rough, exit_time: with ``stop_on_wall_of``)."""
-    o_pos, o_vel, o_img, o_spin, o_coll, o_pcoll = buffers
-    out = {"time": times, "position": o_pos, "velocity": o_vel, "collisions": o_coll,
-           "particle_collisions": o_pcoll}
-    if periodic:
-        out["image"] = o_img.astype(np.int32)
+def sample_dict(times, fr: KP.Frames, images, rough, exit_time=None):
+    """The ``sample()`` result from the kernel's ``Frames``: only the variables the effects
+    produce (image: a periodic axis, spin: rough, exit_time: with ``stop_on_wall_of``)."""
+    out = {"time": times, "position": fr.position, "velocity": fr.velocity, "collisions": fr.collisions,
+           "particle_collisions": fr.particle_collisions}
+    if images:
+        out["image"] = fr.image.astype(np.int32)
     if rough:
-        out["spin"] = o_spin
+        out["spin"] = fr.spin
     if exit_time is not None:
         out["exit_time"] = float(exit_time)
     return out
-
-
-def flag_bits(K, **on) -> int:
-    """The kernel's effect bit flags: ``flag_bits(K, periodic=True, inelastic=False, …)`` ORs
-    ``K.PERIODIC``, ``K.INELASTIC``, … for the effects that are on."""
-    bits = 0
-    for name, active in on.items():
-        if active:
-            bits |= getattr(K, name.upper())
-    return bits
 
 
 class CounterIndices(Protocol):

@@ -21,7 +21,7 @@ def _gas(seed=3, L=26.0, n_heavy=16, r_heavy=1.0, r_b=0.5, phi=0.3):
     pos = place_disks(radius, boundary, rng)
     vel = rng.standard_normal((len(radius), 2)) * np.sqrt(1.0 / mass)[:, None]   # T = 1 ...
     vel[:n_heavy] = 0.0                       # ... but the heavy disks start cold: collisions must share it
-    vel = zero_momenta(pos, vel, mass, np.ones(len(radius), bool), boundary)
+    vel = zero_momenta(pos, vel, mass, np.ones(len(radius), bool))
     vel -= (mass[:, None] * vel).sum(0) / mass.sum()
     return pos, vel, radius, mass, L, n_heavy
 

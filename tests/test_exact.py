@@ -9,7 +9,6 @@ import math
 import numpy as np
 import pytest
 
-from granxr.boundary import make_boundary
 from granxr.exact import solve3, xdot2, xsum
 from granxr.initial import zero_momenta
 
@@ -48,11 +47,10 @@ def test_zero_momenta_is_a_function_of_the_set_of_particles():
     mass = np.where(rng.random(n) < 0.01, 27.0, 1.0)
     free = np.ones(n, bool)
     free[0] = False
-    bnd = make_boundary("periodic", 80.0)
-    out = zero_momenta(pos, vel, mass, free, bnd)
+    out = zero_momenta(pos, vel, mass, free)
     for _ in range(4):
         p = np.r_[0, 1 + rng.permutation(n - 1)]
-        outp = zero_momenta(pos[p], vel[p], mass[p], free[p], bnd)
+        outp = zero_momenta(pos[p], vel[p], mass[p], free[p])
         np.testing.assert_array_equal(outp, out[p])
     c = (mass[:, None] * pos).sum(0) / mass.sum()
     r = pos - c

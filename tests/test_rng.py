@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from granxr.simulators._jit import gauss_pair
+from granxr.simulators._random import gauss_pair
 from numba import njit
 from scipy import stats
 
@@ -61,7 +61,7 @@ def test_stream_is_pinned():
     # heating kicks are part of a run's identity (scene + seed -> bit-identical trajectory, and
     # the catalog reuses runs of the same simulator version): these values must never change
     # silently; the hoisted per-kick form gives the same numbers
-    from granxr.simulators._jit import gauss_pair_h, kick_hash
+    from granxr.simulators._random import gauss_pair_h, kick_hash
 
     pinned = {(12345, 7, 0): (-0.720050650948708, -0.8725667918486018),
               (12345, 7, 1): (0.535556992041318, -0.611038992273879),

@@ -7,17 +7,18 @@ first call).  All times inside the kernels are *relative* to ``fst[F_BASE]`` (ab
 ``fst[F_BASE] + fst[F_TNOW]``); the kernels re-base periodically and at the end of every call so that
 relative times stay small (precision of long runs).
 
-Compile-time specialisation: the first five arguments of :func:`run` (per, inel, rough, tcm, heat)
-are each either ``None`` (effect absent) or ``True``; their *types* (none / boolean) make every effect
-combination a distinct compiled and cached specialisation, and the branches of absent effects are
-pruned at compile time (an elastic smooth periodic run executes no wall, spin, restitution, heating
-or TC code).  Use :func:`effect_args` to turn the bit flags below into these arguments.  Bits:
+Parameter records (namedtuples; numba specialises on the types of their fields, and a field that
+is ``None`` for an absent effect compiles that effect away: an elastic smooth periodic run
+executes no wall, spin, restitution, heating or TC code)
 
-    PERIODIC = 1   (else reflecting walls at x, y in {0, L})
-    INELASTIC = 2  (normal restitution e_n < 1)
-    ROUGH = 4      (Walton's rule, spin)
-    TC = 8         (TC model: collisions within t_c of a partner's previous collision are elastic)
-    HEATING = 16   (Gaussian velocity kicks every ``interval``)
+    space  ``_kernel_parts.Space``: box, cell side, nc, and per axis periodic (True) or walls (None)
+    law    :data:`Law` (the scene's ``[collisions]`` names): ``normal_restitution`` (None: elastic),
+           ``tangential_restitution`` beta0 and ``friction`` mu (None: smooth disks; mu may be inf),
+           ``contact_duration`` t_c of the TC model (None: off)
+    heat   ``_kernel_parts.Heat`` or None (no heating)
+    ctl    :data:`Control`: n, tree size P, collapse window (events), re-basing period (events),
+           collapse rate, mean diameter
+    st     :data:`State`: the state arrays below
 
 Arrays (N particles, nc x nc cells, P = power of two >= max(N, 2))
     ps      (N, 8) float64  per-particle record, one cache line: x, y, vx, vy, tloc, radius, spin, tlast
@@ -39,7 +40,6 @@ Arrays (N particles, nc x nc cells, P = power of two >= max(N, 2))
     tree    (2P,) int32     tournament tree of particle indices (tree[1] = next particle event);
                             updated leaf-to-root with the winner carried in registers (branch-free)
     pcoll   (N,) int64      per-particle pair-collision counts
-    fpar    float64 params  see P_* constants below;  ipar int64 params (I_*)
     fst     float64 state   (F_*): tnow, base, virial, collapse-window start (absolute), exit time
     ist     int64 state     (S_*): collisions, wall collisions, events, next kick index, loop
                             iterations (particle events incl. invalidated ones), window start, frames
@@ -61,38 +61,26 @@ sigma^2) and are rejected unless approaching (b < 0) with a real root; overlappi
 pairs (c < 0, b < 0) collide immediately (t = 0), which resolves round-off overlaps.
 """
 import math
+from collections import namedtuple
 
 import numpy as np
-from granxr.simulators._jit import JitOptions, gauss_pair_h, kick_hash, wrap_periodic  # ziggurat normals
+from granxr.simulators._kernel_parts import (
+    JIT,
+    cell_image,
+    cell_of,
+    count_sort,
+    kick,
+    min_image,
+    nan_fill,
+    store_frame,
+    value,
+)
 from numba import njit
 
-PERIODIC = 1
-INELASTIC = 2
-ROUGH = 4
-TC = 8
-HEATING = 16
-
-# fpar
-P_L = 0
-P_W = 1
-P_EN = 2
-P_BETA = 3
-P_MU = 4
-P_TC = 5
-P_KICK_STD = 6
-P_INTERVAL = 7
-P_COLLAPSE = 8
-P_SIGMA = 9
-NFPAR = 10
-# ipar
-I_N = 0
-I_NC = 1
-I_SEED = 2
-I_P = 3
-I_WINDOW = 4
-I_REBASE = 5
-I_ZEROMOM = 6
-NIPAR = 7
+Law = namedtuple("Law", ["normal_restitution", "tangential_restitution", "friction", "contact_duration"])
+Control = namedtuple("Control", ["n", "tree_size", "window", "rebase", "collapse_rate", "sigma"])
+State = namedtuple("State", ["ps", "mass", "inertia", "img", "irec", "head", "ev_t", "cand_t", "tree",
+                             "pcoll", "fst", "ist", "ids"])
 # fst
 F_TNOW = 0
 F_BASE = 1
@@ -110,23 +98,7 @@ S_WIN_IT = 5
 S_FRAME = 6
 NIST = 7
 
-def effect_args(flags):
-    """Bit flags -> the five specialisation arguments of :func:`run`."""
-    return tuple(True if flags & b else None for b in (PERIODIC, INELASTIC, ROUGH, TC, HEATING))
-
-
-_JIT: JitOptions = dict(cache=True, nogil=True, error_model="numpy")
-
-
-@njit(inline="always", **_JIT)
-def wrap_cell(c, nc, L):
-    """Cell coordinate c in [-1, nc] of a periodic grid -> (c in [0, nc), shift of the
-    neighbour's positions to its image next to the cell being scanned)."""
-    if c < 0:
-        return c + nc, -L
-    if c >= nc:
-        return c - nc, L
-    return c, 0.0
+_JIT = JIT
 
 
 @njit(inline="always", **_JIT)
@@ -202,10 +174,10 @@ def pair_impulse(dx, dy, vxi, vyi, vxj, vyj, wi, wj, ri, rj, mi, mj, ii_, ij_, e
 
 
 @njit(**_JIT)
-def wall_collide(i, code, ps, mass, inertia, fpar, inelastic, rough, tc):
+def wall_collide(i, code, ps, mass, inertia, L, law):
     """Collision of synchronised particle i with a wall (infinite mass, at rest, no spin).
     code: -5 wall x=L, -6 wall x=0, -7 wall y=L, -8 wall y=0."""
-    L = fpar[P_L]
+    rough = law.tangential_restitution is not None
     r = ps[i, 5]
     nx = 0.0
     ny = 0.0
@@ -224,22 +196,18 @@ def wall_collide(i, code, ps, mass, inertia, fpar, inelastic, rough, tc):
     gx = ps[i, 2]
     gy = ps[i, 3]
     mi = mass[i]
-    en = 1.0
-    beta = -1.0
-    mu = 0.0
+    en = value(law.normal_restitution, 1.0)
+    beta = value(law.tangential_restitution, -1.0)
+    mu = value(law.friction, 0.0)
     mt = 0.0
-    if inelastic:
-        en = fpar[P_EN]
     if rough:
-        beta = fpar[P_BETA]
-        mu = fpar[P_MU]
         s = r * ps[i, 6]
         gx += s * ny
         gy -= s * nx
         mt = 1.0 / (1.0 / mi + r * r / inertia[i])
-    if tc:
+    if law.contact_duration is not None:
         t = ps[i, 4]
-        if t - ps[i, 7] < fpar[P_TC]:
+        if t - ps[i, 7] < value(law.contact_duration, 0.0):
             en = 1.0
             mu = 0.0
         ps[i, 7] = t
@@ -251,15 +219,13 @@ def wall_collide(i, code, ps, mass, inertia, fpar, inelastic, rough, tc):
 
 
 @njit(**_JIT)
-def build_cells(ps, cxy, head, nxt, prv, L, w, nc, periodic):
+def build_cells(ps, cxy, head, nxt, prv, w, nc):
     """Assign cells from positions (wrapping periodic positions into [0, L) is the caller's job)."""
     n = ps.shape[0]
     head[:] = -1
     for i in range(n):
-        cx = int(math.floor(ps[i, 0] / w))
-        cy = int(math.floor(ps[i, 1] / w))
-        cx = min(max(cx, 0), nc - 1)
-        cy = min(max(cy, 0), nc - 1)
+        cx = cell_of(ps[i, 0], w, nc)
+        cy = cell_of(ps[i, 1], w, nc)
         cxy[i, 0] = cx
         cxy[i, 1] = cy
         c = cy * nc + cx
@@ -272,78 +238,47 @@ def build_cells(ps, cxy, head, nxt, prv, L, w, nc, periodic):
 
 
 @njit(**_JIT)
-def find_overlap(ps, cxy, head, nxt, L, nc, periodic, tol):
-    """First pair (i, j, overlap) with sigma - distance > tol * sigma, or (-1, -1, 0)."""
+def closest_pair(ps, cxy, head, nxt, space, tol):
+    """The neighbouring pair with the smallest gap (distance / sigma - 1, negative = overlap):
+    (i, j, gap), or the first pair (i, j, gap) whose overlap sigma - distance exceeds tol * sigma
+    (tol = inf: scan every pair). (-1, -1, inf) without pairs."""
     n = ps.shape[0]
+    nc = space.nc
+    L = space.box
+    best = np.inf
+    bi = -1
+    bj = -1
     for i in range(n):
         cx = cxy[i, 0]
         cy = cxy[i, 1]
         for ddy in range(-1, 2):
-            ny_ = cy + ddy
-            if ny_ < 0 or ny_ >= nc:
-                if not periodic:
-                    continue
-                ny_ = (ny_ + nc) % nc
+            ny_, _s, oky = cell_image(cy + ddy, nc, L, space.periodic_y)
+            if not oky:
+                continue
             for ddx in range(-1, 2):
-                nx_ = cx + ddx
-                if nx_ < 0 or nx_ >= nc:
-                    if not periodic:
-                        continue
-                    nx_ = (nx_ + nc) % nc
+                nx_, _s, okx = cell_image(cx + ddx, nc, L, space.periodic_x)
+                if not okx:
+                    continue
                 j = head[ny_ * nc + nx_]
                 while j >= 0:
                     if j > i:
-                        dx = ps[i, 0] - ps[j, 0]
-                        dy = ps[i, 1] - ps[j, 1]
-                        if periodic:
-                            dx -= L * round(dx / L)
-                            dy -= L * round(dy / L)
+                        dx = min_image(ps[i, 0] - ps[j, 0], L, space.periodic_x)
+                        dy = min_image(ps[i, 1] - ps[j, 1], L, space.periodic_y)
                         sig = ps[i, 5] + ps[j, 5]
                         d = math.sqrt(dx * dx + dy * dy)
-                        if sig - d > tol * sig:
-                            return i, j, sig - d
-                    j = nxt[j]
-    return -1, -1, 0.0
-
-
-@njit(**_JIT)
-def min_gap(ps, cxy, head, nxt, L, nc, periodic):
-    """Smallest (distance / sigma - 1) over neighbouring pairs (negative = overlap)."""
-    n = ps.shape[0]
-    best = np.inf
-    for i in range(n):
-        cx = cxy[i, 0]
-        cy = cxy[i, 1]
-        for ddy in range(-1, 2):
-            ny_ = cy + ddy
-            if ny_ < 0 or ny_ >= nc:
-                if not periodic:
-                    continue
-                ny_ = (ny_ + nc) % nc
-            for ddx in range(-1, 2):
-                nx_ = cx + ddx
-                if nx_ < 0 or nx_ >= nc:
-                    if not periodic:
-                        continue
-                    nx_ = (nx_ + nc) % nc
-                j = head[ny_ * nc + nx_]
-                while j >= 0:
-                    if j > i:
-                        dx = ps[i, 0] - ps[j, 0]
-                        dy = ps[i, 1] - ps[j, 1]
-                        if periodic:
-                            dx -= L * round(dx / L)
-                            dy -= L * round(dy / L)
-                        sig = ps[i, 5] + ps[j, 5]
-                        g = math.sqrt(dx * dx + dy * dy) / sig - 1.0
+                        g = d / sig - 1.0
                         if g < best:
                             best = g
+                            bi = i
+                            bj = j
+                        if sig - d > tol * sig:
+                            return i, j, g
                     j = nxt[j]
-    return best
+    return bi, bj, best
 
 
 @njit(**_JIT)
-def pair_candidates(per, ps, irec, L, nc, start, order, rec, jb, hb_c, hb_d, hb_j):
+def pair_candidates(space, ps, irec, cell, start, order, rec, jb, hb_c, hb_d, hb_j):
     """Earliest collision candidate of every particle, all synchronised (one clock), each pair
     evaluated once: half shell of cells (own cell after i, then E, NW, N, NE).
     Writes hb_c / hb_d (candidate time = hb_c / hb_d, compared by cross-multiplication as in
@@ -353,24 +288,17 @@ def pair_candidates(per, ps, irec, L, nc, start, order, rec, jb, hb_c, hb_d, hb_
     The particles are first counting-sorted by cell into ``rec`` (N, 8) float64 (x, y, vx, vy,
     radius, best c, best den; ``order`` (N,) int64 sorted position -> particle, ``start``
     (nc*nc + 1,) int64 first sorted position of each cell, ``jb`` (N,) int64 partner's sorted
-    position): a half shell is then at most 4 contiguous ranges (own cell + E, the 3 cells
-    above, a wrapped E / NW / NE cell), scanned without per-cell branches on empty cells."""
-    is_per = per is not None
+    position, ``cell`` (N,) int64 work array): a half shell is then at most 4 contiguous ranges
+    (own cell + E, the 3 cells above, a wrapped E / NW / NE cell), scanned without per-cell
+    branches on empty cells."""
+    is_px = space.periodic_x is not None
+    is_py = space.periodic_y is not None
+    L = space.box
+    nc = space.nc
     n = ps.shape[0]
-    ncell = nc * nc
-    start[:] = 0
     for i in range(n):
-        start[np.uintp(irec[i, 5] * nc + irec[i, 4] + 1)] += 1
-    for c in range(ncell):
-        start[c + 1] += start[c]
-    for i in range(n):  # ascending: start[c] ends at the first position of cell c + 1
-        c = np.uintp(irec[i, 5] * nc + irec[i, 4])
-        k = start[c]
-        order[np.uintp(k)] = i
-        start[c] = k + 1
-    for c in range(ncell, 0, -1):
-        start[c] = start[c - 1]
-    start[0] = 0
+        cell[i] = irec[i, 5] * nc + irec[i, 4]
+    count_sort(cell, start, order)
     for k in range(n):
         uk = np.uintp(k)
         i = np.uintp(order[uk])
@@ -397,7 +325,7 @@ def pair_candidates(per, ps, irec, L, nc, start, order, rec, jb, hb_c, hb_d, hb_
         sh[0, 0] = 0.0
         sh[0, 1] = 0.0
         ns = 1
-        if is_per and cx + 1 == nc:  # E wraps to cell (0, cy)
+        if is_px and cx + 1 == nc:  # E wraps to cell (0, cy)
             seg[1, 0] = start[np.uintp(row)]
             seg[1, 1] = start[np.uintp(row + 1)]
             sh[1, 0] = L
@@ -406,7 +334,7 @@ def pair_candidates(per, ps, irec, L, nc, start, order, rec, jb, hb_c, hb_d, hb_
         ry = cy + 1
         shy = 0.0
         if ry == nc:
-            ry = 0 if is_per else -1
+            ry = 0 if is_py else -1
             shy = L
         if ry >= 0:
             ra = ry * nc
@@ -415,13 +343,13 @@ def pair_candidates(per, ps, irec, L, nc, start, order, rec, jb, hb_c, hb_d, hb_
             sh[ns, 0] = 0.0
             sh[ns, 1] = shy
             ns += 1
-            if is_per and cx == 0:  # NW wraps to cell (nc - 1, ry)
+            if is_px and cx == 0:  # NW wraps to cell (nc - 1, ry)
                 seg[ns, 0] = start[np.uintp(ra + nc - 1)]
                 seg[ns, 1] = start[np.uintp(ra + nc)]
                 sh[ns, 0] = -L
                 sh[ns, 1] = shy
                 ns += 1
-            elif is_per and cx == nc - 1:  # NE wraps to cell (0, ry)
+            elif is_px and cx == nc - 1:  # NE wraps to cell (0, ry)
                 seg[ns, 0] = start[np.uintp(ra)]
                 seg[ns, 1] = start[np.uintp(ra + 1)]
                 sh[ns, 0] = L
@@ -468,35 +396,32 @@ def pair_candidates(per, ps, irec, L, nc, start, order, rec, jb, hb_c, hb_d, hb_
 
 
 @njit(**_JIT)
-def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, irec, head, ev_t, cand_t,
-        tree,
-        pcoll, fpar, ipar, fst, ist, times, sel, o_pos, o_vel, o_img, o_spin, o_coll, o_pcoll,
-        stop_i, rebuild, ids, max_iter):
-    """Advance the system through ``times`` (absolute, increasing), recording frames of particles
-    ``sel`` into the o_* arrays (shapes (k, n, 2), (k, n, 2), (k, n, 2), (k, n), (k,), (k, n); pass
-    empty ``sel`` for no recording).  ``stop_i >= 0`` (reflecting only): stop at the first wall
-    event of particle stop_i (not performed); later rows are NaN / -1 and fst[F_EXIT] is set.
+def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter):
+    """Advance the system ``st`` through ``times`` (absolute, increasing), recording frames of
+    particles ``sel`` into the ``Frames`` ``fr`` (pass empty ``sel`` for no recording).
+    ``stop_i >= 0`` (a box with walls): stop at the first wall event of particle stop_i (not
+    performed); later rows are NaN / -1 and fst[F_EXIT] is set.
     ``rebuild``: predict every particle and rebuild the tree first (after init/set_state).
-    ``ids``: original particle ids (heating random numbers are keyed by them).
     ``max_iter``: return early (status 2) once ist[S_ITER] reaches it; ist[S_FRAME] = frames done.
     On return all particles are synchronised at the last time and the clock is re-based.
     Returns 0 (ok), 1 (inelastic collapse detected; state then is not resumable) or 2 (max_iter)."""
-    is_per = per is not None
-    is_inel = inel is not None
-    is_rough = rough is not None
-    is_tc = tcm is not None
+    is_px = space.periodic_x is not None
+    is_py = space.periodic_y is not None
+    is_rough = law.tangential_restitution is not None
+    is_tc = law.contact_duration is not None
     is_heat = heat is not None
+    ps, mass, inertia, img, irec, head, ev_t, cand_t, tree, pcoll, fst, ist, ids = st
 
-    n = ipar[I_N]
-    nc = ipar[I_NC]
-    P = ipar[I_P]
-    L = fpar[P_L]
-    w = fpar[P_W]
+    n = ctl.n
+    nc = space.nc
+    P = ctl.tree_size
+    L = space.box
+    w = space.cell
     inf = np.inf
     nframes = times.shape[0]
     nsel = sel.shape[0]
-    window = ipar[I_WINDOW]
-    rebase_every = ipar[I_REBASE]
+    window = ctl.window
+    rebase_every = ctl.rebase
 
     pending = np.empty(n + 2, np.int64)
     pf = ps.reshape(n * 8)       # flat views: constant-stride addressing in the neighbour loop
@@ -521,12 +446,18 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, irec, head, ev_t, c
     cs_order = np.empty(n, np.int64)
     cs_rec = np.empty((n, 8))
     cs_jb = np.empty(n, np.int64)
+    cs_cell = np.empty(n, np.int64)
+    f_xy = np.empty((nsel, 2))  # a frame of the selected particles, before store_frame
+    f_img = np.empty((nsel, 2), np.int64)
+    f_vel = np.empty((nsel, 2))
+    f_spin = np.empty(nsel)
+    f_pc = np.empty(nsel, np.int64)
     while True:
         # ---------------- (re)predict pending particles ----------------
         if rebuild:
             # every particle: synchronise, then all pair candidates in one symmetric pass
             advance_all(ps, tnow)
-            pair_candidates(per, ps, irec, L, nc, cs_start, cs_order, cs_rec, cs_jb, hb_c, hb_d, hb_j)
+            pair_candidates(space, ps, irec, cs_cell, cs_start, cs_order, cs_rec, cs_jb, hb_c, hb_d, hb_j)
         for q in range(npend):
             ii = pending[np.uintp(q)]
             i = np.uintp(ii)
@@ -548,9 +479,10 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, irec, head, ev_t, c
             by = (cy + 1) * w if pyp else cy * w
             tx = (bx - xi) / vxi
             ty = (by - yi) / vyi
-            if not is_per:
-                # no crossing out of the edge cells (walls come first)
+            # no crossing out of the edge cells of a walled axis (walls come first)
+            if not is_px:
                 tx = inf if (cx == nc - 1 and pxp) or (cx == 0 and not pxp) else tx
+            if not is_py:
                 ty = inf if (cy == nc - 1 and pyp) or (cy == 0 and not pyp) else ty
             tx = inf if vxi == 0.0 else tx
             ty = inf if vyi == 0.0 else ty
@@ -558,7 +490,7 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, irec, head, ev_t, c
             cyc = -3 if pyp else -4
             best = tx if tx <= ty else ty
             code = cxc if tx <= ty else cyc
-            if not is_per:
+            if not is_px:
                 if vxi > 0.0:
                     t = (L - ri - xi) / vxi
                     if t < best:
@@ -569,6 +501,7 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, irec, head, ev_t, c
                     if t < best:
                         best = t
                         code = -6
+            if not is_py:
                 if vyi > 0.0:
                     t = (L - ri - yi) / vyi
                     if t < best:
@@ -615,18 +548,12 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, irec, head, ev_t, c
                     else:
                         yhi = -1
             for ddy in range(ylo, yhi + 1):
-                ny_ = cy + ddy
-                shy = 0.0
-                if is_per:
-                    ny_, shy = wrap_cell(ny_, nc, L)
-                elif ny_ < 0 or ny_ >= nc:
+                ny_, shy, oky = cell_image(cy + ddy, nc, L, space.periodic_y)
+                if not oky:
                     continue
                 for ddx in range(xlo, xhi + 1):
-                    nx_ = cx + ddx
-                    shx = 0.0
-                    if is_per:
-                        nx_, shx = wrap_cell(nx_, nc, L)
-                    elif nx_ < 0 or nx_ >= nc:
+                    nx_, shx, okx = cell_image(cx + ddx, nc, L, space.periodic_x)
+                    if not okx:
                         continue
                     j = head[np.uintp(ny_ * nc + nx_)]
                     while j >= 0:
@@ -696,7 +623,7 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, irec, head, ev_t, c
                 v2 += ps[q, 2] * ps[q, 2] + ps[q, 3] * ps[q, 3]
             vr = math.sqrt(v2 / n)
             rate = (ist[S_ITER] - ist[S_WIN_IT]) / (n * el)
-            if not (rate <= fpar[P_COLLAPSE] * vr / fpar[P_SIGMA]):
+            if not (rate <= ctl.collapse_rate * vr / ctl.sigma):
                 status = 1
                 break
             ist[S_WIN_IT] = ist[S_ITER]
@@ -717,8 +644,8 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, irec, head, ev_t, c
         tev = ev_t[i]
         ttar = times[frame] - base
         tkick = inf
-        if is_heat:
-            tkick = ist[S_KICK] * fpar[P_INTERVAL] - base
+        if heat is not None:
+            tkick = ist[S_KICK] * heat.interval - base
         if ttar <= tev and ttar <= tkick:
             # record frame
             if ttar > tnow:
@@ -726,59 +653,31 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, irec, head, ev_t, c
             for q in range(nsel):
                 p = np.uintp(sel[q])
                 dtp = tnow - ps[p, 4]
-                x = ps[p, 0] + ps[p, 2] * dtp
-                y = ps[p, 1] + ps[p, 3] * dtp
-                if is_per:
-                    ix = img[p, 0]
-                    iy = img[p, 1]
-                    x, ix = wrap_periodic(x, ix, L)
-                    y, iy = wrap_periodic(y, iy, L)
-                    o_img[frame, q, 0] = ix
-                    o_img[frame, q, 1] = iy
-                o_pos[frame, q, 0] = x
-                o_pos[frame, q, 1] = y
-                o_vel[frame, q, 0] = ps[p, 2]
-                o_vel[frame, q, 1] = ps[p, 3]
-                if is_rough:
-                    o_spin[frame, q] = ps[p, 6]
-                o_pcoll[frame, q] = pcoll[p]
-            if nsel > 0 or o_coll.shape[0] == nframes:
-                o_coll[frame] = ist[S_COLL]
+                f_xy[q, 0] = ps[p, 0] + ps[p, 2] * dtp
+                f_xy[q, 1] = ps[p, 1] + ps[p, 3] * dtp
+                f_img[q, 0] = img[p, 0]
+                f_img[q, 1] = img[p, 1]
+                f_vel[q, 0] = ps[p, 2]
+                f_vel[q, 1] = ps[p, 3]
+                f_spin[q] = ps[p, 6]
+                f_pc[q] = pcoll[p]
+            store_frame(fr, frame, f_xy, f_img, f_vel, f_spin, f_pc, ist[S_COLL], L, space.periodic_x,
+                        space.periodic_y)
             frame += 1
             if frame == nframes:
                 break
             continue
-        if is_heat:
+        if heat is not None:
             if tkick < tev:
                 # heating kick: synchronise everybody, kick, re-predict all
                 if tkick > tnow:
                     tnow = tkick
-                std = fpar[P_KICK_STD]
-                kk = ist[S_KICK]
-                hk = kick_hash(ipar[I_SEED], kk)  # once per kick
-                mx = 0.0
-                my = 0.0
-                mt_ = 0.0
                 advance_all(ps, tnow)  # positions move with the velocities before the kick
+                kick(ps[:, 2:4], ids, heat, ist[S_KICK])
                 for q in range(n):
                     uq = np.uintp(q)
-                    gx_, gy_ = gauss_pair_h(hk, ids[uq])
-                    ps[uq, 2] += std * gx_
-                    ps[uq, 3] += std * gy_
-                    mx += gx_
-                    my += gy_
-                    mt_ += 1.0
                     irec[uq, 3] += 1
                     pending[uq] = q
-                # remove the mean kick, equal weight per particle (the paper's acceleration noise
-                # is independent of the mass)
-                if ipar[I_ZEROMOM] != 0:
-                    mx = std * mx / mt_
-                    my = std * my / mt_
-                    for q in range(n):
-                        uq = np.uintp(q)
-                        ps[uq, 2] -= mx
-                        ps[uq, 3] -= my
                 npend = n
                 pmode = 0
                 rebuild = True
@@ -806,27 +705,13 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, irec, head, ev_t, c
             ps[j, 0] += ps[j, 2] * dtj
             ps[j, 1] += ps[j, 3] * dtj
             ps[j, 4] = tnow
-            dx = ps[i, 0] - ps[j, 0]
-            dy = ps[i, 1] - ps[j, 1]
-            if is_per:
-                if dx > 0.5 * L:
-                    dx -= L
-                elif dx < -0.5 * L:
-                    dx += L
-                if dy > 0.5 * L:
-                    dy -= L
-                elif dy < -0.5 * L:
-                    dy += L
-            en = 1.0
-            beta = -1.0
-            mu = 0.0
-            if is_inel:
-                en = fpar[P_EN]
-            if is_rough:
-                beta = fpar[P_BETA]
-                mu = fpar[P_MU]
+            dx = min_image(ps[i, 0] - ps[j, 0], L, space.periodic_x)
+            dy = min_image(ps[i, 1] - ps[j, 1], L, space.periodic_y)
+            en = value(law.normal_restitution, 1.0)
+            beta = value(law.tangential_restitution, -1.0)
+            mu = value(law.friction, 0.0)
             if is_tc:
-                tcd = fpar[P_TC]
+                tcd = value(law.contact_duration, 0.0)
                 if tnow - ps[i, 7] < tcd or tnow - ps[j, 7] < tcd:
                     en = 1.0
                     mu = 0.0
@@ -870,25 +755,25 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, irec, head, ev_t, c
             c_old = cy * nc + cx
             if code == -1:
                 cx += 1
-                if is_per and cx == nc:
+                if is_px and cx == nc:
                     cx = 0
                     ps[i, 0] -= L
                     img[i, 0] += 1
             elif code == -2:
                 cx -= 1
-                if is_per and cx < 0:
+                if is_px and cx < 0:
                     cx = nc - 1
                     ps[i, 0] += L
                     img[i, 0] -= 1
             elif code == -3:
                 cy += 1
-                if is_per and cy == nc:
+                if is_py and cy == nc:
                     cy = 0
                     ps[i, 1] -= L
                     img[i, 1] += 1
             else:
                 cy -= 1
-                if is_per and cy < 0:
+                if is_py and cy < 0:
                     cy = nc - 1
                     ps[i, 1] += L
                     img[i, 1] -= 1
@@ -919,26 +804,14 @@ def run(per, inel, rough, tcm, heat, ps, mass, inertia, img, irec, head, ev_t, c
         # wall collision
         if stop_i >= 0 and i == np.uintp(stop_i):
             fst[F_EXIT] = base + tnow
-            while frame < nframes:
-                for q in range(nsel):
-                    o_pos[frame, q, 0] = np.nan
-                    o_pos[frame, q, 1] = np.nan
-                    o_vel[frame, q, 0] = np.nan
-                    o_vel[frame, q, 1] = np.nan
-                    if is_per:
-                        o_img[frame, q, 0] = -1
-                        o_img[frame, q, 1] = -1
-                    if is_rough:
-                        o_spin[frame, q] = np.nan
-                    o_pcoll[frame, q] = -1
-                o_coll[frame] = -1
-                frame += 1
+            nan_fill(fr, frame)
+            frame = nframes
             break
         dti = tnow - ps[i, 4]
         ps[i, 0] += ps[i, 2] * dti
         ps[i, 1] += ps[i, 3] * dti
         ps[i, 4] = tnow
-        wall_collide(i, code, ps, mass, inertia, fpar, is_inel, is_rough, is_tc)
+        wall_collide(i, code, ps, mass, inertia, L, law)
         irec[i, 3] += 1
         ist[S_WALL] += 1
         ist[S_EVENTS] += 1

@@ -42,16 +42,17 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from granxr.simulators import _kernel_parts as KP
 from granxr.simulators._common import (
     InelasticCollapseError,
     KernelCounters,
+    box_state,
     engine_args,
-    flag_bits,
     sample_args,
-    sample_buffers,
     sample_dict,
+    set_state_args,
+    wrapped,
 )
-from granxr.simulators._common import f64 as _f64
 from granxr.simulators.event_driven import _kernel as K
 
 __all__ = ["Engine", "InelasticCollapseError"]
@@ -82,15 +83,11 @@ class Engine(KernelCounters):
         a = engine_args(position=position, velocity=velocity, radius=radius, mass=mass, box=box,
                         boundary=boundary, inertia=inertia, spin=spin,
                         normal_restitution=normal_restitution,
-                        tangential_restitution=tangential_restitution, friction=friction, heating=heating)
+                        tangential_restitution=tangential_restitution, friction=friction, heating=heating,
+                        seed=seed)
         n, pos, vel, radius, mass, inertia, L = a.n, a.pos, a.vel, a.radius, a.mass, a.inertia, a.L
-        en, mu, rough, heat = a.en, a.mu, a.rough, a.heat
-        beta = -1.0 if a.beta is None else a.beta
-        spin = a.spin
-        kick_std, interval, zero_mom = a.kick_std, a.interval, a.zero_mom
-        tc = contact_duration is not None
-        tcd = 0.0
-        if tc:
+        tcd = None
+        if contact_duration is not None:
             tcd = float(contact_duration)
             if not tcd >= 0:
                 raise ValueError("contact_duration must be >= 0")
@@ -98,19 +95,18 @@ class Engine(KernelCounters):
         if not cr > 0:
             raise ValueError("collapse_rate must be > 0")
 
-        self.periodic = boundary == "periodic"
+        self.space = a.boundary
+        self.periodic = a.boundary.records_images
         self.boundary = boundary
-        self.rough = rough
+        self.rough = a.rough
         self.n = n
         self.box = L
-        self.flags = flag_bits(K, periodic=self.periodic, inelastic=en < 1.0, rough=rough, tc=tc,
-                               heating=heat)
 
         # cells: side >= largest contact distance
         sigmax = a.sigmax
         nc = int(math.floor(L / sigmax * (1.0 - 1e-12)))
         if self.periodic and nc < 3:
-            raise ValueError(f"periodic box L={L} too small: need L >= 3 x largest contact distance "
+            raise ValueError(f"{boundary} box L={L} too small: need L >= 3 x largest contact distance "
                              f"({sigmax})")
         nc = max(nc, 1)
         nc = max(nc, 3 if self.periodic else 1)
@@ -119,7 +115,12 @@ class Engine(KernelCounters):
         p2 = 2
         while p2 < n:
             p2 *= 2
-        self._P = p2
+        # the kernel's parameter records (see _kernel)
+        self._space = KP.space(a.boundary, self.w, nc)
+        self._law = K.Law(a.en if a.en < 1.0 else None, a.beta if a.rough else None,
+                          a.mu if a.rough else None, tcd)
+        self._heat = a.heat
+        self._ctl = K.Control(n, p2, max(20 * n, 20000), max(n, 1000), cr, 2.0 * float(np.mean(radius)))
 
         self.mass = mass          # original order (user-facing)
         self.radius = radius
@@ -138,25 +139,6 @@ class Engine(KernelCounters):
         self.cand_t = np.full(n, np.inf)
         self.tree = np.zeros(2 * p2, np.int32)
         self.pcoll = np.zeros(n, np.int64)
-        self.fpar = np.zeros(K.NFPAR)
-        self.fpar[K.P_L] = L
-        self.fpar[K.P_W] = self.w
-        self.fpar[K.P_EN] = en
-        self.fpar[K.P_BETA] = beta
-        self.fpar[K.P_MU] = mu
-        self.fpar[K.P_TC] = tcd
-        self.fpar[K.P_KICK_STD] = kick_std
-        self.fpar[K.P_INTERVAL] = interval
-        self.fpar[K.P_COLLAPSE] = cr
-        self.fpar[K.P_SIGMA] = 2.0 * float(np.mean(radius))
-        self.ipar = np.zeros(K.NIPAR, np.int64)
-        self.ipar[K.I_N] = n
-        self.ipar[K.I_NC] = nc
-        self.ipar[K.I_SEED] = int(seed) & 0x7FFFFFFFFFFFFFFF
-        self.ipar[K.I_P] = p2
-        self.ipar[K.I_WINDOW] = max(20 * n, 20000)
-        self.ipar[K.I_REBASE] = max(n, 1000)
-        self.ipar[K.I_ZEROMOM] = zero_mom
         self.fst = np.zeros(K.NFST)
         self.ist = np.zeros(K.NIST, np.int64)
         self.ist[K.S_KICK] = 1
@@ -164,26 +146,11 @@ class Engine(KernelCounters):
         self.ids = np.arange(n, dtype=np.int64)   # internal index -> original id
         self.inv = np.arange(n, dtype=np.int64)   # original id -> internal index
         self._resort_every = 20 * n if n >= 4096 else 2 ** 62
-        self._set(pos, vel, spin)
+        self._set(pos, vel, a.spin)
 
     # ------------------------------------------------------------------ internals
     def _set(self, pos, vel, spin):
-        L = self.box
-        r = self.radius
-        if self.periodic:
-            img = np.floor(pos / L).astype(np.int64)
-            pos = pos - img * L
-            pos[pos >= L] -= L
-            pos[pos < 0] = 0.0
-        else:
-            tol = 1e-9 * r[:, None]
-            lo = r[:, None]
-            hi = L - r[:, None]
-            bad = (pos < lo - tol) | (pos > hi + tol)
-            if np.any(bad):
-                i = int(np.nonzero(bad.any(axis=1))[0][0])
-                raise ValueError(f"particle {i} at {pos[i]} crosses a wall (radius {r[i]}, box {L})")
-            pos = np.clip(pos, lo, hi)
+        pos, img = box_state(self.space, pos, self.radius, 1e-9, clip=True)
         ids = self.ids
         ps = self.ps
         ps[:, 0:2] = pos[ids]
@@ -191,19 +158,17 @@ class Engine(KernelCounters):
         ps[:, 4] = 0.0
         ps[:, 6] = spin[ids] if self.rough else 0.0
         ps[:, 7] = -np.inf
-        if self.periodic:
-            self.img[:] = img[ids]
-        K.build_cells(ps, self.irec[:, 4:6], self.head, self.irec[:, 6], self.irec[:, 7], L, self.w, self.nc,
-                      self.periodic)
+        self.img[:] = img[ids]
+        K.build_cells(ps, self.irec[:, 4:6], self.head, self.irec[:, 6], self.irec[:, 7], self.w, self.nc)
         if self._resort_every < 2 ** 62:
             self._resort()
             ps = self.ps
-        i, j, ov = K.find_overlap(ps, self.irec[:, 4:6], self.head, self.irec[:, 6], L, self.nc, self.periodic,
-                                  1e-10)
-        if i >= 0:
+        i, j, gap = K.closest_pair(ps, self.irec[:, 4:6], self.head, self.irec[:, 6], self._space, 1e-10)
+        if gap < -1e-10:
             i, j = int(self.ids[i]), int(self.ids[j])
+            r = self.radius
             raise ValueError(f"initial configuration overlaps: particles {i} and {j} overlap by "
-                             f"{ov:.6g} (contact distance {r[i] + r[j]:.6g})")
+                             f"{-gap * (r[i] + r[j]):.6g} (contact distance {r[i] + r[j]:.6g})")
         self.fst[K.F_TNOW] = 0.0
         self.fst[K.F_WIN_T0] = self.fst[K.F_BASE]
         self.ist[K.S_WIN_IT] = self.ist[K.S_ITER]
@@ -212,11 +177,9 @@ class Engine(KernelCounters):
     def _call(self, times, sel, stop_i, rebuild):
         """Run the kernel through ``times``; ``sel``/``stop_i`` are original particle ids.  Large
         systems are re-sorted into cell order every ``_resort_every`` loop iterations."""
-        k = times.shape[0]
         if sel is None:
             sel = np.zeros(0, np.int64)
-        m = sel.shape[0]
-        o_pos, o_vel, o_img, o_spin, o_coll, o_pcoll = sample_buffers(k, m, self.periodic, self.rough)
+        fr = KP.frames(times.shape[0], sel.shape[0], self.periodic, self.rough)
         if self._collapsed is not None:
             raise InelasticCollapseError(f"engine unusable after an inelastic collapse: {self._collapsed}")
         done = 0
@@ -224,19 +187,17 @@ class Engine(KernelCounters):
             sel_int = self.inv[sel]
             stop_int = int(self.inv[stop_i]) if stop_i >= 0 else -1
             max_iter = int(self.ist[K.S_ITER]) + self._resort_every
-            status = K.run(*K.effect_args(self.flags), self.ps, self._m, self._I, self.img,
-                           self.irec, self.head, self.ev_t, self.cand_t, self.tree,
-                           self.pcoll, self.fpar, self.ipar, self.fst, self.ist, times[done:],
-                           sel_int, o_pos[done:], o_vel[done:], o_img[done:], o_spin[done:],
-                           o_coll[done:], o_pcoll[done:], np.int64(stop_int), rebuild, self.ids,
-                           np.int64(max_iter))
+            st = K.State(self.ps, self._m, self._I, self.img, self.irec, self.head, self.ev_t,
+                         self.cand_t, self.tree, self.pcoll, self.fst, self.ist, self.ids)
+            status = K.run(self._space, self._law, self._heat, self._ctl, st, times[done:], sel_int,
+                           KP.frames_from(fr, done), np.int64(stop_int), rebuild, np.int64(max_iter))
             done += int(self.ist[K.S_FRAME])
             if status == 1:
                 self._collapsed = f"collapse at t ~ {self.fst[K.F_BASE] + self.fst[K.F_TNOW]:.6g}"
                 raise InelasticCollapseError(
                     f"inelastic collapse at t ~ {self.fst[K.F_BASE] + self.fst[K.F_TNOW]:.6g}: "
-                    f"more than {self.ipar[K.I_WINDOW]} events at a rate per particle above "
-                    f"collapse_rate={self.fpar[K.P_COLLAPSE]:g} x v_rms/sigma "
+                    f"more than {self._ctl.window} events at a rate per particle above "
+                    f"collapse_rate={self._ctl.collapse_rate:g} x v_rms/sigma "
                     f"({self.ist[K.S_COLL]} pair collisions so far); use the TC model "
                     f"(contact_duration) or a larger normal_restitution")
             if status == 2:
@@ -244,7 +205,7 @@ class Engine(KernelCounters):
                 rebuild = True
                 continue
             break
-        return o_pos, o_vel, o_img, o_spin, o_coll, o_pcoll
+        return fr
 
     def _resort(self):
         """Permute the internal particle order into cell order (Z-order of the cells; memory
@@ -261,8 +222,7 @@ class Engine(KernelCounters):
         self.irec[:, 1] = -1
         self.inv = np.empty_like(self.ids)
         self.inv[self.ids] = np.arange(self.n)
-        K.build_cells(self.ps, self.irec[:, 4:6], self.head, self.irec[:, 6], self.irec[:, 7], self.box, self.w, self.nc,
-                      self.periodic)
+        K.build_cells(self.ps, self.irec[:, 4:6], self.head, self.irec[:, 6], self.irec[:, 7], self.w, self.nc)
 
     # ------------------------------------------------------------------ API
     @property
@@ -284,25 +244,15 @@ class Engine(KernelCounters):
         self._call(np.array([t]), None, -1, False)
 
     def sample(self, times, particles=None, stop_on_wall_of=None) -> dict:
-        times, sel, stop_i = sample_args(self.n, self.periodic, self.time, times, particles, stop_on_wall_of)
-        buffers = self._call(times, sel, stop_i, False)
-        return sample_dict(times, buffers, self.periodic, self.rough,
-                           float(self.fst[K.F_EXIT]) if stop_i >= 0 else None)
+        times, sel, stop_i = sample_args(self.n, self.space, self.time, times, particles, stop_on_wall_of)
+        fr = self._call(times, sel, stop_i, False)
+        return sample_dict(times, fr, self.periodic, self.rough, float(self.fst[K.F_EXIT]) if stop_i >= 0 else None)
 
     def state(self) -> dict:
         # after every kernel call all particles are synchronised at self.time
         inv = self.inv
         pos = self.ps[inv, 0:2]
-        img = self.img[inv]
-        if self.periodic:
-            L = self.box
-            hi = pos >= L
-            pos[hi] -= L
-            img[hi] += 1
-            lo = pos < 0
-            pos[lo] += L
-            img[lo] -= 1
-            pos[pos >= L] = 0.0
+        pos, img = wrapped(self.space, pos, self.img[inv])
         out = {"position": pos, "velocity": self.ps[inv, 2:4]}
         if self.periodic:
             out["image"] = img.astype(np.int32)
@@ -311,22 +261,13 @@ class Engine(KernelCounters):
         return out
 
     def set_state(self, position, velocity, spin=None) -> None:
-        n = self.n
-        pos = _f64(position, (n, 2), "position")
-        vel = _f64(velocity, (n, 2), "velocity")
-        if self.rough:
-            if spin is None:
-                spin = self.ps[self.inv, 6]
-            spin = _f64(spin, (n,), "spin")
-        elif spin is not None and np.any(np.asarray(spin) != 0):
-            raise ValueError("spin given but the collision law is smooth")
-        self._set(pos, vel, spin)
+        self._set(*set_state_args(self.n, position, velocity, spin, self.rough, lambda: self.ps[self.inv, 6]))
 
     # diagnostics used by tests / benchmarks
     def min_gap(self) -> float:
         """min over neighbouring pairs of distance/sigma - 1 at self.time (negative = overlap)."""
-        return float(K.min_gap(self.ps, self.irec[:, 4:6], self.head, self.irec[:, 6], self.box, self.nc,
-                               self.periodic))
+        return float(K.closest_pair(self.ps, self.irec[:, 4:6], self.head, self.irec[:, 6], self._space,
+                                    np.inf)[2])
 
     def kinetic_energy(self) -> float:
         v = self.ps[:, 2:4]

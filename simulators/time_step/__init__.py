@@ -22,9 +22,6 @@ from granxr.protocols import (
 )
 from granxr.scene import TimeStep
 
-#: the smallest e_n a clamped linear spring-dashpot reaches (critical damping)
-MIN_RESTITUTION = 0.1356
-
 
 class TimeStepSimulator(Simulator):
     name = "time-step"
@@ -38,10 +35,12 @@ class TimeStepSimulator(Simulator):
 
     def check(self, scene) -> None:
         super().check(scene)
+        from granxr.simulators.time_step.engine import E_MIN  # the critically damped spring-dashpot's e_n
+
         c = scene.collisions
-        if c is not None and c.normal_restitution < MIN_RESTITUTION:
+        if c is not None and c.normal_restitution < E_MIN:
             raise UnsupportedScene(f"simulator 'time-step': collisions.normal_restitution must be >= "
-                                   f"{MIN_RESTITUTION} (critically damped spring-dashpot), got {c.normal_restitution}")
+                                   f"{E_MIN:.4f} (critically damped spring-dashpot), got {c.normal_restitution}")
         ts = scene.time_step or TimeStep()
         if ts.contact_time / ts.steps_per_contact > scene.run.sample_every:
             raise UnsupportedScene("simulator 'time-step': time step contact_time/steps_per_contact must be "

@@ -6,16 +6,16 @@ Pure functions on plain NumPy arrays; nothing is compiled at import time (``cach
 lazily on first call).  Time is kept on an absolute integer grid: t_k = k * dt with the step counter
 k = ``ist[S_STEP]`` (no accumulated rounding).
 
-Compile-time specialisation: the first four arguments of :func:`run` / :func:`forces`
-(per, inel, rough, heat) are each ``None`` (effect absent) or ``True``.  Their *types* make every
-effect combination a distinct compiled (and separately cached) specialisation; the branches of absent
-effects are pruned, so an elastic smooth periodic run executes no wall, damping, spin/torque or
-heating code.  :func:`effect_args` turns the bit flags below into these arguments.
+Parameter records (namedtuples; numba specialises on the types of their fields, and a field that
+is ``None`` for an absent effect compiles that effect away: an elastic smooth periodic run
+executes no wall, damping, spin/torque or heating code)
 
-    PERIODIC = 1   (else reflecting walls at x, y in {0, L})
-    INELASTIC = 2  (normal dashpot, e_n < 1)
-    ROUGH = 4      (Cundall-Strack tangential spring, spin, torques)
-    HEATING = 8    (Gaussian velocity kicks every ``interval``)
+    space    ``_kernel_parts.Space``: box, cell side, nc, per axis periodic (True) or walls (None)
+    contact  :data:`Contact`: ``dt``, ``spring`` W2, ``dashpot`` G (None: elastic),
+             ``tangential_spring`` OT2 and ``friction`` mu (None: smooth disks; mu < 0: no cap),
+             ``skin`` of the Verlet list
+    heat     ``_kernel_parts.Heat`` or None (no heating)
+    st       :data:`State`: the state arrays below
 
 Integrator (one step t_k -> t_k+1): velocity Verlet in its leapfrog form.  ``vel`` / ``spin`` hold
 the half-step values v_k-1/2 = v_k - F_k dt / 2m (w_k - T_k dt / 2I) between and inside calls:
@@ -37,46 +37,38 @@ W2, G, OT2 come from ``engine.contact_law`` (dimensionless clamped spring-dashpo
 Arrays (N particles, M neighbour-list entries, nc x nc cells)
     pos (N, 2) f8  positions (periodic: wrapped into [0, L) every step; img (N, 2) i8 image counts)
     vel (N, 2) f8  half-step velocities v_k - F_k dt/2m;  frc (N, 2) f8 forces F_k;  vp (N, 2) scratch
-    disp (N, 2) f8 unused (kept for the call signature)
     spin, trq, inertia (N,) f8 (rough; spin is the half-step w_k - T_k dt/2I; else dummies)
     rad, mass, imass (N,) f8;  pcoll (N,) i8 contacts begun per particle
-    wflag (N,) i8  bit w set = touching wall w (0: x=0, 1: x=L, 2: y=0, 3: y=L); wxi (N, 8) f8
+    wflag (N,) i8  bit w set = touching wall w (0: x=0, 1: x=L, 2: y=0, 3: y=L; walled axes only); wxi (N, 8) f8
                    tangential springs of the 4 wall contacts (rough; else (0, 8))
     nb_start (N+1,) i8, nb_j (M,) i8  half Verlet list (j > i, distance < R_i + R_j + skin), rebuilt
                    when sum over steps of max_i |v_half,i| dt (fst[F_MAXDISP], a bound on the largest
                    displacement) exceeds skin / 2
     nb_flag (M,) i8  1 = pair in contact;  nb_xi (M, 2) f8 tangential springs (rough; else (0, 2))
-    fpar f8 params, ipar i8 params, fst f8 state, ist i8 state (see the constants below)
+    fst f8 state, ist i8 state (see the constants below); ids (N,) i8 particle ids (heating keys)
 """
 import math
+from collections import namedtuple
 
 import numpy as np
-from granxr.simulators._jit import JitOptions, gauss_pair_h, kick_hash, wrap_periodic  # ziggurat normals
+from granxr.simulators._kernel_parts import (
+    JIT,
+    cell_image,
+    cell_of,
+    count_sort,
+    kick,
+    min_image,
+    nan_fill,
+    store_frame,
+    value,
+    wrap,
+)
 from numba import njit
 
-PERIODIC = 1
-INELASTIC = 2
-ROUGH = 4
-HEATING = 8
+Contact = namedtuple("Contact", ["dt", "spring", "dashpot", "tangential_spring", "friction", "skin"])
+State = namedtuple("State", ["pos", "vel", "frc", "vp", "img", "spin", "trq", "rad", "mass", "imass",
+                             "inertia", "pcoll", "wflag", "wxi", "fst", "ist", "ids"])
 
-# fpar
-P_L = 0
-P_DT = 1
-P_W2 = 2
-P_G = 3
-P_OT2 = 4
-P_MU = 5
-P_KICK_STD = 6
-P_INTERVAL = 7
-P_SKIN = 8
-P_W = 9
-NFPAR = 10
-# ipar
-I_N = 0
-I_NC = 1
-I_SEED = 2
-I_ZEROMOM = 3
-NIPAR = 4
 # fst
 F_VIRIAL = 0
 F_EXIT = 1
@@ -94,12 +86,7 @@ NIST = 5
 TOL_FRAC = 1e-6
 
 
-def effect_args(flags):
-    """Bit flags -> the four specialisation arguments of :func:`run`."""
-    return tuple(True if flags & b else None for b in (PERIODIC, INELASTIC, ROUGH, HEATING))
-
-
-_JIT: JitOptions = dict(cache=True, nogil=True, error_model="numpy")
+_JIT = JIT
 
 
 @njit(**_JIT)
@@ -135,31 +122,20 @@ def tangential(nx, ny, gx, gy, xix, xiy, kt, fn, mu, dt):
 
 
 @njit(**_JIT)
-def build_list(per, pos, rad, L, nc, w, skin, ostart, oj, oflag, oxi, is_rough):
+def build_list(space, pos, rad, skin, ostart, oj, oflag, oxi, is_rough):
     """Half Verlet list (j > i, |r_ij| < R_i + R_j + skin) from a counting-sort cell list, carrying
     over the contact flags / tangential springs of the old list.  Returns (start, j, flag, xi)."""
-    is_per = per is not None
     n = pos.shape[0]
+    nc = space.nc
+    w = space.cell
+    L = space.box
     ncell = nc * nc
     cell = np.empty(n, np.int64)
-    cstart = np.zeros(ncell + 1, np.int64)
     for i in range(n):
-        cx = int(math.floor(pos[i, 0] / w))
-        cy = int(math.floor(pos[i, 1] / w))
-        cx = min(max(cx, 0), nc - 1)
-        cy = min(max(cy, 0), nc - 1)
-        c = cy * nc + cx
-        cell[i] = c
-        cstart[c + 1] += 1
-    for c in range(ncell):
-        cstart[c + 1] += cstart[c]
-    fill = cstart[:ncell].copy()
+        cell[i] = cell_of(pos[i, 1], w, nc) * nc + cell_of(pos[i, 0], w, nc)
+    cstart = np.empty(ncell + 1, np.int64)
     order = np.empty(n, np.int64)
-    for i in range(n):
-        c = cell[i]
-        order[fill[c]] = i
-        fill[c] += 1
-    hL = 0.5 * L
+    count_sort(cell, cstart, order)
     start = np.empty(n + 1, np.int64)
     nbj = np.empty(0, np.int64)
     for pas in range(2):
@@ -174,33 +150,20 @@ def build_list(per, pos, rad, L, nc, w, skin, ostart, oj, oflag, oxi, is_rough):
             yi = pos[i, 1]
             ri = rad[i]
             for ddy in range(-1, 2):
-                ny_ = cy + ddy
-                if ny_ < 0 or ny_ >= nc:
-                    if not is_per:
-                        continue
-                    ny_ = (ny_ + nc) % nc
+                ny_, _s, oky = cell_image(cy + ddy, nc, L, space.periodic_y)
+                if not oky:
+                    continue
                 for ddx in range(-1, 2):
-                    nx_ = cx + ddx
-                    if nx_ < 0 or nx_ >= nc:
-                        if not is_per:
-                            continue
-                        nx_ = (nx_ + nc) % nc
+                    nx_, _s, okx = cell_image(cx + ddx, nc, L, space.periodic_x)
+                    if not okx:
+                        continue
                     cc = ny_ * nc + nx_
                     for q in range(cstart[cc], cstart[cc + 1]):
                         j = order[q]
                         if j <= i:
                             continue
-                        dx = xi - pos[j, 0]
-                        dy = yi - pos[j, 1]
-                        if is_per:
-                            if dx > hL:
-                                dx -= L
-                            elif dx < -hL:
-                                dx += L
-                            if dy > hL:
-                                dy -= L
-                            elif dy < -hL:
-                                dy += L
+                        dx = min_image(xi - pos[j, 0], L, space.periodic_x)
+                        dy = min_image(yi - pos[j, 1], L, space.periodic_y)
                         cut = ri + rad[j] + skin
                         if dx * dx + dy * dy < cut * cut:
                             if pas == 1:
@@ -227,24 +190,24 @@ def build_list(per, pos, rad, L, nc, w, skin, ostart, oj, oflag, oxi, is_rough):
 
 
 @njit(**_JIT)
-def forces(per, inel, rough, pos, vel, vp, spin, frc, trq, rad, mass, inertia, pcoll, wflag, wxi,
-           nb_start, nb_j, nb_flag, nb_xi, fpar, ist, count, stop_i):
+def forces(space, contact, st, nb_start, nb_j, nb_flag, nb_xi, count, stop_i):
     """Forces (and torques) at the current positions added to frc / trq; contact bookkeeping.
     ``count``: a time step (contacts that begin are counted, onset / separation corrections are
     applied to ``vel`` / ``spin``, and frc / trq were zeroed by the caller's drift loop); else
     (init / set_state) frc / trq are zeroed here and contacts present are only flagged.
     Returns (sum over pairs of r_ij . F_ij, wall overlap of particle stop_i or -inf)."""
-    is_per = per is not None
-    is_inel = inel is not None
-    is_rough = rough is not None
+    is_px = space.periodic_x is not None
+    is_py = space.periodic_y is not None
+    is_inel = contact.dashpot is not None
+    is_rough = contact.tangential_spring is not None
+    pos, vel, frc, vp, img, spin, trq, rad, mass, imass, inertia, pcoll, wflag, wxi, fst, ist, ids = st
     n = pos.shape[0]
-    L = fpar[P_L]
-    hL = 0.5 * L
-    dt = fpar[P_DT]
-    W2 = fpar[P_W2]
-    G = fpar[P_G]
-    OT2 = fpar[P_OT2]
-    mu = fpar[P_MU]
+    L = space.box
+    dt = contact.dt
+    W2 = contact.spring
+    G = value(contact.dashpot, 0.0)
+    OT2 = value(contact.tangential_spring, 0.0)
+    mu = value(contact.friction, -1.0)
     vir = 0.0
     stop_ov = -np.inf
     if not count:
@@ -270,17 +233,8 @@ def forces(per, inel, rough, pos, vel, vp, spin, frc, trq, rad, mass, inertia, p
         for ee in range(e0, e1):
             e = np.uintp(ee)
             j = np.uintp(nb_j[e])
-            dx = xi - pos[j, 0]
-            dy = yi - pos[j, 1]
-            if is_per:
-                if dx > hL:
-                    dx -= L
-                elif dx < -hL:
-                    dx += L
-                if dy > hL:
-                    dy -= L
-                elif dy < -hL:
-                    dy += L
+            dx = min_image(xi - pos[j, 0], L, space.periodic_x)
+            dy = min_image(yi - pos[j, 1], L, space.periodic_y)
             rj = rad[j]
             sig = ri + rj
             d2 = dx * dx + dy * dy
@@ -386,7 +340,10 @@ def forces(per, inel, rough, pos, vel, vp, spin, frc, trq, rad, mass, inertia, p
         if is_rough:
             trq[i] += tqi
     ist[S_COLL] += ncoll
-    if not is_per:
+    if not (is_px and is_py):
+        # walls of the walled axes: 0, 1 (x = 0, L), 2, 3 (y = 0, L)
+        wlo = 2 if is_px else 0
+        whi = 2 if is_py else 4
         nwall = 0
         for ii in range(n):
             i = np.uintp(ii)
@@ -394,10 +351,10 @@ def forces(per, inel, rough, pos, vel, vp, spin, frc, trq, rad, mass, inertia, p
             x = pos[i, 0]
             y = pos[i, 1]
             fl = wflag[i]
-            if fl == 0 and x > ri and x < L - ri and y > ri and y < L - ri:
+            if fl == 0 and (is_px or (x > ri and x < L - ri)) and (is_py or (y > ri and y < L - ri)):
                 continue
             mi = mass[i]
-            for wl in range(4):
+            for wl in range(wlo, whi):
                 if wl == 0:
                     ov = ri - x
                     nx = 1.0
@@ -487,47 +444,47 @@ def forces(per, inel, rough, pos, vel, vp, spin, frc, trq, rad, mass, inertia, p
 
 
 @njit(**_JIT)
-def _wall_gap(pos, rad, L, i):
+def _wall_gap(pos, rad, space, i):
     """Smallest distance of disk i's rim to a wall (<= 0: touching)."""
     r = rad[i]
-    return min(pos[i, 0] - r, L - r - pos[i, 0], pos[i, 1] - r, L - r - pos[i, 1])
+    L = space.box
+    g = np.inf
+    if space.periodic_x is None:
+        g = min(pos[i, 0] - r, L - r - pos[i, 0])
+    if space.periodic_y is None:
+        g = min(g, pos[i, 1] - r, L - r - pos[i, 1])
+    return g
 
 
 @njit(**_JIT)
-def run(per, inel, rough, heat, pos, vel, frc, vp, disp, img, spin, trq, rad, mass, imass, inertia,
-        pcoll, wflag, wxi, nb_start, nb_j, nb_flag, nb_xi, fpar, ipar, fst, ist, times, sel, o_pos,
-        o_vel, o_img, o_spin, o_coll, o_pcoll, target_step, stop_i, init):
-    """Advance the system.  ``init``: (re)build the neighbour list from scratch and compute the
-    forces at the current positions (contacts present are flagged, not counted), then continue.
+def run(space, contact, heat, st, nb_start, nb_j, nb_flag, nb_xi, times, sel, fr, target_step, stop_i,
+        init):
+    """Advance the system ``st``.  ``init``: (re)build the neighbour list from scratch and compute
+    the forces at the current positions (contacts present are flagged, not counted), then continue.
     Without frames (``times`` empty) the run stops at step ``target_step``; with frames it records
     every time of ``times`` (absolute, increasing, >= current time - tol) for the particles ``sel``
-    into o_pos (k, m, 2), o_vel (k, m, 2), o_img (k, m, 2) [periodic], o_spin (k, m) [rough],
-    o_coll (k,), o_pcoll (k, m), and stops at the first step boundary >= times[-1].  A time between
+    into the ``Frames`` ``fr``, and stops at the first step boundary >= times[-1].  A time between
     two steps is *interpolated* inside the step: position x_k + (t - t_k) v_half (exact for the
     drift), velocity / spin linear between the step ends, counters as of t_k.  ``stop_i >= 0``
-    (reflecting): stop after the step in which disk stop_i first touches a wall; fst[F_EXIT] is the
-    linearly interpolated touching time; frames after it are NaN / -1.
+    (a box with walls): stop after the step in which disk stop_i first touches a wall; fst[F_EXIT]
+    is the linearly interpolated touching time; frames after it are NaN / -1.
     Returns (status, nb_start, nb_j, nb_flag, nb_xi) (the list arrays may have been reallocated)."""
-    is_per = per is not None
-    is_inel = inel is not None
-    is_rough = rough is not None
-    is_heat = heat is not None
-    n = ipar[I_N]
-    nc = ipar[I_NC]
-    L = fpar[P_L]
-    dt = fpar[P_DT]
+    is_rough = contact.tangential_spring is not None
+    is_inel = contact.dashpot is not None
+    pos, vel, frc, vp, img, spin, trq, rad, mass, imass, inertia, pcoll, wflag, wxi, fst, ist, ids = st
+    n = pos.shape[0]
+    L = space.box
+    dt = contact.dt
     hdt = 0.5 * dt
-    skin = fpar[P_SKIN]
-    w = fpar[P_W]
+    skin = contact.skin
     tol = TOL_FRAC * dt
     nframes = times.shape[0]
     nsel = sel.shape[0]
     fst[F_EXIT] = np.nan
 
     if init:
-        nb_start, nb_j, nb_flag, nb_xi = build_list(per, pos, rad, L, nc, w, skin,
-                                                    np.zeros(0, np.int64), nb_j, nb_flag, nb_xi,
-                                                    is_rough)
+        nb_start, nb_j, nb_flag, nb_xi = build_list(space, pos, rad, skin, np.zeros(0, np.int64), nb_j,
+                                                    nb_flag, nb_xi, is_rough)
         ist[S_REBUILD] += 1
         fst[F_MAXDISP] = 0.0
         for q in range(n):
@@ -537,8 +494,7 @@ def run(per, inel, rough, heat, pos, vel, frc, vp, disp, img, spin, trq, rad, ma
         for q in range(n):
             vp[q, 0] = vel[q, 0]
             vp[q, 1] = vel[q, 1]
-        forces(per, inel, rough, pos, vel, vp, spin, frc, trq, rad, mass, inertia, pcoll, wflag, wxi,
-               nb_start, nb_j, nb_flag, nb_xi, fpar, ist, False, -1)
+        forces(space, contact, st, nb_start, nb_j, nb_flag, nb_xi, False, -1)
         # store the leapfrog velocity v_k - F_k dt / 2m (see the module docstring)
         for q in range(n):
             vel[q, 0] -= hdt * frc[q, 0] * imass[q]
@@ -552,9 +508,14 @@ def run(per, inel, rough, heat, pos, vel, frc, vp, disp, img, spin, trq, rad, ma
     b_vel = np.empty((nsel, 2))
     b_spin = np.empty(nsel)
     b_pc = np.empty(nsel, np.int64)
+    f_xy = np.empty((nsel, 2))  # a frame of the selected particles, before store_frame
+    f_img = np.zeros((nsel, 2), np.int64)
+    f_vel = np.empty((nsel, 2))
+    f_spin = np.empty(nsel)
+    f_pc = np.empty(nsel, np.int64)
     frame = 0
     stopped = False
-    touch0 = stop_i >= 0 and _wall_gap(pos, rad, L, stop_i) <= 0.0
+    touch0 = stop_i >= 0 and _wall_gap(pos, rad, space, stop_i) <= 0.0
 
     while True:
         step = ist[S_STEP]
@@ -565,17 +526,17 @@ def run(per, inel, rough, heat, pos, vel, frc, vp, disp, img, spin, trq, rad, ma
         while frame < nframes and times[frame] <= t + tol:
             for q in range(nsel):
                 p = np.uintp(sel[q])
-                o_pos[frame, q, 0] = pos[p, 0]
-                o_pos[frame, q, 1] = pos[p, 1]
-                o_vel[frame, q, 0] = vel[p, 0] + hdt * frc[p, 0] * imass[p]
-                o_vel[frame, q, 1] = vel[p, 1] + hdt * frc[p, 1] * imass[p]
-                if is_per:
-                    o_img[frame, q, 0] = img[p, 0]
-                    o_img[frame, q, 1] = img[p, 1]
+                f_xy[q, 0] = pos[p, 0]
+                f_xy[q, 1] = pos[p, 1]
+                f_vel[q, 0] = vel[p, 0] + hdt * frc[p, 0] * imass[p]
+                f_vel[q, 1] = vel[p, 1] + hdt * frc[p, 1] * imass[p]
+                f_img[q, 0] = img[p, 0]
+                f_img[q, 1] = img[p, 1]
                 if is_rough:
-                    o_spin[frame, q] = spin[p] + hdt * trq[p] / inertia[p]
-                o_pcoll[frame, q] = pcoll[p]
-            o_coll[frame] = ist[S_COLL]
+                    f_spin[q] = spin[p] + hdt * trq[p] / inertia[p]
+                f_pc[q] = pcoll[p]
+            store_frame(fr, frame, f_xy, f_img, f_vel, f_spin, f_pc, ist[S_COLL], L, space.periodic_x,
+                        space.periodic_y)
             frame += 1
         if touch0:
             # the followed disk already touches a wall: exit now (frames at this instant recorded)
@@ -588,29 +549,9 @@ def run(per, inel, rough, heat, pos, vel, frc, vp, disp, img, spin, trq, rad, ma
         elif step >= target_step:
             break
         # ---------------- heating kicks due at this boundary ----------------
-        if is_heat:
-            interval = fpar[P_INTERVAL]
-            while ist[S_KICK] * interval <= t + tol:
-                std = fpar[P_KICK_STD]
-                kk = ist[S_KICK]
-                hk = kick_hash(ipar[I_SEED], kk)  # once per kick
-                mx = 0.0
-                my = 0.0
-                mt_ = 0.0
-                for q in range(n):
-                    uq = np.uintp(q)
-                    gx_, gy_ = gauss_pair_h(hk, q)
-                    vel[uq, 0] += std * gx_
-                    vel[uq, 1] += std * gy_
-                    mx += gx_
-                    my += gy_
-                    mt_ += 1.0
-                if ipar[I_ZEROMOM] != 0:
-                    mx = std * mx / mt_
-                    my = std * my / mt_
-                    for q in range(n):
-                        vel[q, 0] -= mx
-                        vel[q, 1] -= my
+        if heat is not None:
+            while ist[S_KICK] * heat.interval <= t + tol:
+                kick(vel, ids, heat, ist[S_KICK])
                 ist[S_KICK] += 1
         # ---------------- save pre-step state if a frame falls inside this step ----------------
         t1 = (step + 1) * dt
@@ -622,16 +563,15 @@ def run(per, inel, rough, heat, pos, vel, frc, vp, disp, img, spin, trq, rad, ma
                 b_pos[q, 1] = pos[p, 1]
                 b_vel[q, 0] = vel[p, 0] + hdt * frc[p, 0] * imass[p]
                 b_vel[q, 1] = vel[p, 1] + hdt * frc[p, 1] * imass[p]
-                if is_per:
-                    b_img[q, 0] = img[p, 0]
-                    b_img[q, 1] = img[p, 1]
+                b_img[q, 0] = img[p, 0]
+                b_img[q, 1] = img[p, 1]
                 if is_rough:
                     b_spin[q] = spin[p] + hdt * trq[p] / inertia[p]
                 b_pc[q] = pcoll[p]
         coll0 = ist[S_COLL]
         gap0 = 0.0
         if stop_i >= 0:
-            gap0 = _wall_gap(pos, rad, L, stop_i)
+            gap0 = _wall_gap(pos, rad, space, stop_i)
         # ---------------- kick (v_k-1/2 -> v_k+1/2) + drift ----------------
         maxd2 = 0.0
         for q in range(n):
@@ -653,11 +593,8 @@ def run(per, inel, rough, heat, pos, vel, frc, vp, disp, img, spin, trq, rad, ma
                 vp[uq, 1] = vy + hdt * ay
             x = pos[uq, 0] + vx * dt
             y = pos[uq, 1] + vy * dt
-            if is_per:
-                x, _w = wrap_periodic(x, img[uq, 0], L)
-                img[uq, 0] = _w
-                y, _w = wrap_periodic(y, img[uq, 1], L)
-                img[uq, 1] = _w
+            x, img[uq, 0] = wrap(x, img[uq, 0], L, space.periodic_x)
+            y, img[uq, 1] = wrap(y, img[uq, 1], L, space.periodic_y)
             pos[uq, 0] = x
             pos[uq, 1] = y
             d2 = vx * vx + vy * vy
@@ -666,21 +603,19 @@ def run(per, inel, rough, heat, pos, vel, frc, vp, disp, img, spin, trq, rad, ma
         # bound on the largest displacement since the last build: sum over steps of max |v| dt
         fst[F_MAXDISP] += math.sqrt(maxd2) * dt
         if fst[F_MAXDISP] > 0.5 * skin:
-            nb_start, nb_j, nb_flag, nb_xi = build_list(per, pos, rad, L, nc, w, skin, nb_start, nb_j,
-                                                        nb_flag, nb_xi, is_rough)
+            nb_start, nb_j, nb_flag, nb_xi = build_list(space, pos, rad, skin, nb_start, nb_j, nb_flag,
+                                                        nb_xi, is_rough)
             ist[S_REBUILD] += 1
             fst[F_MAXDISP] = 0.0
         # ---------------- forces at t_k+1, second half kick ----------------
-        vir, stop_ov = forces(per, inel, rough, pos, vel, vp, spin, frc, trq, rad, mass, inertia,
-                              pcoll, wflag, wxi, nb_start, nb_j, nb_flag, nb_xi, fpar, ist, True,
-                              stop_i)
+        vir, stop_ov = forces(space, contact, st, nb_start, nb_j, nb_flag, nb_xi, True, stop_i)
         fst[F_VIRIAL] += vir * dt
         ist[S_STEP] = step + 1
         # ---------------- wall touch of the followed particle ----------------
         t_exit = np.inf
         if stop_i >= 0 and stop_ov >= 0.0:
-            fr = gap0 / (gap0 + stop_ov) if gap0 + stop_ov > 0.0 else 0.0
-            t_exit = t + fr * dt
+            frac = gap0 / (gap0 + stop_ov) if gap0 + stop_ov > 0.0 else 0.0
+            t_exit = t + frac * dt
             fst[F_EXIT] = t_exit
             stopped = True
         # ---------------- frames inside the step (interpolated) ----------------
@@ -695,73 +630,45 @@ def run(per, inel, rough, heat, pos, vel, frc, vp, disp, img, spin, trq, rad, ma
                     p = np.uintp(sel[q])
                     ex = pos[p, 0] - b_pos[q, 0]
                     ey = pos[p, 1] - b_pos[q, 1]
-                    if is_per:
+                    if space.periodic_x is not None:
                         ex += (img[p, 0] - b_img[q, 0]) * L
+                    if space.periodic_y is not None:
                         ey += (img[p, 1] - b_img[q, 1]) * L
-                    x = b_pos[q, 0] + s * ex
-                    y = b_pos[q, 1] + s * ey
-                    if is_per:
-                        ix = b_img[q, 0]
-                        iy = b_img[q, 1]
-                        x, ix = wrap_periodic(x, ix, L)
-                        y, iy = wrap_periodic(y, iy, L)
-                        o_img[frame, q, 0] = ix
-                        o_img[frame, q, 1] = iy
-                    o_pos[frame, q, 0] = x
-                    o_pos[frame, q, 1] = y
+                    f_xy[q, 0] = b_pos[q, 0] + s * ex
+                    f_xy[q, 1] = b_pos[q, 1] + s * ey
+                    f_img[q, 0] = b_img[q, 0]
+                    f_img[q, 1] = b_img[q, 1]
                     v1x = vel[p, 0] + hdt * frc[p, 0] * imass[p]
                     v1y = vel[p, 1] + hdt * frc[p, 1] * imass[p]
-                    o_vel[frame, q, 0] = b_vel[q, 0] + s * (v1x - b_vel[q, 0])
-                    o_vel[frame, q, 1] = b_vel[q, 1] + s * (v1y - b_vel[q, 1])
+                    f_vel[q, 0] = b_vel[q, 0] + s * (v1x - b_vel[q, 0])
+                    f_vel[q, 1] = b_vel[q, 1] + s * (v1y - b_vel[q, 1])
                     if is_rough:
                         w1 = spin[p] + hdt * trq[p] / inertia[p]
-                        o_spin[frame, q] = b_spin[q] + s * (w1 - b_spin[q])
-                    o_pcoll[frame, q] = b_pc[q]
-                o_coll[frame] = coll0
+                        f_spin[q] = b_spin[q] + s * (w1 - b_spin[q])
+                    f_pc[q] = b_pc[q]
+                store_frame(fr, frame, f_xy, f_img, f_vel, f_spin, f_pc, coll0, L, space.periodic_x,
+                            space.periodic_y)
                 frame += 1
     if stopped:
-        while frame < nframes:
-            for q in range(nsel):
-                o_pos[frame, q, 0] = np.nan
-                o_pos[frame, q, 1] = np.nan
-                o_vel[frame, q, 0] = np.nan
-                o_vel[frame, q, 1] = np.nan
-                if is_per:
-                    o_img[frame, q, 0] = -1
-                    o_img[frame, q, 1] = -1
-                if is_rough:
-                    o_spin[frame, q] = np.nan
-                o_pcoll[frame, q] = -1
-            o_coll[frame] = -1
-            frame += 1
+        nan_fill(fr, frame)
     return 0, nb_start, nb_j, nb_flag, nb_xi
 
 
 @njit(**_JIT)
-def potential_energy(per, pos, rad, mass, inertia, nb_start, nb_j, nb_xi, wxi, fpar, is_rough):
+def potential_energy(space, contact, pos, rad, mass, inertia, nb_start, nb_j, nb_xi, wxi):
     """Elastic energy stored in the normal springs (and tangential springs if rough), walls
     included.  Diagnostic (energy-conservation checks)."""
-    is_per = per is not None
+    is_rough = contact.tangential_spring is not None
     n = pos.shape[0]
-    L = fpar[P_L]
-    hL = 0.5 * L
-    W2 = fpar[P_W2]
-    OT2 = fpar[P_OT2]
+    L = space.box
+    W2 = contact.spring
+    OT2 = value(contact.tangential_spring, 0.0)
     e = 0.0
     for i in range(n):
         for k in range(nb_start[i], nb_start[i + 1]):
             j = nb_j[k]
-            dx = pos[i, 0] - pos[j, 0]
-            dy = pos[i, 1] - pos[j, 1]
-            if is_per:
-                if dx > hL:
-                    dx -= L
-                elif dx < -hL:
-                    dx += L
-                if dy > hL:
-                    dy -= L
-                elif dy < -hL:
-                    dy += L
+            dx = min_image(pos[i, 0] - pos[j, 0], L, space.periodic_x)
+            dy = min_image(pos[i, 1] - pos[j, 1], L, space.periodic_y)
             sig = rad[i] + rad[j]
             d = math.sqrt(dx * dx + dy * dy)
             if d < sig:
@@ -771,13 +678,20 @@ def potential_energy(per, pos, rad, mass, inertia, nb_start, nb_j, nb_xi, wxi, f
                     mt = 1.0 / (1.0 / mass[i] + 1.0 / mass[j] + rad[i] ** 2 / inertia[i]
                                 + rad[j] ** 2 / inertia[j])
                     e += 0.5 * mt * OT2 * (nb_xi[k, 0] ** 2 + nb_xi[k, 1] ** 2)
-        if not is_per:
-            r = rad[i]
-            for ov in (r - pos[i, 0], pos[i, 0] + r - L, r - pos[i, 1], pos[i, 1] + r - L):
+        r = rad[i]
+        walls = 0
+        if space.periodic_x is None:
+            walls += 2
+            for ov in (r - pos[i, 0], pos[i, 0] + r - L):
                 if ov > 0.0:
                     e += 0.5 * mass[i] * W2 * ov * ov
-            if is_rough:
-                mt = 1.0 / (1.0 / mass[i] + r * r / inertia[i])
-                for wl in range(8):
-                    e += 0.5 * mt * OT2 * wxi[i, wl] ** 2
+        if space.periodic_y is None:
+            walls += 2
+            for ov in (r - pos[i, 1], pos[i, 1] + r - L):
+                if ov > 0.0:
+                    e += 0.5 * mass[i] * W2 * ov * ov
+        if is_rough and walls > 0:
+            mt = 1.0 / (1.0 / mass[i] + r * r / inertia[i])
+            for wl in range(8):
+                e += 0.5 * mt * OT2 * wxi[i, wl] ** 2
     return e

@@ -68,16 +68,16 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from granxr.simulators import _kernel_parts as KP
 from granxr.simulators._common import (
     InelasticCollapseError,
     KernelCounters,
+    box_state,
     engine_args,
-    flag_bits,
     sample_args,
-    sample_buffers,
     sample_dict,
+    set_state_args,
 )
-from granxr.simulators._common import f64 as _f64
 from granxr.simulators.time_step import _kernel as K
 
 __all__ = ["Engine", "contact_law", "clamped_collision", "InelasticCollapseError"]
@@ -145,10 +145,10 @@ class Engine(KernelCounters):
         a = engine_args(position=position, velocity=velocity, radius=radius, mass=mass, box=box,
                         boundary=boundary, inertia=inertia, spin=spin,
                         normal_restitution=normal_restitution,
-                        tangential_restitution=tangential_restitution, friction=friction, heating=heating)
+                        tangential_restitution=tangential_restitution, friction=friction, heating=heating,
+                        seed=seed)
         n, pos, vel, radius, mass, inertia, L = a.n, a.pos, a.vel, a.radius, a.mass, a.inertia, a.L
-        en, mu, rough, beta, heat = a.en, a.mu, a.rough, a.beta, a.heat
-        kick_std, interval, zero_mom = a.kick_std, a.interval, a.zero_mom
+        en, mu, rough, beta = a.en, a.mu, a.rough, a.beta
         spin = a.spin if a.spin is not None else np.zeros(n)
         tc_ = float(contact_time)
         if not (tc_ > 0 and math.isfinite(tc_)):
@@ -158,7 +158,8 @@ class Engine(KernelCounters):
             raise ValueError("steps_per_contact must be >= 2")
         W2, G, OT2, zeta = contact_law(en, beta, tc_)
 
-        self.periodic = boundary == "periodic"
+        self.space = a.boundary
+        self.periodic = a.boundary.records_images
         self.boundary = boundary
         self.rough = rough
         self.n = n
@@ -167,7 +168,6 @@ class Engine(KernelCounters):
         self.steps_per_contact = spc
         self.dt = tc_ / spc
         self.zeta = zeta
-        self.flags = flag_bits(K, periodic=self.periodic, inelastic=en < 1.0, rough=rough, heating=heat)
 
         sigmax = a.sigmax
         sk = 0.25 * sigmax if skin is None else float(skin)
@@ -175,7 +175,7 @@ class Engine(KernelCounters):
             raise ValueError("skin must be > 0")
         nc = int(math.floor(L / (sigmax + sk) * (1.0 - 1e-12)))
         if self.periodic and nc < 3:
-            raise ValueError(f"periodic box L={L} too small: need L >= 3 x (largest contact distance "
+            raise ValueError(f"{boundary} box L={L} too small: need L >= 3 x (largest contact distance "
                              f"+ skin) = {3 * (sigmax + sk)}")
         nc = max(min(nc, int(math.sqrt(2 * n)) + 1), 3 if self.periodic else 1)  # <= ~2N cells
         self.nc = nc
@@ -189,7 +189,6 @@ class Engine(KernelCounters):
         self.vel = np.zeros((n, 2))
         self.frc = np.zeros((n, 2))
         self.vp = np.zeros((n, 2))
-        self.disp = np.zeros((n, 2))
         self.img = np.zeros((n, 2), np.int64)
         self.spin = np.zeros(n)
         self.trq = np.zeros(n)
@@ -200,22 +199,12 @@ class Engine(KernelCounters):
         self.nb_j = np.zeros(0, np.int64)
         self.nb_flag = np.zeros(0, np.int64)
         self.nb_xi = np.zeros((0, 2))
-        self.fpar = np.zeros(K.NFPAR)
-        self.fpar[K.P_L] = L
-        self.fpar[K.P_DT] = self.dt
-        self.fpar[K.P_W2] = W2
-        self.fpar[K.P_G] = G
-        self.fpar[K.P_OT2] = OT2
-        self.fpar[K.P_MU] = -1.0 if math.isinf(mu) else mu
-        self.fpar[K.P_KICK_STD] = kick_std
-        self.fpar[K.P_INTERVAL] = interval
-        self.fpar[K.P_SKIN] = sk
-        self.fpar[K.P_W] = L / nc
-        self.ipar = np.zeros(K.NIPAR, np.int64)
-        self.ipar[K.I_N] = n
-        self.ipar[K.I_NC] = nc
-        self.ipar[K.I_SEED] = int(seed) & 0x7FFFFFFFFFFFFFFF
-        self.ipar[K.I_ZEROMOM] = zero_mom
+        # the kernel's parameter records (see _kernel)
+        self._space = KP.space(a.boundary, L / nc, nc)
+        self._contact = K.Contact(self.dt, W2, G if en < 1.0 else None, OT2 if rough else None,
+                                  (-1.0 if math.isinf(mu) else mu) if rough else None, sk)
+        self._heat = a.heat
+        self._ids = np.arange(n, dtype=np.int64)
         self.fst = np.zeros(K.NFST)
         self.ist = np.zeros(K.NIST, np.int64)
         self.ist[K.S_KICK] = 1
@@ -223,19 +212,7 @@ class Engine(KernelCounters):
 
     # ------------------------------------------------------------------ internals
     def _set(self, pos, vel, spin):
-        L, r = self.box, self.radius
-        if self.periodic:
-            img = np.floor(pos / L).astype(np.int64)
-            pos = pos - img * L
-            pos[pos >= L] -= L
-            pos[pos < 0] = 0.0
-            self.img[:] = img
-        else:
-            tol = MAX_INITIAL_OVERLAP * r[:, None]
-            bad = (pos < r[:, None] - tol) | (pos > L - r[:, None] + tol)
-            if np.any(bad):
-                i = int(np.nonzero(bad.any(axis=1))[0][0])
-                raise ValueError(f"particle {i} at {pos[i]} crosses a wall (radius {r[i]}, box {L})")
+        pos, self.img[:] = box_state(self.space, pos, self.radius, MAX_INITIAL_OVERLAP, clip=False)
         self.pos[:] = pos
         self.vel[:] = vel
         self.spin[:] = spin
@@ -250,8 +227,7 @@ class Engine(KernelCounters):
         ii = np.repeat(np.arange(self.n), np.diff(st))
         jj = self.nb_j
         d = self.pos[ii] - self.pos[jj]
-        if self.periodic:
-            d -= self.box * np.round(d / self.box)
+        d = self.space.displacement(d, 0.0)
         sig = self.radius[ii] + self.radius[jj]
         return ii, jj, np.hypot(d[:, 0], d[:, 1]), sig
 
@@ -264,18 +240,16 @@ class Engine(KernelCounters):
         return int(ii[k]), int(jj[k]), float(ov[k])
 
     def _call(self, times, sel, target_step, stop_i, init):
-        k = times.shape[0]
         if sel is None:
             sel = np.zeros(0, np.int64)
-        m = sel.shape[0]
-        o_pos, o_vel, o_img, o_spin, o_coll, o_pcoll = sample_buffers(k, m, self.periodic, self.rough)
+        fr = KP.frames(times.shape[0], sel.shape[0], self.periodic, self.rough)
+        st = K.State(self.pos, self.vel, self.frc, self.vp, self.img, self.spin, self.trq, self.radius,
+                     self.mass, self.imass, self.inertia, self.pcoll, self.wflag, self.wxi, self.fst,
+                     self.ist, self._ids)
         status, self.nb_start, self.nb_j, self.nb_flag, self.nb_xi = K.run(
-            *K.effect_args(self.flags), self.pos, self.vel, self.frc, self.vp, self.disp, self.img,
-            self.spin, self.trq, self.radius, self.mass, self.imass, self.inertia, self.pcoll,
-            self.wflag, self.wxi, self.nb_start, self.nb_j, self.nb_flag, self.nb_xi, self.fpar,
-            self.ipar, self.fst, self.ist, times, sel, o_pos, o_vel, o_img, o_spin, o_coll, o_pcoll,
-            np.int64(target_step), np.int64(stop_i), bool(init))
-        return o_pos, o_vel, o_img, o_spin, o_coll, o_pcoll
+            self._space, self._contact, self._heat, st, self.nb_start, self.nb_j, self.nb_flag,
+            self.nb_xi, times, sel, fr, np.int64(target_step), np.int64(stop_i), bool(init))
+        return fr
 
     # ------------------------------------------------------------------ API
     @property
@@ -308,11 +282,10 @@ class Engine(KernelCounters):
         self._call(np.zeros(0), None, target, -1, False)
 
     def sample(self, times, particles=None, stop_on_wall_of=None) -> dict:
-        times, sel, stop_i = sample_args(self.n, self.periodic, self.time, times, particles, stop_on_wall_of,
+        times, sel, stop_i = sample_args(self.n, self.space, self.time, times, particles, stop_on_wall_of,
                                          slack=K.TOL_FRAC * self.dt)
-        buffers = self._call(times, sel, -1, stop_i, False)
-        return sample_dict(times, buffers, self.periodic, self.rough,
-                           float(self.fst[K.F_EXIT]) if stop_i >= 0 else None)
+        fr = self._call(times, sel, -1, stop_i, False)
+        return sample_dict(times, fr, self.periodic, self.rough, float(self.fst[K.F_EXIT]) if stop_i >= 0 else None)
 
     def _v_full(self):
         """Full-step velocity v_k = v_k-1/2 + F_k dt / 2m (the kernel stores the half-step one)."""
@@ -330,18 +303,8 @@ class Engine(KernelCounters):
         return out
 
     def set_state(self, position, velocity, spin=None) -> None:
-        n = self.n
-        pos = _f64(position, (n, 2), "position")
-        vel = _f64(velocity, (n, 2), "velocity")
-        if self.rough:
-            if spin is None:
-                spin = self._w_full()
-            spin = _f64(spin, (n,), "spin")
-        else:
-            if spin is not None and np.any(np.asarray(spin) != 0):
-                raise ValueError("spin given but the collision law is smooth")
-            spin = np.zeros(n)
-        self._set(pos, vel, spin)
+        pos, vel, spin = set_state_args(self.n, position, velocity, spin, self.rough, self._w_full)
+        self._set(pos, vel, np.zeros(self.n) if spin is None else spin)
 
     # ------------------------------------------------------------------ diagnostics
     def min_gap(self) -> float:
@@ -357,11 +320,9 @@ class Engine(KernelCounters):
 
     def potential_energy(self) -> float:
         """Elastic energy in the contact springs (normal, tangential, walls)."""
-        per = True if self.periodic else None
-        return float(K.potential_energy(per, self.pos, self.radius, self.mass, self.inertia,
-                                        self.nb_start, self.nb_j, self.nb_xi,
-                                        self.wxi if self.rough else np.zeros((self.n, 8)),
-                                        self.fpar, self.rough))
+        return float(K.potential_energy(self._space, self._contact, self.pos, self.radius, self.mass,
+                                        self.inertia, self.nb_start, self.nb_j, self.nb_xi,
+                                        self.wxi if self.rough else np.zeros((self.n, 8))))
 
     def energy(self) -> float:
         return self.kinetic_energy() + self.potential_energy()

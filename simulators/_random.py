@@ -1,7 +1,6 @@
-"""Small numba functions shared by the engines' kernels (scalars in, scalars out).
+"""Counter-based normal random numbers for the heating kicks of both engines (scalars in, scalars out).
 
-``wrap_periodic(x, i, L)`` → (x, i): a coordinate moved back into [0, L) with its image count
-updated (handles x = −0 round-off landing on L). ``gauss_pair(seed, kick, i)`` → two independent standard normals, a pure function of
+``gauss_pair(seed, kick, i)`` → two independent standard normals, a pure function of
 (seed, kick index, particle id) (``gauss_pair_h(kick_hash(seed, kick), i)`` in loops over particles): a ziggurat sampler (Marsaglia & Tsang) on a splitmix64 hash chain: heating kicks are therefore
 bit-identical for the same scene and seed whatever the chunking of a run, and the same in both
 engines. (numba's on-disk cache does not notice edits of this file in kernels that call it:
@@ -11,9 +10,10 @@ bump those kernels' source, or clear ``__pycache__``, after changing it.)
 from __future__ import annotations
 
 import math
-from typing import Literal, TypedDict
 
 import numpy as np
+from typing import Literal, TypedDict
+
 from numba import njit
 
 
@@ -25,22 +25,9 @@ class JitOptions(TypedDict):
     error_model: Literal["python", "numpy"]
 
 
-_JIT: JitOptions = dict(cache=True, nogil=True, error_model="numpy")
-
-
-@njit(inline="always", **_JIT)
-def wrap_periodic(x, i, L):
-    """x in [−L, 2L) → (x in [0, L), image count i ± 1)."""
-    if x >= L:
-        x -= L
-        i += 1
-    elif x < 0.0:
-        x += L
-        i -= 1
-        if x >= L:
-            x = 0.0
-            i += 1
-    return x, i
+#: the options of every kernel of both engines (no ZeroDivisionError checks, cached on disk)
+JIT: JitOptions = dict(cache=True, nogil=True, error_model="numpy")
+_JIT = JIT
 
 
 @njit(**_JIT)

@@ -1,0 +1,228 @@
+"""The numba pieces both engines' kernels share: the box (minimum image, wrap, cell images), cell
+lists, heating kicks, frame records and the NaN fill after an exit; and the parameter records
+the kernels take.
+
+Records (``collections.namedtuple``; numba specialises a kernel on the *types* of their fields,
+so a field that is ``None`` for an absent effect compiles that effect's code away)
+
+``Space(box, cell, nc, periodic_x, periodic_y)``
+    the square box [0, box)², its nc × nc grid of cells of side ``cell``, and per axis ``True``
+    (periodic) or ``None`` (walls at 0 and box): the numba side of
+    :class:`granxr.boundary.Boundary` (``Boundary.kernel_axes``), built by :func:`space`.
+``Heat(kick_std, interval, zero_momentum, seed)``
+    Gaussian velocity kicks of standard deviation ``kick_std`` per component at the absolute times
+    k · ``interval`` (k = 1, 2, …), the mean kick removed with equal weight per particle if
+    ``zero_momentum``; random numbers keyed by (``seed``, k, particle id). A kernel gets ``None``
+    instead of a ``Heat`` when the scene has no heating.
+``Frames(position, velocity, image, spin, collisions, particle_collisions)``
+    the output buffers of k frames of m particles: (k, m, 2), (k, m, 2), (k, m or 0, 2) int64,
+    (k, m or 0), (k,) int64, (k, m) int64 (image only with a periodic axis, spin only for rough
+    disks), from :func:`frames`.
+
+Helpers that prune an absent effect take the ``None``-able field as an *argument* (numba prunes
+``x is None`` on arguments; on a record's field inside a kernel the branch would be typed, not
+pruned): :func:`value`, :func:`min_image`, :func:`wrap`, :func:`cell_image`. They take scalars only
+(array arguments are reference-counted on every call), so LLVM inlines them for free. The
+array-taking helpers (:func:`kick`, :func:`store_frame`, :func:`nan_fill`, :func:`count_sort`)
+run once per kick, frame or rebuild, never per event.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import namedtuple
+
+import numpy as np
+from granxr.simulators._random import JIT, JitOptions, gauss_pair_h, kick_hash
+from numba import njit
+
+__all__ = ["JIT", "JitOptions", "Space", "Heat", "Frames"]
+
+Space = namedtuple("Space", ["box", "cell", "nc", "periodic_x", "periodic_y"])
+Heat = namedtuple("Heat", ["kick_std", "interval", "zero_momentum", "seed"])
+Frames = namedtuple("Frames", ["position", "velocity", "image", "spin", "collisions",
+                               "particle_collisions"])
+
+
+def space(boundary, cell: float, nc: int) -> Space:
+    """The kernels' ``Space`` of a :class:`granxr.boundary.Boundary` and its cell grid."""
+    px, py = boundary.kernel_axes
+    return Space(float(boundary.box), float(cell), int(nc), px, py)
+
+
+def heat(kick_std: float, interval: float, zero_momentum: bool, seed: int) -> Heat:
+    return Heat(float(kick_std), float(interval), bool(zero_momentum), int(seed) & 0x7FFFFFFFFFFFFFFF)
+
+
+def frames(k: int, m: int, images: bool, rough: bool) -> Frames:
+    """Empty output buffers for k frames of m particles (see the module docstring)."""
+    return Frames(np.empty((k, m, 2)), np.empty((k, m, 2)), np.zeros((k, m if images else 0, 2), np.int64),
+                  np.empty((k, m if rough else 0)), np.empty(k, np.int64), np.empty((k, m), np.int64))
+
+
+def frames_from(fr: Frames, start: int) -> Frames:
+    """The buffers from frame ``start`` on (views)."""
+    return Frames(*(a[start:] for a in fr))
+
+
+# ---------------------------------------------------------------------- scalar helpers
+@njit(**JIT)
+def value(x, default):
+    """``x``, or ``default`` where the record's field is ``None`` (an absent effect)."""
+    if x is None:
+        return default
+    return x
+
+
+@njit(**JIT)
+def min_image(d, L, periodic):
+    """The minimum image of a separation |d| < L along one axis (``periodic`` None: d)."""
+    if periodic is None:
+        return d
+    if d > 0.5 * L:
+        d -= L
+    elif d < -0.5 * L:
+        d += L
+    return d
+
+
+@njit(inline="always", **JIT)
+def wrap_periodic(x, i, L):
+    """x in [−L, 2L) → (x in [0, L), image count i ± 1) (handles x = −0 round-off landing on L)."""
+    if x >= L:
+        x -= L
+        i += 1
+    elif x < 0.0:
+        x += L
+        i -= 1
+        if x >= L:
+            x = 0.0
+            i += 1
+    return x, i
+
+
+@njit(**JIT)
+def wrap(x, i, L, periodic):
+    """:func:`wrap_periodic` along a periodic axis; (x, i) unchanged along a walled one."""
+    if periodic is None:
+        return x, i
+    return wrap_periodic(x, i, L)
+
+
+@njit(**JIT)
+def cell_image(c, nc, L, periodic):
+    """Neighbour cell coordinate c in [−1, nc] → (c in [0, nc), shift of its positions to the
+    image next to the cell being scanned, the cell exists). Walled axis: no cell beyond the edge."""
+    if periodic is None:
+        return c, 0.0, (c >= 0) & (c < nc)
+    if c < 0:
+        return c + nc, -L, True
+    if c >= nc:
+        return c - nc, L, True
+    return c, 0.0, True
+
+
+@njit(**JIT)
+def cell_of(x, w, nc):
+    """The cell coordinate of x (clamped into [0, nc))."""
+    return min(max(int(math.floor(x / w)), 0), nc - 1)
+
+
+# ---------------------------------------------------------------------- array helpers
+@njit(**JIT)
+def count_sort(cell, start, order):
+    """Counting sort of particles by cell: ``cell`` (N,) cell index → ``start`` (ncell + 1,) first
+    sorted position of each cell, ``order`` (N,) sorted position → particle (ascending within a
+    cell)."""
+    n = cell.shape[0]
+    ncell = start.shape[0] - 1
+    start[:] = 0
+    for i in range(n):
+        start[np.uintp(cell[i] + 1)] += 1
+    for c in range(ncell):
+        start[c + 1] += start[c]
+    for i in range(n):  # ascending: start[c] ends at the first position of cell c + 1
+        c = np.uintp(cell[i])
+        k = start[c]
+        order[np.uintp(k)] = i
+        start[c] = k + 1
+    for c in range(ncell, 0, -1):
+        start[c] = start[c - 1]
+    start[0] = 0
+
+
+@njit(**JIT)
+def kick(vel, ids, ht, kk):
+    """Heating kick number ``kk`` of the velocities ``vel`` (N, 2) (a view): a Gaussian of standard
+    deviation ``ht.kick_std`` per component keyed by (seed, kk, ``ids[q]``), then the mean kick
+    removed with equal weight per particle if ``ht.zero_momentum`` (the paper's acceleration noise
+    does not depend on the mass)."""
+    n = vel.shape[0]
+    std = ht.kick_std
+    hk = kick_hash(ht.seed, kk)  # once per kick
+    mx = 0.0
+    my = 0.0
+    mt_ = 0.0
+    for q in range(n):
+        uq = np.uintp(q)
+        gx_, gy_ = gauss_pair_h(hk, ids[uq])
+        vel[uq, 0] += std * gx_
+        vel[uq, 1] += std * gy_
+        mx += gx_
+        my += gy_
+        mt_ += 1.0
+    if ht.zero_momentum:
+        mx = std * mx / mt_
+        my = std * my / mt_
+        for q in range(n):
+            uq = np.uintp(q)
+            vel[uq, 0] -= mx
+            vel[uq, 1] -= my
+
+
+@njit(**JIT)
+def store_frame(fr, f, xy, img, vel, spin, pc, coll, L, periodic_x, periodic_y):
+    """Write frame ``f`` of the ``Frames`` ``fr``: positions ``xy`` (m, 2) moved into the box along
+    periodic axes with their image counts ``img`` (m, 2) (stored if ``fr.image`` has columns),
+    velocities (m, 2), spins (m,) (stored if ``fr.spin`` has columns), per-particle collision
+    counts ``pc`` (m,) and the total ``coll``."""
+    m = xy.shape[0]
+    images = fr.image.shape[1] > 0
+    rough = fr.spin.shape[1] > 0
+    for q in range(m):
+        uq = np.uintp(q)
+        x, ix = wrap(xy[uq, 0], img[uq, 0], L, periodic_x)
+        y, iy = wrap(xy[uq, 1], img[uq, 1], L, periodic_y)
+        if images:
+            fr.image[f, uq, 0] = ix
+            fr.image[f, uq, 1] = iy
+        fr.position[f, uq, 0] = x
+        fr.position[f, uq, 1] = y
+        fr.velocity[f, uq, 0] = vel[uq, 0]
+        fr.velocity[f, uq, 1] = vel[uq, 1]
+        if rough:
+            fr.spin[f, uq] = spin[uq]
+        fr.particle_collisions[f, uq] = pc[uq]
+    fr.collisions[f] = coll
+
+
+@njit(**JIT)
+def nan_fill(fr, f):
+    """Frames ``f`` … k − 1 after the followed particle left: NaN, counters and images −1."""
+    k = fr.position.shape[0]
+    m = fr.position.shape[1]
+    images = fr.image.shape[1] > 0
+    rough = fr.spin.shape[1] > 0
+    for r in range(f, k):
+        for q in range(m):
+            fr.position[r, q, 0] = np.nan
+            fr.position[r, q, 1] = np.nan
+            fr.velocity[r, q, 0] = np.nan
+            fr.velocity[r, q, 1] = np.nan
+            if images:
+                fr.image[r, q, 0] = -1
+                fr.image[r, q, 1] = -1
+            if rough:
+                fr.spin[r, q] = np.nan
+            fr.particle_collisions[r, q] = -1
+        fr.collisions[r] = -1
