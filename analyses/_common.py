@@ -73,14 +73,15 @@ def box_length(ds: xr.Dataset):
         return ds["box"].astype(np.float64)
     if "box" not in ds.attrs:
         raise ValueError("this dataset has no attrs['box'] (the side L of the square box), which this "
-                         "analysis needs; a dataset from elsewhere needs attrs box, boundary ('periodic' "
-                         "or 'reflecting') and protocol ('stationary' or 'escape'), e.g. "
+                         "analysis needs; a dataset from elsewhere needs attrs box, boundary ('periodic', "
+                         "'reflecting' or 'channel') and protocol ('stationary' or 'escape'), e.g. "
                          "ds.attrs.update(box=40.0, boundary='periodic', protocol='stationary')")
     return float(ds.attrs["box"])
 
 
 def boundary_of(ds: xr.Dataset):
-    """``"periodic"``/``"reflecting"``: coordinate ``boundary`` of a sweep if present, else attrs."""
+    """The boundary kind (a key of :data:`granxr.boundary.BOUNDARIES`): coordinate ``boundary`` of
+    a sweep if present, else attrs."""
     if "boundary" in ds.coords:
         return ds["boundary"]
     return ds.attrs.get("boundary", "periodic")

@@ -45,6 +45,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 from granxr.analyses import _common as C
+from granxr.boundary import BOUNDARIES
 from granxr.analyses import theory
 from granxr.analyses._kernels import fit_window, linfit_window, window_slope
 from granxr.analyses.theory import langevin_v2
@@ -55,16 +56,18 @@ __all__ = ["diffusion", "v2", "langevin_v2", "langevin_msd", "langevin_fit", "la
 
 
 def _saturation(ds: xr.Dataset, species: str | None):
-    """(L - 2R)^2 / 3 for reflecting runs, inf for periodic ones (DataArray or float)."""
+    """The MSD's long-time limit: (L - 2R)^2 / 3 with walls on both axes, inf with a periodic
+    axis, along which the disk diffuses without bound (DataArray or float)."""
     if C.protocol(ds) == "escape" or "radius" not in ds:
         return np.inf
     L = C.box_length(ds)
     R = C.select_species(ds, species)["radius"].mean("particle")
-    sat = (L - 2.0 * R) ** 2 / 3.0
+    sat = (L - 2.0 * R) ** 2 / 3.0  # twice the variance of a uniform centre, per axis x 2
+    walled = [k for k, cls in BOUNDARIES.items() if not any(cls.periodic)]
     b = C.boundary_of(ds)
     if isinstance(b, str):
-        return sat if b == "reflecting" else np.inf
-    return sat.where(b == "reflecting", np.inf)
+        return sat if b in walled else np.inf
+    return sat.where(b.isin(walled), np.inf)
 
 
 def _time_blocks(ds: xr.Dataset, species: str | None, n_blocks: int) -> xr.DataArray:

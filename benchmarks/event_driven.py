@@ -18,6 +18,7 @@ import os
 import time
 
 import numpy as np
+from granxr.testing import lattice_config
 from granxr.simulators.event_driven.engine import Engine
 
 from granxr.testing import compile_times as _compile_times
@@ -26,17 +27,7 @@ R = 0.5
 
 
 def config(n_side, phi, seed=0):
-    rng = np.random.default_rng(seed)
-    n = n_side * n_side
-    L = math.sqrt(n * math.pi * R * R / phi)
-    a = L / n_side
-    g = (np.arange(n_side) + 0.5) * a
-    X, Y = np.meshgrid(g, g)
-    pos = np.c_[X.ravel(), Y.ravel()]
-    pos += rng.uniform(-1, 1, pos.shape) * 0.9 * (a - 2 * R) / 2
-    vel = rng.normal(size=pos.shape)
-    vel -= vel.mean(0)
-    return pos, vel, L
+    return lattice_config(n_side, phi, radius=R, seed=seed)
 
 
 def make(n_side, boundary="periodic", **kw):

@@ -19,6 +19,7 @@ import os
 import time
 
 import numpy as np
+from granxr.testing import lattice_config
 from granxr.simulators.event_driven.engine import Engine as EDEngine
 from granxr.simulators.time_step.engine import Engine
 
@@ -29,17 +30,7 @@ PHI = 0.30
 
 
 def config(n_side, phi=PHI, seed=0):
-    rng = np.random.default_rng(seed)
-    n = n_side * n_side
-    L = math.sqrt(n * math.pi * R * R / phi)
-    a = L / n_side
-    g = (np.arange(n_side) + 0.5) * a
-    X, Y = np.meshgrid(g, g)
-    pos = np.c_[X.ravel(), Y.ravel()]
-    pos += rng.uniform(-1, 1, pos.shape) * 0.9 * (a - 2 * R) / 2
-    vel = rng.normal(size=pos.shape)
-    vel -= vel.mean(0)
-    return pos, vel, L
+    return lattice_config(n_side, phi, radius=R, seed=seed)
 
 
 def equilibrated(n_side, t=5.0, seed=0):

@@ -33,8 +33,8 @@ to a :class:`granxr.catalog.RunWriter`:
       equipartition, which heating breaks); an explicit ``tracer.v2`` gives a Maxwellian with
       that ⟨v_s²⟩ instead (e.g. 0 for a release from rest).
 
-    Only the tracer is recorded (``tracer_position``, ``tracer_velocity``, ``tracer_collisions``:
-    NaN after exit; ``exit_time``); run attrs ``bath_v2_first`` / ``bath_v2_last`` /
+    Only the tracer is recorded (``tracer_position``, continuous along a periodic axis of a channel;
+    ``tracer_velocity``, ``tracer_collisions``: NaN after exit; ``exit_time``); run attrs ``bath_v2_first`` / ``bath_v2_last`` /
     ``bath_v2_mean``: the bath ⟨v²⟩ at the first, the last and averaged over the releases;
     ``tracer_v2_release``: the mean of |v_s|² at release.
 """
@@ -49,6 +49,7 @@ import numpy as np
 
 from granxr.exact import mean_square, xdot2, xsum
 from granxr.initial import initial_state, reinsert
+from granxr.plugins import Simulator
 
 #: frames sampled per engine call (one compiled call per block)
 SAMPLE_BLOCK = 256
@@ -86,6 +87,23 @@ class Engine(Protocol):
 
     def set_state(self, position: np.ndarray, velocity: np.ndarray, spin: np.ndarray | None = None) -> None:
         """Replace the configuration at the current time (re-predicting every event)."""
+
+
+class EngineSimulator(Simulator):
+    """A simulator plugin whose engine has the common engine API (:class:`Engine`): it simulates
+    :data:`ENGINE_EFFECTS` with the shared protocols; a subclass gives ``name``, ``description``,
+    ``version`` and ``engine_for(scene, state) -> Engine``."""
+
+    supports = ENGINE_EFFECTS
+    protocols = PROTOCOLS
+    records = RECORDS
+
+    @staticmethod
+    def engine_for(scene, state) -> Engine:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def run(self, scene, writer) -> None:
+        run_protocol(self, scene, writer, self.engine_for)
 
 
 def engine_kwargs(scene, state) -> dict:
@@ -196,6 +214,8 @@ def escape(scene, state, engine, writer) -> None:
         s = engine.sample(t_release + rel, particles=np.array([0]), stop_on_wall_of=0)
         exit_time = float(s["exit_time"]) - t_release if np.isfinite(s["exit_time"]) else math.nan
         p = np.asarray(s["position"], float)[:, 0, :]
+        if "image" in s:  # a periodic axis (channel): the continuous path, as released at the centre
+            p = p + np.asarray(s["image"], float)[:, 0, :] * box
         v = np.asarray(s["velocity"], float)[:, 0, :]
         cnt = np.asarray(s["particle_collisions"], float)[:, 0] - c_release
         after = rel > exit_time if np.isfinite(exit_time) else np.zeros(len(rel), bool)

@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+from granxr.boundary import make_boundary
 from granxr.simulators.event_driven import _kernel as K
 from granxr.simulators.event_driven.engine import Engine, InelasticCollapseError
 
@@ -491,10 +492,11 @@ def test_specialisation_distinct():
     pos, vel, L = lattice_config(6, 0.2, seed=0)
     make(pos, vel, L).run_until(1.0)
     make(pos, vel, L, boundary="reflecting", normal_restitution=0.9).run_until(1.0)
-    sigs = [tuple(str(t) for t in s[:5]) for s in K.run.signatures]
-    elastic_periodic = ("bool", "none", "none", "none", "none")
+    # the records' field types select the specialisation: None-typed fields are absent effects
+    sigs = [tuple(str(t) for t in s[:3]) for s in K.run.signatures]
+    elastic_periodic = ("Space(float64, float64, int64, bool, bool)", "Law(none x 4)", "none")
     assert elastic_periodic in sigs
-    assert ("none", "bool", "none", "none", "none") in sigs
+    assert ("Space(float64, float64, int64, none, none)", "Law(float64, none, none, none)", "none") in sigs
     assert len(set(sigs)) == len(sigs) >= 2
 
 
@@ -595,18 +597,19 @@ def test_cell_resort_is_transparent():
 
 
 def _brute_candidates(pos, vel, rad, cells, nc, L, periodic):
-    """Earliest collision time of every disk with any disk of a neighbouring cell (O(N^2))."""
+    """Earliest collision time of every disk with any disk of a neighbouring cell (O(N^2));
+    ``periodic`` (2,) bool: the periodic axes."""
     n = len(pos)
     best = np.full(n, np.inf)
     for i in range(n):
         d = np.abs(cells - cells[i])
-        if periodic:
-            d = np.minimum(d, nc - d)
+        d = np.where(periodic, np.minimum(d, nc - d), d)
         near = np.all(d <= 1, axis=1)
         near[i] = False
-        r = pos[i] - pos[near]
-        if periodic:
-            r -= L * np.round(r / L)
+        # the image of a neighbour is the one next to i's cell: across the periodic edge when
+        # the cells are nc - 1 apart (with 3 cells per side both images are within 2 cells)
+        dc = cells[i] - cells[near]
+        r = pos[i] - pos[near] - np.where(periodic & (np.abs(dc) == nc - 1), L * np.sign(dc), 0.0)
         v = vel[i] - vel[near]
         b = (r * v).sum(1)
         c = (r * r).sum(1) - (rad[i] + rad[near]) ** 2
@@ -621,7 +624,8 @@ def _brute_candidates(pos, vel, rad, cells, nc, L, periodic):
 
 @pytest.mark.parametrize("boundary,n_side,tracer", [("periodic", 12, 0.0), ("periodic", 5, 0.0),
                                                     ("reflecting", 12, 0.0), ("periodic", 14, 2.0),
-                                                    ("periodic", 8, 3.2), ("reflecting", 5, 2.7)])
+                                                    ("periodic", 8, 3.2), ("reflecting", 5, 2.7),
+                                                    ("channel", 12, 0.0), ("channel", 8, 3.2)])
 def test_symmetric_pair_pass_equals_brute_force(boundary, n_side, tracer):
     # (the last two: 3 x 3 periodic cells, where every half shell wraps; 2 x 2 cells with walls)
     # the half-shell pass that predicts every particle at once (start, kicks) finds, for each disk,
@@ -632,20 +636,20 @@ def test_symmetric_pair_pass_equals_brute_force(boundary, n_side, tracer):
         keep = np.linalg.norm(pos - L / 2, axis=1) > tracer + R + 0.05
         pos, vel, rad = pos[keep], vel[keep], rad[keep]
         pos, vel, rad = np.r_[[[L / 2, L / 2]], pos], np.r_[[[0.3, -0.2]], vel], np.r_[tracer, rad]
-    if boundary == "reflecting":
-        pos = np.clip(pos, rad[:, None] + 1e-3, L - rad[:, None] - 1e-3)
+    bnd = make_boundary(boundary, L)
+    lo, hi = np.array([bnd.admissible_centre(r + 1e-3) for r in rad]).transpose(1, 0, 2)
+    pos = np.clip(pos, lo, hi)
     e = Engine(position=pos, velocity=vel, radius=rad, mass=np.ones(len(pos)), box=L,
                boundary=boundary)
     n = e.n
     hb_c, hb_d, hb_j = np.empty(n), np.empty(n), np.empty(n, np.int64)
-    work = (np.empty(e.nc * e.nc + 1, np.int64), np.empty(n, np.int64), np.empty((n, 8)),
-            np.empty(n, np.int64))
-    K.pair_candidates(True if boundary == "periodic" else None, e.ps, e.irec, e.box, e.nc, *work,
-                      hb_c, hb_d, hb_j)
+    work = (np.empty(n, np.int64), np.empty(e.nc * e.nc + 1, np.int64), np.empty(n, np.int64),
+            np.empty((n, 8)), np.empty(n, np.int64))
+    K.pair_candidates(e._space, e.ps, e.irec, *work, hb_c, hb_d, hb_j)
     with np.errstate(divide="ignore"):
         t = np.where(hb_d > 0, hb_c / np.where(hb_d > 0, hb_d, 1.0), np.inf)
     ref = _brute_candidates(e.ps[:, :2], e.ps[:, 2:4], e.ps[:, 5], e.irec[:, 4:6], e.nc, e.box,
-                            boundary == "periodic")
+                            bnd.axes)
     assert np.isfinite(ref).sum() > n // 4
     np.testing.assert_allclose(t, ref, rtol=1e-12)
     fin = np.isfinite(ref)

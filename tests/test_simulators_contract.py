@@ -10,6 +10,7 @@ import pytest
 
 import granxr
 from granxr import schema
+from granxr.boundary import make_boundary
 from granxr.plugins import list_simulators
 from granxr.scene import Scene
 
@@ -33,6 +34,11 @@ CASES = {
                     "collisions.contact_duration": 1e-4},
     "heated-tracer": {"collisions.normal_restitution": 0.9, "collisions.contact_duration": 1e-4,
                       "heating.eta0_sq": 5.0, "heating.interval": 0.01, "tracer.radius": 1.5},
+    "elastic-channel": {"boundary.kind": "channel"},
+    "rough-heated-channel": {"boundary.kind": "channel", "collisions.normal_restitution": 0.87,
+                             "collisions.tangential_restitution": 0.4, "collisions.friction": 0.25,
+                             "collisions.contact_duration": 1e-4, "heating.eta0_sq": 5.0,
+                             "heating.interval": 0.01},
 }
 
 EXPECTED_VARS = {"position", "velocity", "radius", "mass", "collisions"}
@@ -67,9 +73,13 @@ def test_stationary_contract(tmp_path, sim, case, scene):
     pos = ds.position.values
     L = scene.system.box
     assert np.all((pos >= 0) & (pos < L))
-    if "walls" in scene.effects:
+    walled = ~make_boundary(scene.boundary.kind, L).axes
+    if walled.any():  # no centre nearer to a wall than its radius (less the simulator's overlap)
         r = ds.radius.values[None, :, None] * (1 - list_simulators()[sim].max_overlap) - 1e-12
-        assert np.all(pos >= r) and np.all(pos <= L - r)
+        p = pos[..., walled]
+        assert np.all(p >= r) and np.all(p <= L - r)
+    if "image" in ds:  # crossings only along periodic axes
+        assert np.all(ds.image.values[..., walled] == 0)
     coll = ds.collisions.values
     assert coll[0] >= 0 and np.all(np.diff(coll) >= 0) and coll[-1] > 0
     if "tracer" in scene.effects:
@@ -92,9 +102,9 @@ def test_bit_identical_reproducibility(tmp_path, sim):
 ESCAPE = [sim for sim in SIMULATORS if "escape" in list_simulators()[sim].protocols]
 
 
-@pytest.mark.parametrize("sim", ESCAPE)
-def test_escape_contract(tmp_path, sim):
-    s = _scene(simulator=sim, **{"boundary.kind": "reflecting", "tracer.radius": 1.0, "tracer.v2": 9.0,
+@pytest.mark.parametrize("sim,boundary", [(sim, b) for sim in ESCAPE for b in ("reflecting", "channel")])
+def test_escape_contract(tmp_path, sim, boundary):
+    s = _scene(simulator=sim, **{"boundary.kind": boundary, "tracer.radius": 1.0, "tracer.v2": 9.0,
                                  "protocol.kind": "escape", "protocol.trajectories": 6,
                                  "protocol.decorrelate": 0.5, "run.duration": 30.0})
     ds = granxr.simulate(s, catalog=tmp_path)
@@ -115,7 +125,9 @@ def test_escape_contract(tmp_path, sim):
             assert alive.all()
         # never beyond a wall while followed
         r = R * (1 - list_simulators()[sim].max_overlap) - 1e-12
-        assert np.all(p[j, alive] >= r) and np.all(p[j, alive] <= L - r)
+        walled = ~make_boundary(boundary, L).axes
+        q = p[j, alive][:, walled]
+        assert np.all(q >= r) and np.all(q <= L - r)
         n = ds.tracer_collisions.values[j, alive]
         assert n[0] == 0 and np.all(np.diff(n) >= 0)
     # initial speeds drawn with <v_s^2(0)> = 9 (6 draws: loose bound, exact centre start)

@@ -6,23 +6,13 @@ the measurement protocols (stationary, escape) are the shared ones of :mod:`gran
 """
 from __future__ import annotations
 
-from granxr.plugins import Simulator
-from granxr.protocols import (
-    ENGINE_EFFECTS,
-    PROTOCOLS,
-    RECORDS,
-    engine_kwargs,
-    run_protocol,
-)
+from granxr.protocols import EngineSimulator, engine_kwargs
 
 
-class EventDrivenSimulator(Simulator):
+class EventDrivenSimulator(EngineSimulator):
     name = "event-driven"
     description = "event-driven hard disks (numba): elastic, inelastic, rough (Walton), TC, walls, random heating"
     version = "4"  # 2: ziggurat heating kicks, energy-conserving escape releases; 3: exactly rounded momentum and energy sums (initial states, escape releases); 4: mean heating kick removed with equal weight per particle, heated escape releases keep the tracer's own velocity and never rescale the bath
-    supports = ENGINE_EFFECTS
-    protocols = PROTOCOLS
-    records = RECORDS
     max_overlap = 1e-9
 
     @staticmethod
@@ -34,6 +24,3 @@ class EventDrivenSimulator(Simulator):
         if c is not None and c.normal_restitution < 1 and c.contact_duration is not None:
             kwargs["contact_duration"] = c.contact_duration
         return Engine(**kwargs)
-
-    def run(self, scene, writer) -> None:
-        run_protocol(self, scene, writer, self.engine_for)

@@ -43,16 +43,8 @@ import math
 
 import numpy as np
 from granxr.simulators import _kernel_parts as KP
-from granxr.simulators._common import (
-    InelasticCollapseError,
-    KernelCounters,
-    box_state,
-    engine_args,
-    sample_args,
-    sample_dict,
-    set_state_args,
-    wrapped,
-)
+from granxr.simulators import _common as C
+from granxr.simulators._common import InelasticCollapseError, KernelCounters
 from granxr.simulators.event_driven import _kernel as K
 
 __all__ = ["Engine", "InelasticCollapseError"]
@@ -80,7 +72,7 @@ class Engine(KernelCounters):
     def __init__(self, *, position, velocity, radius, mass, box, boundary, inertia=None, spin=None,
                  normal_restitution=1.0, tangential_restitution=None, friction=0.0,
                  contact_duration=None, heating=None, seed=0, collapse_rate=None):
-        a = engine_args(position=position, velocity=velocity, radius=radius, mass=mass, box=box,
+        a = C.engine_args(position=position, velocity=velocity, radius=radius, mass=mass, box=box,
                         boundary=boundary, inertia=inertia, spin=spin,
                         normal_restitution=normal_restitution,
                         tangential_restitution=tangential_restitution, friction=friction, heating=heating,
@@ -150,7 +142,7 @@ class Engine(KernelCounters):
 
     # ------------------------------------------------------------------ internals
     def _set(self, pos, vel, spin):
-        pos, img = box_state(self.space, pos, self.radius, 1e-9, clip=True)
+        pos, img = C.box_state(self.space, pos, self.radius, 1e-9, clip=True)
         ids = self.ids
         ps = self.ps
         ps[:, 0:2] = pos[ids]
@@ -244,15 +236,15 @@ class Engine(KernelCounters):
         self._call(np.array([t]), None, -1, False)
 
     def sample(self, times, particles=None, stop_on_wall_of=None) -> dict:
-        times, sel, stop_i = sample_args(self.n, self.space, self.time, times, particles, stop_on_wall_of)
+        times, sel, stop_i = C.sample_args(self.n, self.space, self.time, times, particles, stop_on_wall_of)
         fr = self._call(times, sel, stop_i, False)
-        return sample_dict(times, fr, self.periodic, self.rough, float(self.fst[K.F_EXIT]) if stop_i >= 0 else None)
+        return C.sample_dict(times, fr, self.periodic, self.rough, float(self.fst[K.F_EXIT]) if stop_i >= 0 else None)
 
     def state(self) -> dict:
         # after every kernel call all particles are synchronised at self.time
         inv = self.inv
         pos = self.ps[inv, 0:2]
-        pos, img = wrapped(self.space, pos, self.img[inv])
+        pos, img = C.wrapped(self.space, pos, self.img[inv])
         out = {"position": pos, "velocity": self.ps[inv, 2:4]}
         if self.periodic:
             out["image"] = img.astype(np.int32)
@@ -261,7 +253,7 @@ class Engine(KernelCounters):
         return out
 
     def set_state(self, position, velocity, spin=None) -> None:
-        self._set(*set_state_args(self.n, position, velocity, spin, self.rough, lambda: self.ps[self.inv, 6]))
+        self._set(*C.set_state_args(self.n, position, velocity, spin, self.rough, lambda: self.ps[self.inv, 6]))
 
     # diagnostics used by tests / benchmarks
     def min_gap(self) -> float:

@@ -12,25 +12,16 @@ datasets. ``collisions`` counts contacts begun. Soft contacts cannot collapse, s
 
 from __future__ import annotations
 
-from granxr.plugins import Simulator, UnsupportedScene
-from granxr.protocols import (
-    ENGINE_EFFECTS,
-    PROTOCOLS,
-    RECORDS,
-    engine_kwargs,
-    run_protocol,
-)
+from granxr.plugins import UnsupportedScene
+from granxr.protocols import EngineSimulator, engine_kwargs
 from granxr.scene import TimeStep
 
 
-class TimeStepSimulator(Simulator):
+class TimeStepSimulator(EngineSimulator):
     name = "time-step"
     description = "time-step soft disks (numba): linear spring-dashpot, Cundall-Strack friction, walls, random heating"
     version = "4"  # 2: ziggurat heating kicks, energy-conserving escape releases; 3: exactly rounded momentum and energy sums (initial states, escape releases); 4: mean heating kick removed with equal weight per particle, heated escape releases keep the tracer's own velocity and never rescale the bath
-    supports = ENGINE_EFFECTS
-    protocols = PROTOCOLS
-    records = RECORDS
-    sections = Simulator.sections | {"time_step"}  # the time step is part of its run key
+    sections = EngineSimulator.sections | {"time_step"}  # the time step is part of its run key
     max_overlap = 0.1
 
     def check(self, scene) -> None:
@@ -53,6 +44,3 @@ class TimeStepSimulator(Simulator):
         ts = scene.time_step or TimeStep()
         return Engine(**engine_kwargs(scene, state), contact_time=ts.contact_time,
                       steps_per_contact=ts.steps_per_contact)
-
-    def run(self, scene, writer) -> None:
-        run_protocol(self, scene, writer, self.engine_for)

@@ -69,15 +69,8 @@ import math
 
 import numpy as np
 from granxr.simulators import _kernel_parts as KP
-from granxr.simulators._common import (
-    InelasticCollapseError,
-    KernelCounters,
-    box_state,
-    engine_args,
-    sample_args,
-    sample_dict,
-    set_state_args,
-)
+from granxr.simulators import _common as C
+from granxr.simulators._common import InelasticCollapseError, KernelCounters
 from granxr.simulators.time_step import _kernel as K
 
 __all__ = ["Engine", "contact_law", "clamped_collision", "InelasticCollapseError"]
@@ -142,7 +135,7 @@ class Engine(KernelCounters):
                  normal_restitution=1.0, tangential_restitution=None, friction=0.0,
                  contact_duration=None, heating=None, seed=0, collapse_rate=None,
                  contact_time=0.002, steps_per_contact=50, skin=None):
-        a = engine_args(position=position, velocity=velocity, radius=radius, mass=mass, box=box,
+        a = C.engine_args(position=position, velocity=velocity, radius=radius, mass=mass, box=box,
                         boundary=boundary, inertia=inertia, spin=spin,
                         normal_restitution=normal_restitution,
                         tangential_restitution=tangential_restitution, friction=friction, heating=heating,
@@ -212,7 +205,7 @@ class Engine(KernelCounters):
 
     # ------------------------------------------------------------------ internals
     def _set(self, pos, vel, spin):
-        pos, self.img[:] = box_state(self.space, pos, self.radius, MAX_INITIAL_OVERLAP, clip=False)
+        pos, self.img[:] = C.box_state(self.space, pos, self.radius, MAX_INITIAL_OVERLAP, clip=False)
         self.pos[:] = pos
         self.vel[:] = vel
         self.spin[:] = spin
@@ -282,10 +275,10 @@ class Engine(KernelCounters):
         self._call(np.zeros(0), None, target, -1, False)
 
     def sample(self, times, particles=None, stop_on_wall_of=None) -> dict:
-        times, sel, stop_i = sample_args(self.n, self.space, self.time, times, particles, stop_on_wall_of,
+        times, sel, stop_i = C.sample_args(self.n, self.space, self.time, times, particles, stop_on_wall_of,
                                          slack=K.TOL_FRAC * self.dt)
         fr = self._call(times, sel, -1, stop_i, False)
-        return sample_dict(times, fr, self.periodic, self.rough, float(self.fst[K.F_EXIT]) if stop_i >= 0 else None)
+        return C.sample_dict(times, fr, self.periodic, self.rough, float(self.fst[K.F_EXIT]) if stop_i >= 0 else None)
 
     def _v_full(self):
         """Full-step velocity v_k = v_k-1/2 + F_k dt / 2m (the kernel stores the half-step one)."""
@@ -303,7 +296,7 @@ class Engine(KernelCounters):
         return out
 
     def set_state(self, position, velocity, spin=None) -> None:
-        pos, vel, spin = set_state_args(self.n, position, velocity, spin, self.rough, self._w_full)
+        pos, vel, spin = C.set_state_args(self.n, position, velocity, spin, self.rough, self._w_full)
         self._set(pos, vel, np.zeros(self.n) if spin is None else spin)
 
     # ------------------------------------------------------------------ diagnostics
