@@ -33,7 +33,7 @@ def config(n_side, phi, seed=0):
 def make(n_side, boundary="periodic", **kw):
     pos, vel, L = config(n_side, 0.30)
     n = len(pos)
-    if boundary == "reflecting":
+    if boundary != "periodic":
         # plain square lattice inside [R, L - R] (same box and N)
         a = (L - 2 * R) / n_side
         g = R + (np.arange(n_side) + 0.5) * a

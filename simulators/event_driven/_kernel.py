@@ -64,17 +64,7 @@ import math
 from collections import namedtuple
 
 import numpy as np
-from granxr.simulators._kernel_parts import (
-    JIT,
-    cell_image,
-    cell_of,
-    count_sort,
-    kick,
-    min_image,
-    nan_fill,
-    store_frame,
-    value,
-)
+from granxr.simulators import _kernel_parts as KP
 from numba import njit
 
 Law = namedtuple("Law", ["normal_restitution", "tangential_restitution", "friction", "contact_duration"])
@@ -98,7 +88,7 @@ S_WIN_IT = 5
 S_FRAME = 6
 NIST = 7
 
-_JIT = JIT
+_JIT = KP.JIT
 
 
 @njit(inline="always", **_JIT)
@@ -196,9 +186,9 @@ def wall_collide(i, code, ps, mass, inertia, L, law):
     gx = ps[i, 2]
     gy = ps[i, 3]
     mi = mass[i]
-    en = value(law.normal_restitution, 1.0)
-    beta = value(law.tangential_restitution, -1.0)
-    mu = value(law.friction, 0.0)
+    en = KP.value(law.normal_restitution, 1.0)
+    beta = KP.value(law.tangential_restitution, -1.0)
+    mu = KP.value(law.friction, 0.0)
     mt = 0.0
     if rough:
         s = r * ps[i, 6]
@@ -207,7 +197,7 @@ def wall_collide(i, code, ps, mass, inertia, L, law):
         mt = 1.0 / (1.0 / mi + r * r / inertia[i])
     if law.contact_duration is not None:
         t = ps[i, 4]
-        if t - ps[i, 7] < value(law.contact_duration, 0.0):
+        if t - ps[i, 7] < KP.value(law.contact_duration, 0.0):
             en = 1.0
             mu = 0.0
         ps[i, 7] = t
@@ -224,8 +214,8 @@ def build_cells(ps, cxy, head, nxt, prv, w, nc):
     n = ps.shape[0]
     head[:] = -1
     for i in range(n):
-        cx = cell_of(ps[i, 0], w, nc)
-        cy = cell_of(ps[i, 1], w, nc)
+        cx = KP.cell_of(ps[i, 0], w, nc)
+        cy = KP.cell_of(ps[i, 1], w, nc)
         cxy[i, 0] = cx
         cxy[i, 1] = cy
         c = cy * nc + cx
@@ -252,18 +242,18 @@ def closest_pair(ps, cxy, head, nxt, space, tol):
         cx = cxy[i, 0]
         cy = cxy[i, 1]
         for ddy in range(-1, 2):
-            ny_, _s, oky = cell_image(cy + ddy, nc, L, space.periodic_y)
+            ny_, _s, oky = KP.cell_image(cy + ddy, nc, L, space.periodic_y)
             if not oky:
                 continue
             for ddx in range(-1, 2):
-                nx_, _s, okx = cell_image(cx + ddx, nc, L, space.periodic_x)
+                nx_, _s, okx = KP.cell_image(cx + ddx, nc, L, space.periodic_x)
                 if not okx:
                     continue
                 j = head[ny_ * nc + nx_]
                 while j >= 0:
                     if j > i:
-                        dx = min_image(ps[i, 0] - ps[j, 0], L, space.periodic_x)
-                        dy = min_image(ps[i, 1] - ps[j, 1], L, space.periodic_y)
+                        dx = KP.min_image(ps[i, 0] - ps[j, 0], L, space.periodic_x)
+                        dy = KP.min_image(ps[i, 1] - ps[j, 1], L, space.periodic_y)
                         sig = ps[i, 5] + ps[j, 5]
                         d = math.sqrt(dx * dx + dy * dy)
                         g = d / sig - 1.0
@@ -298,7 +288,7 @@ def pair_candidates(space, ps, irec, cell, start, order, rec, jb, hb_c, hb_d, hb
     n = ps.shape[0]
     for i in range(n):
         cell[i] = irec[i, 5] * nc + irec[i, 4]
-    count_sort(cell, start, order)
+    KP.count_sort(cell, start, order)
     for k in range(n):
         uk = np.uintp(k)
         i = np.uintp(order[uk])
@@ -548,11 +538,11 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter):
                     else:
                         yhi = -1
             for ddy in range(ylo, yhi + 1):
-                ny_, shy, oky = cell_image(cy + ddy, nc, L, space.periodic_y)
+                ny_, shy, oky = KP.cell_image(cy + ddy, nc, L, space.periodic_y)
                 if not oky:
                     continue
                 for ddx in range(xlo, xhi + 1):
-                    nx_, shx, okx = cell_image(cx + ddx, nc, L, space.periodic_x)
+                    nx_, shx, okx = KP.cell_image(cx + ddx, nc, L, space.periodic_x)
                     if not okx:
                         continue
                     j = head[np.uintp(ny_ * nc + nx_)]
@@ -661,7 +651,7 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter):
                 f_vel[q, 1] = ps[p, 3]
                 f_spin[q] = ps[p, 6]
                 f_pc[q] = pcoll[p]
-            store_frame(fr, frame, f_xy, f_img, f_vel, f_spin, f_pc, ist[S_COLL], L, space.periodic_x,
+            KP.store_frame(fr, frame, f_xy, f_img, f_vel, f_spin, f_pc, ist[S_COLL], L, space.periodic_x,
                         space.periodic_y)
             frame += 1
             if frame == nframes:
@@ -673,7 +663,7 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter):
                 if tkick > tnow:
                     tnow = tkick
                 advance_all(ps, tnow)  # positions move with the velocities before the kick
-                kick(ps[:, 2:4], ids, heat, ist[S_KICK])
+                KP.kick(ps[:, 2:4], ids, heat, ist[S_KICK])
                 for q in range(n):
                     uq = np.uintp(q)
                     irec[uq, 3] += 1
@@ -705,13 +695,13 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter):
             ps[j, 0] += ps[j, 2] * dtj
             ps[j, 1] += ps[j, 3] * dtj
             ps[j, 4] = tnow
-            dx = min_image(ps[i, 0] - ps[j, 0], L, space.periodic_x)
-            dy = min_image(ps[i, 1] - ps[j, 1], L, space.periodic_y)
-            en = value(law.normal_restitution, 1.0)
-            beta = value(law.tangential_restitution, -1.0)
-            mu = value(law.friction, 0.0)
+            dx = KP.min_image(ps[i, 0] - ps[j, 0], L, space.periodic_x)
+            dy = KP.min_image(ps[i, 1] - ps[j, 1], L, space.periodic_y)
+            en = KP.value(law.normal_restitution, 1.0)
+            beta = KP.value(law.tangential_restitution, -1.0)
+            mu = KP.value(law.friction, 0.0)
             if is_tc:
-                tcd = value(law.contact_duration, 0.0)
+                tcd = KP.value(law.contact_duration, 0.0)
                 if tnow - ps[i, 7] < tcd or tnow - ps[j, 7] < tcd:
                     en = 1.0
                     mu = 0.0
@@ -804,7 +794,7 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter):
         # wall collision
         if stop_i >= 0 and i == np.uintp(stop_i):
             fst[F_EXIT] = base + tnow
-            nan_fill(fr, frame)
+            KP.nan_fill(fr, frame)
             frame = nframes
             break
         dti = tnow - ps[i, 4]

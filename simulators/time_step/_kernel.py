@@ -51,18 +51,7 @@ import math
 from collections import namedtuple
 
 import numpy as np
-from granxr.simulators._kernel_parts import (
-    JIT,
-    cell_image,
-    cell_of,
-    count_sort,
-    kick,
-    min_image,
-    nan_fill,
-    store_frame,
-    value,
-    wrap,
-)
+from granxr.simulators import _kernel_parts as KP
 from numba import njit
 
 Contact = namedtuple("Contact", ["dt", "spring", "dashpot", "tangential_spring", "friction", "skin"])
@@ -86,7 +75,7 @@ NIST = 5
 TOL_FRAC = 1e-6
 
 
-_JIT = JIT
+_JIT = KP.JIT
 
 
 @njit(**_JIT)
@@ -132,10 +121,10 @@ def build_list(space, pos, rad, skin, ostart, oj, oflag, oxi, is_rough):
     ncell = nc * nc
     cell = np.empty(n, np.int64)
     for i in range(n):
-        cell[i] = cell_of(pos[i, 1], w, nc) * nc + cell_of(pos[i, 0], w, nc)
+        cell[i] = KP.cell_of(pos[i, 1], w, nc) * nc + KP.cell_of(pos[i, 0], w, nc)
     cstart = np.empty(ncell + 1, np.int64)
     order = np.empty(n, np.int64)
-    count_sort(cell, cstart, order)
+    KP.count_sort(cell, cstart, order)
     start = np.empty(n + 1, np.int64)
     nbj = np.empty(0, np.int64)
     for pas in range(2):
@@ -150,11 +139,11 @@ def build_list(space, pos, rad, skin, ostart, oj, oflag, oxi, is_rough):
             yi = pos[i, 1]
             ri = rad[i]
             for ddy in range(-1, 2):
-                ny_, _s, oky = cell_image(cy + ddy, nc, L, space.periodic_y)
+                ny_, _s, oky = KP.cell_image(cy + ddy, nc, L, space.periodic_y)
                 if not oky:
                     continue
                 for ddx in range(-1, 2):
-                    nx_, _s, okx = cell_image(cx + ddx, nc, L, space.periodic_x)
+                    nx_, _s, okx = KP.cell_image(cx + ddx, nc, L, space.periodic_x)
                     if not okx:
                         continue
                     cc = ny_ * nc + nx_
@@ -162,8 +151,8 @@ def build_list(space, pos, rad, skin, ostart, oj, oflag, oxi, is_rough):
                         j = order[q]
                         if j <= i:
                             continue
-                        dx = min_image(xi - pos[j, 0], L, space.periodic_x)
-                        dy = min_image(yi - pos[j, 1], L, space.periodic_y)
+                        dx = KP.min_image(xi - pos[j, 0], L, space.periodic_x)
+                        dy = KP.min_image(yi - pos[j, 1], L, space.periodic_y)
                         cut = ri + rad[j] + skin
                         if dx * dx + dy * dy < cut * cut:
                             if pas == 1:
@@ -205,9 +194,9 @@ def forces(space, contact, st, nb_start, nb_j, nb_flag, nb_xi, count, stop_i):
     L = space.box
     dt = contact.dt
     W2 = contact.spring
-    G = value(contact.dashpot, 0.0)
-    OT2 = value(contact.tangential_spring, 0.0)
-    mu = value(contact.friction, -1.0)
+    G = KP.value(contact.dashpot, 0.0)
+    OT2 = KP.value(contact.tangential_spring, 0.0)
+    mu = KP.value(contact.friction, -1.0)
     vir = 0.0
     stop_ov = -np.inf
     if not count:
@@ -233,8 +222,8 @@ def forces(space, contact, st, nb_start, nb_j, nb_flag, nb_xi, count, stop_i):
         for ee in range(e0, e1):
             e = np.uintp(ee)
             j = np.uintp(nb_j[e])
-            dx = min_image(xi - pos[j, 0], L, space.periodic_x)
-            dy = min_image(yi - pos[j, 1], L, space.periodic_y)
+            dx = KP.min_image(xi - pos[j, 0], L, space.periodic_x)
+            dy = KP.min_image(yi - pos[j, 1], L, space.periodic_y)
             rj = rad[j]
             sig = ri + rj
             d2 = dx * dx + dy * dy
@@ -535,7 +524,7 @@ def run(space, contact, heat, st, nb_start, nb_j, nb_flag, nb_xi, times, sel, fr
                 if is_rough:
                     f_spin[q] = spin[p] + hdt * trq[p] / inertia[p]
                 f_pc[q] = pcoll[p]
-            store_frame(fr, frame, f_xy, f_img, f_vel, f_spin, f_pc, ist[S_COLL], L, space.periodic_x,
+            KP.store_frame(fr, frame, f_xy, f_img, f_vel, f_spin, f_pc, ist[S_COLL], L, space.periodic_x,
                         space.periodic_y)
             frame += 1
         if touch0:
@@ -551,7 +540,7 @@ def run(space, contact, heat, st, nb_start, nb_j, nb_flag, nb_xi, times, sel, fr
         # ---------------- heating kicks due at this boundary ----------------
         if heat is not None:
             while ist[S_KICK] * heat.interval <= t + tol:
-                kick(vel, ids, heat, ist[S_KICK])
+                KP.kick(vel, ids, heat, ist[S_KICK])
                 ist[S_KICK] += 1
         # ---------------- save pre-step state if a frame falls inside this step ----------------
         t1 = (step + 1) * dt
@@ -593,8 +582,8 @@ def run(space, contact, heat, st, nb_start, nb_j, nb_flag, nb_xi, times, sel, fr
                 vp[uq, 1] = vy + hdt * ay
             x = pos[uq, 0] + vx * dt
             y = pos[uq, 1] + vy * dt
-            x, img[uq, 0] = wrap(x, img[uq, 0], L, space.periodic_x)
-            y, img[uq, 1] = wrap(y, img[uq, 1], L, space.periodic_y)
+            x, img[uq, 0] = KP.wrap(x, img[uq, 0], L, space.periodic_x)
+            y, img[uq, 1] = KP.wrap(y, img[uq, 1], L, space.periodic_y)
             pos[uq, 0] = x
             pos[uq, 1] = y
             d2 = vx * vx + vy * vy
@@ -646,11 +635,11 @@ def run(space, contact, heat, st, nb_start, nb_j, nb_flag, nb_xi, times, sel, fr
                         w1 = spin[p] + hdt * trq[p] / inertia[p]
                         f_spin[q] = b_spin[q] + s * (w1 - b_spin[q])
                     f_pc[q] = b_pc[q]
-                store_frame(fr, frame, f_xy, f_img, f_vel, f_spin, f_pc, coll0, L, space.periodic_x,
+                KP.store_frame(fr, frame, f_xy, f_img, f_vel, f_spin, f_pc, coll0, L, space.periodic_x,
                             space.periodic_y)
                 frame += 1
     if stopped:
-        nan_fill(fr, frame)
+        KP.nan_fill(fr, frame)
     return 0, nb_start, nb_j, nb_flag, nb_xi
 
 
@@ -662,13 +651,13 @@ def potential_energy(space, contact, pos, rad, mass, inertia, nb_start, nb_j, nb
     n = pos.shape[0]
     L = space.box
     W2 = contact.spring
-    OT2 = value(contact.tangential_spring, 0.0)
+    OT2 = KP.value(contact.tangential_spring, 0.0)
     e = 0.0
     for i in range(n):
         for k in range(nb_start[i], nb_start[i + 1]):
             j = nb_j[k]
-            dx = min_image(pos[i, 0] - pos[j, 0], L, space.periodic_x)
-            dy = min_image(pos[i, 1] - pos[j, 1], L, space.periodic_y)
+            dx = KP.min_image(pos[i, 0] - pos[j, 0], L, space.periodic_x)
+            dy = KP.min_image(pos[i, 1] - pos[j, 1], L, space.periodic_y)
             sig = rad[i] + rad[j]
             d = math.sqrt(dx * dx + dy * dy)
             if d < sig:
