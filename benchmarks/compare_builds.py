@@ -52,10 +52,9 @@ def main():
     ap.add_argument("--probe", help=argparse.SUPPRESS)  # internal: run one round on this tree
     args = ap.parse_args()
     if args.probe:
-        try:
-            os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[-1]})
-        except (AttributeError, OSError):
-            pass
+        from granxr.testing import pin_one_core
+
+        pin_one_core()
         print(json.dumps(probe(args.probe, args.collisions)))
         return
     repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

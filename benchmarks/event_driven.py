@@ -14,11 +14,10 @@ Pins itself to one core and reports CPU time (time.process_time):
 """
 import argparse
 import math
-import os
 import time
 
 import numpy as np
-from granxr.testing import lattice_config
+from granxr.testing import lattice_config, pin_one_core
 from granxr.simulators.event_driven.engine import Engine
 
 from granxr.testing import compile_times as _compile_times
@@ -100,11 +99,7 @@ def main():
     ap.add_argument("--large", type=int, default=100_000)
     ap.add_argument("--scan", action="store_true", help="cost per collision against N only")
     args = ap.parse_args()
-    try:  # one core (the last allowed one; override with GRANXR_BENCH_CPU)
-        cpu = int(os.environ.get("GRANXR_BENCH_CPU", sorted(os.sched_getaffinity(0))[-1]))
-        os.sched_setaffinity(0, {cpu})
-    except (AttributeError, OSError, ValueError):
-        pass
+    pin_one_core()  # the last allowed core (override with GRANXR_BENCH_CPU)
     q = args.quick
     ncoll = 300_000 if q else 3_000_000
 

@@ -15,11 +15,10 @@ Pins itself to one core and reports CPU time (time.process_time):
 """
 import argparse
 import math
-import os
 import time
 
 import numpy as np
-from granxr.testing import lattice_config
+from granxr.testing import lattice_config, pin_one_core
 from granxr.simulators.event_driven.engine import Engine as EDEngine
 from granxr.simulators.time_step.engine import Engine
 
@@ -125,10 +124,7 @@ def main():
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--no-compile", action="store_true")
     args = ap.parse_args()
-    try:
-        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
-    except (AttributeError, OSError):
-        pass
+    pin_one_core(0)  # the first allowed core (override with GRANXR_BENCH_CPU)
     q = args.quick
     dur = 1.0 if q else 4.0
 

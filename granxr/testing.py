@@ -29,6 +29,18 @@ def lattice_config(n_side, phi, radius=0.5, seed=0, jitter=0.9, temperature=1.0,
     return pos, vel, L
 
 
+def pin_one_core(which: int = -1) -> None:
+    """Pin this process to one allowed core (``which``-th of them, default the last; environment
+    ``GRANXR_BENCH_CPU`` overrides with a core number), so CPU times of benchmarks compare."""
+    import os
+
+    try:
+        cpu = int(os.environ.get("GRANXR_BENCH_CPU", sorted(os.sched_getaffinity(0))[which]))
+        os.sched_setaffinity(0, {cpu})
+    except (AttributeError, OSError, ValueError):
+        pass
+
+
 def make_engine(engine_cls, pos, vel, L, boundary="periodic", radius=0.5, mass=1.0, **kw):
     """``engine_cls`` on (pos, vel) with equal radii and masses."""
     n = len(pos)

@@ -23,6 +23,7 @@ into the box, image counts, the wall check), :func:`wrapped` (the same for a syn
 
 from __future__ import annotations
 
+import inspect
 import math
 from dataclasses import dataclass
 from typing import Protocol
@@ -119,6 +120,12 @@ def engine_args(*, position, velocity, radius, mass, box, boundary, inertia=None
     return EngineArgs(n, pos, vel, radius, mass, inertia, spin, L, bnd, en, mu, rough, beta, heat, sigmax)
 
 
+def shared_args(namespace: dict) -> EngineArgs:
+    """:func:`engine_args` of the keywords an engine's constructor shares with every engine
+    (``namespace``: its ``locals()``; the engine's own keywords are left out)."""
+    return engine_args(**{k: namespace[k] for k in ENGINE_KEYWORDS})
+
+
 def box_state(boundary: Boundary, pos, radius, tol: float, clip: bool):
     """Positions (N, 2) into the box and their image counts (N, 2) int64: wrapped into [0, L)
     along periodic axes (images floor(x / L), so unwrapped positions keep them; 0 along walls);
@@ -172,6 +179,10 @@ def set_state_args(n, position, velocity, spin, rough, current_spin):
     else:
         spin = None
     return pos, vel, spin
+
+
+#: the constructor keywords every engine of the common API takes and :func:`engine_args` checks
+ENGINE_KEYWORDS = tuple(inspect.signature(engine_args).parameters)
 
 
 def sample_args(n, boundary: Boundary, now, times, particles, stop_on_wall_of, slack=0.0):

@@ -23,8 +23,8 @@ Helpers that prune an absent effect take the ``None``-able field as an *argument
 ``x is None`` on arguments; on a record's field inside a kernel the branch would be typed, not
 pruned): :func:`value`, :func:`min_image`, :func:`wrap`, :func:`cell_image`. They take scalars only
 (array arguments are reference-counted on every call), so LLVM inlines them for free. The
-array-taking helpers (:func:`kick`, :func:`store_frame`, :func:`nan_fill`, :func:`count_sort`)
-run once per kick, frame or rebuild, never per event.
+array-taking helpers (:func:`kick`, :func:`store_frame`, :func:`nan_fill`, :func:`count_sort`,
+:func:`neighbour_cells`) run once per kick, frame, rebuild or check, never per event.
 """
 
 from __future__ import annotations
@@ -129,6 +129,25 @@ def cell_of(x, w, nc):
 
 
 # ---------------------------------------------------------------------- array helpers
+@njit(**JIT)
+def neighbour_cells(cx, cy, space, out):
+    """The cells of the 3 x 3 neighbourhood of cell (cx, cy) that exist (walled axes end at the
+    edge, periodic ones wrap), row by row from below, as indices cy * nc + cx into ``out`` (9,);
+    returns how many."""
+    nc = space.nc
+    m = 0
+    for ddy in range(-1, 2):
+        ny_, _s, oky = cell_image(cy + ddy, nc, space.box, space.periodic_y)
+        if not oky:
+            continue
+        for ddx in range(-1, 2):
+            nx_, _s, okx = cell_image(cx + ddx, nc, space.box, space.periodic_x)
+            if okx:
+                out[m] = ny_ * nc + nx_
+                m += 1
+    return m
+
+
 @njit(**JIT)
 def count_sort(cell, start, order):
     """Counting sort of particles by cell: ``cell`` (N,) cell index → ``start`` (ncell + 1,) first

@@ -233,37 +233,28 @@ def closest_pair(ps, cxy, head, nxt, space, tol):
     (i, j, gap), or the first pair (i, j, gap) whose overlap sigma - distance exceeds tol * sigma
     (tol = inf: scan every pair). (-1, -1, inf) without pairs."""
     n = ps.shape[0]
-    nc = space.nc
     L = space.box
     best = np.inf
     bi = -1
     bj = -1
+    cells = np.empty(9, np.int64)
     for i in range(n):
-        cx = cxy[i, 0]
-        cy = cxy[i, 1]
-        for ddy in range(-1, 2):
-            ny_, _s, oky = KP.cell_image(cy + ddy, nc, L, space.periodic_y)
-            if not oky:
-                continue
-            for ddx in range(-1, 2):
-                nx_, _s, okx = KP.cell_image(cx + ddx, nc, L, space.periodic_x)
-                if not okx:
-                    continue
-                j = head[ny_ * nc + nx_]
-                while j >= 0:
-                    if j > i:
-                        dx = KP.min_image(ps[i, 0] - ps[j, 0], L, space.periodic_x)
-                        dy = KP.min_image(ps[i, 1] - ps[j, 1], L, space.periodic_y)
-                        sig = ps[i, 5] + ps[j, 5]
-                        d = math.sqrt(dx * dx + dy * dy)
-                        g = d / sig - 1.0
-                        if g < best:
-                            best = g
-                            bi = i
-                            bj = j
-                        if sig - d > tol * sig:
-                            return i, j, g
-                    j = nxt[j]
+        for k in range(KP.neighbour_cells(cxy[i, 0], cxy[i, 1], space, cells)):
+            j = head[cells[k]]
+            while j >= 0:
+                if j > i:
+                    dx = KP.min_image(ps[i, 0] - ps[j, 0], L, space.periodic_x)
+                    dy = KP.min_image(ps[i, 1] - ps[j, 1], L, space.periodic_y)
+                    sig = ps[i, 5] + ps[j, 5]
+                    d = math.sqrt(dx * dx + dy * dy)
+                    g = d / sig - 1.0
+                    if g < best:
+                        best = g
+                        bi = i
+                        bj = j
+                    if sig - d > tol * sig:
+                        return i, j, g
+                j = nxt[j]
     return bi, bj, best
 
 
@@ -399,7 +390,6 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter):
     is_py = space.periodic_y is not None
     is_rough = law.tangential_restitution is not None
     is_tc = law.contact_duration is not None
-    is_heat = heat is not None
     ps, mass, inertia, img, irec, head, ev_t, cand_t, tree, pcoll, fst, ist, ids = st
 
     n = ctl.n

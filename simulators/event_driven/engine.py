@@ -72,11 +72,7 @@ class Engine(KernelCounters):
     def __init__(self, *, position, velocity, radius, mass, box, boundary, inertia=None, spin=None,
                  normal_restitution=1.0, tangential_restitution=None, friction=0.0,
                  contact_duration=None, heating=None, seed=0, collapse_rate=None):
-        a = C.engine_args(position=position, velocity=velocity, radius=radius, mass=mass, box=box,
-                        boundary=boundary, inertia=inertia, spin=spin,
-                        normal_restitution=normal_restitution,
-                        tangential_restitution=tangential_restitution, friction=friction, heating=heating,
-                        seed=seed)
+        a = C.shared_args(locals())
         n, pos, vel, radius, mass, inertia, L = a.n, a.pos, a.vel, a.radius, a.mass, a.inertia, a.L
         tcd = None
         if contact_duration is not None:

@@ -127,6 +127,7 @@ def build_list(space, pos, rad, skin, ostart, oj, oflag, oxi, is_rough):
     KP.count_sort(cell, cstart, order)
     start = np.empty(n + 1, np.int64)
     nbj = np.empty(0, np.int64)
+    cells = np.empty(9, np.int64)
     for pas in range(2):
         m = 0
         for i in range(n):
@@ -138,26 +139,19 @@ def build_list(space, pos, rad, skin, ostart, oj, oflag, oxi, is_rough):
             xi = pos[i, 0]
             yi = pos[i, 1]
             ri = rad[i]
-            for ddy in range(-1, 2):
-                ny_, _s, oky = KP.cell_image(cy + ddy, nc, L, space.periodic_y)
-                if not oky:
-                    continue
-                for ddx in range(-1, 2):
-                    nx_, _s, okx = KP.cell_image(cx + ddx, nc, L, space.periodic_x)
-                    if not okx:
+            for k in range(KP.neighbour_cells(cx, cy, space, cells)):
+                cc = cells[k]
+                for q in range(cstart[cc], cstart[cc + 1]):
+                    j = order[q]
+                    if j <= i:
                         continue
-                    cc = ny_ * nc + nx_
-                    for q in range(cstart[cc], cstart[cc + 1]):
-                        j = order[q]
-                        if j <= i:
-                            continue
-                        dx = KP.min_image(xi - pos[j, 0], L, space.periodic_x)
-                        dy = KP.min_image(yi - pos[j, 1], L, space.periodic_y)
-                        cut = ri + rad[j] + skin
-                        if dx * dx + dy * dy < cut * cut:
-                            if pas == 1:
-                                nbj[m] = j
-                            m += 1
+                    dx = KP.min_image(xi - pos[j, 0], L, space.periodic_x)
+                    dy = KP.min_image(yi - pos[j, 1], L, space.periodic_y)
+                    cut = ri + rad[j] + skin
+                    if dx * dx + dy * dy < cut * cut:
+                        if pas == 1:
+                            nbj[m] = j
+                        m += 1
         if pas == 0:
             nbj = np.empty(m, np.int64)
     start[n] = m

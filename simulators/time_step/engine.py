@@ -135,11 +135,7 @@ class Engine(KernelCounters):
                  normal_restitution=1.0, tangential_restitution=None, friction=0.0,
                  contact_duration=None, heating=None, seed=0, collapse_rate=None,
                  contact_time=0.002, steps_per_contact=50, skin=None):
-        a = C.engine_args(position=position, velocity=velocity, radius=radius, mass=mass, box=box,
-                        boundary=boundary, inertia=inertia, spin=spin,
-                        normal_restitution=normal_restitution,
-                        tangential_restitution=tangential_restitution, friction=friction, heating=heating,
-                        seed=seed)
+        a = C.shared_args(locals())
         n, pos, vel, radius, mass, inertia, L = a.n, a.pos, a.vel, a.radius, a.mass, a.inertia, a.L
         en, mu, rough, beta = a.en, a.mu, a.rough, a.beta
         spin = a.spin if a.spin is not None else np.zeros(n)
