@@ -18,6 +18,9 @@ so a field that is ``None`` for an absent effect compiles that effect's code awa
     the output buffers of k frames of m particles: (k, m, 2), (k, m, 2), (k, m or 0, 2) int64,
     (k, m or 0), (k,) int64, (k, m) int64 (image only with a periodic axis, spin only for rough
     disks), from :func:`frames`.
+``FrameRow(position, image, velocity, spin, particle_collisions)``
+    one frame of m particles as a kernel assembles it before :func:`store_frame`: (m, 2),
+    (m, 2) int64 image counts before wrapping, (m, 2), (m,), (m,) int64; from :func:`frame_row`.
 
 Helpers that prune an absent effect take the ``None``-able field as an *argument* (numba prunes
 ``x is None`` on arguments; on a record's field inside a kernel the branch would be typed, not
@@ -42,6 +45,7 @@ Space = namedtuple("Space", ["box", "cell", "nc", "periodic_x", "periodic_y"])
 Heat = namedtuple("Heat", ["kick_std", "interval", "zero_momentum", "seed"])
 Frames = namedtuple("Frames", ["position", "velocity", "image", "spin", "collisions",
                                "particle_collisions"])
+FrameRow = namedtuple("FrameRow", ["position", "image", "velocity", "spin", "particle_collisions"])
 
 
 def space(boundary, cell: float, nc: int) -> Space:
@@ -200,11 +204,19 @@ def kick(vel, ids, ht, kk):
 
 
 @njit(**JIT)
-def store_frame(fr, f, xy, img, vel, spin, pc, coll, L, periodic_x, periodic_y):
-    """Write frame ``f`` of the ``Frames`` ``fr``: positions ``xy`` (m, 2) moved into the box along
-    periodic axes with their image counts ``img`` (m, 2) (stored if ``fr.image`` has columns),
-    velocities (m, 2), spins (m,) (stored if ``fr.spin`` has columns), per-particle collision
-    counts ``pc`` (m,) and the total ``coll``."""
+def frame_row(m):
+    """An empty ``FrameRow`` of m particles."""
+    return FrameRow(np.empty((m, 2)), np.zeros((m, 2), np.int64), np.empty((m, 2)), np.empty(m),
+                    np.empty(m, np.int64))
+
+
+@njit(**JIT)
+def store_frame(fr, f, row, coll, L, periodic_x, periodic_y):
+    """Write frame ``f`` of the ``Frames`` ``fr`` from the ``FrameRow`` ``row``: positions moved into
+    the box along periodic axes with their image counts (stored if ``fr.image`` has columns),
+    velocities, spins (stored if ``fr.spin`` has columns), per-particle collision counts and the
+    total ``coll``."""
+    xy, img, vel, spin, pc = row
     m = xy.shape[0]
     images = fr.image.shape[1] > 0
     rough = fr.spin.shape[1] > 0

@@ -427,11 +427,8 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter):
     cs_rec = np.empty((n, 8))
     cs_jb = np.empty(n, np.int64)
     cs_cell = np.empty(n, np.int64)
-    f_xy = np.empty((nsel, 2))  # a frame of the selected particles, before store_frame
-    f_img = np.empty((nsel, 2), np.int64)
-    f_vel = np.empty((nsel, 2))
-    f_spin = np.empty(nsel)
-    f_pc = np.empty(nsel, np.int64)
+    row = KP.frame_row(nsel)  # a frame of the selected particles, before store_frame
+    f_xy, f_img, f_vel, f_spin, f_pc = row
     while True:
         # ---------------- (re)predict pending particles ----------------
         if rebuild:
@@ -641,8 +638,7 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter):
                 f_vel[q, 1] = ps[p, 3]
                 f_spin[q] = ps[p, 6]
                 f_pc[q] = pcoll[p]
-            KP.store_frame(fr, frame, f_xy, f_img, f_vel, f_spin, f_pc, ist[S_COLL], L, space.periodic_x,
-                        space.periodic_y)
+            KP.store_frame(fr, frame, row, ist[S_COLL], L, space.periodic_x, space.periodic_y)
             frame += 1
             if frame == nframes:
                 break

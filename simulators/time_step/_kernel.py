@@ -491,11 +491,8 @@ def run(space, contact, heat, st, nb_start, nb_j, nb_flag, nb_xi, times, sel, fr
     b_vel = np.empty((nsel, 2))
     b_spin = np.empty(nsel)
     b_pc = np.empty(nsel, np.int64)
-    f_xy = np.empty((nsel, 2))  # a frame of the selected particles, before store_frame
-    f_img = np.zeros((nsel, 2), np.int64)
-    f_vel = np.empty((nsel, 2))
-    f_spin = np.empty(nsel)
-    f_pc = np.empty(nsel, np.int64)
+    row = KP.frame_row(nsel)  # a frame of the selected particles, before store_frame
+    f_xy, f_img, f_vel, f_spin, f_pc = row
     frame = 0
     stopped = False
     touch0 = stop_i >= 0 and _wall_gap(pos, rad, space, stop_i) <= 0.0
@@ -518,8 +515,7 @@ def run(space, contact, heat, st, nb_start, nb_j, nb_flag, nb_xi, times, sel, fr
                 if is_rough:
                     f_spin[q] = spin[p] + hdt * trq[p] / inertia[p]
                 f_pc[q] = pcoll[p]
-            KP.store_frame(fr, frame, f_xy, f_img, f_vel, f_spin, f_pc, ist[S_COLL], L, space.periodic_x,
-                        space.periodic_y)
+            KP.store_frame(fr, frame, row, ist[S_COLL], L, space.periodic_x, space.periodic_y)
             frame += 1
         if touch0:
             # the followed disk already touches a wall: exit now (frames at this instant recorded)
@@ -629,8 +625,7 @@ def run(space, contact, heat, st, nb_start, nb_j, nb_flag, nb_xi, times, sel, fr
                         w1 = spin[p] + hdt * trq[p] / inertia[p]
                         f_spin[q] = b_spin[q] + s * (w1 - b_spin[q])
                     f_pc[q] = b_pc[q]
-                KP.store_frame(fr, frame, f_xy, f_img, f_vel, f_spin, f_pc, coll0, L, space.periodic_x,
-                            space.periodic_y)
+                KP.store_frame(fr, frame, row, coll0, L, space.periodic_x, space.periodic_y)
                 frame += 1
     if stopped:
         KP.nan_fill(fr, frame)
