@@ -52,9 +52,10 @@ def main():
     ap.add_argument("--probe", help=argparse.SUPPRESS)  # internal: run one round on this tree
     args = ap.parse_args()
     if args.probe:
-        from granxr.testing import pin_one_core
-
-        pin_one_core()
+        try:  # one core (the base build may predate granxr.testing.pin_one_core)
+            os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[-1]})
+        except (AttributeError, OSError):
+            pass
         print(json.dumps(probe(args.probe, args.collisions)))
         return
     repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

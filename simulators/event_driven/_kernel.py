@@ -376,6 +376,53 @@ def pair_candidates(space, ps, irec, cell, start, order, rec, jb, hb_c, hb_d, hb
         hb_j[i] = order[np.uintp(m)] if m >= 0 else -1
 
 
+@njit(inline="always", **_JIT)
+def collide(i, j, tnow, ps, mass, inertia, law, space):
+    """The pair collision of i and j at ``tnow``: both synchronised, Walton's rule applied (the TC
+    model's collisions within t_c of a previous one are elastic and smooth); returns the virial
+    r_ij . dp_i.  (Inlined: one step of :func:`run`'s loop.  The cell crossing stays written out
+    in the loop: as an inlined step it cost 2-7 % of the collision rate.)"""
+    is_rough = law.tangential_restitution is not None
+    is_tc = law.contact_duration is not None
+    L = space.box
+    dti = tnow - ps[i, 4]
+    ps[i, 0] += ps[i, 2] * dti
+    ps[i, 1] += ps[i, 3] * dti
+    ps[i, 4] = tnow
+    dtj = tnow - ps[j, 4]
+    ps[j, 0] += ps[j, 2] * dtj
+    ps[j, 1] += ps[j, 3] * dtj
+    ps[j, 4] = tnow
+    dx = KP.min_image(ps[i, 0] - ps[j, 0], L, space.periodic_x)
+    dy = KP.min_image(ps[i, 1] - ps[j, 1], L, space.periodic_y)
+    en = KP.value(law.normal_restitution, 1.0)
+    beta = KP.value(law.tangential_restitution, -1.0)
+    mu = KP.value(law.friction, 0.0)
+    if is_tc:
+        tcd = KP.value(law.contact_duration, 0.0)
+        if tnow - ps[i, 7] < tcd or tnow - ps[j, 7] < tcd:
+            en = 1.0
+            mu = 0.0
+        ps[i, 7] = tnow
+        ps[j, 7] = tnow
+    mi = mass[i]
+    mj = mass[j]
+    if is_rough:
+        dpx, dpy, tq = pair_impulse(dx, dy, ps[i, 2], ps[i, 3], ps[j, 2], ps[j, 3], ps[i, 6],
+                                    ps[j, 6], ps[i, 5], ps[j, 5], mi, mj, inertia[i],
+                                    inertia[j], en, beta, mu, True)
+        ps[i, 6] -= ps[i, 5] / inertia[i] * tq
+        ps[j, 6] -= ps[j, 5] / inertia[j] * tq
+    else:
+        dpx, dpy, tq = pair_impulse(dx, dy, ps[i, 2], ps[i, 3], ps[j, 2], ps[j, 3], 0.0,
+                                    0.0, 0.0, 0.0, mi, mj, 1.0, 1.0, en, beta, mu, False)
+    ps[i, 2] += dpx / mi
+    ps[i, 3] += dpy / mi
+    ps[j, 2] -= dpx / mj
+    ps[j, 3] -= dpy / mj
+    return dx * dpx + dy * dpy
+
+
 @njit(**_JIT)
 def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter):
     """Advance the system ``st`` through ``times`` (absolute, increasing), recording frames of
@@ -388,7 +435,6 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter):
     Returns 0 (ok), 1 (inelastic collapse detected; state then is not resumable) or 2 (max_iter)."""
     is_px = space.periodic_x is not None
     is_py = space.periodic_y is not None
-    is_rough = law.tangential_restitution is not None
     is_tc = law.contact_duration is not None
     ps, mass, inertia, img, irec, head, ev_t, cand_t, tree, pcoll, fst, ist, ids = st
 
@@ -673,42 +719,7 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter):
                 npend = 1
                 pmode = 0
                 continue
-            dti = tnow - ps[i, 4]
-            ps[i, 0] += ps[i, 2] * dti
-            ps[i, 1] += ps[i, 3] * dti
-            ps[i, 4] = tnow
-            dtj = tnow - ps[j, 4]
-            ps[j, 0] += ps[j, 2] * dtj
-            ps[j, 1] += ps[j, 3] * dtj
-            ps[j, 4] = tnow
-            dx = KP.min_image(ps[i, 0] - ps[j, 0], L, space.periodic_x)
-            dy = KP.min_image(ps[i, 1] - ps[j, 1], L, space.periodic_y)
-            en = KP.value(law.normal_restitution, 1.0)
-            beta = KP.value(law.tangential_restitution, -1.0)
-            mu = KP.value(law.friction, 0.0)
-            if is_tc:
-                tcd = KP.value(law.contact_duration, 0.0)
-                if tnow - ps[i, 7] < tcd or tnow - ps[j, 7] < tcd:
-                    en = 1.0
-                    mu = 0.0
-                ps[i, 7] = tnow
-                ps[j, 7] = tnow
-            mi = mass[i]
-            mj = mass[j]
-            if is_rough:
-                dpx, dpy, tq = pair_impulse(dx, dy, ps[i, 2], ps[i, 3], ps[j, 2], ps[j, 3], ps[i, 6],
-                                            ps[j, 6], ps[i, 5], ps[j, 5], mi, mj, inertia[i],
-                                            inertia[j], en, beta, mu, True)
-                ps[i, 6] -= ps[i, 5] / inertia[i] * tq
-                ps[j, 6] -= ps[j, 5] / inertia[j] * tq
-            else:
-                dpx, dpy, tq = pair_impulse(dx, dy, ps[i, 2], ps[i, 3], ps[j, 2], ps[j, 3], 0.0,
-                                            0.0, 0.0, 0.0, mi, mj, 1.0, 1.0, en, beta, mu, False)
-            ps[i, 2] += dpx / mi
-            ps[i, 3] += dpy / mi
-            ps[j, 2] -= dpx / mj
-            ps[j, 3] -= dpy / mj
-            fst[F_VIRIAL] += dx * dpx + dy * dpy
+            fst[F_VIRIAL] += collide(i, j, tnow, ps, mass, inertia, law, space)
             irec[i, 3] += 1
             irec[j, 3] += 1
             pcoll[i] += 1
