@@ -108,16 +108,14 @@ class EngineSimulator(Simulator):
 
 def engine_kwargs(scene, state) -> dict:
     """The engine keywords every simulator shares: configuration, masses, box, boundary, seed,
-    collision law (e_n; e_s, μ, inertia and spin only for rough disks) and heating."""
+    the scene's ``[collisions]`` section as it is (inertia and spin only for rough disks) and
+    heating."""
     c = scene.collisions
     kwargs = dict(position=state.position, velocity=state.velocity, radius=state.radius,
-                  mass=state.mass, box=scene.system.box, boundary=scene.boundary.kind, seed=scene.seed)
-    if c is not None:
-        kwargs["normal_restitution"] = c.normal_restitution
-        if c.rough:
-            kwargs.update(inertia=state.inertia, spin=state.spin,
-                          tangential_restitution=c.tangential_restitution,
-                          friction=math.inf if c.friction is None else c.friction)
+                  mass=state.mass, box=scene.system.box, boundary=scene.boundary.kind, seed=scene.seed,
+                  collisions=c)
+    if c is not None and c.rough:
+        kwargs.update(inertia=state.inertia, spin=state.spin)
     if scene.heating is not None:
         h = scene.heating
         kwargs["heating"] = (h.eta0_sq, h.interval, h.zero_momentum)

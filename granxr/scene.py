@@ -115,6 +115,18 @@ class Collisions(_Section):
         return (self.tangential_restitution is not None and self.tangential_restitution > -1
                 and (self.friction is None or self.friction > 0))
 
+    def kernel_law(self) -> dict[str, float | None]:
+        """The law as the engines' kernels take it: a record with these fields by name (see
+        ``granxr.simulators._kernel_parts.Law``), ``None`` where the effect is absent: e_n = 1
+        (elastic), smooth disks (tangential restitution and friction; a rough law's friction
+        None is no Coulomb cap), no TC model (its t_c acts only on inelastic collisions). A new
+        collision law is a field here, its entry below and its rule in the kernels."""
+        inelastic = self.normal_restitution < 1
+        return dict(normal_restitution=self.normal_restitution if inelastic else None,
+                    tangential_restitution=self.tangential_restitution if self.rough else None,
+                    friction=self.friction if self.rough else None,
+                    contact_duration=self.contact_duration if inelastic else None)
+
 
 class Heating(_Section):
     eta0_sq: float = Field(gt=0, allow_inf_nan=False, description="η0², variance per unit time")

@@ -8,7 +8,7 @@ an :class:`EngineArgs` of plain values and float64 arrays:
   ``spin`` (N,) or None (smooth disks: None; given non-zero spin for smooth disks is an error),
 - ``L``, ``boundary`` (the :class:`granxr.boundary.Boundary` value of the ``boundary`` kind),
   ``en`` ∈ [0, 1], ``mu`` ≥ 0 (may be inf), ``rough`` (a tangential law is active), ``beta`` ∈
-  [−1, 1] or None (smooth),
+  [−1, 1] or None (smooth), ``law`` the kernels' ``Law`` record,
 - ``heat``: the kernels' ``Heat`` record (kick_std = √(η0²·δt), interval δt, zero_momentum,
   seed) or None,
 - ``sigmax``: the largest contact distance (sum of the two largest radii), for cell sizes.
@@ -62,13 +62,19 @@ class EngineArgs:
     mu: float
     rough: bool
     beta: float | None
+    law: KP.Law
     heat: KP.Heat | None
     sigmax: float
 
 
 def engine_args(*, position, velocity, radius, mass, box, boundary, inertia=None, spin=None,
-                normal_restitution=1.0, tangential_restitution=None, friction=0.0,
-                heating=None, seed=0) -> EngineArgs:
+                collisions=None, normal_restitution=1.0, tangential_restitution=None, friction=0.0,
+                contact_duration=None, heating=None, seed=0) -> EngineArgs:
+    """See the module docstring. The collision law comes either from ``collisions``, a scene's
+    :class:`granxr.scene.Collisions` section (its fields reach the kernels by name,
+    ``Collisions.kernel_law``), or from the flat keywords, taken literally: a tangential
+    restitution with ``friction=0`` is a rough law with no tangential impulse (spin carried),
+    ``friction=inf`` no Coulomb cap, ``contact_duration`` the TC model's t_c whatever e_n."""
     radius = np.array(radius, dtype=np.float64).ravel()
     n = radius.shape[0]
     if n < 1:
@@ -86,16 +92,28 @@ def engine_args(*, position, velocity, radius, mass, box, boundary, inertia=None
     bnd = make_boundary(boundary, L)
     from granxr.scene import Collisions, Heating
 
-    mu = float(friction)
-    law = Collisions(normal_restitution=normal_restitution, tangential_restitution=tangential_restitution,
-                     friction=None if mu == math.inf else mu)  # the scene's bounds
-    en = law.normal_restitution
-    rough = tangential_restitution is not None or mu > 0.0
-    beta = None
-    if rough:
-        if tangential_restitution is None:
+    if collisions is None:
+        mu = float(friction)
+        tcd = None if contact_duration is None else float(contact_duration)
+        if tcd is not None and not tcd >= 0:
+            raise ValueError("contact_duration must be >= 0")
+        c = Collisions(normal_restitution=normal_restitution, tangential_restitution=tangential_restitution,
+                       friction=None if mu == math.inf else mu)  # the scene's bounds
+        en = c.normal_restitution
+        rough = tangential_restitution is not None or mu > 0.0
+        if rough and tangential_restitution is None:
             raise ValueError("friction > 0 needs tangential_restitution (beta0)")
-        beta = law.tangential_restitution
+        law = dict(normal_restitution=en if en < 1.0 else None,
+                   tangential_restitution=c.tangential_restitution if rough else None,
+                   friction=mu if rough else None, contact_duration=tcd)
+    else:
+        if (normal_restitution, tangential_restitution, friction, contact_duration) != (1.0, None, 0.0, None):
+            raise ValueError("give the collision law either as collisions= or as keywords, not both")
+        law = collisions.kernel_law()
+        en, rough = collisions.normal_restitution, collisions.rough
+        mu = math.inf if collisions.friction is None else collisions.friction
+    beta = law["tangential_restitution"]
+    if rough:
         if inertia is None or spin is None:
             raise ValueError("rough disks need inertia and spin arrays")
         inertia = f64(inertia, (n,), "inertia")
@@ -117,7 +135,8 @@ def engine_args(*, position, velocity, radius, mass, box, boundary, inertia=None
         heat = KP.heat(math.sqrt(h.eta0_sq * h.interval), h.interval, h.zero_momentum, seed)
     rs = np.sort(radius)
     sigmax = float(rs[-1] + (rs[-2] if n > 1 else rs[-1]))
-    return EngineArgs(n, pos, vel, radius, mass, inertia, spin, L, bnd, en, mu, rough, beta, heat, sigmax)
+    return EngineArgs(n, pos, vel, radius, mass, inertia, spin, L, bnd, en, mu, rough, beta, KP.law(law),
+                      heat, sigmax)
 
 
 def shared_args(namespace: dict) -> EngineArgs:

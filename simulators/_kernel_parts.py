@@ -9,6 +9,10 @@ so a field that is ``None`` for an absent effect compiles that effect's code awa
     the square box [0, box)², its nc × nc grid of cells of side ``cell``, and per axis ``True``
     (periodic) or ``None`` (walls at 0 and box): the numba side of
     :class:`granxr.boundary.Boundary` (``Boundary.kernel_axes``), built by :func:`space`.
+``Law(normal_restitution, tangential_restitution, friction, contact_duration)``
+    the fields of the scene's ``[collisions]`` section by name, ``None`` where the effect is
+    absent (:meth:`granxr.scene.Collisions.kernel_law`; a rough law's friction ``None`` is no
+    Coulomb cap), built by :func:`law`.
 ``Heat(kick_std, interval, zero_momentum, seed)``
     Gaussian velocity kicks of standard deviation ``kick_std`` per component at the absolute times
     k · ``interval`` (k = 1, 2, …), the mean kick removed with equal weight per particle if
@@ -36,12 +40,15 @@ import math
 from collections import namedtuple
 
 import numpy as np
+from granxr.scene import Collisions
 from granxr.simulators._random import JIT, JitOptions, gauss_pair_h, kick_hash
 from numba import njit
 
-__all__ = ["JIT", "JitOptions", "Space", "Heat", "Frames"]
+__all__ = ["JIT", "JitOptions", "Space", "Law", "Heat", "Frames", "FrameRow"]
 
 Space = namedtuple("Space", ["box", "cell", "nc", "periodic_x", "periodic_y"])
+#: the collision law, field by field the scene's ``[collisions]`` (``Collisions.kernel_law``)
+Law = namedtuple("Law", list(Collisions.model_fields))
 Heat = namedtuple("Heat", ["kick_std", "interval", "zero_momentum", "seed"])
 Frames = namedtuple("Frames", ["position", "velocity", "image", "spin", "collisions",
                                "particle_collisions"])
@@ -52,6 +59,11 @@ def space(boundary, cell: float, nc: int) -> Space:
     """The kernels' ``Space`` of a :class:`granxr.boundary.Boundary` and its cell grid."""
     px, py = boundary.kernel_axes
     return Space(float(boundary.box), float(cell), int(nc), px, py)
+
+
+def law(fields: dict) -> Law:
+    """The kernels' ``Law`` from ``Collisions.kernel_law()``-style fields (missing ones absent)."""
+    return Law(*(None if fields.get(f) is None else float(fields[f]) for f in Law._fields))
 
 
 def heat(kick_std: float, interval: float, zero_momentum: bool, seed: int) -> Heat:

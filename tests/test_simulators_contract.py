@@ -12,6 +12,7 @@ import granxr
 from granxr import schema
 from granxr.boundary import make_boundary
 from granxr.plugins import list_simulators
+from granxr.protocols import engine_kwargs
 from granxr.scene import Scene
 
 SIMULATORS = sorted(list_simulators())
@@ -199,3 +200,36 @@ def test_engine_follows_the_engine_protocol(sim):
     assert st["position"].shape == (n, 2)
     engine.set_state(st["position"], -st["velocity"])
     np.testing.assert_array_equal(engine.state()["velocity"], -st["velocity"])
+
+
+@pytest.mark.parametrize("sim", ENGINE_SIMS)
+def test_collision_law_reaches_the_kernels_by_name(sim):
+    """The scene's [collisions] fields are the kernels' Law record, field by field (so a new law
+    is its field in the scene and its rule in the kernels); absent effects are None, and the
+    scene path gives the same trajectory as the engine's literal keywords."""
+    from granxr.initial import initial_state
+    from granxr.scene import Collisions
+    from granxr.simulators import _kernel_parts as KP
+
+    assert KP.Law._fields == tuple(Collisions.model_fields) == tuple(Collisions().kernel_law())
+    over = {"collisions.normal_restitution": 0.87, "collisions.tangential_restitution": 0.4,
+            "collisions.friction": 0.25, "collisions.contact_duration": 1e-4}
+    scene = _scene(simulator=sim, **over)
+    state = initial_state(scene)
+    engine = list_simulators()[sim].engine_for(scene, state)
+    law = engine._law if hasattr(engine, "_law") else engine._contact.law
+    assert law == KP.Law(0.87, 0.4, 0.25, 1e-4)
+    elastic = list_simulators()[sim].engine_for(_scene(simulator=sim), initial_state(_scene(simulator=sim)))
+    assert (elastic._law if hasattr(elastic, "_law") else elastic._contact.law) == KP.Law(None, None, None, None)
+    kw = {k: v for k, v in engine_kwargs(scene, state).items() if k != "collisions"}
+    cls = type(engine)
+    extra = {"contact_time": engine.contact_time, "steps_per_contact": engine.steps_per_contact} \
+        if hasattr(engine, "contact_time") else {}
+    literal = cls(**kw, **extra, normal_restitution=0.87, tangential_restitution=0.4, friction=0.25,
+                  contact_duration=1e-4)
+    a = engine.sample(np.array([0.3, 0.6]))
+    b = literal.sample(np.array([0.3, 0.6]))
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    with pytest.raises(ValueError, match="not both"):
+        cls(**kw, **extra, collisions=scene.collisions, normal_restitution=0.5)

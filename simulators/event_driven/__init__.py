@@ -19,8 +19,4 @@ class EventDrivenSimulator(EngineSimulator):
     def engine_for(scene, state):
         from granxr.simulators.event_driven.engine import Engine
 
-        kwargs = engine_kwargs(scene, state)
-        c = scene.collisions
-        if c is not None and c.normal_restitution < 1 and c.contact_duration is not None:
-            kwargs["contact_duration"] = c.contact_duration
-        return Engine(**kwargs)
+        return Engine(**engine_kwargs(scene, state))

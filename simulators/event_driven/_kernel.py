@@ -12,9 +12,9 @@ is ``None`` for an absent effect compiles that effect away: an elastic smooth pe
 executes no wall, spin, restitution, heating or TC code)
 
     space  ``_kernel_parts.Space``: box, cell side, nc, and per axis periodic (True) or walls (None)
-    law    :data:`Law` (the scene's ``[collisions]`` names): ``normal_restitution`` (None: elastic),
-           ``tangential_restitution`` beta0 and ``friction`` mu (None: smooth disks; mu may be inf),
-           ``contact_duration`` t_c of the TC model (None: off)
+    law    ``_kernel_parts.Law`` (the scene's ``[collisions]`` names): ``normal_restitution``
+           (None: elastic), ``tangential_restitution`` beta0 (None: smooth disks) and ``friction``
+           mu (None: no Coulomb cap), ``contact_duration`` t_c of the TC model (None: off)
     heat   ``_kernel_parts.Heat`` or None (no heating)
     ctl    :data:`Control`: n, tree size P, collapse window (events), re-basing period (events),
            collapse rate, mean diameter
@@ -67,7 +67,7 @@ import numpy as np
 from granxr.simulators import _kernel_parts as KP
 from numba import njit
 
-Law = namedtuple("Law", ["normal_restitution", "tangential_restitution", "friction", "contact_duration"])
+Law = KP.Law
 Control = namedtuple("Control", ["n", "tree_size", "window", "rebase", "collapse_rate", "sigma"])
 State = namedtuple("State", ["ps", "mass", "inertia", "img", "irec", "head", "ev_t", "cand_t", "tree",
                              "pcoll", "fst", "ist", "ids"])
@@ -188,7 +188,7 @@ def wall_collide(i, code, ps, mass, inertia, L, law):
     mi = mass[i]
     en = KP.value(law.normal_restitution, 1.0)
     beta = KP.value(law.tangential_restitution, -1.0)
-    mu = KP.value(law.friction, 0.0)
+    mu = KP.value(law.friction, np.inf)
     mt = 0.0
     if rough:
         s = r * ps[i, 6]
@@ -397,7 +397,7 @@ def collide(i, j, tnow, ps, mass, inertia, law, space):
     dy = KP.min_image(ps[i, 1] - ps[j, 1], L, space.periodic_y)
     en = KP.value(law.normal_restitution, 1.0)
     beta = KP.value(law.tangential_restitution, -1.0)
-    mu = KP.value(law.friction, 0.0)
+    mu = KP.value(law.friction, np.inf)
     if is_tc:
         tcd = KP.value(law.contact_duration, 0.0)
         if tnow - ps[i, 7] < tcd or tnow - ps[j, 7] < tcd:

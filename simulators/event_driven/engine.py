@@ -70,15 +70,10 @@ class Engine(KernelCounters):
     _K = K
 
     def __init__(self, *, position, velocity, radius, mass, box, boundary, inertia=None, spin=None,
-                 normal_restitution=1.0, tangential_restitution=None, friction=0.0,
+                 collisions=None, normal_restitution=1.0, tangential_restitution=None, friction=0.0,
                  contact_duration=None, heating=None, seed=0, collapse_rate=None):
         a = C.shared_args(locals())
         n, pos, vel, radius, mass, inertia, L = a.n, a.pos, a.vel, a.radius, a.mass, a.inertia, a.L
-        tcd = None
-        if contact_duration is not None:
-            tcd = float(contact_duration)
-            if not tcd >= 0:
-                raise ValueError("contact_duration must be >= 0")
         cr = 1e6 if collapse_rate is None else float(collapse_rate)
         if not cr > 0:
             raise ValueError("collapse_rate must be > 0")
@@ -105,8 +100,7 @@ class Engine(KernelCounters):
             p2 *= 2
         # the kernel's parameter records (see _kernel)
         self._space = KP.space(a.boundary, self.w, nc)
-        self._law = K.Law(a.en if a.en < 1.0 else None, a.beta if a.rough else None,
-                          a.mu if a.rough else None, tcd)
+        self._law = a.law
         self._heat = a.heat
         self._ctl = K.Control(n, p2, max(20 * n, 20000), max(n, 1000), cr, 2.0 * float(np.mean(radius)))
 

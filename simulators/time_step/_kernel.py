@@ -13,7 +13,8 @@ executes no wall, damping, spin/torque or heating code)
     space    ``_kernel_parts.Space``: box, cell side, nc, per axis periodic (True) or walls (None)
     contact  :data:`Contact`: ``dt``, ``spring`` W2, ``dashpot`` G (None: elastic),
              ``tangential_spring`` OT2 and ``friction`` mu (None: smooth disks; mu < 0: no cap),
-             ``skin`` of the Verlet list
+             ``skin`` of the Verlet list, ``law``: the scene's collision law itself
+             (``_kernel_parts.Law``, by field name), from which the spring-dashpot is derived
     heat     ``_kernel_parts.Heat`` or None (no heating)
     st       :data:`State`: the state arrays below
 
@@ -54,7 +55,7 @@ import numpy as np
 from granxr.simulators import _kernel_parts as KP
 from numba import njit
 
-Contact = namedtuple("Contact", ["dt", "spring", "dashpot", "tangential_spring", "friction", "skin"])
+Contact = namedtuple("Contact", ["dt", "spring", "dashpot", "tangential_spring", "friction", "skin", "law"])
 State = namedtuple("State", ["pos", "vel", "frc", "vp", "img", "spin", "trq", "rad", "mass", "imass",
                              "inertia", "pcoll", "wflag", "wxi", "fst", "ist", "ids"])
 

@@ -132,7 +132,7 @@ class Engine(KernelCounters):
     _K = K
 
     def __init__(self, *, position, velocity, radius, mass, box, boundary, inertia=None, spin=None,
-                 normal_restitution=1.0, tangential_restitution=None, friction=0.0,
+                 collisions=None, normal_restitution=1.0, tangential_restitution=None, friction=0.0,
                  contact_duration=None, heating=None, seed=0, collapse_rate=None,
                  contact_time=0.002, steps_per_contact=50, skin=None):
         a = C.shared_args(locals())
@@ -191,7 +191,7 @@ class Engine(KernelCounters):
         # the kernel's parameter records (see _kernel)
         self._space = KP.space(a.boundary, L / nc, nc)
         self._contact = K.Contact(self.dt, W2, G if en < 1.0 else None, OT2 if rough else None,
-                                  (-1.0 if math.isinf(mu) else mu) if rough else None, sk)
+                                  (-1.0 if math.isinf(mu) else mu) if rough else None, sk, a.law)
         self._heat = a.heat
         self._ids = np.arange(n, dtype=np.int64)
         self.fst = np.zeros(K.NFST)
