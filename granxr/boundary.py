@@ -23,6 +23,9 @@ The value provides plain-numpy kernels on arrays whose last axis is ``spatial`` 
   the event-driven engine and wall forces in the time-step one, the periodic axis wraps),
 - ``effects``: the scene effects it switches on (``"periodic"`` and/or ``"walls"``).
 
+Its numba side is per axis (:mod:`granxr.boundary_kernels`: minimum image, wrap, cell image,
+each taking the axis's ``kernel_axes`` flag), so a new kind needs no kernel code.
+
 Code asks the value instead of branching on a string. A new kind that combines periodic and
 walled axes differently is one subclass added to :data:`BOUNDARIES` (plus its tests): the scene,
 schema and simulator checks, the engines' kernels, the initial placement and the analyses read
@@ -118,3 +121,4 @@ def make_boundary(kind: str, box: float) -> Boundary:
         return BOUNDARIES[kind](float(box))
     except KeyError:
         raise ValueError(f"boundary.kind {kind!r} unknown, allowed: {', '.join(BOUNDARIES)}") from None
+

@@ -24,6 +24,7 @@ import numba
 import numpy as np
 
 from granxr.boundary import Boundary, make_boundary
+from granxr.boundary_kernels import min_image
 from granxr.exact import mean_square, solve3, xsum
 from granxr.scene import Scene
 
@@ -45,7 +46,8 @@ def _insert(pos, radius, placed, order, candidates, lo, hi, box, px, py, head, n
     """Random sequential insertion: try ``candidates`` (K, 2) in [0,1)² for the disks in ``order``.
 
     ``lo``/``hi`` (N, 2): the admissible centres per disk and axis; ``px``/``py``: the axis is
-    periodic. ``pos`` (N, 2) holds accepted centres; ``placed`` counts how many of ``order`` are done;
+    periodic (True) or walled (None), ``Boundary.kernel_axes``. ``pos`` (N, 2) holds accepted
+    centres; ``placed`` counts how many of ``order`` are done;
     ``head``/``nxt`` form a cell linked list (cell size ``cell`` ≥ largest contact distance).
     Returns the new ``placed``.
     """
@@ -66,11 +68,11 @@ def _insert(pos, radius, placed, order, candidates, lo, hi, box, px, py, head, n
             for dy in range(-1, 2):
                 ax = cx + dx
                 ay = cy + dy
-                if px:
+                if px is not None:
                     ax %= ncell
                 elif ax < 0 or ax >= ncell:
                     continue
-                if py:
+                if py is not None:
                     ay %= ncell
                 elif ay < 0 or ay >= ncell:
                     continue
@@ -78,10 +80,8 @@ def _insert(pos, radius, placed, order, candidates, lo, hi, box, px, py, head, n
                 while j >= 0:
                     ddx = x - pos[j, 0]
                     ddy = y - pos[j, 1]
-                    if px:
-                        ddx -= box * np.floor(ddx / box + 0.5)
-                    if py:
-                        ddy -= box * np.floor(ddy / box + 0.5)
+                    ddx = min_image(ddx, box, px)
+                    ddy = min_image(ddy, box, py)
                     s = ri + radius[j]
                     if ddx * ddx + ddy * ddy < s * s * (1.0 + 1e-9):
                         ok = False
@@ -134,7 +134,7 @@ def place_disks(radius: np.ndarray, boundary: Boundary, rng: np.random.Generator
         batch = max(1024, 4 * (free.size - placed))
         before = placed
         placed = _insert(pos, radius, placed, free, rng.random((batch, 2)), lo, hi, box,
-                         *boundary.periodic, head, nxt, ncell, cell)
+                         *boundary.kernel_axes, head, nxt, ncell, cell)
         accepted = placed - before
         stalls = stalls + 1 if accepted < max(1, 0.002 * (free.size - placed)) else 0
         if stalls >= 3 and placed < free.size:
@@ -321,7 +321,7 @@ def reinsert(position: np.ndarray, radius: np.ndarray, boundary: Boundary, mover
     placed = 0
     for _ in range(max_batches):
         placed = _insert(pos, radius, placed, movers, rng.random((1024, 2)), lo, hi, box,
-                         *boundary.periodic, head, nxt, ncell, cell)
+                         *boundary.kernel_axes, head, nxt, ncell, cell)
         if placed == movers.size:
             return pos
     raise ValueError(f"no room to reinsert {movers.size - placed} disks")

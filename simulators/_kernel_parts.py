@@ -28,7 +28,8 @@ so a field that is ``None`` for an absent effect compiles that effect's code awa
 
 Helpers that prune an absent effect take the ``None``-able field as an *argument* (numba prunes
 ``x is None`` on arguments; on a record's field inside a kernel the branch would be typed, not
-pruned): :func:`value`, :func:`min_image`, :func:`wrap`, :func:`cell_image`. They take scalars only
+pruned): :func:`value`, and the box's :func:`granxr.boundary_kernels.min_image`, ``wrap``, ``cell_image``
+(re-exported here). They take scalars only
 (array arguments are reference-counted on every call), so LLVM inlines them for free. The
 array-taking helpers (:func:`kick`, :func:`store_frame`, :func:`nan_fill`, :func:`count_sort`,
 :func:`neighbour_cells`) run once per kick, frame, rebuild or check, never per event.
@@ -40,11 +41,13 @@ import math
 from collections import namedtuple
 
 import numpy as np
+from granxr.boundary_kernels import cell_image, min_image, wrap, wrap_periodic  # the box, per axis
 from granxr.scene import Collisions
 from granxr.simulators._random import JIT, JitOptions, gauss_pair_h, kick_hash
 from numba import njit
 
-__all__ = ["JIT", "JitOptions", "Space", "Law", "Heat", "Frames", "FrameRow"]
+__all__ = ["JIT", "JitOptions", "Space", "Law", "Heat", "Frames", "FrameRow", "cell_image", "min_image",
+           "wrap", "wrap_periodic"]
 
 Space = namedtuple("Space", ["box", "cell", "nc", "periodic_x", "periodic_y"])
 #: the collision law, field by field the scene's ``[collisions]`` (``Collisions.kernel_law``)
@@ -88,54 +91,6 @@ def value(x, default):
     if x is None:
         return default
     return x
-
-
-@njit(**JIT)
-def min_image(d, L, periodic):
-    """The minimum image of a separation |d| < L along one axis (``periodic`` None: d)."""
-    if periodic is None:
-        return d
-    if d > 0.5 * L:
-        d -= L
-    elif d < -0.5 * L:
-        d += L
-    return d
-
-
-@njit(inline="always", **JIT)
-def wrap_periodic(x, i, L):
-    """x in [−L, 2L) → (x in [0, L), image count i ± 1) (handles x = −0 round-off landing on L)."""
-    if x >= L:
-        x -= L
-        i += 1
-    elif x < 0.0:
-        x += L
-        i -= 1
-        if x >= L:
-            x = 0.0
-            i += 1
-    return x, i
-
-
-@njit(**JIT)
-def wrap(x, i, L, periodic):
-    """:func:`wrap_periodic` along a periodic axis; (x, i) unchanged along a walled one."""
-    if periodic is None:
-        return x, i
-    return wrap_periodic(x, i, L)
-
-
-@njit(**JIT)
-def cell_image(c, nc, L, periodic):
-    """Neighbour cell coordinate c in [−1, nc] → (c in [0, nc), shift of its positions to the
-    image next to the cell being scanned, the cell exists). Walled axis: no cell beyond the edge."""
-    if periodic is None:
-        return c, 0.0, (c >= 0) & (c < nc)
-    if c < 0:
-        return c + nc, -L, True
-    if c >= nc:
-        return c - nc, L, True
-    return c, 0.0, True
 
 
 @njit(**JIT)

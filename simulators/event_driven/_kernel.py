@@ -380,8 +380,8 @@ def pair_candidates(space, ps, irec, cell, start, order, rec, jb, hb_c, hb_d, hb
 def collide(i, j, tnow, ps, mass, inertia, law, space):
     """The pair collision of i and j at ``tnow``: both synchronised, Walton's rule applied (the TC
     model's collisions within t_c of a previous one are elastic and smooth); returns the virial
-    r_ij . dp_i.  (Inlined: one step of :func:`run`'s loop.  The cell crossing stays written out
-    in the loop: as an inlined step it cost 2-7 % of the collision rate.)"""
+    r_ij . dp_i.  Inlined: one step of :func:`run`'s loop (the cell crossing and the prediction
+    stay written out in the loop, where they are measurably faster; see docs/benchmarks.md)."""
     is_rough = law.tangential_restitution is not None
     is_tc = law.contact_duration is not None
     L = space.box
