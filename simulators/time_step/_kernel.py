@@ -63,7 +63,9 @@ State = namedtuple("State", ["pos", "vel", "frc", "vp", "img", "spin", "trq", "r
 F_VIRIAL = 0
 F_EXIT = 1
 F_MAXDISP = 2
-NFST = 3
+F_MAXOV = 3     # deepest overlap since the engine last looked (fraction of the contact distance; walls: of R)
+F_MAXOV_T = 4   # the time of that overlap
+NFST = 5
 # ist
 S_STEP = 0
 S_COLL = 1
@@ -194,6 +196,7 @@ def forces(space, contact, st, nb_start, nb_j, nb_flag, nb_xi, count, stop_i):
     mu = KP.value(contact.friction, -1.0)
     vir = 0.0
     stop_ov = -np.inf
+    deepest = 0.0  # (sigma - d) / sigma over the contacts (walls: overlap / R)
     if not count:
         for q in range(n):
             frc[q, 0] = 0.0
@@ -260,6 +263,7 @@ def forces(space, contact, st, nb_start, nb_j, nb_flag, nb_xi, count, stop_i):
             ny = dy / d
             mj = mass[j]
             meff = mi * mj / (mi + mj)
+            deepest = max(deepest, (sig - d) / sig)
             fn = meff * W2 * (sig - d)
             vn = 0.0
             if is_inel:
@@ -379,6 +383,7 @@ def forces(space, contact, st, nb_start, nb_j, nb_flag, nb_xi, count, stop_i):
                             wxi[i, 2 * wl] = 0.0
                             wxi[i, 2 * wl + 1] = 0.0
                     continue
+                deepest = max(deepest, ov / ri)
                 fn = mi * W2 * ov
                 vn = 0.0
                 if is_inel:
@@ -424,6 +429,9 @@ def forces(space, contact, st, nb_start, nb_j, nb_flag, nb_xi, count, stop_i):
         ist[S_WALL] += nwall
     elif stop_i >= 0:
         stop_ov = -np.inf
+    if deepest > fst[F_MAXOV]:
+        fst[F_MAXOV] = deepest
+        fst[F_MAXOV_T] = ist[S_STEP] * dt
     return vir, stop_ov
 
 

@@ -73,7 +73,12 @@ from granxr.simulators import _common as C
 from granxr.simulators._common import InelasticCollapseError, KernelCounters
 from granxr.simulators.time_step import _kernel as K
 
-__all__ = ["Engine", "contact_law", "clamped_collision", "InelasticCollapseError"]
+__all__ = ["Engine", "contact_law", "clamped_collision", "InelasticCollapseError", "SoftContactError"]
+
+
+class SoftContactError(RuntimeError):
+    """A soft-disk run left the regime where its contacts stand for hard-disk collisions (contacts
+    too deep, or the energy of an elastic run drifting): its frames would be garbage."""
 
 #: largest overlap accepted by the constructor / set_state (fraction of the contact distance)
 MAX_INITIAL_OVERLAP = 0.1
@@ -134,7 +139,8 @@ class Engine(KernelCounters):
     def __init__(self, *, position, velocity, radius, mass, box, boundary, inertia=None, spin=None,
                  collisions=None, normal_restitution=1.0, tangential_restitution=None, friction=0.0,
                  contact_duration=None, heating=None, seed=0, collapse_rate=None,
-                 contact_time=0.002, steps_per_contact=50, skin=None):
+                 contact_time=0.002, steps_per_contact=50, skin=None, max_overlap=0.1,
+                 energy_tolerance=0.01):
         a = C.shared_args(locals())
         n, pos, vel, radius, mass, inertia, L = a.n, a.pos, a.vel, a.radius, a.mass, a.inertia, a.L
         en, mu, rough, beta = a.en, a.mu, a.rough, a.beta
@@ -197,9 +203,34 @@ class Engine(KernelCounters):
         self.fst = np.zeros(K.NFST)
         self.ist = np.zeros(K.NIST, np.int64)
         self.ist[K.S_KICK] = 1
+        self.max_overlap = float(max_overlap)
+        self.energy_tolerance = float(energy_tolerance)
+        # a smooth elastic unheated run conserves kinetic + spring energy: checked per call
+        self._conservative = en >= 1.0 and not rough and a.heat is None
         self._set(pos, vel, spin)
 
     # ------------------------------------------------------------------ internals
+    def _check(self):
+        """Stop a run that has left the regime where soft contacts stand for hard collisions: the
+        deepest overlap since the last check above ``max_overlap`` (of the contact distance; walls:
+        of R), or, in a smooth elastic unheated run, the energy off by more than
+        ``energy_tolerance`` (relative)."""
+        ov, t = float(self.fst[K.F_MAXOV]), float(self.fst[K.F_MAXOV_T])
+        self.fst[K.F_MAXOV] = 0.0
+        tc, spc = self.contact_time, self.steps_per_contact
+        if ov > self.max_overlap:
+            raise SoftContactError(
+                f"time-step run stopped at t ~ {t:.6g}: contacts overlap by {ov:.3g} of the contact "
+                f"distance (limit {self.max_overlap:g}); time_step.contact_time = {tc:g} is too long "
+                f"for these speeds, about {0.8 * tc * self.max_overlap / ov:.3g} would keep it under")
+        if self._conservative and self._e_ref > 0:
+            rel = abs(self.energy() / self._e_ref - 1.0)
+            if rel > self.energy_tolerance:
+                raise SoftContactError(
+                    f"time-step run stopped at t ~ {self.time:.6g}: the energy of an elastic run changed "
+                    f"by {rel:.3g} (limit {self.energy_tolerance:g}); time_step.steps_per_contact = "
+                    f"{spc} is too few or time_step.contact_time = {tc:g} too long")
+
     def _set(self, pos, vel, spin):
         pos, self.img[:] = C.box_state(self.space, pos, self.radius, MAX_INITIAL_OVERLAP, clip=False)
         self.pos[:] = pos
@@ -210,6 +241,8 @@ class Engine(KernelCounters):
         if ov > MAX_INITIAL_OVERLAP:
             raise ValueError(f"initial configuration overlaps: particles {i} and {j} overlap by "
                              f"{ov:.6g} of their contact distance (max {MAX_INITIAL_OVERLAP})")
+        self.fst[K.F_MAXOV] = 0.0  # overlaps of a given state are the caller's (checked above)
+        self._e_ref = self.energy()
 
     def _pairs(self):
         st = self.nb_start
@@ -238,6 +271,8 @@ class Engine(KernelCounters):
         status, self.nb_start, self.nb_j, self.nb_flag, self.nb_xi = K.run(
             self._space, self._contact, self._heat, st, self.nb_start, self.nb_j, self.nb_flag,
             self.nb_xi, times, sel, fr, np.int64(target_step), np.int64(stop_i), bool(init))
+        if not init:
+            self._check()
         return fr
 
     # ------------------------------------------------------------------ API
