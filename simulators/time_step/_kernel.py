@@ -63,7 +63,7 @@ State = namedtuple("State", ["pos", "vel", "frc", "vp", "img", "spin", "trq", "r
 F_VIRIAL = 0
 F_EXIT = 1
 F_MAXDISP = 2
-F_MAXOV = 3     # deepest overlap since the engine last looked (fraction of the contact distance; walls: of R)
+F_MAXOV = 3     # deepest overlap since the engine last looked (sigma - d; walls: 2 x overlap)
 F_MAXOV_T = 4   # the time of that overlap
 NFST = 5
 # ist
@@ -196,7 +196,7 @@ def forces(space, contact, st, nb_start, nb_j, nb_flag, nb_xi, count, stop_i):
     mu = KP.value(contact.friction, -1.0)
     vir = 0.0
     stop_ov = -np.inf
-    deepest = 0.0  # (sigma - d) / sigma over the contacts (walls: overlap / R)
+    deepest = 0.0  # the deepest overlap sigma - d of the contacts (walls: 2 x overlap, as if sigma = R)
     if not count:
         for q in range(n):
             frc[q, 0] = 0.0
@@ -263,7 +263,7 @@ def forces(space, contact, st, nb_start, nb_j, nb_flag, nb_xi, count, stop_i):
             ny = dy / d
             mj = mass[j]
             meff = mi * mj / (mi + mj)
-            deepest = max(deepest, (sig - d) / sig)
+            deepest = max(deepest, sig - d)
             fn = meff * W2 * (sig - d)
             vn = 0.0
             if is_inel:
@@ -383,7 +383,7 @@ def forces(space, contact, st, nb_start, nb_j, nb_flag, nb_xi, count, stop_i):
                             wxi[i, 2 * wl] = 0.0
                             wxi[i, 2 * wl + 1] = 0.0
                     continue
-                deepest = max(deepest, ov / ri)
+                deepest = max(deepest, ov + ov)
                 fn = mi * W2 * ov
                 vn = 0.0
                 if is_inel:

@@ -204,6 +204,7 @@ class Engine(KernelCounters):
         self.ist = np.zeros(K.NIST, np.int64)
         self.ist[K.S_KICK] = 1
         self.max_overlap = float(max_overlap)
+        self._sigma_min = 2.0 * float(np.min(radius))
         self.energy_tolerance = float(energy_tolerance)
         # a smooth elastic unheated run conserves kinetic + spring energy: checked per call
         self._conservative = en >= 1.0 and not rough and a.heat is None
@@ -212,10 +213,12 @@ class Engine(KernelCounters):
     # ------------------------------------------------------------------ internals
     def _check(self):
         """Stop a run that has left the regime where soft contacts stand for hard collisions: the
-        deepest overlap since the last check above ``max_overlap`` (of the contact distance; walls:
-        of R), or, in a smooth elastic unheated run, the energy off by more than
+        deepest overlap since the last check above ``max_overlap`` (of the smallest contact
+        distance; walls: of R), or, in a smooth elastic unheated run, the energy off by more than
         ``energy_tolerance`` (relative)."""
-        ov, t = float(self.fst[K.F_MAXOV]), float(self.fst[K.F_MAXOV_T])
+        # a contact's overlap is v_n tau_c / pi whatever the pair (the springs are scaled to the
+        # pair's mass): the deepest is a bath pair's, a fraction of the smallest contact distance
+        ov, t = float(self.fst[K.F_MAXOV]) / self._sigma_min, float(self.fst[K.F_MAXOV_T])
         self.fst[K.F_MAXOV] = 0.0
         tc, spc = self.contact_time, self.steps_per_contact
         if ov > self.max_overlap:
