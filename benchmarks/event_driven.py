@@ -1,6 +1,6 @@
 """Speed figures of the event-driven engine (not a test).
 
-    python benchmarks/event_driven.py [--quick] [--no-compile] [--large N] [--scan]
+    python benchmarks/event_driven.py [--quick] [--no-compile] [--large N] [--scan] [--drift]
 
 Pins itself to one core and reports CPU time (time.process_time):
   * compile time of the elastic periodic variant, cold (fresh NUMBA_CACHE_DIR, in a subprocess)
@@ -9,6 +9,9 @@ Pins itself to one core and reports CPU time (time.process_time):
   * the same at N ~ 1e5 and the cost-per-collision ratio to N = 1369 (measured before and after);
   * relative cost per collision of each effect (inelastic, rough, reflecting, heating at two
     kick intervals), compile time excluded: medians of 3 alternating base / case runs;
+  * ``--drift``: long elastic runs: the relative kinetic-energy drift after 10^8 collisions
+    (N = 1369, phi = 0.30) and after t = 10^7 (9 slow disks: the clock is re-based all along),
+    with the CPU time of each;
   * ``--scan``: cost per collision against N (1369 ... 1e5, with the hot per-particle working set
     in MiB): where it leaves the L2 and the L3 cache of the machine.
 """
@@ -78,6 +81,26 @@ def working_set(e):
         8 * (1 << max(1, (e.n - 1).bit_length())) / e.n
 
 
+def drift(collisions=10**8, t_end=1e7):
+    """Energy drift of long elastic runs (the re-based clock keeps local times small)."""
+    e = make(37)
+    e0 = e.kinetic_energy()
+    t0 = time.process_time()
+    while e.collisions < collisions:
+        e.run_until(e.time + 100.0)
+    print(f"N={e.n} elastic periodic, {e.collisions:.3g} collisions (t = {e.time:.4g}): relative energy "
+          f"drift {e.kinetic_energy() / e0 - 1:.2e}, {time.process_time() - t0:.0f} CPU-s")
+    pos, vel, L = lattice_config(3, 0.2, radius=R, seed=5, temperature=1e-4)  # 9 slow disks
+    e = Engine(position=pos, velocity=vel, radius=np.full(9, R), mass=np.ones(9), box=L,
+               boundary="periodic")
+    e0 = e.kinetic_energy()
+    t0 = time.process_time()
+    e.run_until(t_end)
+    print(f"9 disks, L={L:.3g}, <v^2> = 2e-4, t = {e.time:.6g} ({e.collisions:.3g} collisions, {e.events:.3g} events): "
+          f"relative energy drift {e.kinetic_energy() / e0 - 1:.2e}, time error {e.time - t_end:.1e}, "
+          f"{time.process_time() - t0:.0f} CPU-s")
+
+
 def scan(e, ncoll):
     """Cost per collision against N, each size between two runs of the small system."""
     print("cost per collision against N (elastic periodic, phi = 0.30); ratio to N = "
@@ -98,11 +121,14 @@ def main():
     ap.add_argument("--no-compile", action="store_true")
     ap.add_argument("--large", type=int, default=100_000)
     ap.add_argument("--scan", action="store_true", help="cost per collision against N only")
+    ap.add_argument("--drift", action="store_true", help="energy drift of long elastic runs only")
     args = ap.parse_args()
     pin_one_core()  # the last allowed core (override with GRANXR_BENCH_CPU)
     q = args.quick
     ncoll = 300_000 if q else 3_000_000
 
+    if args.drift:
+        return drift(10**7 if q else 10**8, 1e6 if q else 1e7)
     if not args.no_compile:
         cold, cached = compile_times()
         print(f"compile+first run (wall, incl. imports): cold {cold:.2f} s, cached {cached:.2f} s")

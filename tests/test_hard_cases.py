@@ -88,3 +88,109 @@ def test_an_elastic_run_whose_energy_drifts_stops():
                                   "catalog/scenes/escape-Rs1.5.toml"])
 def test_the_shipped_scenes_pass_the_time_step_check(path):
     list_simulators()["time-step"]().check(Scene.from_toml(path).with_overrides({"simulator": "time-step"}))
+
+
+# ----------------------------------------------------------------------------- event-driven
+def _min_gap_over_frames(ds):
+    """Smallest (distance / contact distance - 1) over all pairs and frames (minimum image)."""
+    from granxr.boundary import make_boundary
+
+    bnd = make_boundary(ds.attrs["boundary"], ds.attrs["box"])
+    x, r = ds.position.values, ds.radius.values
+    sig = r[:, None] + r[None, :]
+    iu = np.triu_indices(len(r), 1)
+    best = np.inf
+    for frame in x[:: max(1, len(x) // 20)]:
+        d = bnd.displacement(frame[:, None, :], frame[None, :, :])
+        best = min(best, float((np.hypot(d[..., 0], d[..., 1]) / sig)[iu].min() - 1))
+    return best
+
+
+@pytest.mark.parametrize("case,over", [
+    ("dense walls", {"boundary.kind": "reflecting", "system.box": 10.0, "system.packing_fraction": 0.78}),
+    ("tiny tracer", {"tracer.radius": 0.05}),
+    ("dilute", {"system.box": 40.0, "system.packing_fraction": 0.005}),
+    ("fast", {"initial.v2": 1e12, "run.duration": 1e-6, "run.sample_every": 1e-7}),
+    ("slow", {"initial.v2": 1e-12, "run.duration": 1e6, "run.sample_every": 1e5}),
+])
+def test_event_driven_hard_cases_stay_exact(tmp_path, case, over):
+    """Hard disks that are dense, tiny, dilute, fast or slow: energy conserved to round-off, no
+    overlaps, every frame inside the box."""
+    base = {"system.box": 12.0, "run.duration": 1.0, "run.sample_every": 0.1, "run.equilibrate": 0.0,
+            "initial.v2": 1.0}
+    s = Scene.from_toml(QUICKSTART).with_overrides({**base, **over})
+    ds = granxr.simulate(s, catalog=tmp_path).load()
+    ek = 0.5 * (ds.mass * (ds.velocity**2).sum("spatial")).sum("particle")
+    assert float(abs(ek / ek[0] - 1).max()) < 1e-12
+    assert _min_gap_over_frames(ds) > -1e-9
+    L = s.system.box
+    assert np.all((ds.position.values >= 0) & (ds.position.values < L))
+    assert int(ds.collisions[-1]) > 0 or case == "dilute"
+
+
+def test_hard_disks_have_no_time_scale(tmp_path):
+    """Elastic hard disks are scale free: at <v^2> = 1e12 the frames at t / 1e6 are those at
+    <v^2> = 1 at t (to round-off, over a few collisions per disk before chaos amplifies it)."""
+    base = {"system.box": 12.0, "run.equilibrate": 0.0}
+    a = granxr.simulate(Scene.from_toml(QUICKSTART).with_overrides(
+        {**base, "run.duration": 0.3, "run.sample_every": 0.1}), catalog=tmp_path).load()
+    b = granxr.simulate(Scene.from_toml(QUICKSTART).with_overrides(
+        {**base, "initial.v2": 25.0 * 1e12, "run.duration": 0.3e-6, "run.sample_every": 0.1e-6}),
+        catalog=tmp_path).load()
+    assert int(a.collisions[-1]) > a.sizes["particle"]  # more than one collision per disk
+    np.testing.assert_array_equal(a.collisions.values, b.collisions.values)
+    np.testing.assert_allclose(b.position.values, a.position.values, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(b.velocity.values / 1e6, a.velocity.values, rtol=1e-8)
+
+
+def test_a_tangential_restitution_of_minus_one_changes_no_spin():
+    """e_s = -1 (Walton: no tangential impulse) with friction: rough disks keep their spins (to
+    the round-off of n x (j_n n)) and the energy, spin included, is conserved."""
+    from granxr.simulators.event_driven.engine import Engine as ED
+
+    pos, vel, L = lattice_config(8, 0.3, seed=4)
+    n = len(pos)
+    w0 = np.random.default_rng(1).normal(size=n)
+    e = ED(position=pos, velocity=vel, radius=np.full(n, 0.5), mass=np.ones(n), box=L, boundary="periodic",
+           tangential_restitution=-1.0, friction=0.5, inertia=np.full(n, 0.1), spin=w0)
+    e0 = e.kinetic_energy()
+    e.run_until(5.0)
+    assert e.collisions > 100
+    np.testing.assert_allclose(e.state()["spin"], w0, rtol=0, atol=1e-12)
+    assert abs(e.kinetic_energy() / e0 - 1) < 1e-12
+
+
+def test_kicks_every_1e_4_heat_as_the_noise_says(tmp_path):
+    """Heating kicks every 1e-4 (10^4 per time unit, each re-predicting every disk): an elastic
+    heated gas gains <v^2> at 2 eta0^2 (1 - 1/N) per unit time (the mean kick removed)."""
+    s = Scene.from_toml(QUICKSTART).with_overrides(
+        {"system.box": 10.0, "initial.v2": 1.0, "heating.eta0_sq": 2.0, "heating.interval": 1e-4,
+         "run.equilibrate": 0.0, "run.duration": 0.5, "run.sample_every": 0.05})
+    ds = granxr.simulate(s, catalog=tmp_path).load()
+    n = ds.sizes["particle"]
+    v2 = (ds.velocity**2).sum("spatial").mean("particle").values
+    rate = np.polyfit(ds.time.values, v2, 1)[0]
+    want = 2 * 2.0 * (1 - 1 / n)
+    # <v^2> of N disks fluctuates by ~ sqrt(8 eta0^2 t v2 / N) about its mean
+    assert rate == pytest.approx(want, rel=4 * math.sqrt(8 * 2.0 * 0.5 * 2.0 / n) / (want * 0.5))
+
+
+@pytest.mark.slow
+def test_long_elastic_runs_keep_their_energy():
+    """10^7 collisions (and a re-based clock to t = 10^6 for slow disks): the energy drift of an
+    elastic run stays at round-off (benchmarks/event_driven.py --drift: 10^8 and t = 10^7)."""
+    from granxr.simulators.event_driven.engine import Engine as ED
+
+    pos, vel, L = lattice_config(37, 0.3, seed=1)
+    n = len(pos)
+    e = ED(position=pos, velocity=vel, radius=np.full(n, 0.5), mass=np.ones(n), box=L, boundary="periodic")
+    e0 = e.kinetic_energy()
+    while e.collisions < 10**7:
+        e.run_until(e.time + 100.0)
+    assert abs(e.kinetic_energy() / e0 - 1) < 1e-11
+    pos, vel, L = lattice_config(3, 0.2, seed=5, temperature=1e-4)
+    e = ED(position=pos, velocity=vel, radius=np.full(9, 0.5), mass=np.ones(9), box=L, boundary="periodic")
+    e0 = e.kinetic_energy()
+    e.run_until(1e6)
+    assert e.time == 1e6 and e.collisions > 10**4
+    assert abs(e.kinetic_energy() / e0 - 1) < 1e-11
