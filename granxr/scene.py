@@ -28,7 +28,7 @@ TOML layout (the contract; fields may be added, never renamed)::
     name, seed, simulator
     [system]     box, packing_fraction | n_particles, radius, mass ("sphere"|"disk"), density
     [initial]    v2
-    [tracer]     radius, v2 (optional; default equipartition m_s<v_s²> = m_b<v_b²>), at_centre
+    [tracer]     radius, v2 (optional; default equipartition m_s<v_s²> = m_b<v_b²>)
     [boundary]   kind ("periodic"|"reflecting"|"channel": periodic in x, walls in y)
     [collisions] normal_restitution, tangential_restitution, friction, contact_duration
     [heating]    eta0_sq, interval, zero_momentum
@@ -67,12 +67,19 @@ class _Section(BaseModel):
 
 
 class System(_Section):
-    box: float = Field(gt=0, allow_inf_nan=False, description="side L of the square box")
-    packing_fraction: float | None = Field(default=None, gt=0, le=MAX_PACKING, allow_inf_nan=False)
-    n_particles: int | None = Field(default=None, ge=1, le=MAX_PARTICLES)
-    radius: float = Field(default=0.5, gt=0, allow_inf_nan=False, description="bath radius R_b")
-    mass: Literal["sphere", "disk"] = "sphere"
-    density: float = Field(default=1.0, gt=0, allow_inf_nan=False)
+    box: float = Field(gt=0, allow_inf_nan=False, description="side L of the square box", json_schema_extra={"units": "length"})
+    packing_fraction: float | None = Field(default=None, gt=0, le=MAX_PACKING, allow_inf_nan=False, description=(
+        "area fraction φ of the disks, tracer included (gives the number of bath disks); give this "
+        "or n_particles"), json_schema_extra={"units": "1"})
+    n_particles: int | None = Field(default=None, ge=1, le=MAX_PARTICLES, description=(
+        "number of bath disks; give this or packing_fraction"), json_schema_extra={"units": "1"})
+    radius: float = Field(default=0.5, gt=0, allow_inf_nan=False, description=(
+        "bath disk radius R_b (0.5: lengths in bath diameters, as in the paper)"), json_schema_extra={"units": "length"})
+    mass: Literal["sphere", "disk"] = Field(default="sphere", description=(
+        "mass and inertia of a disk of radius R: a sphere's (m = ρ 4/3 π R³, I = 2/5 m R², the "
+        "paper) or a flat disk's (m = ρ π R², I = 1/2 m R²)"), json_schema_extra={"units": "1"})
+    density: float = Field(default=1.0, gt=0, allow_inf_nan=False, description="ρ of the mass rule",
+                           json_schema_extra={"units": "mass / length^3 (sphere) or mass / length^2 (disk)"})
 
     @model_validator(mode="after")
     def _one_of(self) -> System:
@@ -82,18 +89,24 @@ class System(_Section):
 
 
 class Initial(_Section):
-    v2: float = Field(default=1.0, gt=0, allow_inf_nan=False, description="bath <v²>")
+    v2: float = Field(default=1.0, gt=0, allow_inf_nan=False, description=(
+        "bath <v²> of the initial Maxwellian (exact over the bath disks; total momentum and "
+        "angular momentum zero)"), json_schema_extra={"units": "length^2 / time^2"})
 
 
 class Tracer(_Section):
-    radius: float = Field(gt=0, allow_inf_nan=False, description="tracer radius R_s")
+    radius: float = Field(gt=0, allow_inf_nan=False, description="tracer radius R_s (particle 0)",
+                          json_schema_extra={"units": "length"})
     v2: float | None = Field(default=None, ge=0, allow_inf_nan=False, description=(
-        "escape releases: tracer <v_s²> at release; default: equipartition with the bath "
-        "(unheated runs) or the tracer's own heated velocity, carried (heated runs)"))
+        "tracer <v_s²> initially and at each escape release; default: equipartition with the bath "
+        "(unheated runs) or the tracer's own heated velocity, carried (heated runs)"),
+        json_schema_extra={"units": "length^2 / time^2"})
 
 
 class BoundarySpec(_Section):
-    kind: str = Field(default="periodic", description="boundary kind, one of granxr.boundary.BOUNDARIES")
+    kind: str = Field(default="periodic", description=(
+        "periodic (a torus), reflecting (four walls) or channel (periodic in x, walls at y = 0 and "
+        "L): granxr.boundary.BOUNDARIES"), json_schema_extra={"units": "1"})
 
     @field_validator("kind")
     @classmethod
@@ -104,10 +117,19 @@ class BoundarySpec(_Section):
 
 
 class Collisions(_Section):
-    normal_restitution: float = Field(default=1.0, ge=0, le=1, allow_inf_nan=False)
-    tangential_restitution: float | None = Field(default=None, ge=-1, le=1, allow_inf_nan=False)
-    friction: float | None = Field(default=None, ge=0, allow_inf_nan=False)
-    contact_duration: float | None = Field(default=None, gt=0, allow_inf_nan=False)
+    normal_restitution: float = Field(default=1.0, ge=0, le=1, allow_inf_nan=False, description=(
+        "e_n: the normal relative velocity at contact is reversed and multiplied by e_n (1: "
+        "elastic)"), json_schema_extra={"units": "1"})
+    tangential_restitution: float | None = Field(default=None, ge=-1, le=1, allow_inf_nan=False, description=(
+        "β0 of Walton's rough-disk rule when sticking (the tangential contact velocity becomes "
+        "−β0 times itself); absent or −1: smooth disks, no spin"), json_schema_extra={"units": "1"})
+    friction: float | None = Field(default=None, ge=0, allow_inf_nan=False, description=(
+        "Coulomb coefficient μ capping the tangential impulse at μ times the normal one; absent: "
+        "no cap (always sticking), 0: smooth"), json_schema_extra={"units": "1"})
+    contact_duration: float | None = Field(default=None, gt=0, allow_inf_nan=False, description=(
+        "t_c of the TC model (Luding & McNamara): a collision within t_c of a partner's previous "
+        "one is elastic and smooth, which prevents inelastic collapse; inelastic scenes only"),
+        json_schema_extra={"units": "time"})
 
     @property
     def rough(self) -> bool:
@@ -129,18 +151,26 @@ class Collisions(_Section):
 
 
 class Heating(_Section):
-    eta0_sq: float = Field(gt=0, allow_inf_nan=False, description="η0², variance per unit time")
-    interval: float = Field(gt=0, allow_inf_nan=False, description="δt between kicks")
+    eta0_sq: float = Field(gt=0, allow_inf_nan=False, description=(
+        "η0²: the random acceleration's strength, <ξ_a(t) ξ_b(t')> = η0² δ_ab δ(t − t'): each "
+        "kick adds a Gaussian velocity of variance η0² δt per component"), json_schema_extra={"units": "length^2 / time^3"})
+    interval: float = Field(gt=0, allow_inf_nan=False, description="δt between kicks (at t = k δt)",
+                            json_schema_extra={"units": "time"})
     zero_momentum: bool = Field(default=True, description=(
         "remove the mean kick, with equal weight per particle (every particle keeps the same "
         "acceleration noise, as in the paper; total momentum stays zero exactly when all "
-        "masses are equal, a heavy tracer in a periodic box makes it random-walk)"))
+        "masses are equal, a heavy tracer in a periodic box makes it random-walk)"),
+        json_schema_extra={"units": "1"})
 
 
 class Run(_Section):
-    equilibrate: float = Field(default=0.0, ge=0, allow_inf_nan=False)
-    duration: float = Field(gt=0, allow_inf_nan=False)
-    sample_every: float = Field(gt=0, allow_inf_nan=False)
+    equilibrate: float = Field(default=0.0, ge=0, allow_inf_nan=False, description=(
+        "time run before recording begins"), json_schema_extra={"units": "time"})
+    duration: float = Field(gt=0, allow_inf_nan=False, description=(
+        "time recorded (stationary), or the longest a tracer is followed after a release (escape)"),
+        json_schema_extra={"units": "time"})
+    sample_every: float = Field(gt=0, allow_inf_nan=False, description="time between frames",
+                                json_schema_extra={"units": "time"})
 
     @model_validator(mode="after")
     def _sampling(self) -> Run:
@@ -157,9 +187,13 @@ class Run(_Section):
 
 
 class Protocol(_Section):
-    kind: Literal["stationary", "escape"] = "stationary"
-    trajectories: int = Field(default=500, ge=1, le=1_000_000)
-    decorrelate: float = Field(default=5.0, ge=0, allow_inf_nan=False)
+    kind: Literal["stationary", "escape"] = Field(default="stationary", description=(
+        "stationary: every disk recorded at every frame; escape: the tracer released at the "
+        "centre and followed until it touches a wall, repeated (needs walls and a tracer)"), json_schema_extra={"units": "1"})
+    trajectories: int = Field(default=500, ge=1, le=1_000_000, description="escape releases",
+                              json_schema_extra={"units": "1"})
+    decorrelate: float = Field(default=5.0, ge=0, allow_inf_nan=False, description=(
+        "time the whole gas runs between an exit and the next release"), json_schema_extra={"units": "time"})
 
 
 #: the fields of [protocol] each protocol kind reads (the others are not part of the run key)
@@ -170,8 +204,12 @@ PROTOCOL_FIELDS: dict[str, frozenset[str]] = {
 
 
 class TimeStep(_Section):
-    contact_time: float = Field(default=0.002, gt=0, allow_inf_nan=False)
-    steps_per_contact: int = Field(default=50, ge=4, le=100_000)
+    contact_time: float = Field(default=0.002, gt=0, allow_inf_nan=False, description=(
+        "τ_c: how long a binary soft contact lasts (the spring-dashpot is solved for it and e_n); "
+        "contacts overlap by ~v_n τ_c / π, refused when that passes 0.1 of the contact distance"),
+        json_schema_extra={"units": "time"})
+    steps_per_contact: int = Field(default=50, ge=4, le=100_000, description=(
+        "time steps per contact time (dt = τ_c / steps_per_contact)"), json_schema_extra={"units": "1"})
 
 
 #: the sections every simulator reads (the physics); simulators add their own optional ones
@@ -208,9 +246,13 @@ class Scene(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
 
-    name: str = Field(default="scene", min_length=1, max_length=200)
-    seed: int = Field(default=0, ge=0, lt=2**63)
-    simulator: str = Field(default="event-driven", min_length=1)
+    name: str = Field(default="scene", min_length=1, max_length=200, description=(
+        "a label (not part of the run key)"), json_schema_extra={"units": "1"})
+    seed: int = Field(default=0, ge=0, lt=2**63, description=(
+        "random seed of the initial state, heating kicks and releases (same seed, same trajectory)"),
+        json_schema_extra={"units": "1"})
+    simulator: str = Field(default="event-driven", min_length=1, description=(
+        "simulator plugin: event-driven or time-step (granxr simulators lists them)"), json_schema_extra={"units": "1"})
     system: System
     initial: Initial = Initial()
     tracer: Tracer | None = None
