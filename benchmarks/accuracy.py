@@ -15,8 +15,9 @@ Knobs
   event-driven engine's on the same equilibrium state (hard disks are the tau_c -> 0 limit);
   CPU per time unit.
 * ``heating interval (event-driven)``: a heated inelastic gas (e_n = 0.9): the steady <v^2>
-  against its kick interval -> 0 limit (linear extrapolation of the two finest intervals); CPU
-  of the run. The time-step engine on the same scene and reference: ``heating (time-step)``.
+  (mean over independent seeds, with its standard error) against its kick interval -> 0 limit
+  (the intercept of a weighted line through the points); CPU of the runs. The time-step engine
+  on the same scene and reference: ``heating (time-step)``.
 * ``escape trajectories``: the standard error of D (and of tau_e, gamma) from blocks of
   trajectories, relative; CPU of the run.
 * ``sampling interval``: MSD and C(t) at lag 0.2 from frames every dt against frames every
@@ -52,8 +53,8 @@ def row(knob, setting, error, err_of, cpu, **extra):
     return r
 
 
-def scene(**over) -> Scene:
-    d = {"name": "accuracy", "seed": 7, "system": {"box": 20.0, "packing_fraction": 0.3, "radius": 0.5},
+def scene(seed=7, **over) -> Scene:
+    d = {"name": "accuracy", "seed": seed, "system": {"box": 20.0, "packing_fraction": 0.3, "radius": 0.5},
          "initial": {"v2": 2.0}, "run": {"equilibrate": 2.0, "duration": 10.0, "sample_every": 0.05}}
     return Scene.model_validate(d).with_overrides(over)
 
@@ -104,25 +105,40 @@ def contact_time(q):
 
 
 def heated(q, tmp):
+    """<v^2> of a heated gas per kick interval: mean and standard error over independent seeds
+    (a small heated gas's temperature fluctuates slowly); the reference is the interval -> 0
+    intercept of a weighted straight line through the event-driven points."""
     base = {"collisions.normal_restitution": 0.9, "collisions.contact_duration": 1e-4,
             "heating.eta0_sq": 2.0, "system.box": 16.0 if q else 20.0,
-            "run.equilibrate": 5.0, "run.duration": 10.0 if q else 30.0, "run.sample_every": 0.1}
+            "run.equilibrate": 5.0, "run.duration": 20.0 if q else 60.0, "run.sample_every": 0.1}
+    seeds = range(1, 5 if q else 9)
     dts = (0.1, 0.03, 0.01) if q else (0.1, 0.03, 0.01, 0.003)
-    v2, cpu = {}, {}
-    for dt in dts:
-        ds, c = simulate(scene(**base, **{"heating.interval": dt}), tmp)
-        v2[dt] = float((ds.velocity**2).sum("spatial").mean())
-        cpu[dt] = c
-    a, b = dts[-1], dts[-2]
-    ref = v2[a] - (v2[b] - v2[a]) * a / (b - a)  # linear in the interval, extrapolated to 0
-    out = [row("heating interval (event-driven)", f"{dt:g}", abs(v2[dt] / ref - 1), "<v^2>", cpu[dt],
-               v2=f"{v2[dt]:.4g}") for dt in dts]
+
+    def measure(**over):
+        v, cpu = [], 0.0
+        for seed in seeds:
+            ds, c = simulate(scene(**base, **over, seed=seed), tmp)
+            v.append(float((ds.velocity**2).sum("spatial").mean()))
+            cpu += c
+        return float(np.mean(v)), float(np.std(v, ddof=1) / math.sqrt(len(v))), cpu
+
+    ed = {dt: measure(**{"heating.interval": dt}) for dt in dts}
+    x = np.array(dts)
+    y = np.array([ed[dt][0] for dt in dts])
+    w = 1.0 / np.array([ed[dt][1] for dt in dts]) ** 2
+    A_ = np.vstack([np.ones_like(x), x]).T * np.sqrt(w)[:, None]
+    coef, *_ = np.linalg.lstsq(A_, y * np.sqrt(w), rcond=None)
+    cov = np.linalg.inv(A_.T @ A_)
+    ref, ref_se = float(coef[0]), float(math.sqrt(cov[0, 0]))
+    print(f"  <v^2> at interval -> 0: {ref:.4g} +- {ref_se:.2g}")
+    out = [row("heating interval (event-driven)", f"{dt:g}", abs(m / ref - 1), "<v^2>", c,
+               v2=f"{m:.4g} +- {se:.2g}", noise=f"{math.hypot(se, ref_se) / ref:.1e}")
+           for dt, (m, se, c) in ed.items()]
     for spc in (10, 20):
-        ds, c = simulate(scene(**base, **{"heating.interval": dts[-1], "simulator": "time-step",
-                                          "time_step.contact_time": 0.002,
-                                          "time_step.steps_per_contact": spc}), tmp)
-        v = float((ds.velocity**2).sum("spatial").mean())
-        out.append(row("heating (time-step)", f"{spc} st/c", abs(v / ref - 1), "<v^2>", c, v2=f"{v:.4g}"))
+        m, se, c = measure(**{"heating.interval": dts[-1], "simulator": "time-step",
+                              "time_step.contact_time": 0.002, "time_step.steps_per_contact": spc})
+        out.append(row("heating (time-step)", f"{spc} st/c", abs(m / ref - 1), "<v^2>", c,
+                       v2=f"{m:.4g} +- {se:.2g}", noise=f"{math.hypot(se, ref_se) / ref:.1e}"))
     return out
 
 
@@ -167,7 +183,9 @@ def sampling(q, tmp):
 
 # ------------------------------------------------------------------------------------ output
 def cheapest(rows, limit):
-    ok = [r for r in rows if r["error"] <= limit]
+    """The cheapest setting whose error, plus the statistical noise of the comparison where
+    there is one, is within ``limit``."""
+    ok = [r for r in rows if r["error"] + float(r.get("noise", 0.0)) <= limit]
     return min(ok, key=lambda r: r["cpu"]) if ok else None
 
 
@@ -205,8 +223,8 @@ def write_docs(rows, q, cmd):
                   " | ".join(str(r[c]) for c in extra) + " |" for r in rs]
         for lim in (1e-2, 1e-3):
             c = cheapest(rs, lim)
-            lines.append(f"- {lim:.0%} error: " + (f"`{c['setting']}`, {c['cpu']:.3g} CPU s" if c
-                                                    else "not reached by these settings"))
+            lines.append(f"- {lim:.1%} error: " + (f"`{c['setting']}`, {c['cpu']:.3g} CPU s" if c
+                                                    else "not reached (or not resolved: error + noise above it)"))
         lines.append("")
     with open(os.path.join(ROOT, "docs", "accuracy.md"), "w") as f:
         f.write("\n".join(lines))

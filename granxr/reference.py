@@ -11,6 +11,7 @@ from __future__ import annotations
 import typing
 from typing import Any
 
+from pydantic import BaseModel
 from pydantic.fields import FieldInfo
 
 from granxr.boundary import BOUNDARIES
@@ -63,7 +64,7 @@ def _users(section: str, name: str) -> str:
     return who
 
 
-def _rows(model: type, section: str) -> list[str]:
+def _rows(model: type[BaseModel], section: str) -> list[str]:
     rows = []
     for name, info in model.model_fields.items():
         if any(hasattr(a, "model_fields") for a in typing.get_args(info.annotation) or (info.annotation,)):
@@ -75,10 +76,10 @@ def _rows(model: type, section: str) -> list[str]:
     return rows
 
 
-def _section_model(info: FieldInfo) -> type:
+def _section_model(info: FieldInfo) -> type[BaseModel]:
     ann = info.annotation
     for a in typing.get_args(ann) or (ann,):
-        if hasattr(a, "model_fields"):
+        if isinstance(a, type) and issubclass(a, BaseModel):
             return a
     raise TypeError(f"not a section: {ann}")
 

@@ -51,7 +51,8 @@ __all__ = ["JIT", "JitOptions", "Space", "Law", "Heat", "Frames", "FrameRow", "c
 
 Space = namedtuple("Space", ["box", "cell", "nc", "periodic_x", "periodic_y"])
 #: the collision law, field by field the scene's ``[collisions]`` (``Collisions.kernel_law``)
-Law = namedtuple("Law", list(Collisions.model_fields))
+LAW_FIELDS: tuple[str, ...] = tuple(Collisions.model_fields)
+Law = namedtuple("Law", LAW_FIELDS)  # type: ignore[misc]  # (fields from the scene model)
 Heat = namedtuple("Heat", ["kick_std", "interval", "zero_momentum", "seed"])
 Frames = namedtuple("Frames", ["position", "velocity", "image", "spin", "collisions",
                                "particle_collisions"])
@@ -66,7 +67,7 @@ def space(boundary, cell: float, nc: int) -> Space:
 
 def law(fields: dict) -> Law:
     """The kernels' ``Law`` from ``Collisions.kernel_law()``-style fields (missing ones absent)."""
-    return Law(*(None if fields.get(f) is None else float(fields[f]) for f in Law._fields))
+    return Law(*(None if fields.get(f) is None else float(fields[f]) for f in LAW_FIELDS))
 
 
 def heat(kick_std: float, interval: float, zero_momentum: bool, seed: int) -> Heat:
