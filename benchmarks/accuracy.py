@@ -177,7 +177,7 @@ def sampling(q, tmp):
         nbytes = sum(sub[v].nbytes for v in ("position", "velocity", "image"))
         err = max(abs(m / ref_m - 1), abs(c / ref_c - 1))
         out.append(row("sampling interval", f"{dt:g}", err, "MSD, C at lag 0.2", cpu,
-                       bytes=f"{nbytes / 2**20:.1f} MiB"))
+                       bytes=f"{nbytes / 2**20:.1f} MiB", shortest_lag=f"{dt:g}"))
     return out
 
 
@@ -217,7 +217,7 @@ def write_docs(rows, q, cmd):
     for k in knobs:
         rs = [r for r in rows if r["knob"] == k]
         extra = [c for c in rs[0] if c not in ("knob", "setting", "error", "err_of", "cpu")]
-        lines += [f"## {k}", "", "| setting | error (" + rs[0]["err_of"] + ") | CPU s | " +
+        lines += [f"## {k}", "", "| setting | error (" + rs[0]["err_of"].replace("|", "\\|") + ") | CPU s | " +
                   " | ".join(extra) + " |", "|---" * (3 + len(extra)) + "|"]
         lines += [f"| {r['setting']} | {r['error']:.2e} | {r['cpu']:.3g} | " +
                   " | ".join(str(r[c]) for c in extra) + " |" for r in rs]
@@ -225,7 +225,24 @@ def write_docs(rows, q, cmd):
             c = cheapest(rs, lim)
             lines.append(f"- {lim:.1%} error: " + (f"`{c['setting']}`, {c['cpu']:.3g} CPU s" if c
                                                     else "not reached (or not resolved: error + noise above it)"))
+        if k == "escape trajectories":  # a standard error falls as 1/sqrt(K), the CPU grows as K
+            K = np.array([float(r["setting"]) for r in rs])
+            a = float(np.exp(np.mean(np.log(np.array([r["error"] for r in rs]) * np.sqrt(K)))))
+            per = float(np.mean([r["cpu"] / kk for r, kk in zip(rs, K)]))
+            for lim in (1e-2, 1e-3):
+                need = (a / lim) ** 2
+                lines.append(f"- {lim:.1%} standard error of D, extrapolated (SE = {a:.2g} / sqrt(K)): "
+                             f"K ~ {need:.2g} escapes, ~{need * per:.3g} CPU s")
         lines.append("")
+    ed = cheapest([r for r in rows if r["knob"] == "heating interval (event-driven)"], 1e-2)
+    ts = [r for r in rows if r["knob"] == "heating (time-step)"]
+    if ed and ts:
+        best = min(ts, key=lambda r: r["error"] + float(r.get("noise", 0.0)))
+        lines += ["## A heated scene: which engine", "",
+                  f"The event-driven engine reaches 1 % on ⟨v²⟩ at a kick interval of {ed['setting']} for "
+                  f"{ed['cpu']:.3g} CPU s; the time-step engine's best here ({best['setting']}, error "
+                  f"{best['error']:.1e} ± {best.get('noise', '?')}) takes {best['cpu']:.3g} CPU s: "
+                  f"{best['cpu'] / ed['cpu']:.1f}× the event-driven cost.", ""]
     with open(os.path.join(ROOT, "docs", "accuracy.md"), "w") as f:
         f.write("\n".join(lines))
 
