@@ -11,7 +11,8 @@ and optional fixed overrides::
     "run.duration" = 50.0
 
 :func:`expand` validates every scene before anything runs (one bad combination names its field);
-:func:`run_sweep` skips runs already complete in the catalog, warms the numba cache once in this
+:func:`run_sweep` skips runs already complete in the catalog, prints the dask dashboard's address,
+warms the numba cache once in this
 process (concurrent compiles into one cache directory can race), then maps the rest over a
 ``LocalCluster`` (:func:`granxr.cluster.local_cluster`: one single-threaded worker process per
 core of the CPU affinity by default) or an existing scheduler, with a progress bar. Each run is
@@ -23,6 +24,7 @@ of an older key scheme is re-keyed before anything is checked (:meth:`Catalog.re
 from __future__ import annotations
 
 import itertools
+import sys
 import tomllib
 from pathlib import Path
 
@@ -118,6 +120,13 @@ def run_sweep(scenes: list[Scene], catalog=None, scheduler: str | None = None, n
         client = local_cluster(n_workers, dashboard=True)
     else:
         client = Client(scheduler)
+    try:
+        link = client.dashboard_link
+    except Exception:  # noqa: BLE001 - a scheduler without a dashboard
+        link = None
+    if link:
+        print(f"granxr sweep: {len(todo)} runs on {client.scheduler.address}; dask dashboard: {link}",
+                  file=sys.stderr, flush=True)
     try:
         futures = [client.submit(_run_one, s.to_json(), root, key=f"granxr-run-{s.key}", pure=False)
                    for s in todo]
