@@ -21,3 +21,17 @@ def test_catalog_browsing_notebook_executes(tmp_path, monkeypatch):
     html = [o["data"]["text/html"] for o in outputs if o.output_type == "execute_result" and "text/html" in o.get("data", {})]
     assert any("granxr catalog" in h and "2 complete runs" in h for h in html)
     assert os.path.isdir(tmp_path / "cat" / "runs")
+
+
+def test_tutorial_notebook_executes_and_keeps_its_outputs():
+    """The tutorial (written for a reader, outputs saved: notebooks/make_tutorial.py) runs top to
+    bottom and draws its figure; the saved copy has its outputs."""
+    saved = nbformat.read(REPO / "notebooks" / "tutorial.ipynb", as_version=4)
+    assert any(o.get("data", {}).get("image/png") for c in saved.cells if c.cell_type == "code" for o in c.outputs)
+    nb = nbformat.read(REPO / "notebooks" / "tutorial.ipynb", as_version=4)
+    NotebookClient(nb, timeout=600, kernel_name="python3",
+                   resources={"metadata": {"path": str(REPO / "notebooks")}}).execute()
+    outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs]
+    assert not [o for o in outputs if o.output_type == "error"]
+    assert any("image/png" in o.get("data", {}) for o in outputs)
+    assert [c.source for c in nb.cells] == [c.source for c in saved.cells]
