@@ -10,12 +10,16 @@ Layout under the catalog root (argument, else ``$GRANXR_CATALOG``, else ``./cata
                              broken stores met while re-keying (``.broken`` instead of ``.v…``)
     .tmp/<key>-<uuid>.zarr   runs being written; renamed into runs/ only when complete
     .keys.json               the key scheme the names in runs/ follow (see "Re-keying")
+    index.sqlite             the index of runs/ (see "The index"): a cache, rebuilt from the stores
+    index.pkl                the index table as last assembled: a cache of index.sqlite
 
 A run is written by a :class:`RunWriter` that buffers frames and appends them in chunks (memory
 bounded by one chunk, whatever the run length), writes the attrs last (``complete = True``) and
 renames the store into ``runs/``. A crashed or interrupted run therefore never appears in
 :attr:`Catalog.index`, and a store that is somehow incomplete or unreadable is listed in
-:attr:`Catalog.broken` instead of breaking the index.
+:attr:`Catalog.broken` instead of breaking the index. The attrs record how many chunk files
+each array has (``chunk_files``): zarr reads a missing chunk as fill values without a word, so a
+store with fewer is broken too (stores written before this attr are not checked).
 
 Nothing is deleted to make room. When a store must go to ``runs/<key>.zarr`` and another is
 already there, the better one stays the run (complete over broken, then the newer simulator
@@ -36,6 +40,31 @@ atomic rewrite of a ``zarr.json``: the ``key`` attr follows the name, the old on
 ``previous_key``); an interrupted re-keying resumes at the next read, and incomplete stores are
 never moved into place.
 
+The index: the stores are the source of truth, ``index.sqlite`` (SQLite, WAL journal) a cache of
+what :attr:`Catalog.index` and :attr:`Catalog.broken` need, so that reading them does not re-read
+every store. It has one row per store in ``runs/``: its name, the fingerprint of its
+``zarr.json`` (inode, size, mtime, ctime), and the flat index row as JSON or the reason the store
+is broken. ``status`` depends on the simulators installed where the catalog is read, and
+``path`` on how its root is spelt: both are computed at read time.
+
+* Writers keep it in step: a commit, a store moved aside, :meth:`Catalog.remove`, re-keying.
+  Each write is one short transaction that bumps a generation counter; SQLite's ``busy_timeout``
+  lets many processes commit into one catalog at once. A write that fails (the index locked for
+  longer than :data:`INDEX_TIMEOUT_S`, a read-only catalog) is skipped: the next read catches up.
+* Every read lists ``runs/`` and stats each ``zarr.json``, then re-reads the stores whose
+  fingerprint is new or changed (added, replaced or edited by hand), drops the rows of stores
+  gone, and re-reads the broken stores and those whose ``zarr.json`` changed less than
+  :data:`RACY_NS` before it was fingerprinted (a later edit could keep its timestamps). What it
+  re-read goes back into the index. A read that cannot write the index still returns the
+  stores' state, computed in memory; a catalog whose index cannot be opened at all is scanned.
+* An edit that leaves ``zarr.json`` alone (a chunk file deleted or replaced by hand) is not
+  seen by reads: :meth:`Catalog.open` checks the chunk files and records a store it finds broken;
+  :meth:`Catalog.reindex` (``granxr catalog reindex``) re-reads every store and rebuilds the index.
+* A missing, corrupt or other-format ``index.sqlite`` is rebuilt silently from the stores;
+  ``index.pkl`` holds the assembled table of one generation, which a reader patches with the
+  rows changed since (each row records the generation of its last change; a store removed leaves
+  an empty row). It is a pickle, trusted like the rest of the catalog: delete it if in doubt.
+
 Chunking suits the analyses: time long (whole run when it fits ~4 MB a chunk), particles split
 in blocks of :data:`PARTICLE_CHUNK`, escape trajectories in blocks of :data:`TRAJECTORY_CHUNK`.
 
@@ -47,15 +76,21 @@ the scene fields that vary (dims named after the flat field names, e.g. ``bounda
 from __future__ import annotations
 
 import datetime as _dt
+import functools
+import hashlib
 import itertools
 import json
 import os
+import pickle
 import re
 import shutil
+import sqlite3
+import sys
 import time as _time
 import uuid
 import warnings
-from collections.abc import Hashable
+from collections.abc import Hashable, Iterable, Iterator
+from contextlib import closing, contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -78,6 +113,20 @@ BUFFER_TOTAL_BYTES = 256 * 2**20
 #: the key rule (granxr.scene.run_key); 1 was the hash of the whole canonical scene
 KEY_SCHEME = 2
 KEYS_FILE = ".keys.json"
+INDEX_FILE = "index.sqlite"
+INDEX_CACHE = "index.pkl"
+#: the layout of index.sqlite and index.pkl (with granxr's version and the index columns):
+#: an index of another layout is rebuilt
+INDEX_FORMAT = 1
+#: how long a write waits for the index's lock before it is skipped (the next read catches up)
+INDEX_TIMEOUT_S = 60.0
+#: a zarr.json changed less than this before it was fingerprinted is re-read at the next read:
+#: an edit within the file system's timestamp granularity could leave the fingerprint as it was
+RACY_NS = 2_000_000_000
+#: reading at least this many stores shows a progress bar (reindex: always; a read: on a terminal)
+PROGRESS_MIN_STORES = 1000
+#: the attr with each array's number of chunk files, written at commit
+CHUNKS_ATTR = "chunk_files"
 
 
 def store_encoding(ds: xr.Dataset, append_dim: str, chunk_len: int) -> dict[str, dict[str, Any]]:
@@ -286,6 +335,7 @@ class RunWriter:
         group = zarr.open_group(self.path, mode="r+")
         attrs = self._base_attrs(complete=True)
         attrs.update({k: _jsonable(v) for k, v in self.attrs.items()})
+        attrs[CHUNKS_ATTR] = json.dumps(_chunk_counts(self.path), sort_keys=True)
         schema.validate(xr.open_zarr(self.path, consolidated=False).assign_attrs(attrs))
         group.attrs.update(attrs)
         # an outdated (older simulator version) or broken run in place goes to outdated/;
@@ -324,6 +374,511 @@ def _jsonable(v: Any) -> Any:
     return v
 
 
+class BrokenRun(ValueError, KeyError):
+    """A store in ``runs/`` that cannot be read as a complete run (unreadable or incomplete
+    attrs, chunk files missing); a KeyError too, as a run that is not there."""
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0]) if self.args else ""
+
+
+# ---------------------------------------------------------------------- reading stores
+def _read_attrs(path: Path) -> dict[str, Any]:
+    meta = json.loads((path / "zarr.json").read_text())
+    return meta.get("attributes", {})
+
+
+def _count_files(folder: str, skip: str | None = None) -> int:
+    """Files below ``folder`` (recursively), not counting ``skip`` at its top."""
+    n, stack, top = 0, [folder], True
+    while stack:
+        with os.scandir(stack.pop()) as entries:
+            for e in entries:
+                if e.is_dir(follow_symlinks=False):
+                    stack.append(e.path)
+                elif not (top and e.name == skip):
+                    n += 1
+        top = False
+    return n
+
+
+def _chunk_counts(store: Path) -> dict[str, int]:
+    """Array name -> number of chunk files (every file of the array but its zarr.json)."""
+    with os.scandir(store) as entries:
+        return {e.name: _count_files(e.path, skip="zarr.json")
+                for e in entries if e.is_dir(follow_symlinks=False)}
+
+
+def _check_chunks(path: Path, attrs: dict[str, Any]) -> None:
+    """ValueError naming the arrays with fewer chunk files than the attrs record."""
+    spec = attrs.get(CHUNKS_ATTR)
+    if spec is None:  # written before the attr existed
+        return
+    want = json.loads(spec) if isinstance(spec, str) else spec
+    base = os.fspath(path)
+    missing = []
+    for name, n in sorted(want.items()):
+        try:
+            have = _count_files(f"{base}/{name}", skip="zarr.json")
+        except (FileNotFoundError, NotADirectoryError):
+            missing.append(f"{name} (no array)")
+            continue
+        if have < int(n):
+            missing.append(f"{name} ({int(n) - have} of {int(n)} chunk files missing)")
+    if missing:
+        raise ValueError(f"missing data: {', '.join(missing)}")
+
+
+Sig = tuple[int, int, int, int]
+#: (fingerprint or None: re-read at the next read, flat row or None, reason it is broken or None)
+Entry = tuple[Sig | None, dict[str, Any] | None, str | None]
+_UNSET: Any = object()
+
+
+def _fingerprint(path: Path) -> Sig | None:
+    """Inode, size, mtime and ctime of the store's zarr.json; None if it is missing or changed
+    too recently (:data:`RACY_NS`) for its timestamps to tell a later edit apart."""
+    try:
+        st = os.stat(path / "zarr.json")
+    except OSError:
+        return None
+    if _time.time_ns() - max(st.st_mtime_ns, st.st_ctime_ns) < RACY_NS:
+        return None
+    return (st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
+
+
+def _row(name: str, attrs: dict[str, Any], scene: Scene) -> dict[str, Any]:
+    """The index row of a complete store, without ``status`` and ``path`` (see "The index")."""
+    row = scene.flat()
+    row.update(key=name, simulator=attrs.get("simulator"),
+               simulator_version=str(attrs.get("simulator_version")),
+               wall_time_s=attrs.get("wall_time_s"), created=attrs.get("created"),
+               collisions_total=attrs.get("collisions_total"))
+    return row
+
+
+def _store_entry(path: Path, sig: Any = _UNSET, attrs: dict[str, Any] | None = None,
+                 scene: Scene | None = None) -> Entry:
+    """What the index holds for the store at ``path``; ``attrs`` and ``scene`` when already read
+    (after ``sig``: a fingerprint taken after the read could hide a change made in between)."""
+    if sig is _UNSET:
+        sig = _fingerprint(path)
+    try:
+        if attrs is None:
+            attrs = _read_attrs(path)
+        if not attrs.get("complete"):
+            raise ValueError("not marked complete")
+        if scene is None:
+            scene = Scene.model_validate_json(attrs["scene"])
+        _check_chunks(path, attrs)
+    except Exception as exc:  # noqa: BLE001 - a broken store is reported, not raised
+        return None, None, f"{type(exc).__name__}: {exc}"
+    return sig, _row(path.stem, attrs, scene), None
+
+
+def _list_runs(runs_dir: Path) -> dict[str, Sig]:
+    """Name (without ``.zarr``) -> fingerprint of the zarr.json of every store in ``runs_dir``
+    ((0, 0, 0, 0) when it has none); one directory listing and one stat a store."""
+    out: dict[str, Sig] = {}
+    missing = (0, 0, 0, 0)
+    if os.stat in os.supports_dir_fd:
+        fd = os.open(runs_dir, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+        try:
+            for n in os.listdir(fd):
+                if n.endswith(".zarr"):
+                    try:
+                        st = os.stat(f"{n}/zarr.json", dir_fd=fd)
+                    except OSError:
+                        out[n[:-5]] = missing
+                        continue
+                    out[n[:-5]] = (st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
+        finally:
+            os.close(fd)
+        return out
+    for n in os.listdir(runs_dir):  # pragma: no cover - platforms without dir_fd
+        if n.endswith(".zarr"):
+            try:
+                st = os.stat(runs_dir / n / "zarr.json")
+            except OSError:
+                out[n[:-5]] = missing
+                continue
+            out[n[:-5]] = (st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
+    return out
+
+
+def _progress(total: int, desc: str, always: bool) -> Any:
+    """A progress bar on stderr for reading ``total`` stores (see :data:`PROGRESS_MIN_STORES`)."""
+    tty = sys.stderr.isatty()
+    if total < PROGRESS_MIN_STORES or not (always or tty):
+        return None
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, desc=desc, unit="store", file=sys.stderr, mininterval=0.1 if tty else 2.0)
+
+
+def _read_stores(runs_dir: Path, names: Iterable[str], desc: str = "index",
+                 always: bool = False) -> dict[str, Entry]:
+    names = list(names)
+    bar = _progress(len(names), desc, always)
+    out = {}
+    for name in names:
+        out[name] = _store_entry(runs_dir / f"{name}.zarr")
+        if bar is not None:
+            bar.update()
+    if bar is not None:
+        bar.close()
+    return out
+
+
+# ---------------------------------------------------------------------- the index
+#: one table of the index: its rows, broken stores and fingerprints at one generation
+Snapshot = dict[str, Any]
+
+
+@functools.lru_cache(maxsize=1)
+def _index_format() -> str:
+    from granxr import __version__
+    from granxr.scene import FLAT_NAMES
+
+    columns = json.dumps(sorted(f"{s}.{f}={c}" for (s, f), c in FLAT_NAMES.items()))
+    return f"{INDEX_FORMAT}/{__version__}/{hashlib.sha256(columns.encode()).hexdigest()[:12]}"
+
+
+def _dumps(row: dict[str, Any]) -> str:
+    return json.dumps(row, separators=(",", ":"))
+
+
+def _frame(rows: list[dict[str, Any]]) -> pd.DataFrame:
+    """The table of these rows, in key order (columns and dtypes inferred by pandas)."""
+    ordered: list[dict[str, Any]] = sorted(rows, key=lambda row: str(row["key"]))
+    return pd.DataFrame(ordered)
+
+
+def _merge(frame: pd.DataFrame, drop: set[str], rows: list[dict[str, Any]]) -> pd.DataFrame:
+    """``frame`` without the rows of ``drop``, with ``rows``: the table (columns, order, dtypes)
+    that :func:`_frame` makes of the same rows."""
+    old = frame[~frame["key"].isin(list(drop)).to_numpy()] if len(frame) and drop else frame
+    if not len(old):
+        return _frame(rows)
+    if not rows:
+        return old.reset_index(drop=True)
+    new = _frame(rows)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)  # dtypes are settled below
+        out = pd.concat([old, new], ignore_index=True)
+    for c in out.columns:
+        if c in old.columns and c in new.columns and old[c].dtype == new[c].dtype:
+            continue  # both parts infer one dtype: so do their rows together
+        parts = [part[c].to_numpy(dtype=object) if c in part.columns else np.full(len(part), np.nan, object)
+                 for part in (old, new)]
+        values = np.concatenate(parts)  # the values as stored, then inferred as _frame infers them
+        out[c] = pd.DataFrame([(v,) for v in values], columns=[c])[c]
+    return out.sort_values("key", ignore_index=True, kind="stable")
+
+
+def _apply(snap: Snapshot, entries: dict[str, Entry], removed: Iterable[str]) -> Snapshot:
+    """A new snapshot: ``snap`` with ``entries`` (re)placed and ``removed`` gone."""
+    drop = set(removed) | set(entries)
+    if not drop:
+        return snap
+    sigs, broken = dict(snap["sigs"]), dict(snap["broken"])
+    rows = []
+    for name in drop:
+        sigs.pop(name, None)
+        broken.pop(name, None)
+    for name, (sig, row, reason) in entries.items():
+        sigs[name] = sig
+        if row is None:
+            broken[name] = reason
+        else:
+            rows.append(row)
+    return {**snap, "sigs": sigs, "broken": broken, "frame": _merge(snap["frame"], drop, rows)}
+
+
+def _snapshot(entries: dict[str, Entry], epoch: str = "", gen: int = -1) -> Snapshot:
+    return {"format": _index_format(), "epoch": epoch, "gen": gen,
+            "sigs": {n: e[0] for n, e in entries.items()},
+            "broken": {n: e[2] for n, e in entries.items() if e[1] is None},
+            "frame": _frame([e[1] for e in entries.values() if e[1] is not None])}
+
+
+def _stale(listing: dict[str, Sig], sigs: dict[str, Sig | None]) -> tuple[list[str], list[str]]:
+    """(stores to re-read: new, changed, or with no trusted fingerprint; names gone)."""
+    if listing == sigs:
+        return [], []
+    absent = object()
+    return (sorted(n for n, s in listing.items() if sigs.get(n, absent) != s),
+            sorted(n for n in sigs if n not in listing))
+
+
+#: what a damaged index raises (not a locked, read-only or unreachable one: OperationalError)
+_CORRUPT = (sqlite3.DatabaseError, KeyError, ValueError, TypeError)
+
+
+_COLUMNS = "name, ino, size, mtime_ns, ctime_ns, row, broken"
+
+
+class _Index:
+    """``index.sqlite`` and ``index.pkl`` of one catalog (see "The index" in the module docstring)."""
+
+    def __init__(self, catalog: Catalog):
+        self.catalog = catalog
+        self.memory: Snapshot | None = None  # the last snapshot this process read or wrote
+        self.deferred = False                # re-keying: notes wait for the rebuild at its end
+
+    @property
+    def db_path(self) -> Path:
+        return self.catalog.root / INDEX_FILE
+
+    @property
+    def cache_path(self) -> Path:
+        return self.catalog.root / INDEX_CACHE
+
+    # ------------------------------------------------------------ sqlite
+    def _connect(self) -> sqlite3.Connection:
+        con = sqlite3.connect(self.db_path, timeout=INDEX_TIMEOUT_S, isolation_level=None)
+        try:
+            con.execute(f"PRAGMA busy_timeout = {int(INDEX_TIMEOUT_S * 1000)}")
+            if str(con.execute("PRAGMA journal_mode").fetchone()[0]).lower() != "wal":
+                con.execute("PRAGMA journal_mode = WAL")
+            con.execute("PRAGMA synchronous = NORMAL")
+            self._check_format(con)
+        except BaseException:
+            con.close()
+            raise
+        return con
+
+    @contextmanager
+    def _transaction(self, con: sqlite3.Connection, write: bool) -> Iterator[None]:
+        con.execute("BEGIN IMMEDIATE" if write else "BEGIN")
+        try:
+            yield
+        except BaseException:
+            if con.in_transaction:
+                con.execute("ROLLBACK")
+            raise
+        con.execute("COMMIT")
+
+    @staticmethod
+    def _meta(con: sqlite3.Connection) -> dict[str, Any]:
+        try:
+            return dict(con.execute("SELECT name, value FROM meta").fetchall())
+        except sqlite3.OperationalError as exc:
+            if "no such table" in str(exc):
+                return {}
+            raise
+
+    def _check_format(self, con: sqlite3.Connection) -> None:
+        """Create the tables, or drop and re-create those of another layout."""
+        fmt = _index_format()
+
+        def current() -> bool:
+            meta = self._meta(con)
+            return meta.get("format") == fmt and {"epoch", "gen"} <= set(meta)
+
+        if current():
+            return
+        with self._transaction(con, write=True):
+            if current():  # made by a concurrent process
+                return
+            con.execute("DROP TABLE IF EXISTS runs")
+            con.execute("DROP TABLE IF EXISTS meta")
+            con.execute("CREATE TABLE meta (name TEXT PRIMARY KEY, value)")
+            # a store removed keeps an empty row (row and broken NULL) until the next rebuild,
+            # so that a reader can tell what changed since the generation it holds
+            con.execute("CREATE TABLE runs (name TEXT PRIMARY KEY, ino INTEGER, size INTEGER, "
+                        "mtime_ns INTEGER, ctime_ns INTEGER, row TEXT, broken TEXT, gen INTEGER NOT NULL)")
+            con.execute("CREATE INDEX runs_gen ON runs (gen)")
+            con.executemany("INSERT INTO meta VALUES (?, ?)",
+                            [("format", fmt), ("epoch", uuid.uuid4().hex), ("gen", 0)])
+
+    def _discard(self) -> None:
+        """Delete a corrupt index (and its cache): the next read rebuilds it from the stores."""
+        for p in (self.db_path, Path(f"{self.db_path}-wal"), Path(f"{self.db_path}-shm"), self.cache_path):
+            try:
+                p.unlink(missing_ok=True)
+            except OSError:
+                pass
+        self.memory = None
+
+    @staticmethod
+    def _decode(rows: list[tuple]) -> tuple[dict[str, Entry], list[str]]:
+        entries, removed = {}, []
+        for name, ino, size, mtime, ctime, row, broken in rows:
+            if row is None and broken is None:
+                removed.append(name)
+                continue
+            sig = None if ino is None else (ino, size, mtime, ctime)
+            entries[name] = (sig, None if row is None else json.loads(row), broken)
+        return entries, removed
+
+    def _catch_up(self, con: sqlite3.Connection, snap: Snapshot | None) -> tuple[Snapshot, bool]:
+        """``snap`` brought to the index's generation (inside a transaction); whether it changed."""
+        meta = self._meta(con)
+        epoch, gen = str(meta["epoch"]), int(meta["gen"])
+        if snap is None or snap.get("epoch") != epoch or snap.get("gen", gen + 1) > gen:
+            rows = con.execute(f"SELECT {_COLUMNS} FROM runs WHERE row IS NOT NULL OR broken IS NOT NULL "
+                               "ORDER BY name").fetchall()
+            return _snapshot(self._decode(rows)[0], epoch, gen), True
+        if snap["gen"] == gen:
+            return snap, False
+        rows = con.execute(f"SELECT {_COLUMNS} FROM runs WHERE gen > ?", (snap["gen"],)).fetchall()
+        entries, removed = self._decode(rows)
+        return {**_apply(snap, entries, removed), "gen": gen}, True
+
+    def _store(self, con: sqlite3.Connection, entries: dict[str, Entry], removed: Iterable[str],
+               replace: bool = False) -> int | None:
+        """Write (inside a write transaction) what differs from the index; the new generation,
+        or None if nothing did. ``replace``: the index becomes ``entries`` (a new epoch)."""
+        gen = int(self._meta(con)["gen"]) + 1
+        values = []
+        for name, (sig, row, reason) in entries.items():
+            new = (*(sig or (None, None, None, None)), None if row is None else _dumps(row), reason)
+            if not replace:
+                cur = con.execute(f"SELECT {_COLUMNS} FROM runs WHERE name = ?", (name,)).fetchone()
+                if cur is not None and cur[1:] == new:
+                    continue
+            values.append((name, *new, gen))
+        dead = [] if replace else [
+            (gen, name) for name in removed
+            if con.execute("SELECT 1 FROM runs WHERE name = ? AND (row IS NOT NULL OR broken IS NOT NULL)",
+                           (name,)).fetchone()]
+        if not (values or dead or replace):
+            return None
+        if replace:
+            con.execute("DELETE FROM runs")
+            con.execute("UPDATE meta SET value = ? WHERE name = 'epoch'", (uuid.uuid4().hex,))
+        con.executemany("INSERT OR REPLACE INTO runs VALUES (?, ?, ?, ?, ?, ?, ?, ?)", values)
+        con.executemany("UPDATE runs SET ino = NULL, size = NULL, mtime_ns = NULL, ctime_ns = NULL, "
+                        "row = NULL, broken = NULL, gen = ? WHERE name = ?", dead)
+        con.execute("UPDATE meta SET value = ? WHERE name = 'gen'", (gen,))
+        return gen
+
+    # ------------------------------------------------------------ the pickled table
+    def _load_cache(self) -> Snapshot | None:
+        try:
+            with open(self.cache_path, "rb") as f:
+                snap = pickle.load(f)
+        except Exception:  # noqa: BLE001 - missing, truncated, unpicklable: rebuilt from the index
+            return None
+        if not (isinstance(snap, dict) and snap.get("format") == _index_format()
+                and {"epoch", "gen", "sigs", "broken", "frame"} <= set(snap)):
+            return None
+        return snap
+
+    def _save_cache(self, snap: Snapshot) -> None:
+        tmp = self.cache_path.with_name(f"{INDEX_CACHE}.{uuid.uuid4().hex[:8]}.tmp")
+        try:
+            with open(tmp, "wb") as f:
+                pickle.dump(snap, f, protocol=pickle.HIGHEST_PROTOCOL)
+            os.replace(tmp, self.cache_path)
+        except OSError:
+            tmp.unlink(missing_ok=True)
+
+    # ------------------------------------------------------------ reading and writing
+    def read(self) -> Snapshot:
+        """The state of ``runs/`` now: index brought up to date with the stores."""
+        runs = self.catalog.runs_dir
+        try:
+            listing = _list_runs(runs)
+        except (FileNotFoundError, NotADirectoryError):
+            return _snapshot({})
+        snap = self._retrying(lambda: self._read(listing))
+        if snap is None:  # no usable index (e.g. a read-only catalog without one): read every store
+            self.memory = None
+            return _snapshot(_read_stores(runs, sorted(listing)))
+        return snap
+
+    def _retrying(self, work: Any) -> Any:
+        """``work()``; a corrupt index is discarded and ``work`` tried once more (rebuilt from the
+        stores); None when the index cannot be used (locked past the timeout, not writable)."""
+        for attempt in (1, 2):
+            try:
+                return work()
+            except sqlite3.OperationalError:
+                return None
+            except _CORRUPT:
+                if attempt == 2:
+                    return None
+                self._discard()
+            except OSError:
+                return None
+        return None
+
+    def _read(self, listing: dict[str, Sig]) -> Snapshot:
+        with closing(self._connect()) as con:
+            snap = self.memory
+            if snap is None:
+                snap = self._load_cache()
+            with self._transaction(con, write=False):
+                snap, changed = self._catch_up(con, snap)
+            stale, gone = _stale(listing, snap["sigs"])
+            if stale or gone:
+                runs = self.catalog.runs_dir
+                entries = _read_stores(runs, stale)
+                removed = [n for n in gone if not (runs / f"{n}.zarr").exists()]
+                try:
+                    with self._transaction(con, write=True):
+                        snap, caught_up = self._catch_up(con, snap)
+                        gen = self._store(con, entries, removed)
+                except sqlite3.OperationalError:  # locked or read-only: right all the same, in memory
+                    self.memory = None
+                    return _apply(snap, entries, removed)
+                changed |= caught_up
+                if gen is not None:  # else the index had it all (e.g. a store re-read, unchanged)
+                    snap = {**_apply(snap, entries, removed), "gen": gen}
+                    changed = True
+            if changed:
+                self._save_cache(snap)
+            self.memory = snap
+            return snap
+
+    def note(self, names: Iterable[str]) -> None:
+        """Re-read these stores of ``runs/`` (or drop them, gone) into the index; a failure is
+        left for the next read to catch up."""
+        names = sorted(set(names))
+        runs = self.catalog.runs_dir
+        if self.deferred or not names or not runs.is_dir():
+            return
+        entries: dict[str, Entry] = {}
+        removed = []
+        for name in names:
+            path = runs / f"{name}.zarr"
+            if path.exists():
+                entries[name] = _store_entry(path)
+            else:
+                removed.append(name)
+        for attempt in (1, 2):
+            try:
+                with closing(self._connect()) as con, self._transaction(con, write=True):
+                    self._store(con, entries, removed)
+                return
+            except sqlite3.OperationalError:
+                return
+            except _CORRUPT:
+                if attempt == 2:
+                    return
+                self._discard()
+            except OSError:
+                return
+
+    def rebuild(self, entries: dict[str, Entry]) -> Snapshot:
+        """Make the index ``entries`` (every store in ``runs/``), under a new epoch."""
+        snap = _snapshot(entries)
+
+        def write() -> Snapshot:
+            with closing(self._connect()) as con:
+                with self._transaction(con, write=True):
+                    gen = self._store(con, entries, (), replace=True)
+                    epoch = str(self._meta(con)["epoch"])
+            done = {**snap, "epoch": epoch, "gen": gen}
+            self._save_cache(done)
+            return done
+
+        self.memory = self._retrying(write)
+        return snap if self.memory is None else self.memory
+
+
 #: index columns that describe a run's bookkeeping, not its physics
 _NOT_PHYSICS = frozenset({"key", "name", "status", "path", "created", "wall_time_s", "collisions_total",
                           "simulator_version"})
@@ -333,13 +888,26 @@ def display_columns(df: pd.DataFrame) -> list[str]:
     """The index columns worth showing for these runs (``catalog list``, the notebook view): key,
     name, status and the fields that differ between the runs (a few identifying ones when there
     is only one run), then the wall time."""
-    varying = [c for c in df.columns if c not in _NOT_PHYSICS
-               and df[c].astype(str).nunique(dropna=False) > 1]
+    varying = [c for c in df.columns if c not in _NOT_PHYSICS and _varies(df[c])]
     if not varying:
         varying = [c for c in ("simulator", "protocol", "boundary", "box", "n_particles", "seed")
                    if c in df.columns]
     return [c for c in ("key", "name", "status") if c in df.columns] + varying + \
         [c for c in ("wall_time_s",) if c in df.columns]
+
+
+def _varies(col: pd.Series) -> bool:
+    """The column holds values that print differently (``astype(str)``, as shown), quickly."""
+    kind = col.dtype.kind
+    if kind in "iub" or isinstance(col.dtype, pd.StringDtype):  # equal values print alike
+        return col.nunique(dropna=False) > 1
+    if kind == "f":  # so do equal floats, but for 0.0 and -0.0
+        n = col.nunique(dropna=False)
+        if n != 1:
+            return n > 1
+        signs = np.signbit(col.to_numpy())
+        return bool(signs.any() and not signs.all())
+    return col.astype(str).nunique(dropna=False) > 1
 
 
 def _is_range(v: Any) -> bool:
@@ -360,6 +928,18 @@ class Catalog:
         self._keys_checked = False
         #: key -> store that could not be renamed to its key (read-only catalog), read in place
         self._aliases: dict[str, Path] = {}
+
+    @property
+    def _idx(self) -> _Index:
+        idx = self.__dict__.get("_index")
+        if idx is None:
+            idx = self.__dict__["_index"] = _Index(self)
+        return idx
+
+    def __getstate__(self) -> dict[str, Any]:  # e.g. sent to dask workers: without the index table
+        state = self.__dict__.copy()
+        state.pop("_index", None)
+        return state
 
     # ---------------------------------------------------------------- paths
     @property
@@ -387,8 +967,7 @@ class Catalog:
         return path
 
     def _read_attrs(self, path: Path) -> dict[str, Any]:
-        meta = json.loads((path / "zarr.json").read_text())
-        return meta.get("attributes", {})
+        return _read_attrs(path)
 
     def _attrs_or_none(self, path: Path) -> dict[str, Any] | None:
         try:
@@ -433,6 +1012,8 @@ class Catalog:
                 continue
             try:
                 os.rename(path, dest)
+                if path.parent == self.runs_dir:
+                    self._idx.note([path.stem])
                 return dest
             except OSError:
                 if not path.exists():
@@ -457,6 +1038,12 @@ class Catalog:
         already there, the better (:meth:`_rank`) stays the run, the other goes to outdated/;
         on a tie the store in place stays and ``src`` goes to outdated/ (``keep_equal``) or is
         deleted (a fresh twin of a current run). Returns (where ``src`` went, stores moved aside)."""
+        try:
+            return self._place(src, key, keep_equal)
+        finally:  # the index follows runs/<key>.zarr and the name src had in runs/
+            self._idx.note([key] + ([src.stem] if src.parent == self.runs_dir else []))
+
+    def _place(self, src: Path, key: str, keep_equal: bool) -> tuple[Path, list[Path]]:
         final = self.path_of(key)
         self._make_runs_dir()
         aside: list[Path] = []
@@ -533,7 +1120,7 @@ class Catalog:
         if not self.runs_dir.is_dir() or self._keys_file_current():
             return
         try:
-            self.reindex()
+            self._reindex(rebuild=False)  # the index follows the renames; reads catch up the rest
         except OSError as exc:  # e.g. a read-only catalog: its runs are read where they are
             warnings.warn(f"granxr: could not re-key catalog {self.root} ({exc}); run "
                           f"`granxr catalog reindex` with write access", RuntimeWarning, stacklevel=3)
@@ -550,6 +1137,8 @@ class Catalog:
             os.replace(tmp, meta_path)
         finally:
             tmp.unlink(missing_ok=True)
+        if path.parent == self.runs_dir:
+            self._idx.note([path.stem])
 
     def reindex(self) -> list[dict[str, str]]:
         """Rename every complete store in ``runs/`` whose name is not its key (computed from its
@@ -562,11 +1151,20 @@ class Catalog:
         (the sections it reads are unknown). Stores an interrupted older granxr left in ``.tmp/``
         (``*.replaced-*``) are moved to ``outdated/``. Then writes ``.keys.json``.
 
+        It also rebuilds the index (``index.sqlite``, see the module docstring) from the stores:
+        the way to have it see stores edited in place by hand beyond their ``zarr.json`` (a chunk
+        file deleted or replaced). With a progress bar on stderr when there are many stores
+        (:data:`PROGRESS_MIN_STORES`).
+
         Returns one dict per store moved: ``store`` (its old name), ``key``, ``path`` (where it
         went) and ``action``: ``renamed`` | ``outdated`` or ``duplicate`` (kept in outdated/, the
         run of its key being of another or the same simulator version) | ``displaced`` (a store
         that was at the key, ranked lower and went to outdated/).
         """
+        return self._reindex(rebuild=True)
+
+    def _reindex(self, rebuild: bool) -> list[dict[str, str]]:
+        """:meth:`reindex`; without ``rebuild`` only the renames (each noted in the index)."""
         from granxr.plugins import simulator_class
 
         moves: list[dict[str, str]] = []
@@ -581,44 +1179,76 @@ class Catalog:
                 if dest is not None:
                     moves.append({"store": old.name, "key": dest.name.split(".")[0],
                                   "path": str(dest), "action": "outdated"})
-        for path in sorted(self.runs_dir.glob("*.zarr")) if self.runs_dir.is_dir() else []:
-            try:
-                attrs = self._read_attrs(path)
-                if not attrs.get("complete"):
+        stores = sorted(self.runs_dir.glob("*.zarr")) if self.runs_dir.is_dir() else []
+        entries: dict[str, Entry] = {}  # the index, read in the same pass
+        touched: set[str] = set()       # names whose store a rename changed: read again after
+        bar = _progress(len(stores), "reindex", always=True) if rebuild else None
+        self._idx.deferred = rebuild
+        try:
+            for path in stores:
+                if bar is not None:
+                    bar.update()
+                sig = _fingerprint(path) if rebuild else None
+                try:
+                    attrs = self._read_attrs(path)
+                    if not attrs.get("complete"):
+                        if rebuild:
+                            entries[path.stem] = _store_entry(path, sig, attrs)
+                        continue
+                    scene = Scene.model_validate_json(attrs["scene"])
+                    if rebuild:
+                        entries[path.stem] = _store_entry(path, sig, attrs, scene)
+                    cls = simulator_class(str(attrs.get("simulator") or scene.simulator))
+                    if cls is None:  # its sections are unknown here: left under the name it has
+                        continue
+                    key = run_key(scene, cls)
+                except Exception:  # noqa: BLE001 - broken (or moved meanwhile): left as it is
+                    if rebuild:
+                        entries.setdefault(path.stem, _store_entry(path, sig))
                     continue
-                scene = Scene.model_validate_json(attrs["scene"])
-                cls = simulator_class(str(attrs.get("simulator") or scene.simulator))
-                if cls is None:  # its sections are unknown here: left under the name it has
+                if path.stem == key:
                     continue
-                key = run_key(scene, cls)
-            except Exception:  # noqa: BLE001 - broken (or moved meanwhile): left as it is
-                continue
-            if path.stem == key:
-                continue
-            try:
-                self._set_attrs(path, key=key, previous_key=attrs.get("key", path.stem))
-                dest, aside = self._install(path, key, keep_equal=True)
-            except FileNotFoundError:  # re-keyed by a concurrent process
-                continue
-            except (OSError, RuntimeError) as exc:  # e.g. read-only: read it where it is
-                self._aliases.setdefault(key, path)
-                failed.append(f"{path}: {exc}")
-                continue
-            for a in aside:
-                moves.append({"store": key, "key": key, "path": str(a), "action": "displaced"})
-            if dest == self.path_of(key):
-                action = "renamed"
-            else:  # kept in outdated/: the same version as the run (a duplicate) or another
-                run = self._attrs_or_none(self.path_of(key)) or {}
-                same = str(run.get("simulator_version")) == str(attrs.get("simulator_version"))
-                action = "duplicate" if same else "outdated"
-            moves.append({"store": path.stem, "key": key, "path": str(dest), "action": action})
+                touched |= {path.stem, key}
+                self._rekey(path, key, attrs, moves, failed)
+        finally:
+            self._idx.deferred = False
+            if bar is not None:
+                bar.close()
+        if rebuild:
+            for name in touched:
+                entries.pop(name, None)
+                if self.path_of(name).exists():
+                    entries[name] = _store_entry(self.path_of(name))
+            if stores or self._idx.db_path.exists():
+                self._idx.rebuild(entries)
         self._keys_checked = True
         if failed:  # .keys.json stays out of date: the next read tries again
             raise OSError(f"could not re-key {len(failed)} store(s): {'; '.join(failed[:3])}")
         if self.runs_dir.is_dir():
             self._write_keys_file()
         return moves
+
+    def _rekey(self, path: Path, key: str, attrs: dict[str, Any], moves: list[dict[str, str]],
+               failed: list[str]) -> None:
+        """Rename the store ``path`` to ``key`` (see :meth:`reindex`), recording what moved."""
+        try:
+            self._set_attrs(path, key=key, previous_key=attrs.get("key", path.stem))
+            dest, aside = self._install(path, key, keep_equal=True)
+        except FileNotFoundError:  # re-keyed by a concurrent process
+            return
+        except (OSError, RuntimeError) as exc:  # e.g. read-only: read it where it is
+            self._aliases.setdefault(key, path)
+            failed.append(f"{path}: {exc}")
+            return
+        for a in aside:
+            moves.append({"store": key, "key": key, "path": str(a), "action": "displaced"})
+        if dest == self.path_of(key):
+            action = "renamed"
+        else:  # kept in outdated/: the same version as the run (a duplicate) or another
+            run = self._attrs_or_none(self.path_of(key)) or {}
+            same = str(run.get("simulator_version")) == str(attrs.get("simulator_version"))
+            action = "duplicate" if same else "outdated"
+        moves.append({"store": path.stem, "key": key, "path": str(dest), "action": action})
 
     # ---------------------------------------------------------------- index
     def _status(self, attrs: dict[str, Any]) -> str:
@@ -629,45 +1259,57 @@ class Catalog:
             return "unknown"
         return "current" if str(cls.version) == str(attrs.get("simulator_version")) else "outdated"
 
-    def _scan(self) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    def _runs_now(self) -> Snapshot:
+        """The runs in ``runs/`` now, through the index (see "The index")."""
         self._ensure_keys()
-        rows: list[dict[str, Any]] = []
-        broken: list[dict[str, Any]] = []
+        return self._idx.read()
+
+    def _scan(self) -> Snapshot:
+        """The runs in ``runs/`` now, every store read (what the index must agree with)."""
+        self._ensure_keys()
         if not self.runs_dir.is_dir():
-            return rows, broken
-        for path in sorted(self.runs_dir.glob("*.zarr")):
-            try:
-                attrs = self._read_attrs(path)
-                if not attrs.get("complete"):
-                    raise ValueError("not marked complete")
-                scene = Scene.model_validate_json(attrs["scene"])
-            except Exception as exc:  # noqa: BLE001 - a broken store is reported, not raised
-                broken.append({"key": path.stem, "path": str(path), "reason": f"{type(exc).__name__}: {exc}"})
-                continue
-            row = scene.flat()
-            row.update(key=path.stem, simulator=attrs.get("simulator"),
-                       simulator_version=str(attrs.get("simulator_version")),
-                       status=self._status(attrs),
-                       wall_time_s=attrs.get("wall_time_s"), created=attrs.get("created"),
-                       collisions_total=attrs.get("collisions_total"), path=str(path))
-            rows.append(row)
-        return rows, broken
+            return _snapshot({})
+        return _snapshot(_read_stores(self.runs_dir, sorted(_list_runs(self.runs_dir))))
+
+    def _statuses(self, frame: pd.DataFrame) -> list[str]:
+        memo: dict[tuple, str] = {}
+        out = []
+        for pair in zip(frame["simulator"].tolist(), frame["simulator_version"].tolist()):
+            status = memo.get(pair)
+            if status is None:
+                status = memo[pair] = self._status({"simulator": pair[0], "simulator_version": pair[1]})
+            out.append(status)
+        return out
+
+    def _index_of(self, snap: Snapshot) -> pd.DataFrame:
+        frame = snap["frame"]
+        if frame.empty:
+            return pd.DataFrame(columns=["key", "simulator", "name", "status", "wall_time_s", "created"])
+        df = frame.assign(status=self._statuses(frame),
+                          path=str(self.runs_dir) + os.sep + frame["key"] + ".zarr")
+        first = ["key", "simulator", "name", "status", "protocol", "boundary", "box", "n_particles"]
+        return df[first + [c for c in df.columns if c not in first]].set_index("key", drop=False)
+
+    def _broken_of(self, snap: Snapshot) -> pd.DataFrame:
+        rows = [{"key": name, "path": str(self.path_of(name)), "reason": reason}
+                for name, reason in sorted(snap["broken"].items())]
+        return pd.DataFrame(rows, columns=["key", "path", "reason"])
+
+    def _tables(self) -> tuple[pd.DataFrame, pd.DataFrame]:
+        """(:attr:`index`, :attr:`broken`) of one read of the catalog."""
+        snap = self._runs_now()
+        return self._index_of(snap), self._broken_of(snap)
 
     @property
     def index(self) -> pd.DataFrame:
         """One row per complete run in ``runs/``: key, simulator, status (current | outdated |
         unknown), flat scene fields (name included), wall time, created."""
-        rows, _ = self._scan()
-        df = pd.DataFrame(rows)
-        if df.empty:
-            return pd.DataFrame(columns=["key", "simulator", "name", "status", "wall_time_s", "created"])
-        first = ["key", "simulator", "name", "status", "protocol", "boundary", "box", "n_particles"]
-        return df[first + [c for c in df.columns if c not in first]].set_index("key", drop=False)
+        return self._index_of(self._runs_now())
 
     @property
     def broken(self) -> pd.DataFrame:
-        _, broken = self._scan()
-        return pd.DataFrame(broken, columns=["key", "path", "reason"])
+        """The stores in ``runs/`` that are not complete runs: key, path, reason."""
+        return self._broken_of(self._runs_now())
 
     @property
     def outdated(self) -> pd.DataFrame:
@@ -717,7 +1359,11 @@ class Catalog:
           an end open), e.g. ``box=(20, 40)``;
         * ``None``: runs without the field (e.g. ``tracer_radius=None``: no tracer).
         """
-        df = self.index
+        return self._search(self.index, query, fields)
+
+    @staticmethod
+    def _search(df: pd.DataFrame, query: str | None, fields: dict[str, Any]) -> pd.DataFrame:
+        """:meth:`search` in the table ``df`` (an :attr:`index`)."""
         if df.empty:
             return df
         for name, want in fields.items():
@@ -755,13 +1401,36 @@ class Catalog:
     def open(self, key: str, chunks: dict[str, int] | Literal["auto"] | None = None) -> xr.Dataset:
         """The run's Dataset, dask-backed: by default the whole time axis in one chunk (what
         MSD and C(t) need, read straight from the stored chunks without a rechunk), particles
-        and trajectories in blocks of the stored size; ``chunks`` overrides."""
+        and trajectories in blocks of the stored size; ``chunks`` overrides.
+
+        KeyError if there is no run of ``key``; :class:`BrokenRun` (a ValueError and KeyError
+        naming the key and what is wrong) if its store is incomplete, unreadable or lacks chunk
+        files, which also records it in the index (:attr:`broken`)."""
         path = self._run_path(key)
-        if not self.is_complete(key):
+        if not path.exists():
             raise KeyError(f"no complete run {key!r} in catalog {self.root}")
+        try:
+            attrs = self._read_attrs(path)
+            if not attrs.get("complete"):
+                raise ValueError("not marked complete")
+            _check_chunks(path, attrs)
+        except Exception as exc:  # noqa: BLE001 - whatever it is, the store is broken
+            raise self._broken_run(key, path, exc) from None
+        default = chunks is None
         if chunks is None:
             chunks = {"time": -1, "particle": PARTICLE_CHUNK, "trajectory": TRAJECTORY_CHUNK}
-        return xr.open_zarr(path, consolidated=False, chunks=chunks)
+        try:
+            return xr.open_zarr(path, consolidated=False, chunks=chunks)
+        except Exception as exc:  # noqa: BLE001 - with the default chunks, only the store can be wrong
+            if not default:
+                raise
+            raise self._broken_run(key, path, exc) from exc
+
+    def _broken_run(self, key: str, path: Path, exc: BaseException) -> BrokenRun:
+        if path.parent == self.runs_dir:
+            self._idx.note([path.stem])
+        return BrokenRun(f"run {key!r} in catalog {self.root} is broken: {type(exc).__name__}: {exc} "
+                         f"(store {path})")
 
     def open_sweep(self, **fields: Any) -> xr.Dataset:
         """Runs stacked lazily along the fields given as lists (dims named after the fields).
@@ -777,9 +1446,9 @@ class Catalog:
         df = self.search(**fields)
         grid: list[Any] = []
         keys: dict[tuple, str] = {}
-        for combo in itertools.product(*axes.values()):
-            sub = self.search(**{k: v for k, v in fields.items() if k not in axes},
-                              **dict(zip(axes, combo))) if len(df) else df
+        for combo in itertools.product(*axes.values()):  # in the rows found: one read of the index
+            sub = self._search(df, None, {**{k: v for k, v in fields.items() if k not in axes},
+                                          **dict(zip(axes, combo))}) if len(df) else df
             if len(sub) == 0:
                 raise ValueError(f"no run in the catalog for {dict(zip(axes, combo))}")
             if len(sub) > 1:
@@ -842,9 +1511,17 @@ class Catalog:
     def remove(self, key: str) -> None:
         """Delete the run of ``key`` (an explicit request: nothing else in granxr deletes runs)."""
         shutil.rmtree(self.path_of(key), ignore_errors=True)
+        self._idx.note([key])
 
     def clean(self) -> int:
-        """Delete leftovers of interrupted runs in ``.tmp/``; returns how many."""
+        """Delete leftovers of interrupted runs in ``.tmp/`` (never indexed); returns how many.
+        Also deletes what an interrupted write of the index table left (not counted)."""
+        for p in self.root.glob(f"{INDEX_CACHE}.*.tmp") if self.root.is_dir() else []:
+            try:
+                if _time.time() - p.stat().st_mtime > 60:  # not one being written now
+                    p.unlink()
+            except OSError:
+                pass
         if not self.tmp_dir.is_dir():
             return 0
         stale = list(self.tmp_dir.glob("*.zarr")) + list(self.tmp_dir.glob("zarr-json-*"))
@@ -860,16 +1537,17 @@ class Catalog:
         return len(self.index)
 
     def __repr__(self) -> str:
-        n_broken, n_outdated = len(self.broken), len(self.outdated)
-        return (f"<granxr.Catalog {self.root} · {len(self)} runs"
+        index, broken = self._tables()
+        n_broken, n_outdated = len(broken), len(self.outdated)
+        return (f"<granxr.Catalog {self.root} · {len(index)} runs"
                 + (f", {n_outdated} superseded in outdated/" if n_outdated else "")
                 + (f", {n_broken} broken" if n_broken else "") + ">")
 
     def _repr_html_(self) -> str:
-        df = self.index
+        df, broken = self._tables()
         cols = display_columns(df) + [c for c in ("created",) if c in df]  # what differs, not None columns
         head = f"<p><b>granxr catalog</b> <code>{self.root}</code>: {len(df)} complete runs"
-        broken, outdated = self.broken, self.outdated
+        outdated = self.outdated
         if len(outdated):
             head += f", {len(outdated)} superseded (outdated/)"
         if len(broken):

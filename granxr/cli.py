@@ -15,7 +15,10 @@
 version than the installed simulator's, unknown = simulator not installed), then the superseded
 stores kept in ``outdated/`` and the broken ones. ``catalog reindex`` renames the stores whose
 name is not their key (a catalog of an older key scheme; every command that reads a catalog does
-it once automatically) and prints what it moved; it never deletes a store.
+it once automatically) and prints what it moved; it never deletes a store. It also rebuilds the
+catalog's index (``index.sqlite``) from the stores, with a progress bar for many stores: every
+read already sees stores added, removed or whose ``zarr.json`` changed, ``reindex`` also those
+edited by hand in other ways (a chunk file deleted or replaced).
 
 A bad scene, option or value exits with status 2 and one line on stderr (no traceback); an
 interrupted run exits 130 and leaves nothing complete in the catalog.
@@ -72,7 +75,8 @@ def _parser() -> argparse.ArgumentParser:
     csub = c.add_subparsers(dest="action", required=True, parser_class=_Parser)
     for name, text in (("list", "one line per complete run (and outdated and broken stores)"),
                        ("show", "attributes and variables of one run"),
-                       ("reindex", "rename stores of an older key scheme to their key (deletes nothing)"),
+                       ("reindex", "rename stores of an older key scheme to their key (deletes nothing) "
+                                   "and rebuild the index from the stores"),
                        ("clean", "delete leftovers of interrupted runs")):
         a = csub.add_parser(name, help=text)
         if name == "show":
@@ -175,7 +179,8 @@ def _cmd_catalog(args) -> int:
 
     cat = granxr.open_catalog(args.catalog)
     if args.action == "list":
-        df = cat.search(**_overrides(args.where)) if args.where else cat.index
+        index, broken = cat._tables()  # one read of the catalog for both
+        df = cat._search(index, None, _overrides(args.where)) if args.where else index
         if args.json:
             print(df.to_json(orient="records", indent=1))
             return 0
@@ -189,7 +194,7 @@ def _cmd_catalog(args) -> int:
         for _, row in cat.outdated.iterrows():
             print(f"{row['status'].upper()} {row['key']}  {row['simulator'] or '?'} "
                   f"v{row['simulator_version'] or '?'}  {row['name'] or '?'}: {row['path']}")
-        for _, row in cat.broken.iterrows():
+        for _, row in broken.iterrows():
             print(f"BROKEN {row['key']}: {row['reason']}")
     elif args.action == "show":
         ds = cat.open(cat.resolve(args.key))

@@ -290,7 +290,7 @@ def read_gsd(path) -> xr.Dataset:
     }
     from granxr.boundary import make_boundary
 
-    if make_boundary(attrs["boundary"], L).records_images:
+    if make_boundary(str(attrs["boundary"]), L).records_images:
         data["image"] = xr.Variable(("time", "particle", "spatial"), img, attrs=attrs_for("image"))
     coords = {
         "time": xr.Variable(("time",), time, attrs=attrs_for("time")),
