@@ -188,7 +188,7 @@ def _cmd_catalog(args) -> int:
             print(df.to_csv(index=False), end="")
             return 0
         if len(df):
-            print(df[display_columns(df)].to_string(index=False))
+            print(_table(df[display_columns(df)]))
         else:
             print(f"(no complete runs in {cat.root}" + (" matching --where" if args.where else "") + ")")
         for _, row in cat.outdated.iterrows():
@@ -221,6 +221,23 @@ def _cmd_simulators(args) -> int:
         print(f"  effects:   {', '.join(sorted(cls.supports))}")
         print(f"  protocols: {', '.join(sorted(cls.protocols))}")
     return 0
+
+
+def _table(df) -> str:
+    """The rows as aligned text columns (what ``DataFrame.to_string`` prints, built column-wise:
+    10⁵ runs print in a fraction of a second)."""
+    import numpy as np
+
+    cols = []
+    for name in df.columns:
+        values = df[name].to_numpy()
+        if values.dtype.kind == "f":
+            text = [t.replace("nan", "NaN") for t in np.char.mod("%g", values).tolist()]
+        else:
+            text = [str(v) for v in values.tolist()]
+        width = max([len(str(name))] + [len(t) for t in text])
+        cols.append([str(name).rjust(width)] + [t.rjust(width) for t in text])
+    return "\n".join(" ".join(row) for row in zip(*cols))
 
 
 def main(argv: list[str] | None = None) -> int:
