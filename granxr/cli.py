@@ -1,4 +1,4 @@
-"""Command line: ``granxr run | sweep | paper | catalog | simulators``.
+"""Command line: ``granxr run | sweep | paper | catalog | import | export | simulators``.
 
 ::
 
@@ -9,6 +9,8 @@
     granxr catalog show KEY [--catalog DIR]
     granxr catalog reindex [--catalog DIR]
     granxr catalog clean [--catalog DIR]
+    granxr import lammps DUMP [--dt DT] [--radius R] [--mass M] [--catalog DIR]
+    granxr export KEY --format gsd|extxyz [--out FILE] [--catalog DIR]
     granxr simulators
 
 ``catalog list`` prints one line per run (its ``status``: current, outdated = made by another
@@ -89,6 +91,18 @@ def _parser() -> argparse.ArgumentParser:
             fmt.add_argument("--csv", action="store_true", help="the listed rows as CSV")
         a.add_argument("--catalog", help="catalog folder (default: $GRANXR_CATALOG or ./catalog)")
 
+    im = sub.add_parser("import", help="register another code's trajectory as a run (granxr.io)")
+    im.add_argument("format", choices=["lammps"], help="the file's format")
+    im.add_argument("path", help="the file (a LAMMPS text dump)")
+    im.add_argument("--dt", type=float, default=None, help="time per timestep (default: time in timesteps)")
+    im.add_argument("--radius", type=float, default=None, help="disk radius, if the dump has no radius column")
+    im.add_argument("--mass", type=float, default=None, help="disk mass, if the dump has no mass column (default 1)")
+    im.add_argument("--catalog", help="catalog folder (default: $GRANXR_CATALOG or ./catalog)")
+    ex = sub.add_parser("export", help="write a run as another code's trajectory file (granxr.io)")
+    ex.add_argument("key", help="run key or a unique prefix")
+    ex.add_argument("--format", choices=["gsd", "extxyz"], required=True)
+    ex.add_argument("--out", help="output file (default: KEY.gsd / KEY.xyz)")
+    ex.add_argument("--catalog", help="catalog folder (default: $GRANXR_CATALOG or ./catalog)")
     sub.add_parser("simulators", help="list the simulator plugins and what they support")
     return p
 
@@ -213,6 +227,28 @@ def _cmd_catalog(args) -> int:
     return 0
 
 
+def _cmd_import(args) -> int:
+    from granxr.io import import_dataset, read_lammps_dump
+
+    ds = read_lammps_dump(args.path, dt=args.dt, radius=args.radius, mass=args.mass)
+    key = import_dataset(ds, args.catalog)
+    print(f"{key}  imported {args.path}: {ds.sizes['particle']} disks, {ds.sizes['time']} frames, "
+          f"{ds.attrs['boundary']} box {ds.attrs['box']:g}")
+    return 0
+
+
+def _cmd_export(args) -> int:
+    import granxr
+    from granxr.io import write_extxyz, write_gsd
+
+    cat = granxr.open_catalog(args.catalog)
+    key = cat.resolve(args.key)
+    out = args.out or f"{key}.{'gsd' if args.format == 'gsd' else 'xyz'}"
+    (write_gsd if args.format == "gsd" else write_extxyz)(cat.open(key).load(), out)
+    print(out)
+    return 0
+
+
 def _cmd_simulators(args) -> int:
     from granxr.plugins import list_simulators
 
@@ -244,7 +280,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = _parser().parse_args(argv)
         return {"run": _cmd_run, "sweep": _cmd_sweep, "paper": _cmd_paper, "catalog": _cmd_catalog,
-                "simulators": _cmd_simulators}[args.command](args)
+                "import": _cmd_import, "export": _cmd_export, "simulators": _cmd_simulators}[args.command](args)
     except _UsageError as exc:
         print(f"granxr: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

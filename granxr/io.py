@@ -30,6 +30,11 @@
     ``mass``, types ``b``/``s`` for bath and tracer; the exact times in ``log/granxr/time``, the
     dataset's attrs as JSON in ``log/granxr/attrs`` (frame 0), so :func:`read_gsd` gives the
     dataset back (positions and velocities as float32, GSD's precision).
+:func:`import_dataset` (ds, catalog) -> key
+    a stationary dataset from elsewhere (e.g. :func:`read_lammps_dump`) registered as a run of
+    the catalog: its ``scene`` attrs (what the file states) become the run's scene and key, its
+    ``simulator`` attr the simulator's name with version ``imported``; the frames are written
+    like a simulated run's (atomically, chunked for the analyses).
 :func:`write_extxyz` (ds, path)
     extended XYZ (OVITO, ASE): per frame the cell (``Lattice``), ``pbc`` per axis (walls: F),
     ``Time``, and columns ``species pos velo radius`` (z = 0).
@@ -49,7 +54,7 @@ import xarray as xr
 from granxr.boundary import BOUNDARIES
 from granxr.schema import SCHEMA, attrs_for
 
-__all__ = ["read_lammps_dump", "write_gsd", "read_gsd", "write_extxyz"]
+__all__ = ["read_lammps_dump", "write_gsd", "read_gsd", "write_extxyz", "import_dataset"]
 
 _POSITION_COLUMNS = (("xu", "yu", False, True), ("xsu", "ysu", True, True), ("x", "y", False, False),
                      ("xs", "ys", True, False))
@@ -165,7 +170,7 @@ def read_lammps_dump(path, *, dt: float | None = None, radius=None, mass=None) -
     elif radius is not None:
         rad = np.broadcast_to(np.asarray(radius, dtype=np.float64), (n,)).copy()
     else:
-        raise ValueError(f"{path}: no radius or diameter column; pass radius= (one value or one per atom)")
+        raise ValueError(f"{path}: no radius or diameter column; pass radius= (--radius: one value or one per atom)")
     if "mass" in per_atom:
         m = per_atom["mass"]
     else:
@@ -321,3 +326,33 @@ def write_extxyz(ds: xr.Dataset, path) -> Path:
                 f.write(f"{species[q]} {float(x[q, 0])!r} {float(x[q, 1])!r} 0.0 {float(v[q, 0])!r} "
                         f"{float(v[q, 1])!r} 0.0 {float(r[q])!r}\n")
     return path
+
+
+def _imported(name: str):
+    """The stand-in simulator of an imported run (name from the file, version ``imported``)."""
+    from granxr.plugins import Simulator
+
+    return type("Imported", (Simulator,), {"name": name, "version": "imported",
+                                           "description": "a trajectory imported from another code"})()
+
+
+def import_dataset(ds: xr.Dataset, catalog=None) -> str:
+    """Register a stationary dataset as a run of ``catalog`` (see the module docstring); returns
+    its key. A run of the same key already complete is kept (nothing written)."""
+    from granxr.catalog import open_catalog
+    from granxr.scene import Scene
+
+    ds = _stationary(ds)
+    scene = Scene.model_validate_json(ds.attrs["scene"])
+    cat = open_catalog(catalog)
+    if cat.is_complete(scene.key):
+        return scene.key
+    writer = cat.writer(scene, _imported(str(ds.attrs.get("simulator", "imported"))))
+    with writer:
+        static = {k: ds[k].values for k in ("particle", "spatial", "species", "radius", "mass")}
+        writer.write_static(**static)
+        frame = {k: ds[k].values for k in ("time", "position", "velocity", "collisions", "image") if k in ds}
+        writer.append("time", **frame)
+        writer.attrs.update({k: v for k, v in ds.attrs.items()
+                             if k in ("source", "first_timestep", "velocity_source", "time_unit")})
+    return scene.key

@@ -101,3 +101,25 @@ def test_extxyz_frames(run, tmp_path):
     assert 'pbc="T T F"' in lines[1] and "Properties=species:S:1:pos:R:3:velo:R:3:radius:R:1" in lines[1]
     first = lines[2].split()
     np.testing.assert_allclose([float(first[1]), float(first[2])], run.position.values[0, 0])
+
+
+def test_import_and_export_from_the_cli(tmp_path, capsys):
+    from granxr.cli import main
+
+    cat = str(tmp_path / "cat")
+    dump = str(DATA / "periodic.dump")
+    assert main(["import", "lammps", dump, "--dt", "0.005", "--radius", "0.5", "--catalog", cat]) == 0
+    key = capsys.readouterr().out.split()[0]
+    run = granxr.open_catalog(cat).open(key)
+    schema.validate(run)
+    direct = read_lammps_dump(dump, dt=0.005, radius=0.5)
+    np.testing.assert_array_equal(run.position.values, direct.position.values)
+    np.testing.assert_allclose(run.gran.msd().values, direct.gran.msd().values)
+    assert granxr.open_catalog(cat).index.loc[key, "simulator"] == "lammps"
+    out = str(tmp_path / "run.gsd")
+    assert main(["export", key[:6], "--format", "gsd", "--out", out, "--catalog", cat]) == 0
+    np.testing.assert_allclose(read_gsd(out).position.values, run.position.values, atol=1e-5)
+    capsys.readouterr()
+    assert main(["import", "lammps", dump, "--catalog", cat]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--radius" in err
