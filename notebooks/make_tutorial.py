@@ -67,7 +67,8 @@ D.D.compute().to_pandas()"""),
     ("md", """Walls cut the mean square displacement off at the box (and the fit window stops well below the
 plateau). The paper's question is how much of D survives; `granxr paper` answers it at the
 paper's sizes, claim by claim."""),
-    ("code", """import matplotlib.pyplot as plt
+    ("code", """%matplotlib inline
+import matplotlib.pyplot as plt
 
 msd = sweep.gran.msd().sel(box=20.0).compute()
 fig, ax = plt.subplots(figsize=(5, 3.5))
