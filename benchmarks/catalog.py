@@ -1,6 +1,6 @@
 """Speed of the catalog's index with many runs (not a test).
 
-    python benchmarks/catalog.py [--runs N] [--quick] [--dir DIR] [--keep]
+    python benchmarks/catalog.py [--runs N] [--quick] [--dir DIR] [--keep] [--existing ROOT]
 
 Builds a catalog in a temporary folder (``--dir``: there; ``--keep``: left on disk): three small
 real runs (``granxr.simulate``, event-driven, tiny periodic scenes of box 8, 9 and 10), then
@@ -16,8 +16,11 @@ is the scene's run key, so nothing needs re-keying). At 2×10^4 stores, then at 
   * ``search(box=(8.5, 9.5))``, warm, new ``Catalog`` object;
   * ``index`` after one more real run was committed (the table patched, not rebuilt);
   * ``index`` with index.pkl deleted (the table assembled from index.sqlite);
-  * ``granxr catalog list`` in a subprocess (output discarded) and, for comparison, the same
-    interpreter starting and importing granxr.
+  * ``index`` with ``verify=True`` (every store's zarr.json stat-ed, as reads do up to
+    ``VERIFY_MAX_STORES`` stores);
+  * ``granxr catalog list`` (and ``--verify``) in a subprocess (output discarded) and, for
+    reference, the same interpreter starting and importing granxr, and importing only numpy,
+    pandas and pydantic (what any granxr command imports), and one ``os.listdir`` of ``runs/``.
 """
 
 from __future__ import annotations
@@ -108,13 +111,14 @@ def drop_index(root: Path) -> None:
         (root / name).unlink(missing_ok=True)
 
 
-def measure(root: Path, n_runs: int, next_seed: int) -> None:
+def measure(root: Path, n_runs: int, next_seed: int, rebuild: bool = True) -> None:
     print(f"\n== {n_runs} runs in {root}", flush=True)
-    drop_index(root)
-    dt, moves = timed(lambda: Catalog(root).reindex())
-    assert moves == [], moves
-    print(f"cold rebuild (Catalog.reindex, no index on disk, every store read): {dt:8.2f} s "
-          f"({dt / n_runs * 1e6:.0f} µs a store)", flush=True)
+    if rebuild:
+        drop_index(root)
+        dt, moves = timed(lambda: Catalog(root).reindex())
+        assert moves == [], moves
+        print(f"cold rebuild (Catalog.reindex, no index on disk, every store read): {dt:8.2f} s "
+              f"({dt / n_runs * 1e6:.0f} µs a store)", flush=True)
     dt, idx = timed(lambda: Catalog(root).index, repeat=3)
     assert len(idx) == n_runs, (len(idx), n_runs)
     print(f"index, warm, new Catalog object (best of 3):                    {dt:8.3f} s")
@@ -122,6 +126,8 @@ def measure(root: Path, n_runs: int, next_seed: int) -> None:
     cat.index
     dt, _ = timed(lambda: cat.index, repeat=3)
     print(f"index, warm, same Catalog object (best of 3):                   {dt:8.3f} s")
+    dt, _ = timed(lambda: Catalog(root, verify=True).index, repeat=3)
+    print(f"index, warm, new object, verify=True (a stat a store, best of 3): {dt:6.3f} s")
     dt, hits = timed(lambda: Catalog(root).search(box=(8.5, 9.5)), repeat=3)
     print(f"search(box=(8.5, 9.5)), warm, new Catalog object (best of 3):   {dt:8.3f} s "
           f"({len(hits)} rows)")
@@ -135,11 +141,17 @@ def measure(root: Path, n_runs: int, next_seed: int) -> None:
     print(f"index with index.pkl deleted (table from index.sqlite):         {dt:8.3f} s")
     Catalog(root).remove(idx.index[idx["seed"] == next_seed][0])  # back to n_runs
     Catalog(root).index
-    dt = min(wall([sys.executable, "-m", "granxr.cli", "catalog", "list", "--catalog", str(root)])
-             for _ in range(2))
-    print(f"granxr catalog list (subprocess wall time, best of 2):         {dt:8.3f} s")
-    dt = min(wall([sys.executable, "-c", "import granxr, granxr.cli"]) for _ in range(2))
-    print(f"  of which starting python and importing granxr (best of 2):   {dt:8.3f} s", flush=True)
+    cli = [sys.executable, "-m", "granxr.cli", "catalog", "list", "--catalog", str(root)]
+    dt = min(wall(cli) for _ in range(5))
+    print(f"granxr catalog list (subprocess wall time, best of 5):         {dt:8.3f} s")
+    dt = min(wall(cli + ["--verify"]) for _ in range(3))
+    print(f"granxr catalog list --verify (best of 3):                      {dt:8.3f} s")
+    dt = min(wall([sys.executable, "-c", "import granxr, granxr.cli"]) for _ in range(5))
+    print(f"  reference: python starting and importing granxr (best of 5): {dt:8.3f} s")
+    dt = min(wall([sys.executable, "-c", "import numpy, pandas, pydantic"]) for _ in range(5))
+    print(f"  reference: python importing numpy, pandas, pydantic (best of 5): {dt:5.3f} s")
+    dt, _ = timed(lambda: os.listdir(root / "runs"), repeat=5)
+    print(f"  reference: os.listdir of runs/ (best of 5):                   {dt:8.3f} s", flush=True)
 
 
 def main() -> None:
@@ -148,7 +160,14 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help=f"only the catalog of {SMALL} runs")
     ap.add_argument("--dir", help="where to build the catalog (default: a temporary folder)")
     ap.add_argument("--keep", action="store_true", help="leave the catalog on disk")
+    ap.add_argument("--existing", metavar="ROOT", help="only the warm figures, on a catalog built before "
+                    "with --keep (no cold rebuild)")
     args = ap.parse_args()
+    if args.existing:
+        root = Path(args.existing)
+        n = len(Catalog(root).index)
+        measure(root, n, next_seed=10**9, rebuild=False)
+        return
     sizes = [SMALL] if args.quick else sorted({min(SMALL, args.runs), args.runs})
     base = Path(args.dir) if args.dir else Path(tempfile.mkdtemp(prefix="granxr-bench-"))
     root = base / "catalog"

@@ -4,24 +4,28 @@ A *scene* (:class:`Scene`, TOML) describes a run; a simulator plugin (``event-dr
 streams its trajectory to a Zarr catalog (:func:`open_catalog`); analyses are pure functions in
 :mod:`granxr.analyses`, reached through the ``ds.gran`` accessor, lazy across sweeps.
 
-``import granxr`` registers the accessor and compiles nothing (numba compiles at the first run
-and caches to disk).
+``import granxr`` registers the accessor (when xarray is imported: :mod:`granxr._postimport`),
+imports neither xarray nor numba, and compiles nothing (numba compiles at the first run and
+caches to disk).
 """
 
 from __future__ import annotations
 
 __version__ = "0.1.0"
 
+from granxr._postimport import when_imported as _when_imported
 from granxr.catalog import Catalog, open_catalog
 from granxr.plugins import Simulator, UnsupportedScene, get_simulator, list_simulators
 from granxr.scene import Scene
 from granxr.schema import SchemaError, validate
 
-try:  # the accessor registers ds.gran; it must never make ``import granxr`` fail
-    import granxr.accessor  # noqa: F401
-except ModuleNotFoundError as _exc:  # pragma: no cover - only while the module is absent
-    if _exc.name != "granxr.accessor":
-        raise
+
+def _register_accessor() -> None:
+    import granxr.accessor  # noqa: F401 - registers ds.gran
+
+
+# ds.gran is registered now if xarray is imported, else as soon as it is (granxr._postimport)
+_when_imported("xarray", _register_accessor)
 
 
 def simulate(scene: Scene | str, simulator: str | None = None, catalog=None, progress: bool = False):

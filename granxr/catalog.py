@@ -51,12 +51,16 @@ is broken. ``status`` depends on the simulators installed where the catalog is r
   Each write is one short transaction that bumps a generation counter; SQLite's ``busy_timeout``
   lets many processes commit into one catalog at once. A write that fails (the index locked for
   longer than :data:`INDEX_TIMEOUT_S`, a read-only catalog) is skipped: the next read catches up.
-* Every read lists ``runs/`` and stats each ``zarr.json``, then re-reads the stores whose
-  fingerprint is new or changed (added, replaced or edited by hand), drops the rows of stores
-  gone, and re-reads the broken stores and those whose ``zarr.json`` changed less than
-  :data:`RACY_NS` before it was fingerprinted (a later edit could keep its timestamps). What it
-  re-read goes back into the index. A read that cannot write the index still returns the
-  stores' state, computed in memory; a catalog whose index cannot be opened at all is scanned.
+* Every read lists ``runs/`` and, in a catalog of at most :data:`VERIFY_MAX_STORES` stores (or
+  with ``Catalog(verify=True)``, ``granxr catalog list --verify``), stats each ``zarr.json``. It
+  re-reads the stores that are new, or whose fingerprint changed (replaced or edited by hand:
+  seen only when stat-ing), drops the rows of stores gone, and re-reads the broken stores and
+  those whose ``zarr.json`` changed less than :data:`RACY_NS` before it was fingerprinted (a
+  later edit could keep its timestamps). What it re-read goes back into the index. A read that
+  cannot write the index still returns the stores' state, computed in memory; a catalog whose
+  index cannot be opened at all is scanned. Above :data:`VERIFY_MAX_STORES` a read costs one
+  directory listing, not one stat a store (10⁵ stats take ~0.4 s): a store edited in place by
+  hand is then seen by :meth:`Catalog.open` (which records it), a verifying read or a reindex.
 * An edit that leaves ``zarr.json`` alone (a chunk file deleted or replaced by hand) is not
   seen by reads: :meth:`Catalog.open` checks the chunk files and records a store it finds broken;
   :meth:`Catalog.reindex` (``granxr catalog reindex``) re-reads every store and rebuilds the index.
@@ -77,6 +81,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import functools
+import gc
 import hashlib
 import itertools
 import json
@@ -96,12 +101,12 @@ from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 import pandas as pd
-import xarray as xr
 
 from granxr import schema
 from granxr.scene import PROTOCOL_FIELDS, Scene, run_key
 
 if TYPE_CHECKING:
+    import xarray as xr
     from tqdm import tqdm
 
 PARTICLE_CHUNK = 128
@@ -123,6 +128,10 @@ INDEX_TIMEOUT_S = 60.0
 #: a zarr.json changed less than this before it was fingerprinted is re-read at the next read:
 #: an edit within the file system's timestamp granularity could leave the fingerprint as it was
 RACY_NS = 2_000_000_000
+#: reads stat every store's zarr.json (catching stores edited in place by hand) when ``runs/``
+#: holds at most this many stores, else only list ``runs/`` (stores added or removed): see
+#: "The index" and ``Catalog(verify=...)``
+VERIFY_MAX_STORES = 20_000
 #: reading at least this many stores shows a progress bar (reindex: always; a read: on a terminal)
 PROGRESS_MIN_STORES = 1000
 #: the attr with each array's number of chunk files, written at commit
@@ -156,6 +165,7 @@ def default_root() -> Path:
 
 def versions() -> dict[str, str]:
     import numba
+    import xarray as xr
     import zarr
 
     import granxr
@@ -165,6 +175,8 @@ def versions() -> dict[str, str]:
 
 
 def _labelled(name: str, data: Any) -> xr.Variable:
+    import xarray as xr
+
     spec = schema.VARIABLES.get(name) or schema.COORDS.get(name)
     if spec is None:
         raise KeyError(f"{name!r} is not a schema variable")
@@ -291,6 +303,8 @@ class RunWriter:
 
     @staticmethod
     def _dataset(variables: dict[str, xr.Variable]) -> xr.Dataset:
+        import xarray as xr
+
         coords = {k: v for k, v in variables.items() if k in schema.COORDS}
         data = {k: v for k, v in variables.items() if k not in schema.COORDS}
         return xr.Dataset(data, coords=coords)
@@ -336,6 +350,8 @@ class RunWriter:
         attrs = self._base_attrs(complete=True)
         attrs.update({k: _jsonable(v) for k, v in self.attrs.items()})
         attrs[CHUNKS_ATTR] = json.dumps(_chunk_counts(self.path), sort_keys=True)
+        import xarray as xr
+
         schema.validate(xr.open_zarr(self.path, consolidated=False).assign_attrs(attrs))
         group.attrs.update(attrs)
         # an outdated (older simulator version) or broken run in place goes to outdated/;
@@ -476,34 +492,42 @@ def _store_entry(path: Path, sig: Any = _UNSET, attrs: dict[str, Any] | None = N
     return sig, _row(path.stem, attrs, scene), None
 
 
-def _list_runs(runs_dir: Path) -> dict[str, Sig]:
-    """Name (without ``.zarr``) -> fingerprint of the zarr.json of every store in ``runs_dir``
-    ((0, 0, 0, 0) when it has none); one directory listing and one stat a store."""
+def _list_names(runs_dir: Path) -> set[str]:
+    """The names (without ``.zarr``) of the stores in ``runs_dir``: one directory listing."""
+    return {n[:-5] for n in os.listdir(runs_dir) if n.endswith(".zarr")}
+
+
+def _fingerprints(runs_dir: Path, names: Iterable[str]) -> dict[str, Sig]:
+    """Name -> fingerprint of the store's zarr.json ((0, 0, 0, 0) when it has none): one stat a
+    store."""
     out: dict[str, Sig] = {}
     missing = (0, 0, 0, 0)
     if os.stat in os.supports_dir_fd:
         fd = os.open(runs_dir, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
         try:
-            for n in os.listdir(fd):
-                if n.endswith(".zarr"):
-                    try:
-                        st = os.stat(f"{n}/zarr.json", dir_fd=fd)
-                    except OSError:
-                        out[n[:-5]] = missing
-                        continue
-                    out[n[:-5]] = (st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
+            for n in names:
+                try:
+                    st = os.stat(f"{n}.zarr/zarr.json", dir_fd=fd)
+                except OSError:
+                    out[n] = missing
+                    continue
+                out[n] = (st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
         finally:
             os.close(fd)
         return out
-    for n in os.listdir(runs_dir):  # pragma: no cover - platforms without dir_fd
-        if n.endswith(".zarr"):
-            try:
-                st = os.stat(runs_dir / n / "zarr.json")
-            except OSError:
-                out[n[:-5]] = missing
-                continue
-            out[n[:-5]] = (st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
+    for n in names:  # pragma: no cover - platforms without dir_fd
+        try:
+            st = os.stat(runs_dir / f"{n}.zarr" / "zarr.json")
+        except OSError:
+            out[n] = missing
+            continue
+        out[n] = (st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
     return out
+
+
+def _list_runs(runs_dir: Path) -> dict[str, Sig]:
+    """Name -> fingerprint of every store in ``runs_dir``."""
+    return _fingerprints(runs_dir, _list_names(runs_dir))
 
 
 def _progress(total: int, desc: str, always: bool) -> Any:
@@ -602,11 +626,15 @@ def _snapshot(entries: dict[str, Entry], epoch: str = "", gen: int = -1) -> Snap
             "frame": _frame([e[1] for e in entries.values() if e[1] is not None])}
 
 
-def _stale(listing: dict[str, Sig], sigs: dict[str, Sig | None]) -> tuple[list[str], list[str]]:
-    """(stores to re-read: new, changed, or with no trusted fingerprint; names gone)."""
+def _stale(listing: dict[str, Sig] | set[str], sigs: dict[str, Sig | None]) -> tuple[list[str], list[str]]:
+    """(stores to re-read, names gone). ``listing``: name -> fingerprint (verified: new, changed,
+    or with no trusted fingerprint), or the names only (new, or with no trusted fingerprint)."""
+    absent = object()
+    if isinstance(listing, set):
+        untrusted = {n for n, sig in sigs.items() if sig is None}
+        return sorted((listing - sigs.keys()) | (untrusted & listing)), sorted(sigs.keys() - listing)
     if listing == sigs:
         return [], []
-    absent = object()
     return (sorted(n for n, s in listing.items() if sigs.get(n, absent) != s),
             sorted(n for n in sigs if n not in listing))
 
@@ -616,6 +644,19 @@ _CORRUPT = (sqlite3.DatabaseError, KeyError, ValueError, TypeError)
 
 
 _COLUMNS = "name, ino, size, mtime_ns, ctime_ns, row, broken"
+
+
+@contextmanager
+def _no_gc() -> Iterator[None]:
+    """The cyclic garbage collector paused: unpickling 10⁵ rows makes millions of objects, none
+    of them cyclic garbage, and the collector's passes over them triple the time."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
 
 
 class _Index:
@@ -757,7 +798,7 @@ class _Index:
     # ------------------------------------------------------------ the pickled table
     def _load_cache(self) -> Snapshot | None:
         try:
-            with open(self.cache_path, "rb") as f:
+            with open(self.cache_path, "rb") as f, _no_gc():
                 snap = pickle.load(f)
         except Exception:  # noqa: BLE001 - missing, truncated, unpicklable: rebuilt from the index
             return None
@@ -780,9 +821,13 @@ class _Index:
         """The state of ``runs/`` now: index brought up to date with the stores."""
         runs = self.catalog.runs_dir
         try:
-            listing = _list_runs(runs)
+            names = _list_names(runs)
         except (FileNotFoundError, NotADirectoryError):
             return _snapshot({})
+        verify = self.catalog.verify
+        if verify is None:
+            verify = len(names) <= VERIFY_MAX_STORES
+        listing = _fingerprints(runs, names) if verify else names
         snap = self._retrying(lambda: self._read(listing))
         if snap is None:  # no usable index (e.g. a read-only catalog without one): read every store
             self.memory = None
@@ -805,7 +850,7 @@ class _Index:
                 return None
         return None
 
-    def _read(self, listing: dict[str, Sig]) -> Snapshot:
+    def _read(self, listing: dict[str, Sig] | set[str]) -> Snapshot:
         with closing(self._connect()) as con:
             snap = self.memory
             if snap is None:
@@ -907,7 +952,7 @@ def _varies(col: pd.Series) -> bool:
             return n > 1
         signs = np.signbit(col.to_numpy())
         return bool(signs.any() and not signs.all())
-    return col.astype(str).nunique(dropna=False) > 1
+    return len({str(v) for v in pd.unique(col.to_numpy(dtype=object))}) > 1
 
 
 def _is_range(v: Any) -> bool:
@@ -923,8 +968,11 @@ class Catalog:
     The first read of a catalog whose store names follow an older key scheme re-keys it
     (:meth:`reindex`), once per :class:`Catalog` object."""
 
-    def __init__(self, root: str | os.PathLike | None = None):
+    def __init__(self, root: str | os.PathLike | None = None, verify: bool | None = None):
+        """``verify``: whether reads stat every store (True), list ``runs/`` only (False), or the
+        first up to :data:`VERIFY_MAX_STORES` stores and the second above (None)."""
         self.root = Path(root) if root is not None else default_root()
+        self.verify = verify
         self._keys_checked = False
         #: key -> store that could not be renamed to its key (read-only catalog), read in place
         self._aliases: dict[str, Path] = {}
@@ -1271,15 +1319,13 @@ class Catalog:
             return _snapshot({})
         return _snapshot(_read_stores(self.runs_dir, sorted(_list_runs(self.runs_dir))))
 
-    def _statuses(self, frame: pd.DataFrame) -> list[str]:
-        memo: dict[tuple, str] = {}
-        out = []
-        for pair in zip(frame["simulator"].tolist(), frame["simulator_version"].tolist()):
-            status = memo.get(pair)
-            if status is None:
-                status = memo[pair] = self._status({"simulator": pair[0], "simulator_version": pair[1]})
-            out.append(status)
-        return out
+    def _statuses(self, frame: pd.DataFrame) -> np.ndarray:
+        sims, sim_names = pd.factorize(frame["simulator"].to_numpy(dtype=object), use_na_sentinel=False)
+        vers, ver_names = pd.factorize(frame["simulator_version"].to_numpy(dtype=object), use_na_sentinel=False)
+        codes, pairs = pd.factorize(sims * len(ver_names) + vers)  # each (simulator, version) once
+        status = [self._status({"simulator": sim_names[p // len(ver_names)],
+                                "simulator_version": ver_names[p % len(ver_names)]}) for p in pairs.tolist()]
+        return np.array(status, dtype=object)[codes]
 
     def _index_of(self, snap: Snapshot) -> pd.DataFrame:
         frame = snap["frame"]
@@ -1406,6 +1452,8 @@ class Catalog:
         KeyError if there is no run of ``key``; :class:`BrokenRun` (a ValueError and KeyError
         naming the key and what is wrong) if its store is incomplete, unreadable or lacks chunk
         files, which also records it in the index (:attr:`broken`)."""
+        import xarray as xr
+
         path = self._run_path(key)
         if not path.exists():
             raise KeyError(f"no complete run {key!r} in catalog {self.root}")
@@ -1439,6 +1487,8 @@ class Catalog:
         (vary ``seed`` too, as a list, to stack replicas). Runs of different sizes are aligned by
         an outer join (missing particles are NaN, which the analyses mask).
         """
+        import xarray as xr
+
         axes = {k: list(v) for k, v in fields.items() if isinstance(v, (list, tuple, np.ndarray))}
         if not axes:
             raise ValueError("open_sweep needs at least one field given as a list of values")
@@ -1483,6 +1533,8 @@ class Catalog:
         between the runs (e.g. ``/stationary/reflecting/box=40/seed=1``); a run that these do not
         tell apart from another ends in its key; fields that follow from the ones already chosen
         (``phi`` from ``box`` at a fixed N) are left out. Each leaf's attrs hold the run's ``key``."""
+        import xarray as xr
+
         df = self.index
         mapping: dict[str, xr.Dataset] = {"/": xr.Dataset(attrs={"catalog": str(self.root)})}
         skip = _NOT_PHYSICS | {"protocol", "boundary"}

@@ -89,6 +89,9 @@ def _parser() -> argparse.ArgumentParser:
             fmt = a.add_mutually_exclusive_group()
             fmt.add_argument("--json", action="store_true", help="the listed rows as JSON records")
             fmt.add_argument("--csv", action="store_true", help="the listed rows as CSV")
+            a.add_argument("--verify", action="store_true",
+                           help="check every store's zarr.json for edits made by hand (always done "
+                                "up to 20000 stores)")
         a.add_argument("--catalog", help="catalog folder (default: $GRANXR_CATALOG or ./catalog)")
 
     im = sub.add_parser("import", help="register another code's trajectory as a run (granxr.io)")
@@ -191,7 +194,7 @@ def _cmd_catalog(args) -> int:
     import granxr
     from granxr.catalog import display_columns
 
-    cat = granxr.open_catalog(args.catalog)
+    cat = granxr.Catalog(args.catalog, verify=True if getattr(args, "verify", False) else None)
     if args.action == "list":
         index, broken = cat._tables()  # one read of the catalog for both
         df = cat._search(index, None, _overrides(args.where)) if args.where else index
@@ -260,20 +263,26 @@ def _cmd_simulators(args) -> int:
 
 
 def _table(df) -> str:
-    """The rows as aligned text columns (what ``DataFrame.to_string`` prints, built column-wise:
-    10⁵ runs print in a fraction of a second)."""
+    """The rows as right-aligned text columns, floats as ``%g``, built column-wise with each
+    distinct value formatted once (floats told apart by their bits: -0.0 is not 0.0), so that
+    10⁵ runs print in a fraction of a second."""
     import numpy as np
+    import pandas as pd
 
-    cols = []
+    cols, widths = [], []
     for name in df.columns:
-        values = df[name].to_numpy()
-        if values.dtype.kind == "f":
-            text = [t.replace("nan", "NaN") for t in np.char.mod("%g", values).tolist()]
+        column = df[name].to_numpy()
+        if column.dtype.kind == "f":
+            column = column.astype(np.float64)
+            codes, bits = pd.factorize(column.view(np.int64))
+            text = ["NaN" if v != v else "%g" % v for v in np.asarray(bits).view(np.float64).tolist()]
         else:
-            text = [str(v) for v in values.tolist()]
-        width = max([len(str(name))] + [len(t) for t in text])
-        cols.append([str(name).rjust(width)] + [t.rjust(width) for t in text])
-    return "\n".join(" ".join(row) for row in zip(*cols))
+            codes, uniques = pd.factorize(column, use_na_sentinel=False)
+            text = [str(v) for v in np.asarray(uniques, dtype=object).tolist()]
+        cols.append(np.array(text, dtype=object)[codes].tolist())
+        widths.append(max([len(str(name))] + [len(t) for t in text]))
+    row = " ".join(f"{{:>{w}}}" for w in widths).format
+    return "\n".join([row(*df.columns)] + [row(*r) for r in zip(*cols)])
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -48,7 +48,6 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from granxr.exact import mean_square, xdot2, xsum
-from granxr.initial import initial_state, reinsert
 from granxr.plugins import Simulator
 
 #: frames sampled per engine call (one compiled call per block)
@@ -127,6 +126,8 @@ def run_protocol(simulator, scene, writer, engine_for) -> None:
     protocol into ``writer`` and add the run totals to its attrs."""
     simulator.check(scene)
     t0 = time.process_time()
+    from granxr.initial import initial_state  # numba: imported when a run starts
+
     state = initial_state(scene)
     engine = engine_for(scene, state)
     writer.write_static(spatial=np.array(["x", "y"]))
@@ -169,6 +170,8 @@ def stationary(scene, state, engine, writer) -> None:
 
 def escape(scene, state, engine, writer) -> None:
     """Repeated releases of the tracer from the centre until it touches a wall."""
+    from granxr.initial import reinsert
+
     run, proto = scene.run, scene.protocol
     rng = np.random.default_rng([scene.seed, 1])
     box = scene.system.box

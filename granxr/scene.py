@@ -63,7 +63,7 @@ MAX_PARTICLES = 10_000_000
 
 
 class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True, defer_build=True)
 
 
 class System(_Section):
@@ -244,7 +244,7 @@ class Scene(BaseModel):
     """One run: system, initial state, optional tracer, boundary, collision law, heating,
     sampling and protocol. Frozen; derive variants with :meth:`with_overrides`."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True, defer_build=True)
 
     name: str = Field(default="scene", min_length=1, max_length=200, description=(
         "a label (not part of the run key)"), json_schema_extra={"units": "1"})

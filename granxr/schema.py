@@ -36,9 +36,12 @@ Required dataset attrs (:data:`REQUIRED_ATTRS`): ``schema``, ``scene`` (canonica
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import xarray as xr
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 SCHEMA = "granxr.trajectory/1"
 
@@ -111,6 +114,8 @@ def validate(ds: xr.Dataset) -> xr.Dataset:
     labels and, for periodic stationary runs, the presence of ``image``. Works on lazy
     (dask) datasets without computing anything.
     """
+    import xarray as xr
+
     if not isinstance(ds, xr.Dataset):
         raise SchemaError(f"expected an xarray.Dataset, got {type(ds).__name__}")
     missing = [a for a in REQUIRED_ATTRS if a not in ds.attrs]

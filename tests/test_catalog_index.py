@@ -125,6 +125,48 @@ def test_index_follows_commits_removals_and_hand_edits(tmp_path, monkeypatch):
     assert "_index" in cat.__dict__ and "_index" not in pickle.loads(pickle.dumps(cat)).__dict__
 
 
+def test_large_catalog_reads_list_runs_and_verify_on_demand(tmp_path, monkeypatch):
+    """Above VERIFY_MAX_STORES a read only lists runs/: stores added or removed by hand are seen,
+    one edited in place is not until a verifying read (catalog list --verify) or opening it."""
+    monkeypatch.setattr(catalog_module, "RACY_NS", 0)
+    root = tmp_path / "cat"
+    keys = [run(root, seed) for seed in range(3)]
+    monkeypatch.setattr(catalog_module, "VERIFY_MAX_STORES", 2)   # 3 stores: a large catalog
+    cat = Catalog(root)
+    assert set(cat.index["key"]) == set(keys)
+
+    other = tmp_path / "other"
+    added = run(other, seed=9, box=9.0)
+    shutil.copytree(Catalog(other).path_of(added), cat.path_of(added))   # added by hand
+    shutil.rmtree(cat.path_of(keys[0]))                                  # removed by hand
+    assert set(cat.index["key"]) == {added, *keys[1:]}
+    assert set(Catalog(root).index["key"]) == {added, *keys[1:]}
+
+    meta_path = cat.path_of(keys[1]) / "zarr.json"                       # cut in place by hand
+    meta_path.write_text(meta_path.read_text()[:40])
+    assert keys[1] in set(Catalog(root).index["key"])                    # not seen by a listing
+    assert keys[1] not in set(Catalog(root, verify=False).broken["key"])
+    assert keys[1] in set(Catalog(root, verify=True).broken["key"])     # seen by a verifying read
+    assert keys[1] in set(Catalog(root).broken["key"])                   # and recorded in the index
+    assert keys[1] not in set(Catalog(root).index["key"])
+
+    meta_path = cat.path_of(keys[2]) / "zarr.json"                       # another, seen by open()
+    meta_path.write_text(meta_path.read_text()[:40])
+    with pytest.raises(BrokenRun):
+        Catalog(root).open(keys[2])
+    assert keys[2] in set(Catalog(root).broken["key"])
+
+    monkeypatch.setattr(catalog_module, "VERIFY_MAX_STORES", 20_000)     # small again: every read stats
+    meta_path = cat.path_of(added) / "zarr.json"
+    meta = json.loads(meta_path.read_text())
+    meta["attributes"]["simulator_version"] = "0.9"
+    meta_path.write_text(json.dumps(meta))
+    assert Catalog(root).index.loc[added, "status"] == "outdated"
+    out = subprocess.run([sys.executable, "-m", "granxr.cli", "catalog", "list", "--verify", "--catalog", str(root)],
+                         capture_output=True, text=True, check=True).stdout
+    assert f"BROKEN {keys[1]}" in out and f"BROKEN {keys[2]}" in out and "outdated" in out
+
+
 def test_fresh_commits_are_reread_until_their_timestamps_can_be_trusted(tmp_path):
     root = tmp_path / "cat"
     key = run(root)

@@ -154,3 +154,25 @@ def test_catalog_list_filters_formats_and_key_prefixes(tmp_path, capsys):
     assert main(["catalog", "show", "zzzz", "--catalog", str(cat)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 2 and "no complete run whose key starts with 'zzzz'" in err
+
+
+def test_catalog_table_prints_every_value_aligned():
+    """catalog list's table: one line a row, columns right-aligned, each cell reads back as its
+    value (%g floats, -0.0 kept apart from 0.0, NaN, float32, text, integers)."""
+    import numpy as np
+    import pandas as pd
+
+    from granxr.cli import _table
+
+    df = pd.DataFrame({"key": ["a1", "b22", "c333", "d4", "e5"],
+                       "x": [1.5, float("nan"), -0.0, 0.0, 1e-7],
+                       "n": [1, 20, 300, 4, 5],
+                       "f32": np.array([0.25, 2, 3, 4, 5], dtype=np.float32)})
+    lines = _table(df).splitlines()
+    assert len(lines) == len(df) + 1 and len({len(line) for line in lines}) == 1
+    assert lines[0].split() == list(df.columns)
+    cells = [line.split() for line in lines[1:]]
+    assert [c[0] for c in cells] == list(df["key"])
+    x = [float(c[1]) for c in cells]
+    assert x[0] == 1.5 and np.isnan(x[1]) and np.signbit(x[2]) and not np.signbit(x[3]) and x[4] == 1e-7
+    assert [int(c[2]) for c in cells] == list(df["n"]) and [float(c[3]) for c in cells] == [0.25, 2, 3, 4, 5]

@@ -84,3 +84,24 @@ def test_import_compiles_nothing():
             "print(n)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "0"
+
+
+def test_import_granxr_imports_neither_xarray_nor_numba_and_ds_gran_still_works():
+    """``import granxr`` stays light (what ``granxr catalog list`` needs); the accessor is
+    registered whether xarray is imported before granxr, after it, or by granxr itself, and
+    xarray's own loader (resources, specs) is left as it was."""
+    cases = {
+        "light": "import sys, granxr; print('xarray' in sys.modules, 'numba' in sys.modules, 'zarr' in sys.modules)",
+        "after": ("import granxr, xarray as xr, importlib.resources as res;"
+                  "print(type(xr.Dataset().gran).__name__, type(xr.__spec__.loader).__name__,"
+                  " res.files('xarray').joinpath('__init__.py').is_file())"),
+        "before": "import xarray as xr, granxr; print(type(xr.Dataset().gran).__name__)",
+        "by granxr": ("import sys, granxr;"
+                      "granxr.Catalog('/nonexistent-catalog').index;"
+                      "import xarray.core.dataset as d; print(type(d.Dataset().gran).__name__)"),
+    }
+    out = {name: subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                                check=True).stdout.split() for name, code in cases.items()}
+    assert out["light"] == ["False", "False", "False"]
+    assert out["after"] == ["GranDatasetAccessor", "SourceFileLoader", "True"]
+    assert out["before"] == ["GranDatasetAccessor"] and out["by granxr"] == ["GranDatasetAccessor"]
