@@ -12,7 +12,8 @@ selected, which turns the selection into a cheap positional ``isel``.
 * :func:`positions` -- (..., time, particle, spatial) positions, unwrapped with
   ``position + image * L`` for periodic runs (NaN image of stacked reflecting runs counts as 0).
 * :func:`lag_coord` -- lag values k * dt of a uniformly sampled ``time`` index.
-* :func:`label` -- ``units`` / ``long_name`` plus the run's attrs carried over.
+* :func:`label` -- ``units`` (CF, in the dataset's unit system: :mod:`granxr.units`),
+  ``dimensionality``, ``long_name`` plus the run's attrs carried over.
 * :func:`blocked` -- reshape dim ``particle`` (or ``trajectory``) of size P into
   (``block``, ``member``) with NaN padding, aligned with dask chunks, for per-block reductions.
 * :func:`map_parts` -- a kernel over blocks, its outputs packed along ``out`` (one dask task per
@@ -28,6 +29,8 @@ from typing import cast
 
 import numpy as np
 import xarray as xr
+
+from granxr.units import unit_attrs
 
 
 def is_dask(obj) -> bool:
@@ -94,7 +97,7 @@ def label(da: xr.DataArray, ds: xr.Dataset | None, units: str, long_name: str, n
         da = da.rename(name)
     attrs = dict(ds.attrs) if ds is not None else {}
     attrs.update(extra)
-    attrs["units"] = units
+    attrs.update(unit_attrs(units, attrs))  # units: a dimensionality, e.g. "length^2/time"
     attrs["long_name"] = long_name
     da.attrs = attrs
     return da
@@ -140,7 +143,9 @@ def lag_coord(time: xr.DataArray, name: str = "lag") -> xr.DataArray:
         lag = np.arange(T) * dt
     else:
         lag = np.zeros(T)
-    return xr.DataArray(lag, dims=name, attrs={"units": "time", "long_name": "lag time"})
+    units = unit_attrs("time")  # in the time coordinate's units (physical after granxr.units.with_units)
+    units.update({k: time.attrs[k] for k in units if k in time.attrs})
+    return xr.DataArray(lag, dims=name, attrs={**units, "long_name": "lag time"})
 
 
 def frame_dt(time: xr.DataArray) -> float:

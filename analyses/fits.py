@@ -416,11 +416,11 @@ def power_law(y: xr.DataArray, dim: str) -> xr.Dataset:
     res = xr.apply_ufunc(_loglog_fit, y, y[dim].astype(np.float64), input_core_dims=[[dim], [dim]],
                          output_core_dims=[["param"]], dask="parallelized", output_dtypes=[np.float64],
                          dask_gufunc_kwargs={"output_sizes": {"param": 4}})
-    base = {k: v for k, v in y.attrs.items() if k not in ("units", "long_name")}
+    base = {k: v for k, v in y.attrs.items() if k not in ("units", "dimensionality", "long_name")}
     out = xr.Dataset(attrs=base)
     for i, (nm, u, ln) in enumerate([("exponent", "1", f"power-law exponent vs {dim}"),
                                      ("exponent_err", "1", "standard error of the exponent"),
-                                     ("prefactor", y.attrs.get("units", ""), "power-law prefactor"),
-                                     ("prefactor_err", y.attrs.get("units", ""), "standard error of the prefactor")]):
+                                     ("prefactor", y.attrs.get("dimensionality", "1"), "power-law prefactor"),
+                                     ("prefactor_err", y.attrs.get("dimensionality", "1"), "standard error of the prefactor")]):
         out[nm] = C.label(res.isel(param=i, drop=True), None, u, ln, **base)
     return out

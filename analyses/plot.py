@@ -259,7 +259,9 @@ def _label(da, default: Hashable) -> str:
     attrs = getattr(da, "attrs", {}) or {}
     name = attrs.get("long_name") or getattr(da, "name", None) or default
     units = attrs.get("units")
-    return f"{name} ({units})" if units else str(name)
+    if units == "1" and attrs.get("dimensionality", "1") != "1":  # reduced units: show what it is built of
+        units = attrs["dimensionality"]
+    return f"{name} ({units})" if units and units != "1" else str(name)
 
 
 def _line(da: xr.DataArray, x: str, logx: bool = False, logy: bool = False, title: str = "",
@@ -310,11 +312,12 @@ def msd_over_t(da: xr.DataArray, logx: bool = True, title: str = "MSD / 4t"):
     da = _positive_lag(da)
     lag = da["lag"]
     out = (da / (4.0 * lag)).rename("msd_4t")
-    units = da.attrs.get("units")
-    lag_units = lag.attrs.get("units")
     out.attrs = {"long_name": "MSD / 4t"}
-    if units:
-        out.attrs["units"] = f"{units}/{lag_units}" if lag_units else units
+    if "dimensionality" in da.attrs:
+        from granxr.units import combine, unit_attrs
+
+        out.attrs.update(unit_attrs(combine(da.attrs["dimensionality"], lag.attrs.get("dimensionality", "time"), -1),
+                                    da.attrs))
     return _line(out, "lag", logx, False, title)
 
 
@@ -353,7 +356,8 @@ def _vars(ds: xr.Dataset, names, dim: str, title: str, long_name: str):
 
     da = xr.concat([ds[n] for n in names], dim=pd.Index(list(names), name="quantity"),
                    coords="minimal", compat="override")
-    da.attrs = {"units": ds[names[0]].attrs.get("units", ""), "long_name": long_name}
+    da.attrs = {k: ds[names[0]].attrs[k] for k in ("units", "dimensionality") if k in ds[names[0]].attrs}
+    da.attrs["long_name"] = long_name
     return _line(da.rename("value"), dim, title=title)
 
 

@@ -104,6 +104,7 @@ import pandas as pd
 
 from granxr import schema
 from granxr.scene import PROTOCOL_FIELDS, Scene, run_key
+from granxr.units import system_attrs
 
 if TYPE_CHECKING:
     import xarray as xr
@@ -327,6 +328,7 @@ class RunWriter:
             "wall_time_s": float(_time.perf_counter() - self._t0),
             "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
             "complete": bool(complete),
+            **system_attrs(self.scene),
         }
 
     # ---------------------------------------------------------------- completion
@@ -388,6 +390,21 @@ def _jsonable(v: Any) -> Any:
     if isinstance(v, np.ndarray):
         return v.tolist()
     return v
+
+
+def _with_unit_attrs(ds: xr.Dataset) -> xr.Dataset:
+    """A store written before granxr.units (units such as ``"length/time"``) labelled as a new
+    one is: CF units, ``dimensionality``, the dataset's unit system (nothing is rewritten on disk)."""
+    if "units_system" in ds.attrs:
+        return ds
+    for name in ds.variables:
+        if str(name) in schema.VARIABLES or str(name) in schema.COORDS:
+            ds[name].attrs.update(schema.attrs_for(str(name)))
+    try:
+        ds.attrs.update(system_attrs(Scene.model_validate_json(ds.attrs["scene"])))
+    except (KeyError, ValueError):
+        pass
+    return ds
 
 
 class BrokenRun(ValueError, KeyError):
@@ -1468,11 +1485,12 @@ class Catalog:
         if chunks is None:
             chunks = {"time": -1, "particle": PARTICLE_CHUNK, "trajectory": TRAJECTORY_CHUNK}
         try:
-            return xr.open_zarr(path, consolidated=False, chunks=chunks)
+            ds = xr.open_zarr(path, consolidated=False, chunks=chunks)
         except Exception as exc:  # noqa: BLE001 - with the default chunks, only the store can be wrong
             if not default:
                 raise
             raise self._broken_run(key, path, exc) from exc
+        return _with_unit_attrs(ds)
 
     def _broken_run(self, key: str, path: Path, exc: BaseException) -> BrokenRun:
         if path.parent == self.runs_dir:

@@ -53,6 +53,7 @@ import xarray as xr
 
 from granxr.boundary import BOUNDARIES
 from granxr.schema import SCHEMA, attrs_for
+from granxr.units import CONVENTIONS
 
 __all__ = ["read_lammps_dump", "write_gsd", "read_gsd", "write_extxyz", "import_dataset"]
 
@@ -207,7 +208,11 @@ def read_lammps_dump(path, *, dt: float | None = None, radius=None, mass=None) -
              "simulator_version": "unknown", "granxr_version": __version__, "seed": 0,
              "protocol": "stationary", "boundary": kind, "box": L, "wall_time_s": float("nan"),
              "source": str(path), "first_timestep": int(steps[0]), "velocity_source": velocity_source,
-             "time_unit": "timestep" if dt is None else "the dump's time unit (timestep x dt)"}
+             "Conventions": CONVENTIONS, "units_system": "reduced",
+             "length_unit": "the dump's length unit (LAMMPS dumps do not record their units style)",
+             "time_unit": "one timestep" if dt is None else "the dump's time unit (timestep x dt)",
+             "mass_unit": ("the dump's mass unit" if "mass" in per_atom or mass is not None
+                           else "one disk mass (the dump has no mass column)")}
     return xr.Dataset(data, coords=coords, attrs=attrs)
 
 
@@ -277,7 +282,9 @@ def read_gsd(path) -> xr.Dataset:
     attrs = json.loads(bytes(f0.log["granxr/attrs"]).decode()) if "granxr/attrs" in f0.log else {
         "schema": SCHEMA, "scene": "{}", "simulator": "hoomd", "simulator_version": "unknown",
         "granxr_version": "unknown", "seed": 0, "protocol": "stationary", "boundary": "periodic",
-        "box": L, "wall_time_s": float("nan")}
+        "box": L, "wall_time_s": float("nan"), "Conventions": CONVENTIONS, "units_system": "reduced",
+        "length_unit": "the file's length unit", "time_unit": "the file's time unit (or one step)",
+        "mass_unit": "the file's mass unit"}
     T, n = len(frames), int(f0.particles.N)
     pos = np.stack([fr.particles.position[:, :2] for fr in frames]).astype(np.float64) + L / 2
     vel = np.stack([fr.particles.velocity[:, :2] for fr in frames]).astype(np.float64)

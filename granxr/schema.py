@@ -54,7 +54,7 @@ class SchemaError(ValueError):
 class Variable:
     dims: tuple[str, ...]
     kind: str  # numpy dtype kind: "f" float, "i" signed integer, "U"/"O" text
-    units: str
+    units: str  # dimensionality over length, time, mass (granxr.units); "" for text
     long_name: str
     protocol: str  # "stationary" | "escape" | "both"
 
@@ -94,9 +94,14 @@ REQUIRED_ATTRS = (
 
 
 def attrs_for(name: str) -> dict[str, str]:
-    """``units`` and ``long_name`` of a schema variable or coordinate."""
+    """``units`` (CF, reduced: :mod:`granxr.units`), ``dimensionality`` and ``long_name`` of a
+    schema variable or coordinate (text coordinates: ``long_name`` only)."""
+    from granxr.units import unit_attrs
+
     v = VARIABLES.get(name) or COORDS[name]
-    return {"units": v.units, "long_name": v.long_name}
+    if not v.units:
+        return {"long_name": v.long_name}
+    return {**unit_attrs(v.units), "long_name": v.long_name}
 
 
 def _kind_ok(actual: np.dtype, wanted: str) -> bool:

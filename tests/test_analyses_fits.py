@@ -29,13 +29,13 @@ def test_langevin_fit_recovers_gamma_from_tracers():
     pos, v = langevin_tracers(gamma=g, dt=dt)
     ds = testing.escape(pos, v, np.full(pos.shape[0], np.nan), dt=dt, box=100.0)
     v2 = A.v2(ds)
-    assert v2.dims == ("time",) and v2.attrs["units"] == "length^2/time^2"
+    assert v2.dims == ("time",) and v2.attrs["dimensionality"] == "length^2/time^2"
     fit = A.langevin_fit(v2)
     assert abs(float(fit["gamma"]) - g) < max(4 * float(fit["gamma_err"]), 0.05 * g)
     assert abs(float(fit["v2_inf"]) - 1.0) < 0.05
     assert abs(float(fit["v2_0"]) - 9.0) < 0.2
     assert float(fit["gamma_err"]) > 0
-    assert fit["gamma"].attrs["units"] == "1/time"
+    assert fit["gamma"].attrs["dimensionality"] == "1/time"
     # MSD of the same tracers follows eq. lang5 with the fitted parameters
     m = A.msd(ds)
     theory = A.langevin_msd(m["lag"], fit["gamma"], fit["v2_0"], v2_inf=fit["v2_inf"])
@@ -78,7 +78,7 @@ def test_diffusion_random_walk_with_error():
     d, e = float(res["D"]), float(res["D_err"])
     assert 0 < e < 0.1 * D
     assert abs(d - D) < 4 * e
-    assert res["D"].attrs["units"] == "length^2/time"
+    assert res["D"].attrs["dimensionality"] == "length^2/time"
     assert float(res["t_max"]) == pytest.approx(0.25 * (T - 1) * dt, rel=1e-9)
     fixed = A.diffusion(ds, t_min=1.0, t_max=10.0)
     assert float(fixed["t_min"]) == 1.0 and float(fixed["t_max"]) == 10.0

@@ -144,7 +144,7 @@ def test_rotation_persistence_of_piecewise_linear_angle():
     np.testing.assert_allclose(float(out["turns"]), 0.3 * d, rtol=1e-12)  # one more up than down
     # triangle-wave autocorrelation 1 - 2t/d: first zero d/2, integral d/4
     np.testing.assert_allclose(float(out["omega_corr_time"]), d / 4, rtol=0.05)
-    assert out["persistence"].attrs["units"] == "time" and out["turns"].attrs["units"] == "rad"
+    assert out["persistence"].attrs["dimensionality"] == "time" and out["turns"].attrs["units"] == "rad"
     # alternating durations, the record cut mid-run at both ends: the complete runs only
     alt = A.rotation_persistence(angle_da(zigzag([0.4] + [1.0, 3.0] * 10 + [0.3], dt), dt))
     np.testing.assert_allclose(float(alt["persistence"]), 2.0, rtol=1e-12)

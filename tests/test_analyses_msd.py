@@ -48,7 +48,7 @@ def test_ballistic_is_v2_t2():
     m = A.msd(testing.stationary(x, np.broadcast_to(v, (T, N, 2)), dt=dt))
     expect = (v ** 2).sum(-1).mean() * t ** 2
     np.testing.assert_allclose(m.values, expect, rtol=1e-9, atol=1e-12)
-    assert m.attrs["units"] == "length^2" and m.attrs["long_name"]
+    assert m.attrs["dimensionality"] == "length^2" and m.attrs["long_name"]
     assert m.attrs["seed"] == 0 and m.attrs["boundary"] == "reflecting"
 
 

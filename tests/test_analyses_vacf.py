@@ -65,7 +65,7 @@ def test_vacf_integral_and_relaxation_time():
     c = A.vacf(ds)
     np.testing.assert_allclose(c.values, np.cos(w * t), atol=1e-12)
     ic = A.vacf_integral(c)
-    assert ic.attrs["units"] == "time"
+    assert ic.attrs["dimensionality"] == "time"
     np.testing.assert_allclose(ic.values, np.sin(w * t) / w, atol=2e-4)
     rt = A.relaxation_time(ds, c=c)
     np.testing.assert_allclose(float(rt["tau_r"]), 0.25, atol=1e-4)  # first zero of cos(2 pi t)
@@ -125,7 +125,7 @@ def test_relaxation_times_of_ou_velocities():
     ds = testing.stationary(np.cumsum(v, 0) * dt, v, dt=dt, collisions=coll)
     rt = A.relaxation_time(ds)
     for k in ("tau_r", "tau_e", "tau_int", "t_star", "tau_e_err", "tau_int_err"):
-        assert rt[k].dims == () and rt[k].attrs["units"] == "time", k
+        assert rt[k].dims == () and rt[k].attrs["dimensionality"] == "time", k
     e, de = float(rt["tau_e"]), float(rt["tau_e_err"])
     assert 0 < de < 0.05 and abs(e - tau) < 4 * de
     # the noise floor: C_err of the blocks matches the Bartlett error of an OU estimate
