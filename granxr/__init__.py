@@ -13,6 +13,13 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
+import logging as _logging
+
+# granxr logs to the "granxr" logger tree (INFO: what a command did, DEBUG: each step); the CLI
+# shows it on stderr (--verbose, --quiet), a library user configures logging as they like
+_logging.getLogger("granxr").addHandler(_logging.NullHandler())
+_log = _logging.getLogger("granxr")
+
 from granxr._postimport import when_imported as _when_imported
 from granxr.catalog import Catalog, open_catalog
 from granxr.plugins import Simulator, UnsupportedScene, get_simulator, list_simulators
@@ -52,8 +59,12 @@ def simulate(scene: Scene | str, simulator: str | None = None, catalog=None, pro
     cat = open_catalog(catalog)
     key = run_key(scene, sim)
     if not cat.is_current(key, sim):
+        _log.debug("computing %s (%s, %s) into %s", key, scene.name, sim.name, cat.root)
         with cat.writer(scene, sim, progress=progress) as writer:
             sim.run(scene, writer)
+        _log.debug("computed %s", key)
+    else:
+        _log.debug("reused %s (%s) from %s", key, scene.name, cat.root)
     return cat.open(key)
 
 

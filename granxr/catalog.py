@@ -85,6 +85,7 @@ import gc
 import hashlib
 import itertools
 import json
+import logging
 import os
 import pickle
 import re
@@ -105,6 +106,8 @@ import pandas as pd
 from granxr import schema
 from granxr.scene import PROTOCOL_FIELDS, Scene, run_key
 from granxr.units import system_attrs
+
+log = logging.getLogger(__name__)
 
 if TYPE_CHECKING:
     import xarray as xr
@@ -752,6 +755,7 @@ class _Index:
 
     def _discard(self) -> None:
         """Delete a corrupt index (and its cache): the next read rebuilds it from the stores."""
+        log.info("the index of %s is damaged: rebuilding it from the stores", self.catalog.root)
         for p in (self.db_path, Path(f"{self.db_path}-wal"), Path(f"{self.db_path}-shm"), self.cache_path):
             try:
                 p.unlink(missing_ok=True)
@@ -875,6 +879,8 @@ class _Index:
             with self._transaction(con, write=False):
                 snap, changed = self._catch_up(con, snap)
             stale, gone = _stale(listing, snap["sigs"])
+            log.debug("index of %s: %d stores listed (%s), %d to re-read, %d gone", self.catalog.root,
+                      len(listing), "stat-ed" if isinstance(listing, dict) else "names only", len(stale), len(gone))
             if stale or gone:
                 runs = self.catalog.runs_dir
                 entries = _read_stores(runs, stale)
@@ -1077,6 +1083,7 @@ class Catalog:
                 continue
             try:
                 os.rename(path, dest)
+                log.info("moved %s aside to %s", path.name, dest)
                 if path.parent == self.runs_dir:
                     self._idx.note([path.stem])
                 return dest
@@ -1184,6 +1191,7 @@ class Catalog:
         self._keys_checked = True
         if not self.runs_dir.is_dir() or self._keys_file_current():
             return
+        log.info("re-keying %s to the current key scheme", self.root)
         try:
             self._reindex(rebuild=False)  # the index follows the renames; reads catch up the rest
         except OSError as exc:  # e.g. a read-only catalog: its runs are read where they are
@@ -1493,6 +1501,7 @@ class Catalog:
         return _with_unit_attrs(ds)
 
     def _broken_run(self, key: str, path: Path, exc: BaseException) -> BrokenRun:
+        log.debug("run %s is broken (%s: %s): recorded in the index", key, type(exc).__name__, exc)
         if path.parent == self.runs_dir:
             self._idx.note([path.stem])
         return BrokenRun(f"run {key!r} in catalog {self.root} is broken: {type(exc).__name__}: {exc} "

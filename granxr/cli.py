@@ -13,6 +13,10 @@
     granxr export KEY --format gsd|extxyz [--out FILE] [--catalog DIR]
     granxr simulators
 
+Every command takes ``-v/--verbose`` (log each step on stderr) and ``-q/--quiet`` (results and
+errors only: no progress bars, no log below WARNING); by default the ``granxr`` logger's INFO
+records (a sweep's plan and dashboard, stores moved aside, re-keying) go to stderr.
+
 ``catalog list`` prints one line per run (its ``status``: current, outdated = made by another
 version than the installed simulator's, unknown = simulator not installed), then the superseded
 stores kept in ``outdated/`` and the broken ones. ``catalog reindex`` renames the stores whose
@@ -30,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import sys
 
 EXIT_USAGE = 2
@@ -46,11 +51,18 @@ class _UsageError(Exception):
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="granxr", description="Simulate and analyse 2D granular gases into a Zarr catalog.")
+    talk = argparse.ArgumentParser(add_help=False)  # accepted before or after the command
+    loud = talk.add_mutually_exclusive_group()
+    loud.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
+                      help="log each step on stderr (logging DEBUG)")
+    loud.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
+                      help="only results and errors: no progress bars, no log below WARNING")
+    p = _Parser(prog="granxr", description="Simulate and analyse 2D granular gases into a Zarr catalog.",
+                parents=[talk])
     p.add_argument("--version", action="version", version=_version())
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    r = sub.add_parser("run", help="run one scene (or reuse its complete run) into the catalog")
+    r = sub.add_parser("run", parents=[talk], help="run one scene (or reuse its complete run) into the catalog")
     r.add_argument("scene", help="scene TOML file")
     r.add_argument("--simulator", help="simulator plugin (default: the scene's, event-driven)")
     r.add_argument("--catalog", help="catalog folder (default: $GRANXR_CATALOG or ./catalog)")
@@ -58,14 +70,14 @@ def _parser() -> argparse.ArgumentParser:
                    help="override a scene field, e.g. --set boundary.kind=reflecting (repeatable)")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
 
-    w = sub.add_parser("sweep", help="run a grid of scenes on dask.distributed (skips complete runs)")
+    w = sub.add_parser("sweep", parents=[talk], help="run a grid of scenes on dask.distributed (skips complete runs)")
     w.add_argument("sweep", help="sweep TOML file (base scene, [grid], [set])")
     w.add_argument("--catalog", help="catalog folder (default: $GRANXR_CATALOG or ./catalog)")
     w.add_argument("--scheduler", metavar="ADDRESS", help="existing dask scheduler (default: a LocalCluster)")
     w.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes (default: cores)")
     w.add_argument("--dry-run", action="store_true", help="list the scenes and whether they are complete")
 
-    pp = sub.add_parser("paper", help="the paper's study: simulate, analyse, compare with theory, draw figures")
+    pp = sub.add_parser("paper", parents=[talk], help="the paper's study: simulate, analyse, compare with theory, draw figures")
     pp.add_argument("--scale", choices=["tiny", "quick", "full"], default="quick",
                     help="tiny: seconds (tests); quick: 2-3 min on 2 cores (default); full: the paper's sizes")
     pp.add_argument("--catalog", help="catalog folder (default: $GRANXR_CATALOG or ./catalog)")
@@ -73,14 +85,14 @@ def _parser() -> argparse.ArgumentParser:
     pp.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes (default: cores)")
     pp.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
 
-    c = sub.add_parser("catalog", help="browse the catalog")
+    c = sub.add_parser("catalog", parents=[talk], help="browse the catalog")
     csub = c.add_subparsers(dest="action", required=True, parser_class=_Parser)
     for name, text in (("list", "one line per complete run (and outdated and broken stores)"),
                        ("show", "attributes and variables of one run"),
                        ("reindex", "rename stores of an older key scheme to their key (deletes nothing) "
                                    "and rebuild the index from the stores"),
                        ("clean", "delete leftovers of interrupted runs")):
-        a = csub.add_parser(name, help=text)
+        a = csub.add_parser(name, help=text, parents=[talk])
         if name == "show":
             a.add_argument("key", help="a run's key, or a unique prefix of it")
         if name == "list":
@@ -94,19 +106,19 @@ def _parser() -> argparse.ArgumentParser:
                                 "up to 20000 stores)")
         a.add_argument("--catalog", help="catalog folder (default: $GRANXR_CATALOG or ./catalog)")
 
-    im = sub.add_parser("import", help="register another code's trajectory as a run (granxr.io)")
+    im = sub.add_parser("import", parents=[talk], help="register another code's trajectory as a run (granxr.io)")
     im.add_argument("format", choices=["lammps"], help="the file's format")
     im.add_argument("path", help="the file (a LAMMPS text dump)")
     im.add_argument("--dt", type=float, default=None, help="time per timestep (default: time in timesteps)")
     im.add_argument("--radius", type=float, default=None, help="disk radius, if the dump has no radius column")
     im.add_argument("--mass", type=float, default=None, help="disk mass, if the dump has no mass column (default 1)")
     im.add_argument("--catalog", help="catalog folder (default: $GRANXR_CATALOG or ./catalog)")
-    ex = sub.add_parser("export", help="write a run as another code's trajectory file (granxr.io)")
+    ex = sub.add_parser("export", parents=[talk], help="write a run as another code's trajectory file (granxr.io)")
     ex.add_argument("key", help="run key or a unique prefix")
     ex.add_argument("--format", choices=["gsd", "extxyz"], required=True)
     ex.add_argument("--out", help="output file (default: KEY.gsd / KEY.xyz)")
     ex.add_argument("--catalog", help="catalog folder (default: $GRANXR_CATALOG or ./catalog)")
-    sub.add_parser("simulators", help="list the simulator plugins and what they support")
+    sub.add_parser("simulators", parents=[talk], help="list the simulator plugins and what they support")
     return p
 
 
@@ -142,7 +154,7 @@ def _cmd_run(args) -> int:
         scene = scene.with_overrides({"simulator": args.simulator})
     sim = get_simulator(scene.simulator, scene)
     reused = granxr.open_catalog(args.catalog).is_current(run_key(scene, sim), sim)
-    ds = granxr.simulate(scene, catalog=args.catalog, progress=not args.no_progress and sys.stderr.isatty())
+    ds = granxr.simulate(scene, catalog=args.catalog, progress=not args.no_progress and _progress(args))
     a = ds.attrs
     print(f"{a['key']}  {a['simulator']}  {scene.name}: {a['protocol']} {a['boundary']} L={a['box']:g} "
           f"N={a.get('n_particles', '?')}  collisions={a.get('collisions_total', '?')}  "
@@ -172,7 +184,7 @@ def _cmd_sweep(args) -> int:
             print(f"{s.key}  {state}  {s.name}  {values}")
         return 0
     keys = run_sweep(scenes, catalog=cat, scheduler=args.scheduler, n_workers=args.workers,
-                     progress=sys.stderr.isatty())
+                     progress=_progress(args))
     print(f"{len(keys)} runs complete in {cat.root}")
     return 0
 
@@ -183,7 +195,7 @@ def _cmd_paper(args) -> int:
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     summary = run_paper(args.scale, catalog=args.catalog, out=args.out, n_workers=args.workers,
-                        draw=not args.no_figures, progress=sys.stderr.isatty())
+                        draw=not args.no_figures, progress=_progress(args))
     print(summary["report"])
     for path in summary.get("figures", []):
         print(f"figure: {path}")
@@ -285,9 +297,30 @@ def _table(df) -> str:
     return "\n".join([row(*df.columns)] + [row(*r) for r in zip(*cols)])
 
 
+def _configure_logging(args) -> None:
+    """The "granxr" logger on stderr: INFO (what a command did), DEBUG with --verbose, WARNING
+    with --quiet. Replaces the handler of an earlier call (main() run twice in one process)."""
+    level = logging.DEBUG if getattr(args, "verbose", False) else \
+        logging.WARNING if getattr(args, "quiet", False) else logging.INFO
+    logger = logging.getLogger("granxr")
+    for h in [h for h in logger.handlers if getattr(h, "_granxr_cli", False)]:
+        logger.removeHandler(h)
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("granxr: %(message)s"))
+    handler._granxr_cli = True  # type: ignore[attr-defined]
+    logger.addHandler(handler)
+    logger.setLevel(level)
+
+
+def _progress(args) -> bool:
+    """Progress bars: on a terminal, unless --quiet."""
+    return sys.stderr.isatty() and not getattr(args, "quiet", False)
+
+
 def main(argv: list[str] | None = None) -> int:
     try:
         args = _parser().parse_args(argv)
+        _configure_logging(args)
         return {"run": _cmd_run, "sweep": _cmd_sweep, "paper": _cmd_paper, "catalog": _cmd_catalog,
                 "import": _cmd_import, "export": _cmd_export, "simulators": _cmd_simulators}[args.command](args)
     except _UsageError as exc:

@@ -24,12 +24,14 @@ of an older key scheme is re-keyed before anything is checked (:meth:`Catalog.re
 from __future__ import annotations
 
 import itertools
-import sys
+import logging
 import tomllib
 from pathlib import Path
 
 from granxr.catalog import open_catalog
 from granxr.scene import Scene
+
+log = logging.getLogger(__name__)
 
 
 def expand(path: str | Path) -> list[Scene]:
@@ -112,6 +114,7 @@ def run_sweep(scenes: list[Scene], catalog=None, scheduler: str | None = None, n
     sims = {s.key: get_simulator(s.simulator, s) for s in scenes}  # refuse unsupported scenes first
     todo = [s for s in {s.key: s for s in scenes}.values() if not cat.is_current(s.key, sims[s.key])]
     keys = [s.key for s in scenes]
+    log.info("sweep: %d scenes, %d already complete in %s", len(keys), len(set(keys)) - len(todo), cat.root)
     if not todo:
         return keys
     _warm(todo)
@@ -124,9 +127,8 @@ def run_sweep(scenes: list[Scene], catalog=None, scheduler: str | None = None, n
         link = client.dashboard_link
     except Exception:  # noqa: BLE001 - a scheduler without a dashboard
         link = None
-    if link:
-        print(f"granxr sweep: {len(todo)} runs on {client.scheduler.address}; dask dashboard: {link}",
-                  file=sys.stderr, flush=True)
+    log.info("sweep: %d runs to compute on %s%s", len(todo), client.scheduler.address,
+             f"; dask dashboard: {link}" if link else "")
     try:
         futures = [client.submit(_run_one, s.to_json(), root, key=f"granxr-run-{s.key}", pure=False)
                    for s in todo]
@@ -136,7 +138,7 @@ def run_sweep(scenes: list[Scene], catalog=None, scheduler: str | None = None, n
 
             bar = tqdm(total=len(futures), desc="sweep", unit="run")
         for fut in as_completed(futures):
-            fut.result()  # re-raise a worker's error here
+            log.debug("sweep: %s complete", fut.result())  # re-raises a worker's error here
             if bar is not None:
                 bar.update()
         if bar is not None:

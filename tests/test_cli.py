@@ -176,3 +176,35 @@ def test_catalog_table_prints_every_value_aligned():
     x = [float(c[1]) for c in cells]
     assert x[0] == 1.5 and np.isnan(x[1]) and np.signbit(x[2]) and not np.signbit(x[3]) and x[4] == 1e-7
     assert [int(c[2]) for c in cells] == list(df["n"]) and [float(c[3]) for c in cells] == [0.25, 2, 3, 4, 5]
+
+
+def test_verbose_quiet_and_the_library_log(tmp_path, caplog):
+    """-v logs each step on stderr, -q only results and errors; INFO by default (a sweep's plan);
+    the library logs to the "granxr" logger without configuring it."""
+    import logging
+
+    import granxr as gx
+
+    cat = str(tmp_path / "cat")
+    small = ["--set", "run.duration=0.5", "--set", "run.equilibrate=0.1", "--set", "system.box=10.0"]
+    loud = granxr("run", str(QUICK), "--catalog", cat, *small, "-v")
+    assert loud.returncode == 0 and "granxr: computing " in loud.stderr and "granxr: computed " in loud.stderr
+    key = loud.stdout.split()[0]
+    quiet = granxr("-q", "run", str(QUICK), "--catalog", cat, *small)
+    assert quiet.returncode == 0 and quiet.stderr == "" and quiet.stdout.split()[0] == key
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text(f'scene = "{QUICK}"\n[grid]\nseed = [0]\n[set]\n"system.box" = 10.0\n'
+                     '"run.duration" = 0.5\n"run.equilibrate" = 0.1\n')
+    plain = granxr("sweep", str(sweep), "--catalog", cat)
+    assert plain.returncode == 0 and "granxr: sweep: 1 scenes, 0 already complete" in plain.stderr
+    assert "granxr: sweep: 1 runs to compute on tcp://" in plain.stderr and "dask dashboard: http" in plain.stderr
+    assert granxr("sweep", str(sweep), "--catalog", cat, "--quiet").stderr == ""
+    assert "granxr: sweep: 1 scenes, 1 already complete" in granxr("sweep", str(sweep), "--catalog", cat).stderr
+    assert granxr("run", str(QUICK), "-v", "-q").returncode == 2       # one or the other
+
+    assert any(isinstance(h, logging.NullHandler) for h in logging.getLogger("granxr").handlers)
+    with caplog.at_level(logging.DEBUG, logger="granxr"):
+        scene = gx.Scene.from_toml(QUICK).with_overrides({"run.duration": 0.5, "run.equilibrate": 0.1,
+                                                           "system.box": 10.0})
+        gx.simulate(scene, catalog=cat)
+    assert any(r.name == "granxr" and r.getMessage().startswith(f"reused {key}") for r in caplog.records)
