@@ -125,6 +125,9 @@ def select_species(ds: xr.Dataset, species: str | None) -> xr.Dataset:
 
 def positions(ds: xr.Dataset, unwrap: bool = True) -> xr.DataArray:
     """Positions (..., time, particle, spatial); unwrapped across periodic boundaries if asked."""
+    if "position" not in ds:
+        raise ValueError("this run has no particle frames (run.record_particles = false): msd() and vacf() "
+                         "use its online correlators; the other analyses need frames")
     x = ds["position"].astype(np.float64, copy=False)
     if unwrap and "image" in ds:
         x = x + ds["image"].fillna(0) * box_length(ds)

@@ -37,6 +37,7 @@ import functools
 import numpy as np
 import xarray as xr
 from granxr.analyses import _common as C
+from granxr.analyses import sparse
 from granxr.analyses._kernels import msd_parts, msd_parts_pp
 
 __all__ = ["msd", "msd_sums", "escape_displacement2"]
@@ -96,7 +97,7 @@ def escape_displacement2(ds: xr.Dataset, all_data: bool = False) -> xr.DataArray
 
 
 def msd(ds: xr.Dataset, species: str | None = None, per_particle: bool = False,
-        all_data: bool = False) -> xr.DataArray:
+        all_data: bool = False, online: bool | None = None) -> xr.DataArray:
     """Mean square displacement <|r(t0 + t) - r(t0)|^2> (stationary) or <|r(t) - r(0)|^2> (escape).
 
     Parameters
@@ -106,6 +107,9 @@ def msd(ds: xr.Dataset, species: str | None = None, per_particle: bool = False,
     per_particle : keep the ``particle`` (``trajectory``) dimension instead of averaging
     all_data : escape only -- use every non-NaN sample instead of stopping at the smallest exit
         time (default False, as in the paper)
+    online : use the run's online multiple-tau MSD (``msd_online``, a ``[correlators]`` run:
+        :mod:`granxr.analyses.sparse`) instead of its frames; default: only when it has no
+        particle frames. Log-spaced frames are averaged over every pair of frames.
 
     Returns
     -------
@@ -118,6 +122,16 @@ def msd(ds: xr.Dataset, species: str | None = None, per_particle: bool = False,
         if not all_data:
             what += ", t < min exit time"
         return C.label(out, ds, "length^2", "mean square displacement", name="msd", msd_estimator=what)
+    if online or (online is None and "position" not in ds and "msd_online" in ds):
+        if per_particle:
+            raise ValueError("the online MSD is summed over particles: per_particle needs particle frames")
+        return C.label(sparse.online(ds, "msd_online", species), ds, "length^2", "mean square displacement",
+                       name="msd", msd_estimator="online multiple-tau correlator (granxr.multitau)",
+                       species=species if species is not None else "all")
+    if not sparse.uniform(ds["time"]):
+        if per_particle:
+            raise ValueError("per_particle needs frames on a uniform time grid (this run's frames are log-spaced)")
+        return sparse.msd_pairs(ds, species)
     if per_particle:
         sel = C.select_species(ds, species)
         x = C.positions(sel)

@@ -42,6 +42,7 @@ import functools
 import numpy as np
 import xarray as xr
 from granxr.analyses import _common as C
+from granxr.analyses import sparse
 from granxr.analyses._kernels import first_crossing, first_zero, integral_to, noise_cutoff, vacf_parts
 
 __all__ = ["vacf", "vacf_error", "vacf_integral", "relaxation_time"]
@@ -90,9 +91,21 @@ def _label_c(out: xr.DataArray, ds: xr.Dataset, species: str | None) -> xr.DataA
                    species=species if species is not None else "all")
 
 
-def vacf(ds: xr.Dataset, species: str | None = None, all_data: bool = False) -> xr.DataArray:
+def vacf(ds: xr.Dataset, species: str | None = None, all_data: bool = False,
+         online: bool | None = None) -> xr.DataArray:
     """Normalised VACF C(t), dims (..., lag). ``species`` selects "s"/"b" particles; for escape
-    data ``all_data=False`` stops at the smallest exit time like :func:`granxr.analyses.msd`."""
+    data ``all_data=False`` stops at the smallest exit time like :func:`granxr.analyses.msd`.
+    ``online``: the run's online multiple-tau ⟨v(0)·v(t)⟩ (``vacf_online``) divided by its lag-0
+    value, instead of the frames (default: only when the run has no particle frames); log-spaced
+    frames are averaged over every pair of frames (:mod:`granxr.analyses.sparse`)."""
+    if not C.is_escape(ds, species):
+        if online or (online is None and "velocity" not in ds and "vacf_online" in ds):
+            cvv = sparse.online(ds, "vacf_online", species)
+            return C.label(cvv / cvv.isel(lag=0), ds, "1", "velocity autocorrelation C(t)", name="C",
+                           species=species if species is not None else "all",
+                           vacf_estimator="online multiple-tau correlator (granxr.multitau)")
+        if not sparse.uniform(ds["time"]):
+            return sparse.vacf_pairs(ds, species)
     packed, sizes, _ = _packed(ds, species, all_data, None)
     out = C.reduce_blocks(packed, _normalised, sizes[0], sizes=sizes)
     return _label_c(out, ds, species)

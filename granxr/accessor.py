@@ -43,21 +43,21 @@ class GranDatasetAccessor:
 
         return validate(self._ds)
 
-    def msd(self, species=None, per_particle=False, all_data=False):
+    def msd(self, species=None, per_particle=False, all_data=False, online=None):
         """Mean square displacement <|r(t0 + t) - r(t0)|^2> (stationary) or <|r(t) - r(0)|^2>
         (escape). See :func:`granxr.analyses.msd`.
         """
-        return _an().msd(self._ds, species=species, per_particle=per_particle, all_data=all_data)
+        return _an().msd(self._ds, species=species, per_particle=per_particle, all_data=all_data, online=online)
 
-    def vacf(self, species=None, all_data=False):
+    def vacf(self, species=None, all_data=False, online=None):
         """Normalised VACF C(t), dims (..., lag). See :func:`granxr.analyses.vacf`."""
-        return _an().vacf(self._ds, species=species, all_data=all_data)
+        return _an().vacf(self._ds, species=species, all_data=all_data, online=online)
 
-    def vacf_integral(self, species=None, all_data=False):
+    def vacf_integral(self, species=None, all_data=False, online=None):
         """Cumulative trapezoid int_0^t C(t') dt' along ``lag`` (units: time). See
         :func:`granxr.analyses.vacf_integral` of :func:`granxr.analyses.vacf`.
         """
-        return _an().vacf_integral(_an().vacf(self._ds, species=species, all_data=all_data))
+        return _an().vacf_integral(_an().vacf(self._ds, species=species, all_data=all_data, online=online))
 
     def vacf_error(self, species=None, all_data=False, n_blocks=8):
         """Standard error of :func:`vacf` at each lag, dims (..., lag): C_b(t) of ``n_blocks``
@@ -192,17 +192,17 @@ class GranDataTreeAccessor:
 
         return self._tree.map_over_datasets(one)
 
-    def msd(self, species=None, per_particle=False, all_data=False):
+    def msd(self, species=None, per_particle=False, all_data=False, online=None):
         """:meth:`GranDatasetAccessor.msd` of every run."""
-        return self._map("msd", species=species, per_particle=per_particle, all_data=all_data)
+        return self._map("msd", species=species, per_particle=per_particle, all_data=all_data, online=online)
 
-    def vacf(self, species=None, all_data=False):
+    def vacf(self, species=None, all_data=False, online=None):
         """:meth:`GranDatasetAccessor.vacf` of every run."""
-        return self._map("vacf", species=species, all_data=all_data)
+        return self._map("vacf", species=species, all_data=all_data, online=online)
 
-    def vacf_integral(self, species=None, all_data=False):
+    def vacf_integral(self, species=None, all_data=False, online=None):
         """:meth:`GranDatasetAccessor.vacf_integral` of every run."""
-        return self._map("vacf_integral", species=species, all_data=all_data)
+        return self._map("vacf_integral", species=species, all_data=all_data, online=online)
 
     def vacf_error(self, species=None, all_data=False, n_blocks=8):
         """:meth:`GranDatasetAccessor.vacf_error` of every run."""

@@ -189,7 +189,7 @@ def _labelled(name: str, data: Any) -> xr.Variable:
         arr = arr.astype(object)
     if arr.ndim != len(spec.dims):
         raise ValueError(f"{name!r}: expected {len(spec.dims)} dims {spec.dims}, got shape {arr.shape}")
-    attrs = {} if name in ("spatial", "species") else schema.attrs_for(name)
+    attrs = {} if name in ("spatial", "species", "type") else schema.attrs_for(name)
     return xr.Variable(spec.dims, arr, attrs)
 
 
@@ -211,6 +211,7 @@ class RunWriter:
         self.path = catalog.tmp_dir / f"{self.key}-{uuid.uuid4().hex[:8]}.zarr"
         self.attrs: dict[str, Any] = {}
         self._static: dict[str, xr.Variable] = {}
+        self._late: dict[str, xr.Variable] = {}
         self._buffer: list[dict[str, np.ndarray]] = []
         self._buffered = 0
         self._append_dim: str | None = None
@@ -223,9 +224,11 @@ class RunWriter:
 
     # ---------------------------------------------------------------- simulator side
     def write_static(self, **arrays: Any) -> None:
-        """Coordinates and variables without the append dimension (radius, mass, species, …)."""
+        """Coordinates and variables without the append dimension (radius, mass, species, …);
+        after the first block was flushed (e.g. results known only at the end of the run, such
+        as the online correlators), they are written at :meth:`commit`."""
         for name, data in arrays.items():
-            self._static[name] = _labelled(name, data)
+            (self._late if self._created else self._static)[name] = _labelled(name, data)
 
     def append(self, dim: str, **arrays: Any) -> None:
         """A block of frames along ``dim``: arrays whose first axis is ``dim`` (and ``dim`` itself
@@ -331,6 +334,8 @@ class RunWriter:
             "wall_time_s": float(_time.perf_counter() - self._t0),
             "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
             "complete": bool(complete),
+            "frames": self.scene.run.frames,
+            "record_particles": int(self.scene.run.record_particles),
             **system_attrs(self.scene),
         }
 
@@ -351,6 +356,8 @@ class RunWriter:
             ds.to_zarr(self.path, mode="w-", zarr_format=3, consolidated=False,
                        encoding=self._encoding(ds))
             self._created = True
+        if self._late:
+            self._dataset(self._late).to_zarr(self.path, mode="a", zarr_format=3, consolidated=False)
         group = zarr.open_group(self.path, mode="r+")
         attrs = self._base_attrs(complete=True)
         attrs.update({k: _jsonable(v) for k, v in self.attrs.items()})

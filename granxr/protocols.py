@@ -137,35 +137,67 @@ def run_protocol(simulator, scene, writer, engine_for) -> None:
                         cpu_time_s=time.process_time() - t0, n_particles=int(len(state.radius)))
 
 
+def _types(species: np.ndarray) -> tuple[list[str], np.ndarray]:
+    """The particle types present ("s" tracer first, then "b") and each particle's index in them."""
+    names = [t for t in ("s", "b") if np.any(species == t)]
+    return names, np.array([names.index(str(x)) for x in species], dtype=np.int64)
+
+
 def stationary(scene, state, engine, writer) -> None:
-    """Equilibrate, then record every particle at k·sample_every (see module docstring)."""
-    run = scene.run
+    """Equilibrate, then record at the frame times ``run.frame_steps · sample_every`` (every
+    particle unless ``run.record_particles`` is false) and feed the online correlators at every
+    ``correlators.every`` (see module docstring)."""
+    run, cs = scene.run, scene.correlators
     writer.write_static(particle=np.arange(len(state.radius)), species=state.species,
                         radius=state.radius, mass=state.mass)
     total = run.equilibrate + run.duration
     engine.run_until(run.equilibrate)
     writer.progress(run.equilibrate, total)
     c0, v0 = int(engine.collisions), float(engine.virial)
-    times = run.equilibrate + np.arange(run.n_frames) * run.sample_every
-    ekin_sum, frames = 0.0, 0
+    frames = run.frame_steps * run.sample_every
+    times, corr = frames, None
+    if cs is not None:
+        from granxr.multitau import MultiTau  # numba: compiled when a run asks for it
+
+        dt = cs.every if cs.every is not None else run.sample_every
+        names, types = _types(state.species)
+        corr = MultiTau(types, len(names), dt, run.duration, cs.points, cs.average)
+        on_grid = np.arange(int(np.floor(run.duration / dt + 1e-9)) + 1) * dt
+        times = np.union1d(frames, on_grid)
+        is_corr = np.isin(times, on_grid)
+    is_frame = np.isin(times, frames)
+    box = np.asarray(scene.system.box, dtype=np.float64)
+    ekin_sum, n_ekin = 0.0, 0
     for start in range(0, len(times), SAMPLE_BLOCK):
         block = times[start:start + SAMPLE_BLOCK]
-        s = engine.sample(block)
-        frame = dict(time=block - run.equilibrate, position=s["position"], velocity=s["velocity"],
-                     collisions=np.asarray(s["collisions"], np.int64) - c0)
-        if "image" in s:
-            frame["image"] = s["image"]
-        if "spin" in s:
-            frame["spin"] = s["spin"]
-        writer.append("time", **frame)
-        ekin_sum += float(0.5 * (state.mass[None, :, None] * s["velocity"] ** 2).sum())
-        frames += len(block)
-        writer.progress(block[-1], total)
-    ekin = ekin_sum / frames
+        s = engine.sample(run.equilibrate + block)
+        f = is_frame[start:start + SAMPLE_BLOCK]
+        if f.any():
+            frame = dict(time=block[f], collisions=np.asarray(s["collisions"], np.int64)[f] - c0)
+            if run.record_particles:
+                frame.update(position=s["position"][f], velocity=s["velocity"][f])
+                for name in ("image", "spin"):
+                    if name in s:
+                        frame[name] = s[name][f]
+            writer.append("time", **frame)
+            ekin_sum += float(0.5 * (state.mass[None, :, None] * s["velocity"][f] ** 2).sum())
+            n_ekin += int(f.sum())
+        if corr is not None:
+            c = is_corr[start:start + SAMPLE_BLOCK]
+            x = s["position"][c] + (s["image"][c] * box if "image" in s else 0.0)
+            corr.push(x, s["velocity"][c])
+        writer.progress(run.equilibrate + block[-1], total)
+    ekin = ekin_sum / n_ekin
     if run.duration > 0 and ekin > 0:
         writer.attrs["Z"] = 1.0 + (float(engine.virial) - v0) / (2.0 * ekin * run.duration)
     writer.attrs["kinetic_energy_mean"] = ekin
     writer.attrs["collisions_recorded"] = int(engine.collisions) - c0
+    if corr is not None:
+        lag, msd, vacf, pairs = corr.result()
+        writer.write_static(type=np.array(names), lag=lag, msd_online=msd, vacf_online=vacf,
+                            online_pairs=pairs, type_count=corr.counts)
+        writer.attrs.update(correlator_every=float(corr.dt), correlator_points=corr.p,
+                            correlator_average=corr.m, correlator_bytes=int(corr.nbytes))
 
 
 def escape(scene, state, engine, writer) -> None:

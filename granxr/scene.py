@@ -50,6 +50,7 @@ from functools import cached_property
 from pathlib import Path
 from typing import Any, Literal
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from granxr.boundary import BOUNDARIES, make_boundary
@@ -169,21 +170,71 @@ class Run(_Section):
     duration: float = Field(gt=0, allow_inf_nan=False, description=(
         "time recorded (stationary), or the longest a tracer is followed after a release (escape)"),
         json_schema_extra={"units": "time"})
-    sample_every: float = Field(gt=0, allow_inf_nan=False, description="time between frames",
+    sample_every: float = Field(gt=0, allow_inf_nan=False, description=(
+        "time between frames (frames = log: the grid the frames are taken from)"),
                                 json_schema_extra={"units": "time"})
+    frames: Literal["linear", "log"] = Field(default="linear", description=(
+        "linear: a frame every sample_every; log: linear_frames frames every sample_every, then "
+        "frames_per_decade frames per decade of time (on the sample_every grid, the last at duration)"),
+        json_schema_extra={"units": "1"})
+    linear_frames: int = Field(default=10, ge=1, le=10_000_000, description=(
+        "frames = log: the frames k·sample_every, k = 0 … linear_frames, before the log spacing"),
+        json_schema_extra={"units": "1"})
+    frames_per_decade: int = Field(default=10, ge=1, le=1000, description=(
+        "frames = log: frames per factor 10 of time after the linear ones"), json_schema_extra={"units": "1"})
+    record_particles: bool = Field(default=True, description=(
+        "false: frames hold no position, velocity, image or spin (only collisions, the energy "
+        "ledger and the online correlators): a long run in kilobytes"), json_schema_extra={"units": "1"})
+    energy_ledger: bool = Field(default=False, description=(
+        "per particle type, at every frame: kinetic_energy, collision_energy (cumulative, gained "
+        "in collisions) and injected_energy (cumulative, heating kicks)"), json_schema_extra={"units": "1"})
 
     @model_validator(mode="after")
     def _sampling(self) -> Run:
         if self.sample_every > self.duration:
             raise ValueError(f"run.sample_every must be <= run.duration = {self.duration}, "
                              f"got {self.sample_every}")
-        if self.duration / self.sample_every > 50_000_000:
-            raise ValueError("run.duration / run.sample_every must be <= 5e7 frames")
+        if self.duration / self.sample_every > 50_000_000 and self.frames == "linear":
+            raise ValueError("run.duration / run.sample_every must be <= 5e7 frames (or run.frames = 'log')")
+        if self.duration / self.sample_every > 1e15:
+            raise ValueError("run.duration / run.sample_every must be <= 1e15")
         return self
 
     @property
+    def frame_steps(self) -> np.ndarray:
+        """k of the frames at k·sample_every (int64, increasing, from 0 to the last at or before
+        duration): every k (linear), or k = 0 … linear_frames, then frames_per_decade per decade."""
+        last = int(math.floor(self.duration / self.sample_every + 1e-9))
+        if self.frames == "linear":
+            return np.arange(last + 1, dtype=np.int64)
+        k0 = min(self.linear_frames, last)
+        n_dec = math.log10(last / k0) if last > k0 else 0.0
+        j = np.arange(1, int(math.ceil(n_dec * self.frames_per_decade)) + 1)
+        logs = np.round(k0 * 10.0 ** (j / self.frames_per_decade)).astype(np.int64)
+        return np.unique(np.concatenate([np.arange(k0 + 1), np.minimum(logs, last), [last]]))
+
+    @property
     def n_frames(self) -> int:
-        return int(math.floor(self.duration / self.sample_every + 1e-9)) + 1
+        if self.frames == "linear":
+            return int(math.floor(self.duration / self.sample_every + 1e-9)) + 1
+        return int(self.frame_steps.size)
+
+
+class Correlators(_Section):
+    every: float | None = Field(default=None, gt=0, allow_inf_nan=False, description=(
+        "δ: the correlators' sampling interval (default: run.sample_every)"), json_schema_extra={"units": "time"})
+    points: int = Field(default=16, ge=4, le=1024, description=(
+        "p: points per level of the multiple-tau scheme (lags 0 … p−1 at level 0)"), json_schema_extra={"units": "1"})
+    average: int = Field(default=2, ge=2, le=16, description=(
+        "m: samples of one level that make one sample of the next (p must be a multiple of m)"),
+        json_schema_extra={"units": "1"})
+
+    @model_validator(mode="after")
+    def _levels(self) -> Correlators:
+        if self.points % self.average:
+            raise ValueError(f"correlators.points must be a multiple of correlators.average = {self.average}, "
+                             f"got {self.points}")
+        return self
 
 
 class Protocol(_Section):
@@ -215,7 +266,7 @@ class TimeStep(_Section):
 #: the sections every simulator reads (the physics); simulators add their own optional ones
 #: (``Simulator.sections``, e.g. ``time_step``)
 PHYSICS_SECTIONS: frozenset[str] = frozenset({
-    "system", "initial", "tracer", "boundary", "collisions", "heating", "run", "protocol"})
+    "system", "initial", "tracer", "boundary", "collisions", "heating", "run", "protocol", "correlators"})
 
 #: flat index names of scene fields: static knowledge in one table (section, field) -> column
 FLAT_NAMES: dict[tuple[str, str], str] = {
@@ -232,7 +283,11 @@ FLAT_NAMES: dict[tuple[str, str], str] = {
     ("heating", "eta0_sq"): "eta0_sq", ("heating", "interval"): "heating_interval",
     ("heating", "zero_momentum"): "heating_zero_momentum",
     ("run", "equilibrate"): "equilibrate", ("run", "duration"): "duration",
-    ("run", "sample_every"): "sample_every",
+    ("run", "sample_every"): "sample_every", ("run", "frames"): "frames",
+    ("run", "linear_frames"): "linear_frames", ("run", "frames_per_decade"): "frames_per_decade",
+    ("run", "record_particles"): "record_particles", ("run", "energy_ledger"): "energy_ledger",
+    ("correlators", "every"): "correlator_every", ("correlators", "points"): "correlator_points",
+    ("correlators", "average"): "correlator_average",
     ("protocol", "kind"): "protocol", ("protocol", "trajectories"): "trajectories",
     ("protocol", "decorrelate"): "decorrelate",
     ("time_step", "contact_time"): "contact_time",
@@ -261,6 +316,7 @@ class Scene(BaseModel):
     heating: Heating | None = None
     run: Run
     protocol: Protocol = Protocol()
+    correlators: Correlators | None = None
     time_step: TimeStep | None = None
 
     # ------------------------------------------------------------------ validation
@@ -284,7 +340,17 @@ class Scene(BaseModel):
             raise ValueError(f"system.n_particles gives packing fraction {phi:.3f}, allowed (0, {MAX_PACKING}]")
         if self.n_particles < 1:
             raise ValueError("system.packing_fraction leaves no bath particle (n_particles = 0)")
+        if self.correlators is not None and self.correlators.every is not None \
+                and self.correlators.every > self.run.duration:
+            raise ValueError(f"correlators.every must be <= run.duration = {self.run.duration}, "
+                             f"got {self.correlators.every}")
         if self.protocol.kind == "escape":
+            r = self.run
+            for field, bad in (("run.frames", r.frames != "linear"), ("run.record_particles", not r.record_particles),
+                               ("run.energy_ledger", r.energy_ledger), ("[correlators]", self.correlators is not None)):
+                if bad:
+                    raise ValueError(f"{field} is for protocol.kind = 'stationary' (escape runs record "
+                                     f"the tracer at every run.sample_every)")
             if self.tracer is None:
                 raise ValueError("protocol.kind = 'escape' needs a [tracer] section")
             if not make_boundary(self.boundary.kind, s.box).walls:

@@ -71,6 +71,19 @@ VARIABLES: dict[str, Variable] = {
     "tracer_velocity": Variable(("trajectory", "time", "spatial"), "f", "length/time", "tracer velocity", "escape"),
     "tracer_collisions": Variable(("trajectory", "time"), "f", "1", "tracer collisions since release", "escape"),
     "exit_time": Variable(("trajectory",), "f", "time", "time of first wall contact", "escape"),
+    # [correlators] (granxr.multitau): per particle type, on the correlators' own lags
+    "msd_online": Variable(("type", "lag"), "f", "length^2", "online multiple-tau MSD", "stationary"),
+    "vacf_online": Variable(("type", "lag"), "f", "length^2/time^2",
+                            "online multiple-tau <v(t0)·v(t0+lag)>", "stationary"),
+    "online_pairs": Variable(("lag",), "i", "1", "time origins averaged at each lag", "stationary"),
+    "type_count": Variable(("type",), "i", "1", "particles of each type", "stationary"),
+    # run.energy_ledger: per particle type, at every frame
+    "kinetic_energy": Variable(("time", "type"), "f", "mass*length^2/time^2",
+                               "kinetic energy (translational + rotational)", "stationary"),
+    "collision_energy": Variable(("time", "type"), "f", "mass*length^2/time^2",
+                                 "energy gained in collisions since recording began (pair and wall)", "stationary"),
+    "injected_energy": Variable(("time", "type"), "f", "mass*length^2/time^2",
+                                "energy injected by heating kicks since recording began", "stationary"),
 }
 
 #: variables every dataset of a protocol must have (the rest depend on the scene's effects)
@@ -85,7 +98,12 @@ COORDS: dict[str, Variable] = {
     "spatial": Variable(("spatial",), "U", "", "axis", "both"),
     "species": Variable(("particle",), "U", "", "species (s: tracer, b: bath)", "stationary"),
     "trajectory": Variable(("trajectory",), "i", "1", "escape trajectory", "escape"),
+    "lag": Variable(("lag",), "f", "time", "lag time", "stationary"),
+    "type": Variable(("type",), "U", "", "particle type (s: tracer, b: bath)", "stationary"),
 }
+
+#: the stationary variables a run without ``run.record_particles`` does not have
+PARTICLE_FRAMES = ("position", "velocity", "image", "spin")
 
 REQUIRED_ATTRS = (
     "schema", "scene", "simulator", "simulator_version", "granxr_version", "seed",
@@ -137,10 +155,11 @@ def validate(ds: xr.Dataset) -> xr.Dataset:
         raise SchemaError(f"attrs['boundary'] is {ds.attrs['boundary']!r}, allowed: {', '.join(BOUNDARIES)}")
     if not float(ds.attrs["box"]) > 0:
         raise SchemaError(f"attrs['box'] must be > 0, got {ds.attrs['box']!r}")
+    framed = bool(ds.attrs.get("record_particles", True))
     for required in REQUIRED[protocol]:
-        if required not in ds.variables:
+        if required not in ds.variables and (framed or required not in PARTICLE_FRAMES):
             raise SchemaError(f"{protocol} dataset lacks required variable {required!r}")
-    if (protocol == "stationary" and make_boundary(ds.attrs["boundary"], ds.attrs["box"]).records_images
+    if (protocol == "stationary" and framed and make_boundary(ds.attrs["boundary"], ds.attrs["box"]).records_images
             and "image" not in ds):
         raise SchemaError(f"{ds.attrs['boundary']} stationary dataset lacks 'image' (box crossings)")
     for name, var in ds.variables.items():

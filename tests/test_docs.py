@@ -24,4 +24,4 @@ def test_every_scene_field_has_a_meaning_and_units():
                                                                or (f.annotation,)))
                and not (f.description and isinstance(f.json_schema_extra, dict) and "units" in f.json_schema_extra)]
     assert not missing, f"fields without description or units: {missing}"
-    assert len(models) == 10
+    assert len(models) == 11  # Scene and its ten sections
