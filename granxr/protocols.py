@@ -118,6 +118,8 @@ def engine_kwargs(scene, state) -> dict:
     if scene.heating is not None:
         h = scene.heating
         kwargs["heating"] = (h.eta0_sq, h.interval, h.zero_momentum)
+    if scene.run.energy_ledger:
+        kwargs["ledger_types"] = _types(state.species)[1]
     return kwargs
 
 
@@ -167,6 +169,14 @@ def stationary(scene, state, engine, writer) -> None:
         is_corr = np.isin(times, on_grid)
     is_frame = np.isin(times, frames)
     box = np.asarray(scene.system.box, dtype=np.float64)
+    names, types = _types(state.species)
+    if run.energy_ledger or corr is not None:
+        writer.write_static(type=np.array(names))
+    if run.energy_ledger:
+        onehot = (types[:, None] == np.arange(len(names))[None, :]).astype(np.float64)  # (N, T)
+        rough = scene.collisions is not None and scene.collisions.rough
+        inertia = np.asarray(state.inertia if rough else np.zeros(len(types)), dtype=np.float64)
+        ledger0 = None
     ekin_sum, n_ekin = 0.0, 0
     for start in range(0, len(times), SAMPLE_BLOCK):
         block = times[start:start + SAMPLE_BLOCK]
@@ -179,6 +189,14 @@ def stationary(scene, state, engine, writer) -> None:
                 for name in ("image", "spin"):
                     if name in s:
                         frame[name] = s[name][f]
+            if run.energy_ledger:
+                v, w = s["velocity"][f], s["spin"][f] if "spin" in s else np.zeros(s["velocity"][f].shape[:2])
+                ke = 0.5 * (state.mass[None, :] * (v ** 2).sum(-1) + inertia[None, :] * w ** 2)
+                gained = np.stack([s["collision_energy"][f], s["injected_energy"][f]])
+                if ledger0 is None:  # the ledger counts from the first frame on
+                    ledger0 = gained[:, 0].copy()
+                gained = gained - ledger0[:, None]
+                frame.update(kinetic_energy=ke @ onehot, collision_energy=gained[0], injected_energy=gained[1])
             writer.append("time", **frame)
             ekin_sum += float(0.5 * (state.mass[None, :, None] * s["velocity"][f] ** 2).sum())
             n_ekin += int(f.sum())
@@ -194,7 +212,7 @@ def stationary(scene, state, engine, writer) -> None:
     writer.attrs["collisions_recorded"] = int(engine.collisions) - c0
     if corr is not None:
         lag, msd, vacf, pairs = corr.result()
-        writer.write_static(type=np.array(names), lag=lag, msd_online=msd, vacf_online=vacf,
+        writer.write_static(lag=lag, msd_online=msd, vacf_online=vacf,
                             online_pairs=pairs, type_count=corr.counts)
         writer.attrs.update(correlator_every=float(corr.dt), correlator_points=corr.p,
                             correlator_average=corr.m, correlator_bytes=int(corr.nbytes))

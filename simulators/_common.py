@@ -65,11 +65,13 @@ class EngineArgs:
     law: KP.Law
     heat: KP.Heat | None
     sigmax: float
+    #: the energy ledger: (type of each particle (N,) int64, number of types), or None
+    ledger: tuple[np.ndarray, int] | None = None
 
 
 def engine_args(*, position, velocity, radius, mass, box, boundary, inertia=None, spin=None,
                 collisions=None, normal_restitution=1.0, tangential_restitution=None, friction=0.0,
-                contact_duration=None, heating=None, seed=0) -> EngineArgs:
+                contact_duration=None, heating=None, seed=0, ledger_types=None) -> EngineArgs:
     """See the module docstring. The collision law comes either from ``collisions``, a scene's
     :class:`granxr.scene.Collisions` section (its fields reach the kernels by name,
     ``Collisions.kernel_law``), or from the flat keywords, taken literally: a tangential
@@ -135,8 +137,14 @@ def engine_args(*, position, velocity, radius, mass, box, boundary, inertia=None
         heat = KP.heat(math.sqrt(h.eta0_sq * h.interval), h.interval, h.zero_momentum, seed)
     rs = np.sort(radius)
     sigmax = float(rs[-1] + (rs[-2] if n > 1 else rs[-1]))
+    ledger = None
+    if ledger_types is not None:
+        types = np.array(ledger_types, dtype=np.int64).ravel()
+        if types.shape != (n,) or np.any(types < 0):
+            raise ValueError(f"ledger_types must be {n} non-negative integers (a type per particle)")
+        ledger = (types, int(types.max()) + 1)
     return EngineArgs(n, pos, vel, radius, mass, inertia, spin, L, bnd, en, mu, rough, beta, KP.law(law),
-                      heat, sigmax)
+                      heat, sigmax, ledger)
 
 
 def shared_args(namespace: dict) -> EngineArgs:
@@ -233,9 +241,10 @@ def sample_args(n, boundary: Boundary, now, times, particles, stop_on_wall_of, s
     return times, sel, stop_i
 
 
-def sample_dict(times, fr: KP.Frames, images, rough, exit_time=None):
+def sample_dict(times, fr: KP.Frames, images, rough, exit_time=None, ledger=None):
     """The ``sample()`` result from the kernel's ``Frames``: only the variables the effects
-    produce (image: a periodic axis, spin: rough, exit_time: with ``stop_on_wall_of``)."""
+    produce (image: a periodic axis, spin: rough, exit_time: with ``stop_on_wall_of``,
+    collision_energy and injected_energy (k, types): with the energy ledger's ``KP.Ledger``)."""
     out = {"time": times, "position": fr.position, "velocity": fr.velocity, "collisions": fr.collisions,
            "particle_collisions": fr.particle_collisions}
     if images:
@@ -244,6 +253,9 @@ def sample_dict(times, fr: KP.Frames, images, rough, exit_time=None):
         out["spin"] = fr.spin
     if exit_time is not None:
         out["exit_time"] = float(exit_time)
+    if ledger is not None:
+        out["collision_energy"] = ledger.frames[:, 0].copy()
+        out["injected_energy"] = ledger.frames[:, 1].copy()
     return out
 
 

@@ -22,6 +22,11 @@ so a field that is ``None`` for an absent effect compiles that effect's code awa
     the output buffers of k frames of m particles: (k, m, 2), (k, m, 2), (k, m or 0, 2) int64,
     (k, m or 0), (k,) int64, (k, m) int64 (image only with a periodic axis, spin only for rough
     disks), from :func:`frames`.
+``Ledger(ptype, energy, frames)``
+    the energy ledger (``run.energy_ledger``): ``ptype`` (N,) int64 the type of each particle by
+    its original id, ``energy`` (2, T) the cumulative energy gained per type [in collisions (pair
+    and wall), from heating kicks], ``frames`` (k, 2, T) its value at each recorded frame. A kernel
+    gets ``None`` instead when the scene has no ledger: none of its arithmetic is compiled in.
 ``FrameRow(position, image, velocity, spin, particle_collisions)``
     one frame of m particles as a kernel assembles it before :func:`store_frame`: (m, 2),
     (m, 2) int64 image counts before wrapping, (m, 2), (m,), (m,) int64; from :func:`frame_row`.
@@ -57,6 +62,18 @@ Heat = namedtuple("Heat", ["kick_std", "interval", "zero_momentum", "seed"])
 Frames = namedtuple("Frames", ["position", "velocity", "image", "spin", "collisions",
                                "particle_collisions"])
 FrameRow = namedtuple("FrameRow", ["position", "image", "velocity", "spin", "particle_collisions"])
+Ledger = namedtuple("Ledger", ["ptype", "energy", "frames"])
+
+
+def ledger(ptype: np.ndarray, n_types: int, k: int, energy: np.ndarray | None = None) -> Ledger:
+    """The energy ledger of a kernel call recording k frames (see the module docstring)."""
+    e = np.zeros((2, n_types)) if energy is None else energy
+    return Ledger(np.ascontiguousarray(ptype, dtype=np.int64), e, np.zeros((k, 2, n_types)))
+
+
+def ledger_from(lg: Ledger | None, start: int) -> Ledger | None:
+    """The ledger's frame buffer from frame ``start`` on (a view)."""
+    return None if lg is None else Ledger(lg.ptype, lg.energy, lg.frames[start:])
 
 
 def space(boundary, cell: float, nc: int) -> Space:
@@ -169,6 +186,15 @@ def kick(vel, ids, ht, kk):
             uq = np.uintp(q)
             vel[uq, 0] -= mx
             vel[uq, 1] -= my
+
+
+@njit(**JIT)
+def add_kinetic(vel, mass, ids, ptype, out, sign):
+    """out[type] += sign · ½ m v² of every particle (translational; ``ids``: internal index ->
+    original id, for ``ptype``)."""
+    for q in range(vel.shape[0]):
+        uq = np.uintp(q)
+        out[ptype[ids[uq]]] += sign * 0.5 * mass[uq] * (vel[uq, 0] * vel[uq, 0] + vel[uq, 1] * vel[uq, 1])
 
 
 @njit(**JIT)

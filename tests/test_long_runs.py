@@ -139,3 +139,47 @@ def test_log_frames_msd_uses_every_pair_of_frames(runs):
 def test_bad_long_run_options_are_refused(over, match):
     with pytest.raises(ValueError, match=match):
         base(**over)
+
+
+LEDGER_CASES = {
+    "smooth periodic": {},
+    "rough, walls": {"collisions": {"normal_restitution": 0.9, "tangential_restitution": 0.4, "friction": 0.3},
+                     "boundary": {"kind": "reflecting"}},
+    "heated, tracer": {"collisions": {"normal_restitution": 0.8}, "heating": {"eta0_sq": 0.5, "interval": 0.01},
+                       "tracer": {"radius": 1.0}},
+    "heated rough channel": {"collisions": {"normal_restitution": 0.85, "tangential_restitution": 0.3,
+                                            "friction": 0.25},
+                             "heating": {"eta0_sq": 0.5, "interval": 0.05, "zero_momentum": False},
+                             "boundary": {"kind": "channel"}},
+}
+
+
+@pytest.mark.parametrize("case", sorted(LEDGER_CASES))
+def test_energy_ledger_balances_per_type(case, tmp_path):
+    """Per type: kinetic_energy(t) − kinetic_energy(0) = collision_energy(t) + injected_energy(t)
+    to round-off; elastic collisions exchange energy between types but conserve it; cooling
+    collisions lose what the kicks inject."""
+    over = LEDGER_CASES[case]
+    sc = granxr.Scene.model_validate({"name": "ledger", "seed": 2, "system": {"box": 14.0, "packing_fraction": 0.3},
+                                      "run": {"equilibrate": 1.0, "duration": 6.0, "sample_every": 0.1,
+                                              "energy_ledger": True}, **over})
+    ds = granxr.simulate(sc, catalog=tmp_path)
+    ke, ce, ie = (ds[v].values for v in ("kinetic_energy", "collision_energy", "injected_energy"))
+    assert ke.shape == (ds.sizes["time"], ds.sizes["type"]) and ce[0].tolist() == [0.0] * ds.sizes["type"]
+    scale = ke.max()
+    np.testing.assert_allclose((ke - ke[0]) - ce - ie, 0.0, atol=1e-12 * scale * ds.sizes["time"])
+    if "collisions" not in over:
+        assert abs(ce[-1].sum()) < 1e-12 * scale and not ie.any()          # elastic: conserved
+    if "heating" in over:
+        assert ie[-1].sum() > 0 and ce[-1].sum() < 0                        # kicks in, collisions out
+    else:
+        assert not ie.any()
+    assert ds["kinetic_energy"].attrs["dimensionality"] == "mass*length^2/time^2"
+
+
+def test_no_ledger_no_ledger_variables_and_the_time_step_engine_says_so(tmp_path):
+    ds = granxr.simulate(base(), catalog=tmp_path)
+    assert not {"kinetic_energy", "collision_energy", "injected_energy", "msd_online", "type"} & set(ds.variables)
+    with pytest.raises(granxr.UnsupportedScene, match="run.energy_ledger"):
+        granxr.simulate(base(simulator="time-step", run={"duration": 1.0, "sample_every": 0.1, "energy_ledger": True}),
+                        catalog=tmp_path)

@@ -377,7 +377,16 @@ def pair_candidates(space, ps, irec, cell, start, order, rec, jb, hb_c, hb_d, hb
 
 
 @njit(inline="always", **_JIT)
-def collide(i, j, tnow, ps, mass, inertia, law, space):
+def kinetic(i, ps, mass, inertia, rough):
+    """½ m v² (+ ½ I ω² for rough disks) of particle i."""
+    e = 0.5 * mass[i] * (ps[i, 2] * ps[i, 2] + ps[i, 3] * ps[i, 3])
+    if rough:
+        e += 0.5 * inertia[i] * ps[i, 6] * ps[i, 6]
+    return e
+
+
+@njit(inline="always", **_JIT)
+def collide(i, j, tnow, ps, mass, inertia, law, space, ledger, ids):
     """The pair collision of i and j at ``tnow``: both synchronised, Walton's rule applied (the TC
     model's collisions within t_c of a previous one are elastic and smooth); returns the virial
     r_ij . dp_i.  Inlined: one step of :func:`run`'s loop (the cell crossing and the prediction
@@ -407,6 +416,9 @@ def collide(i, j, tnow, ps, mass, inertia, law, space):
         ps[j, 7] = tnow
     mi = mass[i]
     mj = mass[j]
+    if ledger is not None:
+        ei = kinetic(i, ps, mass, inertia, is_rough)
+        ej = kinetic(j, ps, mass, inertia, is_rough)
     if is_rough:
         dpx, dpy, tq = pair_impulse(dx, dy, ps[i, 2], ps[i, 3], ps[j, 2], ps[j, 3], ps[i, 6],
                                     ps[j, 6], ps[i, 5], ps[j, 5], mi, mj, inertia[i],
@@ -420,17 +432,22 @@ def collide(i, j, tnow, ps, mass, inertia, law, space):
     ps[i, 3] += dpy / mi
     ps[j, 2] -= dpx / mj
     ps[j, 3] -= dpy / mj
+    if ledger is not None:
+        ledger.energy[0, ledger.ptype[ids[i]]] += kinetic(i, ps, mass, inertia, is_rough) - ei
+        ledger.energy[0, ledger.ptype[ids[j]]] += kinetic(j, ps, mass, inertia, is_rough) - ej
     return dx * dpx + dy * dpy
 
 
 @njit(**_JIT)
-def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter):
+def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, ledger):
     """Advance the system ``st`` through ``times`` (absolute, increasing), recording frames of
     particles ``sel`` into the ``Frames`` ``fr`` (pass empty ``sel`` for no recording).
     ``stop_i >= 0`` (a box with walls): stop at the first wall event of particle stop_i (not
     performed); later rows are NaN / -1 and fst[F_EXIT] is set.
     ``rebuild``: predict every particle and rebuild the tree first (after init/set_state).
     ``max_iter``: return early (status 2) once ist[S_ITER] reaches it; ist[S_FRAME] = frames done.
+    ``ledger``: a ``KP.Ledger`` (the energy gained per type in collisions and kicks, recorded at
+    every frame) or None (no ledger arithmetic compiled in).
     On return all particles are synchronised at the last time and the clock is re-based.
     Returns 0 (ok), 1 (inelastic collapse detected; state then is not resumable) or 2 (max_iter)."""
     is_px = space.periodic_x is not None
@@ -685,6 +702,8 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter):
                 f_spin[q] = ps[p, 6]
                 f_pc[q] = pcoll[p]
             KP.store_frame(fr, frame, row, ist[S_COLL], L, space.periodic_x, space.periodic_y)
+            if ledger is not None:
+                ledger.frames[frame] = ledger.energy
             frame += 1
             if frame == nframes:
                 break
@@ -695,7 +714,11 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter):
                 if tkick > tnow:
                     tnow = tkick
                 advance_all(ps, tnow)  # positions move with the velocities before the kick
+                if ledger is not None:
+                    KP.add_kinetic(ps[:, 2:4], mass, ids, ledger.ptype, ledger.energy[1], -1.0)
                 KP.kick(ps[:, 2:4], ids, heat, ist[S_KICK])
+                if ledger is not None:
+                    KP.add_kinetic(ps[:, 2:4], mass, ids, ledger.ptype, ledger.energy[1], 1.0)
                 for q in range(n):
                     uq = np.uintp(q)
                     irec[uq, 3] += 1
@@ -719,7 +742,7 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter):
                 npend = 1
                 pmode = 0
                 continue
-            fst[F_VIRIAL] += collide(i, j, tnow, ps, mass, inertia, law, space)
+            fst[F_VIRIAL] += collide(i, j, tnow, ps, mass, inertia, law, space, ledger, ids)
             irec[i, 3] += 1
             irec[j, 3] += 1
             pcoll[i] += 1
@@ -798,7 +821,12 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter):
         ps[i, 0] += ps[i, 2] * dti
         ps[i, 1] += ps[i, 3] * dti
         ps[i, 4] = tnow
+        if ledger is not None:
+            ei = kinetic(i, ps, mass, inertia, law.tangential_restitution is not None)
         wall_collide(i, code, ps, mass, inertia, L, law)
+        if ledger is not None:
+            ledger.energy[0, ledger.ptype[ids[i]]] += kinetic(i, ps, mass, inertia,
+                                                             law.tangential_restitution is not None) - ei
         irec[i, 3] += 1
         ist[S_WALL] += 1
         ist[S_EVENTS] += 1

@@ -71,7 +71,7 @@ class Engine(KernelCounters):
 
     def __init__(self, *, position, velocity, radius, mass, box, boundary, inertia=None, spin=None,
                  collisions=None, normal_restitution=1.0, tangential_restitution=None, friction=0.0,
-                 contact_duration=None, heating=None, seed=0, collapse_rate=None):
+                 contact_duration=None, heating=None, seed=0, ledger_types=None, collapse_rate=None):
         a = C.shared_args(locals())
         n, pos, vel, radius, mass, inertia, L = a.n, a.pos, a.vel, a.radius, a.mass, a.inertia, a.L
         cr = 1e6 if collapse_rate is None else float(collapse_rate)
@@ -102,6 +102,8 @@ class Engine(KernelCounters):
         self._space = KP.space(a.boundary, self.w, nc)
         self._law = a.law
         self._heat = a.heat
+        self._ledger = a.ledger  # (type per particle, number of types) or None
+        self._energy = None if a.ledger is None else np.zeros((2, a.ledger[1]))
         self._ctl = K.Control(n, p2, max(20 * n, 20000), max(n, 1000), cr, 2.0 * float(np.mean(radius)))
 
         self.mass = mass          # original order (user-facing)
@@ -162,6 +164,7 @@ class Engine(KernelCounters):
         if sel is None:
             sel = np.zeros(0, np.int64)
         fr = KP.frames(times.shape[0], sel.shape[0], self.periodic, self.rough)
+        lg = None if self._ledger is None else KP.ledger(self._ledger[0], self._ledger[1], times.shape[0], self._energy)
         if self._collapsed is not None:
             raise InelasticCollapseError(f"engine unusable after an inelastic collapse: {self._collapsed}")
         done = 0
@@ -172,7 +175,8 @@ class Engine(KernelCounters):
             st = K.State(self.ps, self._m, self._I, self.img, self.irec, self.head, self.ev_t,
                          self.cand_t, self.tree, self.pcoll, self.fst, self.ist, self.ids)
             status = K.run(self._space, self._law, self._heat, self._ctl, st, times[done:], sel_int,
-                           KP.frames_from(fr, done), np.int64(stop_int), rebuild, np.int64(max_iter))
+                           KP.frames_from(fr, done), np.int64(stop_int), rebuild, np.int64(max_iter),
+                           KP.ledger_from(lg, done))
             done += int(self.ist[K.S_FRAME])
             if status == 1:
                 self._collapsed = f"collapse at t ~ {self.fst[K.F_BASE] + self.fst[K.F_TNOW]:.6g}"
@@ -187,6 +191,7 @@ class Engine(KernelCounters):
                 rebuild = True
                 continue
             break
+        self._last_ledger = lg
         return fr
 
     def _resort(self):
@@ -228,7 +233,8 @@ class Engine(KernelCounters):
     def sample(self, times, particles=None, stop_on_wall_of=None) -> dict:
         times, sel, stop_i = C.sample_args(self.n, self.space, self.time, times, particles, stop_on_wall_of)
         fr = self._call(times, sel, stop_i, False)
-        return C.sample_dict(times, fr, self.periodic, self.rough, float(self.fst[K.F_EXIT]) if stop_i >= 0 else None)
+        return C.sample_dict(times, fr, self.periodic, self.rough, float(self.fst[K.F_EXIT]) if stop_i >= 0 else None,
+                             self._last_ledger)
 
     def state(self) -> dict:
         # after every kernel call all particles are synchronised at self.time

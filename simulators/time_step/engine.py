@@ -138,10 +138,13 @@ class Engine(KernelCounters):
 
     def __init__(self, *, position, velocity, radius, mass, box, boundary, inertia=None, spin=None,
                  collisions=None, normal_restitution=1.0, tangential_restitution=None, friction=0.0,
-                 contact_duration=None, heating=None, seed=0, collapse_rate=None,
+                 contact_duration=None, heating=None, seed=0, ledger_types=None, collapse_rate=None,
                  contact_time=0.002, steps_per_contact=50, skin=None, max_overlap=0.1,
                  energy_tolerance=0.01):
         a = C.shared_args(locals())
+        if a.ledger is not None:
+            raise ValueError("the time-step engine has no energy ledger yet (run.energy_ledger): "
+                             "use the event-driven engine")
         n, pos, vel, radius, mass, inertia, L = a.n, a.pos, a.vel, a.radius, a.mass, a.inertia, a.L
         en, mu, rough, beta = a.en, a.mu, a.rough, a.beta
         spin = a.spin if a.spin is not None else np.zeros(n)
