@@ -17,7 +17,12 @@ Figures printed (``--quick`` shrinks every size by ~5-20x for a smoke run):
    (:func:`granxr.cluster.local_cluster`: zarr on one thread per worker, lean monitoring), three
    rounds (order alternating): wall time and speed-up of the computation and end to end.
 
-Targets: >= 5x faster than tidynamics, peak memory <= 1.3x the input, <= 1e-10 relative error.
+Targets: >= 5x faster than tidynamics, peak memory <= 1.3x the input, <= 1e-10 relative error;
+the sweep >= 1.8x faster on 2 workers than on 1.
+
+``--docs`` writes the figures of the run, as tables, into docs/benchmarks.md
+(``benchmarks/_docs.py``): sections ``analyses:big``, ``analyses:long`` and ``analyses:sweep``,
+those of the parts that ran.
 """
 
 from __future__ import annotations
@@ -35,6 +40,8 @@ import granxr.analyses as A
 import numpy as np
 import xarray as xr
 from granxr.analyses import testing
+
+TARGET_SPEEDUP, TARGET_MEMORY, TARGET_ERROR, TARGET_SWEEP = 5.0, 1.3, 1e-10, 1.8
 
 
 def make_run(T, N, seed=0, L=60.0):
@@ -111,6 +118,7 @@ def section_big(T, N, workdir):
     del ds
     results = {}
     cpu_of = {}
+    res = {"T": T, "N": N, "nbytes": nbytes, "lazy": {}, "eager": {}, "tidy": {}}
     for how, chunks in (("store chunks", {}), ("catalog chunks", {"time": -1, "particle": 128})):
         lazy = xr.open_zarr(path, chunks=chunks, consolidated=False)
         for name, f in (("msd", A.msd), ("vacf", A.vacf)):
@@ -121,12 +129,15 @@ def section_big(T, N, workdir):
             cpu_of[(name, how)] = cpu
             print(f"granxr {name:5s} from Zarr, {how:22s}: wall {wall:6.2f} s  cpu {cpu:6.2f} s  "
                   f"peak traced {peak / 2**20:5.0f} MiB = {peak / nbytes:.2f} x input")
+            res["lazy"][(name, how)] = (wall, cpu, peak / nbytes)
     eager = xr.open_zarr(path, consolidated=False).load()
     for name, f in (("msd", A.msd), ("vacf", A.vacf)):
         out, wall, cpu = timed(lambda: f(eager).values)
         cpu_of[(name, "memory")] = cpu
+        lazy_eager = np.nanmax(np.abs(out - results[name])) / np.nanmax(np.abs(out))
         print(f"granxr {name:5s} in memory (numpy){'':13s}: wall {wall:6.2f} s  cpu {cpu:6.2f} s  "
-              f"max |lazy - eager| / max = {np.nanmax(np.abs(out - results[name])) / np.nanmax(np.abs(out)):.1e}")
+              f"max |lazy - eager| / max = {lazy_eager:.1e}")
+        res["eager"][name] = (wall, cpu, lazy_eager)
     x = (eager["position"] + eager["image"] * 60.0).values
     v = eager["velocity"].values
     del eager
@@ -137,12 +148,15 @@ def section_big(T, N, workdir):
               f"rel. diff granxr vs tidynamics (lags 1..T/2): {rel(g[1:T // 2], ref[1:T // 2]):.2e}")
         print(f"  speed-up {name} (cpu, same run): {cpu / cpu_of[(name, 'memory')]:.1f}x in memory, "
               f"{cpu / cpu_of[(name, 'catalog chunks')]:.1f}x granxr from Zarr vs tidynamics in memory")
+        res["tidy"][name] = (wall, cpu, rel(g[1:T // 2], ref[1:T // 2]), cpu / cpu_of[(name, "memory")],
+                             cpu / cpu_of[(name, "catalog chunks")])
     lags = np.unique(np.geomspace(1, T - 1, 64).astype(int))
     sub = x[:, :8]
     ref = direct_msd(sub, lags)
     mine = A.msd(xr.open_zarr(path, consolidated=False).isel(particle=slice(0, 8))).values[lags]
     print(f"rel. error vs direct sums (8 particles, {lags.size} lags up to T-1): {rel(mine, ref):.2e}")
-    return nbytes
+    res.update(direct=rel(mine, ref), nlags=lags.size)
+    return res
 
 
 def section_long(T, N, repeat=7):
@@ -153,7 +167,8 @@ def section_long(T, N, repeat=7):
     allowed = os.sched_getaffinity(0)
     os.sched_setaffinity(0, {max(allowed)})  # granxr then uses one thread (its affinity)
     try:
-        _long(T, N, repeat)
+        res = {"T": T, "N": N, "repeat": repeat, "one": _long(T, N, repeat), "all": {},
+               "cores": len(allowed)}
     finally:
         os.sched_setaffinity(0, allowed)
     ds = make_run(T, N, seed=1)
@@ -162,11 +177,14 @@ def section_long(T, N, repeat=7):
         walls = [timed(lambda: f(ds).values)[1] for _ in range(5)]
         print(f"{name:5s}: granxr wall on all {len(allowed)} cores (threads share the particles): "
               f"{np.median(walls):.2f} s (median of 5)")
+        res["all"][name] = float(np.median(walls))
+    return res
 
 
 def _long(T, N, repeat):
     ds = make_run(T, N, seed=1)
     x = (ds["position"] + ds["image"] * 60.0).values
+    res = {}
     for name, f, tf, arr in (("msd", A.msd, tidy_msd, x), ("vacf", A.vacf, tidy_vacf, ds["velocity"].values)):
         out, ref = f(ds).values, tf(arr)
         g, t = [], []
@@ -180,6 +198,8 @@ def _long(T, N, repeat):
         print(f"{name:5s}: granxr wall {wall:5.2f} s cpu {cpu:5.2f} s | tidynamics wall {twall:5.2f} s "
               f"cpu {tcpu:5.2f} s | speed-up (cpu) {ratio:4.1f}x (range {lo:.1f}-{hi:.1f}) | "
               f"rel. diff {rel(out[1:T // 2], ref[1:T // 2]):.1e}")
+        res[name] = (wall, cpu, twall, tcpu, ratio, lo, hi, rel(out[1:T // 2], ref[1:T // 2]))
+    return res
 
 
 def section_sweep(T, N, workdir, rounds=3):
@@ -216,15 +236,90 @@ def section_sweep(T, N, workdir, rounds=3):
             walls[n].append(wall)
             builds[n].append(build)
             busy[n].append(sum(cpu1[w] - cpu0[w] for w in cpu0))
+    res = {"T": T, "N": N, "rounds": rounds, "workers": {}, "speedup": {}}
     for n in (1, 2):
         w, b = np.median(walls[n]), np.median(busy[n])
+        res["workers"][n] = (w, min(walls[n]), max(walls[n]), b, b / (n * w), np.median(builds[n]))
         print(f"{n} worker(s): msd of the sweep (dims box, lag) computed in {w:.2f} s wall (median; "
               f"range {min(walls[n]):.2f}-{max(walls[n]):.2f}), workers' CPU {b:.2f} s (parallel "
               f"efficiency {b / (n * w):.0%}); opening + graph {np.median(builds[n]):.2f} s")
     for what, r in (("computation", np.array(walls[1]) / np.array(walls[2])),
                     ("end to end", (np.add(walls[1], builds[1])) / np.add(walls[2], builds[2]))):
         print(f"speed-up 2 vs 1 worker, {what}: {np.median(r):.2f}x (range {r.min():.2f}-{r.max():.2f})")
-    print(f"results equal: {np.allclose(outs[1], outs[2], rtol=1e-12)}")
+        res["speedup"][what] = (np.median(r), r.min(), r.max())
+    res["equal"] = bool(np.allclose(outs[1], outs[2], rtol=1e-12))
+    print(f"results equal: {res['equal']}")
+    return res
+
+
+def _x(x):
+    return f"{x:.1f}×"
+
+
+def docs_big(r):
+    from _docs import table
+
+    T, N = r["T"], r["N"]
+    rows = []
+    for how, label in (("store chunks", "store chunks (time 2048)"),
+                       ("catalog chunks", "time-contiguous chunks, as `Catalog.open` reads")):
+        rows.append((f"granxr from the Zarr store, {label}: wall / CPU s",
+                     *(f"{r['lazy'][(m, how)][0]:.2f} / {r['lazy'][(m, how)][1]:.2f}" for m in ("msd", "vacf")), ""))
+    rows.append(("granxr in memory (numpy): wall / CPU s",
+                 *(f"{r['eager'][m][0]:.2f} / {r['eager'][m][1]:.2f}" for m in ("msd", "vacf")), ""))
+    rows.append(("tidynamics per-particle loop in memory: wall / CPU s",
+                 *(f"{r['tidy'][m][0]:.2f} / {r['tidy'][m][1]:.2f}" for m in ("msd", "vacf")), ""))
+    rows.append(("CPU speed-up vs tidynamics, granxr in memory", *(_x(r["tidy"][m][3]) for m in ("msd", "vacf")),
+                 f"≥ {TARGET_SPEEDUP:g}×"))
+    rows.append(("CPU speed-up vs tidynamics in memory, granxr from the store (time-contiguous chunks)",
+                 *(_x(r["tidy"][m][4]) for m in ("msd", "vacf")), f"≥ {TARGET_SPEEDUP:g}×"))
+    for how, label in (("store chunks", "store chunks"), ("catalog chunks", "time-contiguous chunks")):
+        rows.append((f"peak traced memory / input, from the store ({label})",
+                     *(f"{r['lazy'][(m, how)][2]:.2f}" for m in ("msd", "vacf")), f"≤ {TARGET_MEMORY:g}"))
+    rows.append(("relative difference vs tidynamics (lags 1 … T/2)",
+                 *(f"{r['tidy'][m][2]:.1e}" for m in ("msd", "vacf")), ""))
+    rows.append((f"relative error vs direct sums (8 particles, {r['nlags']} lags up to T − 1)",
+                 f"{r['direct']:.1e}", "", f"≤ {TARGET_ERROR:g}"))
+    rows.append(("max |lazy − eager| / max", *(f"{r['eager'][m][2]:.1e}" for m in ("msd", "vacf")), ""))
+    return (f"`msd()` / `vacf()` on T = {T:,} frames × N = {N:,} particles × 2 float64 "
+            f"({r['nbytes'] / 2**20:.0f} MiB of positions) stored as the catalog stores runs, against a "
+            "tidynamics per-particle loop in the same run (its loading not timed); the lazy runs on dask "
+            "threads, both cores:\n\n" + table(["", "msd", "vacf", "target"], rows))
+
+
+def docs_long(r):
+    from _docs import table
+
+    one = r["one"]
+    rows = [("granxr, one core: wall / CPU s (median)", *(f"{one[m][0]:.2f} / {one[m][1]:.2f}" for m in ("msd", "vacf")), ""),
+            ("tidynamics, one core: wall / CPU s (median)",
+             *(f"{one[m][2]:.2f} / {one[m][3]:.2f}" for m in ("msd", "vacf")), ""),
+            (f"CPU speed-up: median of {r['repeat']} alternating pairs (range)",
+             *(f"{one[m][4]:.1f}× ({one[m][5]:.1f}–{one[m][6]:.1f})" for m in ("msd", "vacf")),
+             f"≥ {TARGET_SPEEDUP:g}×"),
+            ("relative difference vs tidynamics (lags 1 … T/2)", *(f"{one[m][7]:.1e}" for m in ("msd", "vacf")), ""),
+            (f"granxr wall time on all {r['cores']} cores (threads share the particles; median of 5)",
+             *(f"{r['all'][m]:.2f} s" for m in ("msd", "vacf")), "")]
+    return (f"A long run in memory: T = {r['T']:,} frames × N = {r['N']} particles, granxr and tidynamics "
+            "alternating on one core:\n\n" + table(["", "msd", "vacf", "target"], rows))
+
+
+def docs_sweep(r):
+    from _docs import table
+
+    w = r["workers"]
+    rows = [(f"{n} worker{'s' if n > 1 else ''}", f"{w[n][0]:.2f} ({w[n][1]:.2f}–{w[n][2]:.2f})",
+             f"{w[n][3]:.2f}", f"{w[n][4]:.0%}", f"{w[n][5]:.2f}") for n in (1, 2)]
+    sp = r["speedup"]
+    srows = [(what, f"{sp[what][0]:.2f}×", f"{sp[what][1]:.2f}–{sp[what][2]:.2f}×",
+              f"≥ {TARGET_SWEEP:g}×" if what == "computation" else "") for what in ("computation", "end to end")]
+    return (f"`msd()` of a sweep of 8 runs of T = {r['T']:,} × N = {r['N']} (stacked along `box`, stored as the "
+            f"catalog stores runs) on `granxr.cluster.local_cluster` of 1 and of 2 single-threaded worker "
+            f"processes, {r['rounds']} rounds in alternating order; results equal on 1 and 2 workers: "
+            f"{'yes' if r['equal'] else 'NO'}:\n\n" +
+            table(["", "computation, wall s: median (range)", "workers' CPU s", "parallel efficiency",
+                   "opening the stores + building the graph, s"], rows) + "\n\n" +
+            table(["speed-up, 2 vs 1 workers", "median", "range", "target"], srows))
 
 
 def main(argv=None):
@@ -232,6 +327,7 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="small sizes (smoke run)")
     ap.add_argument("--no-sweep", action="store_true", help="skip the distributed sweep")
     ap.add_argument("--only", choices=("big", "long", "sweep"), help="run one section")
+    ap.add_argument("--docs", action="store_true", help="write the tables into docs/benchmarks.md")
     args = ap.parse_args(argv)
     big = (4000, 280) if args.quick else (20_000, 1400)
     long = (40_000, 10) if args.quick else (200_000, 10)
@@ -240,17 +336,28 @@ def main(argv=None):
     run = {"big", "long", "sweep"} if args.only is None else {args.only}
     if args.no_sweep:
         run.discard("sweep")
+    out = {}
     try:
         if "big" in run:
-            section_big(*big, workdir)
+            out["big"] = section_big(*big, workdir)
         if "long" in run:
-            section_long(*long)
+            out["long"] = section_long(*long)
         if "sweep" in run:
-            section_sweep(*sweep, workdir)
+            out["sweep"] = section_sweep(*sweep, workdir)
     finally:
         shutil.rmtree(workdir, ignore_errors=True)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"\nmax RSS of the benchmark process (includes the tidynamics copies): {rss:.0f} MiB")
+    if args.docs:
+        from _docs import command_line, write_section
+
+        quick = "Quick sizes (--quick). " if args.quick else ""
+        for part, doc in (("big", docs_big), ("long", docs_long), ("sweep", docs_sweep)):
+            if part in out:
+                body = quick + doc(out[part])
+                if part == "big":
+                    body += f"\n\nMax RSS of the whole benchmark process (the tidynamics copies included): {rss:.0f} MiB."
+                write_section(f"analyses:{part}", command_line(), body)
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 """Speed of the catalog's index with many runs (not a test).
 
-    python benchmarks/catalog.py [--runs N] [--quick] [--dir DIR] [--keep] [--existing ROOT]
+    python benchmarks/catalog.py [--runs N] [--quick] [--dir DIR] [--keep] [--existing ROOT] [--docs]
 
 Builds a catalog in a temporary folder (``--dir``: there; ``--keep``: left on disk): three small
 real runs (``granxr.simulate``, event-driven, tiny periodic scenes of box 8, 9 and 10), then
@@ -21,6 +21,11 @@ is the scene's run key, so nothing needs re-keying). At 2×10^4 stores, then at 
   * ``granxr catalog list`` (and ``--verify``) in a subprocess (output discarded) and, for
     reference, the same interpreter starting and importing granxr, and importing only numpy,
     pandas and pydantic (what any granxr command imports), and one ``os.listdir`` of ``runs/``.
+
+Target: ``index``, warm, on a new ``Catalog`` object, under 1 s at 10^5 runs.
+
+``--docs`` writes one table per catalog size measured into docs/benchmarks.md
+(``benchmarks/_docs.py``): section ``catalog:N`` (``catalog:20000``, ``catalog:100000``).
 """
 
 from __future__ import annotations
@@ -45,6 +50,7 @@ from granxr.scene import Scene, run_key
 T = TypeVar("T")
 BOXES = (8.0, 9.0, 10.0)
 SMALL = 20_000
+TARGET_INDEX = 1.0  # s, index warm on a new Catalog object
 
 
 def tiny(box: float, seed: int) -> Scene:
@@ -111,47 +117,80 @@ def drop_index(root: Path) -> None:
         (root / name).unlink(missing_ok=True)
 
 
-def measure(root: Path, n_runs: int, next_seed: int, rebuild: bool = True) -> None:
+def measure(root: Path, n_runs: int, next_seed: int, rebuild: bool = True) -> list[tuple[str, str, str]]:
+    """Prints the figures; returns them as table rows (figure, wall time, target)."""
     print(f"\n== {n_runs} runs in {root}", flush=True)
+    rows = []
+
+    def row(what: str, dt: float, extra: str = "", target: str = "") -> None:
+        rows.append((what, f"{dt:.3f} s" + (f" ({extra})" if extra else ""), target))
+
+    if not rebuild:
+        rows.append(("cold rebuild (`reindex`, no index on disk, every store read)",
+                     "not measured (`--existing`: a catalog built before)", ""))
     if rebuild:
         drop_index(root)
         dt, moves = timed(lambda: Catalog(root).reindex())
         assert moves == [], moves
         print(f"cold rebuild (Catalog.reindex, no index on disk, every store read): {dt:8.2f} s "
               f"({dt / n_runs * 1e6:.0f} µs a store)", flush=True)
+        row("cold rebuild (`reindex`, no index on disk, every store read)", dt, f"{dt / n_runs * 1e6:.0f} µs a store")
     dt, idx = timed(lambda: Catalog(root).index, repeat=3)
     assert len(idx) == n_runs, (len(idx), n_runs)
     print(f"index, warm, new Catalog object (best of 3):                    {dt:8.3f} s")
+    row("`index`, warm, new `Catalog` object (best of 3)", dt, target=f"< {TARGET_INDEX:g} s")
     cat = Catalog(root)
     cat.index
     dt, _ = timed(lambda: cat.index, repeat=3)
     print(f"index, warm, same Catalog object (best of 3):                   {dt:8.3f} s")
+    row("`index`, warm, the same object (its table in memory; best of 3)", dt)
     dt, _ = timed(lambda: Catalog(root, verify=True).index, repeat=3)
     print(f"index, warm, new object, verify=True (a stat a store, best of 3): {dt:6.3f} s")
+    row("`index`, warm, new object, `verify=True` (a stat a store; best of 3)", dt)
     dt, hits = timed(lambda: Catalog(root).search(box=(8.5, 9.5)), repeat=3)
     print(f"search(box=(8.5, 9.5)), warm, new Catalog object (best of 3):   {dt:8.3f} s "
           f"({len(hits)} rows)")
+    row("`search(box=(8.5, 9.5))`, warm, new object (best of 3)", dt, f"{len(hits)} rows")
     granxr.simulate(tiny(BOXES[0], next_seed), catalog=root)
     dt, idx = timed(lambda: Catalog(root).index)
     assert len(idx) == n_runs + 1
     print(f"index after one more run committed (table patched):             {dt:8.3f} s")
+    row("`index` after one more run committed (the table patched)", dt)
     (root / INDEX_CACHE).unlink()
     dt, idx = timed(lambda: Catalog(root).index)
     assert len(idx) == n_runs + 1
     print(f"index with index.pkl deleted (table from index.sqlite):         {dt:8.3f} s")
+    row("`index` with index.pkl deleted (the table from index.sqlite)", dt)
     Catalog(root).remove(idx.index[idx["seed"] == next_seed][0])  # back to n_runs
     Catalog(root).index
     cli = [sys.executable, "-m", "granxr.cli", "catalog", "list", "--catalog", str(root)]
     dt = min(wall(cli) for _ in range(5))
     print(f"granxr catalog list (subprocess wall time, best of 5):         {dt:8.3f} s")
+    row("`granxr catalog list`, a new process (best of 5)", dt)
     dt = min(wall(cli + ["--verify"]) for _ in range(3))
     print(f"granxr catalog list --verify (best of 3):                      {dt:8.3f} s")
+    row("`granxr catalog list --verify` (best of 3)", dt)
     dt = min(wall([sys.executable, "-c", "import granxr, granxr.cli"]) for _ in range(5))
     print(f"  reference: python starting and importing granxr (best of 5): {dt:8.3f} s")
+    row("reference: Python starting and importing granxr (best of 5)", dt)
     dt = min(wall([sys.executable, "-c", "import numpy, pandas, pydantic"]) for _ in range(5))
     print(f"  reference: python importing numpy, pandas, pydantic (best of 5): {dt:5.3f} s")
+    row("reference: Python importing numpy, pandas and pydantic only (best of 5)", dt)
     dt, _ = timed(lambda: os.listdir(root / "runs"), repeat=5)
     print(f"  reference: os.listdir of runs/ (best of 5):                   {dt:8.3f} s", flush=True)
+    row("reference: one `os.listdir` of `runs/` (best of 5)", dt)
+    return rows
+
+
+def write_docs(n_runs: int, rows: list[tuple[str, str, str]], existing: bool) -> None:
+    """Section ``catalog:N`` of docs/benchmarks.md: the figures of this run at ``n_runs`` runs."""
+    from _docs import command_line, table, write_section
+
+    how = ("a catalog built before, `--existing`" if existing else
+           "3 real runs, the rest hard-linked copies with their own keys and seeds")
+    body = (f"A catalog of {n_runs:,} runs ({how}); wall times:\n\n"
+            + table(["", "wall time", "target"], rows))
+    write_section(f"catalog:{n_runs}", command_line(), body)
 
 
 def main() -> None:
@@ -162,11 +201,14 @@ def main() -> None:
     ap.add_argument("--keep", action="store_true", help="leave the catalog on disk")
     ap.add_argument("--existing", metavar="ROOT", help="only the warm figures, on a catalog built before "
                     "with --keep (no cold rebuild)")
+    ap.add_argument("--docs", action="store_true", help="write the tables into docs/benchmarks.md")
     args = ap.parse_args()
     if args.existing:
         root = Path(args.existing)
         n = len(Catalog(root).index)
-        measure(root, n, next_seed=10**9, rebuild=False)
+        rows = measure(root, n, next_seed=10**9, rebuild=False)
+        if args.docs:
+            write_docs(n, rows, existing=True)
         return
     sizes = [SMALL] if args.quick else sorted({min(SMALL, args.runs), args.runs})
     base = Path(args.dir) if args.dir else Path(tempfile.mkdtemp(prefix="granxr-bench-"))
@@ -189,7 +231,9 @@ def main() -> None:
                 seed += 1
             print(f"made stores up to {n}: {time.perf_counter() - t0:.1f} s", flush=True)
             time.sleep(RACY_NS / 1e9)  # the newest zarr.json files old enough to be trusted
-            measure(root, n, next_seed=seed)
+            rows = measure(root, n, next_seed=seed)
+            if args.docs:
+                write_docs(n, rows, existing=False)
             seed += 1
     finally:
         if args.keep:

@@ -1,6 +1,6 @@
 """Speed figures of the event-driven engine (not a test).
 
-    python benchmarks/event_driven.py [--quick] [--no-compile] [--large N] [--scan] [--drift]
+    python benchmarks/event_driven.py [--quick] [--no-compile] [--large N] [--scan] [--drift] [--docs]
 
 Pins itself to one core and reports CPU time (time.process_time):
   * compile time of the elastic periodic variant, cold (fresh NUMBA_CACHE_DIR, in a subprocess)
@@ -14,6 +14,13 @@ Pins itself to one core and reports CPU time (time.process_time):
     with the CPU time of each;
   * ``--scan``: cost per collision against N (1369 ... 1e5, with the hot per-particle working set
     in MiB): where it leaves the L2 and the L3 cache of the machine.
+
+Targets (issue 3): >= 2.0 M collisions per CPU-second at N = 1369 (elastic periodic), and a cost
+per collision at N = 1e5 within 1.5x of that at N = 1369.
+
+``--docs`` writes the figures of the run, as tables, into docs/benchmarks.md
+(``benchmarks/_docs.py``): section ``event_driven`` (the default run), ``event_driven:drift``
+(``--drift``) or ``event_driven:scan`` (``--scan``).
 """
 import argparse
 import math
@@ -26,6 +33,8 @@ from granxr.simulators.event_driven.engine import Engine
 from granxr.testing import compile_times as _compile_times
 
 R = 0.5
+TARGET_RATE = 2.0e6  # collisions per CPU-s at N = 1369
+TARGET_LARGE = 1.5  # cost per collision at N = 1e5 / at N = 1369
 
 
 def config(n_side, phi, seed=0):
@@ -88,23 +97,31 @@ def drift(collisions=10**8, t_end=1e7):
     t0 = time.process_time()
     while e.collisions < collisions:
         e.run_until(e.time + 100.0)
+    cpu = time.process_time() - t0
+    rows = [(f"N = {e.n}, φ = 0.30", e.collisions, e.events, e.time, e.kinetic_energy() / e0 - 1,
+             None, cpu)]
     print(f"N={e.n} elastic periodic, {e.collisions:.3g} collisions (t = {e.time:.4g}): relative energy "
-          f"drift {e.kinetic_energy() / e0 - 1:.2e}, {time.process_time() - t0:.0f} CPU-s")
+          f"drift {e.kinetic_energy() / e0 - 1:.2e}, {cpu:.0f} CPU-s")
     pos, vel, L = lattice_config(3, 0.2, radius=R, seed=5, temperature=1e-4)  # 9 slow disks
     e = Engine(position=pos, velocity=vel, radius=np.full(9, R), mass=np.ones(9), box=L,
                boundary="periodic")
     e0 = e.kinetic_energy()
     t0 = time.process_time()
     e.run_until(t_end)
+    cpu = time.process_time() - t0
     print(f"9 disks, L={L:.3g}, <v^2> = 2e-4, t = {e.time:.6g} ({e.collisions:.3g} collisions, {e.events:.3g} events): "
           f"relative energy drift {e.kinetic_energy() / e0 - 1:.2e}, time error {e.time - t_end:.1e}, "
-          f"{time.process_time() - t0:.0f} CPU-s")
+          f"{cpu:.0f} CPU-s")
+    rows.append((f"9 slow disks (⟨v²⟩ = 2×10⁻⁴), L = {L:.3g}", e.collisions, e.events, e.time,
+                 e.kinetic_energy() / e0 - 1, e.time - t_end, cpu))
+    return rows
 
 
 def scan(e, ncoll):
     """Cost per collision against N, each size between two runs of the small system."""
     print("cost per collision against N (elastic periodic, phi = 0.30); ratio to N = "
           f"{e.n} measured just before and after each size:")
+    rows = []
     for side in (37, 60, 100, 160, 224, 316):
         b0 = measure(e, ncoll)[0]
         el = make(side)
@@ -113,6 +130,8 @@ def scan(e, ncoll):
         b1 = measure(e, ncoll)[0]
         print(f"  N = {el.n:6d}  working set {el.n * working_set(el) / 2**20:5.1f} MiB: "
               f"{r / 1e6:.3f} M collisions/CPU-s, cost ratio {0.5 * (b0 + b1) / r:.2f}", flush=True)
+        rows.append((el.n, el.n * working_set(el) / 2**20, working_set(el), r, 0.5 * (b0 + b1) / r, 0.5 * (b0 + b1)))
+    return rows
 
 
 def main():
@@ -122,21 +141,30 @@ def main():
     ap.add_argument("--large", type=int, default=100_000)
     ap.add_argument("--scan", action="store_true", help="cost per collision against N only")
     ap.add_argument("--drift", action="store_true", help="energy drift of long elastic runs only")
+    ap.add_argument("--docs", action="store_true", help="write the tables into docs/benchmarks.md")
     args = ap.parse_args()
     pin_one_core()  # the last allowed core (override with GRANXR_BENCH_CPU)
     q = args.quick
     ncoll = 300_000 if q else 3_000_000
 
     if args.drift:
-        return drift(10**7 if q else 10**8, 1e6 if q else 1e7)
+        rows = drift(10**7 if q else 10**8, 1e6 if q else 1e7)
+        if args.docs:
+            write_docs_drift(rows)
+        return
+    res = {"compile": None, "quick": q, "ncoll": ncoll}
     if not args.no_compile:
         cold, cached = compile_times()
         print(f"compile+first run (wall, incl. imports): cold {cold:.2f} s, cached {cached:.2f} s")
+        res["compile"] = (cold, cached)
 
     e = make(37)
     e.run_until(0.01)  # compile / load outside the timing
     if args.scan:
-        return scan(e, ncoll // 5)
+        rows = scan(e, ncoll // 5)
+        if args.docs:
+            write_docs_scan(rows, e.n, ncoll // 5)
+        return
     base, evs, epc = measure(e, ncoll)
     print(f"N={e.n} phi=0.30 elastic periodic: {base / 1e6:.3f} M collisions/CPU-s, "
           f"{evs / 1e6:.3f} M events/CPU-s ({epc:.2f} events/collision)")
@@ -150,6 +178,8 @@ def main():
           f"{bevs / 1e6:.3f} M events/CPU-s; cost per collision ratio vs N={e.n}: "
           f"{ref / big:.2f} (N={e.n} measured before and after: {base / 1e6:.3f}, "
           f"{after / 1e6:.3f} M/CPU-s)")
+    res.update(n=e.n, base=base, evs=evs, epc=epc, n_large=el.n, big=big, bevs=bevs, after=after,
+               ratio=ref / big, effects=[])
     del el
 
     cases = [
@@ -178,6 +208,66 @@ def main():
             eratios.append(b_ev / re_)
         print(f"  {name:34s} {np.median(ratios):5.2f}x per collision, {np.median(eratios):5.2f}x per "
               f"event ({np.median(rc) / 1e6:.3f} M coll/CPU-s, {epc:.2f} ev/coll)")
+        res["effects"].append((name, np.median(ratios), min(ratios), max(ratios), np.median(eratios),
+                               np.median(rc), epc))
+    if args.docs:
+        write_docs(res)
+
+
+def write_docs(res):
+    """Section ``event_driven`` of docs/benchmarks.md: the figures of this run."""
+    from _docs import command_line, table, write_section
+
+    comp = res["compile"]
+    n, nl = res["n"], res["n_large"]
+    speed = table(["figure", "this run", "target"], [
+        ("compile + first run of the elastic periodic variant, wall incl. imports: cold / cached "
+         "numba cache", f"{comp[0]:.2f} s / {comp[1]:.2f} s" if comp else "not measured (--no-compile)", ""),
+        (f"N = {n}: collisions per CPU-s", f"{res['base'] / 1e6:.3f} M", f"≥ {TARGET_RATE / 1e6:.1f} M"),
+        (f"N = {n}: events per CPU-s (events per collision)", f"{res['evs'] / 1e6:.3f} M ({res['epc']:.2f})", ""),
+        (f"N = {nl}: collisions per CPU-s (events per CPU-s)",
+         f"{res['big'] / 1e6:.3f} M ({res['bevs'] / 1e6:.3f} M)", ""),
+        (f"cost per collision, N = {nl} / N = {n} (N = {n} measured before and after: "
+         f"{res['base'] / 1e6:.3f}, {res['after'] / 1e6:.3f} M/CPU-s)", f"{res['ratio']:.2f}×",
+         f"≤ {TARGET_LARGE:g}×"),
+    ])
+    effects = table(["effect (N = %d)" % n, "cost per collision / elastic periodic: median (range of 3)",
+                     "cost per event / elastic periodic", "collisions per CPU-s", "events per collision"],
+                    [(name, f"{r:.2f}× ({lo:.2f}–{hi:.2f})", f"{er:.2f}×", f"{rc / 1e6:.3f} M", f"{epc:.2f}")
+                     for name, r, lo, hi, er, rc, epc in res["effects"]])
+    body = "\n\n".join([
+        f"{'Quick sizes (--quick). ' if res['quick'] else ''}Elastic periodic hard disks, φ = 0.30, "
+        f"CPU time on one core, ≥ {res['ncoll']:,} collisions a figure after a warm-up.",
+        speed,
+        "Relative cost of effects, each the median of 3 alternating runs of the elastic periodic base "
+        f"and the case ({res['ncoll'] // 6:,} collisions each); cooling runs are rescaled to T = 1 whenever "
+        "T < 0.5:",
+        effects])
+    write_section("event_driven", command_line(), body)
+
+
+def write_docs_drift(rows):
+    """Section ``event_driven:drift`` of docs/benchmarks.md."""
+    from _docs import command_line, table, write_section
+
+    body = table(["long elastic run, periodic", "collisions", "events", "simulated time",
+                  "relative energy drift", "time error", "CPU-s"],
+                 [(name, f"{c:.3g}", f"{ev:.3g}", f"{t:.6g}", f"{d:.1e}", "" if te is None else f"{te:.1e}",
+                   f"{cpu:.0f}") for name, c, ev, t, d, te, cpu in rows])
+    write_section("event_driven:drift", command_line(), body)
+
+
+def write_docs_scan(rows, n0, ncoll):
+    """Section ``event_driven:scan`` of docs/benchmarks.md."""
+    from _docs import command_line, table, write_section
+
+    body = (f"Cost per collision against N (elastic periodic, φ = 0.30, {ncoll:,} collisions a figure); "
+            f"the ratio is to N = {n0}, measured just before and after each size:\n\n" +
+            table(["N", "hot working set", "bytes per particle", "collisions per CPU-s",
+                   f"cost per collision / N = {n0}"],
+                  [(f"{n:,}", f"{mib:.1f} MiB", f"{bpp:.0f}", f"{r / 1e6:.3f} M", f"{ratio:.2f}×")
+                   for n, mib, bpp, r, ratio, _ in rows]))
+    write_section("event_driven:scan", command_line(), body)
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 """Speed and accuracy-vs-cost figures of the time-step (soft-disk DEM) engine (not a test).
 
-    python benchmarks/time_step.py [--quick] [--no-compile]
+    python benchmarks/time_step.py [--quick] [--no-compile] [--docs]
 
 Pins itself to one core and reports CPU time (time.process_time):
   * compile time of the elastic periodic variant, cold (fresh NUMBA_CACHE_DIR) and cached;
@@ -12,6 +12,9 @@ Pins itself to one core and reports CPU time (time.process_time):
     units, relative), and the CPU per simulated time unit at N = 1369;
   * the event-driven engine on the same initial state: collision rates per particle (they must
     agree) and CPU per simulated time unit; the collision-rate deficit of soft contacts vs tau_c.
+
+``--docs`` writes these figures, as tables, into section ``time_step`` of docs/benchmarks.md
+(``benchmarks/_docs.py``).
 """
 import argparse
 import math
@@ -123,7 +126,9 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--no-compile", action="store_true")
+    ap.add_argument("--docs", action="store_true", help="write the tables into docs/benchmarks.md")
     args = ap.parse_args()
+    res = {"quick": args.quick, "compile": None}
     pin_one_core(0)  # the first allowed core (override with GRANXR_BENCH_CPU)
     q = args.quick
     dur = 1.0 if q else 4.0
@@ -131,6 +136,7 @@ def main():
     if not args.no_compile:
         cold, cached = compile_times()
         print(f"compile+first run (wall, incl. imports): cold {cold:.2f} s, cached {cached:.2f} s")
+        res["compile"] = (cold, cached)
 
     pos, vel, L = equilibrated(37)
     n = len(pos)
@@ -144,6 +150,8 @@ def main():
           f"({base_cpu_per_t * dur / ds / n * 1e9:.1f} ns per particle-step), "
           f"{dc / dur / base_cpu_per_t:,.0f} contacts/CPU-s, {base_cpu_per_t:.3f} CPU-s per time unit, "
           f"{e.list_rebuilds} list rebuilds")
+    res.update(n=n, dur=dur, steps=ds / dur / base_cpu_per_t, ns=base_cpu_per_t * dur / ds / n * 1e9,
+               contacts=dc / dur / base_cpu_per_t, cpu_tu=base_cpu_per_t, rebuilds=e.list_rebuilds)
 
     # ---- comparison with the event-driven engine (same initial state) ----
     ed = EDEngine(position=pos, velocity=vel, radius=np.full(n, R), mass=np.ones(n), box=L,
@@ -161,6 +169,8 @@ def main():
     print(f"CPU per simulated time unit: time-step {base_cpu_per_t:.4f} s, event-driven "
           f"{ed_cpu / (10 * dur):.5f} s -> time-step is {base_cpu_per_t / (ed_cpu / (10 * dur)):.0f}x "
           f"slower at tau_c = 0.002 (cost ~ 1/dt = steps_per_contact / tau_c)")
+    res.update(rate_ts=rate_ts, rate_ed=rate_ed, enskog=enskog, ed_cpu_tu=ed_cpu / (10 * dur), taus=[],
+               effects=[], accuracy=[])
 
     # ---- finite contact time: collision rate vs tau_c (same initial state, 50 steps/contact) ----
     print("collision rate vs contact time (soft contacts are 'busy' for tau_c; same initial state):")
@@ -172,9 +182,11 @@ def main():
     for tau in (0.008, 0.002, 0.0005):
         ee = ts(pos, vel, L, contact_time=tau)
         c, dc, _ = cpu_run(ee, tdur)
-        print(f"  tau_c={tau:<7g} rate/event-driven = {2 * dc / n / tdur / r_ed:.4f} "
-              f"(over {tdur} t.u.), {min(c / tdur, best_cpu_per_tu(ee, 0.1, 2)):.3f} CPU-s per "
+        ratio, c_tu = 2 * dc / n / tdur / r_ed, min(c / tdur, best_cpu_per_tu(ee, 0.1, 2))
+        print(f"  tau_c={tau:<7g} rate/event-driven = {ratio:.4f} "
+              f"(over {tdur} t.u.), {c_tu:.3f} CPU-s per "
               f"time unit")
+        res["taus"].append((tau, ratio, c_tu, tdur))
 
     # ---- relative cost of effects ----
     cases = [("inelastic e_n=0.9", dict(normal_restitution=0.9)),
@@ -187,6 +199,7 @@ def main():
         ee.run_until(0.01)
         c = best_cpu_per_tu(ee, dur / 8)
         print(f"  {name:34s} {c / base_cpu_per_t:5.2f}x")
+        res["effects"].append((name, c / base_cpu_per_t))
 
     # ---- accuracy vs cost ----
     p4, v4, L4 = equilibrated(20, seed=1)
@@ -202,6 +215,54 @@ def main():
         c = best_cpu_per_tu(ee, 0.02 if q else 0.1)
         print(f"  {spc:13d} | {den:13.2e} | {b0:11.5f} | {rms:16.2e} | {drift:13.2e} | "
               f"{c:8.4f}")
+        res["accuracy"].append((spc, den, b0, rms, drift, c))
+    res["drift_tu"] = 0.1 * (10 if q else 30)
+    if args.docs:
+        write_docs(res)
+
+
+def write_docs(res):
+    """Section ``time_step`` of docs/benchmarks.md: the figures of this run."""
+    from _docs import command_line, fmt, table, write_section
+
+    n = res["n"]
+    comp = res["compile"]
+    speed = table(["figure", "this run"], [
+        ("compile + first run, wall incl. imports: cold / cached numba cache",
+         f"{comp[0]:.2f} s / {comp[1]:.2f} s" if comp else "not measured (--no-compile)"),
+        ("steps per CPU-s", f"{res['steps']:,.0f}"),
+        ("CPU per particle-step", f"{res['ns']:.1f} ns"),
+        ("contacts per CPU-s", f"{res['contacts']:,.0f}"),
+        ("CPU-s per simulated time unit", f"{res['cpu_tu']:.3f}"),
+        ("event-driven engine, same state: CPU-s per time unit", f"{res['ed_cpu_tu']:.5f}"),
+        ("time-step / event-driven CPU per time unit", f"{res['cpu_tu'] / res['ed_cpu_tu']:.0f}×"),
+        (f"collisions per particle per time unit: time-step (over {res['dur']:g} t.u.) / "
+         f"event-driven (over {10 * res['dur']:g} t.u.) / Enskog",
+         f"{res['rate_ts']:.4f} / {res['rate_ed']:.4f} / {res['enskog']:.4f}"),
+        ("time-step / event-driven collision rate", f"{res['rate_ts'] / res['rate_ed']:.4f}"),
+        ("neighbour-list rebuilds in the timed run", f"{res['rebuilds']}"),
+    ])
+    taus = table(["contact time τ_c", "collision rate / event-driven", "CPU-s per time unit"],
+                 [(f"{t:g}", f"{r:.4f}", f"{c:.3f}") for t, r, c, _ in res["taus"]])
+    effects = table(["effect", "CPU per time unit / elastic periodic"],
+                    [(name, f"{x:.2f}×") for name, x in res["effects"]])
+    acc = table(["steps per contact", "worst |e_n − 0.9| (head-on, over touch phases)",
+                 "β0 achieved (0.4 asked)", "energy: rms change per 0.1 t.u., relative (N = 400)",
+                 f"energy drift over {res['drift_tu']:g} t.u., relative", f"CPU-s per time unit (N = {n})"],
+                [(spc, f"{den:.1e}", f"{b0:.4f}", f"{rms:.1e}", f"{drift:.1e}", fmt(c))
+                 for spc, den, b0, rms, drift, c in res["accuracy"]])
+    body = "\n\n".join([
+        f"{'Quick sizes (--quick). ' if res['quick'] else ''}N = {n}, φ = 0.30, elastic periodic, "
+        "τ_c = 0.002, 50 steps per contact (dt = 4×10⁻⁵), hard-disk equilibrium initial state; "
+        "CPU time on one core unless said.",
+        speed,
+        "Collision rate against the contact time (50 steps per contact, the same initial state):",
+        taus,
+        f"Relative cost of effects (N = {n}, 50 steps per contact; heating kicks every step):",
+        effects,
+        "What accuracy costs (τ_c = 0.002, e_n = 0.9 asked):",
+        acc])
+    write_section("time_step", command_line(), body)
 
 
 if __name__ == "__main__":
