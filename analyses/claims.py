@@ -404,9 +404,19 @@ def _v2_tau(s):
 
 def _energy_p(s):
     P = s["heating"]["P"]["0.87"]
-    ok = abs(P["mean"] - 0.145) <= max(0.1 * 0.145, 2 * P["err"])
-    meas = (f"acetate (e_n = 0.87, e_s = 0.4, mu = 0.25): P = eta0^2 tau_c / v^2 = {_pm(P['mean'], P['err'])} "
-            f"over {P['n']} runs; e_n = 0.4: {_pm(s['heating']['P']['0.4']['mean'], s['heating']['P']['0.4']['err'])}")
+    if "ledger_mean" in P:  # the dissipation measured by the energy ledger (run.energy_ledger)
+        value, err = P["ledger_mean"], P["ledger_err"]
+        how = (f"P = Gamma tau_c / (m v^2), Gamma the energy the collisions took per particle and time "
+               f"(energy ledger) = {_pm(value, err)} over {P['n']} runs (from the injection, "
+               f"eta0^2 tau_c / v^2: {_pm(P['mean'], P['err'])}; injected / dissipated = "
+               f"{_pm(P['injected_per_dissipated'], P['injected_per_dissipated_err'])})")
+    else:
+        value, err = P["mean"], P["err"]
+        how = f"P = eta0^2 tau_c / v^2 = {_pm(value, err)} over {P['n']} runs"
+    ok = abs(value - 0.145) <= max(0.1 * 0.145, 2 * err)
+    low = s["heating"]["P"]["0.4"]
+    meas = (f"acetate (e_n = 0.87, e_s = 0.4, mu = 0.25): {how}; e_n = 0.4: "
+            f"{_pm(low.get('ledger_mean', low['mean']), low.get('ledger_err', low['err']))}")
     return _claim("energy-P", _PAPER["energy-P"], meas, "agrees" if ok else "disagrees",
                   "within max(10 %, 2 sigma) of 0.145 ('approximately')", P=P)
 

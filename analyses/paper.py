@@ -103,13 +103,15 @@ TIME_STEP = {"contact_time": 0.002, "steps_per_contact": 20}
 
 
 def _scene(name: str, box: float, boundary: str, seed: int, duration: float, sample_every: float,
-           equilibrate: float = 10.0, radius: float = R_B, **sections) -> Any:
+           equilibrate: float = 10.0, radius: float = R_B, ledger: bool = False, **sections) -> Any:
     from granxr.scene import Scene
 
+    run: dict[str, Any] = {"equilibrate": equilibrate, "duration": duration, "sample_every": sample_every}
+    if ledger:
+        run["energy_ledger"] = True
     d: dict[str, Any] = {"name": name, "seed": seed,
                          "system": {"box": box, "packing_fraction": PHI, "radius": radius, "mass": "sphere"},
-                         "initial": {"v2": V2_B}, "boundary": {"kind": boundary},
-                         "run": {"equilibrate": equilibrate, "duration": duration, "sample_every": sample_every}}
+                         "initial": {"v2": V2_B}, "boundary": {"kind": boundary}, "run": run}
     d.update(sections)
     return Scene.model_validate(d)
 
@@ -154,7 +156,7 @@ def paper_scenes(scale: str = "quick", heated_eta0_sq: float | None = None) -> d
                           {"radius": r}, p["radii_duration"])
                   for i, r in enumerate(p["radii"]) for k in range(p["radii_seeds"])],
         "heating": [_scene(f"heated-en{en:g}-eta{eta:g}", p["radii_box"], "reflecting",
-                           50000 + 1000 * j + 100 * i + k, p["heating_duration"], 0.1,
+                           50000 + 1000 * j + 100 * i + k, p["heating_duration"], 0.1, ledger=True,
                            collisions={**ACETATE, "normal_restitution": en}, heating=_heated(eta))
                     for j, en in enumerate((0.87, 0.4)) for i, eta in enumerate(p["eta0_sq"])
                     for k in range(p["heating_seeds"])],
@@ -294,7 +296,15 @@ def analyse_heating(cat, scenes: dict[str, list]) -> dict[str, Any]:
         tau_c = _f(an.collision_frequency(ds)["tau_c"])
         n = int(ds.sizes["particle"])
         # energy balance (eq. stat2): P omega_c m v^2 = m eta0^2 (1 - 1/N) (the mean kick removed)
-        return {"v2": v2, "tau_c": tau_c, "P": s.heating.eta0_sq * (1 - 1 / n) * tau_c / v2}
+        out = {"v2": v2, "tau_c": tau_c, "P": s.heating.eta0_sq * (1 - 1 / n) * tau_c / v2}
+        if "collision_energy" in ds:  # the dissipation itself, from the energy ledger:
+            # Gamma = -(energy the collisions took per particle and time) = P omega_c m v^2
+            lost = -_f(ds.collision_energy.isel(time=-1).sum() - ds.collision_energy.isel(time=0).sum())
+            span = _f(ds.time.isel(time=-1) - ds.time.isel(time=0))
+            m = _f(ds.mass.where(ds.species == "b").mean())
+            out["P_ledger"] = lost / (n * span) * tau_c / (m * v2)
+            out["injected_per_dissipated"] = _f(ds.injected_energy.isel(time=-1).sum()) / lost
+        return out
 
     runs = {s.key: one(s) for s in scenes["heating"] + scenes["heating_radii"]}  # each run read once
     rows = []
@@ -308,6 +318,12 @@ def analyse_heating(cat, scenes: dict[str, list]) -> dict[str, Any]:
         fits[str(en)] = _power_law([r["eta0_sq"] for r in sub], [r["v2"] for r in sub], [r["v2_err"] for r in sub])
         m, e, n = cl.mean_err([runs[s.key]["P"] for s in scenes["heating"] if s.collisions.normal_restitution == en])
         P[str(en)] = {"mean": m, "err": e, "n": n}
+        led = [runs[s.key] for s in scenes["heating"] if s.collisions.normal_restitution == en and "P_ledger" in runs[s.key]]
+        if led:
+            ml, el, nl = cl.mean_err([r["P_ledger"] for r in led])
+            bal = cl.mean_err([r["injected_per_dissipated"] for r in led])
+            P[str(en)].update(ledger_mean=ml, ledger_err=el, injected_per_dissipated=bal[0],
+                              injected_per_dissipated_err=bal[1])
     rr = []
     for r, group in _groups(scenes["heating_radii"], lambda s: s.system.radius).items():
         per = [runs[s.key] for s in group]

@@ -3,21 +3,20 @@
 
     python benchmarks/long_runs.py [--duration T] [--quick]
 
-The scene: N = 1375 bath disks, φ = 0.30, elastic, periodic, event-driven (``--quick``: N = 153,
-T = 200). Three runs of the same trajectory (same scene and seed), one after the other, CPU time
-(``time.process_time``) of each, compilation excluded (a short warm-up run of each variant first):
+The scene: N = 1375 bath disks, φ = 0.30, elastic, periodic, event-driven, T = 10⁴ time units
+(``--quick``: N = 153, T = 200). Runs of the same scene and seed, one after the other, CPU time
+(``time.process_time``) of each, compilation excluded (a short run of each variant first):
 
-* ``bare``: log-spaced frames (10 a decade) without particles, no correlators, no ledger: the
-  engine's own cost;
-* ``online``: the same with ``[correlators]`` (δ = 0.05, p = 16, m = 2) and ``run.energy_ledger``;
-* ``frames``: full frames every 0.05 (positions, velocities, images), no correlators: the
-  storage the online route replaces (skipped above T = 2000: 8.8 GB at T = 10⁴; its size is
-  then extrapolated from the frame size).
+* ``bare``: 10 log-spaced frames a decade without particles, nothing else: the engine's cost;
+* ``online δ``: log-spaced frames *with* particles, ``[correlators]`` (p = 16, m = 2) sampled
+  every δ = 0.05 (and δ = 0.5), ``run.energy_ledger``;
+* ``frames``: every particle every 0.05, what the online route replaces; run only when T ≤ 500
+  (8.8 GB at T = 10⁴: its size is computed from the frame size otherwise).
 
-Printed: CPU seconds of each, the overhead of ``online`` over ``bare`` (target ≤ 10 %), bytes
-stored by each (the sum of the variables' sizes as stored, uncompressed), and the MSD of the
-online route against the MSD from full frames at lags 1, 10, 100, 1000 (those below T/2, when
-the frames run was made).
+Printed: CPU seconds, the overhead of each online run over ``bare`` (target ≤ 10 %), the bytes
+each stores (variables' sizes, uncompressed) against full frames every 0.05 (target ≤ 1 %), and
+the MSD at lags 1, 10, 100, 1000 (those ≤ T/2) from the online correlator, from every pair of the
+log-spaced frames of the same run, and from full frames when they were made.
 """
 
 from __future__ import annotations
@@ -26,21 +25,17 @@ import argparse
 import tempfile
 import time
 
-import numpy as np
-
 import granxr
 
-
-def scene(n_box: float, duration: float, **run) -> granxr.Scene:
-    return granxr.Scene.model_validate({
-        "name": "long-run", "seed": 11, "system": {"box": n_box, "packing_fraction": 0.30},
-        "run": {"equilibrate": 5.0, "duration": duration, "sample_every": 0.05, **run}})
+LAGS = (1.0, 10.0, 100.0, 1000.0)
 
 
-def timed(sc: granxr.Scene, root: str) -> tuple[float, object]:
-    t0 = time.process_time()
-    ds = granxr.simulate(sc, catalog=root)
-    return time.process_time() - t0, ds
+def scene(box: float, duration: float, correlators=None, **run) -> granxr.Scene:
+    spec = {"name": "long-run", "seed": 11, "system": {"box": box, "packing_fraction": 0.30},
+            "run": {"equilibrate": 5.0, "duration": duration, "sample_every": 0.05, **run}}
+    if correlators is not None:
+        spec["correlators"] = correlators
+    return granxr.Scene.model_validate(spec)
 
 
 def stored_bytes(ds) -> int:
@@ -53,42 +48,47 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
     box, duration = (20.0, 200.0) if args.quick else (60.0, args.duration)
-    log = {"frames": "log", "record_particles": False}
+    log = {"frames": "log"}
     variants = {
-        "bare": scene(box, duration, **log).model_dump(),
-        "online": {**scene(box, duration, **log, energy_ledger=True).model_dump(exclude_none=True),
-                   "correlators": {}},
+        "bare": scene(box, duration, record_particles=False, **log),
+        "online δ=0.05": scene(box, duration, {"every": 0.05}, energy_ledger=True, **log),
+        "online δ=0.5": scene(box, duration, {"every": 0.5}, energy_ledger=True, **log),
     }
+    if duration <= 500:
+        variants["frames"] = scene(box, duration)
     with tempfile.TemporaryDirectory() as root:
-        for name, spec in variants.items():  # compile each variant on a short run
-            short = granxr.Scene.model_validate(spec).with_overrides({"run.duration": 1.0, "seed": 99})
-            granxr.simulate(short, catalog=root)
+        for sc in variants.values():  # compile every variant on a short run
+            granxr.simulate(sc.with_overrides({"run.duration": 1.0, "seed": 99}), catalog=root)
         cpu, runs = {}, {}
-        for name, spec in variants.items():
-            cpu[name], runs[name] = timed(granxr.Scene.model_validate(spec), root)
-            print(f"{name:7s} CPU {cpu[name]:8.2f} s   stored {stored_bytes(runs[name]) / 1e3:10.1f} kB", flush=True)
+        for name, sc in variants.items():
+            t0 = time.process_time()
+            runs[name] = granxr.simulate(sc, catalog=root)
+            cpu[name] = time.process_time() - t0
         n = runs["bare"].sizes["particle"]
-        frame_bytes = n * 2 * 8 * 2 + n * 2 * 4 + 8 + 8  # position, velocity, image, collisions, time
-        full_bytes = (int(duration / 0.05) + 1) * frame_bytes
-        print(f"overhead of the correlators and the ledger: {cpu['online'] / cpu['bare'] - 1:+.1%} "
-              f"(target <= +10 %)")
-        print(f"online run stores {stored_bytes(runs['online']) / full_bytes:.2e} of full frames every 0.05 "
-              f"({full_bytes / 1e9:.2f} GB; target <= 1e-2)")
-        print(f"correlator memory during the run: {runs['online'].attrs['correlator_bytes'] / 1e6:.1f} MB")
-        if duration <= 2000:
-            cpu["frames"], runs["frames"] = timed(scene(box, duration), root)
-            print(f"frames  CPU {cpu['frames']:8.2f} s   stored {stored_bytes(runs['frames']) / 1e6:10.1f} MB")
-            m_f = runs["frames"].gran.msd().compute()
-            m_o = runs["online"].gran.msd().compute()
-            for lag in (1.0, 10.0, 100.0, 1000.0):
-                if lag > duration / 2:
-                    continue
-                a, b = float(m_o.sel(lag=lag, method="nearest")), float(m_f.sel(lag=lag, method="nearest"))
-                print(f"MSD at lag {lag:6g}: online {a:10.4f}  frames {b:10.4f}  ratio {a / b:.4f}")
-        else:
-            m_o = runs["online"].gran.msd().compute()
-            for lag in (1.0, 10.0, 100.0, 1000.0):
-                print(f"MSD at lag {lag:6g}: online {float(m_o.sel(lag=lag, method='nearest')):10.4f}")
+        frame_bytes = n * (2 * 8 + 2 * 8 + 2 * 4) + 8 + 8   # position, velocity, image; collisions, time
+        full = (int(duration / 0.05 + 1e-9) + 1) * frame_bytes
+        print(f"N = {n}, T = {duration:g}, collisions {int(runs['bare'].attrs['collisions_total']):,}")
+        for name in variants:
+            extra = "" if name == "bare" else f"  overhead {cpu[name] / cpu['bare'] - 1:+7.1%} (target <= +10 %)"
+            print(f"{name:14s} CPU {cpu[name]:8.2f} s  stored {stored_bytes(runs[name]) / 1e6:9.3f} MB "
+                  f"= {stored_bytes(runs[name]) / full:.1e} of full frames{extra}")
+        print(f"full frames every 0.05: {full / 1e9:.2f} GB; correlator memory during a run: "
+              f"{runs['online δ=0.05'].attrs['correlator_bytes'] / 1e6:.1f} MB")
+        online = runs["online δ=0.05"]
+        m_on = online.gran.msd(online=True).compute()
+        m_log = online.gran.msd(online=False).compute()
+        m_full = runs["frames"].gran.msd().compute() if "frames" in runs else None
+        for lag in LAGS:
+            if lag > duration / 2:
+                continue
+            row = [float(m.sel(lag=lag, method="nearest")) for m in (m_on, m_log)]
+            text = f"MSD at lag {lag:6g}: online {row[0]:11.4f}  log-frame pairs {row[1]:11.4f}"
+            if m_full is not None:
+                full_v = float(m_full.sel(lag=lag, method="nearest"))
+                text += f"  full frames {full_v:11.4f}  online/full {row[0] / full_v:.4f}"
+            else:
+                text += f"  online/log {row[0] / row[1]:.4f}"
+            print(text)
 
 
 if __name__ == "__main__":

@@ -37,61 +37,97 @@ import numpy as np
 
 __all__ = ["MultiTau"]
 
+#: particles correlated together through a block of samples (their buffers, p · 4 · 8 bytes each,
+#: stay in cache; below it one block: the work, not the memory, is the bound)
+BLOCK = 4096
+
 
 @numba.njit(cache=True, fastmath=True)
-def _push(xs, vs, starts, bx, bv, acc_v, head, filled, count, msd, vcf, npair, p, m):
-    """Push samples xs[b], vs[b] (N, 2), b = 0 … B-1, through the levels (see module docstring).
-    bx, bv (L, p, N, 2) level buffers; acc_v (L, N, 2) velocity sums for the next level;
-    head, filled, count (L,) int64; msd, vcf (n_types, L, p) sums; npair (L, p) origins."""
+def _correlate(a0, a1, b0, b1, lo, hi, squared_difference):
+    """Σ_i over [lo, hi) of |a_i − b_i|² (``squared_difference``) or a_i·b_i, components (0, 1)."""
+    s = 0.0
+    if squared_difference:
+        for i in range(lo, hi):
+            d0 = a0[i] - b0[i]
+            d1 = a1[i] - b1[i]
+            s += d0 * d0 + d1 * d1
+    else:
+        for i in range(lo, hi):
+            s += a0[i] * b0[i] + a1[i] * b1[i]
+    return s
+
+
+@numba.njit(cache=True, fastmath=True, error_model="numpy")
+def _push(xs, vs, order, starts, bx, bv, acc_v, head, filled, count, msd, vcf, npair, p, m, block):
+    """Push samples xs[b], vs[b] (N, 2), b = 0 … B-1, through the levels (see module docstring),
+    particles taken in ``order`` (type by type). bx, bv (L, p, 2, N) level buffers (component
+    planes); acc_v (L, 2, N) velocity sums for the next level; head, filled, count (L,) int64 the
+    levels' schedule (the same for every particle); msd, vcf (n_types, L, p) sums; npair (L, p).
+
+    Particles go ``block`` at a time through all B samples (the schedule replayed for each
+    block): a block's buffers stay in cache, instead of every sample streaming all N particles'
+    p-deep buffers through memory."""
     L = bx.shape[0]
     n_types = starts.size - 1
     N = xs.shape[1]
-    x = np.empty((N, 2))
-    v = np.empty((N, 2))
-    for b in range(xs.shape[0]):
-        for i in range(N):
-            x[i, 0] = xs[b, i, 0]
-            x[i, 1] = xs[b, i, 1]
-            v[i, 0] = vs[b, i, 0]
-            v[i, 1] = vs[b, i, 1]
-        level = 0
-        while level < L:
-            h = (head[level] + 1) % p
-            head[level] = h
-            if filled[level] < p:
-                filled[level] += 1
-            for i in range(N):
-                bx[level, h, i, 0] = x[i, 0]
-                bx[level, h, i, 1] = x[i, 1]
-                bv[level, h, i, 0] = v[i, 0]
-                bv[level, h, i, 1] = v[i, 1]
-            k0 = 0 if level == 0 else p // m
-            for k in range(k0, filled[level]):
-                j = (h - k) % p
-                npair[level, k] += 1
-                for t in range(n_types):
-                    s_x = 0.0
-                    s_v = 0.0
-                    for i in range(starts[t], starts[t + 1]):
-                        dx = bx[level, h, i, 0] - bx[level, j, i, 0]
-                        dy = bx[level, h, i, 1] - bx[level, j, i, 1]
-                        s_x += dx * dx + dy * dy
-                        s_v += bv[level, h, i, 0] * bv[level, j, i, 0] + bv[level, h, i, 1] * bv[level, j, i, 1]
-                    msd[t, level, k] += s_x
-                    vcf[t, level, k] += s_v
-            for i in range(N):
-                acc_v[level, i, 0] += v[i, 0]
-                acc_v[level, i, 1] += v[i, 1]
-            count[level] += 1
-            if count[level] < m:
-                break
-            count[level] = 0
-            for i in range(N):  # the next level's sample: newest position, mean velocity
-                v[i, 0] = acc_v[level, i, 0] / m
-                v[i, 1] = acc_v[level, i, 1] / m
-                acc_v[level, i, 0] = 0.0
-                acc_v[level, i, 1] = 0.0
-            level += 1
+    head0 = head.copy()
+    filled0 = filled.copy()
+    count0 = count.copy()
+    for q0 in range(0, N, block):
+        q1 = min(q0 + block, N)
+        head[:] = head0
+        filled[:] = filled0
+        count[:] = count0
+        for b in range(xs.shape[0]):
+            level = 0
+            while level < L:
+                h = (head[level] + 1) % p
+                head[level] = h
+                if filled[level] < p:
+                    filled[level] += 1
+                if level == 0:
+                    for q in range(q0, q1):
+                        i = order[q]
+                        bx[0, h, 0, q] = xs[b, i, 0]
+                        bx[0, h, 1, q] = xs[b, i, 1]
+                        bv[0, h, 0, q] = vs[b, i, 0]
+                        bv[0, h, 1, q] = vs[b, i, 1]
+                else:  # the newest position of the level below, the mean of its m velocities
+                    hb = head[level - 1]
+                    for q in range(q0, q1):
+                        bx[level, h, 0, q] = bx[level - 1, hb, 0, q]
+                        bx[level, h, 1, q] = bx[level - 1, hb, 1, q]
+                        bv[level, h, 0, q] = acc_v[level - 1, 0, q] / m
+                        bv[level, h, 1, q] = acc_v[level - 1, 1, q] / m
+                        acc_v[level - 1, 0, q] = 0.0
+                        acc_v[level - 1, 1, q] = 0.0
+                k0 = 0 if level == 0 else p // m
+                for k in range(k0, filled[level]):
+                    j = (h - k) % p
+                    if q0 == 0:
+                        npair[level, k] += 1
+                    for t in range(n_types):
+                        lo = max(starts[t], q0)
+                        hi = min(starts[t + 1], q1)
+                        sx = 0.0
+                        sv = 0.0
+                        ul, uh, uj = np.uintp(level), np.uintp(h), np.uintp(j)
+                        for q in range(lo, hi):  # indexed (unsigned: no wraparound checks), not sliced
+                            uq = np.uintp(q)
+                            d0 = bx[ul, uh, 0, uq] - bx[ul, uj, 0, uq]
+                            d1 = bx[ul, uh, 1, uq] - bx[ul, uj, 1, uq]
+                            sx += d0 * d0 + d1 * d1
+                            sv += bv[ul, uh, 0, uq] * bv[ul, uj, 0, uq] + bv[ul, uh, 1, uq] * bv[ul, uj, 1, uq]
+                        msd[t, level, k] += sx
+                        vcf[t, level, k] += sv
+                for q in range(q0, q1):
+                    acc_v[level, 0, q] += bv[level, h, 0, q]
+                    acc_v[level, 1, q] += bv[level, h, 1, q]
+                count[level] += 1
+                if count[level] < m:
+                    break
+                count[level] = 0
+                level += 1
 
 
 class MultiTau:
@@ -112,9 +148,9 @@ class MultiTau:
         # levels until the longest lag p m^l δ passes the duration
         L = 1 + max(0, math.ceil(math.log(max(n_samples / self.p, 1.0), self.m))) + 1
         N = types.size
-        self.bx = np.zeros((L, self.p, N, 2))
-        self.bv = np.zeros((L, self.p, N, 2))
-        self.acc_v = np.zeros((L, N, 2))
+        self.bx = np.zeros((L, self.p, 2, N))
+        self.bv = np.zeros((L, self.p, 2, N))
+        self.acc_v = np.zeros((L, 2, N))
         self.head = np.full(L, -1, np.int64)
         self.filled = np.zeros(L, np.int64)
         self.count = np.zeros(L, np.int64)
@@ -128,9 +164,9 @@ class MultiTau:
 
     def push(self, x: np.ndarray, v: np.ndarray) -> None:
         """Samples (B, N, 2), consecutive, δ apart (positions unwrapped)."""
-        o = self.order
-        _push(np.ascontiguousarray(x[:, o]), np.ascontiguousarray(v[:, o]), self.starts, self.bx, self.bv,
-              self.acc_v, self.head, self.filled, self.count, self.msd, self.vcf, self.npair, self.p, self.m)
+        _push(np.asarray(x, dtype=np.float64), np.asarray(v, dtype=np.float64), self.order, self.starts,
+              self.bx, self.bv, self.acc_v, self.head, self.filled, self.count, self.msd, self.vcf,
+              self.npair, self.p, self.m, BLOCK)
 
     def result(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(lag (K,), msd (n_types, K), vacf (n_types, K), pairs (K,)): the lags with origins."""

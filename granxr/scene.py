@@ -268,6 +268,12 @@ class TimeStep(_Section):
 PHYSICS_SECTIONS: frozenset[str] = frozenset({
     "system", "initial", "tracer", "boundary", "collisions", "heating", "run", "protocol", "correlators"})
 
+#: optional sections whose presence is the option, defaults and all (``[correlators]`` with
+#: every field at its default still switches the correlators on): kept in the run key even empty;
+#: any other section with only default values is the physics of its absence (``[collisions]``:
+#: elastic smooth disks)
+PRESENCE_SECTIONS: frozenset[str] = frozenset({"correlators"})
+
 #: flat index names of scene fields: static knowledge in one table (section, field) -> column
 FLAT_NAMES: dict[tuple[str, str], str] = {
     ("", "name"): "name", ("", "seed"): "seed", ("", "simulator"): "simulator",
@@ -492,7 +498,7 @@ def keyed(scene: Scene, simulator: Any = None) -> dict[str, Any]:
         if section == "protocol":
             used = PROTOCOL_FIELDS[scene.protocol.kind]
             fields = {k: v for k, v in fields.items() if k in used}
-        if fields:
+        if fields or section in PRESENCE_SECTIONS:
             out[section] = fields
     return out
 

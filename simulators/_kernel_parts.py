@@ -24,8 +24,9 @@ so a field that is ``None`` for an absent effect compiles that effect's code awa
     disks), from :func:`frames`.
 ``Ledger(ptype, energy, frames)``
     the energy ledger (``run.energy_ledger``): ``ptype`` (N,) int64 the type of each particle by
-    its original id, ``energy`` (2, T) the cumulative energy gained per type [in collisions (pair
-    and wall), from heating kicks], ``frames`` (k, 2, T) its value at each recorded frame. A kernel
+    its original id, ``energy`` (3, T) the cumulative energy gained per type [in collisions (pair
+    and wall), from heating kicks] and a kernel's own running row (the time-step kernel: the
+    current kinetic energy), ``frames`` (k, 2, T) the first two rows at each recorded frame. A kernel
     gets ``None`` instead when the scene has no ledger: none of its arithmetic is compiled in.
 ``FrameRow(position, image, velocity, spin, particle_collisions)``
     one frame of m particles as a kernel assembles it before :func:`store_frame`: (m, 2),
@@ -67,7 +68,7 @@ Ledger = namedtuple("Ledger", ["ptype", "energy", "frames"])
 
 def ledger(ptype: np.ndarray, n_types: int, k: int, energy: np.ndarray | None = None) -> Ledger:
     """The energy ledger of a kernel call recording k frames (see the module docstring)."""
-    e = np.zeros((2, n_types)) if energy is None else energy
+    e = np.zeros((3, n_types)) if energy is None else energy
     return Ledger(np.ascontiguousarray(ptype, dtype=np.int64), e, np.zeros((k, 2, n_types)))
 
 

@@ -52,6 +52,19 @@ def test_multitau_is_the_direct_sum_over_the_origins_each_level_holds():
                                                rel=1e-10, abs=1e-13)
         checked += 1
     assert checked == lag.size and lag[-1] > 0.25 * (T - 1) * dt   # lags reach the run's length
+    # particles taken a few at a time through each block of samples: the same sums
+    import granxr.multitau as mt
+
+    saved = mt.BLOCK
+    try:
+        mt.BLOCK = 5
+        c5 = MultiTau(types, 2, dt, (T - 1) * dt, points=p, average=m)
+        for s in range(0, T, 100):
+            c5.push(x[s:s + 100], v[s:s + 100])
+    finally:
+        mt.BLOCK = saved
+    for a, b in zip(c5.result(), (lag, msd, vacf, pairs)):
+        np.testing.assert_allclose(a, b, rtol=1e-12)
 
 
 def test_log_frames_are_on_the_sample_grid():
@@ -154,21 +167,25 @@ LEDGER_CASES = {
 }
 
 
+@pytest.mark.parametrize("simulator", ["event-driven", "time-step"])
 @pytest.mark.parametrize("case", sorted(LEDGER_CASES))
-def test_energy_ledger_balances_per_type(case, tmp_path):
+def test_energy_ledger_balances_per_type(case, simulator, tmp_path):
     """Per type: kinetic_energy(t) − kinetic_energy(0) = collision_energy(t) + injected_energy(t)
-    to round-off; elastic collisions exchange energy between types but conserve it; cooling
-    collisions lose what the kicks inject."""
+    to round-off; elastic hard-disk collisions exchange energy between types but conserve it
+    (soft contacts hold some of it in their springs at a frame); cooling collisions lose what
+    the kicks inject. Time-step frames at step boundaries (sample_every a multiple of dt)."""
     over = LEDGER_CASES[case]
-    sc = granxr.Scene.model_validate({"name": "ledger", "seed": 2, "system": {"box": 14.0, "packing_fraction": 0.3},
-                                      "run": {"equilibrate": 1.0, "duration": 6.0, "sample_every": 0.1,
+    duration = 6.0 if simulator == "event-driven" else 2.0
+    sc = granxr.Scene.model_validate({"name": "ledger", "seed": 2, "simulator": simulator,
+                                      "system": {"box": 14.0, "packing_fraction": 0.3},
+                                      "run": {"equilibrate": 0.5, "duration": duration, "sample_every": 0.1,
                                               "energy_ledger": True}, **over})
     ds = granxr.simulate(sc, catalog=tmp_path)
     ke, ce, ie = (ds[v].values for v in ("kinetic_energy", "collision_energy", "injected_energy"))
     assert ke.shape == (ds.sizes["time"], ds.sizes["type"]) and ce[0].tolist() == [0.0] * ds.sizes["type"]
     scale = ke.max()
     np.testing.assert_allclose((ke - ke[0]) - ce - ie, 0.0, atol=1e-12 * scale * ds.sizes["time"])
-    if "collisions" not in over:
+    if "collisions" not in over and simulator == "event-driven":
         assert abs(ce[-1].sum()) < 1e-12 * scale and not ie.any()          # elastic: conserved
     if "heating" in over:
         assert ie[-1].sum() > 0 and ce[-1].sum() < 0                        # kicks in, collisions out
@@ -177,9 +194,16 @@ def test_energy_ledger_balances_per_type(case, tmp_path):
     assert ds["kinetic_energy"].attrs["dimensionality"] == "mass*length^2/time^2"
 
 
-def test_no_ledger_no_ledger_variables_and_the_time_step_engine_says_so(tmp_path):
+def test_no_ledger_no_ledger_variables(tmp_path):
     ds = granxr.simulate(base(), catalog=tmp_path)
     assert not {"kinetic_energy", "collision_energy", "injected_energy", "msd_online", "type"} & set(ds.variables)
-    with pytest.raises(granxr.UnsupportedScene, match="run.energy_ledger"):
-        granxr.simulate(base(simulator="time-step", run={"duration": 1.0, "sample_every": 0.1, "energy_ledger": True}),
-                        catalog=tmp_path)
+
+
+def test_a_correlators_section_with_defaults_is_its_own_run(tmp_path):
+    """``[correlators]`` with every field at its default still asks for the correlators: another
+    run key than the scene without it (a default-only ``[collisions]`` is elastic smooth disks,
+    the same physics as none, and keeps the key)."""
+    plain, corr = base(), base(correlators={})
+    assert plain.key != corr.key and base(collisions={}).key == plain.key
+    granxr.simulate(plain, catalog=tmp_path)
+    assert "msd_online" in granxr.simulate(corr, catalog=tmp_path)

@@ -703,7 +703,8 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
                 f_pc[q] = pcoll[p]
             KP.store_frame(fr, frame, row, ist[S_COLL], L, space.periodic_x, space.periodic_y)
             if ledger is not None:
-                ledger.frames[frame] = ledger.energy
+                ledger.frames[frame, 0] = ledger.energy[0]
+                ledger.frames[frame, 1] = ledger.energy[1]
             frame += 1
             if frame == nframes:
                 break

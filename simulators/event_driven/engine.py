@@ -103,7 +103,7 @@ class Engine(KernelCounters):
         self._law = a.law
         self._heat = a.heat
         self._ledger = a.ledger  # (type per particle, number of types) or None
-        self._energy = None if a.ledger is None else np.zeros((2, a.ledger[1]))
+        self._energy = None if a.ledger is None else np.zeros((3, a.ledger[1]))
         self._ctl = K.Control(n, p2, max(20 * n, 20000), max(n, 1000), cr, 2.0 * float(np.mean(radius)))
 
         self.mass = mass          # original order (user-facing)

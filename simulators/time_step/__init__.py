@@ -66,9 +66,6 @@ class TimeStepSimulator(EngineSimulator):
         super().check(scene)
         from granxr.simulators.time_step.engine import E_MIN  # the critically damped spring-dashpot's e_n
 
-        if scene.run.energy_ledger:
-            raise UnsupportedScene("simulator 'time-step': run.energy_ledger is not available in the time-step "
-                                   "engine yet (use the event-driven engine)")
         c = scene.collisions
         if c is not None and c.normal_restitution < E_MIN:
             raise UnsupportedScene(f"simulator 'time-step': collisions.normal_restitution must be >= "

@@ -449,8 +449,24 @@ def _wall_gap(pos, rad, space, i):
 
 
 @njit(**_JIT)
+def sync_kinetic(vel, frc, imass, mass, spin, trq, inertia, hdt, ids, ptype, out, is_rough):
+    """out[type] = Σ ½ m u² (+ ½ I ω² for rough disks) at the step boundary: u = v_half + F dt/2m,
+    the velocity the frames record."""
+    out[:] = 0.0
+    for q in range(vel.shape[0]):
+        uq = np.uintp(q)
+        ux = vel[uq, 0] + hdt * frc[uq, 0] * imass[uq]
+        uy = vel[uq, 1] + hdt * frc[uq, 1] * imass[uq]
+        e = 0.5 * mass[uq] * (ux * ux + uy * uy)
+        if is_rough:
+            w = spin[uq] + hdt * trq[uq] / inertia[uq]
+            e += 0.5 * inertia[uq] * w * w
+        out[ptype[ids[uq]]] += e
+
+
+@njit(**_JIT)
 def run(space, contact, heat, st, nb_start, nb_j, nb_flag, nb_xi, times, sel, fr, target_step, stop_i,
-        init):
+        init, ledger):
     """Advance the system ``st``.  ``init``: (re)build the neighbour list from scratch and compute
     the forces at the current positions (contacts present are flagged, not counted), then continue.
     Without frames (``times`` empty) the run stops at step ``target_step``; with frames it records
@@ -460,6 +476,10 @@ def run(space, contact, heat, st, nb_start, nb_j, nb_flag, nb_xi, times, sel, fr
     drift), velocity / spin linear between the step ends, counters as of t_k.  ``stop_i >= 0``
     (a box with walls): stop after the step in which disk stop_i first touches a wall; fst[F_EXIT]
     is the linearly interpolated touching time; frames after it are NaN / -1.
+    ``ledger``: a ``KP.Ledger`` or None. Its energy rows are [gained in contacts (the change of the
+    step-boundary kinetic energy over each step: the work of the contact and wall forces as the
+    integrator applies it), injected by kicks, the current step-boundary kinetic energy]; a frame
+    inside a step records them as of the step's start, like the counters.
     Returns (status, nb_start, nb_j, nb_flag, nb_xi) (the list arrays may have been reallocated)."""
     is_rough = contact.tangential_spring is not None
     is_inel = contact.dashpot is not None
@@ -493,6 +513,11 @@ def run(space, contact, heat, st, nb_start, nb_j, nb_flag, nb_xi, times, sel, fr
             vel[q, 1] -= hdt * frc[q, 1] * imass[q]
             if is_rough:
                 spin[q] -= hdt * trq[q] / inertia[q]
+        if ledger is not None:
+            sync_kinetic(vel, frc, imass, mass, spin, trq, inertia, hdt, ids, ledger.ptype, ledger.energy[2], is_rough)
+    if ledger is not None:
+        ke_new = np.zeros(ledger.energy.shape[1])
+        e_start = np.zeros((2, ledger.energy.shape[1]))
 
     # buffers for the pre-step state of the selected particles
     b_pos = np.empty((nsel, 2))
@@ -525,6 +550,9 @@ def run(space, contact, heat, st, nb_start, nb_j, nb_flag, nb_xi, times, sel, fr
                     f_spin[q] = spin[p] + hdt * trq[p] / inertia[p]
                 f_pc[q] = pcoll[p]
             KP.store_frame(fr, frame, row, ist[S_COLL], L, space.periodic_x, space.periodic_y)
+            if ledger is not None:
+                ledger.frames[frame, 0] = ledger.energy[0]
+                ledger.frames[frame, 1] = ledger.energy[1]
             frame += 1
         if touch0:
             # the followed disk already touches a wall: exit now (frames at this instant recorded)
@@ -540,6 +568,11 @@ def run(space, contact, heat, st, nb_start, nb_j, nb_flag, nb_xi, times, sel, fr
         if heat is not None:
             while ist[S_KICK] * heat.interval <= t + tol:
                 KP.kick(vel, ids, heat, ist[S_KICK])
+                if ledger is not None:
+                    sync_kinetic(vel, frc, imass, mass, spin, trq, inertia, hdt, ids, ledger.ptype, ke_new, is_rough)
+                    for c in range(ke_new.size):
+                        ledger.energy[1, c] += ke_new[c] - ledger.energy[2, c]
+                        ledger.energy[2, c] = ke_new[c]
                 ist[S_KICK] += 1
         # ---------------- save pre-step state if a frame falls inside this step ----------------
         t1 = (step + 1) * dt
@@ -557,6 +590,9 @@ def run(space, contact, heat, st, nb_start, nb_j, nb_flag, nb_xi, times, sel, fr
                     b_spin[q] = spin[p] + hdt * trq[p] / inertia[p]
                 b_pc[q] = pcoll[p]
         coll0 = ist[S_COLL]
+        if ledger is not None and inside:
+            e_start[0] = ledger.energy[0]
+            e_start[1] = ledger.energy[1]
         gap0 = 0.0
         if stop_i >= 0:
             gap0 = _wall_gap(pos, rad, space, stop_i)
@@ -598,6 +634,11 @@ def run(space, contact, heat, st, nb_start, nb_j, nb_flag, nb_xi, times, sel, fr
         # ---------------- forces at t_k+1, second half kick ----------------
         vir, stop_ov = forces(space, contact, st, nb_start, nb_j, nb_flag, nb_xi, True, stop_i)
         fst[F_VIRIAL] += vir * dt
+        if ledger is not None:
+            sync_kinetic(vel, frc, imass, mass, spin, trq, inertia, hdt, ids, ledger.ptype, ke_new, is_rough)
+            for c in range(ke_new.size):
+                ledger.energy[0, c] += ke_new[c] - ledger.energy[2, c]
+                ledger.energy[2, c] = ke_new[c]
         ist[S_STEP] = step + 1
         # ---------------- wall touch of the followed particle ----------------
         t_exit = np.inf
@@ -635,6 +676,9 @@ def run(space, contact, heat, st, nb_start, nb_j, nb_flag, nb_xi, times, sel, fr
                         f_spin[q] = b_spin[q] + s * (w1 - b_spin[q])
                     f_pc[q] = b_pc[q]
                 KP.store_frame(fr, frame, row, coll0, L, space.periodic_x, space.periodic_y)
+                if ledger is not None:
+                    ledger.frames[frame, 0] = e_start[0]
+                    ledger.frames[frame, 1] = e_start[1]
                 frame += 1
     if stopped:
         KP.nan_fill(fr, frame)

@@ -142,9 +142,8 @@ class Engine(KernelCounters):
                  contact_time=0.002, steps_per_contact=50, skin=None, max_overlap=0.1,
                  energy_tolerance=0.01):
         a = C.shared_args(locals())
-        if a.ledger is not None:
-            raise ValueError("the time-step engine has no energy ledger yet (run.energy_ledger): "
-                             "use the event-driven engine")
+        self._ledger = a.ledger  # (type per particle, number of types) or None
+        self._energy = None if a.ledger is None else np.zeros((3, a.ledger[1]))
         n, pos, vel, radius, mass, inertia, L = a.n, a.pos, a.vel, a.radius, a.mass, a.inertia, a.L
         en, mu, rough, beta = a.en, a.mu, a.rough, a.beta
         spin = a.spin if a.spin is not None else np.zeros(n)
@@ -274,9 +273,11 @@ class Engine(KernelCounters):
         st = K.State(self.pos, self.vel, self.frc, self.vp, self.img, self.spin, self.trq, self.radius,
                      self.mass, self.imass, self.inertia, self.pcoll, self.wflag, self.wxi, self.fst,
                      self.ist, self._ids)
+        lg = None if self._ledger is None else KP.ledger(self._ledger[0], self._ledger[1], times.shape[0], self._energy)
         status, self.nb_start, self.nb_j, self.nb_flag, self.nb_xi = K.run(
             self._space, self._contact, self._heat, st, self.nb_start, self.nb_j, self.nb_flag,
-            self.nb_xi, times, sel, fr, np.int64(target_step), np.int64(stop_i), bool(init))
+            self.nb_xi, times, sel, fr, np.int64(target_step), np.int64(stop_i), bool(init), lg)
+        self._last_ledger = lg
         if not init:
             self._check()
         return fr
@@ -315,7 +316,8 @@ class Engine(KernelCounters):
         times, sel, stop_i = C.sample_args(self.n, self.space, self.time, times, particles, stop_on_wall_of,
                                          slack=K.TOL_FRAC * self.dt)
         fr = self._call(times, sel, -1, stop_i, False)
-        return C.sample_dict(times, fr, self.periodic, self.rough, float(self.fst[K.F_EXIT]) if stop_i >= 0 else None)
+        return C.sample_dict(times, fr, self.periodic, self.rough, float(self.fst[K.F_EXIT]) if stop_i >= 0 else None,
+                             self._last_ledger)
 
     def _v_full(self):
         """Full-step velocity v_k = v_k-1/2 + F_k dt / 2m (the kernel stores the half-step one)."""
