@@ -15,6 +15,10 @@ small. Parts (paper section -> figures / claims):
     elastic disks R = 0.5, phi = 0.30 in periodic boxes L, ``seeds`` runs each, recorded for
     4 L^2/``periodic_divisor`` (the box's hydrodynamic time grows as L^2); D fitted on
     t = 1 .. L^2/``periodic_divisor`` and, like the walls, on the common window.
+``periodic_long`` (beyond the paper: how far the apparent D keeps growing)
+    the same gases for ``long_factor`` L^2/``periodic_divisor`` (4x longer), stored in kilobytes
+    (log-spaced frames without particles, the online MSD every ``long_every``): the apparent
+    D(t) at 1, 2, 4 and 8 times the periodic fit window's end.
 ``escape`` (II.B -> R2_wall)
     the same gas between reflecting walls, tracer R_s = R_b released at the centre; D on the
     common window t = 1 .. min(2, smallest exit time of every escape run).
@@ -53,7 +57,8 @@ import numpy as np
 from granxr.analyses import claims as cl
 from granxr.analyses import theory as th
 
-_COMMON = dict(periodic_divisor=40.0, sample_every=0.1, escape_sample=0.05, decorrelate=2.0)
+_COMMON = dict(periodic_divisor=40.0, sample_every=0.1, escape_sample=0.05, decorrelate=2.0,
+               long_factor=16.0, long_every=0.5)
 SCALES: dict[str, dict[str, Any]] = {
     "tiny": dict(_COMMON, boxes=[10.0, 12.0, 14.0], seeds=2, min_duration=8.0,
                  escape_seeds=2, escape_trajectories=12, escape_duration=4.0,
@@ -63,7 +68,7 @@ SCALES: dict[str, dict[str, Any]] = {
                  heating_R=[0.5, 1.0], heating_box_radii=24.0, heating_R_eta0_sq=50.0,
                  heated_seeds=2, heated_duration=6.0, heated_trajectories=6, heated_escape_duration=4.0,
                  inel_boxes=[10.0, 12.0, 14.0], inel_seeds=1,
-                 engine_boxes=[10.0], engine_seeds=2),
+                 engine_boxes=[10.0], engine_seeds=2, long_seeds=1),
     "quick": dict(_COMMON, boxes=[16.0, 24.0, 32.0], seeds=3, min_duration=20.0,
                   escape_seeds=3, escape_trajectories=60, escape_duration=5.0,
                   langevin_box=24.0, langevin_seeds=3, langevin_trajectories=40, langevin_duration=20.0,
@@ -73,7 +78,7 @@ SCALES: dict[str, dict[str, Any]] = {
                   heating_R=[0.25, 0.5, 1.0], heating_box_radii=40.0, heating_R_eta0_sq=50.0,
                   heated_seeds=3, heated_duration=40.0, heated_trajectories=25, heated_escape_duration=10.0,
                   inel_boxes=[16.0, 24.0, 32.0], inel_seeds=2,
-                  engine_boxes=[16.0], engine_seeds=3),
+                  engine_boxes=[16.0], engine_seeds=3, long_seeds=2),
     "full": dict(_COMMON, boxes=[20.0, 30.0, 40.0, 50.0, 60.0], seeds=8, min_duration=40.0,
                  escape_seeds=8, escape_trajectories=250, escape_duration=6.0,
                  langevin_box=40.0, langevin_seeds=4, langevin_trajectories=125, langevin_duration=60.0,
@@ -83,7 +88,7 @@ SCALES: dict[str, dict[str, Any]] = {
                  heating_R=[0.25, 0.5, 1.0], heating_box_radii=64.0, heating_R_eta0_sq=50.0,
                  heated_seeds=4, heated_duration=200.0, heated_trajectories=125, heated_escape_duration=20.0,
                  inel_boxes=[20.0, 40.0, 60.0], inel_seeds=4,
-                 engine_boxes=[20.0, 30.0], engine_seeds=4),
+                 engine_boxes=[20.0, 30.0], engine_seeds=4, long_seeds=4),
 }
 
 R_B = 0.5
@@ -103,10 +108,12 @@ TIME_STEP = {"contact_time": 0.002, "steps_per_contact": 20}
 
 
 def _scene(name: str, box: float, boundary: str, seed: int, duration: float, sample_every: float,
-           equilibrate: float = 10.0, radius: float = R_B, ledger: bool = False, **sections) -> Any:
+           equilibrate: float = 10.0, radius: float = R_B, ledger: bool = False, run_extra=None,
+           **sections) -> Any:
     from granxr.scene import Scene
 
-    run: dict[str, Any] = {"equilibrate": equilibrate, "duration": duration, "sample_every": sample_every}
+    run: dict[str, Any] = {"equilibrate": equilibrate, "duration": duration, "sample_every": sample_every,
+                           **(run_extra or {})}
     if ledger:
         run["energy_ledger"] = True
     d: dict[str, Any] = {"name": name, "seed": seed,
@@ -146,6 +153,13 @@ def paper_scenes(scale: str = "quick", heated_eta0_sq: float | None = None) -> d
         "periodic": [_scene(f"periodic-L{L:g}", L, "periodic", 1000 * i + k, _periodic_duration(p, L),
                             p["sample_every"])
                      for i, L in enumerate(p["boxes"]) for k in seeds],
+        # the same gases followed 4x longer than "periodic" (long_factor L^2/divisor), stored in
+        # kilobytes: log-spaced frames without particles and the online MSD (δ = long_every)
+        "periodic_long": [_scene(f"periodic-long-L{L:g}", L, "periodic", 110000 + 1000 * i + k,
+                                 p["long_factor"] * periodic_window(p, L)[1], p["sample_every"],
+                                 run_extra={"frames": "log", "record_particles": False},
+                                 correlators={"every": p["long_every"]})
+                          for i, L in enumerate(p["boxes"]) for k in range(p["long_seeds"])],
         "escape": [_escape(p, f"escape-L{L:g}", L, 20000 + 1000 * i + k, p["escape_trajectories"],
                            {"radius": R_B}, p["escape_duration"])
                    for i, L in enumerate(p["boxes"]) for k in range(p["escape_seeds"])],
@@ -602,6 +616,33 @@ def _heated_radii(cat, scenes, tracers):
     return rows
 
 
+def _periodic_long(cat, scenes, p) -> list[dict[str, Any]]:
+    """The apparent D(t) = [MSD(t) − MSD(t/2)] / (2t) of long periodic runs (online MSD) at
+    t = L²/divisor (the end of the periodic fit window) and 2, 4, 8 times it: in 2D the velocity
+    memory's long-time tail makes it keep growing with the window."""
+    from granxr import analyses as an
+
+    rows = []
+    for L, group in _groups(scenes.get("periodic_long", []), lambda s: s.system.box).items():
+        hi = periodic_window(p, L)[1]
+        per: list[dict[str, float]] = []
+        for s in group:
+            m = an.msd(cat.open(s.key)).compute()
+            row = {}
+            for f in (1, 2, 4, 8):
+                t = f * hi
+                if t > float(m["lag"][-1]):
+                    continue
+                a, b = _f(m.sel(lag=t / 2, method="nearest")), _f(m.sel(lag=t, method="nearest"))
+                ta, tb = float(m["lag"].sel(lag=t / 2, method="nearest")), float(m["lag"].sel(lag=t, method="nearest"))
+                row[f"D_{f}"] = (b - a) / (4 * (tb - ta))
+            per.append(row)
+        keys = sorted({k for r in per for k in r}, key=lambda k: int(k.split("_")[1]))
+        rows.append({"box": L, "window_end": hi, "seeds": len(per), "duration": group[0].run.duration,
+                     **_stat(per, keys)})
+    return rows
+
+
 def analyse(cat, scenes: dict[str, list], scale: str = "quick", heating: dict[str, Any] | None = None) -> dict[str, Any]:
     """Analyse the runs of :func:`paper_scenes` in catalog ``cat``: the summary dict (with the
     ``claims``), plus the curves the figures need under the private key ``_curves``."""
@@ -642,6 +683,7 @@ def analyse(cat, scenes: dict[str, list], scale: str = "quick", heating: dict[st
     out["engines"] = _engines(cat, scenes, p)
     out["heated_tracers"] = _heated_tracers(cat, scenes)
     out["heated_radii"] = _heated_radii(cat, scenes, out["heated_tracers"])
+    out["periodic_long"] = _periodic_long(cat, scenes, p)
     out["protocol_notes"] = PROTOCOL_NOTES
     out["claims"] = cl.claims(out)
     return out
@@ -664,6 +706,15 @@ def report(summary: dict[str, Any]) -> str:
         lines.append(f"{r['box']:5g} {r['N']:5d} {r['seeds']:4d} {r['D']:7.3f} {r['D_err']:6.3f} {r['D_common']:7.3f} "
                      f"{r['D_common_err']:6.3f} {r['tau_int']:7.3f} {r['tau_int_err']:6.3f} {r['tau_r']:6.2f} "
                      f"{r['coll_int']:8.1f} {r['Z']:6.3f} {r['collision_rate']:6.3f}")
+    if summary.get("periodic_long"):
+        lines += ["", "periodic, 4x longer runs stored in kilobytes (online MSD): apparent D(t) = "
+                  "[MSD(t) - MSD(t/2)] / 2t at t = W, 2W, 4W, 8W (W = L^2/"
+                  f"{summary['windows']['periodic_divisor']:g}, the fit window's end)",
+                  f"{'L':>5} {'runs':>4} " + " ".join(f"{'D(' + str(f) + 'W)':>8} {'±':>6}" for f in (1, 2, 4, 8))]
+        for r in summary["periodic_long"]:
+            cells = " ".join(f"{r[f'D_{f}']:8.3f} {r[f'D_{f}_err']:6.3f}" if f"D_{f}" in r else f"{'-':>8} {'':>6}"
+                             for f in (1, 2, 4, 8))
+            lines.append(f"{r['box']:5g} {r['seeds']:4d} {cells}")
     lines += ["", "reflecting walls, escape from the centre (common window)",
               f"{'L':>5} {'escapes':>7} {'D_c':>7} {'±':>6} {'min t_w':>7}"]
     for r in summary["escape"]:
