@@ -96,15 +96,11 @@ def main():
                 rows.append((LABELS.get(name, name), f"{np.median(b):.3f}" if b else "— (not in the base)", f"{np.median(n):.3f}",
                              ratio if b else "—"))
         if args.docs:
-            from _docs import command_line, table, write_section
+            from _docs import command_line, revision, table, write_section
 
             rev = subprocess.run(["git", "-C", repo, "rev-parse", "--short", args.base], capture_output=True,
                                  text=True).stdout.strip() or args.base
-            head = subprocess.run(["git", "-C", repo, "rev-parse", "--short", "HEAD"], capture_output=True,
-                                  text=True).stdout.strip()
-            dirty = subprocess.run(["git", "-C", repo, "status", "--porcelain", "--untracked-files=no"],
-                                   capture_output=True, text=True).stdout.strip()
-            new = f"the working tree ({head}{', with uncommitted changes' if dirty else ''})"
+            new = f"the working tree ({revision()})"
             base = args.base if rev == args.base else f"{args.base} ({rev})"
             body = (f"The event-driven engine of {base} against {new}: M collisions per CPU-s, "
                     f"medians of {args.rounds} alternating rounds of {args.collisions:,} collisions a scene, each "
