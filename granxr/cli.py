@@ -51,7 +51,7 @@ class _UsageError(Exception):
 
 
 def _parser() -> argparse.ArgumentParser:
-    talk = argparse.ArgumentParser(add_help=False)  # accepted before or after the command
+    talk = _Parser(add_help=False)  # accepted before or after the command
     loud = talk.add_mutually_exclusive_group()
     loud.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
                       help="log each step on stderr (logging DEBUG)")
