@@ -190,7 +190,7 @@ def paper_scenes(scale: str = "quick", heated_eta0_sq: float | None = None) -> d
     if heated_eta0_sq is not None:
         out["heated_tracers"] = [
             _scene(f"heated-tracer-Rs{r:g}", p["radii_box"], "reflecting", 90000 + 1000 * i + k,
-                   p["heated_duration"], 0.5, equilibrate=20.0, tracer={"radius": r},
+                   p["heated_duration"], 0.5, equilibrate=20.0, tracer={"radius": r}, ledger=True,
                    collisions=dict(ACETATE), heating=_heated(heated_eta0_sq))
             for i, r in enumerate(p["radii"]) for k in range(p["heated_seeds"])]
         out["heated_radii"] = [
@@ -584,10 +584,20 @@ def _heated_tracers(cat, scenes):
             ds = cat.open(s.key)
             v2 = (ds.velocity**2).sum("spatial")
             sp = ds.species.values
-            per.append({"v2_s": _f(v2.isel(particle=int(np.flatnonzero(sp == "s")[0])).mean()),
-                        "v2_b": _f(v2.isel(particle=np.flatnonzero(sp == "b")).mean())})
-        rows.append({"R_s": r_s, "eta0_sq": group[0].heating.eta0_sq, "seeds": len(per),
-                     **_stat(per, ["v2_s", "v2_b"])})
+            row = {"v2_s": _f(v2.isel(particle=int(np.flatnonzero(sp == "s")[0])).mean()),
+                   "v2_b": _f(v2.isel(particle=np.flatnonzero(sp == "b")).mean())}
+            if "collision_energy" in ds:  # the tracer's own energy balance, from the ledger
+                ce = ds.collision_energy.sel(type="s")
+                lost = -_f(ce.isel(time=-1) - ce.isel(time=0))
+                span = _f(ds.time.isel(time=-1) - ds.time.isel(time=0))
+                m_s = _masses(r_s)[0]
+                omega = tracer_theory(r_s, row["v2_s"], row["v2_b"])["omega_c"]
+                # Gamma = P(m_s, m_b) omega_c m_s v_s^2, omega_c from eq. wc
+                row["P_s"] = lost / span / (omega * m_s * row["v2_s"])
+                row["injected_per_dissipated_s"] = _f(ds.injected_energy.sel(type="s").isel(time=-1)) / lost
+            per.append(row)
+        names = ["v2_s", "v2_b"] + (["P_s", "injected_per_dissipated_s"] if all("P_s" in r for r in per) else [])
+        rows.append({"R_s": r_s, "eta0_sq": group[0].heating.eta0_sq, "seeds": len(per), **_stat(per, names)})
     return rows
 
 
@@ -733,6 +743,14 @@ def report(summary: dict[str, Any]) -> str:
             D = f"{r['D']:7.3f} {r['D_err']:6.3f}" if r["diffusive"] else f"{'—':>7} {'':>6}"
             lines.append(f"{r['R_s']:5g} {r['v2_s']:7.2f} {_v2_s_err(summary, r['R_s']):>6} {r['v2_b']:6.2f} {D} "
                          f"{str(r['diffusive']):>9} {r['D_paper']:8.3f} {r['tau_e']:6.3f}")
+    tracers = [r for r in summary.get("heated_tracers", []) if "P_s" in r]
+    if tracers:
+        lines += ["", "the tracer's energy balance (energy ledger): P(m_s, m_b) = Gamma_s / (omega_c m_s v_s^2), "
+                  "omega_c from eq. wc; injected / dissipated by the tracer",
+                  f"{'R_s':>5} {'P(m_s,m_b)':>10} {'±':>7} {'inj/diss':>8} {'±':>6}"]
+        for r in tracers:
+            lines.append(f"{r['R_s']:5g} {r['P_s']:10.4f} {r['P_s_err']:7.4f} {r['injected_per_dissipated_s']:8.3f} "
+                         f"{r['injected_per_dissipated_s_err']:6.3f}")
     return "\n".join(lines)
 
 
