@@ -134,16 +134,20 @@ def positions(ds: xr.Dataset, unwrap: bool = True) -> xr.DataArray:
     return x
 
 
+def uniform(time: xr.DataArray) -> bool:
+    """Whether ``time`` is a uniform grid (what the FFT estimators need)."""
+    t = np.asarray(time.values, dtype=np.float64)
+    return t.size < 3 or bool(np.allclose(np.diff(t), (t[-1] - t[0]) / (t.size - 1), rtol=1e-6, atol=0.0))
+
+
 def lag_coord(time: xr.DataArray, name: str = "lag") -> xr.DataArray:
     """Lag k * dt, k = 0..T-1, for a uniformly sampled time index (checked)."""
     t = np.asarray(time.values, dtype=np.float64)
     T = t.size
     if T > 1:
-        dt = (t[-1] - t[0]) / (T - 1)
-        steps = np.diff(t)
-        if not np.allclose(steps, dt, rtol=1e-6, atol=0.0):
+        if not uniform(time):
             raise ValueError("time is not uniformly sampled; lag averages need a regular grid")
-        lag = np.arange(T) * dt
+        lag = np.arange(T) * ((t[-1] - t[0]) / (T - 1))
     else:
         lag = np.zeros(T)
     units = unit_attrs("time")  # in the time coordinate's units (physical after granxr.units.with_units)

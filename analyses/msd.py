@@ -128,7 +128,7 @@ def msd(ds: xr.Dataset, species: str | None = None, per_particle: bool = False,
         return C.label(sparse.online(ds, "msd_online", species), ds, "length^2", "mean square displacement",
                        name="msd", msd_estimator="online multiple-tau correlator (granxr.multitau)",
                        species=species if species is not None else "all")
-    if not sparse.uniform(ds["time"]):
+    if not C.uniform(ds["time"]):
         if per_particle:
             raise ValueError("per_particle needs frames on a uniform time grid (this run's frames are log-spaced)")
         return sparse.msd_pairs(ds, species)

@@ -25,16 +25,7 @@ import xarray as xr
 
 from granxr.analyses import _common as C
 
-__all__ = ["uniform", "pair_lags", "msd_pairs", "vacf_pairs", "online"]
-
-
-def uniform(time: xr.DataArray) -> bool:
-    """Whether ``time`` is a uniform grid (what the FFT estimators need)."""
-    t = np.asarray(time.values, dtype=np.float64)
-    if t.size < 3:
-        return True
-    steps = np.diff(t)
-    return bool(np.allclose(steps, (t[-1] - t[0]) / (t.size - 1), rtol=1e-6, atol=0.0))
+__all__ = ["pair_lags", "msd_pairs", "vacf_pairs", "online"]
 
 
 def pair_lags(time: xr.DataArray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
@@ -68,7 +59,7 @@ def _pairs(a: np.ndarray, steps: np.ndarray, lags: np.ndarray, kind: str) -> tup
     return num, den
 
 
-def _apply(x: xr.DataArray, kind: str, extra: bool = False):
+def _apply(x: xr.DataArray, kind: str):
     steps, lags, pairs, dt = pair_lags(x["time"])
     if C.is_dask(x):
         x = x.chunk({"time": -1, "particle": -1, "spatial": -1})

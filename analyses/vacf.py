@@ -104,7 +104,7 @@ def vacf(ds: xr.Dataset, species: str | None = None, all_data: bool = False,
             return C.label(cvv / cvv.isel(lag=0), ds, "1", "velocity autocorrelation C(t)", name="C",
                            species=species if species is not None else "all",
                            vacf_estimator="online multiple-tau correlator (granxr.multitau)")
-        if not sparse.uniform(ds["time"]):
+        if not C.uniform(ds["time"]):
             return sparse.vacf_pairs(ds, species)
     packed, sizes, _ = _packed(ds, species, all_data, None)
     out = C.reduce_blocks(packed, _normalised, sizes[0], sizes=sizes)

@@ -526,29 +526,21 @@ def _list_names(runs_dir: Path) -> set[str]:
 
 def _fingerprints(runs_dir: Path, names: Iterable[str]) -> dict[str, Sig]:
     """Name -> fingerprint of the store's zarr.json ((0, 0, 0, 0) when it has none): one stat a
-    store."""
+    store (relative to an open ``runs_dir`` where the platform allows)."""
+    fd = os.open(runs_dir, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0)) if os.stat in os.supports_dir_fd else None
     out: dict[str, Sig] = {}
-    missing = (0, 0, 0, 0)
-    if os.stat in os.supports_dir_fd:
-        fd = os.open(runs_dir, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
-        try:
-            for n in names:
-                try:
-                    st = os.stat(f"{n}.zarr/zarr.json", dir_fd=fd)
-                except OSError:
-                    out[n] = missing
-                    continue
-                out[n] = (st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
-        finally:
+    try:
+        for n in names:
+            try:
+                st = (os.stat(f"{n}.zarr/zarr.json", dir_fd=fd) if fd is not None
+                      else os.stat(runs_dir / f"{n}.zarr" / "zarr.json"))
+            except OSError:
+                out[n] = (0, 0, 0, 0)
+                continue
+            out[n] = (st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
+    finally:
+        if fd is not None:
             os.close(fd)
-        return out
-    for n in names:  # pragma: no cover - platforms without dir_fd
-        try:
-            st = os.stat(runs_dir / f"{n}.zarr" / "zarr.json")
-        except OSError:
-            out[n] = missing
-            continue
-        out[n] = (st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
     return out
 
 
@@ -656,12 +648,12 @@ def _snapshot(entries: dict[str, Entry], epoch: str = "", gen: int = -1) -> Snap
 def _stale(listing: dict[str, Sig] | set[str], sigs: dict[str, Sig | None]) -> tuple[list[str], list[str]]:
     """(stores to re-read, names gone). ``listing``: name -> fingerprint (verified: new, changed,
     or with no trusted fingerprint), or the names only (new, or with no trusted fingerprint)."""
-    absent = object()
     if isinstance(listing, set):
         untrusted = {n for n, sig in sigs.items() if sig is None}
         return sorted((listing - sigs.keys()) | (untrusted & listing)), sorted(sigs.keys() - listing)
     if listing == sigs:
         return [], []
+    absent = object()
     return (sorted(n for n, s in listing.items() if sigs.get(n, absent) != s),
             sorted(n for n in sigs if n not in listing))
 

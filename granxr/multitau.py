@@ -42,21 +42,6 @@ __all__ = ["MultiTau"]
 BLOCK = 4096
 
 
-@numba.njit(cache=True, fastmath=True)
-def _correlate(a0, a1, b0, b1, lo, hi, squared_difference):
-    """Σ_i over [lo, hi) of |a_i − b_i|² (``squared_difference``) or a_i·b_i, components (0, 1)."""
-    s = 0.0
-    if squared_difference:
-        for i in range(lo, hi):
-            d0 = a0[i] - b0[i]
-            d1 = a1[i] - b1[i]
-            s += d0 * d0 + d1 * d1
-    else:
-        for i in range(lo, hi):
-            s += a0[i] * b0[i] + a1[i] * b1[i]
-    return s
-
-
 @numba.njit(cache=True, fastmath=True, error_model="numpy")
 def _push(xs, vs, order, starts, bx, bv, acc_v, head, filled, count, msd, vcf, npair, p, m, block):
     """Push samples xs[b], vs[b] (N, 2), b = 0 … B-1, through the levels (see module docstring),
@@ -102,8 +87,10 @@ def _push(xs, vs, order, starts, bx, bv, acc_v, head, filled, count, msd, vcf, n
                         acc_v[level - 1, 0, q] = 0.0
                         acc_v[level - 1, 1, q] = 0.0
                 k0 = 0 if level == 0 else p // m
+                ul, uh = np.uintp(level), np.uintp(h)
                 for k in range(k0, filled[level]):
                     j = (h - k) % p
+                    uj = np.uintp(j)
                     if q0 == 0:
                         npair[level, k] += 1
                     for t in range(n_types):
@@ -111,7 +98,6 @@ def _push(xs, vs, order, starts, bx, bv, acc_v, head, filled, count, msd, vcf, n
                         hi = min(starts[t + 1], q1)
                         sx = 0.0
                         sv = 0.0
-                        ul, uh, uj = np.uintp(level), np.uintp(h), np.uintp(j)
                         for q in range(lo, hi):  # indexed (unsigned: no wraparound checks), not sliced
                             uq = np.uintp(q)
                             d0 = bx[ul, uh, 0, uq] - bx[ul, uj, 0, uq]

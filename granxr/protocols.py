@@ -158,18 +158,17 @@ def stationary(scene, state, engine, writer) -> None:
     c0, v0 = int(engine.collisions), float(engine.virial)
     frames = run.frame_steps * run.sample_every
     times, corr = frames, None
+    names, types = _types(state.species)
     if cs is not None:
         from granxr.multitau import MultiTau  # numba: compiled when a run asks for it
 
         dt = cs.every if cs.every is not None else run.sample_every
-        names, types = _types(state.species)
         corr = MultiTau(types, len(names), dt, run.duration, cs.points, cs.average)
         on_grid = np.arange(int(np.floor(run.duration / dt + 1e-9)) + 1) * dt
         times = np.union1d(frames, on_grid)
         is_corr = np.isin(times, on_grid)
     is_frame = np.isin(times, frames)
     box = np.asarray(scene.system.box, dtype=np.float64)
-    names, types = _types(state.species)
     if run.energy_ledger or corr is not None:
         writer.write_static(type=np.array(names))
     if run.energy_ledger:
@@ -190,7 +189,8 @@ def stationary(scene, state, engine, writer) -> None:
                     if name in s:
                         frame[name] = s[name][f]
             if run.energy_ledger:
-                v, w = s["velocity"][f], s["spin"][f] if "spin" in s else np.zeros(s["velocity"][f].shape[:2])
+                v = s["velocity"][f]
+                w = s["spin"][f] if "spin" in s else np.zeros(v.shape[:2])
                 ke = 0.5 * (state.mass[None, :] * (v ** 2).sum(-1) + inertia[None, :] * w ** 2)
                 gained = np.stack([s["collision_energy"][f], s["injected_energy"][f]])
                 if ledger0 is None:  # the ledger counts from the first frame on

@@ -125,9 +125,8 @@ def _quantity(text: str, base: str) -> tuple[float, str]:
         q = ureg.Quantity(text)
     except (pint.errors.PintError, ValueError, AttributeError, TypeError) as exc:
         raise ValueError(f"{base}={text!r} is not a quantity pint reads (e.g. '3 mm'): {exc}") from None
-    want = {"length": "[length]", "time": "[time]", "mass": "[mass]"}[base]
-    if q.dimensionality != ureg.Quantity(1, {"length": "m", "time": "s", "mass": "kg"}[base]).dimensionality:
-        raise ValueError(f"{base}={text!r} is not a {base} (its dimensionality is {q.dimensionality}, not {want})")
+    if not q.check(f"[{base}]"):
+        raise ValueError(f"{base}={text!r} is not a {base} (its dimensionality is {q.dimensionality}, not [{base}])")
     if not q.magnitude > 0:
         raise ValueError(f"{base}={text!r} must be positive")
     return float(q.magnitude), f"{q.units:~}".replace(" ", "")

@@ -65,8 +65,8 @@ class EngineArgs:
     law: KP.Law
     heat: KP.Heat | None
     sigmax: float
-    #: the energy ledger: (type of each particle (N,) int64, number of types), or None
-    ledger: tuple[np.ndarray, int] | None = None
+    #: the energy ledger (``KP.Ledger``: each particle's type, the running energies), or None
+    ledger: KP.Ledger | None = None
 
 
 def engine_args(*, position, velocity, radius, mass, box, boundary, inertia=None, spin=None,
@@ -142,7 +142,7 @@ def engine_args(*, position, velocity, radius, mass, box, boundary, inertia=None
         types = np.array(ledger_types, dtype=np.int64).ravel()
         if types.shape != (n,) or np.any(types < 0):
             raise ValueError(f"ledger_types must be {n} non-negative integers (a type per particle)")
-        ledger = (types, int(types.max()) + 1)
+        ledger = KP.ledger(types, int(types.max()) + 1)
     return EngineArgs(n, pos, vel, radius, mass, inertia, spin, L, bnd, en, mu, rough, beta, KP.law(law),
                       heat, sigmax, ledger)
 

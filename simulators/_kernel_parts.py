@@ -66,10 +66,14 @@ FrameRow = namedtuple("FrameRow", ["position", "image", "velocity", "spin", "par
 Ledger = namedtuple("Ledger", ["ptype", "energy", "frames"])
 
 
-def ledger(ptype: np.ndarray, n_types: int, k: int, energy: np.ndarray | None = None) -> Ledger:
-    """The energy ledger of a kernel call recording k frames (see the module docstring)."""
-    e = np.zeros((3, n_types)) if energy is None else energy
-    return Ledger(np.ascontiguousarray(ptype, dtype=np.int64), e, np.zeros((k, 2, n_types)))
+def ledger(ptype: np.ndarray, n_types: int) -> Ledger:
+    """An engine's energy ledger, zero, without frames (see the module docstring)."""
+    return Ledger(np.ascontiguousarray(ptype, dtype=np.int64), np.zeros((3, n_types)), np.zeros((0, 2, n_types)))
+
+
+def ledger_for(lg: Ledger | None, k: int) -> Ledger | None:
+    """The engine's ledger ``lg`` (its running energies) with a buffer for a call's k frames."""
+    return None if lg is None else Ledger(lg.ptype, lg.energy, np.zeros((k,) + lg.frames.shape[1:]))
 
 
 def ledger_from(lg: Ledger | None, start: int) -> Ledger | None:

@@ -453,6 +453,7 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
     is_px = space.periodic_x is not None
     is_py = space.periodic_y is not None
     is_tc = law.contact_duration is not None
+    is_rough = law.tangential_restitution is not None
     ps, mass, inertia, img, irec, head, ev_t, cand_t, tree, pcoll, fst, ist, ids = st
 
     n = ctl.n
@@ -823,11 +824,10 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
         ps[i, 1] += ps[i, 3] * dti
         ps[i, 4] = tnow
         if ledger is not None:
-            ei = kinetic(i, ps, mass, inertia, law.tangential_restitution is not None)
+            ei = kinetic(i, ps, mass, inertia, is_rough)
         wall_collide(i, code, ps, mass, inertia, L, law)
         if ledger is not None:
-            ledger.energy[0, ledger.ptype[ids[i]]] += kinetic(i, ps, mass, inertia,
-                                                             law.tangential_restitution is not None) - ei
+            ledger.energy[0, ledger.ptype[ids[i]]] += kinetic(i, ps, mass, inertia, is_rough) - ei
         irec[i, 3] += 1
         ist[S_WALL] += 1
         ist[S_EVENTS] += 1

@@ -102,8 +102,7 @@ class Engine(KernelCounters):
         self._space = KP.space(a.boundary, self.w, nc)
         self._law = a.law
         self._heat = a.heat
-        self._ledger = a.ledger  # (type per particle, number of types) or None
-        self._energy = None if a.ledger is None else np.zeros((3, a.ledger[1]))
+        self._ledger = a.ledger  # KP.Ledger or None
         self._ctl = K.Control(n, p2, max(20 * n, 20000), max(n, 1000), cr, 2.0 * float(np.mean(radius)))
 
         self.mass = mass          # original order (user-facing)
@@ -164,7 +163,7 @@ class Engine(KernelCounters):
         if sel is None:
             sel = np.zeros(0, np.int64)
         fr = KP.frames(times.shape[0], sel.shape[0], self.periodic, self.rough)
-        lg = None if self._ledger is None else KP.ledger(self._ledger[0], self._ledger[1], times.shape[0], self._energy)
+        lg = KP.ledger_for(self._ledger, times.shape[0])
         if self._collapsed is not None:
             raise InelasticCollapseError(f"engine unusable after an inelastic collapse: {self._collapsed}")
         done = 0

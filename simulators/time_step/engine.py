@@ -142,8 +142,7 @@ class Engine(KernelCounters):
                  contact_time=0.002, steps_per_contact=50, skin=None, max_overlap=0.1,
                  energy_tolerance=0.01):
         a = C.shared_args(locals())
-        self._ledger = a.ledger  # (type per particle, number of types) or None
-        self._energy = None if a.ledger is None else np.zeros((3, a.ledger[1]))
+        self._ledger = a.ledger  # KP.Ledger or None
         n, pos, vel, radius, mass, inertia, L = a.n, a.pos, a.vel, a.radius, a.mass, a.inertia, a.L
         en, mu, rough, beta = a.en, a.mu, a.rough, a.beta
         spin = a.spin if a.spin is not None else np.zeros(n)
@@ -273,7 +272,7 @@ class Engine(KernelCounters):
         st = K.State(self.pos, self.vel, self.frc, self.vp, self.img, self.spin, self.trq, self.radius,
                      self.mass, self.imass, self.inertia, self.pcoll, self.wflag, self.wxi, self.fst,
                      self.ist, self._ids)
-        lg = None if self._ledger is None else KP.ledger(self._ledger[0], self._ledger[1], times.shape[0], self._energy)
+        lg = KP.ledger_for(self._ledger, times.shape[0])
         status, self.nb_start, self.nb_j, self.nb_flag, self.nb_xi = K.run(
             self._space, self._contact, self._heat, st, self.nb_start, self.nb_j, self.nb_flag,
             self.nb_xi, times, sel, fr, np.int64(target_step), np.int64(stop_i), bool(init), lg)
