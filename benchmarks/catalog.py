@@ -18,11 +18,14 @@ is the scene's run key, so nothing needs re-keying). At 2×10^4 stores, then at 
   * ``index`` with index.pkl deleted (the table assembled from index.sqlite);
   * ``index`` with ``verify=True`` (every store's zarr.json stat-ed, as reads do up to
     ``VERIFY_MAX_STORES`` stores);
-  * ``granxr catalog list`` (and ``--verify``) in a subprocess (output discarded) and, for
+  * ``granxr catalog list`` in a subprocess (output discarded): the first after a change (the
+    table read and formatted, ``list.cache`` written), then warm (best of 5, from ``list.cache``),
+    and ``--verify`` (never cached); and, for
     reference, the same interpreter starting and importing granxr, and importing only numpy,
     pandas and pydantic (what any granxr command imports), and one ``os.listdir`` of ``runs/``.
 
-Target: ``index``, warm, on a new ``Catalog`` object, under 1 s at 10^5 runs.
+Targets at 10^5 runs: ``index`` and ``search``, warm, on a new ``Catalog`` object, and
+``granxr catalog list``, warm, each under 1 s.
 
 ``--docs`` writes one table per catalog size measured into docs/benchmarks.md
 (``benchmarks/_docs.py``): section ``catalog:N`` (``catalog:20000``, ``catalog:100000``).
@@ -164,9 +167,13 @@ def measure(root: Path, n_runs: int, next_seed: int, rebuild: bool = True) -> li
     Catalog(root).remove(idx.index[idx["seed"] == next_seed][0])  # back to n_runs
     Catalog(root).index
     cli = [sys.executable, "-m", "granxr.cli", "catalog", "list", "--catalog", str(root)]
+    dt = wall(cli)
+    print(f"granxr catalog list, first after a change (formats, writes list.cache): {dt:5.3f} s")
+    row("`granxr catalog list`, first after a change (the table read and formatted, list.cache written)", dt)
     dt = min(wall(cli) for _ in range(5))
-    print(f"granxr catalog list (subprocess wall time, best of 5):         {dt:8.3f} s")
-    row("`granxr catalog list`, a new process (best of 5)", dt)
+    print(f"granxr catalog list, warm (subprocess wall time, best of 5):   {dt:8.3f} s")
+    row("`granxr catalog list`, warm: a new process (best of 5; from list.cache above 2×10⁴ stores)",
+        dt, target=f"< {TARGET_INDEX:g} s")
     dt = min(wall(cli + ["--verify"]) for _ in range(3))
     print(f"granxr catalog list --verify (best of 3):                      {dt:8.3f} s")
     row("`granxr catalog list --verify` (best of 3)", dt)

@@ -5,8 +5,8 @@ streams its trajectory to a Zarr catalog (:func:`open_catalog`); analyses are pu
 :mod:`granxr.analyses`, reached through the ``ds.gran`` accessor, lazy across sweeps.
 
 ``import granxr`` registers the accessor (when xarray is imported: :mod:`granxr._postimport`),
-imports neither xarray nor numba, and compiles nothing (numba compiles at the first run and
-caches to disk).
+imports neither xarray, numba, pandas nor pydantic (the public names are imported on first use)
+and compiles nothing (numba compiles at the first run and caches to disk).
 """
 
 from __future__ import annotations
@@ -20,11 +20,37 @@ import logging as _logging
 _logging.getLogger("granxr").addHandler(_logging.NullHandler())
 _log = _logging.getLogger("granxr")
 
+from typing import TYPE_CHECKING
+
 from granxr._postimport import when_imported as _when_imported
-from granxr.catalog import Catalog, open_catalog
-from granxr.plugins import Simulator, UnsupportedScene, get_simulator, list_simulators
-from granxr.scene import Scene
-from granxr.schema import SchemaError, validate
+
+if TYPE_CHECKING:
+    from granxr.catalog import Catalog, open_catalog
+    from granxr.plugins import Simulator, UnsupportedScene, get_simulator, list_simulators
+    from granxr.scene import Scene
+    from granxr.schema import SchemaError, validate
+
+#: the public names and the module each is imported from on first use (PEP 562): ``import
+#: granxr`` and the CLI's quick paths need neither pandas nor pydantic
+_LAZY = {"Catalog": "granxr.catalog", "open_catalog": "granxr.catalog",
+         "Simulator": "granxr.plugins", "UnsupportedScene": "granxr.plugins",
+         "get_simulator": "granxr.plugins", "list_simulators": "granxr.plugins",
+         "Scene": "granxr.scene", "SchemaError": "granxr.schema", "validate": "granxr.schema"}
+
+
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'granxr' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
 
 
 def _register_accessor() -> None:
@@ -49,7 +75,9 @@ def simulate(scene: Scene | str, simulator: str | None = None, catalog=None, pro
     ``scene.simulator``; ``catalog`` is a :class:`Catalog`, a folder, or None for the default.
     A scene the simulator cannot simulate is refused before any work.
     """
-    from granxr.scene import run_key
+    from granxr.catalog import open_catalog
+    from granxr.plugins import get_simulator
+    from granxr.scene import Scene, run_key
 
     if not isinstance(scene, Scene):
         scene = Scene.from_toml(scene)

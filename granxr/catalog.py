@@ -12,6 +12,8 @@ Layout under the catalog root (argument, else ``$GRANXR_CATALOG``, else ``./cata
     .keys.json               the key scheme the names in runs/ follow (see "Re-keying")
     index.sqlite             the index of runs/ (see "The index"): a cache, rebuilt from the stores
     index.pkl                the index table as last assembled: a cache of index.sqlite
+    list.cache               ``granxr catalog list`` of a large catalog as last printed
+                             (granxr._listing): served while nothing it shows has changed
 
 A run is written by a :class:`RunWriter` that buffers frames and appends them in chunks (memory
 bounded by one chunk, whatever the run length), writes the attrs last (``complete = True``) and
@@ -103,7 +105,8 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 import pandas as pd
 
-from granxr import schema
+from granxr import _listing, schema
+from granxr._listing import default_root
 from granxr.scene import PROTOCOL_FIELDS, Scene, run_key
 from granxr.units import system_attrs
 
@@ -161,10 +164,6 @@ def store_encoding(ds: xr.Dataset, append_dim: str, chunk_len: int) -> dict[str,
 
 
 warnings.filterwarnings("ignore", message=".*Consolidated metadata is currently not part.*")
-
-
-def default_root() -> Path:
-    return Path(os.environ.get("GRANXR_CATALOG", "catalog"))
 
 
 def versions() -> dict[str, str]:
@@ -1364,6 +1363,25 @@ class Catalog:
         rows = [{"key": name, "path": str(self.path_of(name)), "reason": reason}
                 for name, reason in sorted(snap["broken"].items())]
         return pd.DataFrame(rows, columns=["key", "path", "reason"])
+
+    def _listing_cacheable(self, snap: Snapshot) -> bool:
+        """Whether ``catalog list`` of ``snap`` may be kept in ``list.cache`` (:mod:`granxr._listing`):
+        a read of a large catalog that stat-ed nothing, in step with ``index.sqlite``, with every
+        store's fingerprint trusted (a read re-reads the others)."""
+        sigs = snap["sigs"]
+        large = self.verify is False or (self.verify is None and len(sigs) > VERIFY_MAX_STORES)
+        return (large and snap is self._idx.memory and snap["gen"] >= 0
+                and all(sig is not None for sig in sigs.values()))
+
+    def _save_listing(self, snap: Snapshot, text: str, sources: list[str]) -> None:
+        """Keep ``text``, the ``catalog list`` of ``snap``, in ``list.cache`` if it may be."""
+        if not self._listing_cacheable(snap):
+            return
+        from granxr.plugins import list_simulators
+
+        files = sources + [str(getattr(sys.modules.get(cls.__module__), "__file__", None))
+                           for cls in list_simulators(warn=False).values()]
+        _listing.save(self.root, snap["sigs"], [str(snap["epoch"]), str(snap["gen"])], files, text)
 
     def _tables(self) -> tuple[pd.DataFrame, pd.DataFrame]:
         """(:attr:`index`, :attr:`broken`) of one read of the catalog."""

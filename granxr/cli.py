@@ -37,6 +37,8 @@ import json
 import logging
 import sys
 
+log = logging.getLogger(__name__)
+
 EXIT_USAGE = 2
 EXIT_INTERRUPT = 130
 
@@ -203,12 +205,24 @@ def _cmd_paper(args) -> int:
 
 
 def _cmd_catalog(args) -> int:
-    import granxr
-    from granxr.catalog import display_columns
+    from pathlib import Path
 
-    cat = granxr.Catalog(args.catalog, verify=True if getattr(args, "verify", False) else None)
+    from granxr import _listing
+
+    root = Path(args.catalog) if args.catalog is not None else _listing.default_root()
+    plain = args.action == "list" and not (args.where or args.json or args.csv or args.verify)
+    if plain:  # a large catalog as it was listed last, if nothing it depends on changed
+        text = _listing.cached(root)
+        if text is not None:
+            log.debug("listed %s from %s", root, _listing.CACHE_FILE)
+            print(text, end="")
+            return 0
+    import granxr
+
+    cat = granxr.Catalog(root, verify=True if getattr(args, "verify", False) else None)
     if args.action == "list":
-        index, broken = cat._tables()  # one read of the catalog for both
+        snap = cat._runs_now()  # one read of the catalog for the runs and the broken stores
+        index = cat._index_of(snap)
         df = cat._search(index, None, _overrides(args.where)) if args.where else index
         if args.json:
             print(df.to_json(orient="records", indent=1))
@@ -216,15 +230,10 @@ def _cmd_catalog(args) -> int:
         if args.csv:
             print(df.to_csv(index=False), end="")
             return 0
-        if len(df):
-            print(_table(df[display_columns(df)]))
-        else:
-            print(f"(no complete runs in {cat.root}" + (" matching --where" if args.where else "") + ")")
-        for _, row in cat.outdated.iterrows():
-            print(f"{row['status'].upper()} {row['key']}  {row['simulator'] or '?'} "
-                  f"v{row['simulator_version'] or '?'}  {row['name'] or '?'}: {row['path']}")
-        for _, row in broken.iterrows():
-            print(f"BROKEN {row['key']}: {row['reason']}")
+        text = _list_text(cat, snap, df, bool(args.where))
+        print(text, end="")
+        if plain:
+            cat._save_listing(snap, text, _list_sources())
     elif args.action == "show":
         ds = cat.open(cat.resolve(args.key))
         attrs = dict(ds.attrs)
@@ -237,6 +246,9 @@ def _cmd_catalog(args) -> int:
             print(f"{m['store']} -> {m['key']}  {m['action']}: {m['path']}")
         print(f"{sum(m['action'] == 'renamed' for m in moves)} store(s) re-keyed, "
               f"{sum(m['action'] != 'renamed' for m in moves)} kept in {cat.outdated_dir}")
+        snap = cat._runs_now()
+        if cat._listing_cacheable(snap):  # the next `catalog list` of a large catalog is quick
+            cat._save_listing(snap, _list_text(cat, snap, cat._index_of(snap), False), _list_sources())
     else:
         print(f"removed {cat.clean()} leftover(s) of interrupted runs")
     return 0
@@ -272,6 +284,28 @@ def _cmd_simulators(args) -> int:
         print(f"  effects:   {', '.join(sorted(cls.supports))}")
         print(f"  protocols: {', '.join(sorted(cls.protocols))}")
     return 0
+
+
+def _list_text(cat, snap, df, where: bool) -> str:
+    """What ``catalog list`` prints: the runs of ``df`` (rows of the index of ``snap``), then the
+    stores kept in outdated/ and the broken stores of ``snap``."""
+    from granxr.catalog import display_columns
+
+    lines = [_table(df[display_columns(df)])] if len(df) else \
+        [f"(no complete runs in {cat.root}" + (" matching --where" if where else "") + ")"]
+    for _, row in cat.outdated.iterrows():
+        lines.append(f"{row['status'].upper()} {row['key']}  {row['simulator'] or '?'} "
+                     f"v{row['simulator_version'] or '?'}  {row['name'] or '?'}: {row['path']}")
+    for _, row in cat._broken_of(snap).iterrows():
+        lines.append(f"BROKEN {row['key']}: {row['reason']}")
+    return "\n".join(lines) + "\n"
+
+
+def _list_sources() -> list[str]:
+    """The source files ``catalog list`` formats with (this one and the catalog's)."""
+    import granxr.catalog
+
+    return [__file__, str(granxr.catalog.__file__)]
 
 
 def _table(df) -> str:

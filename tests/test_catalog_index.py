@@ -15,6 +15,7 @@ import sqlite3
 import subprocess
 import sys
 import time
+from contextlib import closing
 from pathlib import Path
 
 import numpy as np
@@ -165,6 +166,86 @@ def test_large_catalog_reads_list_runs_and_verify_on_demand(tmp_path, monkeypatc
     out = subprocess.run([sys.executable, "-m", "granxr.cli", "catalog", "list", "--verify", "--catalog", str(root)],
                          capture_output=True, text=True, check=True).stdout
     assert f"BROKEN {keys[1]}" in out and f"BROKEN {keys[2]}" in out and "outdated" in out
+
+
+def _list(root, *extra: str) -> tuple[str, bool]:
+    """(what `granxr -v catalog list` prints, whether it came from list.cache), in process."""
+    import io
+    import logging
+    from contextlib import redirect_stdout
+
+    from granxr import cli
+
+    records: list[str] = []
+    handler = logging.Handler()
+    handler.emit = lambda record: records.append(record.getMessage())  # type: ignore[method-assign]
+    logging.getLogger("granxr.cli").addHandler(handler)
+    try:
+        out = io.StringIO()
+        with redirect_stdout(out):
+            assert cli.main(["-v", "catalog", "list", "--catalog", str(root), *extra]) == 0
+    finally:
+        logging.getLogger("granxr.cli").removeHandler(handler)
+    return out.getvalue(), any("list.cache" in r for r in records)
+
+
+def test_large_catalog_list_is_served_from_its_last_text_while_nothing_changed(tmp_path, monkeypatch):
+    """Above VERIFY_MAX_STORES `catalog list` prints the text of the last list when the index's
+    generation, the names in runs/ and outdated/, .keys.json and the sources are as they were;
+    any change lists the slow way, and the text is always what the slow way prints."""
+    from granxr import _listing
+
+    monkeypatch.setattr(catalog_module, "RACY_NS", 0)
+    root = tmp_path / "cat"
+    keys = [run(root, seed) for seed in range(3)]
+    assert _list(root) == (_list(root)[0], False) and not (root / _listing.CACHE_FILE).exists()  # small: never
+
+    monkeypatch.setattr(catalog_module, "VERIFY_MAX_STORES", 2)   # 3 stores: a large catalog
+    slow, hit = _list(root)
+    assert not hit and (root / _listing.CACHE_FILE).exists() and all(k in slow for k in keys)
+    assert _list(root) == (slow, True)
+    for extra in (["--verify"], ["--where", "seed=1"], ["--json"], ["--csv"]):
+        assert not _list(root, *extra)[1]
+    assert _list(root) == (slow, True)
+
+    def relisted() -> str:
+        text, hit = _list(root)
+        assert not hit
+        assert _list(root) == (text, True)
+        assert _list(root, "--verify") == (text, False)             # the slow way, stat-ing
+        return text
+
+    added = run(root, seed=7)                                    # a commit bumps the generation
+    assert added in relisted()
+    shutil.rmtree(Catalog(root).path_of(keys[0]))                # removed by hand
+    assert keys[0] not in relisted()
+    other = tmp_path / "other"                                   # added by hand
+    by_hand = run(other, seed=9, box=9.0)
+    shutil.copytree(Catalog(other).path_of(by_hand), Catalog(root).path_of(by_hand))
+    assert by_hand in relisted()
+    os.makedirs(root / "outdated" / f"{keys[1]}.v0.zarr")        # a store kept aside
+    assert f"BROKEN {keys[1]}" in relisted()
+    (root / ".keys.json").write_text("{}")                       # to re-key: the slow way re-keys
+    assert relisted() == _list(root)[0] and json.loads((root / ".keys.json").read_text())
+    (root / _listing.CACHE_FILE).write_text("{not json\n" + slow)   # a damaged cache is ignored
+    assert relisted()
+
+    text, _ = _list(root)
+    assert _listing.cached(root) == text and _listing.cached(str(root) + "/.") is None  # spelt as given
+    source = tmp_path / "renderer.py"
+    source.write_text("x = 1\n")
+    with closing(sqlite3.connect(root / INDEX_FILE)) as con:
+        generation = [str(v) for (v,) in con.execute(
+            "SELECT value FROM meta WHERE name IN ('epoch', 'gen') ORDER BY name").fetchall()]
+    names = [p.stem for p in (root / "runs").glob("*.zarr")]
+    _listing.save(root, names, generation, [str(source)], "listed\n")
+    assert _listing.cached(root) == "listed\n"
+    source.write_text("x = 22\n")                                # its code changed
+    assert _listing.cached(root) is None
+    _listing.save(root, names[1:], generation, [str(source)], "listed\n")
+    assert _listing.cached(root) is None                         # other names
+    _listing.save(root, names, [generation[0], "0"], [str(source)], "listed\n")
+    assert _listing.cached(root) is None                         # another generation
 
 
 def test_fresh_commits_are_reread_until_their_timestamps_can_be_trusted(tmp_path):

@@ -87,11 +87,14 @@ def test_import_compiles_nothing():
 
 
 def test_import_granxr_imports_neither_xarray_nor_numba_and_ds_gran_still_works():
-    """``import granxr`` stays light (what ``granxr catalog list`` needs); the accessor is
+    """``import granxr`` stays light (neither pandas nor pydantic either: the CLI's cached
+    ``catalog list`` needs only the standard library); the public names load on use; the accessor is
     registered whether xarray is imported before granxr, after it, or by granxr itself, and
     xarray's own loader (resources, specs) is left as it was."""
     cases = {
-        "light": "import sys, granxr; print('xarray' in sys.modules, 'numba' in sys.modules, 'zarr' in sys.modules)",
+        "light": ("import sys, granxr, granxr.cli, granxr._listing;"
+                  "print(*(m in sys.modules for m in ('xarray', 'numba', 'zarr', 'pandas', 'pydantic')));"
+                  "print(granxr.Scene.__module__, 'pydantic' in sys.modules, 'Catalog' in dir(granxr))"),
         "after": ("import granxr, xarray as xr, importlib.resources as res;"
                   "print(type(xr.Dataset().gran).__name__, type(xr.__spec__.loader).__name__,"
                   " res.files('xarray').joinpath('__init__.py').is_file())"),
@@ -102,6 +105,6 @@ def test_import_granxr_imports_neither_xarray_nor_numba_and_ds_gran_still_works(
     }
     out = {name: subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                                 check=True).stdout.split() for name, code in cases.items()}
-    assert out["light"] == ["False", "False", "False"]
+    assert out["light"] == ["False"] * 5 + ["granxr.scene", "True", "True"]
     assert out["after"] == ["GranDatasetAccessor", "SourceFileLoader", "True"]
     assert out["before"] == ["GranDatasetAccessor"] and out["by granxr"] == ["GranDatasetAccessor"]
