@@ -10,9 +10,16 @@ Contract::
 
     c = MultiTau(types (N,) int 0..n_types-1, n_types, dt, duration, points=16, average=2)
     c.push(x, v)        # x: unwrapped positions, v: velocities, both (B, N, 2): B samples, δ apart
+    c.push(x, v, image, box, rows)   # x wrapped, image (B, N, 2) counts, box (2,); samples rows only
     lag, msd, vacf, pairs = c.result()
     # lag (K,) increasing, msd (n_types, K) <|r(t0+τ) - r(t0)|²>, vacf (n_types, K) <v(t0)·v(t0+τ)>,
     # both averaged over the type's particles and the time origins; pairs (K,) time origins
+
+Engines feed it from inside their kernels (no frames made for its samples): ``c.state`` is the
+numba record :data:`Tau` of its arrays, with the sample clock (samples k = 0 … n−1 at the
+absolute times ``t0 + k·dt``; ``c.start(t0)`` sets t0). A kernel, at :func:`due` (the next
+sample time, ``inf`` when all are taken), writes each particle's unwrapped position and velocity
+into row :func:`slot` of level 0 at column ``col[id]`` and calls :func:`settle`.
 
 Positions and velocities move up the levels differently:
 
@@ -31,89 +38,171 @@ in expectation; the VACF within the bias above).
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numba
 import numpy as np
 
-__all__ = ["MultiTau"]
+__all__ = ["MultiTau", "Tau", "due", "slot", "settle"]
 
-#: particles correlated together through a block of samples (their buffers, p · 4 · 8 bytes each,
-#: stay in cache; below it one block: the work, not the memory, is the bound)
-BLOCK = 4096
+#: The correlator's arrays, as a kernel takes them: ``bx``, ``bv`` (L, p, 2, N) level buffers
+#: (component planes; column q holds the particle ``order[q]``, types contiguous: ``starts``
+#: (n_types + 1,)), ``acc_v`` (L, 2, N) velocity sums for the next level, ``sched`` (3, L) int64
+#: the levels' head, filled and count (the same for every particle), ``msd``, ``vcf``
+#: (n_types, L, p) sums, ``npair`` (L, p) origins, ``col`` (N,) the column of each particle id,
+#: ``clock`` (3,) float64 (t0, dt, number of samples), ``tick`` (1,) int64 samples taken;
+#: ``p``, ``m`` the points and the averaging.
+Tau = namedtuple("Tau", ["bx", "bv", "acc_v", "sched", "msd", "vcf", "npair", "starts", "col", "clock",
+                         "tick", "p", "m"])
+
+JIT = dict(cache=True, fastmath=True, error_model="numpy")
 
 
-@numba.njit(cache=True, fastmath=True, error_model="numpy")
-def _push(xs, vs, order, starts, bx, bv, acc_v, head, filled, count, msd, vcf, npair, p, m, block):
-    """Push samples xs[b], vs[b] (N, 2), b = 0 … B-1, through the levels (see module docstring),
-    particles taken in ``order`` (type by type). bx, bv (L, p, 2, N) level buffers (component
-    planes); acc_v (L, 2, N) velocity sums for the next level; head, filled, count (L,) int64 the
-    levels' schedule (the same for every particle); msd, vcf (n_types, L, p) sums; npair (L, p).
+@numba.njit(**JIT)
+def due(tau):
+    """The absolute time of the next sample; inf when every sample is taken."""
+    k = tau.tick[0]
+    if k >= tau.clock[2]:
+        return np.inf
+    return tau.clock[0] + k * tau.clock[1]
 
-    Particles go ``block`` at a time through all B samples (the schedule replayed for each
-    block): a block's buffers stay in cache, instead of every sample streaming all N particles'
-    p-deep buffers through memory."""
+
+@numba.njit(**JIT)
+def slot(tau):
+    """Advance level 0 by one sample and return the row the caller fills (bx[0, h], bv[0, h])."""
+    h = tau.sched[0, 0] + 1
+    if h == tau.p:
+        h = 0
+    tau.sched[0, 0] = h
+    if tau.sched[1, 0] < tau.p:
+        tau.sched[1, 0] += 1
+    return h
+
+
+@numba.njit(**JIT)
+def _correlate(tau, level, h, k):
+    """Add lags k … k+3 (four, each pass loads the newest sample once) or lag k alone (k+3 beyond
+    the samples held) of row h of ``level`` to the sums; returns the next lag."""
+    p = tau.p
+    bx, bv, starts = tau.bx, tau.bv, tau.starts
+    ul, uh = np.uintp(level), np.uintp(h)
+    if tau.sched[1, level] - k >= 4:
+        j0 = np.uintp((h - k) % p)
+        j1 = np.uintp((h - k - 1) % p)
+        j2 = np.uintp((h - k - 2) % p)
+        j3 = np.uintp((h - k - 3) % p)
+        for t in range(starts.size - 1):
+            sx0 = sx1 = sx2 = sx3 = 0.0
+            sv0 = sv1 = sv2 = sv3 = 0.0
+            for q in range(starts[t], starts[t + 1]):  # indexed (unsigned: no wraparound checks)
+                uq = np.uintp(q)
+                x0 = bx[ul, uh, 0, uq]
+                x1 = bx[ul, uh, 1, uq]
+                w0 = bv[ul, uh, 0, uq]
+                w1 = bv[ul, uh, 1, uq]
+                d0 = x0 - bx[ul, j0, 0, uq]
+                d1 = x1 - bx[ul, j0, 1, uq]
+                sx0 += d0 * d0 + d1 * d1
+                sv0 += w0 * bv[ul, j0, 0, uq] + w1 * bv[ul, j0, 1, uq]
+                d0 = x0 - bx[ul, j1, 0, uq]
+                d1 = x1 - bx[ul, j1, 1, uq]
+                sx1 += d0 * d0 + d1 * d1
+                sv1 += w0 * bv[ul, j1, 0, uq] + w1 * bv[ul, j1, 1, uq]
+                d0 = x0 - bx[ul, j2, 0, uq]
+                d1 = x1 - bx[ul, j2, 1, uq]
+                sx2 += d0 * d0 + d1 * d1
+                sv2 += w0 * bv[ul, j2, 0, uq] + w1 * bv[ul, j2, 1, uq]
+                d0 = x0 - bx[ul, j3, 0, uq]
+                d1 = x1 - bx[ul, j3, 1, uq]
+                sx3 += d0 * d0 + d1 * d1
+                sv3 += w0 * bv[ul, j3, 0, uq] + w1 * bv[ul, j3, 1, uq]
+            tau.msd[t, level, k] += sx0
+            tau.msd[t, level, k + 1] += sx1
+            tau.msd[t, level, k + 2] += sx2
+            tau.msd[t, level, k + 3] += sx3
+            tau.vcf[t, level, k] += sv0
+            tau.vcf[t, level, k + 1] += sv1
+            tau.vcf[t, level, k + 2] += sv2
+            tau.vcf[t, level, k + 3] += sv3
+        return k + 4
+    uj = np.uintp((h - k) % p)
+    for t in range(starts.size - 1):
+        sx = 0.0
+        sv = 0.0
+        for q in range(starts[t], starts[t + 1]):
+            uq = np.uintp(q)
+            d0 = bx[ul, uh, 0, uq] - bx[ul, uj, 0, uq]
+            d1 = bx[ul, uh, 1, uq] - bx[ul, uj, 1, uq]
+            sx += d0 * d0 + d1 * d1
+            sv += bv[ul, uh, 0, uq] * bv[ul, uj, 0, uq] + bv[ul, uh, 1, uq] * bv[ul, uj, 1, uq]
+        tau.msd[t, level, k] += sx
+        tau.vcf[t, level, k] += sv
+    return k + 1
+
+
+@numba.njit(**JIT)
+def settle(tau, h):
+    """Correlate row h of level 0 (just filled, after :func:`slot`) with the samples held, and
+    move it up the levels: every m samples of a level make one sample of the next, the newest
+    position and the mean of the m velocities. Counts the sample (``tick``)."""
+    p, m = tau.p, tau.m
+    bx, bv, acc_v, sched = tau.bx, tau.bv, tau.acc_v, tau.sched
     L = bx.shape[0]
-    n_types = starts.size - 1
-    N = xs.shape[1]
-    head0 = head.copy()
-    filled0 = filled.copy()
-    count0 = count.copy()
-    for q0 in range(0, N, block):
-        q1 = min(q0 + block, N)
-        head[:] = head0
-        filled[:] = filled0
-        count[:] = count0
-        for b in range(xs.shape[0]):
-            level = 0
-            while level < L:
-                h = (head[level] + 1) % p
-                head[level] = h
-                if filled[level] < p:
-                    filled[level] += 1
-                if level == 0:
-                    for q in range(q0, q1):
-                        i = order[q]
-                        bx[0, h, 0, q] = xs[b, i, 0]
-                        bx[0, h, 1, q] = xs[b, i, 1]
-                        bv[0, h, 0, q] = vs[b, i, 0]
-                        bv[0, h, 1, q] = vs[b, i, 1]
-                else:  # the newest position of the level below, the mean of its m velocities
-                    hb = head[level - 1]
-                    for q in range(q0, q1):
-                        bx[level, h, 0, q] = bx[level - 1, hb, 0, q]
-                        bx[level, h, 1, q] = bx[level - 1, hb, 1, q]
-                        bv[level, h, 0, q] = acc_v[level - 1, 0, q] / m
-                        bv[level, h, 1, q] = acc_v[level - 1, 1, q] / m
-                        acc_v[level - 1, 0, q] = 0.0
-                        acc_v[level - 1, 1, q] = 0.0
-                k0 = 0 if level == 0 else p // m
-                ul, uh = np.uintp(level), np.uintp(h)
-                for k in range(k0, filled[level]):
-                    j = (h - k) % p
-                    uj = np.uintp(j)
-                    if q0 == 0:
-                        npair[level, k] += 1
-                    for t in range(n_types):
-                        lo = max(starts[t], q0)
-                        hi = min(starts[t + 1], q1)
-                        sx = 0.0
-                        sv = 0.0
-                        for q in range(lo, hi):  # indexed (unsigned: no wraparound checks), not sliced
-                            uq = np.uintp(q)
-                            d0 = bx[ul, uh, 0, uq] - bx[ul, uj, 0, uq]
-                            d1 = bx[ul, uh, 1, uq] - bx[ul, uj, 1, uq]
-                            sx += d0 * d0 + d1 * d1
-                            sv += bv[ul, uh, 0, uq] * bv[ul, uj, 0, uq] + bv[ul, uh, 1, uq] * bv[ul, uj, 1, uq]
-                        msd[t, level, k] += sx
-                        vcf[t, level, k] += sv
-                for q in range(q0, q1):
-                    acc_v[level, 0, q] += bv[level, h, 0, q]
-                    acc_v[level, 1, q] += bv[level, h, 1, q]
-                count[level] += 1
-                if count[level] < m:
-                    break
-                count[level] = 0
-                level += 1
+    N = bx.shape[3]
+    level = 0
+    while True:
+        k = 0 if level == 0 else p // m
+        for j in range(k, sched[1, level]):
+            tau.npair[level, j] += 1
+        while k < sched[1, level]:
+            k = _correlate(tau, level, h, k)
+        ul, uh = np.uintp(level), np.uintp(h)
+        for q in range(N):
+            uq = np.uintp(q)
+            acc_v[ul, 0, uq] += bv[ul, uh, 0, uq]
+            acc_v[ul, 1, uq] += bv[ul, uh, 1, uq]
+        sched[2, level] += 1
+        if sched[2, level] < m or level + 1 == L:
+            break
+        sched[2, level] = 0
+        up = level + 1  # the newest position of this level, the mean of its m velocities
+        hu = sched[0, up] + 1
+        if hu == p:
+            hu = 0
+        sched[0, up] = hu
+        if sched[1, up] < p:
+            sched[1, up] += 1
+        uu, uhu = np.uintp(up), np.uintp(hu)
+        for q in range(N):
+            uq = np.uintp(q)
+            bx[uu, uhu, 0, uq] = bx[ul, uh, 0, uq]
+            bx[uu, uhu, 1, uq] = bx[ul, uh, 1, uq]
+            bv[uu, uhu, 0, uq] = acc_v[ul, 0, uq] / m
+            bv[uu, uhu, 1, uq] = acc_v[ul, 1, uq] / m
+            acc_v[ul, 0, uq] = 0.0
+            acc_v[ul, 1, uq] = 0.0
+        level, h = up, hu
+    tau.tick[0] += 1
+
+
+@numba.njit(**JIT)
+def _push(tau, xs, img, box, vs, rows):
+    """Samples b in ``rows`` of positions xs[b] + img[b] · box (N, 2) (``img`` None: xs is
+    unwrapped) and velocities vs[b] (N, 2), particles by id, into ``tau``."""
+    col = tau.col
+    for b in rows:
+        h = np.uintp(slot(tau))
+        for i in range(vs.shape[1]):
+            c = np.uintp(col[i])
+            if img is None:
+                tau.bx[0, h, 0, c] = xs[b, i, 0]
+                tau.bx[0, h, 1, c] = xs[b, i, 1]
+            else:
+                tau.bx[0, h, 0, c] = xs[b, i, 0] + img[b, i, 0] * box[0]
+                tau.bx[0, h, 1, c] = xs[b, i, 1] + img[b, i, 1] * box[1]
+            tau.bv[0, h, 0, c] = vs[b, i, 0]
+            tau.bv[0, h, 1, c] = vs[b, i, 1]
+        settle(tau, h)
 
 
 class MultiTau:
@@ -126,48 +215,63 @@ class MultiTau:
             raise ValueError(f"points must be a multiple of average and >= 2 average, got {points}, {average}")
         self.p, self.m, self.dt = int(points), int(average), float(dt)
         # particles stored type by type: each type's sums are one contiguous loop
-        self.order = np.argsort(types, kind="stable")
-        counts = np.bincount(types, minlength=n_types)
-        self.counts = counts
-        self.starts = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-        n_samples = max(1.0, duration / dt + 1)
+        order = np.argsort(types, kind="stable")
+        col = np.empty_like(order)
+        col[order] = np.arange(order.size)
+        self.counts = np.bincount(types, minlength=n_types)
+        starts = np.concatenate([[0], np.cumsum(self.counts)]).astype(np.int64)
+        self.n_samples = int(np.floor(duration / dt + 1e-9)) + 1
         # levels until the longest lag p m^l δ passes the duration
-        L = 1 + max(0, math.ceil(math.log(max(n_samples / self.p, 1.0), self.m))) + 1
+        L = 1 + max(0, math.ceil(math.log(max(self.n_samples / self.p, 1.0), self.m))) + 1
         N = types.size
-        self.bx = np.zeros((L, self.p, 2, N))
-        self.bv = np.zeros((L, self.p, 2, N))
-        self.acc_v = np.zeros((L, 2, N))
-        self.head = np.full(L, -1, np.int64)
-        self.filled = np.zeros(L, np.int64)
-        self.count = np.zeros(L, np.int64)
-        self.msd = np.zeros((n_types, L, self.p))
-        self.vcf = np.zeros((n_types, L, self.p))
-        self.npair = np.zeros((L, self.p), np.int64)
+        sched = np.zeros((3, L), np.int64)
+        sched[0] = -1
+        self.state = Tau(np.zeros((L, self.p, 2, N)), np.zeros((L, self.p, 2, N)), np.zeros((L, 2, N)),
+                         sched, np.zeros((n_types, L, self.p)), np.zeros((n_types, L, self.p)),
+                         np.zeros((L, self.p), np.int64), starts, col,
+                         np.array([0.0, self.dt, float(self.n_samples)]), np.zeros(1, np.int64),
+                         self.p, self.m)
+
+    def start(self, t0: float) -> None:
+        """Take the samples at the absolute times t0 + k·dt, k = 0 … n_samples − 1 (kernels)."""
+        self.state.clock[0] = float(t0)
+
+    @property
+    def taken(self) -> int:
+        """Samples taken so far."""
+        return int(self.state.tick[0])
 
     @property
     def nbytes(self) -> int:
-        return sum(a.nbytes for a in (self.bx, self.bv, self.acc_v, self.msd, self.vcf, self.npair))
+        st = self.state
+        return sum(a.nbytes for a in (st.bx, st.bv, st.acc_v, st.msd, st.vcf, st.npair))
 
-    def push(self, x: np.ndarray, v: np.ndarray) -> None:
-        """Samples (B, N, 2), consecutive, δ apart (positions unwrapped)."""
-        _push(np.asarray(x, dtype=np.float64), np.asarray(v, dtype=np.float64), self.order, self.starts,
-              self.bx, self.bv, self.acc_v, self.head, self.filled, self.count, self.msd, self.vcf,
-              self.npair, self.p, self.m, BLOCK)
+    def push(self, x: np.ndarray, v: np.ndarray, image: np.ndarray | None = None,
+             box: np.ndarray | None = None, rows: np.ndarray | None = None) -> None:
+        """Samples (S, N, 2), consecutive, δ apart: positions ``x`` (unwrapped, or wrapped with
+        their periodic ``image`` counts and the ``box`` sides) and velocities ``v``; of them only
+        the samples ``rows`` (indices into S, increasing; default all)."""
+        x = np.asarray(x, dtype=np.float64)
+        rows = np.arange(x.shape[0]) if rows is None else np.asarray(rows, dtype=np.int64)
+        sides = np.broadcast_to(np.asarray(0.0 if box is None else box, dtype=np.float64), (2,)).copy()
+        _push(self.state, x, None if image is None else np.asarray(image), sides,
+              np.asarray(v, dtype=np.float64), rows)
 
     def result(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(lag (K,), msd (n_types, K), vacf (n_types, K), pairs (K,)): the lags with origins."""
+        st = self.state
         lags, cols = [], []
-        for level in range(self.npair.shape[0]):
+        for level in range(st.npair.shape[0]):
             for k in range(0 if level == 0 else self.p // self.m, self.p):
-                if self.npair[level, k] > 0:
+                if st.npair[level, k] > 0:
                     lags.append(k * self.m ** level * self.dt)
                     cols.append((level, k))
         lv = np.array([c[0] for c in cols], dtype=np.int64)
         kv = np.array([c[1] for c in cols], dtype=np.int64)
-        pairs = self.npair[lv, kv]
+        pairs = st.npair[lv, kv]
         denom = np.maximum(self.counts, 1)[:, None] * pairs[None, :]
-        msd = self.msd[:, lv, kv] / denom
-        vacf = self.vcf[:, lv, kv] / denom
+        msd = st.msd[:, lv, kv] / denom
+        vacf = st.vcf[:, lv, kv] / denom
         empty = self.counts == 0
         msd[empty] = np.nan
         vacf[empty] = np.nan

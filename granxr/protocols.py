@@ -157,16 +157,21 @@ def stationary(scene, state, engine, writer) -> None:
     writer.progress(run.equilibrate, total)
     c0, v0 = int(engine.collisions), float(engine.virial)
     frames = run.frame_steps * run.sample_every
-    times, corr = frames, None
+    times, corr, feeds = frames, None, False
     names, types = _types(state.species)
     if cs is not None:
         from granxr.multitau import MultiTau  # numba: compiled when a run asks for it
 
         dt = cs.every if cs.every is not None else run.sample_every
         corr = MultiTau(types, len(names), dt, run.duration, cs.points, cs.average)
-        on_grid = np.arange(int(np.floor(run.duration / dt + 1e-9)) + 1) * dt
-        times = np.union1d(frames, on_grid)
-        is_corr = np.isin(times, on_grid)
+        feeds = callable(getattr(engine, "correlate", None))
+        if feeds:  # the engine takes the samples inside its kernel: no frames made for them
+            corr.start(run.equilibrate)
+            engine.correlate(corr)
+        else:      # sampled like frames, then pushed
+            on_grid = np.arange(corr.n_samples) * dt
+            times = np.union1d(frames, on_grid)
+            is_corr = np.isin(times, on_grid)
     is_frame = np.isin(times, frames)
     box = np.asarray(scene.system.box, dtype=np.float64)
     if run.energy_ledger or corr is not None:
@@ -200,11 +205,16 @@ def stationary(scene, state, engine, writer) -> None:
             writer.append("time", **frame)
             ekin_sum += float(0.5 * (state.mass[None, :, None] * s["velocity"][f] ** 2).sum())
             n_ekin += int(f.sum())
-        if corr is not None:
-            c = is_corr[start:start + SAMPLE_BLOCK]
-            x = s["position"][c] + (s["image"][c] * box if "image" in s else 0.0)
-            corr.push(x, s["velocity"][c])
+        if corr is not None and not feeds:
+            corr.push(s["position"], s["velocity"], s.get("image"), box,
+                      np.flatnonzero(is_corr[start:start + SAMPLE_BLOCK]))
         writer.progress(run.equilibrate + block[-1], total)
+    if corr is not None and feeds:
+        if corr.taken < corr.n_samples:  # the last sample time, rounded past the last frame's
+            engine.run_until(run.equilibrate + (corr.n_samples - 1) * corr.dt)
+        engine.correlate(None)
+        if corr.taken != corr.n_samples:
+            raise RuntimeError(f"the engine took {corr.taken} of {corr.n_samples} correlator samples")
     ekin = ekin_sum / n_ekin
     if run.duration > 0 and ekin > 0:
         writer.attrs["Z"] = 1.0 + (float(engine.virial) - v0) / (2.0 * ekin * run.duration)

@@ -52,19 +52,17 @@ def test_multitau_is_the_direct_sum_over_the_origins_each_level_holds():
                                                rel=1e-10, abs=1e-13)
         checked += 1
     assert checked == lag.size and lag[-1] > 0.25 * (T - 1) * dt   # lags reach the run's length
-    # particles taken a few at a time through each block of samples: the same sums
-    import granxr.multitau as mt
+    # the same samples fed as a kernel feeds them (slot, fill by column, settle), wrapped in a
+    # periodic box with image counts: the same sums
+    from granxr import multitau as mt
 
-    saved = mt.BLOCK
-    try:
-        mt.BLOCK = 5
-        c5 = MultiTau(types, 2, dt, (T - 1) * dt, points=p, average=m)
-        for s in range(0, T, 100):
-            c5.push(x[s:s + 100], v[s:s + 100])
-    finally:
-        mt.BLOCK = saved
-    for a, b in zip(c5.result(), (lag, msd, vacf, pairs)):
-        np.testing.assert_allclose(a, b, rtol=1e-12)
+    box = 3.0
+    img = np.floor(x / box)
+    ck = MultiTau(types, 2, dt, (T - 1) * dt, points=p, average=m)
+    ck.push(x - img * box, v, img.astype(np.int32), np.array([box, box]))
+    for a, b in zip(ck.result(), (lag, msd, vacf, pairs)):
+        np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-12)
+    assert ck.taken == T and mt.due(ck.state) == np.inf
 
 
 def test_log_frames_are_on_the_sample_grid():
@@ -91,8 +89,9 @@ def runs(tmp_path_factory):
     return {
         "both": granxr.simulate(base(correlators={}), catalog=root),
         "log": granxr.simulate(base(run={**run, "frames": "log"}), catalog=root),
-        "bare": granxr.simulate(base(run={**run, "frames": "log", "record_particles": False}, correlators={}),
-                                catalog=root),
+        "bare": granxr.simulate(base(run={**run, "record_particles": False}, correlators={}), catalog=root),
+        "kb": granxr.simulate(base(run={**run, "frames": "log", "record_particles": False}, correlators={}),
+                              catalog=root),
         "ts": granxr.simulate(base(simulator="time-step", correlators={"every": 0.1},
                                    run={**run, "duration": 10.0}), catalog=root),
     }
@@ -109,14 +108,18 @@ def test_online_and_frame_estimators_agree(runs):
     assert np.max(np.abs(rel)) < 0.05, rel
     c_f, c_o = ds.gran.vacf(online=False).compute(), ds.gran.vacf(online=True).compute()
     np.testing.assert_allclose(c_o.values[short], c_f.sel(lag=lag[short]).values, atol=2e-3)
-    # a run without particle frames: the same online numbers, a few kilobytes
+    # a run without particle frames (the same frame times, so the same trajectory): the same
+    # online numbers; with log-spaced frames too, a few kilobytes
     bare = runs["bare"]
-    assert "position" not in bare and "velocity" not in bare and bare.sizes["time"] < 60
-    np.testing.assert_allclose(bare.gran.msd().values, online.values, rtol=1e-12)   # same trajectory
-    stored = sum(v.nbytes for v in bare.variables.values())
+    assert "position" not in bare and "velocity" not in bare
+    np.testing.assert_allclose(bare.gran.msd().values, online.values, rtol=1e-12)
+    kb = runs["kb"]
+    assert "position" not in kb and kb.sizes["time"] < 60
+    stored = sum(v.nbytes for v in kb.variables.values())
     assert stored < 0.01 * sum(ds[v].nbytes for v in ("position", "velocity", "image"))
+    np.testing.assert_allclose(kb.gran.msd().values[1:][short[1:]], online.values[1:][short[1:]], rtol=0.03)
     with pytest.raises(ValueError, match="no particle frames"):
-        bare.gran.diffusion()
+        kb.gran.diffusion()
     # the time-step engine feeds the same correlator
     ts = runs["ts"]
     m_ts = ts.gran.msd(online=True).compute()

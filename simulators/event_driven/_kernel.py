@@ -64,6 +64,7 @@ import math
 from collections import namedtuple
 
 import numpy as np
+from granxr import multitau as MT
 from granxr.simulators import _kernel_parts as KP
 from numba import njit
 
@@ -439,7 +440,7 @@ def collide(i, j, tnow, ps, mass, inertia, law, space, ledger, ids):
 
 
 @njit(**_JIT)
-def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, ledger):
+def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, ledger, tau):
     """Advance the system ``st`` through ``times`` (absolute, increasing), recording frames of
     particles ``sel`` into the ``Frames`` ``fr`` (pass empty ``sel`` for no recording).
     ``stop_i >= 0`` (a box with walls): stop at the first wall event of particle stop_i (not
@@ -448,6 +449,8 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
     ``max_iter``: return early (status 2) once ist[S_ITER] reaches it; ist[S_FRAME] = frames done.
     ``ledger``: a ``KP.Ledger`` (the energy gained per type in collisions and kicks, recorded at
     every frame) or None (no ledger arithmetic compiled in).
+    ``tau``: a ``granxr.multitau.Tau`` (online correlators: every particle's unwrapped position and
+    velocity pushed at each of its sample times up to the last of ``times``) or None.
     On return all particles are synchronised at the last time and the clock is re-based.
     Returns 0 (ok), 1 (inelastic collapse detected; state then is not resumable) or 2 (max_iter)."""
     is_px = space.periodic_x is not None
@@ -687,6 +690,23 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
         tkick = inf
         if heat is not None:
             tkick = ist[S_KICK] * heat.interval - base
+        if tau is not None:
+            ttau = MT.due(tau) - base
+            if ttau <= ttar and ttau <= tev and ttau <= tkick:
+                # correlator sample: every particle, by id, into level 0
+                if ttau > tnow:
+                    tnow = ttau
+                h = np.uintp(MT.slot(tau))
+                for q in range(n):
+                    uq = np.uintp(q)
+                    c = np.uintp(tau.col[ids[uq]])
+                    dtp = tnow - ps[uq, 4]
+                    tau.bx[0, h, 0, c] = ps[uq, 0] + ps[uq, 2] * dtp + img[uq, 0] * L
+                    tau.bx[0, h, 1, c] = ps[uq, 1] + ps[uq, 3] * dtp + img[uq, 1] * L
+                    tau.bv[0, h, 0, c] = ps[uq, 2]
+                    tau.bv[0, h, 1, c] = ps[uq, 3]
+                MT.settle(tau, h)
+                continue
         if ttar <= tev and ttar <= tkick:
             # record frame
             if ttar > tnow:

@@ -103,6 +103,7 @@ class Engine(KernelCounters):
         self._law = a.law
         self._heat = a.heat
         self._ledger = a.ledger  # KP.Ledger or None
+        self._tau = None          # granxr.multitau.Tau while correlate() feeds one
         self._ctl = K.Control(n, p2, max(20 * n, 20000), max(n, 1000), cr, 2.0 * float(np.mean(radius)))
 
         self.mass = mass          # original order (user-facing)
@@ -175,7 +176,7 @@ class Engine(KernelCounters):
                          self.cand_t, self.tree, self.pcoll, self.fst, self.ist, self.ids)
             status = K.run(self._space, self._law, self._heat, self._ctl, st, times[done:], sel_int,
                            KP.frames_from(fr, done), np.int64(stop_int), rebuild, np.int64(max_iter),
-                           KP.ledger_from(lg, done))
+                           KP.ledger_from(lg, done), self._tau)
             done += int(self.ist[K.S_FRAME])
             if status == 1:
                 self._collapsed = f"collapse at t ~ {self.fst[K.F_BASE] + self.fst[K.F_TNOW]:.6g}"
@@ -234,6 +235,12 @@ class Engine(KernelCounters):
         fr = self._call(times, sel, stop_i, False)
         return C.sample_dict(times, fr, self.periodic, self.rough, float(self.fst[K.F_EXIT]) if stop_i >= 0 else None,
                              self._last_ledger)
+
+    def correlate(self, correlator) -> None:
+        """Feed ``correlator`` (a :class:`granxr.multitau.MultiTau` whose clock is started) from
+        inside the kernel at each of its sample times, as ``run_until``/``sample`` pass them;
+        ``None`` stops."""
+        self._tau = None if correlator is None else correlator.state
 
     def state(self) -> dict:
         # after every kernel call all particles are synchronised at self.time
