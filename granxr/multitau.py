@@ -47,12 +47,12 @@ __all__ = ["MultiTau", "Tau", "due", "slot", "settle"]
 
 #: The correlator's arrays, as a kernel takes them: ``bx``, ``bv`` (L, p, 2, N) level buffers
 #: (component planes; column q holds the particle ``order[q]``, types contiguous: ``starts``
-#: (n_types + 1,)), ``acc_v`` (L, 2, N) velocity sums for the next level, ``sched`` (3, L) int64
+#: (n_types + 1,)), ``sched`` (3, L) int64
 #: the levels' head, filled and count (the same for every particle), ``msd``, ``vcf``
 #: (n_types, L, p) sums, ``npair`` (L, p) origins, ``col`` (N,) the column of each particle id,
 #: ``clock`` (3,) float64 (t0, dt, number of samples), ``tick`` (1,) int64 samples taken;
 #: ``p``, ``m`` the points and the averaging.
-Tau = namedtuple("Tau", ["bx", "bv", "acc_v", "sched", "msd", "vcf", "npair", "starts", "col", "clock",
+Tau = namedtuple("Tau", ["bx", "bv", "sched", "msd", "vcf", "npair", "starts", "col", "clock",
                          "tick", "p", "m"])
 
 JIT = dict(cache=True, fastmath=True, error_model="numpy")
@@ -80,51 +80,60 @@ def slot(tau):
 
 
 @numba.njit(**JIT)
-def _correlate(tau, level, h, k):
-    """Add lags k … k+3 (four, each pass loads the newest sample once) or lag k alone (k+3 beyond
-    the samples held) of row h of ``level`` to the sums; returns the next lag."""
+def _correlate4(tau, level, h, k):
+    """Add lags k … k+3 of row h of ``level`` to the sums: the MSD, then the VACF, each in one
+    pass over the particles that loads the newest sample once for the four lags."""
     p = tau.p
     bx, bv, starts = tau.bx, tau.bv, tau.starts
     ul, uh = np.uintp(level), np.uintp(h)
-    if tau.sched[1, level] - k >= 4:
-        j0 = np.uintp((h - k) % p)
-        j1 = np.uintp((h - k - 1) % p)
-        j2 = np.uintp((h - k - 2) % p)
-        j3 = np.uintp((h - k - 3) % p)
-        for t in range(starts.size - 1):
-            sx0 = sx1 = sx2 = sx3 = 0.0
-            sv0 = sv1 = sv2 = sv3 = 0.0
-            for q in range(starts[t], starts[t + 1]):  # indexed (unsigned: no wraparound checks)
-                uq = np.uintp(q)
-                x0 = bx[ul, uh, 0, uq]
-                x1 = bx[ul, uh, 1, uq]
-                w0 = bv[ul, uh, 0, uq]
-                w1 = bv[ul, uh, 1, uq]
-                d0 = x0 - bx[ul, j0, 0, uq]
-                d1 = x1 - bx[ul, j0, 1, uq]
-                sx0 += d0 * d0 + d1 * d1
-                sv0 += w0 * bv[ul, j0, 0, uq] + w1 * bv[ul, j0, 1, uq]
-                d0 = x0 - bx[ul, j1, 0, uq]
-                d1 = x1 - bx[ul, j1, 1, uq]
-                sx1 += d0 * d0 + d1 * d1
-                sv1 += w0 * bv[ul, j1, 0, uq] + w1 * bv[ul, j1, 1, uq]
-                d0 = x0 - bx[ul, j2, 0, uq]
-                d1 = x1 - bx[ul, j2, 1, uq]
-                sx2 += d0 * d0 + d1 * d1
-                sv2 += w0 * bv[ul, j2, 0, uq] + w1 * bv[ul, j2, 1, uq]
-                d0 = x0 - bx[ul, j3, 0, uq]
-                d1 = x1 - bx[ul, j3, 1, uq]
-                sx3 += d0 * d0 + d1 * d1
-                sv3 += w0 * bv[ul, j3, 0, uq] + w1 * bv[ul, j3, 1, uq]
-            tau.msd[t, level, k] += sx0
-            tau.msd[t, level, k + 1] += sx1
-            tau.msd[t, level, k + 2] += sx2
-            tau.msd[t, level, k + 3] += sx3
-            tau.vcf[t, level, k] += sv0
-            tau.vcf[t, level, k + 1] += sv1
-            tau.vcf[t, level, k + 2] += sv2
-            tau.vcf[t, level, k + 3] += sv3
-        return k + 4
+    j0 = np.uintp((h - k) % p)
+    j1 = np.uintp((h - k - 1) % p)
+    j2 = np.uintp((h - k - 2) % p)
+    j3 = np.uintp((h - k - 3) % p)
+    for t in range(starts.size - 1):
+        s0 = s1 = s2 = s3 = 0.0
+        for q in range(starts[t], starts[t + 1]):  # indexed (unsigned: no wraparound checks)
+            uq = np.uintp(q)
+            x0 = bx[ul, uh, 0, uq]
+            x1 = bx[ul, uh, 1, uq]
+            d0 = x0 - bx[ul, j0, 0, uq]
+            d1 = x1 - bx[ul, j0, 1, uq]
+            s0 += d0 * d0 + d1 * d1
+            d0 = x0 - bx[ul, j1, 0, uq]
+            d1 = x1 - bx[ul, j1, 1, uq]
+            s1 += d0 * d0 + d1 * d1
+            d0 = x0 - bx[ul, j2, 0, uq]
+            d1 = x1 - bx[ul, j2, 1, uq]
+            s2 += d0 * d0 + d1 * d1
+            d0 = x0 - bx[ul, j3, 0, uq]
+            d1 = x1 - bx[ul, j3, 1, uq]
+            s3 += d0 * d0 + d1 * d1
+        tau.msd[t, level, k] += s0
+        tau.msd[t, level, k + 1] += s1
+        tau.msd[t, level, k + 2] += s2
+        tau.msd[t, level, k + 3] += s3
+        s0 = s1 = s2 = s3 = 0.0
+        for q in range(starts[t], starts[t + 1]):
+            uq = np.uintp(q)
+            w0 = bv[ul, uh, 0, uq]
+            w1 = bv[ul, uh, 1, uq]
+            s0 += w0 * bv[ul, j0, 0, uq] + w1 * bv[ul, j0, 1, uq]
+            s1 += w0 * bv[ul, j1, 0, uq] + w1 * bv[ul, j1, 1, uq]
+            s2 += w0 * bv[ul, j2, 0, uq] + w1 * bv[ul, j2, 1, uq]
+            s3 += w0 * bv[ul, j3, 0, uq] + w1 * bv[ul, j3, 1, uq]
+        tau.vcf[t, level, k] += s0
+        tau.vcf[t, level, k + 1] += s1
+        tau.vcf[t, level, k + 2] += s2
+        tau.vcf[t, level, k + 3] += s3
+    return k + 4
+
+
+@numba.njit(**JIT)
+def _correlate1(tau, level, h, k):
+    """Add lag k of row h of ``level`` to the sums."""
+    p = tau.p
+    bx, bv, starts = tau.bx, tau.bv, tau.starts
+    ul, uh = np.uintp(level), np.uintp(h)
     uj = np.uintp((h - k) % p)
     for t in range(starts.size - 1):
         sx = 0.0
@@ -146,7 +155,7 @@ def settle(tau, h):
     move it up the levels: every m samples of a level make one sample of the next, the newest
     position and the mean of the m velocities. Counts the sample (``tick``)."""
     p, m = tau.p, tau.m
-    bx, bv, acc_v, sched = tau.bx, tau.bv, tau.acc_v, tau.sched
+    bx, bv, sched = tau.bx, tau.bv, tau.sched
     L = bx.shape[0]
     N = bx.shape[3]
     level = 0
@@ -154,33 +163,41 @@ def settle(tau, h):
         k = 0 if level == 0 else p // m
         for j in range(k, sched[1, level]):
             tau.npair[level, j] += 1
-        while k < sched[1, level]:
-            k = _correlate(tau, level, h, k)
-        ul, uh = np.uintp(level), np.uintp(h)
-        for q in range(N):
-            uq = np.uintp(q)
-            acc_v[ul, 0, uq] += bv[ul, uh, 0, uq]
-            acc_v[ul, 1, uq] += bv[ul, uh, 1, uq]
+        while k < sched[1, level]:  # four lags a pass while four are held, then one by one
+            k = _correlate4(tau, level, h, k) if sched[1, level] - k >= 4 else _correlate1(tau, level, h, k)
         sched[2, level] += 1
         if sched[2, level] < m or level + 1 == L:
             break
         sched[2, level] = 0
-        up = level + 1  # the newest position of this level, the mean of its m velocities
+        up = level + 1  # the newest position of this level, the mean of its m newest velocities
         hu = sched[0, up] + 1
         if hu == p:
             hu = 0
         sched[0, up] = hu
         if sched[1, up] < p:
             sched[1, up] += 1
-        uu, uhu = np.uintp(up), np.uintp(hu)
+        ul, uh, uu, uhu = np.uintp(level), np.uintp(h), np.uintp(up), np.uintp(hu)
+        ua = np.uintp((h - m + 1) % p)   # the oldest of the m, summed first (then in order)
         for q in range(N):
             uq = np.uintp(q)
             bx[uu, uhu, 0, uq] = bx[ul, uh, 0, uq]
             bx[uu, uhu, 1, uq] = bx[ul, uh, 1, uq]
-            bv[uu, uhu, 0, uq] = acc_v[ul, 0, uq] / m
-            bv[uu, uhu, 1, uq] = acc_v[ul, 1, uq] / m
-            acc_v[ul, 0, uq] = 0.0
-            acc_v[ul, 1, uq] = 0.0
+        if m == 2:
+            for q in range(N):
+                uq = np.uintp(q)
+                bv[uu, uhu, 0, uq] = (bv[ul, ua, 0, uq] + bv[ul, uh, 0, uq]) / m
+                bv[uu, uhu, 1, uq] = (bv[ul, ua, 1, uq] + bv[ul, uh, 1, uq]) / m
+        else:
+            for q in range(N):
+                uq = np.uintp(q)
+                a0 = 0.0
+                a1 = 0.0
+                for r in range(m):
+                    ur = np.uintp((h - m + 1 + r) % p)
+                    a0 += bv[ul, ur, 0, uq]
+                    a1 += bv[ul, ur, 1, uq]
+                bv[uu, uhu, 0, uq] = a0 / m
+                bv[uu, uhu, 1, uq] = a1 / m
         level, h = up, hu
     tau.tick[0] += 1
 
@@ -226,8 +243,7 @@ class MultiTau:
         N = types.size
         sched = np.zeros((3, L), np.int64)
         sched[0] = -1
-        self.state = Tau(np.zeros((L, self.p, 2, N)), np.zeros((L, self.p, 2, N)), np.zeros((L, 2, N)),
-                         sched, np.zeros((n_types, L, self.p)), np.zeros((n_types, L, self.p)),
+        self.state = Tau(np.zeros((L, self.p, 2, N)), np.zeros((L, self.p, 2, N)), sched, np.zeros((n_types, L, self.p)), np.zeros((n_types, L, self.p)),
                          np.zeros((L, self.p), np.int64), starts, col,
                          np.array([0.0, self.dt, float(self.n_samples)]), np.zeros(1, np.int64),
                          self.p, self.m)
@@ -244,7 +260,7 @@ class MultiTau:
     @property
     def nbytes(self) -> int:
         st = self.state
-        return sum(a.nbytes for a in (st.bx, st.bv, st.acc_v, st.msd, st.vcf, st.npair))
+        return sum(a.nbytes for a in (st.bx, st.bv, st.msd, st.vcf, st.npair))
 
     def push(self, x: np.ndarray, v: np.ndarray, image: np.ndarray | None = None,
              box: np.ndarray | None = None, rows: np.ndarray | None = None) -> None:
