@@ -5,8 +5,11 @@ exposes ``time``, ``collisions``, ``wall_collisions``, ``events``, ``virial``,
 ``particle_collisions`` (N,), ``run_until(t)``, ``sample(times, particles=None,
 stop_on_wall_of=None) -> dict`` (``position``/``velocity`` (k, n, 2), ``image`` (periodic),
 ``spin`` (rough), ``collisions`` (k,), ``particle_collisions`` (k, n), ``exit_time``),
-``state()`` and ``set_state(position, velocity, spin=None)``. The protocols drive it and stream
-to a :class:`granxr.catalog.RunWriter`:
+``state()`` and ``set_state(position, velocity, spin=None)``. An engine may also offer
+``correlate(correlator)``: it then feeds a started :class:`granxr.multitau.MultiTau` from inside
+its kernel at the correlator's own sample times (``None`` stops), so that the protocol asks it
+for the frames only; without it the protocol samples the correlator's times like frames and
+pushes them. The protocols drive it and stream to a :class:`granxr.catalog.RunWriter`:
 
 ``stationary``
     equilibrate for ``run.equilibrate``, then record every particle at the exact instants
