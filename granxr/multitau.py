@@ -55,10 +55,7 @@ __all__ = ["MultiTau", "Tau", "due", "slot", "settle"]
 Tau = namedtuple("Tau", ["bx", "bv", "sched", "msd", "vcf", "npair", "starts", "col", "clock",
                          "tick", "p", "m"])
 
-JIT = dict(cache=True, fastmath=True, error_model="numpy")
-
-
-@numba.njit(**JIT)
+@numba.njit(cache=True, fastmath=True, error_model="numpy")
 def due(tau):
     """The absolute time of the next sample; inf when every sample is taken."""
     k = tau.tick[0]
@@ -67,7 +64,7 @@ def due(tau):
     return tau.clock[0] + k * tau.clock[1]
 
 
-@numba.njit(**JIT)
+@numba.njit(cache=True, fastmath=True, error_model="numpy")
 def slot(tau):
     """Advance level 0 by one sample and return the row the caller fills (bx[0, h], bv[0, h])."""
     h = tau.sched[0, 0] + 1
@@ -79,7 +76,7 @@ def slot(tau):
     return h
 
 
-@numba.njit(**JIT)
+@numba.njit(cache=True, fastmath=True, error_model="numpy")
 def _correlate4(tau, level, h, k):
     """Add lags k … k+3 of row h of ``level`` to the sums: the MSD, then the VACF, each in one
     pass over the particles that loads the newest sample once for the four lags."""
@@ -128,7 +125,7 @@ def _correlate4(tau, level, h, k):
     return k + 4
 
 
-@numba.njit(**JIT)
+@numba.njit(cache=True, fastmath=True, error_model="numpy")
 def _correlate1(tau, level, h, k):
     """Add lag k of row h of ``level`` to the sums."""
     p = tau.p
@@ -149,7 +146,7 @@ def _correlate1(tau, level, h, k):
     return k + 1
 
 
-@numba.njit(**JIT)
+@numba.njit(cache=True, fastmath=True, error_model="numpy")
 def settle(tau, h):
     """Correlate row h of level 0 (just filled, after :func:`slot`) with the samples held, and
     move it up the levels: every m samples of a level make one sample of the next, the newest
@@ -202,7 +199,7 @@ def settle(tau, h):
     tau.tick[0] += 1
 
 
-@numba.njit(**JIT)
+@numba.njit(cache=True, fastmath=True, error_model="numpy")
 def _push(tau, xs, img, box, vs, rows):
     """Samples b in ``rows`` of positions xs[b] + img[b] · box (N, 2) (``img`` None: xs is
     unwrapped) and velocities vs[b] (N, 2), particles by id, into ``tau``."""
