@@ -88,6 +88,7 @@ def runs(tmp_path_factory):
     run = {"equilibrate": 2.0, "duration": 60.0, "sample_every": 0.05}
     return {
         "both": granxr.simulate(base(correlators={}), catalog=root),
+        "plain": granxr.simulate(base(), catalog=root),
         "log": granxr.simulate(base(run={**run, "frames": "log"}), catalog=root),
         "bare": granxr.simulate(base(run={**run, "record_particles": False}, correlators={}), catalog=root),
         "kb": granxr.simulate(base(run={**run, "frames": "log", "record_particles": False}, correlators={}),
@@ -124,6 +125,16 @@ def test_online_and_frame_estimators_agree(runs):
     ts = runs["ts"]
     m_ts = ts.gran.msd(online=True).compute()
     assert ts.attrs["correlator_every"] == 0.1 and np.all(np.diff(m_ts.values[1:8]) > 0)
+
+
+def test_correlators_fed_inside_the_kernel_leave_the_trajectory_alone(runs):
+    """The event-driven engine takes the correlator's samples inside its kernel without touching
+    the state: the run with [correlators] is bit for bit the run without them."""
+    both, plain = runs["both"], runs["plain"]
+    assert "msd_online" in both and "msd_online" not in plain
+    for name in ("position", "velocity", "image", "collisions"):
+        np.testing.assert_array_equal(both[name].values, plain[name].values)
+    assert both.attrs["correlator_every"] == 0.05 and int(both["online_pairs"][0]) == 1201
 
 
 def test_log_frames_msd_uses_every_pair_of_frames(runs):
