@@ -168,8 +168,8 @@ def measure(root: Path, n_runs: int, next_seed: int, rebuild: bool = True) -> li
     Catalog(root).index
     cli = [sys.executable, "-m", "granxr.cli", "catalog", "list", "--catalog", str(root)]
     dt = wall(cli)
-    print(f"granxr catalog list, first after a change (formats, writes list.cache): {dt:5.3f} s")
-    row("`granxr catalog list`, first after a change (the table read and formatted, list.cache written)", dt)
+    print(f"granxr catalog list, first after a change (formats; writes list.cache above 2e4): {dt:5.3f} s")
+    row("`granxr catalog list`, first after a change (the table read and formatted; list.cache written above 2×10⁴ stores)", dt)
     dt = min(wall(cli) for _ in range(5))
     print(f"granxr catalog list, warm (subprocess wall time, best of 5):   {dt:8.3f} s")
     row("`granxr catalog list`, warm: a new process (best of 5; from list.cache above 2×10⁴ stores)",
