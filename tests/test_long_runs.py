@@ -137,6 +137,24 @@ def test_correlators_fed_inside_the_kernel_leave_the_trajectory_alone(runs):
     assert both.attrs["correlator_every"] == 0.05 and int(both["online_pairs"][0]) == 1201
 
 
+def test_kernel_fed_correlators_survive_the_large_system_resort(tmp_path):
+    """N >= 4096: the event-driven engine re-sorts its particles into cell order between kernel
+    calls (every 20 N iterations); the correlator's columns follow the particle ids through it."""
+    def scene(correlators):
+        spec = {"name": "big", "seed": 2, "system": {"box": 104.0, "packing_fraction": 0.3},
+                "run": {"equilibrate": 0.5, "duration": 16.0, "sample_every": 0.1}}
+        return granxr.Scene.model_validate({**spec, **({"correlators": {}} if correlators else {})})
+
+    a = granxr.simulate(scene(True), catalog=tmp_path)
+    b = granxr.simulate(scene(False), catalog=tmp_path)
+    assert a.sizes["particle"] >= 4096 and a.attrs["events_total"] > 20 * a.sizes["particle"]  # at least one resort
+    np.testing.assert_array_equal(a["position"].values, b["position"].values)
+    on, fr = a.gran.msd(online=True).compute(), a.gran.msd(online=False).compute()
+    lag = on["lag"].values
+    short = (lag > 0) & (lag < 16 * 0.1)
+    np.testing.assert_allclose(on.values[short], fr.sel(lag=lag[short]).values, rtol=1e-10)
+
+
 def test_log_frames_msd_uses_every_pair_of_frames(runs):
     ds = runs["log"]
     t = ds["time"].values
