@@ -48,15 +48,26 @@ def end_marker(name: str) -> str:
     return f"<!-- end {name} -->"
 
 
+_PLACEHOLDER = "PATH"
+
+
+def _outside(arg: str) -> bool:
+    """An absolute path that does not lie inside the repository."""
+    return os.path.isabs(arg) and not Path(arg).resolve().is_relative_to(ROOT)
+
+
 def command_line(argv: Sequence[str] | None = None, environ: dict[str, str] | None = None) -> str:
     """The command this process was started with, as one would type it from the repository root:
     ``GRANXR_BENCH_CPU=1 python benchmarks/event_driven.py --docs`` (the ``GRANXR_*`` variables
-    set, the script's path relative to the root when it lies inside it)."""
+    set, the script's path relative to the root when it lies inside it). An absolute path outside
+    the repository in an argument is written ``PATH``: it names this machine's folders, not a
+    step a reader can repeat."""
     argv = list(sys.argv if argv is None else argv)
     environ = dict(os.environ if environ is None else environ)
     script = Path(argv[0]).resolve() if argv else None
     if script is not None and script.is_relative_to(ROOT):
         argv[0] = script.relative_to(ROOT).as_posix()
+    argv[1:] = [_PLACEHOLDER if _outside(a) else a for a in argv[1:]]
     env = [f"{k}={shlex.quote(v)}" for k, v in sorted(environ.items()) if k.startswith(_ENV_PREFIX)]
     return " ".join(env + ["python", shlex.join(argv)])
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import ast
 import importlib.util
 import re
+import shlex
 from pathlib import Path
 
 import pytest
@@ -89,6 +90,9 @@ def test_command_line_names_the_script_and_the_granxr_variables():
     cmd = D.command_line([str(BENCH / "event_driven.py"), "--docs"],
                          {"GRANXR_BENCH_CPU": "1", "HOME": "/root"})
     assert cmd == "GRANXR_BENCH_CPU=1 python benchmarks/event_driven.py --docs"
+    cmd = D.command_line([str(BENCH / "catalog.py"), "--existing", "/scratch/big/catalog", "--dir",
+                          str(BENCH.parent / "catalog"), "--docs"], {})
+    assert cmd == "python benchmarks/catalog.py --existing PATH --dir " + shlex.quote(str(BENCH.parent / "catalog")) + " --docs"
 
 
 def _sections(lines):
