@@ -159,7 +159,8 @@ def test_failed_run_leaves_nothing(tmp_path):
 
 
 KILL_SCRIPT = textwrap.dedent("""
-    import sys, time
+    import signal, sys, time
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # Ctrl-C, even when started in the background
     sys.path.insert(0, {tests!r})
     import granxr.catalog
     from granxr.catalog import Catalog
