@@ -202,6 +202,16 @@ def paper_scenes(scale: str = "quick", heated_eta0_sq: float | None = None) -> d
 
 
 # ---------------------------------------------------------------------- helpers
+IN_MEMORY_BYTES = 256 * 2**20
+
+
+def _open(cat, key: str):
+    """Run ``key`` of ``cat``, read into memory when it holds at most ``IN_MEMORY_BYTES``: for a
+    small run building dask's graph costs more than the arithmetic; a bigger one stays lazy."""
+    ds = cat.open(key)
+    return ds.load() if ds.nbytes <= IN_MEMORY_BYTES else ds
+
+
 def _f(x) -> float:
     v = np.asarray(x.compute() if hasattr(x, "compute") else x, dtype=float)
     return float(v) if v.ndim == 0 else float(v.ravel()[0])
@@ -304,7 +314,7 @@ def analyse_heating(cat, scenes: dict[str, list]) -> dict[str, Any]:
     from granxr import analyses as an
 
     def one(s):
-        ds = cat.open(s.key)
+        ds = _open(cat, s.key)
         v = ds.velocity.where(ds.species == "b")
         v2 = _f((v**2).sum("spatial").mean())
         tau_c = _f(an.collision_frequency(ds)["tau_c"])
@@ -382,7 +392,7 @@ def _periodic(cat, scenes, p, common, curves, out):
         lo, hi = periodic_window(p, L)
         per, msds, ints, lzs = [], [], [], []
         for s in group:
-            ds = cat.open(s.key)
+            ds = _open(cat, s.key)
             d = an.diffusion(ds, t_min=lo, t_max=hi).compute()
             dc = an.diffusion(ds, t_min=common[0], t_max=common[1]).compute()
             c = an.vacf(ds)
@@ -436,7 +446,7 @@ def _periodic(cat, scenes, p, common, curves, out):
         curves[f"vacfint_periodic_L{L:g}"] = _mean_curve(ints)[0]
         curves[f"lz_L{L:g}"] = lzs[0]
     big = max(groups)
-    ds = cat.open(groups[big][0].key)
+    ds = _open(cat, groups[big][0].key)
     curves["inertia"] = an.inertia(ds).compute()
     curves["diffusion_tensor"] = an.diffusion_tensor(ds, dt=1.0, unwrap=True).compute()
     out.update(periodic=rows, inertia=inertia_rows, lz=lz_rows, D1D2=d_rows, vacf_integral_lag=t_fix)
@@ -447,7 +457,7 @@ def _escape_part(cat, scenes, common, curves):
 
     rows = []
     for L, group in _groups(scenes["escape"], lambda s: s.system.box).items():
-        dss = [cat.open(s.key) for s in group]
+        dss = [_open(cat, s.key) for s in group]
         per = [{"D_common": _f(an.diffusion(d, t_min=common[0], t_max=common[1])["D"]),
                 "min_exit": _f(d.exit_time.min())} for d in dss]
         st = _stat(per, ["D_common"])
@@ -464,7 +474,7 @@ def _langevin(cat, scenes, curves):
     from granxr import analyses as an
 
     group = scenes["langevin"]
-    dss = [cat.open(s.key) for s in group]
+    dss = [_open(cat, s.key) for s in group]
     r_s = group[0].tracer.radius
     m_s, m_b = _masses(r_s)
     per = []
@@ -514,7 +524,7 @@ def _radii(cat, scenes, curves):
     for r_s, group in _groups(scenes["radii"], lambda s: s.tracer.radius).items():
         per = []
         for s in group:
-            d = cat.open(s.key)
+            d = _open(cat, s.key)
             dd = an.diffusion(d).compute()
             rt = an.relaxation_time(d).compute()
             rate = _f(an.collision_frequency(d)["frequency"])
@@ -550,7 +560,7 @@ def _inelastic_periodic(cat, scenes, p):
         lo, hi = periodic_window(p, L)
         per = []
         for s in group:
-            ds = cat.open(s.key)
+            ds = _open(cat, s.key)
             D = _f(an.diffusion(ds, t_min=lo, t_max=hi)["D"])
             v2 = _f((ds.velocity**2).sum("spatial").mean())
             per.append({"D": D, "v2": v2, "D_rel": D / float(th.enskog_diffusion(n, 2 * R_B, chi, m * v2 / 2, m))})
@@ -566,7 +576,7 @@ def _engines(cat, scenes, p):
         lo, hi = periodic_window(p, L)
         res: dict[str, list] = defaultdict(list)
         for s in group:
-            ds = cat.open(s.key)
+            ds = _open(cat, s.key)
             res[s.simulator].append({"D": _f(an.diffusion(ds, t_min=lo, t_max=hi)["D"]),
                                      "tau": _f(an.relaxation_time(ds)["tau_int"])})
         ed, ts = _stat(res["event-driven"], ["D", "tau"]), _stat(res["time-step"], ["D", "tau"])
@@ -581,7 +591,7 @@ def _heated_tracers(cat, scenes):
     for r_s, group in _groups(scenes.get("heated_tracers", []), lambda s: s.tracer.radius).items():
         per = []
         for s in group:
-            ds = cat.open(s.key)
+            ds = _open(cat, s.key)
             v2 = (ds.velocity**2).sum("spatial")
             sp = ds.species.values
             row = {"v2_s": _f(v2.isel(particle=int(np.flatnonzero(sp == "s")[0])).mean()),
@@ -609,7 +619,7 @@ def _heated_radii(cat, scenes, tracers):
     for r_s, group in _groups(scenes.get("heated_radii", []), lambda s: s.tracer.radius).items():
         per = []
         for s in group:
-            d = cat.open(s.key)
+            d = _open(cat, s.key)
             dd = an.diffusion(d).compute()
             rt = an.relaxation_time(d).compute()
             per.append({"D": _f(dd["D"]), "tau_e": _f(rt["tau_e"]), "diffusive": bool(dd["diffusive"].values),
@@ -637,7 +647,7 @@ def _periodic_long(cat, scenes, p) -> list[dict[str, Any]]:
         hi = periodic_window(p, L)[1]
         per: list[dict[str, float]] = []
         for s in group:
-            m = an.msd(cat.open(s.key)).compute()
+            m = an.msd(_open(cat, s.key)).compute()
             row = {}
             for f in (1, 2, 4, 8):
                 t = f * hi
@@ -671,7 +681,7 @@ def analyse(cat, scenes: dict[str, list], scale: str = "quick", heating: dict[st
                      "D_paper_equal": tracer_theory(R_B, V2_B)["D_paper"]}
     # one common window for both boundaries: from t = 1 (past the ballistic regime) to the smallest
     # exit time of all escape runs, capped at 2 (the 2D long-time tail makes the local slope grow)
-    exits = [_f(cat.open(s.key).exit_time.min()) for s in scenes["escape"]]
+    exits = [_f(_open(cat, s.key).exit_time.min()) for s in scenes["escape"]]
     common = (1.0, max(1.2, min([2.0] + [e for e in exits if math.isfinite(e)])))
     out["common_window"] = list(common)
     out["windows"] = {"periodic_divisor": p["periodic_divisor"], "common": list(common),

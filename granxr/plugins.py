@@ -136,11 +136,14 @@ def simulator_class(name: str) -> type[Simulator] | None:
 
 
 def get_simulator(name: str, scene: Scene | None = None) -> Simulator:
-    """An instance of simulator ``name``; with ``scene``, checked to support it."""
-    sims = list_simulators()
-    if name not in sims:
+    """An instance of simulator ``name``; with ``scene``, checked to support it. The class comes
+    from :func:`simulator_class` (cached); an unknown or broken one is reported with the list of
+    those that load (a broken plugin warns)."""
+    cls = simulator_class(name)
+    if cls is None:
+        sims = list_simulators()
         raise UnsupportedScene(f"unknown simulator {name!r}, available: {', '.join(sims) or 'none'}")
-    sim = sims[name]()
+    sim = cls()
     if scene is not None:
         sim.check(scene)
     return sim

@@ -660,3 +660,26 @@ def test_symmetric_pair_pass_equals_brute_force(boundary, n_side, tracer):
     np.testing.assert_allclose(t, ref, rtol=1e-12)
     fin = np.isfinite(ref)
     assert np.all(hb_j[fin] >= 0) and np.all(hb_j[~fin] == -1)
+
+
+@pytest.mark.parametrize("phi", [0.3, 0.02, 1e-4])
+def test_dilute_gases_get_fewer_larger_cells_and_the_same_physics(phi):
+    """Cells are at least one contact distance wide and at most ~4 N in all: a dense gas keeps
+    cells of one diameter, a dilute one larger cells (a heating kick sorts every cell, so 10⁶
+    cells for 100 disks cost 10⁴× a kick's work). The elastic collision rate stays Enskog's."""
+    from granxr.simulators.event_driven.engine import CELLS_PER_DISK
+
+    pos, vel, L = lattice_config(10, phi, seed=3)
+    n = len(pos)
+    e = make(pos, vel, L)
+    widest = int(L / (2 * R))  # cells one contact distance wide
+    assert widest ** 2 < CELLS_PER_DISK * n if phi == 0.3 else widest ** 2 > 10 * n
+    assert e.nc == min(widest, math.isqrt(CELLS_PER_DISK * n)) and e.w >= 2 * R
+    if phi == 1e-4:
+        return  # ~no collisions to count
+    e.run_until(5.0)
+    T = float(np.mean(e.state()["velocity"] ** 2))
+    c0, t0 = e.collisions, e.time
+    e.run_until(t0 + 4000.0 * (0.02 / phi))
+    rate = 2 * (e.collisions - c0) / n / (e.time - t0)
+    assert rate == pytest.approx(_enskog_rate(phi, T), rel=0.05)

@@ -32,8 +32,10 @@ Conventions / documented choices
 * Systems with N >= 4096 are kept internally sorted by cell (Z-order of the cells, re-sorted every
   20 N loop iterations) for memory locality; this is invisible through the API (all arrays are in
   the caller's order).
-* Cells: square, side >= the largest contact distance (sum of the two largest radii); a periodic box
-  needs at least 3 cells per side (L >= 3 x that distance), else ValueError.
+* Cells: square, side >= the largest contact distance (sum of the two largest radii), and at most
+  ``CELLS_PER_DISK`` N cells in all (a dilute gas gets fewer, larger cells: a full re-prediction
+  sorts every cell); a periodic box needs at least 3 cells per side (L >= 3 x that distance),
+  else ValueError.
 * Walton's rule with ``friction=0`` and a tangential restitution given: no tangential impulse (smooth,
   but spin is carried and recorded).
 """
@@ -64,6 +66,9 @@ def _morton(cx, cy):
     return spread(cx) | (spread(cy) << np.uint64(1))
 
 
+CELLS_PER_DISK = 4
+
+
 class Engine(KernelCounters):
     """Event-driven hard-disk engine; see the module docstring for conventions."""
 
@@ -91,7 +96,9 @@ class Engine(KernelCounters):
         if self.periodic and nc < 3:
             raise ValueError(f"{boundary} box L={L} too small: need L >= 3 x largest contact distance "
                              f"({sigmax})")
-        nc = max(nc, 1)
+        # a dilute gas: no more than ~CELLS_PER_DISK cells a disk (each full re-prediction, e.g.
+        # a heating kick, sorts every cell; more cells only add crossings)
+        nc = min(nc, max(1, math.isqrt(CELLS_PER_DISK * n)))
         nc = max(nc, 3 if self.periodic else 1)
         self.nc = nc
         self.w = L / nc
