@@ -1,6 +1,6 @@
 """Speed figures of the event-driven engine (not a test).
 
-    python benchmarks/event_driven.py [--quick] [--no-compile] [--large N] [--scan] [--drift] [--docs]
+    python benchmarks/event_driven.py [--quick] [--no-compile] [--large N] [--scan] [--drift] [--dilute] [--docs]
 
 Pins itself to one core and reports CPU time (time.process_time):
   * compile time of the elastic periodic variant, cold (fresh NUMBA_CACHE_DIR, in a subprocess)
@@ -12,6 +12,9 @@ Pins itself to one core and reports CPU time (time.process_time):
   * ``--drift``: long elastic runs: the relative kinetic-energy drift after 10^8 collisions
     (N = 1369, phi = 0.30) and after t = 10^7 (9 slow disks: the clock is re-based all along),
     with the CPU time of each;
+  * ``--dilute``: dilute gases (N = 400, φ = 0.3 … 5×10⁻⁴), heated (kicks every 0.01) and
+    elastic: CPU per kick interval and collisions per CPU-s with the engine's cells (at most
+    ``CELLS_PER_DISK`` N) against cells one contact distance wide (the cap lifted), alternating;
   * ``--scan``: cost per collision against N (1369 ... 1e5, with the hot per-particle working set
     in MiB): where it leaves the L2 and the L3 cache of the machine.
 
@@ -20,7 +23,7 @@ per collision at N = 1e5 within 1.5x of that at N = 1369.
 
 ``--docs`` writes the figures of the run, as tables, into docs/benchmarks.md
 (``benchmarks/_docs.py``): section ``event_driven`` (the default run), ``event_driven:drift``
-(``--drift``) or ``event_driven:scan`` (``--scan``).
+(``--drift``), ``event_driven:scan`` (``--scan``) or ``event_driven:dilute`` (``--dilute``).
 """
 import argparse
 import math
@@ -117,6 +120,63 @@ def drift(collisions=10**8, t_end=1e7):
     return rows
 
 
+def dilute(rounds=3, n_side=20, duration=5.0):
+    """Heated and elastic gases from dense to dilute, with the engine's cell cap and without."""
+    import granxr.simulators.event_driven.engine as M
+
+    cap = M.CELLS_PER_DISK
+    rows = []
+    for phi in (0.3, 0.05, 0.005, 5e-4):
+        pos, vel, L = lattice_config(n_side, phi, radius=R, seed=1)
+        n = len(pos)
+        got = {}
+        for _ in range(rounds):
+            for name, c in (("capped", cap), ("one diameter", 10**12)):
+                M.CELLS_PER_DISK = c
+                try:
+                    h = Engine(position=pos, velocity=vel, radius=np.full(n, R), mass=np.ones(n), box=L,
+                               boundary="periodic", normal_restitution=0.9, heating=(0.5, 0.01, True))
+                    el = Engine(position=pos, velocity=vel, radius=np.full(n, R), mass=np.ones(n), box=L,
+                                boundary="periodic")
+                finally:
+                    M.CELLS_PER_DISK = cap
+                h.run_until(0.1)
+                t0 = time.process_time()
+                h.run_until(h.time + duration)
+                kick = (time.process_time() - t0) / (duration / 0.01)
+                el.run_until(1.0)
+                c0, t0 = el.collisions, time.process_time()
+                el.run_until(el.time + duration * 20 * math.sqrt(0.3 / phi))
+                rate = (el.collisions - c0) / max(time.process_time() - t0, 1e-9)
+                got.setdefault(name, []).append((kick, rate, h.nc))
+        med = {k: (float(np.median([g[0] for g in v])), float(np.median([g[1] for g in v])), v[0][2])
+               for k, v in got.items()}
+        (kc, rc, ncc), (ko, ro, nco) = med["capped"], med["one diameter"]
+        print(f"phi {phi:g} (N = {n}, L = {L:.0f}): cells a disk {ncc**2 / n:.1f} vs {nco**2 / n:.0f}; "
+              f"heated: {kc * 1e6:.0f} vs {ko * 1e6:.0f} us per kick interval; elastic: {rc / 1e6:.3f} vs "
+              f"{ro / 1e6:.3f} M collisions/CPU-s", flush=True)
+        rows.append((phi, n, L, ncc ** 2 / n, nco ** 2 / n, kc, ko, rc, ro))
+    return rows
+
+
+def write_docs_dilute(rows):
+    """Section ``event_driven:dilute`` of docs/benchmarks.md."""
+    from _docs import command_line, table, write_section
+
+    body = ("Dilute gases, N = 400 disks of radius 0.5 in periodic boxes: the engine's cells (at most "
+            "4 N, each at least a contact distance wide) against cells one contact distance wide, "
+            "medians of 3 alternating rounds, CPU time. Heated: e_n = 0.9, kicks every 0.01; elastic: "
+            "collisions per CPU-s.\n\n" +
+            table(["φ", "cells a disk: engine / one diameter", "heated, CPU per kick interval",
+                   "elastic, collisions per CPU-s", "speed-up heated / elastic"],
+                  [(f"{phi:g}", f"{a:.1f} / {b:.0f}", f"{kc * 1e6:.0f} µs / {ko * 1e6:.0f} µs",
+                    f"{rc / 1e6:.3f} M / {ro / 1e6:.3f} M", f"{ko / kc:.2f}× / {rc / ro:.2f}×")
+                   for phi, n, L, a, b, kc, ko, rc, ro in rows]) +
+            "\n\nAt φ = 0.3 the cap does not bind and both columns run the same engine: that row shows "
+            "the host's noise between rounds.")
+    write_section("event_driven:dilute", command_line(), body)
+
+
 def scan(e, ncoll):
     """Cost per collision against N, each size between two runs of the small system."""
     print("cost per collision against N (elastic periodic, phi = 0.30); ratio to N = "
@@ -141,12 +201,18 @@ def main():
     ap.add_argument("--large", type=int, default=100_000)
     ap.add_argument("--scan", action="store_true", help="cost per collision against N only")
     ap.add_argument("--drift", action="store_true", help="energy drift of long elastic runs only")
+    ap.add_argument("--dilute", action="store_true", help="dilute gases: the cell cap against none, only")
     ap.add_argument("--docs", action="store_true", help="write the tables into docs/benchmarks.md")
     args = ap.parse_args()
     pin_one_core()  # the last allowed core (override with GRANXR_BENCH_CPU)
     q = args.quick
     ncoll = 300_000 if q else 3_000_000
 
+    if args.dilute:
+        rows = dilute(2 if q else 3, 20, 2.0 if q else 5.0)
+        if args.docs:
+            write_docs_dilute(rows)
+        return
     if args.drift:
         rows = drift(10**7 if q else 10**8, 1e6 if q else 1e7)
         if args.docs:
