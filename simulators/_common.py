@@ -147,6 +147,16 @@ def engine_args(*, position, velocity, radius, mass, box, boundary, inertia=None
                       heat, sigmax, ledger)
 
 
+def cells_per_side(box: float, reach: float, max_side: int, periodic: bool, boundary: str, need: str) -> int:
+    """Cells per side of an engine's square grid: each at least ``reach`` wide, at most
+    ``max_side`` a side (a dilute gas gets fewer, larger cells), at least 3 with periodic images
+    (else ValueError: "need L >= 3 x ``need``")."""
+    nc = int(math.floor(box / reach * (1.0 - 1e-12)))
+    if periodic and nc < 3:
+        raise ValueError(f"{boundary} box L={box} too small: need L >= 3 x {need}")
+    return max(min(nc, max_side), 3 if periodic else 1)
+
+
 def shared_args(namespace: dict) -> EngineArgs:
     """:func:`engine_args` of the keywords an engine's constructor shares with every engine
     (``namespace``: its ``locals()``; the engine's own keywords are left out)."""

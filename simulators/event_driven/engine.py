@@ -90,16 +90,11 @@ class Engine(KernelCounters):
         self.n = n
         self.box = L
 
-        # cells: side >= largest contact distance
+        # cells: side >= largest contact distance, and no more than ~CELLS_PER_DISK cells a disk
+        # (each full re-prediction, e.g. a heating kick, sorts every cell)
         sigmax = a.sigmax
-        nc = int(math.floor(L / sigmax * (1.0 - 1e-12)))
-        if self.periodic and nc < 3:
-            raise ValueError(f"{boundary} box L={L} too small: need L >= 3 x largest contact distance "
-                             f"({sigmax})")
-        # a dilute gas: no more than ~CELLS_PER_DISK cells a disk (each full re-prediction, e.g.
-        # a heating kick, sorts every cell; more cells only add crossings)
-        nc = min(nc, max(1, math.isqrt(CELLS_PER_DISK * n)))
-        nc = max(nc, 3 if self.periodic else 1)
+        nc = C.cells_per_side(L, sigmax, max(1, math.isqrt(CELLS_PER_DISK * n)), self.periodic, boundary,
+                              f"largest contact distance ({sigmax})")
         self.nc = nc
         self.w = L / nc
         p2 = 2

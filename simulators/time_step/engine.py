@@ -169,11 +169,9 @@ class Engine(KernelCounters):
         sk = 0.25 * sigmax if skin is None else float(skin)
         if not sk > 0:
             raise ValueError("skin must be > 0")
-        nc = int(math.floor(L / (sigmax + sk) * (1.0 - 1e-12)))
-        if self.periodic and nc < 3:
-            raise ValueError(f"{boundary} box L={L} too small: need L >= 3 x (largest contact distance "
-                             f"+ skin) = {3 * (sigmax + sk)}")
-        nc = max(min(nc, int(math.sqrt(2 * n)) + 1), 3 if self.periodic else 1)  # <= ~2N cells
+        # cells: side >= largest contact distance + skin, no more than ~2N of them
+        nc = C.cells_per_side(L, sigmax + sk, int(math.sqrt(2 * n)) + 1, self.periodic, boundary,
+                              f"(largest contact distance + skin) = {3 * (sigmax + sk)}")
         self.nc = nc
         self.skin = sk
 
