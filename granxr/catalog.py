@@ -496,6 +496,8 @@ def _row(name: str, attrs: dict[str, Any], scene: Scene) -> dict[str, Any]:
                simulator_version=str(attrs.get("simulator_version")),
                wall_time_s=attrs.get("wall_time_s"), created=attrs.get("created"),
                collisions_total=attrs.get("collisions_total"))
+    if attrs.get("packing_fraction") is not None:  # an imported run's own disks (polydisperse too)
+        row["phi"] = float(attrs["packing_fraction"])
     return row
 
 

@@ -3,14 +3,16 @@
 ::
 
     granxr run SCENE.toml [--simulator NAME] [--catalog DIR] [--set section.field=VALUE ...]
+    granxr continue KEY --duration T [--simulator NAME] [--catalog DIR]
     granxr sweep SWEEP.toml [--catalog DIR] [--scheduler ADDRESS] [--workers N] [--dry-run]
     granxr paper [--scale tiny|quick|full] [--catalog DIR] [--out DIR] [--workers N] [--no-figures]
     granxr catalog list [--catalog DIR]
     granxr catalog show KEY [--catalog DIR]
     granxr catalog reindex [--catalog DIR]
     granxr catalog clean [--catalog DIR]
-    granxr import lammps DUMP [--dt DT] [--radius R] [--mass M] [--catalog DIR]
-    granxr export KEY --format gsd|extxyz [--out FILE] [--catalog DIR]
+    granxr import lammps|gsd FILE [--dt DT] [--time-unit timestep] [--radius R|TYPE=R,...]
+                  [--mass M|TYPE=M,...] [--species TYPE=NAME,...] [--catalog DIR]
+    granxr export KEY --format gsd|extxyz|lammps-dump|lammps-data [--time T] [--out FILE] [--catalog DIR]
     granxr simulators
 
 Every command takes ``-v/--verbose`` (log each step on stderr) and ``-q/--quiet`` (results and
@@ -72,6 +74,14 @@ def _parser() -> argparse.ArgumentParser:
                    help="override a scene field, e.g. --set boundary.kind=reflecting (repeatable)")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
 
+    cn = sub.add_parser("continue", parents=[talk], help="continue a stationary run from its last frame "
+                        "(a new run: initial.from = KEY@last)")
+    cn.add_argument("key", help="the run's key, or a unique prefix of it")
+    cn.add_argument("--duration", type=float, required=True, help="time to record after the run's last frame")
+    cn.add_argument("--simulator", help="simulator plugin (default: the run's)")
+    cn.add_argument("--catalog", help="catalog folder (default: $GRANXR_CATALOG or ./catalog)")
+    cn.add_argument("--no-progress", action="store_true", help="no progress bar")
+
     w = sub.add_parser("sweep", parents=[talk], help="run a grid of scenes on dask.distributed (skips complete runs)")
     w.add_argument("sweep", help="sweep TOML file (base scene, [grid], [set])")
     w.add_argument("--catalog", help="catalog folder (default: $GRANXR_CATALOG or ./catalog)")
@@ -109,16 +119,23 @@ def _parser() -> argparse.ArgumentParser:
         a.add_argument("--catalog", help="catalog folder (default: $GRANXR_CATALOG or ./catalog)")
 
     im = sub.add_parser("import", parents=[talk], help="register another code's trajectory as a run (granxr.io)")
-    im.add_argument("format", choices=["lammps"], help="the file's format")
-    im.add_argument("path", help="the file (a LAMMPS text dump)")
-    im.add_argument("--dt", type=float, default=None, help="time per timestep (default: time in timesteps)")
-    im.add_argument("--radius", type=float, default=None, help="disk radius, if the dump has no radius column")
-    im.add_argument("--mass", type=float, default=None, help="disk mass, if the dump has no mass column (default 1)")
+    im.add_argument("format", choices=["lammps", "gsd"], help="the file's format")
+    im.add_argument("path", help="the file: a LAMMPS text dump or data file, or a GSD trajectory")
+    im.add_argument("--dt", type=float, default=None,
+                    help="time per timestep (needed for velocities when the file counts timesteps only)")
+    im.add_argument("--time-unit", choices=["timestep"], default=None,
+                    help="keep time in timesteps (velocities then come from the positions)")
+    im.add_argument("--radius", default=None, help="disk radius without a radius column: R, or TYPE=R,... per type")
+    im.add_argument("--mass", default=None, help="disk mass without a mass column: M, or TYPE=M,... (default 1)")
+    im.add_argument("--species", default=None, help="LAMMPS types as species: TYPE=NAME,... (s: tracer, b: bath; "
+                                                     "default type1, type2, ...)")
     im.add_argument("--catalog", help="catalog folder (default: $GRANXR_CATALOG or ./catalog)")
     ex = sub.add_parser("export", parents=[talk], help="write a run as another code's trajectory file (granxr.io)")
     ex.add_argument("key", help="run key or a unique prefix")
-    ex.add_argument("--format", choices=["gsd", "extxyz"], required=True)
-    ex.add_argument("--out", help="output file (default: KEY.gsd / KEY.xyz)")
+    ex.add_argument("--format", choices=list(_EXPORTS), required=True)
+    ex.add_argument("--time", type=float, default=None,
+                    help="only the frame at this time (lammps-data: default the last frame)")
+    ex.add_argument("--out", help="output file (default: KEY.gsd / .xyz / .dump / .data)")
     ex.add_argument("--catalog", help="catalog folder (default: $GRANXR_CATALOG or ./catalog)")
     sub.add_parser("simulators", parents=[talk], help="list the simulator plugins and what they support")
     return p
@@ -154,6 +171,10 @@ def _cmd_run(args) -> int:
         scene = scene.with_overrides(_overrides(args.overrides))
     if args.simulator is not None:
         scene = scene.with_overrides({"simulator": args.simulator})
+    if scene.initial.from_ is not None:  # a key prefix / @last / a file: keyed as it is stored
+        from granxr.initial import resolve_source
+
+        scene = resolve_source(scene, args.catalog)
     sim = get_simulator(scene.simulator, scene)
     reused = granxr.open_catalog(args.catalog).is_current(run_key(scene, sim), sim)
     ds = granxr.simulate(scene, catalog=args.catalog, progress=not args.no_progress and _progress(args))
@@ -164,6 +185,20 @@ def _cmd_run(args) -> int:
     when = str(a.get("created", "?"))[:10]
     print(f"  reused {a['key'][:8]}… (computed {when}, {a['wall_time_s']:.2f} s)" if reused
           else f"  computed {a['key'][:8]}… in {a['wall_time_s']:.2f} s")
+    print(f"  -> {granxr.open_catalog(args.catalog).path_of(a['key'])}")
+    return 0
+
+
+def _cmd_continue(args) -> int:
+    import granxr
+
+    if not args.duration > 0:
+        raise ValueError(f"--duration must be > 0, got {args.duration}")
+    ds = granxr.continue_run(args.key, args.duration, catalog=args.catalog, simulator=args.simulator,
+                             progress=not args.no_progress and _progress(args))
+    a = ds.attrs
+    print(f"{a['key']}  continues {a.get('initial_from', '?')} for {args.duration:g}: "
+          f"{a['simulator']} N={a.get('n_particles', '?')}  wall {a['wall_time_s']:.2f} s")
     print(f"  -> {granxr.open_catalog(args.catalog).path_of(a['key'])}")
     return 0
 
@@ -254,24 +289,55 @@ def _cmd_catalog(args) -> int:
     return 0
 
 
-def _cmd_import(args) -> int:
-    from granxr.io import import_dataset, read_lammps_dump
+#: export format -> (granxr.io writer, file suffix)
+_EXPORTS = {"gsd": ("write_gsd", "gsd"), "extxyz": ("write_extxyz", "xyz"),
+            "lammps-dump": ("write_lammps_dump", "dump"), "lammps-data": ("write_lammps_data", "data")}
 
-    ds = read_lammps_dump(args.path, dt=args.dt, radius=args.radius, mass=args.mass)
-    key = import_dataset(ds, args.catalog)
+
+def _typed(text: str | None, option: str, cast=float):
+    """``--radius 0.5`` -> 0.5; ``--species 1=b,2=s`` -> {1: "b", 2: "s"}; None stays None."""
+    if text is None or "=" not in text:
+        return None if text is None else cast(text)
+    out = {}
+    for item in text.split(","):
+        k, eq, v = item.partition("=")
+        if not eq or not k.strip().isdigit():
+            raise ValueError(f"{option} {text!r}: expected TYPE=VALUE,... with integer LAMMPS types")
+        out[int(k)] = cast(v.strip())
+    return out
+
+
+def _cmd_import(args) -> int:
+    from granxr import io
+
+    species = _typed(args.species, "--species", str)
+    if species is not None and not isinstance(species, dict):
+        raise ValueError(f"--species {args.species!r}: expected TYPE=NAME,...")
+    if args.format == "gsd":
+        ds = io.read_gsd(args.path, dt=args.dt, time_unit=args.time_unit)
+    elif io.lammps.is_dump(args.path):
+        ds = io.read_lammps_dump(args.path, dt=args.dt, time_unit=args.time_unit, species=species,
+                                 radius=_typed(args.radius, "--radius"), mass=_typed(args.mass, "--mass"))
+    else:
+        ds = io.read_lammps_data(args.path, species=species, radius=_typed(args.radius, "--radius"))
+    key = io.import_dataset(ds, args.catalog)
     print(f"{key}  imported {args.path}: {ds.sizes['particle']} disks, {ds.sizes['time']} frames, "
-          f"{ds.attrs['boundary']} box {ds.attrs['box']:g}")
+          f"{ds.attrs['boundary']} box {ds.attrs['box']:g}, phi {ds.attrs.get('packing_fraction', float('nan')):.4g}")
     return 0
 
 
 def _cmd_export(args) -> int:
     import granxr
-    from granxr.io import write_extxyz, write_gsd
+    from granxr import io
 
     cat = granxr.open_catalog(args.catalog)
     key = cat.resolve(args.key)
-    out = args.out or f"{key}.{'gsd' if args.format == 'gsd' else 'xyz'}"
-    (write_gsd if args.format == "gsd" else write_extxyz)(cat.open(key).load(), out)
+    writer, suffix = _EXPORTS[args.format]
+    ds = cat.open(key)
+    if args.time is not None:
+        ds = ds.isel(time=[io.frame_at(ds, args.time)])
+    out = args.out or f"{key}.{suffix}"
+    getattr(io, writer)(ds.load(), out)
     print(out)
     return 0
 
@@ -355,7 +421,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = _parser().parse_args(argv)
         _configure_logging(args)
-        return {"run": _cmd_run, "sweep": _cmd_sweep, "paper": _cmd_paper, "catalog": _cmd_catalog,
+        return {"run": _cmd_run, "continue": _cmd_continue, "sweep": _cmd_sweep, "paper": _cmd_paper, "catalog": _cmd_catalog,
                 "import": _cmd_import, "export": _cmd_export, "simulators": _cmd_simulators}[args.command](args)
     except _UsageError as exc:
         print(f"granxr: error: {exc}", file=sys.stderr)
