@@ -496,6 +496,10 @@ def test_import_and_export_from_the_cli(run, tmp_path, capsys):
     capsys.readouterr()
     assert main(["import", "gsd", str(tmp_path / "run.gsd"), "--catalog", str(tmp_path / "cat2")]) == 0
     capsys.readouterr()
+    assert main(["import", "lammps", str(tmp_path / "t.data"), "--species", "1=b,2=s",
+                 "--catalog", str(tmp_path / "cat2")]) == 0
+    state = granxr.open_catalog(tmp_path / "cat2").open(capsys.readouterr().out.split()[0])
+    np.testing.assert_array_equal(state.velocity.values[0], run_.velocity.values[3])
     for bad, words in ((["import", "lammps", dump, "--catalog", cat], ("--dt",)),
                        (["export", key, "--format", "lammps-data", "--time", "0.123", "--catalog", cat],
                         ("time 0.123", "nearest"))):
