@@ -73,7 +73,10 @@ def simulate(scene: Scene | str, simulator: str | None = None, catalog=None, pro
 
     ``scene`` may be a :class:`Scene` or a path to a TOML file; ``simulator`` overrides
     ``scene.simulator``; ``catalog`` is a :class:`Catalog`, a folder, or None for the default.
-    A scene the simulator cannot simulate is refused before any work.
+    A scene the simulator cannot simulate is refused before any work. A scene starting from a
+    saved state (``initial.from``) is first resolved against ``catalog``
+    (:func:`granxr.initial.resolve_source`: a key prefix to the full key, ``@last`` to the exact
+    time, a file to its frame and sha256), and stored so.
     """
     from granxr.catalog import open_catalog
     from granxr.plugins import get_simulator
@@ -83,8 +86,12 @@ def simulate(scene: Scene | str, simulator: str | None = None, catalog=None, pro
         scene = Scene.from_toml(scene)
     if simulator is not None and simulator != scene.simulator:
         scene = scene.with_overrides({"simulator": simulator})
-    sim = get_simulator(scene.simulator, scene)
     cat = open_catalog(catalog)
+    if scene.initial.from_ is not None:
+        from granxr.initial import resolve_source
+
+        scene = resolve_source(scene, cat)
+    sim = get_simulator(scene.simulator, scene)
     key = run_key(scene, sim)
     if not cat.is_current(key, sim):
         _log.debug("computing %s (%s, %s) into %s", key, scene.name, sim.name, cat.root)
@@ -96,5 +103,29 @@ def simulate(scene: Scene | str, simulator: str | None = None, catalog=None, pro
     return cat.open(key)
 
 
-__all__ = ["Catalog", "Scene", "SchemaError", "Simulator", "UnsupportedScene", "get_simulator",
-           "list_simulators", "open_catalog", "simulate", "validate", "__version__"]
+def continue_run(key: str, duration: float, catalog=None, simulator: str | None = None,
+                 progress: bool = False):
+    """Continue the stationary run ``key`` (or a unique prefix) of ``catalog`` for ``duration``:
+    :func:`simulate` of its stored scene with ``initial.from = "KEY@last"`` (its last frame, used
+    as is), ``run.equilibrate = 0`` and ``run.duration = duration``, into the same catalog.
+    Returns the new run's lazy Dataset; its time restarts at 0 (the source's last frame is its
+    frame 0) and its ``image`` continues the source's, so the two concatenate into one
+    trajectory. ``simulator`` overrides the stored scene's (e.g. for an imported run). Heating
+    kicks continue with a fresh random stream (``Scene.noise_seed``); the event-driven engine
+    records a frame before the kick due at its instant, so when the last frame falls on a kick
+    time the joined trajectory lacks that one kick."""
+    from granxr.catalog import open_catalog
+    from granxr.scene import Scene
+
+    cat = open_catalog(catalog)
+    full = cat.resolve(key)
+    attrs = cat.open(full).attrs
+    if attrs.get("protocol") != "stationary":
+        raise ValueError(f"run {full} is an {attrs.get('protocol')!r} run: only stationary runs continue")
+    scene = Scene.model_validate_json(attrs["scene"]).with_overrides(
+        {"initial.from": f"{full}@last", "run.equilibrate": 0.0, "run.duration": float(duration)})
+    return simulate(scene, simulator=simulator, catalog=cat, progress=progress)
+
+
+__all__ = ["Catalog", "Scene", "SchemaError", "Simulator", "UnsupportedScene", "continue_run",
+           "get_simulator", "list_simulators", "open_catalog", "simulate", "validate", "__version__"]

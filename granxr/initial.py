@@ -14,11 +14,39 @@
 
 The same scene and seed give bit-identical arrays (numpy ``Generator(PCG64(seed))``; the
 momentum and energy sums are exactly rounded, :mod:`granxr.exact`: the same on every machine).
+
+A saved state (``initial.from``, :func:`granxr.scene.parse_source`) replaces the random
+placement and the Maxwellian: :func:`load_source` reads the frame (a frame of a stationary run
+of the catalog; a GSD file's frame, :func:`granxr.io.read_gsd`; a LAMMPS data file,
+:func:`granxr.io.read_lammps_data` with types 1 → "b", 2 → "s" as granxr writes them and the
+scene's boundary, which a data file does not state) and :func:`initial_state` uses it as is:
+
+- ``position`` from the source, wrapped into [0, L) along the scene's periodic axes (the wraps
+  are added to the images); along walls as saved (the engines refuse a centre beyond a wall);
+- ``velocity`` from the source, bit for bit: no momentum zeroing, no rescaling, ``initial.v2``
+  ignored (the time-step engine stores half-step velocities: a disk in contact at the saved
+  instant starts with its velocity plus the half-step force kick F dt / 2m, the others exactly);
+- ``spin`` from the source for rough disks; a rough scene whose source has no spin starts with
+  zero spin (logged, and the run's attrs say ``initial_spin``); a smooth scene drops the spin;
+- ``image`` (N, 2) int: the source's images (periodic axes of the scene; 0 along walls, 0 when
+  the source has none), the images the run's recorded ``image`` starts from (the stationary
+  protocol adds them to the engine's counts, which start at 0), so that the unwrapped positions
+  of a continued trajectory continue the source's (an MSD is unaffected either way);
+- ``radius``, ``mass``, ``inertia``, ``species`` are the scene's: the source must agree (N, box,
+  each radius and mass within 1e-12 relative, 1e-6 for float32 sources such as GSD; species,
+  the tracer particle 0), else a one-line ``ValueError`` naming ``initial.from``, the field and
+  both values.
+
+:func:`resolve_source` rewrites ``initial.from`` into the form a run is keyed and stored by (the
+full run key and the exact frame time; a file's frame index and sha256 pin).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import logging
+import math
+from dataclasses import dataclass, field
+from typing import Any
 
 import numba
 import numpy as np
@@ -26,7 +54,16 @@ import numpy as np
 from granxr.boundary import Boundary, make_boundary
 from granxr.boundary_kernels import min_image
 from granxr.exact import mean_square, solve3, xsum
-from granxr.scene import Scene
+from granxr.scene import Scene, Source, file_digest, gsd_frames
+
+log = logging.getLogger(__name__)
+
+#: how close a source's radii, masses and box must be to the scene's (relative): float64 sources,
+#: and float32 ones (GSD stores diameters and masses as float32)
+MATCH_RTOL = 1e-12
+MATCH_RTOL_FLOAT32 = 1e-6
+#: a frame time ``T`` of ``KEY@T`` matches a stored time within this (relative)
+TIME_RTOL = 1e-9
 
 
 @dataclass
@@ -39,6 +76,28 @@ class InitialState:
     species: np.ndarray
     spin: np.ndarray | None
     boundary: Boundary
+    #: (N, 2) int64: the periodic images the run's recorded images start from (a saved state's),
+    #: or None (0)
+    image: np.ndarray | None = None
+    #: run attrs describing where the state came from (``initial_from``, ...)
+    notes: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class SavedState:
+    """One frame of a saved state (:func:`load_source`): arrays in the source's particle order."""
+
+    position: np.ndarray          # (N, 2) float64
+    velocity: np.ndarray          # (N, 2) float64
+    spin: np.ndarray | None       # (N,) or None
+    image: np.ndarray | None      # (N, 2) int64 or None
+    radius: np.ndarray            # (N,)
+    mass: np.ndarray              # (N,)
+    species: np.ndarray           # (N,) str
+    box: float
+    time: float
+    label: str                    # how messages name it
+    float32: bool = False         # stored at float32 precision (GSD)
 
 
 @numba.njit(cache=True)
@@ -241,8 +300,10 @@ def zero_momenta(position, velocity, mass, free):
     return out
 
 
-def initial_state(scene: Scene, rng: np.random.Generator | None = None) -> InitialState:
-    """Build the initial arrays for ``scene`` (see module docstring)."""
+def initial_state(scene: Scene, rng: np.random.Generator | None = None, *, catalog=None) -> InitialState:
+    """Build the initial arrays for ``scene`` (see module docstring); a saved state
+    (``initial.from``) is read from ``catalog`` (a run reference; a :class:`~granxr.catalog.Catalog`,
+    a folder, or None for the default catalog) or from its file."""
     if rng is None:
         rng = np.random.default_rng(scene.seed)
     boundary = make_boundary(scene.boundary.kind, scene.system.box)
@@ -257,6 +318,8 @@ def initial_state(scene: Scene, rng: np.random.Generator | None = None) -> Initi
         species[0] = "s"
     mass = np.array([scene.mass_of(r) for r in radius])
     inertia = np.array([scene.inertia_of(r) for r in radius])
+    if scene.initial.from_ is not None:
+        return _saved_state(scene, load_source(scene, catalog), boundary, radius, mass, inertia, species)
     fixed = None
     if has_tracer and scene.protocol.kind == "escape":
         fixed = {0: (scene.system.box / 2, scene.system.box / 2)}
@@ -289,6 +352,235 @@ def initial_state(scene: Scene, rng: np.random.Generator | None = None) -> Initi
         if n > 1:
             spin -= xsum(inertia * spin) / xsum(inertia)
     return InitialState(position, velocity, radius, mass, inertia, species, spin, boundary)
+
+
+# ---------------------------------------------------------------------- saved states
+def _source(scene: Scene) -> Source:
+    src = scene.initial.source
+    if src is None:
+        raise ValueError("the scene has no initial.from")
+    return src
+
+
+def _frame_index(times: np.ndarray, want: float | None, label: str) -> int:
+    """The index of the stored time ``want`` (None: the last) within TIME_RTOL, else ValueError
+    listing the nearest stored times."""
+    if times.size == 0:
+        raise ValueError(f"initial.from: {label} has no frames")
+    if want is None:
+        return int(times.size - 1)
+    i = int(np.argmin(np.abs(times - want)))
+    if times[i] == want or abs(times[i] - want) <= TIME_RTOL * max(abs(want), abs(times[i])):
+        return i
+    near = np.sort(np.argsort(np.abs(times - want), kind="stable")[:3])
+    raise ValueError(f"initial.from: {label} has no frame at time {want!r} (within {TIME_RTOL:g} "
+                     f"relative); nearest: {', '.join(repr(float(times[k])) for k in near)} "
+                     f"(frames {float(times[0])!r} ... {float(times[-1])!r})")
+
+
+def _open_run(key: str, catalog):
+    from granxr.catalog import open_catalog
+
+    cat = open_catalog(catalog)
+    try:
+        ds = cat.open(key)
+    except KeyError:
+        raise ValueError(f"initial.from: no complete run {key!r} in catalog {cat.root}") from None
+    if ds.attrs.get("protocol") != "stationary" or "position" not in ds or "velocity" not in ds:
+        raise ValueError(f"initial.from: run {key} is not a stationary run with recorded particles "
+                         f"(protocol {ds.attrs.get('protocol')!r}); a saved state is a frame of every disk")
+    return cat, ds
+
+
+def _gsd(path: str):
+    from granxr.io import read_gsd
+
+    try:
+        return read_gsd(path)
+    except OSError as exc:
+        raise ValueError(f"initial.from: cannot read GSD file {path}: {exc}") from None
+
+
+#: LAMMPS atom types -> species (granxr writes the bath as type 1, a tracer as type 2)
+LAMMPS_SPECIES = {1: "b", 2: "s"}
+
+
+def _lammps(path: str, boundary: str):
+    from granxr.io import read_lammps_data
+
+    try:  # a data file does not state its boundary: the scene's
+        return read_lammps_data(path, species=LAMMPS_SPECIES, boundary=boundary)
+    except OSError as exc:
+        raise ValueError(f"initial.from: cannot read LAMMPS data file {path}: {exc}") from None
+
+
+def resolve_source(scene: Scene, catalog=None) -> Scene:
+    """``scene`` with ``initial.from`` in the form it is keyed and stored by (unchanged without
+    it, the same object when nothing changes):
+
+    * ``KEY@T`` / ``KEY@last``, KEY a unique prefix of a complete run's key in ``catalog``: the
+      full key and the exact stored time of the frame (``repr`` of the float);
+    * a GSD file: ``PATH.gsd@K#sha256:<16 hex>`` (the last frame's index when none is given);
+    * a LAMMPS data file: ``PATH#sha256:<16 hex>``.
+
+    A file whose content differs from its pin, a key no run or several runs start with, a time
+    with no frame: ValueError naming ``initial.from``."""
+    src = scene.initial.source
+    if src is None:
+        return scene
+    if src.kind == "run":
+        assert src.key is not None
+        from granxr.catalog import open_catalog
+
+        cat = open_catalog(catalog)
+        key = src.key if len(src.key) == 16 else _resolve_prefix(cat, src.key)
+        _, ds = _open_run(key, cat)
+        times = np.asarray(ds["time"].values, dtype=np.float64)
+        t = float(times[_frame_index(times, src.time, f"run {key}")])
+        value = f"{key}@{t!r}"
+    else:
+        assert src.path is not None
+        digest = file_digest(src.path)
+        if src.digest is not None and src.digest != digest:
+            raise ValueError(f"initial.from: {src.path} has sha256 {digest}..., the scene pins "
+                             f"{src.digest} (the file changed since the scene was resolved)")
+        if src.kind == "gsd":
+            frames = gsd_frames(src.path)
+            frame = frames - 1 if src.frame is None else src.frame
+            if not 0 <= frame < frames:
+                raise ValueError(f"initial.from: {src.path} has {frames} frames (0 ... {frames - 1}), "
+                                 f"asked for frame {frame}")
+            value = f"{src.path}@{frame}#sha256:{digest}"
+        else:
+            value = f"{src.path}#sha256:{digest}"
+    if value == scene.initial.from_:
+        return scene
+    log.debug("initial.from %r resolved to %r", scene.initial.from_, value)
+    return scene.with_overrides({"initial.from": value})
+
+
+def _resolve_prefix(cat, prefix: str) -> str:
+    try:
+        return cat.resolve(prefix)
+    except ValueError as exc:
+        raise ValueError(f"initial.from: {exc}") from None
+
+
+def load_source(scene: Scene, catalog=None) -> SavedState:
+    """The frame ``initial.from`` names (module docstring), read from ``catalog`` (run
+    references) or the file; a pinned file whose content changed is refused."""
+    src = _source(scene)
+    if src.kind == "run":
+        assert src.key is not None
+        from granxr.catalog import open_catalog
+
+        cat = open_catalog(catalog)
+        key = src.key if len(src.key) == 16 else _resolve_prefix(cat, src.key)
+        _, ds = _open_run(key, cat)
+        label = f"run {key}"
+        float32 = False
+    else:
+        assert src.path is not None
+        if src.digest is not None and file_digest(src.path) != src.digest:
+            raise ValueError(f"initial.from: {src.path} no longer has sha256 {src.digest}... (the file "
+                             f"changed since the scene was resolved)")
+        ds = _gsd(src.path) if src.kind == "gsd" else _lammps(src.path, scene.boundary.kind)
+        label = src.path
+        float32 = src.kind == "gsd"
+    times = np.asarray(ds["time"].values, dtype=np.float64)
+    if src.kind == "run":
+        k = _frame_index(times, src.time, label)
+    elif src.kind == "gsd":
+        k = times.size - 1 if src.frame is None else src.frame
+        if not 0 <= k < times.size:
+            raise ValueError(f"initial.from: {label} has {times.size} frames (0 ... {times.size - 1}), "
+                             f"asked for frame {k}")
+    else:
+        k = times.size - 1
+    frame = ds.isel(time=k)
+
+    def values(name: str, dtype) -> np.ndarray | None:
+        return np.array(frame[name].values, dtype=dtype) if name in frame else None
+
+    species = (np.array([str(x) for x in ds["species"].values]) if "species" in ds.coords
+               else np.full(ds.sizes["particle"], "b"))
+    position, velocity = values("position", np.float64), values("velocity", np.float64)
+    if position is None or velocity is None:
+        raise ValueError(f"initial.from: {label} has no position and velocity")
+    return SavedState(position=position, velocity=velocity, spin=values("spin", np.float64),
+                      image=values("image", np.int64), radius=np.asarray(ds["radius"].values, np.float64),
+                      mass=np.asarray(ds["mass"].values, np.float64), species=species,
+                      box=float(ds.attrs.get("box", math.nan)), time=float(times[k]),
+                      label=label + (f" frame {k}" if src.kind == "gsd" else f" at t = {float(times[k])!r}"
+                                     if src.kind == "run" else ""), float32=float32)
+
+
+def _mismatch(saved: SavedState, what: str, a: Any, b: Any, field_: str) -> ValueError:
+    return ValueError(f"initial.from: {what} is {a!r} in the source ({saved.label}), {b!r} in the "
+                      f"scene ({field_})")
+
+
+def _check_agrees(scene: Scene, saved: SavedState, radius, mass, species) -> None:
+    n = radius.shape[0]
+    if saved.position.shape != (n, 2):
+        raise _mismatch(saved, "the number of disks", int(saved.position.shape[0]), n,
+                        "system.n_particles" + (" + the tracer" if scene.tracer is not None else ""))
+    rtol = MATCH_RTOL_FLOAT32 if saved.float32 else MATCH_RTOL
+    L = scene.system.box
+    if not abs(saved.box - L) <= rtol * L:
+        raise _mismatch(saved, "the box", saved.box, L, "system.box")
+    for name, theirs, ours, field_ in (("radius", saved.radius, radius, "system.radius / tracer.radius"),
+                                       ("mass", saved.mass, mass, "system.mass, system.density")):
+        bad = np.flatnonzero(~(np.abs(theirs - ours) <= rtol * np.abs(ours)))
+        if bad.size:
+            i = int(bad[0])
+            raise _mismatch(saved, f"the {name} of particle {i}", float(theirs[i]), float(ours[i]), field_)
+    bad = np.flatnonzero(saved.species != species)
+    if bad.size:
+        i = int(bad[0])
+        raise _mismatch(saved, f"the species of particle {i}", str(saved.species[i]), str(species[i]),
+                        "[tracer]: the tracer is particle 0, species 's'")
+
+
+def _saved_state(scene: Scene, saved: SavedState, boundary: Boundary, radius, mass, inertia,
+                 species) -> InitialState:
+    """The InitialState of a saved frame (module docstring)."""
+    _check_agrees(scene, saved, radius, mass, species)
+    L = boundary.box
+    axes = boundary.axes[None, :]
+    pos = saved.position.copy()
+    if not np.all(np.isfinite(pos)) or not np.all(np.isfinite(saved.velocity)):
+        raise ValueError(f"initial.from: {saved.label} has non-finite positions or velocities")
+    # along periodic axes into [0, L): a position inside stays bit for bit, a wrap counts as an image
+    outside = axes & ~((pos >= 0) & (pos < L))
+    shift = np.where(outside, np.floor(pos / L), 0.0)
+    pos = np.where(outside, pos - shift * L, pos)
+    over = outside & (pos >= L)    # round-off of the subtraction
+    pos[over] -= L
+    shift[over] += 1
+    under = outside & (pos < 0)
+    up = pos + L
+    wrap = under & (up < L)        # -tiny + L rounds to L: the disk sits at 0, no wrap
+    pos = np.where(wrap, up, np.where(under, 0.0, pos))
+    shift[wrap] -= 1
+    image = None
+    if boundary.records_images:
+        image = shift.astype(np.int64)
+        if saved.image is not None:
+            image = image + np.where(axes, saved.image, 0)
+    notes: dict[str, Any] = {"initial_from": scene.initial.from_, "initial_from_time": saved.time}
+    spin = None
+    if scene.collisions is not None and scene.collisions.rough:
+        if saved.spin is not None:
+            spin = saved.spin.copy()
+        else:
+            spin = np.zeros(radius.shape[0])
+            notes["initial_spin"] = "zero: the saved state has no spin"
+            log.info("initial.from %s: the saved state has no spin, the rough disks start with zero spin",
+                     scene.initial.from_)
+    log.debug("initial state from %s", saved.label)
+    return InitialState(pos, saved.velocity.copy(), radius, mass, inertia, species, spin, boundary,
+                        image=image, notes=notes)
 
 
 def reinsert(position: np.ndarray, radius: np.ndarray, boundary: Boundary, movers: np.ndarray,

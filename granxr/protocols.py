@@ -14,8 +14,10 @@ pushes them. The protocols drive it and stream to a :class:`granxr.catalog.RunWr
 ``stationary``
     equilibrate for ``run.equilibrate``, then record every particle at the exact instants
     ``k · run.sample_every`` (k = 0 … duration/sample_every); variables ``position``,
-    ``velocity``, ``image`` (periodic), ``spin`` (rough disks), ``collisions`` (cumulative pair
-    collisions since recording began), ``radius``, ``mass``, ``species``. Run attrs: the virial
+    ``velocity``, ``image`` (periodic; a run from a saved state counts on from the state's
+    images, so its unwrapped path continues the source's), ``spin`` (rough disks), ``collisions``
+    (cumulative pair collisions since recording began), ``radius``, ``mass``, ``species``. Run
+    attrs: the virial
     compressibility factor Z = 1 + Σ r_ij·Δp_ij / (2 E_kin t) over the recording (E_kin = N·T in
     2D), the mean kinetic energy and the collisions recorded.
 ``escape``
@@ -58,7 +60,7 @@ SAMPLE_BLOCK = 256
 
 #: what an engine with the common API can simulate and what the protocols record
 ENGINE_EFFECTS = frozenset({"collisions", "periodic", "walls", "restitution", "contact_duration",
-                            "friction", "spin", "heating", "tracer"})
+                            "friction", "spin", "heating", "tracer", "saved_state"})
 PROTOCOLS = frozenset({"stationary", "escape"})
 RECORDS = frozenset({"position", "image", "velocity", "spin", "radius", "mass", "collisions",
                      "tracer_position", "tracer_velocity", "tracer_collisions", "exit_time"})
@@ -109,12 +111,12 @@ class EngineSimulator(Simulator):
 
 
 def engine_kwargs(scene, state) -> dict:
-    """The engine keywords every simulator shares: configuration, masses, box, boundary, seed,
-    the scene's ``[collisions]`` section as it is (inertia and spin only for rough disks) and
-    heating."""
+    """The engine keywords every simulator shares: configuration, masses, box, boundary, seed
+    (``Scene.noise_seed``: the scene's seed, another for a run from a saved state), the scene's
+    ``[collisions]`` section as it is (inertia and spin only for rough disks) and heating."""
     c = scene.collisions
     kwargs = dict(position=state.position, velocity=state.velocity, radius=state.radius,
-                  mass=state.mass, box=scene.system.box, boundary=scene.boundary.kind, seed=scene.seed,
+                  mass=state.mass, box=scene.system.box, boundary=scene.boundary.kind, seed=scene.noise_seed,
                   collisions=c)
     if c is not None and c.rough:
         kwargs.update(inertia=state.inertia, spin=state.spin)
@@ -127,13 +129,15 @@ def engine_kwargs(scene, state) -> dict:
 
 
 def run_protocol(simulator, scene, writer, engine_for) -> None:
-    """Build the initial state and the engine (``engine_for(scene, state)``), run the scene's
-    protocol into ``writer`` and add the run totals to its attrs."""
+    """Build the initial state (a saved state, ``initial.from``, from the writer's catalog)
+    and the engine (``engine_for(scene, state)``), run the scene's protocol into ``writer`` and
+    add the run totals (and where a saved state came from) to its attrs."""
     simulator.check(scene)
     t0 = time.process_time()
     from granxr.initial import initial_state  # numba: imported when a run starts
 
-    state = initial_state(scene)
+    state = initial_state(scene, catalog=getattr(writer, "catalog", None))
+    writer.attrs.update(state.notes)
     engine = engine_for(scene, state)
     writer.write_static(spatial=np.array(["x", "y"]))
     (escape if scene.protocol.kind == "escape" else stationary)(scene, state, engine, writer)
@@ -196,6 +200,8 @@ def stationary(scene, state, engine, writer) -> None:
                 for name in ("image", "spin"):
                     if name in s:
                         frame[name] = s[name][f]
+                if "image" in frame and state.image is not None:  # a saved state's images go on
+                    frame["image"] = frame["image"] + state.image.astype(frame["image"].dtype)
             if run.energy_ledger:
                 v = s["velocity"][f]
                 w = s["spin"][f] if "spin" in s else np.zeros(v.shape[:2])
@@ -236,7 +242,7 @@ def escape(scene, state, engine, writer) -> None:
     from granxr.initial import reinsert
 
     run, proto = scene.run, scene.protocol
-    rng = np.random.default_rng([scene.seed, 1])
+    rng = np.random.default_rng([scene.noise_seed, 1])
     box = scene.system.box
     centre = np.array([box / 2, box / 2])
     rel = np.arange(run.n_frames) * run.sample_every

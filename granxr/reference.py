@@ -71,7 +71,7 @@ def _rows(model: type[BaseModel], section: str) -> list[str]:
             continue  # a section, documented on its own
         units = (info.json_schema_extra or {}).get("units", "") if isinstance(info.json_schema_extra, dict) else ""
         desc = " ".join((info.description or "").split()).replace("|", "\\|")
-        rows.append(f"| `{name}` | {_type(info.annotation)} | {_default(info)} | {_allowed(info, section, name)} "
+        rows.append(f"| `{info.alias or name}` | {_type(info.annotation)} | {_default(info)} | {_allowed(info, section, name)} "
                     f"| {units} | {_users(section, name)} | {desc} |")
     return rows
 

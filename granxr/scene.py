@@ -18,7 +18,14 @@ physics, the scene *as the chosen simulator uses it* (the rule, exactly):
 * in ``[protocol]`` only the fields its kind reads (:data:`PROTOCOL_FIELDS`: ``trajectories``
   and ``decorrelate`` only for ``escape``);
 * a section left empty by these rules is dropped, so it hashes like the absent section (an
-  empty ``[collisions]`` is the absent one: elastic, smooth).
+  empty ``[collisions]`` is the absent one: elastic, smooth);
+* ``initial.from`` (a saved state, :func:`parse_source`) is hashed as its identity
+  (:func:`source_identity`): a run reference ``KEY@T`` as itself (the full 16-hex-digit key and
+  the exact time of the frame: :func:`granxr.initial.resolve_source` writes both before a run is
+  keyed, a prefix or ``@last`` cannot be keyed), a file as ``sha256:<first 16 hex digits of the
+  file's sha256>`` (and ``@K``, the frame index, for GSD), never its path: moving the file keeps
+  the key, editing it makes another; ``initial.v2`` is then not hashed (the saved velocities are
+  used instead). Scenes without ``initial.from`` hash as before.
 
 The simulator's version is *not* hashed: it is provenance (the run's attrs). The whole scene as
 written, name included, is stored with the run (attrs ``scene``, :meth:`Scene.to_json`).
@@ -27,7 +34,7 @@ TOML layout (the contract; fields may be added, never renamed)::
 
     name, seed, simulator
     [system]     box, packing_fraction | n_particles, radius, mass ("sphere"|"disk"), density
-    [initial]    v2
+    [initial]    v2, from ("KEY@T" | "KEY@last" | "PATH.gsd[@K]" | "PATH": a saved state)
     [tracer]     radius, v2 (optional; default equipartition m_s<v_s²> = m_b<v_b²>)
     [boundary]   kind ("periodic"|"reflecting"|"channel": periodic in x, walls in y)
     [collisions] normal_restitution, tangential_restitution, friction, contact_duration
@@ -35,6 +42,24 @@ TOML layout (the contract; fields may be added, never renamed)::
     [run]        equilibrate, duration, sample_every
     [protocol]   kind ("stationary"|"escape"), trajectories, decorrelate
     [time_step]  contact_time, steps_per_contact
+
+``initial.from`` starts the run from a saved state instead of a random one (positions,
+velocities and spins as saved, :func:`granxr.initial.initial_state`; ``initial.v2`` is ignored):
+
+* ``KEY@T``: the frame at time ``T`` (the stored ``time`` coordinate) of the stationary run
+  ``KEY`` of the catalog the run is simulated into; ``KEY@last``: its last frame. ``KEY`` is hex
+  digits: a unique prefix is accepted here and resolved to the full key (and ``T`` to the exact
+  stored time) by :func:`granxr.initial.resolve_source`, which ``granxr.simulate`` and ``granxr
+  run`` call, so a stored scene always holds ``<16 hex digits>@<time>``;
+* ``PATH.gsd`` (last frame) or ``PATH.gsd@K`` (frame index K): a GSD file
+  (:func:`granxr.io.read_gsd`);
+* any other ``PATH``: a LAMMPS data file (:func:`granxr.io.read_lammps_data`).
+
+A value whose part before its last ``@`` has no ``/`` and no ``.`` is a run reference (write a
+file name such as ``state@1`` as ``./state@1``). Paths are relative to the current directory. A
+resolved file reference carries its content's digest, ``PATH[@K]#sha256:<16 hex>``: the key is
+computed from the pin (the file need not exist to re-key a catalog), and a file whose content no
+longer matches its pin is refused when the run starts.
 
 Every invalid value raises ``ValueError`` (pydantic's ``ValidationError``) naming the field and
 the allowed range; :func:`describe_error` turns it into one line for the CLI.
@@ -45,7 +70,9 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import re
 import tomllib
+from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 from typing import Any, Literal
@@ -89,10 +116,143 @@ class System(_Section):
         return self
 
 
+#: a run reference in ``initial.from``: ``KEY@T`` / ``KEY@last`` (see the module docstring)
+RUN_SOURCE_FORM = "KEY@T or KEY@last (KEY: the run's 16 hex digits or a unique prefix; T: a frame time)"
+#: the file forms of ``initial.from``
+FILE_SOURCE_FORM = "PATH.gsd, PATH.gsd@K (K a frame index) or the PATH of a LAMMPS data file"
+_HEX16 = re.compile(r"[0-9a-f]{16}")
+_PIN = "#sha256:"
+
+
+@dataclass(frozen=True)
+class Source:
+    """A parsed ``initial.from`` (:func:`parse_source`): ``kind`` "run" (``key``, ``time``;
+    ``time`` None = last frame), "gsd" (``path``, ``frame``; None = last) or "lammps"
+    (``path``); ``digest``: the pinned sha256 (16 hex digits) of a file, or None."""
+
+    kind: Literal["run", "gsd", "lammps"]
+    text: str
+    key: str | None = None
+    time: float | None = None
+    path: str | None = None
+    frame: int | None = None
+    digest: str | None = None
+
+
+def parse_source(text: str) -> Source:
+    """The saved state an ``initial.from`` value names (module docstring); ValueError naming
+    ``initial.from`` and the allowed form for a malformed one."""
+    base, pin, digest = text.rpartition(_PIN)
+    if not pin:
+        base, digest = text, None
+    elif not _HEX16.fullmatch(digest or ""):
+        raise ValueError(f"initial.from: the pin after '{_PIN}' must be 16 lowercase hex digits, got {digest!r}")
+    if not base.strip():
+        raise ValueError(f"initial.from: expected {RUN_SOURCE_FORM}, or {FILE_SOURCE_FORM}; got {text!r}")
+    head, at, tail = base.rpartition("@")
+    if at and not any(c in head for c in "/\\.") and head:
+        # a run reference: hex digits @ a time or "last"
+        if digest is not None:
+            raise ValueError(f"initial.from: a run reference takes no '{_PIN}' pin, got {text!r}")
+        if not re.fullmatch(r"[0-9a-f]{1,16}", head):
+            raise ValueError(f"initial.from: expected {RUN_SOURCE_FORM} (a file name with '@' is "
+                             f"written ./NAME), got {text!r}")
+        if tail == "last":
+            return Source("run", text, key=head)
+        try:
+            t = float(tail)
+        except ValueError:
+            t = math.nan
+        if not (math.isfinite(t) and t >= 0):
+            raise ValueError(f"initial.from: expected {RUN_SOURCE_FORM} with T a finite time >= 0 or "
+                             f"'last', got {text!r}")
+        return Source("run", text, key=head, time=t)
+    m = re.fullmatch(r"(?s)(.*\.gsd)(?:@(.*))?", base)
+    if m is not None:
+        index = m.group(2)
+        if index is None or index == "last":
+            return Source("gsd", text, path=m.group(1), digest=digest)
+        if not re.fullmatch(r"[0-9]+", index):
+            raise ValueError(f"initial.from: a GSD frame is PATH.gsd@K with K a frame index (0, 1, ...) "
+                             f"or 'last', got {text!r}")
+        return Source("gsd", text, path=m.group(1), frame=int(index), digest=digest)
+    return Source("lammps", text, path=base, digest=digest)
+
+
+def file_digest(path: str | Path) -> str:
+    """The first 16 hex digits of the sha256 of a file's bytes (ValueError naming
+    ``initial.from`` if it cannot be read)."""
+    h = hashlib.sha256()
+    try:
+        with open(path, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                h.update(block)
+    except OSError as exc:
+        raise ValueError(f"initial.from: cannot read {path}: {exc.strerror or exc}") from None
+    return h.hexdigest()[:16]
+
+
+def gsd_frames(path: str | Path) -> int:
+    """The number of frames of a GSD file."""
+    from granxr.io._common import need
+
+    hoomd = need("gsd.hoomd", "reading GSD")  # granxr.io.MissingExtra without the gsd package
+    try:
+        with hoomd.open(str(path), "r") as f:
+            return len(f)
+    except (OSError, RuntimeError) as exc:
+        raise ValueError(f"initial.from: cannot read GSD file {path}: {exc}") from None
+
+
+def source_identity(src: Source) -> str:
+    """What the run key hashes for ``initial.from`` (module docstring): ``KEY@T`` with the
+    exact time, or ``sha256:<digest>`` (``@K`` for GSD) of a file, read from the file when the
+    digest is not pinned. ValueError for a run reference not yet resolved (a prefix or
+    ``@last``)."""
+    if src.kind == "run":
+        if src.key is None or len(src.key) != 16 or src.time is None:
+            raise ValueError(f"initial.from = {src.text!r}: a key prefix or '@last' is resolved against "
+                             f"the catalog before the run is keyed (granxr.initial.resolve_source; "
+                             f"granxr.simulate and granxr run do it)")
+        return f"{src.key}@{src.time!r}"
+    assert src.path is not None
+    digest = src.digest if src.digest is not None else file_digest(src.path)
+    if src.kind == "lammps":
+        return f"sha256:{digest}"
+    frame = src.frame
+    if frame is None:
+        frame = gsd_frames(src.path) - 1
+    return f"sha256:{digest}@{frame}"
+
+
 class Initial(_Section):
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True, defer_build=True,
+                              validate_by_name=True, validate_by_alias=True, serialize_by_alias=True)
+
     v2: float = Field(default=1.0, gt=0, allow_inf_nan=False, description=(
         "bath <v²> of the initial Maxwellian (exact over the bath disks; total momentum and "
-        "angular momentum zero)"), json_schema_extra={"units": "length^2 / time^2"})
+        "angular momentum zero); ignored with from"), json_schema_extra={"units": "length^2 / time^2"})
+    from_: str | None = Field(default=None, alias="from", min_length=1, max_length=4096, description=(
+        "start from a saved state, used as is (positions, velocities, spins; N, box, radii and "
+        "masses must be the scene's): KEY@T or KEY@last, a frame of the stationary run KEY of the "
+        "catalog (a unique key prefix is resolved to the full key before keying); PATH.gsd or "
+        "PATH.gsd@K, a GSD file's last or K-th frame; any other PATH, a LAMMPS data file. Keyed by "
+        "the run key and time, or by the file's sha256, not its path"), json_schema_extra={"units": "1"})
+
+    @field_validator("from_")
+    @classmethod
+    def _source(cls, v: str | None) -> str | None:
+        if v is not None:
+            try:
+                parse_source(v)
+            except ValueError as exc:  # pydantic names the field (initial.from) itself
+                raise ValueError(str(exc).removeprefix("initial.from: ")) from None
+        return v
+
+    @property
+    def source(self) -> Source | None:
+        """The parsed ``from`` (:func:`parse_source`), or None."""
+        return None if self.from_ is None else parse_source(self.from_)
 
 
 class Tracer(_Section):
@@ -280,7 +440,7 @@ FLAT_NAMES: dict[tuple[str, str], str] = {
     ("system", "box"): "box", ("system", "packing_fraction"): "packing_fraction",
     ("system", "n_particles"): "n_particles", ("system", "radius"): "radius",
     ("system", "mass"): "mass_law", ("system", "density"): "density",
-    ("initial", "v2"): "v2",
+    ("initial", "v2"): "v2", ("initial", "from"): "initial_from",
     ("tracer", "radius"): "tracer_radius", ("tracer", "v2"): "tracer_v2",
     ("boundary", "kind"): "boundary",
     ("collisions", "normal_restitution"): "normal_restitution",
@@ -416,6 +576,8 @@ class Scene(BaseModel):
             fx.add("heating")
         if self.tracer is not None:
             fx.add("tracer")
+        if self.initial.from_ is not None:
+            fx.add("saved_state")
         return frozenset(fx)
 
     # ------------------------------------------------------------------ identity
@@ -431,6 +593,18 @@ class Scene(BaseModel):
     def key(self) -> str:
         """The run key, :func:`run_key` with the scene's own simulator (``self.simulator``)."""
         return run_key(self)
+
+    @cached_property
+    def noise_seed(self) -> int:
+        """The seed of the engines' random streams (heating kicks, escape releases): ``seed``,
+        or for a run from a saved state a hash of ``seed`` and the state's identity
+        (:func:`source_identity`), so that a continuation does not replay the kicks its source
+        received from time 0 on."""
+        src = self.initial.source
+        if src is None:
+            return self.seed
+        text = f"{self.seed}:{source_identity(src)}"
+        return int(hashlib.sha256(text.encode()).hexdigest()[:15], 16)
 
     def flat(self) -> dict[str, Any]:
         """Flat fields for the catalog index (names from :data:`FLAT_NAMES`)."""
@@ -498,6 +672,8 @@ def keyed(scene: Scene, simulator: Any = None) -> dict[str, Any]:
         if section == "protocol":
             used = PROTOCOL_FIELDS[scene.protocol.kind]
             fields = {k: v for k, v in fields.items() if k in used}
+        if section == "initial" and "from" in fields:  # the state's identity, not its path; v2 unused
+            fields = {"from": source_identity(parse_source(fields["from"]))}
         if fields or section in PRESENCE_SECTIONS:
             out[section] = fields
     return out

@@ -97,7 +97,7 @@ def _warm(scenes: list[Scene]) -> None:
         seen.add(sig)
         tiny = s.with_overrides({"system.box": max(8.0 * 2 * max(s.system.radius, s.tracer.radius if s.tracer else 0), 4.0),
                                  "run.equilibrate": 0.0, "run.duration": s.run.sample_every,
-                                 "protocol.trajectories": 1})
+                                 "protocol.trajectories": 1, "initial.from": None})
         with tempfile.TemporaryDirectory() as tmp:
             granxr.simulate(tiny, catalog=tmp)
 
@@ -111,6 +111,10 @@ def run_sweep(scenes: list[Scene], catalog=None, scheduler: str | None = None, n
     from granxr.plugins import get_simulator
 
     cat = open_catalog(catalog)
+    if any(s.initial.from_ is not None for s in scenes):  # saved states: keyed as they are stored
+        from granxr.initial import resolve_source
+
+        scenes = [resolve_source(s, cat) for s in scenes]
     sims = {s.key: get_simulator(s.simulator, s) for s in scenes}  # refuse unsupported scenes first
     todo = [s for s in {s.key: s for s in scenes}.values() if not cat.is_current(s.key, sims[s.key])]
     keys = [s.key for s in scenes]
