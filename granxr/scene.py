@@ -142,10 +142,11 @@ class Source:
 def parse_source(text: str) -> Source:
     """The saved state an ``initial.from`` value names (module docstring); ValueError naming
     ``initial.from`` and the allowed form for a malformed one."""
-    base, pin, digest = text.rpartition(_PIN)
+    base, pin, pinned = text.rpartition(_PIN)
+    digest: str | None = pinned if pin else None
     if not pin:
-        base, digest = text, None
-    elif not _HEX16.fullmatch(digest or ""):
+        base = text
+    elif not _HEX16.fullmatch(pinned):
         raise ValueError(f"initial.from: the pin after '{_PIN}' must be 16 lowercase hex digits, got {digest!r}")
     if not base.strip():
         raise ValueError(f"initial.from: expected {RUN_SOURCE_FORM}, or {FILE_SOURCE_FORM}; got {text!r}")
