@@ -11,7 +11,12 @@ Granular Matter 1, 57 (1998) (Sonine a2, heated steady state).
 Equilibrium hard disks
     :func:`chi_henderson` χ(φ) = (1 − 7φ/16)/(1 − φ)²; :func:`z_henderson` Z = (1 + φ²/8)/(1 − φ)²;
     :func:`chi_tracer` χ_sb = 1/(1−φ) + (9/8)·φ/(1−φ)²·R_s/(R_s+R_b);
-    :func:`enskog_rate` ω_E = 2nσχ√(πT/m); :func:`enskog_diffusion` D_E = √(T/(πm))/(2nσχ).
+    :func:`enskog_rate` ω_E = 2nσχ√(πT/m); :func:`enskog_diffusion` D_E = √(T/(πm))/(2nσχ);
+    :func:`mean_free_path` ℓ = 1/(2√2 nσχ);
+    :func:`enskog_viscosity` η = η0 [1/χ + 2φ + (1 + 8/π) φ² χ], η0 = √(mT/π)/(2σ) (Gass,
+    J. Chem. Phys. 54, 1898 (1971); 2D shear viscosity, mass/time);
+    :func:`enskog_kinematic_viscosity` ν = η/ρ, ρ = m n (length²/time). Measured hard-disk η
+    exceeds Enskog's beyond φ ≈ 0.4 (García-Rojo, Luding & Brey, PRE 74, 061305 (2006)).
 Tracer relaxation (paper sec. III)
     :func:`collision_rate_tracer` ω_c = χ√π(R_s+R_b) n √(v_s² + v_b²)   [eq. wc];
     :func:`nu_theta` ν(θ) from ⟨v'_s(θ)·x⟩_φ   [eqs. v'sx, col, sol1, sol2];
@@ -65,6 +70,34 @@ def enskog_rate(n, sigma, chi, T, m):
 def enskog_diffusion(n, sigma, chi, T, m):
     """Enskog self-diffusion D_E = √(T/(πm)) / (2nσχ)."""
     return np.sqrt(T / (np.pi * m)) / (2 * n * sigma * chi)
+
+
+def mean_free_path(n, sigma, chi):
+    """Enskog mean free path of equal disks ℓ = 1/(2√2 nσχ) (mean speed / ω_E), in length units."""
+    return 1 / (2 * np.sqrt(2) * np.asarray(n, float) * sigma * chi)
+
+
+def boltzmann_viscosity(T, m, sigma):
+    """Dilute-gas (first Sonine) shear viscosity of hard disks η0 = √(mT/π)/(2σ) (mass/time)."""
+    return np.sqrt(np.asarray(m, float) * np.asarray(T, float) / np.pi) / (2 * np.asarray(sigma, float))
+
+
+def enskog_viscosity(phi, T, m, sigma, chi=None):
+    """2D Enskog shear viscosity of equal hard disks (Gass 1971), η = η0 [1/χ + 2φ + (1 + 8/π) φ²χ]
+    with η0 = :func:`boltzmann_viscosity`, χ Henderson's contact value (:func:`chi_henderson`)
+    unless given. Floats or arrays (broadcasting): packing fraction φ, temperature T (per
+    degree of freedom, m⟨v²⟩/2), mass m, diameter σ; returns η in mass/time (2D: stress × time,
+    stress = force/length)."""
+    phi = np.asarray(phi, float)
+    chi = chi_henderson(phi) if chi is None else np.asarray(chi, float)
+    return boltzmann_viscosity(T, m, sigma) * (1 / chi + 2 * phi + (1 + 8 / np.pi) * phi**2 * chi)
+
+
+def enskog_kinematic_viscosity(phi, T, m, sigma, chi=None):
+    """Kinematic viscosity ν = η/ρ of :func:`enskog_viscosity`, ρ = m n with n = φ/(π(σ/2)²) the
+    number density of disks of diameter σ (length²/time); same arguments, broadcasting."""
+    rho = np.asarray(m, float) * number_density(phi, np.asarray(sigma, float) / 2)
+    return enskog_viscosity(phi, T, m, sigma, chi) / rho
 
 
 # ---------------------------------------------------------------------- tracer relaxation

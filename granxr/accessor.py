@@ -11,9 +11,14 @@ nodes hold the results (DataArray results stored as a variable named after the m
 
 from __future__ import annotations
 
+import math
+
 import xarray as xr
 
 __all__ = ["GranDatasetAccessor", "GranDataTreeAccessor"]
+
+#: granxr.analyses.viscosity.TAIL_FROM (e^-2), written out: importing this module imports no analysis
+_TAIL_FROM = math.exp(-2.0)
 
 
 def _an():
@@ -139,6 +144,23 @@ class GranDatasetAccessor:
         """
         return _an().collision_frequency(self._ds)
 
+    def transverse_current_acf(self, kmax=3, online=None):
+        """Transverse current autocorrelation C⊥(k, t) = Re⟨j⊥(k, t0 + t) j⊥(k, t0)*⟩ / N, averaged
+        over time origins and the wavevectors of each of the ``kmax`` smallest |k| shells, dims
+        (..., k, lag), from the frames or the run's kept currents (``online``). See
+        :func:`granxr.analyses.transverse_current_acf`.
+        """
+        return _an().transverse_current_acf(self._ds, kmax=kmax, online=online)
+
+    def viscosity(self, kmax=3, runs="auto", n_blocks=8, floor_sigmas=2.0, tail_from=_TAIL_FROM, c=None,
+                  c_err=None, online=None):
+        """Kinematic shear viscosity ν(k) = 1/(k² ∫_0^∞ C⊥(k, t)/C⊥(k, 0) dt) of the ``kmax``
+        smallest |k| shells, a Dataset on (..., k): ``nu``, ``nu_err``, ``eta`` (= ν ρ)... See
+        :func:`granxr.analyses.viscosity`.
+        """
+        return _an().viscosity(self._ds, kmax=kmax, runs=runs, n_blocks=n_blocks, floor_sigmas=floor_sigmas,
+                               tail_from=tail_from, c=c, c_err=c_err, online=online)
+
     # ---- figures (hvplot)
     def plot_msd(self, species=None, all_data=False):
         """MSD vs lag, log-log (lag 0 dropped). See :func:`granxr.analyses.plot.msd`."""
@@ -249,3 +271,12 @@ class GranDataTreeAccessor:
     def collision_frequency(self):
         """:meth:`GranDatasetAccessor.collision_frequency` of every run."""
         return self._map("collision_frequency")
+
+    def transverse_current_acf(self, kmax=3, online=None):
+        """:meth:`GranDatasetAccessor.transverse_current_acf` of every run."""
+        return self._map("transverse_current_acf", kmax=kmax, online=online)
+
+    def viscosity(self, kmax=3, runs="auto", n_blocks=8, floor_sigmas=2.0, tail_from=_TAIL_FROM, online=None):
+        """:meth:`GranDatasetAccessor.viscosity` of every run."""
+        return self._map("viscosity", kmax=kmax, runs=runs, n_blocks=n_blocks, floor_sigmas=floor_sigmas,
+                         tail_from=tail_from, online=online)

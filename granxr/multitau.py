@@ -15,6 +15,18 @@ Contract::
     # lag (K,) increasing, msd (n_types, K) <|r(t0+τ) - r(t0)|²>, vacf (n_types, K) <v(t0)·v(t0+τ)>,
     # both averaged over the type's particles and the time origins; pairs (K,) time origins
 
+    c = MultiTau(..., shells=S, box=(Lx, Ly), masses=m (N,))   # and the transverse currents
+    n, j = c.currents()
+    # n (K, 2) int: the box's wavevectors k = 2π (n_x / Lx, n_y / Ly) of the S smallest |k|
+    # (one of each ±k pair); j (n_samples, K) complex: at every sample
+    # j_⊥(k, t) = Σ_i (m_i / m̄) v_i·ê_⊥ exp(i k·r_i), ê_⊥ = (−k_y, k_x) / |k|
+
+The currents are the viscosity's raw data (:mod:`granxr.analyses.viscosity`): their series
+is kept whole (n_samples x K complex numbers, megabytes for the longest runs) so that their
+autocorrelation C_⊥(k, t) and structure factor S_⊥(k) come from it after the run, with no
+particle frames. They cost 4 trigonometric functions and K complex products per particle and
+sample; a correlator without them (``shells=0``) computes nothing for them.
+
 Engines feed it from inside their kernels (no frames made for its samples): ``c.state`` is the
 numba record :data:`Tau` of its arrays, with the sample clock (samples k = 0 … n−1 at the
 absolute times ``t0 + k·dt``; ``c.start(t0)`` sets t0). A kernel, at :func:`due` (the next
@@ -43,7 +55,7 @@ from collections import namedtuple
 import numba
 import numpy as np
 
-__all__ = ["MultiTau", "Tau", "due", "slot", "settle"]
+__all__ = ["MultiTau", "Tau", "due", "slot", "settle", "wavevectors"]
 
 #: The correlator's arrays, as a kernel takes them: ``bx``, ``bv`` (L, p, 2, N) level buffers
 #: (component planes; column q holds the particle ``order[q]``, types contiguous: ``starts``
@@ -51,9 +63,72 @@ __all__ = ["MultiTau", "Tau", "due", "slot", "settle"]
 #: the levels' head, filled and count (the same for every particle), ``msd``, ``vcf``
 #: (n_types, L, p) sums, ``npair`` (L, p) origins, ``col`` (N,) the column of each particle id,
 #: ``clock`` (3,) float64 (t0, dt, number of samples), ``tick`` (1,) int64 samples taken;
-#: ``p``, ``m`` the points and the averaging.
+#: ``p``, ``m`` the points and the averaging; the transverse currents: ``kint`` (K, 2) int64
+#: wavevector indices, ``kbox`` (2,) box sides, ``wm`` (N,) m_i / m̄ by column, ``jk``
+#: (n_samples, K) complex128 (K = 0: none).
 Tau = namedtuple("Tau", ["bx", "bv", "sched", "msd", "vcf", "npair", "starts", "col", "clock",
-                         "tick", "p", "m"])
+                         "tick", "p", "m", "kint", "kbox", "wm", "jk"])
+
+
+def wavevectors(shells: int) -> np.ndarray:
+    """(K, 2) int64: the integer vectors n of the ``shells`` smallest nonzero |n|² on the
+    square lattice, one of each ±n pair (n_x > 0, or n_x = 0 < n_y), by |n|² then n."""
+    if shells <= 0:
+        return np.zeros((0, 2), np.int64)
+    r = 1
+    while True:
+        ns = [(a, b) for a in range(0, r + 1) for b in range(-r, r + 1) if (a > 0 or b > 0)]
+        norms = sorted({a * a + b * b for a, b in ns})
+        if len(norms) >= shells and norms[shells - 1] <= r * r:
+            keep = set(norms[:shells])
+            out = sorted((a * a + b * b, a, b) for a, b in ns if a * a + b * b in keep)
+            return np.array([(a, b) for _, a, b in out], np.int64)
+        r += 1
+
+
+@numba.njit(cache=True, fastmath=True, error_model="numpy")
+def _currents(tau, h):
+    """Add sample ``tick`` of level 0 row h to the transverse currents (``jk``)."""
+    K = tau.kint.shape[0]
+    if K == 0:
+        return
+    s = tau.tick[0]
+    if s >= tau.jk.shape[0]:
+        return
+    nmax = 0
+    for kk in range(K):
+        nmax = max(nmax, abs(tau.kint[kk, 0]), abs(tau.kint[kk, 1]))
+    px = np.empty(nmax + 1, np.complex128)
+    py = np.empty(2 * nmax + 1, np.complex128)
+    ex = np.empty(K)
+    ey = np.empty(K)
+    for kk in range(K):  # ê_⊥ = (−k_y, k_x) / |k|
+        kx = 2.0 * np.pi * tau.kint[kk, 0] / tau.kbox[0]
+        ky = 2.0 * np.pi * tau.kint[kk, 1] / tau.kbox[1]
+        a = np.sqrt(kx * kx + ky * ky)
+        ex[kk] = -ky / a
+        ey[kk] = kx / a
+    acc = np.zeros(K, np.complex128)
+    wx = 2.0 * np.pi / tau.kbox[0]
+    wy = 2.0 * np.pi / tau.kbox[1]
+    uh = np.uintp(h)
+    for q in range(tau.bx.shape[3]):
+        uq = np.uintp(q)
+        zx = complex(np.cos(wx * tau.bx[0, uh, 0, uq]), np.sin(wx * tau.bx[0, uh, 0, uq]))
+        zy = complex(np.cos(wy * tau.bx[0, uh, 1, uq]), np.sin(wy * tau.bx[0, uh, 1, uq]))
+        px[0] = 1.0
+        py[nmax] = 1.0
+        for r in range(1, nmax + 1):
+            px[r] = px[r - 1] * zx
+            py[nmax + r] = py[nmax + r - 1] * zy
+            py[nmax - r] = py[nmax + r].conjugate()
+        vx = tau.bv[0, uh, 0, uq]
+        vy = tau.bv[0, uh, 1, uq]
+        w = tau.wm[uq]
+        for kk in range(K):
+            acc[kk] += w * (ex[kk] * vx + ey[kk] * vy) * px[tau.kint[kk, 0]] * py[nmax + tau.kint[kk, 1]]
+    for kk in range(K):
+        tau.jk[s, kk] = acc[kk]
 
 @numba.njit(cache=True, fastmath=True, error_model="numpy")
 def due(tau):
@@ -155,6 +230,7 @@ def settle(tau, h):
     bx, bv, sched = tau.bx, tau.bv, tau.sched
     L = bx.shape[0]
     N = bx.shape[3]
+    _currents(tau, h)
     level = 0
     while True:
         k = 0 if level == 0 else p // m
@@ -223,7 +299,7 @@ class MultiTau:
     """Per-type MSD and VACF accumulated over a run's samples (see module docstring)."""
 
     def __init__(self, types: np.ndarray, n_types: int, dt: float, duration: float,
-                 points: int = 16, average: int = 2):
+                 points: int = 16, average: int = 2, shells: int = 0, box=None, masses=None):
         types = np.asarray(types, dtype=np.int64)
         if points % average or points < 2 * average:
             raise ValueError(f"points must be a multiple of average and >= 2 average, got {points}, {average}")
@@ -240,10 +316,18 @@ class MultiTau:
         N = types.size
         sched = np.zeros((3, L), np.int64)
         sched[0] = -1
+        kint = wavevectors(int(shells))
+        if kint.shape[0] and box is None:
+            raise ValueError("transverse currents need the box sides (box=)")
+        kbox = np.broadcast_to(np.asarray(1.0 if box is None else box, dtype=np.float64), (2,)).copy()
+        mass = np.ones(N) if masses is None else np.asarray(masses, dtype=np.float64)
+        wm = np.empty(N)
+        wm[col] = mass / mass.mean()  # by column
         self.state = Tau(np.zeros((L, self.p, 2, N)), np.zeros((L, self.p, 2, N)), sched, np.zeros((n_types, L, self.p)), np.zeros((n_types, L, self.p)),
                          np.zeros((L, self.p), np.int64), starts, col,
                          np.array([0.0, self.dt, float(self.n_samples)]), np.zeros(1, np.int64),
-                         self.p, self.m)
+                         self.p, self.m, kint, kbox, wm,
+                         np.zeros((self.n_samples if kint.shape[0] else 0, kint.shape[0]), np.complex128))
 
     def start(self, t0: float) -> None:
         """Take the samples at the absolute times t0 + k·dt, k = 0 … n_samples − 1 (kernels)."""
@@ -257,7 +341,11 @@ class MultiTau:
     @property
     def nbytes(self) -> int:
         st = self.state
-        return sum(a.nbytes for a in (st.bx, st.bv, st.msd, st.vcf, st.npair))
+        return sum(a.nbytes for a in (st.bx, st.bv, st.msd, st.vcf, st.npair, st.jk))
+
+    def currents(self) -> tuple[np.ndarray, np.ndarray]:
+        """(n (K, 2) int, j (n_samples, K) complex): the transverse currents (module docstring)."""
+        return self.state.kint.copy(), self.state.jk.copy()
 
     def push(self, x: np.ndarray, v: np.ndarray, image: np.ndarray | None = None,
              box: np.ndarray | None = None, rows: np.ndarray | None = None) -> None:

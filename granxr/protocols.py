@@ -16,8 +16,10 @@ pushes them. The protocols drive it and stream to a :class:`granxr.catalog.RunWr
     ``k · run.sample_every`` (k = 0 … duration/sample_every); variables ``position``,
     ``velocity``, ``image`` (periodic; a run from a saved state counts on from the state's
     images, so its unwrapped path continues the source's), ``spin`` (rough disks), ``collisions``
-    (cumulative pair collisions since recording began), ``radius``, ``mass``, ``species``. Run
-    attrs: the virial
+    (cumulative pair collisions since recording began), ``radius``, ``mass``, ``species``; with
+    ``[correlators]`` the online ``msd_online``, ``vacf_online`` (type, lag) and, for
+    ``correlators.wavevectors`` > 0, ``transverse_current`` (current_time, wavevector) with
+    ``wavevector_n`` (wavevector, spatial) at every correlator sample. Run attrs: the virial
     compressibility factor Z = 1 + Σ r_ij·Δp_ij / (2 E_kin t) over the recording (E_kin = N·T in
     2D), the mean kinetic energy and the collisions recorded.
 ``escape``
@@ -170,7 +172,8 @@ def stationary(scene, state, engine, writer) -> None:
         from granxr.multitau import MultiTau  # numba: compiled when a run asks for it
 
         dt = cs.every if cs.every is not None else run.sample_every
-        corr = MultiTau(types, len(names), dt, run.duration, cs.points, cs.average)
+        corr = MultiTau(types, len(names), dt, run.duration, cs.points, cs.average, shells=cs.wavevectors,
+                        box=(scene.system.box, scene.system.box), masses=state.mass)
         feeds = callable(getattr(engine, "correlate", None))
         if feeds:  # the engine takes the samples inside its kernel: no frames made for them
             corr.start(run.equilibrate)
@@ -235,6 +238,10 @@ def stationary(scene, state, engine, writer) -> None:
                             online_pairs=pairs, type_count=corr.counts)
         writer.attrs.update(correlator_every=float(corr.dt), correlator_points=corr.p,
                             correlator_average=corr.m, correlator_bytes=int(corr.nbytes))
+        if cs.wavevectors:
+            n, j = corr.currents()
+            writer.write_static(current_time=np.arange(corr.n_samples) * corr.dt, wavevector=np.arange(len(n)),
+                                wavevector_n=n, transverse_current=j)
 
 
 def escape(scene, state, engine, writer) -> None:

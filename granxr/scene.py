@@ -389,6 +389,10 @@ class Correlators(_Section):
     average: int = Field(default=2, ge=2, le=16, description=(
         "m: samples of one level that make one sample of the next (p must be a multiple of m)"),
         json_schema_extra={"units": "1"})
+    wavevectors: int = Field(default=0, ge=0, le=32, description=(
+        "shells of the box's smallest wavevectors whose transverse currents are kept at every "
+        "sample, for the viscosity and S_⊥(k) without particle frames (0: none)"),
+        json_schema_extra={"units": "1"})
 
     @model_validator(mode="after")
     def _levels(self) -> Correlators:
@@ -511,6 +515,10 @@ class Scene(BaseModel):
                 and self.correlators.every > self.run.duration:
             raise ValueError(f"correlators.every must be <= run.duration = {self.run.duration}, "
                              f"got {self.correlators.every}")
+        if self.correlators is not None and self.correlators.wavevectors \
+                and not all(make_boundary(self.boundary.kind, s.box).periodic):
+            raise ValueError(f"correlators.wavevectors is for boundary.kind = 'periodic' (the box's Fourier "
+                             f"modes are hydrodynamic modes only without walls), got {self.boundary.kind!r}")
         if self.protocol.kind == "escape":
             r = self.run
             for field, bad in (("run.frames", r.frames != "linear"), ("run.record_particles", not r.record_particles),

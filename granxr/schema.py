@@ -77,6 +77,11 @@ VARIABLES: dict[str, Variable] = {
                             "online multiple-tau <v(t0)·v(t0+lag)>", "stationary"),
     "online_pairs": Variable(("lag",), "i", "1", "time origins averaged at each lag", "stationary"),
     "type_count": Variable(("type",), "i", "1", "particles of each type", "stationary"),
+    # correlators.wavevectors: the transverse currents at every correlator sample (granxr.multitau)
+    "transverse_current": Variable(("current_time", "wavevector"), "c", "length/time",
+                                   "transverse current sum_i (m_i/<m>) v_i,perp exp(i k.r_i)", "stationary"),
+    "wavevector_n": Variable(("wavevector", "spatial"), "i", "1", "wavevector indices n (k = 2 pi n / L)",
+                             "stationary"),
     # run.energy_ledger: per particle type, at every frame
     "kinetic_energy": Variable(("time", "type"), "f", "mass*length^2/time^2",
                                "kinetic energy (translational + rotational)", "stationary"),
@@ -100,6 +105,8 @@ COORDS: dict[str, Variable] = {
     "trajectory": Variable(("trajectory",), "i", "1", "escape trajectory", "escape"),
     "lag": Variable(("lag",), "f", "time", "lag time", "stationary"),
     "type": Variable(("type",), "U", "", "particle type (s: tracer, b: bath)", "stationary"),
+    "current_time": Variable(("current_time",), "f", "time", "time of the current samples", "stationary"),
+    "wavevector": Variable(("wavevector",), "i", "1", "wavevector index", "stationary"),
 }
 
 #: the stationary variables a run without ``run.record_particles`` does not have
