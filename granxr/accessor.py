@@ -161,6 +161,12 @@ class GranDatasetAccessor:
         return _an().viscosity(self._ds, kmax=kmax, runs=runs, n_blocks=n_blocks, floor_sigmas=floor_sigmas,
                                tail_from=tail_from, c=c, c_err=c_err, online=online)
 
+    def bulk_escapes(self, region=None, margin=0.0, follow=None, origin_every=None):
+        """Every disk in the central disc of a stationary walled run, followed until it comes within
+        ``margin`` of a wall, as an escape dataset: its (disk, origin) trajectories
+        (``.gran.msd()`` etc. apply). See :func:`granxr.analyses.bulk_escapes`."""
+        return _an().bulk_escapes(self._ds, region=region, margin=margin, follow=follow, origin_every=origin_every)
+
     # ---- figures (hvplot)
     def plot_msd(self, species=None, all_data=False):
         """MSD vs lag, log-log (lag 0 dropped). See :func:`granxr.analyses.plot.msd`."""
@@ -213,6 +219,10 @@ class GranDataTreeAccessor:
             return res.to_dataset(name=name) if isinstance(res, xr.DataArray) else res
 
         return self._tree.map_over_datasets(one)
+
+    def bulk_escapes(self, region=None, margin=0.0, follow=None, origin_every=None):
+        """:meth:`GranDatasetAccessor.bulk_escapes` of every run."""
+        return self._map("bulk_escapes", region=region, margin=margin, follow=follow, origin_every=origin_every)
 
     def msd(self, species=None, per_particle=False, all_data=False, online=None):
         """:meth:`GranDatasetAccessor.msd` of every run."""

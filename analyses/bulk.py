@@ -1,0 +1,149 @@
+"""Bulk escapes: the paper's single-tracer escape protocol read off a stationary walled run.
+
+The paper measures diffusion with walls by releasing one tracer at the centre and following it
+until it touches a wall: one escape per release, so hundreds of releases give hundreds of
+escapes. A stationary walled run holds far more: every disk that is in the central region at
+some instant t0 is, from then on, a tracer released there from the gas's own equilibrium (its
+velocity is the bath's, its neighbours are undisturbed), and it escapes when it first comes
+within ``margin`` of a wall. :func:`bulk_escapes` turns the frames of such a run into an escape
+dataset (``granxr.trajectory/1``, protocol ``escape``) whose trajectories are these (disk,
+origin) pairs, so every escape analysis applies as it is: ``ds.gran.msd()`` (below the smallest
+exit time, as in the paper, or with ``all_data``), ``ds.gran.diffusion(t1, t2)``,
+``ds.gran.vacf()``.
+
+How it relates to the single-tracer protocol: for a tracer of the bath's own size and mass
+both estimate ⟨|r(t) − r(0)|²⟩ of a disk that starts at the centre of the walled box in
+equilibrium, until the walls are felt. The protocol's release moves the tracer and re-inserts
+the bath disks in its way (a small, short perturbation); the bulk version starts from the
+unperturbed gas, at any point of a central disc of radius ``region`` instead of the exact
+centre (the walls are then ``region`` nearer at most). In a window t ≤ t_w where no trajectory
+reaches the walls both are the bulk MSD of the walled gas; ``exit_time`` tells which
+trajectories left before t_w (``msd()`` stops at the smallest exit time, ``attrs`` count them).
+Trajectories of one run share its collective modes: take errors over runs (seeds), not over
+the trajectories of one run.
+
+Contract::
+
+    bulk_escapes(ds, region=None, margin=0.0, follow=None, origin_every=None) -> Dataset
+    # ds: stationary, frames on a uniform time grid, at least one walled axis;
+    #     position (T, N, 2), velocity (T, N, 2), radius (N,)
+    # region: radius of the central disc (default L/10); margin: the surface-to-wall distance
+    #     at which a disk has escaped (0: it touches the wall, the paper's rule);
+    # follow: how long each trajectory is followed (default a quarter of the run);
+    # origin_every: time between origins (default: follow, so a disk's trajectories do not
+    #     overlap in time; smaller reuses frames)
+    # -> escape dataset: tracer_position, tracer_velocity (trajectory, time, spatial),
+    #    NaN after the exit; tracer_collisions (trajectory, time) NaN (frames do not count a
+    #    disk's collisions); exit_time (trajectory,) NaN if still in after ``follow``;
+    #    coordinates disk (the run's particle index), origin_time, disk_radius (trajectory,)
+
+The exit is detected at frame resolution: exit_time is the first frame time at which the disk's
+surface is within ``margin`` of a wall (an upper bound of the true first passage, by at most one
+frame interval).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+from granxr.analyses import _common as C
+
+__all__ = ["bulk_escapes"]
+
+
+def _walled(ds: xr.Dataset) -> tuple[bool, bool]:
+    from granxr.boundary import make_boundary
+
+    b = make_boundary(str(ds.attrs["boundary"]), float(ds.attrs["box"]))
+    walls = tuple(not p for p in b.periodic)
+    if not any(walls):
+        raise ValueError(f"bulk_escapes() needs walls: this run's boundary is {ds.attrs['boundary']!r} "
+                         f"(every axis periodic: no wall to escape to)")
+    return walls[0], walls[1]
+
+
+def bulk_escapes(ds: xr.Dataset, region: float | None = None, margin: float = 0.0, follow: float | None = None,
+                 origin_every: float | None = None) -> xr.Dataset:
+    """Every disk in the central disc of a stationary walled run, followed until it comes within
+    ``margin`` of a wall, as an escape dataset: its (disk, origin) trajectories. Parameters and
+    layout: the module docstring."""
+    C.require_stationary(ds, "bulk_escapes")
+    if "velocity" not in ds:
+        raise ValueError("bulk_escapes() needs particle frames (position and velocity)")
+    if not C.uniform(ds["time"]):
+        raise ValueError("bulk_escapes() needs frames on a uniform time grid (this run's are log-spaced)")
+    wx, wy = _walled(ds)
+    L = float(ds.attrs["box"])
+    t = np.asarray(ds["time"].values, dtype=np.float64)
+    T = t.size
+    dt = C.frame_dt(ds["time"])
+    region = 0.1 * L if region is None else float(region)
+    follow = 0.25 * (t[-1] - t[0]) if follow is None else float(follow)
+    every = follow if origin_every is None else float(origin_every)
+    if not (region > 0 and follow > 0 and every > 0 and margin >= 0):
+        raise ValueError(f"bulk_escapes(): region, follow and origin_every must be > 0 and margin >= 0, "
+                         f"got {region}, {follow}, {every}, {margin}")
+    n_follow = int(round(follow / dt)) + 1
+    step = max(1, int(round(every / dt)))
+    starts = np.arange(0, T - n_follow + 1, step)
+    if starts.size == 0:
+        raise ValueError(f"bulk_escapes(): follow = {follow:g} is longer than the run ({t[-1] - t[0]:g})")
+    x = np.asarray(C.positions(ds).transpose("time", "particle", "spatial").values, dtype=np.float64)
+    v = np.asarray(ds["velocity"].transpose("time", "particle", "spatial").values, dtype=np.float64)
+    R = np.broadcast_to(np.asarray(ds["radius"].values, dtype=np.float64), (x.shape[1],))
+    # surface-to-wall distance per frame and disk along the walled axes (periodic axes: inf)
+    gap = np.full(x.shape[:2], np.inf)
+    for axis, walled in enumerate((wx, wy)):
+        if walled:
+            gap = np.minimum(gap, np.minimum(x[..., axis], L - x[..., axis]) - R)
+    out_frame = gap <= margin  # (T, N)
+    centre = np.array([L / 2, L / 2])
+    pos, vel, exits, who, when = [], [], [], [], []
+    for s in starts:
+        r0 = x[s]
+        inside = np.flatnonzero((((r0 - centre) ** 2).sum(1) < region ** 2) & ~out_frame[s])
+        if inside.size == 0:
+            continue
+        seg = out_frame[s:s + n_follow, inside]           # (n_follow, m)
+        gone = seg.any(0)
+        first = np.where(gone, seg.argmax(0), n_follow)   # the first frame out
+        keep = np.arange(n_follow)[:, None] < first[None, :]
+        p = np.where(keep[..., None], x[s:s + n_follow, inside], np.nan)
+        u = np.where(keep[..., None], v[s:s + n_follow, inside], np.nan)
+        pos.append(p.transpose(1, 0, 2))
+        vel.append(u.transpose(1, 0, 2))
+        exits.append(np.where(gone, first * dt, np.nan))
+        who.append(inside)
+        when.append(np.full(inside.size, t[s] - t[0]))
+    if not pos:
+        raise ValueError(f"bulk_escapes(): no disk in the central disc of radius {region:g} at any origin")
+    P, V = np.concatenate(pos), np.concatenate(vel)
+    exit_time = np.concatenate(exits)
+    J = P.shape[0]
+    lag = np.arange(n_follow) * dt
+    from granxr.schema import attrs_for
+
+    data = {
+        "tracer_position": xr.Variable(("trajectory", "time", "spatial"), P, attrs=attrs_for("tracer_position")),
+        "tracer_velocity": xr.Variable(("trajectory", "time", "spatial"), V, attrs=attrs_for("tracer_velocity")),
+        "tracer_collisions": xr.Variable(("trajectory", "time"), np.full(P.shape[:2], np.nan),
+                                         attrs={**attrs_for("tracer_collisions"),
+                                                "comment": "unknown: frames do not count a disk's collisions"}),
+        "exit_time": xr.Variable(("trajectory",), exit_time, attrs=attrs_for("exit_time")),
+    }
+    particle = np.concatenate(who)
+    coords = {
+        "time": xr.Variable(("time",), lag, attrs=attrs_for("time")),
+        "trajectory": xr.Variable(("trajectory",), np.arange(J, dtype=np.int64), attrs=attrs_for("trajectory")),
+        "spatial": xr.Variable(("spatial",), np.array(["x", "y"], dtype=object)),
+        "disk": xr.Variable(("trajectory",), particle.astype(np.int64), attrs={"long_name": "the run's particle index"}),
+        "origin_time": xr.Variable(("trajectory",), np.concatenate(when), attrs=attrs_for("time")),
+        "disk_radius": xr.Variable(("trajectory",), R[particle], attrs=attrs_for("radius")),
+    }
+    attrs = {**ds.attrs, "protocol": "escape",
+             "escape_estimator": "bulk: every disk in the central disc at an origin, followed until its surface "
+                                 "is within the margin of a wall (granxr.analyses.bulk)",
+             "bulk_region": region, "bulk_margin": float(margin), "bulk_follow": follow,
+             "bulk_origin_every": every, "bulk_origins": int(starts.size),
+             "bulk_exited": int(np.isfinite(exit_time).sum())}
+    return xr.Dataset(data, coords=coords, attrs=attrs)
