@@ -17,11 +17,25 @@ Equilibrium hard disks
     J. Chem. Phys. 54, 1898 (1971); 2D shear viscosity, mass/time);
     :func:`enskog_kinematic_viscosity` ν = η/ρ, ρ = m n (length²/time). Measured hard-disk η
     exceeds Enskog's beyond φ ≈ 0.4 (García-Rojo, Luding & Brey, PRE 74, 061305 (2006)).
+Hydrodynamic long-time tail and the finite box (Alder & Wainwright, Phys. Rev. A 1, 18 (1970);
+Ernst, Hauge & van Leeuwen, Phys. Rev. Lett. 25, 1254 (1970))
+    :func:`vacf_tail_amplitude` A = 1/(8π n (D + ν)): the normalised C(t) ≈ A/t for
+    τ_c ≪ t ≪ τ_L (per component ⟨v_x(t)v_x(0)⟩ ≈ T/(8πρ(D + ν)t), ρ = m n);
+    :func:`box_time` τ_L = L²/(4π²(D + ν)), the decay time of the box's smallest shear mode;
+    :func:`vacf_tail_box` C_L(t) = (1/2N) Σ_{n≠0} exp(−|n|² t/τ_L): the same tail as the sum
+    over the box's transverse modes (N = nL² disks; A/t for t ≪ τ_L, cut off beyond τ_L);
+    :func:`finite_size_slope` s = T/(4πρ(D + ν)) = dD(L)/d ln L, the time integral of that sum.
+Heated gases' transverse velocity field (van Noije, Ernst, Trizac & Pagonabarraga, PRE 59, 4326
+(1999))
+    :func:`heated_transverse_excess` S_⊥(k) − T/m = η0²/(2νk²) under white-noise kicks of
+    variance η0² per unit time per component (an elastic gas: S_⊥ = T/m at every k).
 Tracer relaxation (paper sec. III)
     :func:`collision_rate_tracer` ω_c = χ√π(R_s+R_b) n √(v_s² + v_b²)   [eq. wc];
     :func:`nu_theta` ν(θ) from ⟨v'_s(θ)·x⟩_φ   [eqs. v'sx, col, sol1, sol2];
     :func:`nu_tilde` ν̃ = mean of ν(θ) over the angles θ where a collision can happen
     (uniformly, as written, or flux-weighted as in kinetic theory);
+    :func:`nu_per_collision` ⟨Δv_s·v_s⟩/⟨v_s²⟩ over the collisions of a Maxwellian tracer in a
+    Maxwellian bath (molecular chaos): −4α/(2 + α), α = m_b/(m_s + m_b);
     :func:`gamma_paper` γ = −ν̃ ω_c   [eq. gamma]; :func:`gamma_enskog` γ_E = (2μ/m_s) ω_c;
     :func:`langevin_v2` v²(t)   [eq. lang4]; :func:`langevin_msd` ⟨(r(t) − r(0))²⟩   [eq. lang5];
     D = v²(∞)/(2γ)   (:func:`langevin_diffusion`).
@@ -100,6 +114,64 @@ def enskog_kinematic_viscosity(phi, T, m, sigma, chi=None):
     return enskog_viscosity(phi, T, m, sigma, chi) / rho
 
 
+# ---------------------------------------------------------------------- long-time tail, finite box
+def vacf_tail_amplitude(n, D, nu):
+    """Amplitude A of the 2D hydrodynamic tail of the normalised VACF, C(t) = ⟨v(t)·v(0)⟩/⟨v²⟩
+    ≈ A/t for τ_c ≪ t ≪ τ_L: A = 1/(8π n (D + ν)) (units: time), number density n
+    (1/length²), self-diffusion D and kinematic shear viscosity ν (length²/time); broadcasting.
+    Mode coupling: the tagged disk's velocity follows the transverse (shear) modes of the
+    fluid, each of weight (T/m)/(2N) per component, decaying as exp(−(D + ν)k²t)."""
+    return 1 / (8 * np.pi * np.asarray(n, float) * (np.asarray(D, float) + np.asarray(nu, float)))
+
+
+def box_time(L, D, nu):
+    """τ_L = L²/(4π²(D + ν)) (time): the decay time, in the tagged disk's frame, of the
+    smallest shear modes |k| = 2π/L of a periodic box of side L (broadcasting)."""
+    return np.asarray(L, float) ** 2 / (4 * np.pi**2 * (np.asarray(D, float) + np.asarray(nu, float)))
+
+
+def _theta(a):
+    """Σ_{m ∈ Z} exp(−a m²) for a > 0 (array): direct sum for a >= 1, Poisson's dual below."""
+    a = np.asarray(a, float)
+    m = np.arange(1, 12)
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        big = 1 + 2 * np.exp(-np.multiply.outer(np.maximum(a, 1.0), m**2)).sum(-1)
+        aa = np.minimum(np.where(a > 0, a, 1.0), 1.0)
+        small = np.sqrt(np.pi / aa) * (1 + 2 * np.exp(-np.multiply.outer(np.pi**2 / aa, m**2)).sum(-1))
+    return np.where(a >= 1, big, small)
+
+
+def vacf_tail_box(t, L, n, D, nu):
+    """Hydrodynamic part of the normalised VACF in a periodic box of side L (the sum over its
+    transverse modes k = 2πn/L, n ≠ 0): C_L(t) = (1/2N) Σ_{n≠0} exp(−|n|² t/τ_L), N = nL²,
+    τ_L = :func:`box_time`. For t ≪ τ_L it is A/t (:func:`vacf_tail_amplitude`) times
+    (1 − t/(πτ_L)) (the k = 0 mode is missing: the total momentum is fixed); for t ≫ τ_L,
+    2 exp(−t/τ_L)/N. t (time, array), L, n, D, ν floats; returns an array like t (t > 0)."""
+    t = np.asarray(t, float)
+    a = t / box_time(L, D, nu)
+    N = np.asarray(n, float) * np.asarray(L, float) ** 2
+    return (_theta(a) ** 2 - 1) / (2 * N)
+
+
+def finite_size_slope(T, rho, D, nu):
+    """dD/d ln L = T/(4πρ(D + ν)) (length²/time): the 2D finite-size law D(L) − D(L0) ≈
+    s ln(L/L0) of a periodic box, from integrating :func:`vacf_tail_box` over t (the box's
+    modes between 2π/L and 2π/L0, each contributing (T/m)/(2N(D + ν)k²)). T per degree of
+    freedom (m⟨v²⟩/2), mass density ρ = m n (mass/length²), D and ν in length²/time;
+    broadcasting. At φ = 0.3, R = 0.5 (sphere mass), ⟨v²⟩ = 25: s ≈ 0.40 (ν ≈ 4.5, D ≈ 2)."""
+    T, rho = np.asarray(T, float), np.asarray(rho, float)
+    return T / (4 * np.pi * rho * (np.asarray(D, float) + np.asarray(nu, float)))
+
+
+def heated_transverse_excess(eta0_sq, nu, k):
+    """S_⊥(k) − T/m = η0²/(2νk²) (length²/time²) of a gas heated by white-noise kicks (variance
+    η0² per unit time per velocity component; van Noije, Ernst, Trizac & Pagonabarraga 1999):
+    the kicks feed every transverse mode k ≠ 0 at η0² per particle, viscosity drains it at
+    2νk²; S_⊥(k) = ⟨|Σ_i v_i⊥ e^{ik·r_i}|²⟩/N. η0² (length²/time³), ν (length²/time), k
+    (1/length); broadcasting. An elastic, unheated gas has no excess."""
+    return np.asarray(eta0_sq, float) / (2 * np.asarray(nu, float) * np.asarray(k, float) ** 2)
+
+
 # ---------------------------------------------------------------------- tracer relaxation
 def collision_rate_tracer(chi, r_s, r_b, n, v2_s, v2_b):
     """Paper eq. (wc): ω_c = χ√π(R_s + R_b) n √(v_s² + v_b²), mean square velocities v²."""
@@ -155,6 +227,19 @@ def nu_tilde(v_s, v_b, m_s, m_b, weighting="uniform"):
     pts = [np.arccos(min(1.0, v_b / v_s))] if v_s > v_b else None
     val, _ = integrate.quad(f, 0.0, hi, points=pts, limit=200)
     return val / hi
+
+
+def nu_per_collision(m_s, m_b):
+    """The tracer's mean relative velocity change per collision, ⟨Δv_s·v_s⟩ / ⟨v_s²⟩ with both
+    averages over its collisions, for Maxwellian tracer and bath at one temperature and molecular
+    chaos (Boltzmann/Enskog; the contact value χ cancels): −4α/(2 + α), α = m_b/(m_s + m_b).
+
+    Derivation (2D, elastic smooth disks): Δv_s = −2α g_n n̂ with g_n = (v_s − v_b)·n̂ < 0 on
+    approach; collisions are weighted by |g_n|, and with a = v_s·n̂ = α g_n + ε (ε independent of
+    g_n) the collision averages are ⟨g_n a⟩ = 2T/m_s and ⟨v_s²⟩ = (2 + α) T/m_s. Equal disks:
+    −0.8; R_s = R_b/2 with sphere masses (m_s = m_b/8): −16/13 = −1.231. Floats or arrays."""
+    alpha = np.asarray(m_b, float) / (np.asarray(m_s, float) + np.asarray(m_b, float))
+    return -4 * alpha / (2 + alpha)
 
 
 def _nu_flux(v_s, v_b, m_s, m_b, k=1024):

@@ -19,7 +19,9 @@ pushes them. The protocols drive it and stream to a :class:`granxr.catalog.RunWr
     (cumulative pair collisions since recording began), ``radius``, ``mass``, ``species``; with
     ``[correlators]`` the online ``msd_online``, ``vacf_online`` (type, lag) and, for
     ``correlators.wavevectors`` > 0, ``transverse_current`` (current_time, wavevector) with
-    ``wavevector_n`` (wavevector, spatial) at every correlator sample. Run attrs: the virial
+    ``wavevector_n`` (wavevector, spatial) at every correlator sample; with
+    ``run.collision_stats`` (both protocols, event-driven) ``collision_dv_v``, ``collision_v2``
+    and ``collision_count`` (type,): the pair-collision sums after equilibration. Run attrs: the virial
     compressibility factor Z = 1 + Σ r_ij·Δp_ij / (2 E_kin t) over the recording (E_kin = N·T in
     2D), the mean kinetic energy and the collisions recorded.
 ``escape``
@@ -122,6 +124,8 @@ def engine_kwargs(scene, state) -> dict:
                   collisions=c)
     if c is not None and c.rough:
         kwargs.update(inertia=state.inertia, spin=state.spin)
+    if scene.run.collision_stats:
+        kwargs["collision_types"] = _types(state.species)[1]
     if scene.heating is not None:
         h = scene.heating
         kwargs["heating"] = (h.eta0_sq, h.interval, h.zero_momentum)
@@ -154,6 +158,16 @@ def _types(species: np.ndarray) -> tuple[list[str], np.ndarray]:
     return names, np.array([names.index(str(x)) for x in species], dtype=np.int64)
 
 
+def _collision_stats(engine, start, names, writer) -> None:
+    """Write the per-type pair-collision sums since ``start`` (the engine's at the end of
+    equilibration): ``collision_dv_v``, ``collision_v2``, ``collision_count`` (type,)."""
+    if start is None:
+        return
+    d = engine.collision_stats - start
+    writer.write_static(type=np.array(names), collision_dv_v=d[0], collision_v2=d[1],
+                        collision_count=np.rint(d[2]).astype(np.int64))
+
+
 def stationary(scene, state, engine, writer) -> None:
     """Equilibrate, then record at the frame times ``run.frame_steps · sample_every`` (every
     particle unless ``run.record_particles`` is false) and feed the online correlators at every
@@ -165,6 +179,7 @@ def stationary(scene, state, engine, writer) -> None:
     engine.run_until(run.equilibrate)
     writer.progress(run.equilibrate, total)
     c0, v0 = int(engine.collisions), float(engine.virial)
+    stats0 = engine.collision_stats if run.collision_stats else None
     frames = run.frame_steps * run.sample_every
     times, corr, feeds = frames, None, False
     names, types = _types(state.species)
@@ -242,6 +257,7 @@ def stationary(scene, state, engine, writer) -> None:
             n, j = corr.currents()
             writer.write_static(current_time=np.arange(corr.n_samples) * corr.dt, wavevector=np.arange(len(n)),
                                 wavevector_n=n, transverse_current=j)
+    _collision_stats(engine, stats0, names, writer)
 
 
 def escape(scene, state, engine, writer) -> None:
@@ -255,6 +271,7 @@ def escape(scene, state, engine, writer) -> None:
     rel = np.arange(run.n_frames) * run.sample_every
     writer.write_static(time=rel)
     engine.run_until(run.equilibrate)
+    stats0 = engine.collision_stats if run.collision_stats else None
     mb = float(state.mass[1]) if len(state.mass) > 1 else float(state.mass[0])
     ms = float(state.mass[0])
     m = np.asarray(state.mass, float)
@@ -308,3 +325,4 @@ def escape(scene, state, engine, writer) -> None:
                         bath_v2_last=bath_v2[-1] if bath_v2 else math.nan,
                         bath_v2_mean=float(np.mean(bath_v2)) if bath_v2 else math.nan,
                         tracer_v2_release=float(np.mean(release_v2)) if release_v2 else math.nan)
+    _collision_stats(engine, stats0, _types(state.species)[0], writer)

@@ -349,6 +349,11 @@ class Run(_Section):
     energy_ledger: bool = Field(default=False, description=(
         "per particle type, at every frame: kinetic_energy, collision_energy (cumulative, gained "
         "in collisions) and injected_energy (cumulative, heating kicks)"), json_schema_extra={"units": "1"})
+    collision_stats: bool = Field(default=False, description=(
+        "per particle type, over the pair collisions after equilibration (event-driven): the sums "
+        "of Δv·v (v before the collision) and v², and the count; collision_dv_v / collision_v2 is "
+        "the mean relative velocity change per collision (the paper's ν̃ for the tracer)"),
+        json_schema_extra={"units": "1"})
 
     @model_validator(mode="after")
     def _sampling(self) -> Run:
@@ -587,6 +592,8 @@ class Scene(BaseModel):
             fx.add("tracer")
         if self.initial.from_ is not None:
             fx.add("saved_state")
+        if self.run.collision_stats:
+            fx.add("collision_stats")
         return frozenset(fx)
 
     # ------------------------------------------------------------------ identity

@@ -77,6 +77,10 @@ VARIABLES: dict[str, Variable] = {
                             "online multiple-tau <v(t0)·v(t0+lag)>", "stationary"),
     "online_pairs": Variable(("lag",), "i", "1", "time origins averaged at each lag", "stationary"),
     "type_count": Variable(("type",), "i", "1", "particles of each type", "stationary"),
+    # run.collision_stats: per particle type, over the pair collisions after equilibration
+    "collision_dv_v": Variable(("type",), "f", "length^2/time^2", "sum of dv.v over pair collisions (v before)", "both"),
+    "collision_v2": Variable(("type",), "f", "length^2/time^2", "sum of v^2 before pair collisions", "both"),
+    "collision_count": Variable(("type",), "i", "1", "pair collisions of the type's particles", "both"),
     # correlators.wavevectors: the transverse currents at every correlator sample (granxr.multitau)
     "transverse_current": Variable(("current_time", "wavevector"), "c", "length/time",
                                    "transverse current sum_i (m_i/<m>) v_i,perp exp(i k.r_i)", "stationary"),
@@ -104,7 +108,7 @@ COORDS: dict[str, Variable] = {
     "species": Variable(("particle",), "U", "", "species (s: tracer, b: bath)", "stationary"),
     "trajectory": Variable(("trajectory",), "i", "1", "escape trajectory", "escape"),
     "lag": Variable(("lag",), "f", "time", "lag time", "stationary"),
-    "type": Variable(("type",), "U", "", "particle type (s: tracer, b: bath)", "stationary"),
+    "type": Variable(("type",), "U", "", "particle type (s: tracer, b: bath)", "both"),
     "current_time": Variable(("current_time",), "f", "time", "time of the current samples", "stationary"),
     "wavevector": Variable(("wavevector",), "i", "1", "wavevector index", "stationary"),
 }

@@ -28,6 +28,11 @@ so a field that is ``None`` for an absent effect compiles that effect's code awa
     and wall), from heating kicks] and a kernel's own running row (the time-step kernel: the
     current kinetic energy), ``frames`` (k, 2, T) the first two rows at each recorded frame. A kernel
     gets ``None`` instead when the scene has no ledger: none of its arithmetic is compiled in.
+``Stats(ptype, sums)``
+    per-collision statistics (``run.collision_stats``, event-driven pair collisions): ``ptype``
+    (N,) int64 the type of each particle by its original id, ``sums`` (3, T) per type the sums
+    over its pair collisions of Δv·v (v the velocity before the collision, Δv its change), of
+    v² before it, and the number of collisions. ``None`` instead when the scene does not ask.
 ``FrameRow(position, image, velocity, spin, particle_collisions)``
     one frame of m particles as a kernel assembles it before :func:`store_frame`: (m, 2),
     (m, 2) int64 image counts before wrapping, (m, 2), (m,), (m,) int64; from :func:`frame_row`.
@@ -64,6 +69,12 @@ Frames = namedtuple("Frames", ["position", "velocity", "image", "spin", "collisi
                                "particle_collisions"])
 FrameRow = namedtuple("FrameRow", ["position", "image", "velocity", "spin", "particle_collisions"])
 Ledger = namedtuple("Ledger", ["ptype", "energy", "frames"])
+Stats = namedtuple("Stats", ["ptype", "sums"])
+
+
+def stats(ptype: np.ndarray, n_types: int) -> Stats:
+    """Per-collision statistics, zero (see the module docstring)."""
+    return Stats(np.ascontiguousarray(ptype, dtype=np.int64), np.zeros((3, n_types)))
 
 
 def ledger(ptype: np.ndarray, n_types: int) -> Ledger:

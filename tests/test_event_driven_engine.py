@@ -493,16 +493,18 @@ def test_specialisation_distinct():
     make(pos, vel, L).run_until(1.0)
     make(pos, vel, L, boundary="reflecting", normal_restitution=0.9).run_until(1.0)
     # the records' field types select the specialisation: None-typed fields are absent effects
-    # (space, law, heat, and the ledger and the correlator, None unless a scene asks for them)
+    # (space, law, heat, and the ledger, the correlator and the collision stats, None unless a
+    # scene asks for them)
     import inspect
 
     names = list(inspect.signature(K.run.py_func).parameters)
-    picked = [names.index(n) for n in ("space", "law", "heat", "ledger", "tau")]
+    picked = [names.index(n) for n in ("space", "law", "heat", "ledger", "tau", "stats")]
     sigs = [tuple(str(s[i]) for i in picked) for s in K.run.signatures]
-    elastic_periodic = ("Space(float64, float64, int64, bool, bool)", "Law(none x 4)", "none", "none", "none")
+    elastic_periodic = ("Space(float64, float64, int64, bool, bool)", "Law(none x 4)", "none", "none", "none",
+                        "none")
     assert elastic_periodic in sigs
     assert ("Space(float64, float64, int64, none, none)", "Law(float64, none, none, none)", "none", "none",
-            "none") in sigs
+            "none", "none") in sigs
     assert len(set(sigs)) == len(sigs) >= 2
 
 

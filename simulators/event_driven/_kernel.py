@@ -387,7 +387,7 @@ def kinetic(i, ps, mass, inertia, rough):
 
 
 @njit(inline="always", **_JIT)
-def collide(i, j, tnow, ps, mass, inertia, law, space, ledger, ids):
+def collide(i, j, tnow, ps, mass, inertia, law, space, ledger, ids, stats):
     """The pair collision of i and j at ``tnow``: both synchronised, Walton's rule applied (the TC
     model's collisions within t_c of a previous one are elastic and smooth); returns the virial
     r_ij . dp_i.  Inlined: one step of :func:`run`'s loop (the cell crossing and the prediction
@@ -420,6 +420,8 @@ def collide(i, j, tnow, ps, mass, inertia, law, space, ledger, ids):
     if ledger is not None:
         ei = kinetic(i, ps, mass, inertia, is_rough)
         ej = kinetic(j, ps, mass, inertia, is_rough)
+    if stats is not None:
+        vxi, vyi, vxj, vyj = ps[i, 2], ps[i, 3], ps[j, 2], ps[j, 3]
     if is_rough:
         dpx, dpy, tq = pair_impulse(dx, dy, ps[i, 2], ps[i, 3], ps[j, 2], ps[j, 3], ps[i, 6],
                                     ps[j, 6], ps[i, 5], ps[j, 5], mi, mj, inertia[i],
@@ -436,11 +438,20 @@ def collide(i, j, tnow, ps, mass, inertia, law, space, ledger, ids):
     if ledger is not None:
         ledger.energy[0, ledger.ptype[ids[i]]] += kinetic(i, ps, mass, inertia, is_rough) - ei
         ledger.energy[0, ledger.ptype[ids[j]]] += kinetic(j, ps, mass, inertia, is_rough) - ej
+    if stats is not None:
+        ti = stats.ptype[ids[i]]
+        tj = stats.ptype[ids[j]]
+        stats.sums[0, ti] += (dpx * vxi + dpy * vyi) / mi
+        stats.sums[1, ti] += vxi * vxi + vyi * vyi
+        stats.sums[2, ti] += 1.0
+        stats.sums[0, tj] -= (dpx * vxj + dpy * vyj) / mj
+        stats.sums[1, tj] += vxj * vxj + vyj * vyj
+        stats.sums[2, tj] += 1.0
     return dx * dpx + dy * dpy
 
 
 @njit(**_JIT)
-def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, ledger, tau):
+def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, ledger, tau, stats):
     """Advance the system ``st`` through ``times`` (absolute, increasing), recording frames of
     particles ``sel`` into the ``Frames`` ``fr`` (pass empty ``sel`` for no recording).
     ``stop_i >= 0`` (a box with walls): stop at the first wall event of particle stop_i (not
@@ -451,6 +462,8 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
     every frame) or None (no ledger arithmetic compiled in).
     ``tau``: a ``granxr.multitau.Tau`` (online correlators: every particle's unwrapped position and
     velocity pushed at each of its sample times up to the last of ``times``) or None.
+    ``stats``: a ``KP.Stats`` (per type, over pair collisions: Σ Δv·v, Σ v² before, count) or
+    None (none of its arithmetic compiled in).
     On return all particles are synchronised at the last time and the clock is re-based.
     Returns 0 (ok), 1 (inelastic collapse detected; state then is not resumable) or 2 (max_iter)."""
     is_px = space.periodic_x is not None
@@ -764,7 +777,7 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
                 npend = 1
                 pmode = 0
                 continue
-            fst[F_VIRIAL] += collide(i, j, tnow, ps, mass, inertia, law, space, ledger, ids)
+            fst[F_VIRIAL] += collide(i, j, tnow, ps, mass, inertia, law, space, ledger, ids, stats)
             irec[i, 3] += 1
             irec[j, 3] += 1
             pcoll[i] += 1

@@ -29,6 +29,10 @@ Conventions / documented choices
 * ``set_state`` resets periodic image counts (from the new positions) and the TC clocks.
 * ``events`` counts processed events: pair collisions, wall collisions, cell crossings and heating
   kicks (predictions found stale at pop time are not counted).
+* ``collision_types`` (N,) type indices: the kernel sums, per type and over pair collisions, Δv·v
+  (v before the collision), v² before it and the count (:attr:`Engine.collision_stats`), e.g. the
+  tracer's mean relative velocity change per collision ⟨Δv·v⟩/⟨v²⟩; without it none of that
+  arithmetic is compiled in.
 * Systems with N >= 4096 are kept internally sorted by cell (Z-order of the cells, re-sorted every
   20 N loop iterations) for memory locality; this is invisible through the API (all arrays are in
   the caller's order).
@@ -76,7 +80,8 @@ class Engine(KernelCounters):
 
     def __init__(self, *, position, velocity, radius, mass, box, boundary, inertia=None, spin=None,
                  collisions=None, normal_restitution=1.0, tangential_restitution=None, friction=0.0,
-                 contact_duration=None, heating=None, seed=0, ledger_types=None, collapse_rate=None):
+                 contact_duration=None, heating=None, seed=0, ledger_types=None, collapse_rate=None,
+                 collision_types=None):
         a = C.shared_args(locals())
         n, pos, vel, radius, mass, inertia, L = a.n, a.pos, a.vel, a.radius, a.mass, a.inertia, a.L
         cr = 1e6 if collapse_rate is None else float(collapse_rate)
@@ -106,6 +111,12 @@ class Engine(KernelCounters):
         self._heat = a.heat
         self._ledger = a.ledger  # KP.Ledger or None
         self._tau = None          # granxr.multitau.Tau while correlate() feeds one
+        self._stats = None        # KP.Stats (per-collision sums per type) or None
+        if collision_types is not None:
+            ct = np.asarray(collision_types, dtype=np.int64)
+            if ct.shape != (n,) or ct.min(initial=0) < 0:
+                raise ValueError(f"collision_types must be {n} type indices >= 0")
+            self._stats = KP.stats(ct, int(ct.max(initial=0)) + 1)
         self._ctl = K.Control(n, p2, max(20 * n, 20000), max(n, 1000), cr, 2.0 * float(np.mean(radius)))
 
         self.mass = mass          # original order (user-facing)
@@ -178,7 +189,7 @@ class Engine(KernelCounters):
                          self.cand_t, self.tree, self.pcoll, self.fst, self.ist, self.ids)
             status = K.run(self._space, self._law, self._heat, self._ctl, st, times[done:], sel_int,
                            KP.frames_from(fr, done), np.int64(stop_int), rebuild, np.int64(max_iter),
-                           KP.ledger_from(lg, done), self._tau)
+                           KP.ledger_from(lg, done), self._tau, self._stats)
             done += int(self.ist[K.S_FRAME])
             if status == 1:
                 self._collapsed = f"collapse at t ~ {self.fst[K.F_BASE] + self.fst[K.F_TNOW]:.6g}"
@@ -237,6 +248,12 @@ class Engine(KernelCounters):
         fr = self._call(times, sel, stop_i, False)
         return C.sample_dict(times, fr, self.periodic, self.rough, float(self.fst[K.F_EXIT]) if stop_i >= 0 else None,
                              self._last_ledger)
+
+    @property
+    def collision_stats(self) -> np.ndarray | None:
+        """(3, T) per particle type, over its pair collisions so far: Σ Δv·v (v before the
+        collision), Σ v² before it, and the count; None without ``collision_types``."""
+        return None if self._stats is None else self._stats.sums.copy()
 
     def correlate(self, correlator) -> None:
         """Feed ``correlator`` (a :class:`granxr.multitau.MultiTau` whose clock is started) from
