@@ -22,11 +22,11 @@ from granxr.analyses.fits import (
 from granxr.analyses.inertia import diffusion_tensor, inertia, rotation_persistence
 from granxr.analyses.msd import msd
 from granxr.analyses.vacf import relaxation_time, vacf, vacf_error, vacf_integral
-from granxr.analyses.viscosity import transverse_current_acf, viscosity
+from granxr.analyses.viscosity import transverse_current_acf, transverse_structure_factor, viscosity
 
 __all__ = [
     "msd", "vacf", "vacf_error", "vacf_integral", "relaxation_time", "diffusion", "v2",
     "langevin_fit", "langevin_msd", "langevin_msd_rms", "langevin_v2", "inertia",
     "diffusion_tensor", "rotation_persistence", "angular_momentum", "collision_frequency", "bulk_escapes",
-    "heated_free_msd", "power_law", "transverse_current_acf", "viscosity",
+    "heated_free_msd", "power_law", "transverse_current_acf", "viscosity", "transverse_structure_factor",
 ]

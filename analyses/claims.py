@@ -1,7 +1,9 @@
 """The paper's claims decided one by one from the study's numbers (:mod:`granxr.analyses.paper`).
 
 :func:`claims` turns the summary of :func:`granxr.analyses.paper.analyse` into a list of
-verdicts, one per figure or stated result of Henrique, Batrouni & Bideau, each a dict::
+verdicts, one per figure or stated result of Henrique, Batrouni & Bideau, and three beyond the
+paper from the kinetic theory of the 2D long-time tail (``finite-size-lnL``, ``vacf-tail``,
+``heated-finite-size``: the reference stated in ``paper``), each a dict::
 
     {"id": "perio",            # the paper's label (figure or result)
      "paper": "...",           # what the paper says, with its numbers where it gives them
@@ -23,6 +25,15 @@ Statistics (pure functions on floats; errors are standard errors):
   3σ (a monotone but curved rise that the line's χ² scaling blurs); "does not change by
   more than 5 %" is no trend at p < 0.05, |end-to-end z| < 2 and |Δ| + 2σ_Δ < 0.05.
 * :func:`compare` -- z = (a − b)/√(σ_a² + σ_b²) and its two-sided p-value.
+* :func:`finite_size_models` -- D(L) against three laws by generalised least squares (χ² with
+  the covariance of the points), AIC = χ² + 2 (number of fitted parameters): (a) ``lnL``, D =
+  D_ref + P(L), P the predicted rise ∫ s d ln L with the measured local slopes s = T/(4πρ(D +
+  ν)) (trapezoid between the boxes; 1 parameter, the offset; the covariance adds the prediction's
+  own error σ_rel² P Pᵀ, σ_rel the relative error of its mean slope); (b) ``line``, D = a + bL
+  (2); (c) ``saturation``, D = c (1). A law is preferred when its AIC is lower than every other's
+  by at least :data:`DELTA_AIC`.
+* :func:`log_convexity` -- does y grow faster than ln x: the slope of y against ln x between the
+  two largest x minus that between the two smallest, with its z-score.
 """
 
 from __future__ import annotations
@@ -39,11 +50,16 @@ VERDICTS = ("agrees", "disagrees", "undecided")
 CLAIM_IDS = ("perio", "perio-vacf", "tau_r", "inertia", "lz", "D1D2", "R2_wall", "lange-v2",
              "lange-msd", "nu_theta", "nu-three-collisions", "D_el", "v2_eta", "v2-more-b",
              "energy-P", "res-ine-v2", "res-ine-D", "tau_r-inset", "inelastic-periodic",
-             "engines-agree")
+             "engines-agree", "finite-size-lnL", "vacf-tail", "heated-finite-size")
 #: a relative change smaller than this is "independent of L"
 FLAT = 0.05
 #: significance level of every test
 ALPHA = 0.05
+#: AIC margin by which a law must beat every other to be preferred (Burnham & Anderson: a law within
+#: 2 of the best keeps substantial support)
+DELTA_AIC = 2.0
+#: a law preferred by AIC must still fit: chi^2 p-value at least this
+FIT_P = 0.01
 
 
 def mean_err(values: Sequence[float]) -> tuple[float, float, int]:
@@ -88,6 +104,91 @@ def compare(a: float, ea: float, b: float, eb: float) -> dict[str, float]:
     s = math.hypot(ea, eb) if math.isfinite(ea) and math.isfinite(eb) else math.nan
     z = (a - b) / s if s and math.isfinite(s) and s > 0 else math.nan
     return {"z": z, "p": float(2 * stats.norm.sf(abs(z))) if math.isfinite(z) else math.nan}
+
+
+def _gls(y: np.ndarray, X: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, float]:
+    """Generalised least squares: parameters β of y ≈ X β with covariance V, and χ² = rᵀV⁻¹r."""
+    Vi = np.linalg.inv(V)
+    beta = np.linalg.solve(X.T @ Vi @ X, X.T @ Vi @ y)
+    r = y - X @ beta
+    return beta, float(r @ Vi @ r)
+
+
+def finite_size_models(box: ArrayLike, D: ArrayLike, err: ArrayLike, slope: ArrayLike,
+                       slope_err: ArrayLike) -> dict[str, Any]:
+    """The three laws of D(L) (module docstring) fitted to (L, D ± err), the predicted local
+    slopes ``slope`` ± ``slope_err`` at each L: per law ``chi2``, ``k`` (parameters), ``aic``,
+    ``p`` (χ² with n − k dof), ``params``, ``curve`` (the fitted D at each L); ``winner`` (the
+    lowest AIC), ``delta`` (the next AIC minus the winner's), ``decided`` (delta >= DELTA_AIC),
+    ``delta_lnL`` (the best other law's AIC minus lnL's: > 0 favours lnL), ``slope_pred`` ±
+    ``slope_pred_err`` (the mean predicted slope over the range: P(L_max)/ln(L_max/L_min)), the
+    freely fitted ln L slope ``slope_fit`` ± ``slope_fit_err`` (D = a + b ln L, for comparison
+    only), ``n``. Points with a non-finite value or error are left out; n < 3: ``winner`` None."""
+    arr = [np.asarray(a, float) for a in (box, D, err, slope, slope_err)]
+    ok = np.logical_and.reduce([np.isfinite(a) for a in arr]) & (arr[2] > 0)
+    L, y, e, sl, se = (a[ok] for a in arr)
+    order = np.argsort(L)
+    L, y, e, sl, se = L[order], y[order], e[order], sl[order], se[order]
+    n = L.size
+    out: dict[str, Any] = {"n": int(n), "box": L.tolist(), "winner": None, "decided": False, "models": {}}
+    if n < 3:
+        return out
+    x = np.log(L / L[0])
+    h = np.diff(x)
+    P = np.concatenate([[0.0], np.cumsum(h * (sl[1:] + sl[:-1]) / 2)])
+    wts = np.zeros(n)  # P(L_max) = sum w_i s_i (trapezoid weights)
+    wts[:-1] += h / 2
+    wts[1:] += h / 2
+    s_mean = float(P[-1] / x[-1])
+    s_mean_err = float(math.sqrt((wts**2 * se**2).sum()) / x[-1])
+    rel = s_mean_err / s_mean if s_mean else math.nan
+    diag = np.diag(e**2)
+    ones = np.ones((n, 1))
+    specs = {"lnL": (ones, diag + (rel**2 if math.isfinite(rel) else 0.0) * np.outer(P, P), P),
+             "line": (np.column_stack([np.ones(n), L]), diag, np.zeros(n)),
+             "saturation": (ones, diag, np.zeros(n))}
+    for name, (X, V, offset) in specs.items():
+        beta, chi2 = _gls(y - offset, X, V)
+        k = X.shape[1]
+        out["models"][name] = {"chi2": chi2, "k": k, "aic": chi2 + 2 * k, "dof": n - k,
+                               "p": float(stats.chi2.sf(chi2, n - k)) if n > k else math.nan,
+                               "params": beta.tolist(), "curve": (X @ beta + offset).tolist()}
+    aic: dict[str, float] = {m: v["aic"] for m, v in out["models"].items()}
+    ranked = sorted(aic, key=lambda m: aic[m])
+    fit = trend(np.log(L), y, e)
+    out.update(winner=ranked[0], delta=aic[ranked[1]] - aic[ranked[0]],
+               decided=bool(aic[ranked[1]] - aic[ranked[0]] >= DELTA_AIC),
+               delta_lnL=min(aic["line"], aic["saturation"]) - aic["lnL"],
+               slope_pred=s_mean, slope_pred_err=s_mean_err, prediction=P.tolist(),
+               slope_fit=fit["slope"], slope_fit_err=fit["slope_err"])
+    return out
+
+
+def log_convexity(x: ArrayLike, y: ArrayLike, err: ArrayLike) -> dict[str, float]:
+    """Whether y grows faster than ln x: g = Δy/Δln x between the two smallest x (``g_small``)
+    and between the two largest (``g_large``), ``diff`` = g_large − g_small with its standard
+    error (independent errors of y; a point shared by both pairs counted once) and ``z``.
+    Fewer than 3 finite points: NaN."""
+    xa, ya, ea = (np.asarray(a, float) for a in (x, y, err))
+    ok = np.isfinite(xa) & np.isfinite(ya) & np.isfinite(ea) & (ea > 0)
+    xa, ya, ea = xa[ok], ya[ok], ea[ok]
+    o = np.argsort(xa)
+    xa, ya, ea = xa[o], ya[o], ea[o]
+    nan = {"g_small": math.nan, "g_large": math.nan, "diff": math.nan, "diff_err": math.nan, "z": math.nan}
+    if xa.size < 3:
+        return nan
+    lx = np.log(xa)
+    c = np.zeros(xa.size)  # diff = sum c_i y_i
+    a, b = lx[1] - lx[0], lx[-1] - lx[-2]
+    c[0] += 1 / a
+    c[1] -= 1 / a
+    c[-1] += 1 / b
+    c[-2] -= 1 / b
+    g_small, g_large = (ya[1] - ya[0]) / a, (ya[-1] - ya[-2]) / b
+    de = float(math.sqrt((c**2 * ea**2).sum()))
+    d = g_large - g_small
+    return {"g_small": float(g_small), "g_large": float(g_large), "diff": float(d), "diff_err": de,
+            "z": float(d / de) if de > 0 else math.nan}
 
 
 def _pm(v: float, e: float, digits: int = 3) -> str:
@@ -192,6 +293,16 @@ _PAPER = {
     "tau_r-inset": "Fig. res-ine b inset: tau_r = 1/gamma increases with R_s (heated)",
     "inelastic-periodic": "the growth of D with L is also seen for inelastic (heated) periodic gases",
     "engines-agree": "the time-step and the event-driven algorithms give the same results",
+    "finite-size-lnL": "2D mode coupling (Alder & Wainwright 1970; Ernst, Hauge & van Leeuwen 1970): in a "
+                       "periodic box of side L the velocity tail is cut off at tau_L ~ L^2/(4 pi^2 (D + nu)), so "
+                       "D(L) = D(L0) + T/(4 pi rho (D + nu)) ln(L/L0), the slope with no free parameter "
+                       "(beyond the paper, which reports only that D grows with L)",
+    "vacf-tail": "Alder & Wainwright 1970: in 2D the normalised VACF has the tail C(t) = 1/(8 pi n (D + nu) t) "
+                 "for tau_c << t << tau_L",
+    "heated-finite-size": "van Noije, Ernst, Trizac & Pagonabarraga, PRE 59, 4326 (1999): under white-noise "
+                          "heating the transverse velocity structure factor rises above T/m as 1/k^2 at small k "
+                          "(S_perp - T/m = eta0^2/(2 nu k^2)), so the heated periodic gas' D(L) grows faster "
+                          "than the elastic ln L",
 }
 
 
@@ -496,11 +607,128 @@ def _engines(s):
                   "every |z| < 3 between the two engines on the same scenes (independent seeds)", z=zs)
 
 
+def _finite_lnL(s):
+    rows = _rows(s, "finite_size")
+    col = lambda k: [r[k] for r in rows]  # noqa: E731
+    fm = finite_size_models(col("box"), col("D"), col("D_err"), col("slope"), col("slope_err"))
+    per = "; ".join(f"L = {r['box']:g}: D = {_pm(r['D'], r['D_err'])}, nu(k_min) = {_pm(r['nu'], r['nu_err'])}, "
+                    f"s = {_pm(r['slope'], r['slope_err'])}" for r in rows)
+    why = ("D(L) = apparent D at W = L^2/40 ([MSD(W) - MSD(W/2)]/2W, online MSD, standard errors over seeds); "
+           "the ln L law's slope is not fitted: s = T/(4 pi rho (D + nu)) from each box's own T, rho, D and "
+           "nu(2 pi/L) (kept transverse currents), integrated over ln L between the boxes (trapezoid), its "
+           "error in the covariance; laws compared by AIC = chi^2 + 2k (lnL: 1 parameter, line in L: 2, "
+           f"saturation: 1): agrees if lnL's AIC is lower than both others' by >= {DELTA_AIC:g} and its chi^2 "
+           f"p >= {FIT_P:g}; disagrees if another law beats it by >= {DELTA_AIC:g}, or it wins but p < {FIT_P:g}; "
+           "else undecided")
+    if fm["winner"] is None:
+        return _claim("finite-size-lnL", _PAPER["finite-size-lnL"], per or "n/a", "undecided",
+                      "needs at least 3 box sizes; " + why, **fm)
+    mods = fm["models"]
+    others = min(mods["line"]["aic"], mods["saturation"]["aic"])
+    lnl = mods["lnL"]
+    if fm["delta_lnL"] >= DELTA_AIC:
+        verdict = "agrees" if lnl["p"] >= FIT_P else "disagrees"
+    elif others + DELTA_AIC <= lnl["aic"]:
+        verdict = "disagrees"
+    else:
+        verdict = "undecided"
+    meas = (per + f"; predicted mean slope {_pm(fm['slope_pred'], fm['slope_pred_err'])} per unit ln L (fitted "
+            f"freely: {_pm(fm['slope_fit'], fm['slope_fit_err'])}); AIC lnL {lnl['aic']:.1f} (chi^2 "
+            f"{lnl['chi2']:.1f}, {lnl['dof']} dof, p = {lnl['p']:.2g}), line {mods['line']['aic']:.1f} (p = "
+            f"{mods['line']['p']:.2g}), saturation {mods['saturation']['aic']:.1f} (p = {mods['saturation']['p']:.2g}); "
+            f"best other minus lnL: {fm['delta_lnL']:+.1f}")
+    return _claim("finite-size-lnL", _PAPER["finite-size-lnL"], meas, verdict, why, **fm)
+
+
+def _vacf_tail(s):
+    rows = _rows(s, "finite_size")
+    r = max(rows, key=lambda x: x["box"])
+    t = r["tail"]
+    why = ("t C(t) of the online VACF averaged over the correlator's lags in [10 mean free times, tau_L/3] of the "
+           "largest box (tau_L = L^2/(4 pi^2 (D_W + nu)), D_W and nu(2 pi/L) from the same runs), mean and standard "
+           "error over seeds, against 1/(8 pi n (D + nu)) with D = MSD(t)/4t of the same runs at each lag (mode "
+           "coupling with the disk's own Gaussian spread), times the box's mode-sum factor (the missing k = 0 "
+           "mode), averaged over the same lags, its error from nu's; agrees if the plateau is > 3 sigma above 0 "
+           "and within 2 sigma (combined) of the prediction; disagrees if more than 3 sigma from it; else undecided")
+    w = t["window"]
+    head = (f"L = {r['box']:g} (tau_L = {r['tau_L']:.3g}): window t = {w[0]:.3g} .. {w[1]:.3g} ({t['lags']} lags)")
+    if "plateau" not in t or not math.isfinite(t.get("plateau_err", math.nan)):
+        return _claim("vacf-tail", _PAPER["vacf-tail"], head + ": too short a window (or one run) for a plateau",
+                      "undecided", why, box=r["box"], **t)
+    c = compare(t["plateau"], t["plateau_err"], t["prediction"], t["prediction_err"])
+    detected = t["plateau"] > 3 * t["plateau_err"]
+    verdict = "agrees" if detected and abs(c["z"]) < 2 else ("disagrees" if abs(c["z"]) > 3 else "undecided")
+    meas = (head + f": t C(t) = {_pm(t['plateau'], t['plateau_err'])} against 1/(8 pi n (D + nu)) = "
+            f"{_pm(t['amplitude'], t['amplitude_err'])} (D = MSD(t)/4t"
+            + (f", window mean {t['D_apparent']:.3g}" if "D_apparent" in t else "")
+            + f"; x box factor {t['box_factor']:.3f}: {_pm(t['prediction'], t['prediction_err'])}), ratio "
+            f"{t['plateau'] / t['prediction']:.3f}, z = {c['z']:.1f}")
+    if "amplitude_DW" in t:
+        meas += f"; with the box's long-time D_W instead: 1/(8 pi n (D_W + nu)) = {t['amplitude_DW']:.3g}"
+    if "plateau_early" in t and "plateau_late" in t:
+        meas += (f"; first / second half of the window (ln t): {_pm(t['plateau_early'], t['plateau_early_err'])} / "
+                 f"{_pm(t['plateau_late'], t['plateau_late_err'])}")
+    return _claim("vacf-tail", _PAPER["vacf-tail"], meas, verdict, why, box=r["box"], z=c["z"], **t)
+
+
+def heated_spectrum(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """The excess E = S⊥/(T/m) − 1 of every (box, shell) of the heated periodic runs: the power
+    law E ∝ k^-p fitted by :func:`trend` on (ln k, ln E) over the points with E > 2σ (≥ 3 of
+    them), and E at the smallest k with its error; measured against predicted (η0²/(2νk²T/m))."""
+    pts = [(k, s - 1, e, pr - 1) for r in rows for k, s, e, pr in
+           zip(r["k"], r["S_rel"], r["S_rel_err"], r.get("S_rel_pred", [math.nan] * len(r["k"])))]
+    pts = [q for q in pts if all(math.isfinite(v) for v in q[:3])]
+    if not pts:
+        raise KeyError("no S_perp of the heated runs")
+    sig = [q for q in pts if q[2] > 0 and q[1] > 2 * q[2]]
+    t = trend([math.log(q[0]) for q in sig], [math.log(q[1]) for q in sig], [q[2] / q[1] for q in sig])
+    kmin = min(pts, key=lambda q: q[0])
+    ratio = [q[1] / q[3] for q in pts if math.isfinite(q[3]) and q[3] > 0]
+    return {"power": -t["slope"], "power_err": t["slope_err"], "n_fit": len(sig), "k_min": kmin[0],
+            "excess_kmin": kmin[1], "excess_kmin_err": kmin[2], "excess_kmin_pred": kmin[3],
+            "measured_over_predicted": ratio}
+
+
+def _heated_fs(s):
+    rows = _rows(s, "inelastic_periodic")
+    sp = heated_spectrum(rows)
+    cv = log_convexity([r["box"] for r in rows], [r["D_rel"] for r in rows], [r["D_rel_err"] for r in rows])
+    faster = "yes" if cv["z"] > 2 else ("no" if cv["z"] < -2 else "unknown")
+    E, Ee, p, pe = sp["excess_kmin"], sp["excess_kmin_err"], sp["power"], sp["power_err"]
+    rises = math.isfinite(Ee) and E > 2 * Ee
+    if rises and math.isfinite(pe) and abs(p - 2) <= 2 * pe + 0.25:
+        inv_k2 = "yes"
+    elif (math.isfinite(Ee) and E + 2 * Ee < 0.1) or (rises and math.isfinite(pe) and abs(p - 2) > 3 * pe + 0.25):
+        inv_k2 = "no"
+    else:
+        inv_k2 = "unknown"
+    verdict = ("agrees" if faster == inv_k2 == "yes" else
+               "disagrees" if "no" in (faster, inv_k2) else "undecided")
+    ratio = sp["measured_over_predicted"]
+    meas = ("S_perp/(T/m): " + "; ".join(
+        f"L = {r['box']:g}: " + ", ".join(f"k = {k:.3g}: {_pm(v, e)}" for k, v, e in zip(r["k"], r["S_rel"], r["S_rel_err"]))
+        for r in rows)
+            + f"; excess at k_min = {sp['k_min']:.3g}: {_pm(E, Ee)} (eta0^2/(2 nu k^2 T/m) with the heated gas' nu(k): "
+            f"{sp['excess_kmin_pred']:.3g}); excess ~ k^-p, p = {_pm(p, pe)} over {sp['n_fit']} points"
+            + (f"; measured / predicted excess {min(ratio):.2f}-{max(ratio):.2f}" if ratio else ""))
+    meas += (f"; D/D_E slope per ln L: {cv['g_small']:.3g} (smallest boxes) -> {cv['g_large']:.3g} (largest), "
+             f"difference {_pm(cv['diff'], cv['diff_err'])} (z = {cv['z']:.1f})")
+    why = ("faster than ln L: the slope of D/D_E against ln L between the two largest boxes exceeds that between "
+           "the two smallest by > 2 sigma (below by > 2 sigma: slower); S_perp rises as 1/k^2: the excess "
+           "S_perp/(T/m) - 1 at the smallest k is > 2 sigma and the power p of a weighted fit ln(excess) vs ln k "
+           "(points with excess > 2 sigma) is within 2 sigma + 0.25 of 2 (no: excess + 2 sigma < 0.1, or p more "
+           "than 3 sigma + 0.25 from 2); errors over seeds (one seed: its time blocks); agrees if both hold, "
+           "disagrees if either fails, else undecided")
+    return _claim("heated-finite-size", _PAPER["heated-finite-size"], meas, verdict, why,
+                  faster_than_lnL=faster, inverse_k2=inv_k2, convexity=cv, spectrum=sp)
+
+
 _BUILDERS = {"perio": _perio, "perio-vacf": _perio_vacf, "tau_r": _tau_r, "inertia": _inertia, "lz": _lz,
              "D1D2": _d1d2, "R2_wall": _r2_wall, "lange-v2": _lange_v2, "lange-msd": _lange_msd,
              "nu_theta": _nu_theta, "nu-three-collisions": _three, "D_el": _d_el, "v2_eta": _v2_eta,
              "v2-more-b": _v2_tau, "energy-P": _energy_p, "res-ine-v2": _res_ine_v2, "res-ine-D": _res_ine_d,
-             "tau_r-inset": _tau_inset, "inelastic-periodic": _inel_perio, "engines-agree": _engines}
+             "tau_r-inset": _tau_inset, "inelastic-periodic": _inel_perio, "engines-agree": _engines,
+             "finite-size-lnL": _finite_lnL, "vacf-tail": _vacf_tail, "heated-finite-size": _heated_fs}
 
 
 def table(items: list[dict[str, Any]]) -> str:

@@ -34,8 +34,21 @@ small. Parts (paper section -> figures / claims):
 ``heating_radii`` (IV.A -> v2-more-b)
     monodisperse heated acetate gases of several disk radii R (box L = ``heating_box_radii`` R,
     so N is the same), one eta0^2: v^2(inf) against tau_c.
-``inelastic_periodic`` (II.A -> inelastic-periodic)
-    heated acetate gases in periodic boxes: D / D_Enskog(T) against L.
+``inelastic_periodic`` (II.A -> inelastic-periodic; beyond the paper -> heated-finite-size, heated_S_perp)
+    heated acetate gases in periodic boxes: D / D_Enskog(T) against L; from their frames the
+    transverse velocity structure factor S⊥(k)/(T/m) and ν(k) of the 3 smallest |k| shells
+    (errors over seeds, one seed: its time blocks) against van Noije et al.'s 1 + η0²/(2νk²T/m).
+``finite_size`` (beyond the paper: the finite-size law of diffusion -> finite-size-lnL, vacf-tail;
+finite_size_D, vacf_tail, nu_k)
+    elastic gases (R = 0.5, phi = 0.30) in periodic boxes ``fs_boxes`` (full: L = 20-240, N up to
+    22,000), ``fs_seeds`` runs each, equilibrated for >= 1/(ν k_min²) (:func:`finite_equilibrate`)
+    and run for 2W, W = L²/``periodic_divisor`` (at least ``fs_min_duration``), without particle
+    frames: log frames of the collision count, the online MSD and VACF and the transverse
+    currents of the ``fs_wavevectors`` smallest |k| shells at every correlator sample, δ =
+    :func:`finite_every` (0.1-0.5): 0.1-1.5 MB a run (L = 240: 1.5 MB, 0.55 MB of it the currents). Per L: the apparent D at W, ν(2π/L), T, ρ,
+    the predicted dD/dlnL = T/(4πρ(D + ν)); the ln L law with that slope against a line in L and
+    saturation (:func:`granxr.analyses.claims.finite_size_models`); t·C(t) of the largest box
+    against 1/(8πn(D + ν)).
 ``engines`` (II.A -> engines-agree)
     periodic elastic scenes run by both simulators.
 ``heated_tracers``, ``heated_radii`` (IV.B -> res-ine-v2, res-ine-D, tau_r-inset; second stage)
@@ -58,7 +71,7 @@ from granxr.analyses import claims as cl
 from granxr.analyses import theory as th
 
 _COMMON = dict(periodic_divisor=40.0, sample_every=0.1, escape_sample=0.05, decorrelate=2.0,
-               long_factor=16.0, long_every=0.5)
+               long_factor=16.0, long_every=0.5, fs_wavevectors=3)
 SCALES: dict[str, dict[str, Any]] = {
     "tiny": dict(_COMMON, boxes=[10.0, 12.0, 14.0], seeds=2, min_duration=8.0,
                  escape_seeds=2, escape_trajectories=12, escape_duration=4.0,
@@ -68,7 +81,8 @@ SCALES: dict[str, dict[str, Any]] = {
                  heating_R=[0.5, 1.0], heating_box_radii=24.0, heating_R_eta0_sq=50.0,
                  heated_seeds=2, heated_duration=6.0, heated_trajectories=6, heated_escape_duration=4.0,
                  inel_boxes=[10.0, 12.0, 14.0], inel_seeds=1,
-                 engine_boxes=[10.0], engine_seeds=2, long_seeds=1),
+                 engine_boxes=[10.0], engine_seeds=2, long_seeds=1,
+                 fs_boxes=[10.0, 14.0, 20.0], fs_seeds=2, fs_min_duration=20.0),
     "quick": dict(_COMMON, boxes=[16.0, 24.0, 32.0], seeds=3, min_duration=20.0,
                   escape_seeds=3, escape_trajectories=60, escape_duration=5.0,
                   langevin_box=24.0, langevin_seeds=3, langevin_trajectories=40, langevin_duration=20.0,
@@ -78,7 +92,8 @@ SCALES: dict[str, dict[str, Any]] = {
                   heating_R=[0.25, 0.5, 1.0], heating_box_radii=40.0, heating_R_eta0_sq=50.0,
                   heated_seeds=3, heated_duration=40.0, heated_trajectories=25, heated_escape_duration=10.0,
                   inel_boxes=[16.0, 24.0, 32.0], inel_seeds=2,
-                  engine_boxes=[16.0], engine_seeds=3, long_seeds=2),
+                  engine_boxes=[16.0], engine_seeds=3, long_seeds=2,
+                  fs_boxes=[16.0, 24.0, 32.0, 48.0], fs_seeds=3, fs_min_duration=200.0),
     "full": dict(_COMMON, boxes=[20.0, 30.0, 40.0, 50.0, 60.0], seeds=8, min_duration=40.0,
                  escape_seeds=8, escape_trajectories=250, escape_duration=6.0,
                  langevin_box=40.0, langevin_seeds=4, langevin_trajectories=125, langevin_duration=60.0,
@@ -88,7 +103,8 @@ SCALES: dict[str, dict[str, Any]] = {
                  heating_R=[0.25, 0.5, 1.0], heating_box_radii=64.0, heating_R_eta0_sq=50.0,
                  heated_seeds=4, heated_duration=200.0, heated_trajectories=125, heated_escape_duration=20.0,
                  inel_boxes=[20.0, 40.0, 60.0], inel_seeds=4,
-                 engine_boxes=[20.0, 30.0], engine_seeds=4, long_seeds=4),
+                 engine_boxes=[20.0, 30.0], engine_seeds=4, long_seeds=4,
+                 fs_boxes=[20.0, 30.0, 40.0, 60.0, 120.0, 240.0], fs_seeds=8, fs_min_duration=400.0),
 }
 
 R_B = 0.5
@@ -142,6 +158,27 @@ def _heated(eta0_sq):
     return {"eta0_sq": float(eta0_sq), "interval": KICK_INTERVAL}
 
 
+def finite_every(box: float) -> float:
+    """δ of the ``finite_size`` runs' correlators (and their log frames' grid): 0.1 up to L = 40,
+    0.2 up to L = 80, 0.5 beyond; at most 1/10 of the decay time 1/(νk²) of the third kept
+    shell (|n|² = 4) from L = 40 on (ν ≈ 4.5), and 1/20 of the smallest shell's from L = 20 on."""
+    return 0.1 if box <= 40 else (0.2 if box <= 80 else 0.5)
+
+
+def finite_duration(p: dict[str, Any], box: float) -> float:
+    """Length of a ``finite_size`` run: 2W (W = L²/periodic_divisor, the apparent D is read at W
+    from MSD(W) and MSD(W/2)), at least ``fs_min_duration`` (the small boxes cost nothing)."""
+    return max(p["fs_min_duration"], 2 * periodic_window(p, box)[1])
+
+
+def finite_equilibrate(box: float) -> float:
+    """Equilibration of a ``finite_size`` run: at least one decay time 1/(νk²) ≈ L²/180 of the
+    box's smallest shear mode (k = 2π/L, ν ≈ 4.5), at least 10. The initial state has zero
+    angular momentum (a rigid rotation removed from the Maxwellian velocities), which depletes
+    mostly those modes until they relax."""
+    return max(10.0, float(round(box**2 / 180.0)))
+
+
 def paper_scenes(scale: str = "quick", heated_eta0_sq: float | None = None) -> dict[str, list]:
     """Scenes of each part of the study (module docstring); the second-stage parts
     ``heated_tracers`` and ``heated_radii`` only when their kick strength is given."""
@@ -186,6 +223,14 @@ def paper_scenes(scale: str = "quick", heated_eta0_sq: float | None = None) -> d
                            p["sample_every"], simulator=sim, time_step=dict(TIME_STEP))
                     for i, L in enumerate(p["engine_boxes"]) for k in range(p["engine_seeds"])
                     for j, sim in enumerate(("event-driven", "time-step"))],
+        # elastic periodic gases for the finite-size law: no particle frames (log frames of the
+        # collision count), the online MSD and VACF and the transverse currents of the 3 smallest
+        # |k| shells at every correlator sample: megabytes per run at every L
+        "finite_size": [_scene(f"finite-size-L{L:g}", L, "periodic", 120000 + 1000 * i + k, finite_duration(p, L),
+                               finite_every(L), equilibrate=finite_equilibrate(L),
+                               run_extra={"frames": "log", "record_particles": False},
+                               correlators={"every": finite_every(L), "wavevectors": p["fs_wavevectors"]})
+                        for i, L in enumerate(p["fs_boxes"]) for k in range(p["fs_seeds"])],
     }
     if heated_eta0_sq is not None:
         out["heated_tracers"] = [
@@ -558,14 +603,36 @@ def _inelastic_periodic(cat, scenes, p):
     n, chi = th.number_density(PHI, R_B), float(th.chi_henderson(PHI))
     for L, group in _groups(scenes["inelastic_periodic"], lambda s: s.system.box).items():
         lo, hi = periodic_window(p, L)
-        per = []
+        per, sks, vks = [], [], []
         for s in group:
             ds = _open(cat, s.key)
             D = _f(an.diffusion(ds, t_min=lo, t_max=hi)["D"])
             v2 = _f((ds.velocity**2).sum("spatial").mean())
             per.append({"D": D, "v2": v2, "D_rel": D / float(th.enskog_diffusion(n, 2 * R_B, chi, m * v2 / 2, m))})
-        rows.append({"box": L, "seeds": len(per), "window": [lo, hi], **_stat(per, ["D", "v2", "D_rel"])})
+            # S_perp(k) and nu(k) of the heated gas from its frames (errors: time blocks of the run)
+            sks.append(an.transverse_structure_factor(ds, kmax=3, runs=None, online=False).compute())
+            vks.append(an.viscosity(ds, kmax=3, runs=None, online=False).compute())
+        row = {"box": L, "seeds": len(per), "window": [lo, hi], **_stat(per, ["D", "v2", "D_rel"]),
+               "k": sks[0]["k"].values.tolist(), "eta0_sq": float(group[0].heating.eta0_sq)}
+        for name, src, var in (("S_rel", sks, "S_rel"), ("T_over_m", sks, "T_over_m"), ("nu_k", vks, "nu")):
+            row[name], row[name + "_err"] = _over_runs(src, var)
+        row["T_over_m"], row["T_over_m_err"] = row["T_over_m"][0], row["T_over_m_err"][0]
+        # van Noije et al. (1999): S_perp / (T/m) = 1 + eta0^2 / (2 nu k^2 T/m), nu the heated gas' own
+        row["S_rel_pred"] = [1 + float(th.heated_transverse_excess(row["eta0_sq"], v, k)) / row["T_over_m"]
+                             for v, k in zip(row["nu_k"], row["k"])]
+        rows.append(row)
     return rows
+
+
+def _over_runs(results, var: str) -> tuple[list[float], list[float]]:
+    """Mean over runs of ``var`` (a Dataset variable on k, or a scalar) and its standard error:
+    over the runs when there are two or more, else the run's own (time-block) error."""
+    vals = np.array([np.atleast_1d(r[var].values) for r in results], float)
+    if len(results) >= 2:
+        return vals.mean(0).tolist(), (vals.std(0, ddof=1) / math.sqrt(len(results))).tolist()
+    err = f"{var}_err"
+    own = np.atleast_1d(results[0][err].values) if err in results[0] else np.full(vals.shape[1], np.nan)
+    return vals[0].tolist(), own.astype(float).tolist()
 
 
 def _engines(cat, scenes, p):
@@ -663,6 +730,108 @@ def _periodic_long(cat, scenes, p) -> list[dict[str, Any]]:
     return rows
 
 
+def _stack_currents(dss):
+    """The kept transverse currents of runs of one box stacked along ``seed`` (one Dataset with
+    what :func:`granxr.analyses.viscosity` needs: currents, wavevectors, masses, the run attrs)."""
+    import xarray as xr
+
+    base = dss[0]
+    tc = xr.concat([d["transverse_current"] for d in dss], "seed", coords="minimal", compat="override",
+                   join="override")
+    return xr.Dataset({"transverse_current": tc.assign_coords(seed=np.arange(len(dss))),
+                       "wavevector_n": base["wavevector_n"], "mass": base["mass"]}, attrs=dict(base.attrs))
+
+
+def _online_D(m, t: float) -> float:
+    """Apparent D(t) = [MSD(t) − MSD(t/2)] / (2t) from an online MSD (the nearest lags)."""
+    a, b = _f(m.sel(lag=t / 2, method="nearest")), _f(m.sel(lag=t, method="nearest"))
+    ta, tb = float(m["lag"].sel(lag=t / 2, method="nearest")), float(m["lag"].sel(lag=t, method="nearest"))
+    return (b - a) / (4 * (tb - ta))
+
+
+#: the VACF tail's window: from TAIL_FROM_COLLISIONS mean free times to tau_L / TAIL_TO_BOX
+TAIL_FROM_COLLISIONS = 10.0
+TAIL_TO_BOX = 3.0
+
+
+def _finite_size(cat, scenes, p, curves) -> list[dict[str, Any]]:
+    """Per box of ``finite_size``: the apparent D at W = L²/divisor from the online MSD (each
+    run's [MSD(W) − MSD(W/2)]/(2W), mean ± standard error over seeds), ν(k) of the 3 smallest
+    shells from the kept currents (the runs stacked along seed: errors over runs), S⊥(k)/(T/m)
+    (the elastic check: 1), T = kinetic energy per particle, ρ = N m / L², the predicted local
+    slope s = T/(4πρ(D + ν(k_min))) with its error, τ_L, and the VACF tail: t·C(t) of the online
+    VACF averaged over the lags in [TAIL_FROM_COLLISIONS / ω, τ_L / TAIL_TO_BOX] (ω the measured
+    collision rate per particle) per run, against the box's mode sum t·C_L(t) over the same lags
+    with D → MSD(t)/(4t) (the runs' mean online MSD: the tagged disk's own spread, mode coupling's
+    exp(−k²(MSD/4 + νt))), i.e. ≈ 1/(8πn(MSD(t)/4t + ν)); also 1/(8πn(D_W + ν)). Cost: CPU
+    seconds (the engine's, equilibration included) and collisions."""
+    from granxr import analyses as an
+
+    rows = []
+    for L, group in _groups(scenes.get("finite_size", []), lambda s: s.system.box).items():
+        W = periodic_window(p, L)[1]
+        dss = [_open(cat, s.key) for s in group]
+        per, tcs, msds = [], [], []
+        for ds in dss:
+            N = int(ds.sizes["particle"])
+            m = an.msd(ds).compute()
+            c = an.vacf(ds, online=True).compute()
+            tcs.append(c * c["lag"])
+            msds.append(m)
+            dur = float(group[0].run.duration)
+            per.append({"D": _online_D(m, W), "T": float(ds.attrs["kinetic_energy_mean"]) / N,
+                        "rate": 2 * float(ds.attrs["collisions_recorded"]) / (N * dur),
+                        "cpu": float(ds.attrs.get("cpu_time_s", math.nan)),
+                        "collisions": float(ds.attrs.get("collisions_total", math.nan)), "bytes": float(ds.nbytes)})
+        st = _stat(per, ["D", "T", "rate"])
+        stacked = _stack_currents(dss) if len(dss) > 1 else dss[0]
+        vis = an.viscosity(stacked, kmax=p["fs_wavevectors"], online=True).compute()
+        sk = an.transverse_structure_factor(stacked, kmax=p["fs_wavevectors"], online=True).compute()
+        N = int(dss[0].sizes["particle"])
+        mass = float(dss[0]["mass"].values[0])
+        n, rho = N / L**2, N * mass / L**2
+        nu, nu_err = float(vis["nu"][0]), float(vis["nu_err"][0])
+        D, D_err = st["D"], st["D_err"]
+        slope = float(th.finite_size_slope(st["T"], rho, D, nu))
+        slope_err = slope * math.hypot(D_err, nu_err) / (D + nu)
+        tau_L = float(th.box_time(L, D, nu))
+        t_lo, t_hi = TAIL_FROM_COLLISIONS / st["rate"], tau_L / TAIL_TO_BOX
+        lag = tcs[0]["lag"].values
+        win = (lag >= t_lo) & (lag <= t_hi)
+        amp_W = float(th.vacf_tail_amplitude(n, D, nu))
+        tail: dict[str, Any] = {"window": [t_lo, t_hi], "lags": int(win.sum()), "amplitude_DW": amp_W}
+        if win.sum() >= 2:
+            # mode coupling with the disk's own Gaussian spread: exp(-k^2 (MSD(t)/4 + nu t)), i.e.
+            # D -> MSD(t)/(4t) of the same runs at each lag (the box's long-time D_W only for t >> tau_c)
+            D_app = np.mean([mm.values for mm in msds], 0)[win] / (4 * lag[win])
+            amp_t = th.vacf_tail_amplitude(n, D_app, nu)
+            box_sum = th.vacf_tail_box(lag[win], L, n, D_app, nu) * lag[win]
+            plate = cl.mean_err([float(np.mean(tc.values[win])) for tc in tcs])
+            amp = float(np.mean(amp_t))
+            tail.update(plateau=plate[0], plateau_err=plate[1], D_apparent=float(np.mean(D_app)), amplitude=amp,
+                        amplitude_err=float(np.mean(amp_t * nu_err / (D_app + nu))),
+                        prediction=float(np.mean(box_sum)), box_factor=float(np.mean(box_sum)) / amp)
+            mid = math.sqrt(t_lo * t_hi)  # the window's two halves in ln t: is t C(t) flat?
+            for name, sel in (("early", win & (lag < mid)), ("late", win & (lag >= mid))):
+                if sel.any():
+                    h = cl.mean_err([float(np.mean(tc.values[sel])) for tc in tcs])
+                    tail[f"plateau_{name}"], tail[f"plateau_{name}_err"] = h[0], h[1]
+            tail["prediction_err"] = tail["amplitude_err"] * tail["box_factor"]
+        mean_tc, se_tc = _mean_curve(tcs)
+        curves[f"tC_L{L:g}"] = (mean_tc, se_tc)
+        curves[f"Dapp_L{L:g}"] = _mean_curve(msds)[0] / (4 * msds[0]["lag"])  # MSD(t)/4t
+        cost = {k: float(np.nansum([r[k] for r in per])) for k in ("cpu", "collisions")}
+        rows.append({"box": L, "N": N, "seeds": len(per), "duration": float(group[0].run.duration), "W": W,
+                     "every": float(group[0].correlators.every), "n": n, "rho": rho, **st,
+                     "nu": nu, "nu_err": nu_err, "k": vis["k"].values.tolist(), "nu_k": vis["nu"].values.tolist(),
+                     "nu_k_err": vis["nu_err"].values.tolist(), "S_rel": sk["S_rel"].values.tolist(),
+                     "S_rel_err": sk["S_rel_err"].values.tolist(), "slope": slope, "slope_err": slope_err,
+                     "tau_L": tau_L, "tail": tail, "cpu_s": cost["cpu"], "collisions": cost["collisions"],
+                     "bytes_per_run": float(np.mean([r["bytes"] for r in per])),
+                     "nu_enskog": float(th.enskog_kinematic_viscosity(PHI, st["T"], mass, 2 * R_B))})
+    return rows
+
+
 def analyse(cat, scenes: dict[str, list], scale: str = "quick", heating: dict[str, Any] | None = None) -> dict[str, Any]:
     """Analyse the runs of :func:`paper_scenes` in catalog ``cat``: the summary dict (with the
     ``claims``), plus the curves the figures need under the private key ``_curves``."""
@@ -704,6 +873,7 @@ def analyse(cat, scenes: dict[str, list], scale: str = "quick", heating: dict[st
     out["heated_tracers"] = _heated_tracers(cat, scenes)
     out["heated_radii"] = _heated_radii(cat, scenes, out["heated_tracers"])
     out["periodic_long"] = _periodic_long(cat, scenes, p)
+    out["finite_size"] = _finite_size(cat, scenes, p, curves)
     out["protocol_notes"] = PROTOCOL_NOTES
     out["claims"] = cl.claims(out)
     return out
@@ -735,6 +905,7 @@ def report(summary: dict[str, Any]) -> str:
             cells = " ".join(f"{r[f'D_{f}']:8.3f} {r[f'D_{f}_err']:6.3f}" if f"D_{f}" in r else f"{'-':>8} {'':>6}"
                              for f in (1, 2, 4, 8))
             lines.append(f"{r['box']:5g} {r['seeds']:4d} {cells}")
+    lines += _finite_size_report(summary)
     lines += ["", "reflecting walls, escape from the centre (common window)",
               f"{'L':>5} {'escapes':>7} {'D_c':>7} {'±':>6} {'min t_w':>7}"]
     for r in summary["escape"]:
@@ -762,6 +933,77 @@ def report(summary: dict[str, Any]) -> str:
             lines.append(f"{r['R_s']:5g} {r['P_s']:10.4f} {r['P_s_err']:7.4f} {r['injected_per_dissipated_s']:8.3f} "
                          f"{r['injected_per_dissipated_s_err']:6.3f}")
     return "\n".join(lines)
+
+
+def _numbers(summary, cid: str) -> dict[str, Any]:
+    return next((c.get("numbers") or {} for c in summary.get("claims", []) if c["id"] == cid), {})
+
+
+def _finite_size_report(summary: dict[str, Any]) -> list[str]:
+    """The finite-size part's table, which law the data pick and by how much, ν, the VACF tail
+    and the heated gas' S⊥(k)."""
+    fs = summary.get("finite_size") or []
+    lines: list[str] = []
+    if fs:
+        lines += ["", "finite-size law (elastic periodic, no particle frames: online MSD / VACF and the transverse "
+                  "currents of the 3 smallest |k| shells); D at W = L^2/"
+                  f"{summary['windows']['periodic_divisor']:g} from [MSD(W) - MSD(W/2)]/2W; nu at k = 2 pi/L; "
+                  "s = T/(4 pi rho (D + nu)) the predicted dD/dlnL",
+                  f"{'L':>5} {'N':>6} {'runs':>4} {'D':>7} {'±':>6} {'nu':>6} {'±':>5} {'s':>6} {'±':>5} "
+                  f"{'tau_L':>6} {'S/(T/m)':>7} {'±':>5} {'CPU-s':>7} {'collisions':>10} {'kB/run':>7}"]
+        for r in fs:
+            lines.append(f"{r['box']:5g} {r['N']:6d} {r['seeds']:4d} {r['D']:7.3f} {r['D_err']:6.3f} {r['nu']:6.2f} "
+                         f"{r['nu_err']:5.2f} {r['slope']:6.3f} {r['slope_err']:5.3f} {r['tau_L']:6.2f} "
+                         f"{r['S_rel'][0]:7.3f} {r['S_rel_err'][0]:5.3f} {r['cpu_s']:7.1f} {r['collisions']:10.3g} "
+                         f"{r['bytes_per_run'] / 1e3:7.0f}")
+        fm = _numbers(summary, "finite-size-lnL")
+        mods = fm.get("models") or {}
+        if mods:
+            names = {"lnL": "ln L, predicted slope", "line": "line in L", "saturation": "saturation"}
+            lines.append("laws of D(L), AIC = chi^2 + 2k: " + "; ".join(
+                f"{names[m]}: AIC {v['aic']:.1f} (chi^2 {v['chi2']:.1f}, {v['dof']} dof, p = {_fmt(v['p'], 2)})"
+                for m, v in mods.items()))
+            lines.append(f"the data pick: {names[fm['winner']]} by Delta AIC = {fm['delta']:.1f} over the next law "
+                         f"({'decided' if fm['decided'] else 'undecided'}: the margin is {cl.DELTA_AIC:g}); best other law "
+                         f"minus ln L: {fm['delta_lnL']:+.1f}; predicted slope {_fmt(fm['slope_pred'])} ± "
+                         f"{_fmt(fm['slope_pred_err'])}, freely fitted ln L slope {_fmt(fm['slope_fit'])} ± "
+                         f"{_fmt(fm['slope_fit_err'])}")
+        big = max(fs, key=lambda r: r["box"])
+        lines.append(f"shear viscosity nu(2 pi/L) at L = {big['box']:g}: {big['nu']:.3f} ± {big['nu_err']:.3f} "
+                     f"(2D Enskog {big['nu_enskog']:.3f}); every box: " + ", ".join(
+                         f"{r['box']:g}: {r['nu']:.2f} ± {r['nu_err']:.2f}" for r in fs))
+        t = big["tail"]
+        if "plateau" in t:
+            lines.append(f"VACF tail, L = {big['box']:g}: t C(t) = {t['plateau']:.4f} ± {t['plateau_err']:.4f} over t = "
+                         f"{t['window'][0]:.3g} .. {t['window'][1]:.3g} ({t['lags']} lags) against 1/(8 pi n (D + nu)) = "
+                         f"{t['amplitude']:.4f} ± {t['amplitude_err']:.4f} with D = MSD(t)/4t (mean {t['D_apparent']:.3f}; "
+                         f"x box factor {t['box_factor']:.3f}), {t['amplitude_DW']:.4f} with D = D_W")
+        else:
+            lines.append(f"VACF tail, L = {big['box']:g}: window t = {t['window'][0]:.3g} .. {t['window'][1]:.3g} too "
+                         "short for a plateau (tau_L/3 below 10 mean free times)")
+        lines.append(f"storage: {np.mean([r['bytes_per_run'] for r in fs]) / 1e6:.2f} MB per run on average, "
+                     f"{sum(r['bytes_per_run'] * r['seeds'] for r in fs) / 1e6:.1f} MB in all; cost: "
+                     f"{sum(r['cpu_s'] for r in fs):.0f} CPU-s, {sum(r['collisions'] for r in fs):.3g} collisions")
+    ip = [r for r in summary.get("inelastic_periodic") or [] if r.get("S_rel")]
+    if ip:
+        lines += ["", "heated periodic gas (acetate, eta0^2 = "
+                  f"{ip[0]['eta0_sq']:g}): S_perp(k)/(T/m) measured (predicted 1 + eta0^2/(2 nu k^2 T/m) with the "
+                  "heated runs' own nu(k))"]
+        for r in ip:
+            lines.append(f"L = {r['box']:g}: " + ", ".join(
+                f"k = {k:.3f}: {v:.2f} ± {e:.2f} ({pr:.2f})" for k, v, e, pr in
+                zip(r["k"], r["S_rel"], r["S_rel_err"], r["S_rel_pred"])) + f"; D/D_E = {r['D_rel']:.2f}")
+        hn = _numbers(summary, "heated-finite-size")
+        if hn.get("spectrum"):
+            sp, cv = hn["spectrum"], hn["convexity"]
+            lines.append(f"excess ~ k^-p: p = {_fmt(sp['power'])} ± {_fmt(sp['power_err'])}; faster than ln L: "
+                         f"{hn['faster_than_lnL']} (slope per ln L {_fmt(cv['g_small'])} -> {_fmt(cv['g_large'])}, "
+                         f"z = {_fmt(cv['z'], 2)}); rises as 1/k^2: {hn['inverse_k2']}")
+    return lines
+
+
+def _fmt(v, digits: int = 3) -> str:
+    return "n/a" if v is None or not math.isfinite(v) else f"{v:.{digits}g}"
 
 
 def _v2_s_err(summary, r_s) -> str:

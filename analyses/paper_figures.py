@@ -3,7 +3,13 @@
 :func:`figures` takes the summary (with its private ``_curves``) and writes ``fig_<label>.png``
 and ``fig_<label>.html`` for every figure of Henrique, Batrouni & Bideau that the study compares,
 titled with the paper's figure label; points carry their standard errors over independent runs,
-theory is drawn as lines. Importing this module imports hvplot/holoviews (seconds).
+theory is drawn as lines. Beyond the paper, the finite-size law: ``fig_finite_size_D`` (D against
+L on a log axis with the ln L law of the predicted slope, its error band, a line in L and
+saturation; walled boxes when the summary has ``finite_size_walls`` rows), ``fig_vacf_tail``
+(t·C(t) of every box, the tail amplitude, the largest box's mode sum and its τ_L), ``fig_nu_k``
+(ν(k) against Enskog) and ``fig_heated_S_perp`` (S⊥(k)/(T/m) of the heated periodic gas against
+van Noije et al.'s 1 + η0²/(2νk²T/m), the elastic runs at 1). Importing this module imports
+hvplot/holoviews (seconds).
 """
 
 from __future__ import annotations
@@ -146,6 +152,7 @@ def figures(summary: dict[str, Any], out: Path) -> list[Path]:
     save(plot.overlay(_pts(ip, "box", "D_rel", "heated acetate gas, periodic"),
                       title="Inelastic periodic gas: D / D_Enskog(T) against L", xlabel="L", ylabel="D/D_E"),
          "fig_inelastic_periodic")
+    _finite_size_figures(summary, c, save)
     eng = summary["engines"]
     save(plot.overlay(_pts(eng, "box", "D_ed", "event-driven"), _pts(eng, "box", "D_ts", "time-step"),
                       title="Both engines, same periodic scenes: D", xlabel="L", ylabel="D"), "fig_engines")
@@ -170,3 +177,105 @@ def figures(summary: dict[str, Any], out: Path) -> list[Path]:
                           title="Fig. res-ine b inset: τ_r against R_s (heated)", xlabel="R_s", ylabel="tau_r"),
              "fig_tau_r_inset")
     return made
+
+
+def _claim_numbers(summary, cid: str) -> dict[str, Any]:
+    return next((c.get("numbers") or {} for c in summary.get("claims", []) if c["id"] == cid), {})
+
+
+def _vline(x, lo, hi, label, color):
+    return plot.curve([x, x], [lo, hi], label, dashed=True, color=color)
+
+
+def _finite_size_figures(summary: dict[str, Any], c: dict[str, Any], save) -> None:
+    """The finite-size law (D against ln L with the no-free-parameter ln L band and the other
+    laws), t·C(t) of each box with the tail's plateau and the box cut-off, ν(k) against k with
+    Enskog, and S⊥(k)/(T/m) of the heated periodic gas against k (elastic runs for contrast)."""
+    fs = summary.get("finite_size") or []
+    if fs:
+        nums = _claim_numbers(summary, "finite-size-lnL")
+        walls = summary.get("finite_size_walls") or []  # a walled finite-size part, when the study has one
+        items = [_pts(fs, "box", "D", "periodic: D at W = L²/40 (online MSD)")]
+        if walls:
+            items.append(_pts(walls, "box", "D", "reflecting walls"))
+        models = nums.get("models") or {}
+        if models:
+            L = np.array(nums["box"], float)
+            lnl = np.array(models["lnL"]["curve"], float)
+            P = np.array(nums["prediction"], float)
+            rel = (nums["slope_pred_err"] or 0.0) / nums["slope_pred"] if nums.get("slope_pred") else 0.0
+            items += [plot.curve(L, lnl, f"ln L law, predicted slope {nums['slope_pred']:.3f} (offset fitted)"),
+                      plot.curve(L, lnl + rel * P, "ln L law ± its prediction error", dashed=True),
+                      plot.curve(L, lnl - rel * P, None, dashed=True)]
+            grid = np.geomspace(L.min(), L.max(), 50)
+            a, b = models["line"]["params"]
+            items += [plot.curve(grid, a + b * grid, f"line in L (AIC {models['line']['aic'] - models['lnL']['aic']:+.1f} "
+                                 "vs ln L)", dashed=True),
+                      plot.curve(grid, np.full(grid.size, models["saturation"]["params"][0]),
+                                 f"saturation (AIC {models['saturation']['aic'] - models['lnL']['aic']:+.1f} vs ln L)",
+                                 dashed=True)]
+        where = "periodic and walled" if walls else "periodic; walls: no walled finite-size runs in this study"
+        save(plot.overlay(*items, title=f"Finite-size law: D against L, log axis ({where})", xlabel="L (log)",
+                          ylabel="D", logx=True), "fig_finite_size_D")
+        big = max(fs, key=lambda r: r["box"])
+        t_end = 2 * big["tau_L"]  # beyond, t C(t) is noise growing as t
+        items, shown = [], []
+        for r in fs:
+            key = f"tC_L{r['box']:g}"
+            if key not in c:
+                continue
+            mean, se = c[key]
+            keep = (mean["lag"].values >= 0.1) & (mean["lag"].values <= t_end)
+            t, y = mean["lag"].values[keep], mean.values[keep]
+            shown += list(y[np.isfinite(y)])
+            if r is big:
+                items.append(plot.points(t, y, se.values[keep], label=f"L = {r['box']:g} (largest), mean over runs"))
+            else:
+                items.append(plot.curve(t, y, f"L = {r['box']:g}"))
+        if items:
+            tail = big["tail"]
+            amp = tail["amplitude_DW"]
+            t = np.geomspace(0.1, t_end, 200)
+            dkey = f"Dapp_L{big['box']:g}"
+            if dkey in c:  # the mode sum with the disk's own spread, D -> MSD(t)/4t
+                d = c[dkey]
+                d = d.where((d["lag"] >= 0.1) & (d["lag"] <= t_end), drop=True)
+                t, dapp = d["lag"].values, d.values
+            else:
+                dapp = np.full(t.size, big["D"])
+            box = th.vacf_tail_box(t, big["box"], big["n"], dapp, big["nu"]) * t
+            lo, hi = min(shown + [0.0]), max(shown + [1.5 * amp])
+            items += [plot.curve(t, np.full(t.size, amp), f"1/(8π n (D_W + ν)) = {amp:.4f}"),
+                      plot.curve(t, box, f"mode sum of the L = {big['box']:g} box, D = MSD(t)/4t", dashed=True),
+                      _vline(tail["window"][0], lo, hi, "plateau window", "gray"),
+                      _vline(tail["window"][1], lo, hi, None, "gray"),
+                      _vline(big["tau_L"], lo, hi, f"τ_L = L²/(4π²(D + ν)) = {big['tau_L']:.3g}", "black")]
+            save(plot.overlay(*items, title="VACF tail: t C(t) against t (online VACF, periodic)", xlabel="t (log)",
+                              ylabel="t C(t)", logx=True), "fig_vacf_tail")
+        items = [plot.points(r["k"], r["nu_k"], r["nu_k_err"], label=f"L = {r['box']:g}") for r in fs]
+        ks = np.array([k for r in fs for k in r["k"]], float)
+        grid = np.geomspace(ks.min(), ks.max(), 60)
+        nu_E = float(np.mean([r["nu_enskog"] for r in fs]))
+        ell = float(th.mean_free_path(th.number_density(summary["phi"], summary["R_b"]), 2 * summary["R_b"],
+                                      th.chi_henderson(summary["phi"])))
+        items += [plot.curve(grid, np.full(grid.size, nu_E), f"Enskog ν = {nu_E:.3g}"),
+                  plot.curve(grid, nu_E / (1 + 4 / math.pi * (grid * ell) ** 2), "Enskog × BGK finite-k factor",
+                             dashed=True)]
+        save(plot.overlay(*items, title="Shear viscosity ν(k) from the kept transverse currents (elastic, periodic)",
+                          xlabel="k", ylabel="ν(k)", logx=True), "fig_nu_k")
+    ip = [r for r in summary.get("inelastic_periodic") or [] if r.get("S_rel")]
+    if ip:
+        items = [plot.points(r["k"], r["S_rel"], r["S_rel_err"], label=f"heated, L = {r['box']:g}") for r in ip]
+        ks = np.array([k for r in ip for k in r["k"]] + [k for r in fs for k in r["k"]], float)
+        grid = np.geomspace(ks.min(), ks.max(), 60)
+        nu_h = float(np.nanmean([r["nu_k"][0] for r in ip]))
+        tm = float(np.mean([r["T_over_m"] for r in ip]))
+        eta = ip[0]["eta0_sq"]
+        items.append(plot.curve(grid, 1 + th.heated_transverse_excess(eta, nu_h, grid) / tm,
+                                f"1 + η0²/(2νk² T/m), ν = {nu_h:.3g} (heated runs)", dashed=True))
+        if fs:
+            items.append(plot.points([k for r in fs for k in r["k"]], [v for r in fs for v in r["S_rel"]],
+                                     [v for r in fs for v in r["S_rel_err"]], label="elastic (finite-size runs)"))
+        items.append(plot.curve(grid, np.ones(grid.size), "T/m (elastic gas)", dashed=True))
+        save(plot.overlay(*items, title="Transverse velocity structure factor S⊥(k)/(T/m), heated periodic gas",
+                          xlabel="k", ylabel="S⊥(k) / (T/m)", logx=True, logy=True), "fig_heated_S_perp")

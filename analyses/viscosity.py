@@ -42,8 +42,24 @@ each run, each correlated on its own, lags up to the segment length) give c_err 
 at each lag, and the linearised pseudo-values of τ, τ_b = (I_b(t*) + τ c_b(t*)) / (1 − c(t*))
 (each c_b integrated to the common t*), give τ_err = std_b(τ_b)/√n_b; ν_err = ν τ_err/τ.
 
+Transverse velocity structure factor (the static, lag-0 counterpart)::
+
+    S⊥(k) = ⟨|j⊥(k, t)|²⟩_t / N      (= C⊥(k, 0); T/m̄ at every k in an elastic gas)
+
+averaged over the samples (frames with a valid particle) and the wavevectors of each shell,
+against ``T_over_m`` = Σ_i m_i |v_i|² / (2 N m̄), the kinetic energy per particle over m̄ (T/m̄
+in 2D; from the same frames, or ``attrs["kinetic_energy_mean"]`` / (N m̄) for kept currents,
+the run's mean over its frames). A gas heated by white noise has S⊥(k) > T/m rising as 1/k² at
+small k (:func:`granxr.analyses.theory.heated_transverse_excess`). Errors: the standard error
+over the runs of ``runs`` (each run's S⊥ and S⊥/T an estimate), else over ``n_blocks``
+consecutive time segments of each run (the segments must be longer than the decay time
+1/(νk²) of the smallest shell for the error to hold: |j⊥|² is correlated over it).
+
 Functions
 ---------
+* :func:`transverse_structure_factor` -> Dataset on (..., k): ``S_perp`` (length²/time²),
+  ``S_perp_err``, ``T_over_m`` (length²/time²), ``S_rel`` = S⊥ / T_over_m (1), ``S_rel_err``,
+  ``n_samples`` (samples averaged per run), coordinates as for ``viscosity``.
 * :func:`transverse_current_acf` -> DataArray (..., k, lag) C⊥ in length²/time², coordinates
   ``k`` (|k|, 1/length), ``shell`` (|n|²) and ``n_modes`` (wavevectors averaged) on ``k``.
 * :func:`viscosity` -> Dataset on (..., k): ``nu`` (length²/time), ``nu_err``, ``eta`` = ν ρ
@@ -83,7 +99,7 @@ import scipy.fft as sfft
 import xarray as xr
 from granxr.analyses import _common as C
 
-__all__ = ["shells", "currents", "transverse_current_acf", "viscosity"]
+__all__ = ["shells", "currents", "transverse_current_acf", "viscosity", "transverse_structure_factor"]
 
 #: c = C/C0 below which the integral stops and the exponential tail takes over (e^-2: the integral
 #: covers 86 % of an exponential's area; beyond, where c is noisiest, the tail c(t*) tau)
@@ -190,6 +206,37 @@ def _acf(jc, shell, n_shells, n_blocks):
             sl = slice(b * seg, (b + 1) * seg)
             blocks[..., b, :, :seg] = _acf_one(j[..., sl, :], cnt[..., sl], shell, n_shells)
     return full, blocks
+
+
+def _sk(jc, tm, shell, n_shells, n_blocks):
+    """jc (..., T, Q + 1) (currents + counts), tm (..., T) T/m̄ of each sample (NaN: unknown)
+    -> (..., 1 + B, S + 2): per row (the whole series, then each of B = ``n_blocks``
+    consecutive segments) S⊥ of each shell (⟨|j|²⟩ over the valid samples / N̄, averaged over
+    the shell's modes), the mean T/m̄ and the number of valid samples."""
+    jc = np.asarray(jc)
+    j, cnt = jc[..., :-1], jc[..., -1].real
+    tm = np.broadcast_to(np.asarray(tm, dtype=np.float64), cnt.shape)
+    T = j.shape[-2]
+    B = int(n_blocks) if n_blocks else 0
+    seg = T // B if B else T
+    rows = [slice(0, T)] + [slice(b * seg, (b + 1) * seg) for b in range(B)]
+    out = np.full(cnt.shape[:-1] + (len(rows), n_shells + 2), np.nan)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for r, sl in enumerate(rows):
+            if sl.stop - sl.start < 1:
+                continue
+            good = cnt[..., sl] > 0
+            ng = good.sum(-1)
+            p2 = np.where(good[..., None], np.abs(j[..., sl, :]) ** 2, 0.0).sum(-2)      # (..., Q)
+            nbar = np.where(good, cnt[..., sl], 0.0).sum(-1) / ng
+            s = p2 / (ng * nbar)[..., None]
+            for k in range(n_shells):
+                out[..., r, k] = s[..., shell == k].mean(-1)
+            tg = np.where(good & np.isfinite(tm[..., sl]), tm[..., sl], 0.0)
+            nt = (good & np.isfinite(tm[..., sl])).sum(-1)
+            out[..., r, n_shells] = np.where(nt > 0, tg.sum(-1) / np.maximum(nt, 1), np.nan)
+            out[..., r, n_shells + 1] = ng
+    return out
 
 
 def _loglin_cum(c: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -517,6 +564,92 @@ def viscosity(ds: xr.Dataset, kmax: int = 3, runs: str | None = "auto", n_blocks
     elif c_err is not None:
         err = c_err
     out = _estimate(cn, err, cb, C0, rho, how, ds, floor_sigmas, tail_from)
+    lead = [d for d in ds["transverse_current" if use else "position"].dims if d in out.dims]
+    return out.transpose(*lead, ..., "k")
+
+
+def _t_over_m(ds: xr.Dataset, online: bool, like: xr.DataArray) -> xr.DataArray:
+    """T/m̄ of each sample (..., time): Σ_i (m_i/m̄)|v_i|² / (2 N) from the frames; for the kept
+    currents the run's mean kinetic energy per particle over m̄ (``kinetic_energy_mean``, a
+    variable of a sweep or the dataset's attr, i.e. one value for every member of a stack that
+    has no such variable), the same at every sample; NaN if unknown."""
+    w, _ = _weights(ds)
+    if not online:
+        v2 = (ds["velocity"].astype(np.float64, copy=False) ** 2).sum("spatial", skipna=False)
+        wv = (w * v2).where(np.isfinite(v2))
+        return wv.sum("particle", skipna=True) / (2 * wv.notnull().sum("particle"))
+    mbar = ds["mass"].astype(np.float64).mean("particle", skipna=True) if "mass" in ds else 1.0
+    n = ds.sizes["particle"]
+    ke: xr.DataArray | float = (ds["kinetic_energy_mean"].astype(np.float64) if "kinetic_energy_mean" in ds
+                                else float(ds.attrs.get("kinetic_energy_mean", np.nan)))
+    t = xr.zeros_like(like.real, dtype=np.float64)
+    return t + ke / (n * mbar)
+
+
+def transverse_structure_factor(ds: xr.Dataset, kmax: int = 3, runs: str | None = "auto", n_blocks: int = 8,
+                                online: bool | None = None) -> xr.Dataset:
+    """Transverse velocity structure factor S⊥(k) = ⟨|j⊥(k, t)|²⟩_t / N of the ``kmax``
+    smallest |k| shells, a Dataset on (..., k).
+
+    Variables ``S_perp`` (length²/time², T/m̄ at every k in an elastic gas), ``S_perp_err``,
+    ``T_over_m`` (the kinetic energy per particle over m̄ of the same samples, T/m̄ in 2D),
+    ``S_rel`` = S⊥ / T_over_m, ``S_rel_err`` and ``n_samples`` (samples per run). ``runs``: a
+    dim of independent runs averaged over, the errors being standard errors over those runs
+    (each run's S⊥ and S⊥/T_over_m one estimate); ``"auto"``: ``seed`` or ``run`` if the
+    dataset has it; None: every sweep member on its own, the errors from ``n_blocks``
+    consecutive time segments of each run. ``online``: from the frames or the run's kept
+    currents (module docstring). Periodic runs only (ValueError otherwise)."""
+    use = _use_online(ds, "transverse_structure_factor", online)
+    _require_periodic(ds, "transverse_structure_factor")
+    rdim = _run_dim(ds, runs)
+    nvec, shell, n2 = shells(kmax)
+    jc = _series(ds, nvec, use)
+    if C.is_dask(jc):
+        jc = jc.chunk({"time": -1, "mode": -1})
+    tm = _t_over_m(ds, use, jc.isel(mode=0, drop=True)).transpose(*[d for d in jc.dims if d != "mode"])
+    if C.is_dask(tm):
+        tm = tm.chunk({"time": -1})
+    S = n2.size
+    nb = 0 if rdim is not None else int(n_blocks)
+    if rdim is None and nb < 2:
+        raise ValueError(f"n_blocks must be >= 2 for errors from time blocks, got {n_blocks}")
+    res = xr.apply_ufunc(
+        _sk, jc, tm, input_core_dims=[["time", "mode"], ["time"]], output_core_dims=[["row", "q"]],
+        kwargs={"shell": shell, "n_shells": S, "n_blocks": nb}, dask="parallelized",
+        dask_gufunc_kwargs={"output_sizes": {"row": 1 + nb, "q": S + 2},
+                            "meta": np.empty((0,) * (jc.ndim - 2 + 2))})  # real output of a complex input
+    sk = res.isel(q=slice(0, S)).rename(q="k")
+    tmean = res.isel(q=S, drop=True)
+    count = res.isel(q=S + 1, drop=True)
+    rel = sk / tmean
+    if rdim is not None:
+        whole, twhole, relw = sk.isel(row=0, drop=True), tmean.isel(row=0, drop=True), rel.isel(row=0, drop=True)
+        s_perp, t_m, s_rel = whole.mean(rdim), twhole.mean(rdim), relw.mean(rdim)
+        s_err = C.block_stderr(whole, rdim)
+        r_err = C.block_stderr(relw, rdim)
+        n_samp = count.isel(row=0, drop=True).mean(rdim)
+        how = f"standard error over the {ds.sizes[rdim]} runs along {rdim!r}"
+        n_est = ds.sizes[rdim]
+    else:
+        s_perp, t_m, s_rel = sk.isel(row=0, drop=True), tmean.isel(row=0, drop=True), rel.isel(row=0, drop=True)
+        blocks = {"row": "block"}
+        s_err = C.block_stderr(sk.isel(row=slice(1, None)).rename(blocks))
+        r_err = C.block_stderr(rel.isel(row=slice(1, None)).rename(blocks))
+        n_samp = count.isel(row=0, drop=True)
+        how = f"standard error over {nb} consecutive time blocks of each run"
+        n_est = nb
+    coords = _k_coords(ds, n2, np.bincount(shell, minlength=S))
+    note: dict[str, Any] = {"error": how, "n_estimates": int(n_est)}
+    out = xr.Dataset(attrs=dict(ds.attrs))
+    out["S_perp"] = C.label(s_perp, ds, "length^2/time^2", "transverse velocity structure factor S_perp(k)",
+                            definition="<|j(k, t)|^2>_t / N, j = sum_i (m_i / m_mean) v_i,perp exp(i k.r_i)")
+    out["S_perp_err"] = C.label(s_err, ds, "length^2/time^2", "standard error of S_perp(k)", **note)
+    out["T_over_m"] = C.label(t_m, ds, "length^2/time^2", "kinetic energy per particle / m_mean (T / m in 2D)",
+                              source="the kept currents' run: attrs kinetic_energy_mean" if use else "the frames")
+    out["S_rel"] = C.label(s_rel, ds, "1", "S_perp(k) / (T / m) (1 at every k in an elastic gas)")
+    out["S_rel_err"] = C.label(r_err, ds, "1", "standard error of S_perp(k) / (T / m)", **note)
+    out["n_samples"] = C.label(n_samp, ds, "1", "samples averaged (per run)")
+    out = out.assign_coords(coords)
     lead = [d for d in ds["transverse_current" if use else "position"].dims if d in out.dims]
     return out.transpose(*lead, ..., "k")
 

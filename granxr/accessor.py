@@ -167,6 +167,13 @@ class GranDatasetAccessor:
         (``.gran.msd()`` etc. apply). See :func:`granxr.analyses.bulk_escapes`."""
         return _an().bulk_escapes(self._ds, region=region, margin=margin, follow=follow, origin_every=origin_every)
 
+    def transverse_structure_factor(self, kmax=3, runs="auto", n_blocks=8, online=None):
+        """Transverse velocity structure factor S⊥(k) = ⟨|j⊥(k, t)|²⟩_t / N of the ``kmax``
+        smallest |k| shells, a Dataset on (..., k): ``S_perp``, ``S_perp_err``, ``T_over_m``,
+        ``S_rel`` (= S⊥ / T_over_m)... See :func:`granxr.analyses.transverse_structure_factor`.
+        """
+        return _an().transverse_structure_factor(self._ds, kmax=kmax, runs=runs, n_blocks=n_blocks, online=online)
+
     # ---- figures (hvplot)
     def plot_msd(self, species=None, all_data=False):
         """MSD vs lag, log-log (lag 0 dropped). See :func:`granxr.analyses.plot.msd`."""
@@ -290,3 +297,7 @@ class GranDataTreeAccessor:
         """:meth:`GranDatasetAccessor.viscosity` of every run."""
         return self._map("viscosity", kmax=kmax, runs=runs, n_blocks=n_blocks, floor_sigmas=floor_sigmas,
                          tail_from=tail_from, online=online)
+
+    def transverse_structure_factor(self, kmax=3, runs="auto", n_blocks=8, online=None):
+        """:meth:`GranDatasetAccessor.transverse_structure_factor` of every run."""
+        return self._map("transverse_structure_factor", kmax=kmax, runs=runs, n_blocks=n_blocks, online=online)

@@ -30,7 +30,7 @@ def _no_compute(*args, **kwargs):
 
 
 # ---------------------------------------------------------------------- synthetic currents
-def hydro_lattice(T, dt, nu, L=10.0, G=8, n_shells=4, seed=0, sound=3.0):
+def hydro_lattice(T, dt, nu, L=10.0, G=8, n_shells=4, seed=0, sound=3.0, s_perp=None):
     """G×G fixed points on a lattice of the periodic box L carrying the velocity field
 
         u(r, t) = Σ_q 2 Re[a_q(t) e^{-i k_q·r}] ê⊥_q + Σ_q 2 Re[b_q(t) e^{-i k_q·r}] ê∥_q
@@ -39,7 +39,9 @@ def hydro_lattice(T, dt, nu, L=10.0, G=8, n_shells=4, seed=0, sound=3.0):
     complex OU processes decaying at ν k_q² (⟨a_q(t) a_q(0)*⟩ = e^{-νk²t} / N), longitudinal
     ones b_q damped sound waves (frequency ``sound`` k, a distraction the projection onto ê⊥
     must remove). On the lattice Σ_i e^{i(k − k')·r_i} = N δ_kk' for these k, so the transverse
-    current is j⊥(k, t) = N a_k(t) exactly: C⊥(k, t) = e^{-νk²t} in expectation, C⊥(0) = 1."""
+    current is j⊥(k, t) = N a_k(t) exactly: C⊥(k, t) = e^{-νk²t} in expectation, C⊥(0) = 1.
+    ``s_perp``: a function of |k| giving the transverse amplitudes' variance instead
+    (⟨|a_q|²⟩ = s_perp(|k_q|)/N: S⊥(k) = C⊥(k, 0) = s_perp(|k|))."""
     rng = np.random.default_rng(seed)
     nvec, _, _ = shells(n_shells)
     k = 2 * np.pi * nvec / L
@@ -60,7 +62,7 @@ def hydro_lattice(T, dt, nu, L=10.0, G=8, n_shells=4, seed=0, sound=3.0):
             out[:, q] = lfilter([1.0], [1.0, -rate[q]], xi[:, q])
         return out
 
-    a, b = ou(a_rate, 1.0), ou(b_rate, 3.0)
+    a, b = ou(a_rate, 1.0 if s_perp is None else np.sqrt(s_perp(kk))), ou(b_rate, 3.0)
     phase = np.exp(-1j * r @ k.T)                                      # (N, Q)
     v = np.stack([2 * (a @ (phase * e_perp[:, d]).T + b @ (phase * e_par[:, d]).T).real
                   for d in range(2)], -1)                              # (T, N, 2)
@@ -148,6 +150,38 @@ def test_ou_transverse_modes_recover_nu_within_the_stated_error():
     np.testing.assert_allclose(out["nu_err"].values, scatter / np.sqrt(R), rtol=0.5)
 
 
+def test_structure_factor_recovers_a_heated_spectrum_within_its_error():
+    """Transverse modes whose variance rises as 1/k² (the white-noise heated gas' S⊥(k) = T/m +
+    η0²/(2νk²), here 1 + 0.8/k²: 1.8, 1.4, 1.2 at the three shells of L = 2π): S⊥(k) of 10 runs
+    stacked along seed within 3.5σ of it, the stated error the runs' scatter / √10, each run's
+    time-block error that scatter, and S⊥/T_over_m the ratio of the two measured means."""
+    amp, R = 0.8, 10
+    spec = lambda k: 1 + amp / k ** 2  # noqa: E731
+    runs = [hydro_lattice(3000, 0.2, 0.8, L=2 * np.pi, seed=20 + s, s_perp=spec) for s in range(R)]
+    sw = xr.concat(runs, "seed", coords="minimal", compat="override").assign_coords(seed=np.arange(R))
+    out = A.transverse_structure_factor(sw, kmax=3)
+    k = out["k"].values
+    np.testing.assert_allclose(k, np.sqrt([1.0, 2.0, 4.0]))
+    want = spec(k)
+    z = (out["S_perp"].values - want) / out["S_perp_err"].values
+    assert np.all(np.abs(z) < 3.5), (out["S_perp"].values, out["S_perp_err"].values, want)
+    assert out["S_perp"].attrs["dimensionality"] == "length^2/time^2" and "10 runs" in out["S_perp_err"].attrs["error"]
+    per = A.transverse_structure_factor(sw, kmax=3, runs=None)   # every seed on its own: time blocks
+    assert per["S_perp"].dims == ("seed", "k")
+    scatter = per["S_perp"].values.std(0, ddof=1)
+    np.testing.assert_allclose(out["S_perp_err"].values, scatter / np.sqrt(R), rtol=1e-9)
+    ratio = np.median(per["S_perp_err"].values, 0) / scatter
+    assert np.all((ratio > 0.5) & (ratio < 2.0)), f"time-block error / scatter over runs = {ratio}"
+    # T/m over the frames: the lattice's <|v|^2>/2 = sum_q (s_perp(k_q) + 9) / N (transverse + sound)
+    nvec, _, _ = shells(4)
+    kq = np.sqrt((nvec ** 2).sum(1))
+    np.testing.assert_allclose(float(out["T_over_m"]), (spec(kq) + 9).sum() / 64, rtol=0.05)
+    np.testing.assert_allclose(out["S_rel"].values, (per["S_perp"] / per["T_over_m"]).mean("seed").values, rtol=1e-9)
+    # the excess falls as 1/k^2: (S(k1) - 1) / (S(k3) - 1) = 4, here within its errors
+    ex = out["S_perp"].values - 1
+    assert abs(ex[0] / ex[2] - 4) < 4 * 4 * math.hypot(out["S_perp_err"][0] / ex[0], out["S_perp_err"][2] / ex[2])
+
+
 def test_mixture_current_is_mass_weighted():
     """The momentum current over the mean mass: C⊥(k, 0) = Σ m_i² ⟨v⊥²⟩ / (m̄² N) = T/m̄ for a
     Maxwellian mixture (masses 1 and 4: T/2.5), not ⟨v⊥²⟩ = T⟨1/m⟩ (T/1.6); white velocities
@@ -163,6 +197,12 @@ def test_mixture_current_is_mass_weighted():
     assert c.dims == ("k", "lag") and c.attrs["dimensionality"] == "length^2/time^2"
     np.testing.assert_allclose(c.isel(lag=0).values, temp / mass.mean(), rtol=0.04)  # 4 sigma
     assert np.all(np.abs(c.isel(lag=slice(1, 50)).values) < 0.05 * temp / mass.mean())
+    # S⊥(k) = C⊥(k, 0) = T/m̄ against the frames' own T/m̄ (kinetic energy per particle / m̄)
+    sk = A.transverse_structure_factor(ds, kmax=3)
+    np.testing.assert_allclose(sk["S_perp"].values, c.isel(lag=0).values, rtol=1e-9)
+    np.testing.assert_allclose(float(sk["T_over_m"]), temp / mass.mean(), rtol=0.01)
+    assert np.all(np.abs(sk["S_rel"].values - 1) < 4 * sk["S_rel_err"].values)
+    assert np.all(sk["S_rel_err"].values < 0.03) and "time blocks" in sk["S_rel_err"].attrs["error"]
 
 
 def test_lazy_equals_eager_without_computing(tmp_path):
@@ -174,7 +214,9 @@ def test_lazy_equals_eager_without_computing(tmp_path):
     with dask.config.set(scheduler=_no_compute):
         c = A.transverse_current_acf(lazy_ds)
         out = A.viscosity(lazy_ds, n_blocks=4)
-    assert c.chunks is not None and out["nu"].chunks is not None
+        sk = A.transverse_structure_factor(lazy_ds, n_blocks=4)
+    assert c.chunks is not None and out["nu"].chunks is not None and sk["S_perp"].chunks is not None
+    xr.testing.assert_allclose(sk.compute(scheduler="sync"), A.transverse_structure_factor(ds, n_blocks=4), rtol=1e-9)
     np.testing.assert_allclose(c.compute(scheduler="sync").values, A.transverse_current_acf(ds).values,
                                rtol=1e-10, atol=1e-12)
     eager = A.viscosity(ds, n_blocks=4)
@@ -198,7 +240,7 @@ def test_box_sweep_labels_each_box_wavenumbers():
 def test_walls_are_refused_in_one_line(boundary):
     ds = hydro_lattice(50, 0.05, 0.8, seed=6)
     ds.attrs["boundary"] = boundary
-    for f in (A.viscosity, A.transverse_current_acf, lambda d: d.gran.viscosity()):
+    for f in (A.viscosity, A.transverse_current_acf, A.transverse_structure_factor, lambda d: d.gran.viscosity()):
         with pytest.raises(ValueError, match=rf"periodic box.*'{boundary}'.*not transverse hydrodynamic modes") as e:
             f(ds)
         assert "\n" not in str(e.value)
@@ -210,6 +252,8 @@ def test_accessor_is_the_function():
     ds = hydro_lattice(400, 0.05, 0.8, seed=7)
     xr.testing.assert_identical(ds.gran.viscosity(n_blocks=4, kmax=2), A.viscosity(ds, n_blocks=4, kmax=2))
     xr.testing.assert_identical(ds.gran.transverse_current_acf(kmax=2), A.transverse_current_acf(ds, kmax=2))
+    xr.testing.assert_identical(ds.gran.transverse_structure_factor(kmax=2, n_blocks=4),
+                                A.transverse_structure_factor(ds, kmax=2, n_blocks=4))
 
 
 # ---------------------------------------------------------------------- hard disks against Enskog
@@ -352,6 +396,11 @@ def test_engines_keep_the_currents_of_their_frames(simulator, tmp_path):
     von, voff = A.viscosity(kept, online=True), A.viscosity(kept, online=False)
     for name in ("nu", "nu_err", "C0"):
         np.testing.assert_allclose(von[name].values, voff[name].values, rtol=1e-9, err_msg=name)
+    son, soff = A.transverse_structure_factor(kept, online=True), A.transverse_structure_factor(kept, online=False)
+    for name in ("S_perp", "S_perp_err"):
+        np.testing.assert_allclose(son[name].values, soff[name].values, rtol=1e-9, err_msg=name)
+    # the kept currents' T/m is the run's mean over its frames, the frames' the same frames' mean
+    np.testing.assert_allclose(float(son["T_over_m"]), float(soff["T_over_m"]), rtol=1e-9)
 
 
 def test_without_frames_the_kept_currents_give_nu_and_equipartition(tmp_path):
@@ -375,6 +424,11 @@ def test_without_frames_the_kept_currents_give_nu_and_equipartition(tmp_path):
     err = blocks.std(0, ddof=1) / np.sqrt(20)
     assert np.all(np.abs(s_perp / T_over_m - 1) < 4 * err / T_over_m), (s_perp / T_over_m, err / T_over_m)
     assert np.all(err / T_over_m < 0.12)  # a test that resolves 12 % per wavevector
+    # the same from the function, per |k| shell, against the run's own T/m
+    sk = A.transverse_structure_factor(ds, kmax=3, n_blocks=20).compute()
+    np.testing.assert_allclose(float(sk["T_over_m"]), T_over_m, rtol=1e-12)
+    assert np.all(np.abs(sk["S_rel"].values - 1) < 4 * sk["S_rel_err"].values), sk["S_rel"].values
+    assert np.all(sk["S_rel_err"].values < 0.1)
     with pytest.raises(ValueError, match="neither|particle frames"):
         A.viscosity(ds, online=False)
 

@@ -71,3 +71,135 @@ def test_a_curved_monotone_rise_grows():
     assert t["end_z"] > 20
     assert cl.grows(t) == "agrees" and cl.flat(t) == "disagrees"
     assert cl.grows(cl.trend(x, y[::-1], e[::-1])) != "agrees"
+
+
+# ---------------------------------------------------------------------- finite-size law
+BOXES = [20.0, 30.0, 40.0, 60.0, 120.0, 240.0]
+
+
+def _fs_rows(D, err=0.01, slope=0.4, slope_err=0.01, tail=None):
+    rows = []
+    for L, d in zip(BOXES, D):
+        rows.append({"box": L, "D": float(d), "D_err": err, "nu": 4.5, "nu_err": 0.1,
+                     "slope": slope, "slope_err": slope_err, "tau_L": L**2 / (4 * np.pi**2 * 6.5),
+                     "tail": tail or {"window": [1.2, 3.0], "lags": 0}})
+    return rows
+
+
+def _verdict(cid, summary):
+    return next(c for c in cl.claims(summary) if c["id"] == cid)
+
+
+def test_finite_size_models_prediction_and_fits():
+    """The predicted rise is the trapezoid of the local slopes in ln L (exact for a constant
+    slope); exact ln L data with that slope fit lnL with chi^2 = 0 and the offset D(L_min)."""
+    L = np.array(BOXES)
+    D = 2.0 + 0.4 * np.log(L / 20)
+    fm = cl.finite_size_models(L, D, np.full(6, 0.01), np.full(6, 0.4), np.full(6, 0.01))
+    np.testing.assert_allclose(fm["prediction"], 0.4 * np.log(L / 20), rtol=1e-12)
+    assert fm["slope_pred"] == pytest.approx(0.4) and fm["slope_fit"] == pytest.approx(0.4)
+    lnl = fm["models"]["lnL"]
+    assert lnl["chi2"] == pytest.approx(0.0, abs=1e-12) and lnl["params"][0] == pytest.approx(2.0)
+    assert lnl["k"] == 1 and fm["models"]["line"]["k"] == 2 and fm["models"]["saturation"]["k"] == 1
+    assert fm["winner"] == "lnL" and fm["decided"] and fm["delta_lnL"] > 100
+    # a slope growing with L: the trapezoid of s(L) = 0.3 + 0.001 L, not the mean slope x ln L
+    s = 0.3 + 0.001 * L
+    fm = cl.finite_size_models(L, D, np.full(6, 0.01), s, np.full(6, 0.01))
+    x = np.log(L / 20)
+    want = np.concatenate([[0], np.cumsum(np.diff(x) * (s[1:] + s[:-1]) / 2)])
+    np.testing.assert_allclose(fm["prediction"], want, rtol=1e-12)
+    assert fm["slope_pred"] == pytest.approx(want[-1] / x[-1])
+    assert cl.finite_size_models(L[:2], D[:2], [0.01] * 2, [0.4] * 2, [0.01] * 2)["winner"] is None
+
+
+def test_finite_size_verdict_follows_the_law_the_data_pick():
+    rng = np.random.default_rng(4)
+    L = np.array(BOXES)
+    noise = rng.normal(0, 0.01, 6)
+    lnL = 2.0 + 0.4 * np.log(L / 20) + noise
+    line = 1.9 + 0.01 * L + noise          # the paper's L = 20-60 rise continued as a line
+    flat = 2.0 + noise
+    assert _verdict("finite-size-lnL", {"finite_size": _fs_rows(lnL)})["verdict"] == "agrees"
+    for D in (line, flat):
+        c = _verdict("finite-size-lnL", {"finite_size": _fs_rows(D)})
+        assert c["verdict"] == "disagrees", c["measured"]
+    c = _verdict("finite-size-lnL", {"finite_size": _fs_rows(line)})
+    assert c["numbers"]["winner"] == "line" and c["numbers"]["delta_lnL"] < -2
+    # errors too large to tell the laws apart: undecided
+    assert _verdict("finite-size-lnL", {"finite_size": _fs_rows(lnL, err=1.0)})["verdict"] == "undecided"
+    # the verdict flips as the data move from the predicted ln L law to saturation
+    verdicts = [_verdict("finite-size-lnL", {"finite_size": _fs_rows(2.0 + f * 0.4 * np.log(L / 20), err=0.03)})
+                ["verdict"] for f in (1.0, 0.5, 0.0)]
+    assert verdicts[0] == "agrees" and verdicts[-1] == "disagrees"
+    assert set(verdicts) <= set(cl.VERDICTS)
+
+
+def test_the_prediction_error_enters_the_ln_L_fit():
+    """Data on ln L with slope 0.5 against a predicted 0.4: rejected (p < 0.01) when the
+    prediction is sharp, accepted when its error (0.06 per box) covers the difference."""
+    L = np.array(BOXES)
+    D = 2.0 + 0.5 * np.log(L / 20)
+    sharp = cl.finite_size_models(L, D, np.full(6, 0.01), np.full(6, 0.4), np.full(6, 1e-6))
+    loose = cl.finite_size_models(L, D, np.full(6, 0.01), np.full(6, 0.4), np.full(6, 0.06))
+    assert sharp["models"]["lnL"]["p"] < 0.01 < loose["models"]["lnL"]["p"]
+    assert _verdict("finite-size-lnL", {"finite_size": _fs_rows(D, slope_err=1e-6)})["verdict"] == "disagrees"
+    assert _verdict("finite-size-lnL", {"finite_size": _fs_rows(D, slope_err=0.06)})["verdict"] == "agrees"
+
+
+def _tail(plateau, err, pred=0.016, pred_err=0.0005):
+    return {"window": [1.2, 60.0], "lags": 40, "amplitude": pred, "amplitude_err": pred_err, "box_factor": 1.0,
+            "prediction": pred, "prediction_err": pred_err, "plateau": plateau, "plateau_err": err}
+
+
+def test_vacf_tail_verdict_flips_at_its_thresholds():
+    sig = math.hypot(0.0003, 0.0005)
+    def v(plateau, err=0.0003):
+        return _verdict("vacf-tail", {"finite_size": _fs_rows([2.0] * 6, tail=_tail(plateau, err))})["verdict"]
+    assert v(0.016) == "agrees"
+    assert v(0.016 + 1.9 * sig) == "agrees" and v(0.016 + 2.5 * sig) == "undecided"
+    assert v(0.016 + 3.1 * sig) == "disagrees" and v(0.016 - 3.1 * sig) == "disagrees"
+    assert v(0.0, err=0.0003) == "disagrees"          # no tail at all
+    assert v(0.016, err=0.01) == "undecided"          # not detected (< 3 sigma above 0)
+    c = _verdict("vacf-tail", {"finite_size": _fs_rows([2.0] * 6)})   # an empty window
+    assert c["verdict"] == "undecided" and "too short" in c["measured"]
+
+
+# ---------------------------------------------------------------------- heated periodic gas
+def _heated_rows(excess=lambda k: 0.8 / k**2, D_rel=(1.55, 2.79, 4.17), err=0.03, D_err=0.08):
+    rows = []
+    for L, d in zip((20.0, 40.0, 60.0), D_rel):
+        k = 2 * np.pi * np.sqrt([1.0, 2.0, 4.0]) / L
+        s = 1 + excess(k)
+        rows.append({"box": L, "D_rel": d, "D_rel_err": D_err, "k": k.tolist(), "S_rel": s.tolist(),
+                     "S_rel_err": (err * s).tolist(), "S_rel_pred": s.tolist()})
+    return rows
+
+
+def test_log_convexity():
+    x = np.array([20.0, 40.0, 60.0])
+    flat = cl.log_convexity(x, np.log(x), [0.01] * 3)
+    assert flat["diff"] == pytest.approx(0.0, abs=1e-12) and flat["g_small"] == pytest.approx(1.0)
+    lin = cl.log_convexity(x, 0.07 * x, [0.01] * 3)
+    assert lin["g_large"] > lin["g_small"] and lin["z"] > 2
+    # the middle point is in both slopes: diff = y3/b - y2 (1/a + 1/b) + y1/a
+    a, b = np.log(2), np.log(1.5)
+    assert lin["diff_err"] == pytest.approx(0.01 * math.sqrt(1 / a**2 + (1 / a + 1 / b) ** 2 + 1 / b**2))
+    assert math.isnan(cl.log_convexity(x[:2], x[:2], [0.1] * 2)["z"])
+
+
+def test_heated_verdict_needs_both_the_1_over_k2_rise_and_the_fast_growth():
+    assert _verdict("heated-finite-size", {"inelastic_periodic": _heated_rows()})["verdict"] == "agrees"
+    c = _verdict("heated-finite-size", {"inelastic_periodic": _heated_rows()})
+    assert c["numbers"]["spectrum"]["power"] == pytest.approx(2.0, abs=1e-9)
+    # an elastic-like spectrum (S_perp = T/m): disagrees
+    c = _verdict("heated-finite-size", {"inelastic_periodic": _heated_rows(excess=lambda k: 0 * k, err=0.02)})
+    assert c["verdict"] == "disagrees" and c["numbers"]["inverse_k2"] == "no"
+    # a 1/k rise (p = 1, well measured): disagrees; p = 1.8: agrees (within 0.25)
+    assert _verdict("heated-finite-size", {"inelastic_periodic": _heated_rows(excess=lambda k: 0.5 / k)})["verdict"] == "disagrees"
+    assert _verdict("heated-finite-size", {"inelastic_periodic": _heated_rows(excess=lambda k: 0.8 / k**1.8)})["verdict"] == "agrees"
+    # D growing as ln L exactly, slower (sqrt ln L), or too noisy to tell
+    ln = tuple(1.0 + 0.8 * np.log(np.array([20.0, 40.0, 60.0]) / 20))
+    assert _verdict("heated-finite-size", {"inelastic_periodic": _heated_rows(D_rel=ln)})["verdict"] == "undecided"
+    slow = tuple(1.0 + 2.0 * np.sqrt(np.log(np.array([20.0, 40.0, 60.0]) / 10)))
+    assert _verdict("heated-finite-size", {"inelastic_periodic": _heated_rows(D_rel=slow, D_err=0.01)})["verdict"] == "disagrees"
+    assert _verdict("heated-finite-size", {"inelastic_periodic": _heated_rows(D_err=0.5)})["verdict"] == "undecided"

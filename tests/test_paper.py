@@ -36,6 +36,26 @@ def test_paper_job_tiny(tmp_path, capsys):
     for r in summary["heated_radii"]:
         assert r["v2_b"] == pytest.approx(25.0, rel=0.25)
         assert r["v2_release"] > 0
+    # the finite-size part: elastic periodic runs without particle frames (kilobytes each), T exact
+    # (elastic: the initial <v^2> = 25 kept), D, nu and the predicted slope T/(4 pi rho (D + nu))
+    m = 4 / 3 * math.pi * 0.5**3
+    fs = summary["finite_size"]
+    assert [r["box"] for r in fs] == [10.0, 14.0, 20.0]
+    for r in fs:
+        assert r["seeds"] == 2 and r["D"] > 0 and r["D_err"] > 0 and r["bytes_per_run"] < 1e6
+        assert r["T"] == pytest.approx(m * 25.0 / 2, rel=1e-6) and r["rho"] == pytest.approx(0.3 / math.pi * 4 * m, rel=0.03)
+        assert 0.5 < r["nu"] / r["nu_enskog"] < 2 and len(r["k"]) == len(r["nu_k"]) == len(r["S_rel"]) == 3
+        assert r["slope"] == pytest.approx(float(th.finite_size_slope(r["T"], r["rho"], r["D"], r["nu"])), rel=1e-9)
+        assert all(abs(v - 1) < 0.4 for v in r["S_rel"])  # the elastic gas' equipartition S_perp = T/m
+        assert r["cpu_s"] > 0 and r["collisions"] > 0 and "window" in r["tail"]
+    # the heated periodic runs' S_perp(k) (frames) against van Noije et al.'s 1 + eta0^2/(2 nu k^2 T/m)
+    for r in summary["inelastic_periodic"]:
+        assert len(r["S_rel"]) == len(r["S_rel_pred"]) == 3 and r["T_over_m"] > 0
+    fnum = {c["id"]: c["numbers"] for c in summary["claims"]}
+    assert fnum["finite-size-lnL"]["winner"] in ("lnL", "line", "saturation")
+    assert set(fnum["finite-size-lnL"]["models"]) == {"lnL", "line", "saturation"}
+    report = (out / "summary.txt").read_text()
+    assert "finite-size law" in report and "the data pick" in report and "shear viscosity nu" in report
     # a verdict per claim, schema and ids as documented
     claims = summary["claims"]
     assert [c["id"] for c in claims] == list(cl.CLAIM_IDS)
@@ -45,7 +65,9 @@ def test_paper_job_tiny(tmp_path, capsys):
     assert "verdict" in (out / "summary.txt").read_text()
     # every figure as PNG and HTML
     pngs = summary["figures"]
-    assert len(pngs) >= 20
+    assert len(pngs) >= 24
+    names = {p.rsplit("/", 1)[1] for p in pngs}
+    assert {"fig_finite_size_D.png", "fig_vacf_tail.png", "fig_nu_k.png", "fig_heated_S_perp.png"} <= names
     for p in pngs:
         with open(p, "rb") as fh:
             assert fh.read(8) == b"\x89PNG\r\n\x1a\n"

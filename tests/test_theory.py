@@ -113,3 +113,70 @@ def test_flux_weighted_nu_reaches_kinetic_theory_for_heavy_tracers():
     assert th.nu_tilde(float(vs), float(vb), 1.0, 1.0) > th.nu_tilde(float(vs), float(vb), 1.0, 1.0, weighting="flux")
     with pytest.raises(ValueError, match="weighting"):
         th.nu_tilde(1.0, 1.0, 1.0, 1.0, weighting="nope")
+
+
+# ---------------------------------------------------------------------- long-time tail, finite box
+N_, D_, NU_ = 0.382, 2.0, 4.5   # the study's n (phi = 0.3, R = 0.5), a box D and the Enskog nu
+
+
+def test_box_vacf_is_the_sum_over_the_box_shear_modes():
+    """C_L(t) = (1/2N) sum_{n != 0} exp(-|n|^2 t / tau_L), summed directly, against the theta
+    function (both branches, either side of t = tau_L)."""
+    L = 12.0
+    tau = th.box_time(L, D_, NU_)
+    assert tau == pytest.approx(L**2 / (4 * np.pi**2 * (D_ + NU_)), rel=1e-14)
+    m = np.arange(-60, 61)
+    n2 = (m[:, None] ** 2 + m[None, :] ** 2).ravel()
+    n2 = n2[n2 > 0]
+    for t in (0.01 * tau, 0.3 * tau, 0.999 * tau, tau, 1.001 * tau, 4.0 * tau):
+        direct = np.exp(-n2 * t / tau).sum() / (2 * N_ * L**2)
+        assert th.vacf_tail_box(t, L, N_, D_, NU_) == pytest.approx(direct, rel=1e-10), t
+
+
+def test_box_vacf_limits_are_the_tail_and_the_cut_off():
+    """t << tau_L: A/t (1 - t/(pi tau_L)), A = 1/(8 pi n (D + nu)) (the k = 0 mode missing);
+    t >> tau_L: the four smallest modes, 2 exp(-t/tau_L)/N."""
+    L = 60.0
+    tau, A = th.box_time(L, D_, NU_), th.vacf_tail_amplitude(N_, D_, NU_)
+    assert A * 8 * np.pi * N_ * (D_ + NU_) == pytest.approx(1.0, rel=1e-14)
+    t = np.array([1e-3, 0.05, 0.2]) * tau
+    np.testing.assert_allclose(th.vacf_tail_box(t, L, N_, D_, NU_) * t / A, 1 - t / (np.pi * tau), rtol=1e-9)
+    t = np.array([8.0, 12.0]) * tau
+    np.testing.assert_allclose(th.vacf_tail_box(t, L, N_, D_, NU_), 2 * np.exp(-t / tau) / (N_ * L**2), rtol=1e-3)
+
+
+@pytest.mark.parametrize("L1,L2", [(20.0, 60.0), (20.0, 240.0), (10.0, 12.0)])
+def test_the_finite_size_slope_is_the_integral_of_the_box_tail(L1, L2):
+    """D(L2) - D(L1) = (T/m) int_0^inf [C_L2 - C_L1] dt = s ln(L2/L1), s = T/(4 pi rho (D + nu)):
+    the finite-size law and the tail are one result (exact for the Gaussian-regulated mode sum)."""
+    from scipy import integrate
+
+    def f(u):
+        t = np.exp(u)
+        return float(th.vacf_tail_box(t, L2, N_, D_, NU_) - th.vacf_tail_box(t, L1, N_, D_, NU_)) * t
+
+    tau2 = float(th.box_time(L2, D_, NU_))
+    val, _ = integrate.quad(f, np.log(1e-8), np.log(50 * tau2), limit=400)
+    m = 4 / 3 * np.pi * 0.5**3
+    T = m * 25.0 / 2
+    want = th.finite_size_slope(T, m * N_, D_, NU_) * np.log(L2 / L1)
+    assert (T / m) * val == pytest.approx(want, rel=1e-6)
+
+
+def test_finite_size_slope_at_the_study_state():
+    """phi = 0.3, R = 0.5, sphere mass, <v^2> = 25: T/(4 pi rho (D + nu)) ~ 0.40 with the 2D
+    Enskog nu (4.52) and D = 2 (the periodic boxes' D); ~ 0.29 per ln 2 (L = 60 -> 120)."""
+    m = 4 / 3 * np.pi * 0.5**3
+    T, n = m * 25.0 / 2, th.number_density(0.3, 0.5)
+    nu = th.enskog_kinematic_viscosity(0.3, T, m, 1.0)
+    s = th.finite_size_slope(T, m * n, 2.0, nu)
+    assert s == pytest.approx(0.3996, abs=5e-4) and s * np.log(2) == pytest.approx(0.277, abs=2e-3)
+    assert th.vacf_tail_amplitude(n, 2.0, nu) == pytest.approx(0.01598, abs=1e-5)
+
+
+def test_heated_transverse_excess_is_the_kick_over_the_viscous_drain():
+    """eta0^2/(2 nu k^2): 50/(2 x 6 x 0.01) at k = 0.1; x 1/4 at twice k, x 2 at half nu."""
+    assert th.heated_transverse_excess(50.0, 6.0, 0.1) == pytest.approx(50 / 0.12, rel=1e-14)
+    k = np.array([0.1, 0.2])
+    e = th.heated_transverse_excess(50.0, 6.0, k)
+    assert e[0] / e[1] == pytest.approx(4.0) and th.heated_transverse_excess(50.0, 3.0, 0.1) == pytest.approx(2 * e[0])
