@@ -48,7 +48,7 @@ from scipy import stats
 
 VERDICTS = ("agrees", "disagrees", "undecided")
 CLAIM_IDS = ("perio", "perio-vacf", "tau_r", "inertia", "lz", "D1D2", "R2_wall", "lange-v2",
-             "lange-msd", "nu_theta", "nu-three-collisions", "D_el", "v2_eta", "v2-more-b",
+             "lange-msd", "nu_theta", "nu-three-collisions", "nu-per-collision", "D_el", "v2_eta", "v2-more-b",
              "energy-P", "res-ine-v2", "res-ine-D", "tau_r-inset", "inelastic-periodic",
              "engines-agree", "finite-size-lnL", "vacf-tail", "heated-finite-size")
 #: a relative change smaller than this is "independent of L"
@@ -264,6 +264,8 @@ def claims(summary: dict[str, Any]) -> list[dict[str, Any]]:
 
 
 _PAPER = {
+    "nu-per-collision": "eq. gamma: nu~ is the tracer's mean relative velocity change per collision "
+                        "(-0.724 at R_s = 0.25: the uniform average of nu(theta))",
     "perio": "Fig. perio a: with periodic boundaries the MSD slope, D, increases with L (20-60), "
              "already at short times",
     "perio-vacf": "Fig. perio b: the integral of C(t), proportional to D, and tau_r increase with L",
@@ -465,6 +467,29 @@ def _nu_theta(s):
     return _claim("nu_theta", _PAPER["nu_theta"], meas, v,
                   "the paper's nu~ must match the relaxation per collision that the tracer's C(t) shows "
                   "(within 2 sigma)", z_uniform=cu["z"], z_flux=cf["z"], **r)
+
+
+def _nu_per_collision(s):
+    rows = {round(r["R_s"], 6): r for r in s["collision_stats"]}
+    r = rows[0.25]
+    ref = s["nu"]
+    cu = compare(r["nu"], r["nu_err"], ref["nu_uniform"], 0.0)
+    ck = compare(r["nu"], r["nu_err"], r["nu_kinetic"], 0.0)
+    meas = (f"R_s = 0.25: <dv_s.v_s>/<v_s^2> over {r['collisions_per_run']:.0f} collisions a run = "
+            f"{_pm(r['nu'], r['nu_err'])} ({r['seeds']} runs); the paper's uniform average {ref['nu_uniform']:.3f} "
+            f"(z = {cu['z']:.1f}), flux-weighted at fixed speeds {ref['nu_flux']:.3f}, molecular chaos "
+            f"-4a/(2+a) = {r['nu_kinetic']:.3f} (z = {ck['z']:.1f}), the Enskog relaxation per collision "
+            f"{r['nu_enskog_relaxation']:.3f}, -1/(omega_c tau_e) from C(t) {_pm(ref['nu_sim'], ref['nu_sim_err'])}")
+    if 0.5 in rows:
+        e = rows[0.5]
+        meas += f"; equal disks {_pm(e['nu'], e['nu_err'])} (molecular chaos {e['nu_kinetic']:.3f})"
+    v = "agrees" if abs(cu["z"]) < 2 else ("disagrees" if abs(cu["z"]) > 3 else "undecided")
+    why = ("the paper's nu~ read as what it stands for in eq. gamma, the tracer's mean relative velocity change per "
+           "collision, measured from every tracer collision (kernel sums of dv.v and v^2 before the collision, "
+           "run.collision_stats; error over runs); agrees if within 2 sigma of the paper's value, disagrees if more "
+           "than 3 sigma from it, else undecided")
+    return _claim("nu-per-collision", _PAPER["nu-per-collision"], meas, v, why, z_uniform=cu["z"], z_kinetic=ck["z"],
+                  **{k: r[k] for k in ("R_s", "nu", "nu_err", "nu_kinetic", "nu_enskog_relaxation")})
 
 
 def _three(s):
@@ -725,7 +750,7 @@ def _heated_fs(s):
 
 _BUILDERS = {"perio": _perio, "perio-vacf": _perio_vacf, "tau_r": _tau_r, "inertia": _inertia, "lz": _lz,
              "D1D2": _d1d2, "R2_wall": _r2_wall, "lange-v2": _lange_v2, "lange-msd": _lange_msd,
-             "nu_theta": _nu_theta, "nu-three-collisions": _three, "D_el": _d_el, "v2_eta": _v2_eta,
+             "nu_theta": _nu_theta, "nu-three-collisions": _three, "nu-per-collision": _nu_per_collision, "D_el": _d_el, "v2_eta": _v2_eta,
              "v2-more-b": _v2_tau, "energy-P": _energy_p, "res-ine-v2": _res_ine_v2, "res-ine-D": _res_ine_d,
              "tau_r-inset": _tau_inset, "inelastic-periodic": _inel_perio, "engines-agree": _engines,
              "finite-size-lnL": _finite_lnL, "vacf-tail": _vacf_tail, "heated-finite-size": _heated_fs}

@@ -82,6 +82,7 @@ SCALES: dict[str, dict[str, Any]] = {
                  heated_seeds=2, heated_duration=6.0, heated_trajectories=6, heated_escape_duration=4.0,
                  inel_boxes=[10.0, 12.0, 14.0], inel_seeds=1,
                  engine_boxes=[10.0], engine_seeds=2, long_seeds=1,
+                 collision_box=12.0, collision_seeds=2, collision_duration=10.0,
                  fs_boxes=[10.0, 14.0, 20.0], fs_seeds=2, fs_min_duration=20.0),
     "quick": dict(_COMMON, boxes=[16.0, 24.0, 32.0], seeds=3, min_duration=20.0,
                   escape_seeds=3, escape_trajectories=60, escape_duration=5.0,
@@ -93,6 +94,7 @@ SCALES: dict[str, dict[str, Any]] = {
                   heated_seeds=3, heated_duration=40.0, heated_trajectories=25, heated_escape_duration=10.0,
                   inel_boxes=[16.0, 24.0, 32.0], inel_seeds=2,
                   engine_boxes=[16.0], engine_seeds=3, long_seeds=2,
+                  collision_box=20.0, collision_seeds=3, collision_duration=40.0,
                   fs_boxes=[16.0, 24.0, 32.0, 48.0], fs_seeds=3, fs_min_duration=200.0),
     "full": dict(_COMMON, boxes=[20.0, 30.0, 40.0, 50.0, 60.0], seeds=8, min_duration=40.0,
                  escape_seeds=8, escape_trajectories=250, escape_duration=6.0,
@@ -104,6 +106,7 @@ SCALES: dict[str, dict[str, Any]] = {
                  heated_seeds=4, heated_duration=200.0, heated_trajectories=125, heated_escape_duration=20.0,
                  inel_boxes=[20.0, 40.0, 60.0], inel_seeds=4,
                  engine_boxes=[20.0, 30.0], engine_seeds=4, long_seeds=4,
+                 collision_box=20.0, collision_seeds=4, collision_duration=200.0,
                  fs_boxes=[20.0, 30.0, 40.0, 60.0, 120.0, 240.0], fs_seeds=8, fs_min_duration=400.0),
 }
 
@@ -121,6 +124,8 @@ PROTOCOL_NOTES = (
     "by a random angle) and never rescale the bath; unheated releases draw the tracer at "
     "equipartition and rescale the bath to conserve the kinetic energy")
 TIME_STEP = {"contact_time": 0.002, "steps_per_contact": 20}
+#: tracer radii of the per-collision velocity change (the paper's nu~ case R_s = 0.25, and R_b)
+COLLISION_RADII = (0.25, 0.5)
 
 
 def _scene(name: str, box: float, boundary: str, seed: int, duration: float, sample_every: float,
@@ -231,6 +236,12 @@ def paper_scenes(scale: str = "quick", heated_eta0_sq: float | None = None) -> d
                                run_extra={"frames": "log", "record_particles": False},
                                correlators={"every": finite_every(L), "wavevectors": p["fs_wavevectors"]})
                         for i, L in enumerate(p["fs_boxes"]) for k in range(p["fs_seeds"])],
+        # the tracer's velocity change per collision, summed over every pair collision in the
+        # kernel (run.collision_stats): the paper's nu~ measured directly
+        "collision_stats": [_scene(f"collision-Rs{r:g}", p["collision_box"], "periodic", 130000 + 1000 * i + k,
+                                   p["collision_duration"], p["collision_duration"] / 2, tracer={"radius": r},
+                                   run_extra={"collision_stats": True})
+                            for i, r in enumerate(COLLISION_RADII) for k in range(p["collision_seeds"])],
     }
     if heated_eta0_sq is not None:
         out["heated_tracers"] = [
@@ -595,6 +606,25 @@ def _nu(rows, r_s):
             "nu_flux": float(th.nu_tilde(float(vs), float(vb), m_s, m_b, weighting="flux"))}
 
 
+def _collision_stats(cat, scenes) -> list[dict[str, Any]]:
+    """Per tracer radius: the tracer's ⟨Δv_s·v_s⟩/⟨v_s²⟩ over its pair collisions (kernel sums,
+    ``run.collision_stats``), mean and standard error over seeds, with the molecular-chaos value
+    (:func:`theory.nu_per_collision`) and the Enskog relaxation per collision −2 m_b/(m_s + m_b)."""
+    rows = []
+    for r_s, group in _groups(scenes.get("collision_stats", []), lambda s: s.tracer.radius).items():
+        per, counts = [], []
+        for s in group:
+            ds = _open(cat, s.key)
+            k = [str(t) for t in ds["type"].values].index("s")
+            per.append({"nu": _f(ds["collision_dv_v"][k] / ds["collision_v2"][k])})
+            counts.append(int(ds["collision_count"][k]))
+        m_s, m_b = _masses(r_s)
+        rows.append({"R_s": r_s, "seeds": len(per), "collisions_per_run": float(np.mean(counts)),
+                     **_stat(per, ["nu"]), "nu_kinetic": float(th.nu_per_collision(m_s, m_b)),
+                     "nu_enskog_relaxation": -2 * m_b / (m_s + m_b)})
+    return rows
+
+
 def _inelastic_periodic(cat, scenes, p):
     from granxr import analyses as an
 
@@ -874,6 +904,7 @@ def analyse(cat, scenes: dict[str, list], scale: str = "quick", heating: dict[st
     out["heated_radii"] = _heated_radii(cat, scenes, out["heated_tracers"])
     out["periodic_long"] = _periodic_long(cat, scenes, p)
     out["finite_size"] = _finite_size(cat, scenes, p, curves)
+    out["collision_stats"] = _collision_stats(cat, scenes)
     out["protocol_notes"] = PROTOCOL_NOTES
     out["claims"] = cl.claims(out)
     return out

@@ -203,3 +203,17 @@ def test_heated_verdict_needs_both_the_1_over_k2_rise_and_the_fast_growth():
     slow = tuple(1.0 + 2.0 * np.sqrt(np.log(np.array([20.0, 40.0, 60.0]) / 10)))
     assert _verdict("heated-finite-size", {"inelastic_periodic": _heated_rows(D_rel=slow, D_err=0.01)})["verdict"] == "disagrees"
     assert _verdict("heated-finite-size", {"inelastic_periodic": _heated_rows(D_err=0.5)})["verdict"] == "undecided"
+
+
+def test_nu_per_collision_verdict_flips_at_its_thresholds():
+    """Agrees within 2 sigma of the paper's uniform nu~, disagrees beyond 3 sigma."""
+    def v(nu, err=0.02):
+        summary = {"nu": {"nu_uniform": -0.724, "nu_flux": -1.256, "nu_sim": -1.69, "nu_sim_err": 0.05},
+                   "collision_stats": [{"R_s": 0.25, "seeds": 4, "collisions_per_run": 1300.0, "nu": nu,
+                                        "nu_err": err, "nu_kinetic": -1.231, "nu_enskog_relaxation": -1.778}]}
+        return _verdict("nu-per-collision", summary)
+    assert v(-0.724)["verdict"] == "agrees" and v(-0.724 - 1.9 * 0.02)["verdict"] == "agrees"
+    assert v(-0.724 - 2.5 * 0.02)["verdict"] == "undecided"
+    c = v(-1.236)
+    assert c["verdict"] == "disagrees" and abs(c["numbers"]["z_kinetic"]) < 1
+    assert _verdict("nu-per-collision", {"nu": {}})["verdict"] == "undecided"   # no data
