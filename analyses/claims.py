@@ -505,16 +505,21 @@ def _three(s):
 def _d_el(s):
     rows = _rows(s, "radii")
     ratios = [(r["R_s"], r["D"] / r["D_paper"], r["D_err"] / r["D_paper"]) for r in rows]
-    ok = [abs(q - 1) < max(0.1, 2 * e) for _, q, e in ratios]
+    diffusive = [bool(r.get("diffusive", False)) for r in rows]
+    ok = [abs(q - 1) < max(0.1, 2 * e) for (_, q, e), d in zip(ratios, diffusive) if d]
     en = [(r["D"] / r["D_enskog"]) for r in rows]
-    meas = ("D / [v^2/(2 gamma_paper)]: " + ", ".join(f"R_s = {a:g}: {q:.2f} ± {e:.2f}" for a, q, e in ratios)
+    meas = ("D / [v^2/(2 gamma_paper)]: " + ", ".join(
+                f"R_s = {a:g}: {q:.2f} ± {e:.2f}" + ("" if d else " (not diffusive: not counted)")
+                for (a, q, e), d in zip(ratios, diffusive))
             + "; D / [v^2/(2 gamma_E)] (kinetic theory): " + ", ".join(f"{q:.2f}" for q in en)
             + f"; the paper's omega_c with nu~ at R_s = R_b implies D = {s['theory']['D_paper_equal']:.2f} "
             f"vs Enskog {s['theory']['enskog_D']:.2f}")
-    v = "agrees" if all(ok) else ("disagrees" if not any(ok) or sum(ok) < len(ok) / 2 else "undecided")
+    n = len(ok)
+    v = "undecided" if n == 0 else ("agrees" if all(ok) else ("disagrees" if sum(ok) < n / 2 else "undecided"))
     return _claim("D_el", _PAPER["D_el"], meas, v,
-                  "agreement means D within max(10 %, 2 sigma) of v^2/(2 gamma) at every R_s",
-                  ratios=ratios, enskog_ratios=en)
+                  "agreement means D within max(10 %, 2 sigma) of v^2/(2 gamma) at every R_s whose MSD window is "
+                  "diffusive (like res-ine-D, the others are not counted; none diffusive: undecided)",
+                  ratios=ratios, enskog_ratios=en, diffusive=n)
 
 
 def _v2_eta(s):

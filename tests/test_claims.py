@@ -217,3 +217,14 @@ def test_nu_per_collision_verdict_flips_at_its_thresholds():
     c = v(-1.236)
     assert c["verdict"] == "disagrees" and abs(c["numbers"]["z_kinetic"]) < 1
     assert _verdict("nu-per-collision", {"nu": {}})["verdict"] == "undecided"   # no data
+
+
+def test_D_el_counts_only_diffusive_windows():
+    def v(diffusive, q=(1.0, 1.0, 2.5)):
+        rows = [{"R_s": r, "D": d, "D_err": 0.02, "D_paper": 1.0, "D_enskog": 1.0, "diffusive": f}
+                for r, d, f in zip((0.25, 0.5, 1.0), q, diffusive)]
+        return _verdict("D_el", {"radii": rows, "theory": {"D_paper_equal": 1.0, "enskog_D": 1.0}})["verdict"]
+    assert v((True, True, True)) == "undecided"          # 2 of 3 agree
+    assert v((True, True, False)) == "agrees"            # the failing one is not diffusive
+    assert v((False, False, False)) == "undecided"
+    assert v((True, True, True), q=(2.0, 2.5, 3.0)) == "disagrees"
