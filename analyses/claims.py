@@ -444,16 +444,20 @@ def _lange_msd(s):
     lg = s["langevin"]
     c = compare(lg["D_lang"], lg["D_lang_err"], lg["D"], lg["D_err"])
     se = lg["msd_standard_error_rel"]
-    ok = lg["lang5_rms_rel"] < 2 * se and abs(c["z"]) < 2
+    se_fit = lg.get("lang5_standard_error_rel", math.nan)
+    both = math.hypot(se, se_fit) if math.isfinite(se_fit) else se
+    ok = lg["lang5_rms_rel"] < 2 * both and abs(c["z"]) < 2
     meas = (f"rms relative deviation of eq. lang5 (v0 = 0, fitted gamma and v^2(inf)) from the MSD for t <= "
             f"{lg['lang5_t_max']:.3g}: {100 * lg['lang5_rms_rel']:.1f} % (1-parameter gamma: "
-            f"{100 * lg['lang5_rms_rel1']:.1f} %) against the MSD's statistical error {100 * se:.1f} % rms; "
-            f"v^2/(2 gamma_fit) = {_pm(lg['D_lang'], lg['D_lang_err'])} vs D = {_pm(lg['D'], lg['D_err'])} "
-            f"(z = {c['z']:.2f})")
+            f"{100 * lg['lang5_rms_rel1']:.1f} %) against the MSD's statistical error {100 * se:.1f} % rms and "
+            f"eq. lang5's own from the fitted parameters (jackknife over runs) {100 * se_fit:.1f} %: combined "
+            f"{100 * both:.1f} %; v^2/(2 gamma_fit) = {_pm(lg['D_lang'], lg['D_lang_err'])} vs D = "
+            f"{_pm(lg['D'], lg['D_err'])} (z = {c['z']:.2f})")
     return _claim("lange-msd", _PAPER["lange-msd"], meas, "agrees" if ok else "disagrees",
-                  "agrees if eq. lang5 deviates from the MSD by less than 2 x the MSD's statistical error "
-                  "(rms over lags, from independent runs) and v^2/(2 gamma) is within 2 sigma of D",
-                  z=c["z"], rms=lg["lang5_rms_rel"], standard_error=se)
+                  "agrees if eq. lang5 deviates from the MSD by less than 2 x the combined error of the MSD "
+                  "(rms over lags, from independent runs) and of eq. lang5 with the fitted gamma and v^2(inf) "
+                  "(jackknife over runs), and v^2/(2 gamma) is within 2 sigma of D",
+                  z=c["z"], rms=lg["lang5_rms_rel"], standard_error=se, fit_standard_error=se_fit)
 
 
 def _nu_theta(s):

@@ -558,6 +558,19 @@ def _langevin(cat, scenes, curves):
     v0 = float(group[0].tracer.v2 or 0.0)
     rms3 = _f(an.langevin_msd_rms(msd, fit3["gamma"], v2_0=v0, v2_inf=fit3["v2_inf"]))
     rms1 = _f(an.langevin_msd_rms(msd, fit1))
+    # the fitted gamma and v2(inf) carry their own error into eq. lang5: refitted leaving one run
+    # out at a time (jackknife), the curve's standard error at each lag, relative to the MSD
+    lang5_se_rel = math.nan
+    if len(dss) > 2:
+        jk = []
+        for i in range(len(dss)):
+            f = an.langevin_fit(_pool([d for j, d in enumerate(dss) if j != i])).compute()
+            jk.append(th.langevin_msd(msd["lag"], _f(f["gamma"]), v0, _f(f["v2_inf"])))
+        jk_arr = np.array([np.asarray(c, dtype=float) for c in jk])
+        n_jk = jk_arr.shape[0]
+        se_lang = np.sqrt((n_jk - 1) / n_jk * ((jk_arr - jk_arr.mean(0)) ** 2).sum(0))
+        okv = np.asarray(ok, dtype=bool)
+        lang5_se_rel = float(np.sqrt(np.mean((se_lang[okv] / np.asarray(msd)[okv]) ** 2))) if okv.any() else math.nan
     lang = th.langevin_v2(v2["time"], fit3["gamma"], fit3["v2_0"], fit3["v2_inf"])
     sp2 = (pooled["tracer_velocity"] ** 2).sum("spatial", skipna=False)
     se = (sp2.std("trajectory", skipna=True) / np.sqrt(sp2.notnull().sum("trajectory"))).compute()
@@ -567,7 +580,7 @@ def _langevin(cat, scenes, curves):
           "lang4_fit_rms_dev": _f(np.sqrt(((v2 - lang) ** 2).where(both).mean())) / v2_eq,
           "v2_standard_error_rms": _f(np.sqrt((se**2).where(both).mean())) / v2_eq,
           "lang5_rms_rel": rms3, "lang5_rms_rel1": rms1, "lang5_t_max": t_max, "release_v2": v0,
-          "msd_standard_error_rel": msd_se_rel,
+          "msd_standard_error_rel": msd_se_rel, "lang5_standard_error_rel": lang5_se_rel,
           **tracer_theory(r_s, v2_eq, st["v2_b"])}
     curves.update(langevin_v2=v2, langevin_fit=fit3, langevin_fit1=fit1, langevin_msd=msd)
     return lg

@@ -228,3 +228,15 @@ def test_D_el_counts_only_diffusive_windows():
     assert v((True, True, False)) == "agrees"            # the failing one is not diffusive
     assert v((False, False, False)) == "undecided"
     assert v((True, True, True), q=(2.0, 2.5, 3.0)) == "disagrees"
+
+
+def test_lange_msd_counts_the_fitted_parameters_error():
+    """A deviation of 3 % against an MSD error of 1 % disagrees, unless eq. lang5's own error
+    from the fitted parameters (2 %) makes the combined error large enough."""
+    def v(fit_se):
+        lg = {"D_lang": 1.0, "D_lang_err": 0.05, "D": 1.0, "D_err": 0.05, "msd_standard_error_rel": 0.01,
+              "lang5_standard_error_rel": fit_se, "lang5_rms_rel": 0.03, "lang5_rms_rel1": 0.05,
+              "lang5_t_max": 4.0}
+        return _verdict("lange-msd", {"langevin": lg})["verdict"]
+    assert v(float("nan")) == "disagrees" and v(0.005) == "disagrees"
+    assert v(0.02) == "agrees"
