@@ -586,23 +586,43 @@ def _res_ine_v2(s):
                   "v_s^2 at R_s < R_b above that at R_b by > 2 sigma, and some R_s > R_b above it by > 2 sigma")
 
 
+def _rw_ratio(r) -> tuple[float, float]:
+    """D / [v_s^2/(2 gamma)] with gamma = 1/tau_e (the random-walk value from the tracer's own
+    C(t)) and its relative error from D's and tau_e's (and v_s^2's where known)."""
+    q = r["D"] / (r["v2_s"] * r["tau_e"] / 2)
+    rel = math.sqrt(sum((r.get(k + "_err", 0.0) / r[k]) ** 2 for k in ("D", "tau_e", "v2_s")
+                        if math.isfinite(r.get(k + "_err", 0.0)) and r[k]))
+    return q, rel
+
+
 def _res_ine_d(s):
-    rows = _rows(s, "heated_radii")
-    parts, larger, smaller = [], 0, 0
-    for r in rows:
-        if not r["diffusive"]:
-            parts.append(f"R_s = {r['R_s']:g}: not diffusive in its window (slope {r['slope']:.2f})")
+    heated = {round(r["R_s"], 6): r for r in _rows(s, "heated_radii")}
+    plain = {round(r["R_s"], 6): r for r in _rows(s, "radii")}
+    parts, larger, level, n = [], 0, 0, 0
+    for key in sorted(set(heated) & set(plain)):
+        h, u = heated[key], plain[key]
+        if not (h["diffusive"] and u["diffusive"]):
+            parts.append(f"R_s = {key:g}: not diffusive in its window (heated slope {h.get('slope', math.nan):.2f}), "
+                         f"not counted")
             continue
-        c = compare(r["D"], r["D_err"], r["D_paper"], 0.0)
-        larger += c["z"] > 2
-        smaller += c["z"] < -2
-        parts.append(f"R_s = {r['R_s']:g}: D = {_pm(r['D'], r['D_err'])} vs v^2/(2 gamma_paper) {r['D_paper']:.3g} "
-                     f"(kinetic theory {r['D_enskog']:.3g})")
-    n = sum(r["diffusive"] for r in rows)
-    v = "undecided" if n == 0 else ("agrees" if larger > n / 2 else ("disagrees" if smaller > n / 2 else "undecided"))
-    return _claim("res-ine-D", _PAPER["res-ine-D"], "; ".join(parts), v,
-                  "D above v^2/(2 gamma) by > 2 sigma for most diffusive R_s (non-diffusive windows are "
-                  "not counted)", larger=larger, smaller=smaller, diffusive=n)
+        n += 1
+        qh, eh = _rw_ratio(h)
+        qu, eu = _rw_ratio(u)
+        ratio = qh / qu
+        err = ratio * math.hypot(eh, eu)
+        larger += ratio - 1 > 2 * err
+        level += ratio - 1 <= 2 * err and 2 * err < 0.1
+        parts.append(f"R_s = {key:g}: D/[v^2 tau_e/2] heated {qh:.3f} ± {qh * eh:.3f}, unheated {qu:.3f} ± "
+                     f"{qu * eu:.3f}, ratio {ratio:.3f} ± {err:.3f}; heated D vs v^2/(2 gamma_paper) "
+                     f"{_pm(h['D'], h['D_err'])} vs {h['D_paper']:.3g}")
+    v = "undecided" if n == 0 else ("agrees" if larger > n / 2 else ("disagrees" if level > n / 2 else "undecided"))
+    return _claim("res-ine-D", _PAPER["res-ine-D"], "; ".join(parts) or "no radius with both runs", v,
+                  "heating must raise D above the random-walk value v^2/(2 gamma): the same formula for heated and "
+                  "unheated tracers of the same R_s, gamma = 1/tau_e from each one's own C(t), so the ratio of "
+                  "D/[v^2 tau_e/2] heated to unheated tests the heating alone (gamma_paper's own failure cancels); "
+                  "agrees if that ratio exceeds 1 by > 2 sigma for most R_s diffusive in both, disagrees if for "
+                  "most it does not while resolving 5 % (2 sigma < 0.1), else undecided",
+                  larger=larger, level=level, diffusive=n)
 
 
 def _tau_inset(s):

@@ -240,3 +240,17 @@ def test_lange_msd_counts_the_fitted_parameters_error():
         return _verdict("lange-msd", {"langevin": lg})["verdict"]
     assert v(float("nan")) == "disagrees" and v(0.005) == "disagrees"
     assert v(0.02) == "agrees"
+
+
+def test_res_ine_D_is_heated_against_unheated_with_one_formula():
+    """D/[v^2 tau_e/2] of heated over unheated tracers of the same R_s: above 1 by > 2 sigma
+    agrees; level within a resolved 5 % disagrees; unresolved or not diffusive: undecided."""
+    def rows(q, err=0.01, diffusive=True):
+        return [{"R_s": r, "D": q * 2.0, "D_err": err * 2.0 * q, "v2_s": 2.0, "tau_e": 2.0, "tau_e_err": 0.0,
+                 "diffusive": diffusive, "D_paper": 5.0, "slope": 1.0} for r in (0.25, 0.5, 1.0)]
+    def v(q_heated, err=0.01, diffusive=True):
+        return _verdict("res-ine-D", {"heated_radii": rows(q_heated, err, diffusive), "radii": rows(1.0, err)})
+    assert v(1.2)["verdict"] == "agrees"
+    assert v(1.0)["verdict"] == "disagrees" and v(0.9)["verdict"] == "disagrees"
+    assert v(1.2, err=0.2)["verdict"] == "undecided"
+    assert v(1.2, diffusive=False)["verdict"] == "undecided"
