@@ -250,16 +250,48 @@ def _rows(summary, part):
     return rows
 
 
+#: claims whose disagreement comes from one shared root cause (:data:`CAUSES`)
+CAUSE_OF = {"nu_theta": "paper-nu-average", "nu-three-collisions": "paper-nu-average",
+            "D_el": "paper-nu-average", "nu-per-collision": "paper-nu-average"}
+
+
 def claims(summary: dict[str, Any]) -> list[dict[str, Any]]:
-    """One verdict per paper item (see module docstring), in the order of :data:`CLAIM_IDS`."""
+    """One verdict per paper item (see module docstring), in the order of :data:`CLAIM_IDS`;
+    each with ``cause``: the id of the root cause it shares with others (:func:`causes`) when it
+    disagrees for that reason, else None."""
     out = []
     for cid in CLAIM_IDS:
         f = _BUILDERS[cid]
         try:
-            out.append(f(summary))
+            c = f(summary)
         except (KeyError, IndexError, TypeError, ZeroDivisionError) as exc:
-            out.append(_claim(cid, _PAPER[cid], "n/a", "undecided",
-                              f"the study has no data for it ({type(exc).__name__}: {exc})"))
+            c = _claim(cid, _PAPER[cid], "n/a", "undecided",
+                       f"the study has no data for it ({type(exc).__name__}: {exc})")
+        c["cause"] = CAUSE_OF.get(cid) if c["verdict"] == "disagrees" else None
+        out.append(c)
+    return out
+
+
+def causes(items: list[dict[str, Any]], summary: dict[str, Any]) -> list[dict[str, Any]]:
+    """The root causes the disagreeing claims share, each explained once with its numbers:
+    ``id``, ``claims`` (the ids resting on it), ``explanation``, ``numbers``."""
+    out = []
+    shared = [c["id"] for c in items if c.get("cause") == "paper-nu-average"]
+    if shared:
+        nu = summary.get("nu", {})
+        cs = {round(r["R_s"], 6): r for r in summary.get("collision_stats", [])}.get(0.25, {})
+        num = {"uniform": nu.get("nu_uniform"), "flux_weighted": nu.get("nu_flux"),
+               "enskog_relaxation": cs.get("nu_enskog_relaxation"), "from_C_t": nu.get("nu_sim"),
+               "from_C_t_err": nu.get("nu_sim_err"), "per_collision": cs.get("nu"),
+               "per_collision_err": cs.get("nu_err"), "molecular_chaos": cs.get("nu_kinetic")}
+        f = (lambda x: "n/a" if x is None or not math.isfinite(x) else f"{x:.3f}")
+        text = (f"the paper's nu~ is the uniform average of nu(theta) over theta, with no collision-flux weight: "
+                f"{f(num['uniform'])} at R_s = 0.25, against {f(num['flux_weighted'])} flux-weighted at fixed "
+                f"speeds, {f(num['per_collision'])} ± {f(num['per_collision_err'])} measured per collision in the "
+                f"kernel (molecular chaos {f(num['molecular_chaos'])}), {f(num['enskog_relaxation'])} for the "
+                f"Enskog relaxation per collision and {f(num['from_C_t'])} ± {f(num['from_C_t_err'])} from the "
+                f"tracer's C(t); gamma = -nu~ omega_c and every formula built on it inherit the factor")
+        out.append({"id": "paper-nu-average", "claims": shared, "explanation": text, "numbers": jsonable(num)})
     return out
 
 
@@ -792,14 +824,20 @@ def table(items: list[dict[str, Any]]) -> str:
         lines.append(f"{c['id']:<20} {c['verdict']:<10} {c['measured']}")
         lines.append(f"{'':<20} {'':<10} paper: {c['paper']}")
         lines.append(f"{'':<20} {'':<10} why: {c['why']}")
+        if c.get("cause"):
+            lines.append(f"{'':<20} {'':<10} cause: {c['cause']} (explained below the table)")
     return "\n".join(lines)
 
 
-def markdown(items: list[dict[str, Any]], title: str = "The paper's claims") -> str:
-    """The claims as a Markdown page: a table of id and verdict, then each claim in full."""
+def markdown(items: list[dict[str, Any]], title: str = "The paper's claims",
+             shared: list[dict[str, Any]] | None = None) -> str:
+    """The claims as a Markdown page: a table of id, verdict and shared cause, the causes
+    explained once (``shared``, :func:`causes`), then each claim in full."""
     esc = (lambda t: str(t).replace("|", "\\|"))
-    lines = [f"# {title}", "", "| claim | verdict | the paper says |", "|---|---|---|"]
-    lines += [f"| `{c['id']}` | **{c['verdict']}** | {esc(c['paper'])} |" for c in items]
+    lines = [f"# {title}", "", "| claim | verdict | cause | the paper says |", "|---|---|---|---|"]
+    lines += [f"| `{c['id']}` | **{c['verdict']}** | {c.get('cause') or ''} | {esc(c['paper'])} |" for c in items]
+    for cause in shared or []:
+        lines += ["", f"## cause `{cause['id']}` ({', '.join(cause['claims'])})", "", cause["explanation"]]
     for c in items:
         lines += ["", f"## `{c['id']}`: {c['verdict']}", "", f"- paper: {c['paper']}",
                   f"- measured: {c['measured']}", f"- why: {c['why']}"]

@@ -920,6 +920,7 @@ def analyse(cat, scenes: dict[str, list], scale: str = "quick", heating: dict[st
     out["collision_stats"] = _collision_stats(cat, scenes)
     out["protocol_notes"] = PROTOCOL_NOTES
     out["claims"] = cl.claims(out)
+    out["causes"] = cl.causes(out["claims"], out)
     return out
 
 
@@ -928,7 +929,10 @@ def report(summary: dict[str, Any]) -> str:
     """The summary as plain text: the verdict table first, then the main numbers."""
     t = summary["theory"]
     lines = ["verdicts on the paper's claims (errors: standard errors over independent runs)", "",
-             cl.table(summary["claims"]), "", f"protocols: {summary['protocol_notes']}", "",
+             cl.table(summary["claims"]), "",
+             *[f"shared cause {c['id']} ({', '.join(c['claims'])}): {c['explanation']}"
+               for c in summary.get("causes", [])],
+             f"protocols: {summary['protocol_notes']}", "",
              f"Enskog: collision rate {t['enskog_rate']:.3f}/particle/time, D_E = {t['enskog_D']:.3f}; "
              f"Henderson Z = {t['henderson_Z']:.4f}", "",
              "periodic boundaries (elastic, R = 0.5, phi = 0.30); D on t = 1 .. L^2/"
@@ -1096,5 +1100,5 @@ def run_paper(scale: str = "quick", catalog=None, out: str | Path | None = None,
     summary["report"] = report(summary)
     (out / "summary.txt").write_text(summary["report"] + "\n")
     (out / "claims.md").write_text(cl.markdown(
-        summary["claims"], f"The paper's claims, `granxr paper --scale {scale}`"))
+        summary["claims"], f"The paper's claims, `granxr paper --scale {scale}`", summary.get("causes")))
     return summary

@@ -254,3 +254,21 @@ def test_res_ine_D_is_heated_against_unheated_with_one_formula():
     assert v(1.0)["verdict"] == "disagrees" and v(0.9)["verdict"] == "disagrees"
     assert v(1.2, err=0.2)["verdict"] == "undecided"
     assert v(1.2, diffusive=False)["verdict"] == "undecided"
+
+
+def test_claims_that_share_the_paper_nu_average_name_it_once():
+    summary = {"nu": {"R_s": 0.25, "nu_uniform": -0.724, "nu_flux": -1.256, "nu_sim": -1.69, "nu_sim_err": 0.05,
+                      "collisions_sim": 0.6, "collisions_sim_err": 0.02},
+               "collision_stats": [{"R_s": 0.25, "seeds": 4, "collisions_per_run": 1300.0, "nu": -1.236,
+                                    "nu_err": 0.018, "nu_kinetic": -1.231, "nu_enskog_relaxation": -1.778}]}
+    items = cl.claims(summary)
+    by = {c["id"]: c for c in items}
+    assert by["nu_theta"]["verdict"] == "disagrees" and by["nu_theta"]["cause"] == "paper-nu-average"
+    assert by["nu-per-collision"]["cause"] == "paper-nu-average"
+    assert by["perio"]["cause"] is None  # undecided: no data, no cause
+    (cause,) = cl.causes(items, summary)
+    assert set(cause["claims"]) >= {"nu_theta", "nu-per-collision"}
+    for number in ("-0.724", "-1.256", "-1.778", "-1.690", "-1.236"):
+        assert number in cause["explanation"], number
+    page = cl.markdown(items, shared=[cause])
+    assert page.count("## cause `paper-nu-average`") == 1
