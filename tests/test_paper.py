@@ -60,8 +60,9 @@ def test_paper_job_tiny(tmp_path, capsys):
     claims = summary["claims"]
     assert [c["id"] for c in claims] == list(cl.CLAIM_IDS)
     for c in claims:
-        assert set(c) == {"id", "paper", "measured", "verdict", "why", "numbers"}
+        assert set(c) == {"id", "paper", "measured", "verdict", "why", "numbers", "cause"}
         assert c["verdict"] in cl.VERDICTS and c["paper"] and c["measured"] and c["why"]
+        assert c["cause"] is None or (c["verdict"] == "disagrees" and c["cause"] in {x["id"] for x in summary["causes"]})
     assert "verdict" in (out / "summary.txt").read_text()
     # every figure as PNG and HTML
     pngs = summary["figures"]
