@@ -7,7 +7,7 @@ the run's attrs) without computing dask-backed data. Plotting lives in
 """
 
 from granxr.analyses.angular import angular_momentum
-from granxr.analyses.bulk import bulk_escapes
+from granxr.analyses.bulk import bulk_diffusion, bulk_escapes
 from granxr.analyses.collisions import collision_frequency
 from granxr.analyses.fits import (
                                   diffusion,
@@ -27,6 +27,6 @@ from granxr.analyses.viscosity import transverse_current_acf, transverse_structu
 __all__ = [
     "msd", "vacf", "vacf_error", "vacf_integral", "relaxation_time", "diffusion", "v2",
     "langevin_fit", "langevin_msd", "langevin_msd_rms", "langevin_v2", "inertia",
-    "diffusion_tensor", "rotation_persistence", "angular_momentum", "collision_frequency", "bulk_escapes",
+    "diffusion_tensor", "rotation_persistence", "angular_momentum", "collision_frequency", "bulk_escapes", "bulk_diffusion",
     "heated_free_msd", "power_law", "transverse_current_acf", "viscosity", "transverse_structure_factor",
 ]

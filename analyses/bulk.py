@@ -37,6 +37,16 @@ Contract::
     #    disk's collisions); exit_time (trajectory,) NaN if still in after ``follow``;
     #    coordinates disk (the run's particle index), origin_time, disk_radius (trajectory,)
 
+The same escapes are kept online by the run itself with ``correlators.bulk_follow``
+(:mod:`granxr.multitau`: ``bulk_msd``, ``bulk_count``, ``bulk_exits`` on ``bulk_lag``, no
+particle frames); :func:`bulk_diffusion` reads D off either::
+
+    bulk_diffusion(ds, t_min=1.0, t_max=2.0, species=None) -> Dataset
+    # D (the slope of a least-squares line through the MSD at the lags in [t_min, t_max], / 4),
+    # intercept, trajectories (followed from their origin), exited_fraction (of them, at a wall
+    # by t_max), t_min, t_max; ds: a run with bulk_msd (online) or an escape dataset of
+    # bulk_escapes (its MSD below every exit, the trajectories that are still in)
+
 The exit is detected at frame resolution: exit_time is the first frame time at which the disk's
 surface is within ``margin`` of a wall (an upper bound of the true first passage, by at most one
 frame interval).
@@ -44,11 +54,13 @@ frame interval).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import xarray as xr
 from granxr.analyses import _common as C
 
-__all__ = ["bulk_escapes"]
+__all__ = ["bulk_escapes", "bulk_diffusion"]
 
 
 def _walled(ds: xr.Dataset) -> tuple[bool, bool]:
@@ -147,3 +159,61 @@ def bulk_escapes(ds: xr.Dataset, region: float | None = None, margin: float = 0.
              "bulk_origin_every": every, "bulk_origins": int(starts.size),
              "bulk_exited": int(np.isfinite(exit_time).sum())}
     return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def _line(t: np.ndarray, y: np.ndarray, t_min: float, t_max: float) -> tuple[float, float]:
+    w = (t >= t_min - 1e-9) & (t <= t_max + 1e-9) & np.isfinite(y)
+    if w.sum() < 2:
+        raise ValueError(f"bulk_diffusion(): fewer than 2 lags with data in [{t_min:g}, {t_max:g}]")
+    slope, icpt = np.polyfit(t[w], y[w], 1)
+    return float(slope), float(icpt)
+
+
+def bulk_diffusion(ds: xr.Dataset, t_min: float = 1.0, t_max: float = 2.0, species: str | None = None) -> xr.Dataset:
+    """D of the bulk escapes on the lags [t_min, t_max] (module docstring): from a run's online
+    ``bulk_msd`` or from an escape dataset made by :func:`bulk_escapes`."""
+    if not 0 <= t_min < t_max:
+        raise ValueError(f"bulk_diffusion(): need 0 <= t_min < t_max, got {t_min}, {t_max}")
+    if "bulk_msd" in ds:
+        n = ds["bulk_count"]
+        if species is not None:
+            if species not in [str(x) for x in ds["type"].values]:
+                raise ValueError(f"no particle of type {species!r} in bulk_msd; present: "
+                                 f"{', '.join(str(x) for x in ds['type'].values)}")
+            n = n.sel(type=[species])
+        m = ds["bulk_msd"].sel(type=n["type"])
+        cnt = n.sum("type").values.astype(np.float64)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            msd = (m.fillna(0.0) * n).sum("type").values / cnt
+        t = np.asarray(ds["bulk_lag"].values, dtype=np.float64)
+        start = cnt[0]
+        left = float(cnt[t <= t_max + 1e-9][-1]) if np.any(t <= t_max + 1e-9) else math.nan
+        how = "online (correlators.bulk_follow)"
+    elif "exit_time" in ds and "disk" in ds.coords:
+        from granxr.analyses.msd import escape_displacement2
+
+        d2 = escape_displacement2(ds, all_data=True)
+        t = np.asarray(d2["lag"].values, dtype=np.float64)
+        msd = np.asarray(d2.mean("trajectory", skipna=True).values, dtype=np.float64)
+        start = float(ds.sizes["trajectory"])
+        e = np.asarray(ds["exit_time"].values, dtype=np.float64)
+        left = start - float(np.sum(np.isfinite(e) & (e <= t_max + 1e-9)))
+        how = "frames (bulk_escapes)"
+    else:
+        raise ValueError("bulk_diffusion() needs a run with the online bulk escapes (correlators.bulk_follow) "
+                         "or the escape dataset of bulk_escapes()")
+    if t_max > t[-1] + 1e-9:
+        raise ValueError(f"bulk_diffusion(): t_max = {t_max:g} is past the followed time ({t[-1]:g})")
+    slope, icpt = _line(t, msd, t_min, t_max)
+    out = xr.Dataset({
+        "D": xr.DataArray(slope / 4.0, attrs={"units": "length^2/time", "long_name": "bulk diffusion coefficient"}),
+        "intercept": xr.DataArray(icpt, attrs={"units": "length^2"}),
+        "trajectories": xr.DataArray(int(start), attrs={"units": "1", "long_name": "trajectories followed"}),
+        "exited_fraction": xr.DataArray(1.0 - left / start if start else math.nan,
+                                        attrs={"units": "1", "long_name": "fraction at a wall by t_max"}),
+        "t_min": xr.DataArray(float(t_min), attrs={"units": "time"}),
+        "t_max": xr.DataArray(float(t_max), attrs={"units": "time"}),
+    })
+    out.attrs.update(estimator=f"bulk escapes, {how}: a least-squares line through the MSD of the "
+                               f"trajectories still in, D = slope / 4")
+    return out

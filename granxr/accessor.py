@@ -167,6 +167,11 @@ class GranDatasetAccessor:
         (``.gran.msd()`` etc. apply). See :func:`granxr.analyses.bulk_escapes`."""
         return _an().bulk_escapes(self._ds, region=region, margin=margin, follow=follow, origin_every=origin_every)
 
+    def bulk_diffusion(self, t_min=1.0, t_max=2.0, species=None):
+        """D of the bulk escapes on [t_min, t_max], from the online ``bulk_msd`` or a
+        :meth:`bulk_escapes` dataset. See :func:`granxr.analyses.bulk_diffusion`."""
+        return _an().bulk_diffusion(self._ds, t_min=t_min, t_max=t_max, species=species)
+
     def transverse_structure_factor(self, kmax=3, runs="auto", n_blocks=8, online=None):
         """Transverse velocity structure factor S⊥(k) = ⟨|j⊥(k, t)|²⟩_t / N of the ``kmax``
         smallest |k| shells, a Dataset on (..., k): ``S_perp``, ``S_perp_err``, ``T_over_m``,
@@ -230,6 +235,10 @@ class GranDataTreeAccessor:
     def bulk_escapes(self, region=None, margin=0.0, follow=None, origin_every=None):
         """:meth:`GranDatasetAccessor.bulk_escapes` of every run."""
         return self._map("bulk_escapes", region=region, margin=margin, follow=follow, origin_every=origin_every)
+
+    def bulk_diffusion(self, t_min=1.0, t_max=2.0, species=None):
+        """:meth:`GranDatasetAccessor.bulk_diffusion` of every run."""
+        return self._map("bulk_diffusion", t_min=t_min, t_max=t_max, species=species)
 
     def msd(self, species=None, per_particle=False, all_data=False, online=None):
         """:meth:`GranDatasetAccessor.msd` of every run."""

@@ -21,6 +21,22 @@ Contract::
     # (one of each ±k pair); j (n_samples, K) complex: at every sample
     # j_⊥(k, t) = Σ_i (m_i / m̄) v_i·ê_⊥ exp(i k·r_i), ê_⊥ = (−k_y, k_x) / |k|
 
+    c = MultiTau(..., bulk=Bulk(follow, region, margin, origin_every, walls=(wx, wy)),
+                 box=(Lx, Ly), radii=R (N,))                # and the bulk escapes
+    lag, msd, count, exits = c.bulk_result()
+    # lag (F,) = 0, δ, … (F − 1) δ; msd (n_types, F) <|r(t0+τ) − r(t0)|²> over the disks that
+    # were in the central disc at the origin t0 and have not reached a wall by t0 + τ; count
+    # (n_types, F) those disks; exits (n_types, F) the disks first found at a wall at lag τ
+
+The bulk escapes are the paper's escape protocol read off a stationary walled gas online (the
+frame-based version is :func:`granxr.analyses.bulk.bulk_escapes`, which gives the same numbers
+on the same samples): at every origin (every ``origin_every``, rounded to samples) each disk
+whose centre is within ``region`` of the box's centre (a periodic axis is wrapped first) and
+whose surface is farther than ``margin`` from every wall is followed for ``follow`` (F samples;
+an origin is taken only if the run lasts that long after it), until its surface is within ``margin`` of a wall (detected at the samples). Origins closer than
+``follow`` overlap: ⌈F / origin step⌉ origin sets run staggered, each with its own origin
+positions (S x 2 x N floats). Work O(N S) per sample.
+
 The currents are the viscosity's raw data (:mod:`granxr.analyses.viscosity`): their series
 is kept whole (n_samples x K complex numbers, megabytes for the longest runs) so that their
 autocorrelation C_⊥(k, t) and structure factor S_⊥(k) come from it after the run, with no
@@ -55,7 +71,7 @@ from collections import namedtuple
 import numba
 import numpy as np
 
-__all__ = ["MultiTau", "Tau", "due", "slot", "settle", "wavevectors"]
+__all__ = ["Bulk", "MultiTau", "Tau", "due", "slot", "settle", "wavevectors"]
 
 #: The correlator's arrays, as a kernel takes them: ``bx``, ``bv`` (L, p, 2, N) level buffers
 #: (component planes; column q holds the particle ``order[q]``, types contiguous: ``starts``
@@ -65,9 +81,18 @@ __all__ = ["MultiTau", "Tau", "due", "slot", "settle", "wavevectors"]
 #: ``clock`` (3,) float64 (t0, dt, number of samples), ``tick`` (1,) int64 samples taken;
 #: ``p``, ``m`` the points and the averaging; the transverse currents: ``kint`` (K, 2) int64
 #: wavevector indices, ``kbox`` (2,) box sides, ``wm`` (N,) m_i / m̄ by column, ``jk``
-#: (n_samples, K) complex128 (K = 0: none).
+#: (n_samples, K) complex128 (K = 0: none); the bulk escapes: ``bpar`` (6,) float64 (region,
+#: margin, centre x, centre y, x walled, y walled), ``bstep`` (2,) int64 (origin step in
+#: samples, origin sets S), ``brad`` (N,) radii by column, ``borig`` (S, 2, N) origin positions,
+#: ``bact`` (S, N) uint8 followed, ``bsum`` (n_types, F) sums of |Δr|², ``bcnt``, ``bexit``
+#: (n_types, F) int64 (F = 0: none).
 Tau = namedtuple("Tau", ["bx", "bv", "sched", "msd", "vcf", "npair", "starts", "col", "clock",
-                         "tick", "p", "m", "kint", "kbox", "wm", "jk"])
+                         "tick", "p", "m", "kint", "kbox", "wm", "jk", "bpar", "bstep", "brad",
+                         "borig", "bact", "bsum", "bcnt", "bexit"])
+
+#: What the bulk escapes follow (module docstring): ``follow`` and ``origin_every`` in time,
+#: ``region`` and ``margin`` in length, ``walls`` (x walled, y walled).
+Bulk = namedtuple("Bulk", ["follow", "region", "margin", "origin_every", "walls"])
 
 
 def wavevectors(shells: int) -> np.ndarray:
@@ -129,6 +154,62 @@ def _currents(tau, h):
             acc[kk] += w * (ex[kk] * vx + ey[kk] * vy) * px[tau.kint[kk, 0]] * py[nmax + tau.kint[kk, 1]]
     for kk in range(K):
         tau.jk[s, kk] = acc[kk]
+
+@numba.njit(cache=True, fastmath=True, error_model="numpy")
+def _bulk(tau, h):
+    """Add sample ``tick`` of level 0 row h to the bulk escapes (``bsum``, ``bcnt``, ``bexit``)."""
+    F = tau.bsum.shape[1]
+    if F == 0:
+        return
+    tick = tau.tick[0]
+    step, sets = tau.bstep[0], tau.bstep[1]
+    period = step * sets
+    r2 = tau.bpar[0] * tau.bpar[0]
+    margin, cx, cy = tau.bpar[1], tau.bpar[2], tau.bpar[3]
+    wx, wy = tau.bpar[4] > 0, tau.bpar[5] > 0
+    Lx, Ly = tau.kbox[0], tau.kbox[1]
+    uh = np.uintp(h)
+    for s in range(sets):
+        lag = tick - s * step
+        if lag < 0:
+            continue
+        lag = lag % period
+        if lag >= F:
+            continue
+        us = np.uintp(s)
+        if lag == 0 and tick + F > tau.clock[2]:  # only origins followed to the end
+            for q in range(tau.bact.shape[1]):
+                tau.bact[us, np.uintp(q)] = 0
+            continue
+        for t in range(tau.starts.size - 1):
+            for q in range(tau.starts[t], tau.starts[t + 1]):
+                uq = np.uintp(q)
+                x = tau.bx[0, uh, 0, uq]
+                y = tau.bx[0, uh, 1, uq]
+                gap = np.inf
+                if wx:
+                    gap = min(gap, min(x, Lx - x) - tau.brad[uq])
+                if wy:
+                    gap = min(gap, min(y, Ly - y) - tau.brad[uq])
+                if lag == 0:
+                    xr = x if wx else x - Lx * np.floor(x / Lx)
+                    yr = y if wy else y - Ly * np.floor(y / Ly)
+                    inside = (xr - cx) ** 2 + (yr - cy) ** 2 < r2 and gap > margin
+                    tau.bact[us, uq] = 1 if inside else 0
+                    if inside:
+                        tau.borig[us, 0, uq] = x
+                        tau.borig[us, 1, uq] = y
+                        tau.bcnt[t, 0] += 1
+                elif tau.bact[us, uq]:
+                    if gap <= margin:
+                        tau.bact[us, uq] = 0
+                        tau.bexit[t, lag] += 1
+                    else:
+                        dx = x - tau.borig[us, 0, uq]
+                        dy = y - tau.borig[us, 1, uq]
+                        tau.bsum[t, lag] += dx * dx + dy * dy
+                        tau.bcnt[t, lag] += 1
+
 
 @numba.njit(cache=True, fastmath=True, error_model="numpy")
 def due(tau):
@@ -231,6 +312,7 @@ def settle(tau, h):
     L = bx.shape[0]
     N = bx.shape[3]
     _currents(tau, h)
+    _bulk(tau, h)
     level = 0
     while True:
         k = 0 if level == 0 else p // m
@@ -299,7 +381,8 @@ class MultiTau:
     """Per-type MSD and VACF accumulated over a run's samples (see module docstring)."""
 
     def __init__(self, types: np.ndarray, n_types: int, dt: float, duration: float,
-                 points: int = 16, average: int = 2, shells: int = 0, box=None, masses=None):
+                 points: int = 16, average: int = 2, shells: int = 0, box=None, masses=None,
+                 bulk: Bulk | None = None, radii=None):
         types = np.asarray(types, dtype=np.int64)
         if points % average or points < 2 * average:
             raise ValueError(f"points must be a multiple of average and >= 2 average, got {points}, {average}")
@@ -317,17 +400,32 @@ class MultiTau:
         sched = np.zeros((3, L), np.int64)
         sched[0] = -1
         kint = wavevectors(int(shells))
-        if kint.shape[0] and box is None:
-            raise ValueError("transverse currents need the box sides (box=)")
+        if (kint.shape[0] or bulk is not None) and box is None:
+            raise ValueError("transverse currents and bulk escapes need the box sides (box=)")
         kbox = np.broadcast_to(np.asarray(1.0 if box is None else box, dtype=np.float64), (2,)).copy()
         mass = np.ones(N) if masses is None else np.asarray(masses, dtype=np.float64)
         wm = np.empty(N)
         wm[col] = mass / mass.mean()  # by column
+        bpar, bstep, brad, F, sets = np.zeros(6), np.ones(2, np.int64), np.zeros(N), 0, 0
+        if bulk is not None:
+            F = int(round(bulk.follow / self.dt)) + 1
+            step = max(1, int(round(bulk.origin_every / self.dt)))
+            sets = -(-F // step)
+            if not (F >= 2 and bulk.region > 0 and bulk.margin >= 0 and any(bulk.walls)):
+                raise ValueError(f"bulk escapes need follow >= dt, region > 0, margin >= 0 and a wall, got {bulk}")
+            if radii is None:
+                raise ValueError("bulk escapes need the radii (radii=)")
+            bpar = np.array([bulk.region, bulk.margin, kbox[0] / 2, kbox[1] / 2,
+                             float(bulk.walls[0]), float(bulk.walls[1])])
+            bstep = np.array([step, sets], np.int64)
+            brad[col] = np.broadcast_to(np.asarray(radii, dtype=np.float64), (N,))
         self.state = Tau(np.zeros((L, self.p, 2, N)), np.zeros((L, self.p, 2, N)), sched, np.zeros((n_types, L, self.p)), np.zeros((n_types, L, self.p)),
                          np.zeros((L, self.p), np.int64), starts, col,
                          np.array([0.0, self.dt, float(self.n_samples)]), np.zeros(1, np.int64),
                          self.p, self.m, kint, kbox, wm,
-                         np.zeros((self.n_samples if kint.shape[0] else 0, kint.shape[0]), np.complex128))
+                         np.zeros((self.n_samples if kint.shape[0] else 0, kint.shape[0]), np.complex128),
+                         bpar, bstep, brad, np.zeros((sets, 2, N)), np.zeros((sets, N), np.uint8),
+                         np.zeros((n_types, F)), np.zeros((n_types, F), np.int64), np.zeros((n_types, F), np.int64))
 
     def start(self, t0: float) -> None:
         """Take the samples at the absolute times t0 + k·dt, k = 0 … n_samples − 1 (kernels)."""
@@ -341,7 +439,17 @@ class MultiTau:
     @property
     def nbytes(self) -> int:
         st = self.state
-        return sum(a.nbytes for a in (st.bx, st.bv, st.msd, st.vcf, st.npair, st.jk))
+        return sum(a.nbytes for a in (st.bx, st.bv, st.msd, st.vcf, st.npair, st.jk, st.borig, st.bact,
+                                      st.bsum, st.bcnt, st.bexit))
+
+    def bulk_result(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(lag (F,), msd (n_types, F), count (n_types, F), exits (n_types, F)): the bulk
+        escapes (module docstring); msd is NaN where no disk is followed."""
+        st = self.state
+        F = st.bsum.shape[1]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            msd = np.where(st.bcnt > 0, st.bsum / np.maximum(st.bcnt, 1), np.nan)
+        return np.arange(F) * self.dt, msd, st.bcnt.copy(), st.bexit.copy()
 
     def currents(self) -> tuple[np.ndarray, np.ndarray]:
         """(n (K, 2) int, j (n_samples, K) complex): the transverse currents (module docstring)."""

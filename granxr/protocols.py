@@ -19,7 +19,9 @@ pushes them. The protocols drive it and stream to a :class:`granxr.catalog.RunWr
     (cumulative pair collisions since recording began), ``radius``, ``mass``, ``species``; with
     ``[correlators]`` the online ``msd_online``, ``vacf_online`` (type, lag) and, for
     ``correlators.wavevectors`` > 0, ``transverse_current`` (current_time, wavevector) with
-    ``wavevector_n`` (wavevector, spatial) at every correlator sample; with
+    ``wavevector_n`` (wavevector, spatial) at every correlator sample; for
+    ``correlators.bulk_follow`` (walled runs) the bulk escapes ``bulk_msd``, ``bulk_count`` and
+    ``bulk_exits`` (type, bulk_lag) and their ``bulk_*`` attrs; with
     ``run.collision_stats`` (both protocols, event-driven) ``collision_dv_v``, ``collision_v2``
     and ``collision_count`` (type,): the pair-collision sums after equilibration. Run attrs: the virial
     compressibility factor Z = 1 + Σ r_ij·Δp_ij / (2 E_kin t) over the recording (E_kin = N·T in
@@ -56,6 +58,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from granxr.boundary import make_boundary
 from granxr.exact import mean_square, xdot2, xsum
 from granxr.plugins import Simulator
 
@@ -187,8 +190,10 @@ def stationary(scene, state, engine, writer) -> None:
         from granxr.multitau import MultiTau  # numba: compiled when a run asks for it
 
         dt = cs.every if cs.every is not None else run.sample_every
+        walls = tuple(not p for p in make_boundary(scene.boundary.kind, scene.system.box).periodic)
         corr = MultiTau(types, len(names), dt, run.duration, cs.points, cs.average, shells=cs.wavevectors,
-                        box=(scene.system.box, scene.system.box), masses=state.mass)
+                        box=(scene.system.box, scene.system.box), masses=state.mass,
+                        bulk=cs.bulk(walls), radii=state.radius)
         feeds = callable(getattr(engine, "correlate", None))
         if feeds:  # the engine takes the samples inside its kernel: no frames made for them
             corr.start(run.equilibrate)
@@ -257,6 +262,12 @@ def stationary(scene, state, engine, writer) -> None:
             n, j = corr.currents()
             writer.write_static(current_time=np.arange(corr.n_samples) * corr.dt, wavevector=np.arange(len(n)),
                                 wavevector_n=n, transverse_current=j)
+        bulk = cs.bulk(walls)
+        if bulk is not None:
+            blag, bmsd, bcnt, bexit = corr.bulk_result()
+            writer.write_static(bulk_lag=blag, bulk_msd=bmsd, bulk_count=bcnt, bulk_exits=bexit)
+            writer.attrs.update(bulk_region=float(bulk.region), bulk_margin=float(bulk.margin),
+                                bulk_origin_every=float(bulk.origin_every), bulk_follow=float(bulk.follow))
     _collision_stats(engine, stats0, names, writer)
 
 

@@ -386,6 +386,10 @@ class Run(_Section):
         return int(self.frame_steps.size)
 
 
+#: default radius of the bulk escapes' central disc (``correlators.bulk_region``)
+BULK_REGION = 2.5
+
+
 class Correlators(_Section):
     every: float | None = Field(default=None, gt=0, allow_inf_nan=False, description=(
         "δ: the correlators' sampling interval (default: run.sample_every)"), json_schema_extra={"units": "time"})
@@ -398,13 +402,40 @@ class Correlators(_Section):
         "shells of the box's smallest wavevectors whose transverse currents are kept at every "
         "sample, for the viscosity and S_⊥(k) without particle frames (0: none)"),
         json_schema_extra={"units": "1"})
+    bulk_follow: float | None = Field(default=None, gt=0, allow_inf_nan=False, description=(
+        "bulk escapes (walled runs): follow every disk that starts in the central disc for this "
+        "long, until it reaches a wall, and keep their MSD (granxr.multitau; None: none)"),
+        json_schema_extra={"units": "time"})
+    bulk_region: float | None = Field(default=None, gt=0, allow_inf_nan=False, description=(
+        "radius of the bulk escapes' central disc (default 2.5)"), json_schema_extra={"units": "length"})
+    bulk_margin: float | None = Field(default=None, ge=0, allow_inf_nan=False, description=(
+        "surface-to-wall distance at which a followed disk has escaped (default 0: it touches the wall)"),
+        json_schema_extra={"units": "length"})
+    bulk_origin_every: float | None = Field(default=None, gt=0, allow_inf_nan=False, description=(
+        "time between the bulk escapes' origins (default bulk_follow: each disk followed once at a time)"),
+        json_schema_extra={"units": "time"})
 
     @model_validator(mode="after")
     def _levels(self) -> Correlators:
         if self.points % self.average:
             raise ValueError(f"correlators.points must be a multiple of correlators.average = {self.average}, "
                              f"got {self.points}")
+        if self.bulk_follow is None:
+            for name in ("bulk_region", "bulk_margin", "bulk_origin_every"):
+                if getattr(self, name) is not None:
+                    raise ValueError(f"correlators.{name} is read only with correlators.bulk_follow (the bulk "
+                                     f"escapes); set bulk_follow or leave {name} out")
         return self
+
+    def bulk(self, walls: tuple[bool, bool]):
+        """The :class:`granxr.multitau.Bulk` of this section (None without ``bulk_follow``)."""
+        if self.bulk_follow is None:
+            return None
+        from granxr.multitau import Bulk
+
+        return Bulk(self.bulk_follow, BULK_REGION if self.bulk_region is None else self.bulk_region,
+                    0.0 if self.bulk_margin is None else self.bulk_margin,
+                    self.bulk_follow if self.bulk_origin_every is None else self.bulk_origin_every, walls)
 
 
 class Protocol(_Section):
@@ -524,6 +555,19 @@ class Scene(BaseModel):
                 and not all(make_boundary(self.boundary.kind, s.box).periodic):
             raise ValueError(f"correlators.wavevectors is for boundary.kind = 'periodic' (the box's Fourier "
                              f"modes are hydrodynamic modes only without walls), got {self.boundary.kind!r}")
+        cs = self.correlators
+        if cs is not None and cs.bulk_follow is not None:
+            b = make_boundary(self.boundary.kind, s.box)
+            if all(b.periodic):
+                raise ValueError(f"correlators.bulk_follow is for walled boundaries (a disk escapes to a wall), "
+                                 f"got boundary.kind = {self.boundary.kind!r}")
+            region = BULK_REGION if cs.bulk_region is None else cs.bulk_region
+            if not region < s.box / 2:
+                raise ValueError(f"correlators.bulk_region must be < system.box / 2 = {s.box / 2:g}, got {region:g}")
+            every = cs.every if cs.every is not None else self.run.sample_every
+            if not every <= cs.bulk_follow <= self.run.duration:
+                raise ValueError(f"correlators.bulk_follow must be in [{every:g}, run.duration = "
+                                 f"{self.run.duration:g}] (at least one correlator sample), got {cs.bulk_follow:g}")
         if self.protocol.kind == "escape":
             r = self.run
             for field, bad in (("run.frames", r.frames != "linear"), ("run.record_particles", not r.record_particles),

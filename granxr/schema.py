@@ -86,6 +86,11 @@ VARIABLES: dict[str, Variable] = {
                                    "transverse current sum_i (m_i/<m>) v_i,perp exp(i k.r_i)", "stationary"),
     "wavevector_n": Variable(("wavevector", "spatial"), "i", "1", "wavevector indices n (k = 2 pi n / L)",
                              "stationary"),
+    # correlators.bulk_follow: the bulk escapes of walled runs (granxr.multitau), per particle type
+    "bulk_msd": Variable(("type", "bulk_lag"), "f", "length^2",
+                         "MSD of the disks that started in the central disc and have not reached a wall", "stationary"),
+    "bulk_count": Variable(("type", "bulk_lag"), "i", "1", "disks followed (not yet at a wall)", "stationary"),
+    "bulk_exits": Variable(("type", "bulk_lag"), "i", "1", "disks first found at a wall", "stationary"),
     # run.energy_ledger: per particle type, at every frame
     "kinetic_energy": Variable(("time", "type"), "f", "mass*length^2/time^2",
                                "kinetic energy (translational + rotational)", "stationary"),
@@ -111,6 +116,7 @@ COORDS: dict[str, Variable] = {
     "type": Variable(("type",), "U", "", "particle type (s: tracer, b: bath)", "both"),
     "current_time": Variable(("current_time",), "f", "time", "time of the current samples", "stationary"),
     "wavevector": Variable(("wavevector",), "i", "1", "wavevector index", "stationary"),
+    "bulk_lag": Variable(("bulk_lag",), "f", "time", "time since the origin (bulk escapes)", "stationary"),
 }
 
 #: the stationary variables a run without ``run.record_particles`` does not have

@@ -130,3 +130,54 @@ def test_bulk_escapes_give_the_single_tracer_msd(small_box):
     e_mean, e_err = per.mean(), per.std(ddof=1) / np.sqrt(per.size)
     assert abs(b_mean - e_mean) < 3 * np.hypot(b_err, e_err), (b_mean, b_err, e_mean, e_err)
     assert 3 * b_err < e_err, (b_err, e_err)
+
+
+def test_online_bulk_escapes_equal_the_frames(tmp_path):
+    """``correlators.bulk_follow``: the kernel's online bulk escapes give, lag by lag, the MSD,
+    the disks followed and the exits of :func:`bulk_escapes` on the same run's frames (taken at
+    the correlator samples), with overlapping origins; and a few exits happen."""
+    base = Scene.from_toml("catalog/scenes/reflecting-L60.toml").with_overrides(
+        {"system.box": 12.0, "run.equilibrate": 2.0, "run.sample_every": 0.05, "run.duration": 30.0,
+         "correlators.every": 0.05, "correlators.bulk_follow": 3.0, "correlators.bulk_region": 2.0,
+         "correlators.bulk_margin": 0.5, "correlators.bulk_origin_every": 1.0})
+    ds = granxr.simulate(base, catalog=tmp_path).load()
+    schema.validate(ds)
+    b = A.bulk_escapes(ds, region=2.0, margin=0.5, follow=3.0, origin_every=1.0)
+    d2 = ((b.tracer_position - b.tracer_position.isel(time=0)) ** 2).sum("spatial", skipna=False).values  # (J, F)
+    count = np.isfinite(d2).sum(0)
+    online = ds.bulk_msd.sel(type="b").values
+    np.testing.assert_array_equal(ds.bulk_count.sel(type="b").values, count)
+    np.testing.assert_allclose(online, np.nanmean(d2, 0), rtol=1e-10, atol=1e-12)
+    exits = np.bincount(np.rint(b.exit_time.values[np.isfinite(b.exit_time.values)] / 0.05).astype(int),
+                        minlength=count.size)
+    np.testing.assert_array_equal(ds.bulk_exits.sel(type="b").values, exits)
+    assert exits.sum() > 0 and count[0] > 100
+    assert ds.attrs["bulk_region"] == 2.0 and ds.attrs["bulk_origin_every"] == 1.0
+    on, fr = ds.gran.bulk_diffusion(1.0, 2.0), A.bulk_diffusion(b, 1.0, 2.0)
+    assert float(on.D) == pytest.approx(float(fr.D), rel=1e-9)
+    assert int(on.trajectories) == int(fr.trajectories) == count[0]
+    assert float(on.exited_fraction) == pytest.approx(float(fr.exited_fraction))
+    assert 0 < float(on.exited_fraction) < 0.2
+
+
+def test_bulk_diffusion_of_walkers_with_known_D():
+    """Walkers with D = 0.5: the line through the bulk MSD on [1, 4] gives D within 5 %; the
+    exited fraction counts the trajectories at a wall by t_max; a window past the followed
+    time is refused."""
+    b = A.bulk_escapes(walkers(N=2000), region=4.0, margin=1.0, follow=20.0, origin_every=10.0)
+    r = A.bulk_diffusion(b, 1.0, 4.0)
+    assert float(r.D) == pytest.approx(0.5, rel=0.05)
+    e = b.exit_time.values
+    assert float(r.exited_fraction) == pytest.approx(np.mean(np.isfinite(e) & (e <= 4.0)))
+    with pytest.raises(ValueError, match="past the followed time"):
+        A.bulk_diffusion(b, 1.0, 30.0)
+
+
+def test_bulk_fields_are_refused_where_nothing_reads_them():
+    base = Scene.from_toml("catalog/scenes/reflecting-L60.toml")
+    with pytest.raises(ValueError, match="correlators.bulk_region is read only with correlators.bulk_follow"):
+        base.with_overrides({"correlators.bulk_region": 2.0})
+    with pytest.raises(ValueError, match="correlators.bulk_follow is for walled boundaries"):
+        base.with_overrides({"correlators.bulk_follow": 2.0, "boundary.kind": "periodic"})
+    with pytest.raises(ValueError, match=r"correlators.bulk_region must be < system.box / 2"):
+        base.with_overrides({"correlators.bulk_follow": 2.0, "correlators.bulk_region": 40.0})
