@@ -252,7 +252,8 @@ def _rows(summary, part):
 
 #: claims whose disagreement comes from one shared root cause (:data:`CAUSES`)
 CAUSE_OF = {"nu_theta": "paper-nu-average", "nu-three-collisions": "paper-nu-average",
-            "D_el": "paper-nu-average", "nu-per-collision": "paper-nu-average"}
+            "D_el": "paper-nu-average", "nu-per-collision": "paper-nu-average",
+            "R2_wall": "walls-bulk-density"}
 
 
 def claims(summary: dict[str, Any]) -> list[dict[str, Any]]:
@@ -268,8 +269,210 @@ def claims(summary: dict[str, Any]) -> list[dict[str, Any]]:
             c = _claim(cid, _PAPER[cid], "n/a", "undecided",
                        f"the study has no data for it ({type(exc).__name__}: {exc})")
         c["cause"] = CAUSE_OF.get(cid) if c["verdict"] == "disagrees" else None
+        if c["cause"] == "walls-bulk-density" and flat(c["numbers"]["trend_enskog_centre"]) == "disagrees":
+            c["cause"] = None  # the local density does not account for the walls' D(L)
+        c.update(power(cid, summary, c))
         out.append(c)
     return out
+
+
+# ---------------------------------------------------------------------- statistical power
+def _rel2(err: float, ref: float) -> float:
+    """2 sigma relative to |ref| (inf when either is not finite or ref is 0)."""
+    return 2 * abs(err / ref) if math.isfinite(err) and math.isfinite(ref) and ref else math.inf
+
+
+def _trend_power(t: dict[str, float]) -> float:
+    return 2 * t["rel_change_err"] if math.isfinite(t.get("rel_change_err", math.nan)) else math.inf
+
+
+def _pw_trend(key: str, what: str):
+    """A trend rule excludes a change of FLAT when 2 sigma < FLAT, and detects the change it sees
+    when the line's slope is nonzero at p < 0.05 or the end-to-end change exceeds 3 sigma."""
+    def f(s, c):
+        t = c["numbers"][key]
+        seen = t["p"] < ALPHA or abs(t["end_z"]) > 3
+        return _trend_power(t), FLAT, what, abs(t["rel_change"]), 0.0 if seen else math.inf
+    return f
+
+
+def _pw_tau_r(s, c):
+    r = _rows(s, "periodic")[-1]
+    if r["box"] < 60:  # the paper's statement is at L = 60
+        return math.inf, 0.5, f"the study's largest periodic box is L = {r['box']:g}, the claim is at L = 60", None
+    return _rel2(r["tau_r_err"], r["tau_r"]), 0.5, "tau_r within a factor 1.5 of 20", abs(r["tau_r"] / 20 - 1)
+
+
+def _pw_inertia(s, c):
+    rows = _rows(s, "inertia")
+    res = max(_rel2(math.hypot(r["anisotropy_err"], r["anisotropy_ideal_err"]), r["anisotropy_ideal"]) for r in rows)
+    obs = min(abs(r["anisotropy"] / r["anisotropy_ideal"] - 1) for r in rows)
+    return res, 0.1, "an anisotropy 10 % above that of uncorrelated positions", obs
+
+
+def _pw_d1d2(s, c):
+    rows = _rows(s, "D1D2")
+    res = max(_rel2(math.hypot(r["split_err"], r["walls_split_err"]), r["walls_split"]) for r in rows)
+    obs = min(abs(r["split"] / r["walls_split"] - 1) for r in rows)
+    return res, 0.1, "D1 - D2 of the periodic gas 10 % away from the walled gas'", obs
+
+
+def _pw_lange_msd(s, c):
+    lg = s["langevin"]
+    both = math.hypot(lg["msd_standard_error_rel"], lg.get("lang5_standard_error_rel", 0.0) or 0.0)
+    res = max(2 * both, _rel2(math.hypot(lg["D_lang_err"], lg["D_err"]), lg["D"]))
+    return res, 0.1, "eq. lang5 and D = v^2/(2 gamma) to 10 %", max(lg["lang5_rms_rel"], abs(lg["D_lang"] / lg["D"] - 1))
+
+
+def _pw_lange_v2(s, c):
+    lg = s["langevin"]
+    return _rel2(lg["v2_standard_error_rms"], lg["v2_inf_fit"]), 0.1, "a 10 % deviation of v^2(t) from eq. lang4", None
+
+
+def _pw_nu(s, c):
+    ref = s["nu"]["nu_uniform"]
+    if c["id"] == "nu-per-collision":
+        r = {round(x["R_s"], 6): x for x in s["collision_stats"]}[0.25]
+        v, e = r["nu"], r["nu_err"]
+    else:
+        v, e = s["nu"]["nu_sim"], s["nu"]["nu_sim_err"]
+    return _rel2(e, ref), 0.1, "nu~ to 10 % of the paper's value", abs(v / ref - 1)
+
+
+def _pw_three(s, c):
+    r = s["nu_equal"]
+    return _rel2(r["collisions_sim_err"], r["collisions_sim"]), 0.25, "the collisions to 25 % (the band 2-4.5)", None
+
+
+def _pw_d_el(s, c):
+    ratios = [(q, e) for (_, q, e), r in zip(c["numbers"].get("ratios") or [], _rows(s, "radii")) if r.get("diffusive")]
+    if not ratios:
+        return math.inf, 0.1, "no radius with a diffusive window", None
+    return (max(2 * e for _, e in ratios), 0.1, "D to 10 % of v^2/(2 gamma) at every diffusive R_s",
+            max(abs(q - 1) for q, _ in ratios))
+
+
+def _pw_v2_eta(s, c):
+    h = s["heating"]["power_law"].values()
+    return (max(_rel2(f["exponent_err"], 2 / 3) for f in h), 0.1, "the exponent to 10 % of 2/3",
+            max(abs(1.5 * f["exponent"] - 1) for f in h))
+
+
+def _pw_v2_tau(s, c):
+    f = s["heating_radii"]["power_law"]
+    return _rel2(f["exponent_err"], 1.0), 0.1, "the exponent to 10 % of 1", abs(f["exponent"] - 1)
+
+
+def _pw_energy_p(s, c):
+    P = s["heating"]["P"]["0.87"]
+    v = P.get("ledger_mean", P["mean"])
+    return _rel2(P.get("ledger_err", P["err"]), 0.145), 0.1, "P to 10 % of 0.145", abs(v / 0.145 - 1)
+
+
+def _pw_res_ine_v2(s, c):
+    rows = _rows(s, "heated_tracers")
+    mid = next((r for r in rows if r["R_s"] == s["R_b"]), None)
+    if mid is None:
+        return math.inf, 0.05, "no tracer at R_b", None
+    def res(r):
+        return _rel2(math.hypot(r["v2_s_err"], mid["v2_s_err"]), mid["v2_s"])
+
+    small = [r for r in rows if r["R_s"] < s["R_b"]]
+    big = [r for r in rows if r["R_s"] > s["R_b"]]
+    if not small or not big:
+        return math.inf, 0.05, "needs radii below and above R_b", None
+    # the rule needs every small radius and one big one
+    r_small, r_big = max(small, key=res), min(big, key=res)
+    return (max(res(r_small), res(r_big)), 0.05, "v_s^2 to 5 % of the tracer R_s = R_b's",
+            min(abs(r["v2_s"] / mid["v2_s"] - 1) for r in (r_small, r_big)))
+
+
+def _pw_res_ine_d(s, c):
+    heated = {round(r["R_s"], 6): r for r in _rows(s, "heated_radii")}
+    plain = {round(r["R_s"], 6): r for r in _rows(s, "radii")}
+    errs, obs = [], []
+    for key in set(heated) & set(plain):
+        h, u = heated[key], plain[key]
+        if h["diffusive"] and u["diffusive"]:
+            (qh, eh), (qu, eu) = _rw_ratio(h), _rw_ratio(u)
+            errs.append(2 * math.hypot(eh, eu))
+            obs.append(abs(qh / qu - 1))
+    if not errs:
+        return math.inf, 0.1, "no radius diffusive in both", None
+    return float(np.median(errs)), 0.1, "heated over unheated D/[v^2 tau_e/2] to 10 % (most radii)", float(np.median(obs))
+
+
+def _pw_engines(s, c):
+    rows = _rows(s, "engines")
+    res = max(_rel2(math.hypot(r["D_ed_err"], r["D_ts_err"]), r["D_ed"]) for r in rows)
+    return res, 0.05, "the engines' D to 5 %", max(abs(r["D_ts"] / r["D_ed"] - 1) for r in rows)
+
+
+def _pw_finite_lnL(s, c):
+    n = c["numbers"]
+    mods = n.get("models") or {}
+    if not mods:
+        return math.inf, math.nan, "fewer than 3 boxes", None
+    L = np.asarray(n["box"], float)
+    D = np.asarray([r["D"] for r in _rows(s, "finite_size")], float)
+    err = np.asarray([r["D_err"] for r in _rows(s, "finite_size")], float)
+    lnl = np.asarray(mods["lnL"]["curve"], float)
+    a, b = mods["line"]["params"]
+    gap = min(np.max(np.abs(lnl - (a + b * L))), np.max(np.abs(lnl - mods["saturation"]["params"][0])))
+    return (2 * float(np.median(err / D)), float(gap / np.mean(D)),
+            "the largest gap between the ln L law and the closer of a line and saturation", None)
+
+
+def _pw_vacf_tail(s, c):
+    t = c["numbers"]
+    if "plateau" not in t:
+        return math.inf, 0.1, "no plateau window", None
+    return (_rel2(math.hypot(t["plateau_err"], t.get("prediction_err", math.nan)), t["prediction"]), 0.1,
+            "the tail amplitude to 10 % of mode coupling's", abs(t["plateau"] / t["prediction"] - 1))
+
+
+def _pw_heated_fs(s, c):
+    n = c["numbers"]
+    cv, sp = n["convexity"], n["spectrum"]
+    res = max(2 * cv["diff_err"] / abs(cv["g_small"]) if cv["g_small"] else math.inf,
+              sp["power_err"] if math.isfinite(sp["power_err"] or math.nan) else math.inf)
+    return res, 0.5, "a 50 % steeper D/D_E against ln L in the larger boxes, and the power of S_perp to 25 % of 2", None
+
+
+#: claim id -> (summary, claim) -> (resolution at 2 sigma, the rule's tolerance, what it is, the
+#: effect observed[, the smallest effect the rule's test detects when not 2 sigma])
+_POWER = {"perio": _pw_trend("trend", "a 5 % change over the boxes"),
+          "perio-vacf": lambda s, c: max(_pw_trend("trend_integral", "a 5 % change over the boxes")(s, c),
+                                         _pw_trend("trend_tau", "a 5 % change over the boxes")(s, c),
+                                         key=lambda r: r[4] / max(r[3], r[1])),
+          "tau_r": _pw_tau_r, "inertia": _pw_inertia, "lz": _pw_trend("trend", "a 5 % change over the boxes"),
+          "D1D2": _pw_d1d2, "R2_wall": _pw_trend("trend", "a 5 % change over the boxes"),
+          "lange-v2": _pw_lange_v2, "lange-msd": _pw_lange_msd, "nu_theta": _pw_nu, "nu-per-collision": _pw_nu,
+          "nu-three-collisions": _pw_three, "D_el": _pw_d_el, "v2_eta": _pw_v2_eta, "v2-more-b": _pw_v2_tau,
+          "energy-P": _pw_energy_p, "res-ine-v2": _pw_res_ine_v2, "res-ine-D": _pw_res_ine_d,
+          "tau_r-inset": _pw_trend("trend", "a 5 % change over the radii"),
+          "inelastic-periodic": _pw_trend("trend", "a 5 % change over the boxes"),
+          "engines-agree": _pw_engines, "finite-size-lnL": _pw_finite_lnL, "vacf-tail": _pw_vacf_tail,
+          "heated-finite-size": _pw_heated_fs}
+
+
+def power(cid: str, summary: dict[str, Any], claim: dict[str, Any]) -> dict[str, Any]:
+    """Whether this scale resolves what the claim's rule tests: ``resolution`` (the smallest
+    effect, relative, that the data detect at 2 sigma; inf where the scale does not reach the
+    claim's conditions), ``effect`` (the relative size the rule tests: its tolerance, or the
+    effect the data show where that is larger, since a detected effect is resolved;
+    ``power_note`` says what it is) and ``resolved`` = resolution < effect."""
+    try:
+        res, tol, note, seen, *more = _POWER[cid](summary, claim)
+    except (KeyError, IndexError, TypeError, ValueError, ZeroDivisionError) as exc:
+        res, tol, note, seen, more = math.inf, math.nan, f"no data ({type(exc).__name__})", None, []
+    res, eff = float(res), float(tol)
+    detect = float(more[0]) if more else res  # the smallest effect the rule's own test detects
+    ok = bool(math.isfinite(res) and math.isfinite(eff) and res < eff)
+    if seen is not None and math.isfinite(seen) and math.isfinite(eff):
+        ok = ok or bool(detect < seen)
+        eff = max(eff, float(seen))
+    return {"resolved": ok, "resolution": jsonable(res), "effect": jsonable(eff), "power_note": note}
 
 
 def causes(items: list[dict[str, Any]], summary: dict[str, Any]) -> list[dict[str, Any]]:
@@ -292,6 +495,18 @@ def causes(items: list[dict[str, Any]], summary: dict[str, Any]) -> list[dict[st
                 f"Enskog relaxation per collision and {f(num['from_C_t'])} ± {f(num['from_C_t_err'])} from the "
                 f"tracer's C(t); gamma = -nu~ omega_c and every formula built on it inherit the factor")
         out.append({"id": "paper-nu-average", "claims": shared, "explanation": text, "numbers": jsonable(num)})
+    walls = [c for c in items if c.get("cause") == "walls-bulk-density"]
+    if walls:
+        n = walls[0]["numbers"]
+        tc = n.get("trend_enskog_centre") or {}
+        phis = ", ".join(f"{b:g}: {p:.4f}" for b, p in zip(n.get("box", []), n.get("phi_centre", [])))
+        text = ("with walls the disks' centres cannot enter the strip of width R along the walls, so at the same "
+                "nominal packing fraction N pi R^2 / L^2 the gas away from the walls is denser in a small box: the "
+                f"packing fraction measured in the central disc is {phis}; D scaled by the Enskog value at that "
+                f"local packing fraction and the run's temperature changes by {_trend_text(tc)} over the boxes "
+                "(where this is flat, the walls' D(L) is the density's, not a boundary effect on the dynamics)")
+        out.append({"id": "walls-bulk-density", "claims": [c["id"] for c in walls], "explanation": text,
+                    "numbers": jsonable({"box": n.get("box"), "phi_centre": n.get("phi_centre"), "trend_enskog": tc})})
     return out
 
 
@@ -432,30 +647,73 @@ def _lz(s):
 
 def _d1d2(s):
     rows = _rows(s, "D1D2")
-    z = [compare(r["ratio"], r["ratio_err"], r["ratio_ideal"], r["ratio_ideal_err"])["z"] for r in rows]
-    meas = "; ".join(f"L = {r['box']:g}: time means D1 = {_pm(r['D1'], r['D1_err'])}, D2 = {_pm(r['D2'], r['D2_err'])}; "
-                     f"eigenvalue ratio of the run-averaged tensor {_pm(r['ratio'], r['ratio_err'])} vs "
-                     f"{_pm(r['ratio_ideal'], r['ratio_ideal_err'])} for independent random walkers"
-                     for r in rows)
-    fin = [v for v in z if math.isfinite(v)]
-    verdict = "undecided" if not fin else ("agrees" if all(v > 2 for v in fin) else
-                                           ("disagrees" if all(v < 2 for v in fin) else "undecided"))
+    nan = math.nan
+    zn = [compare(r["split"], r["split_err"], r["split_ideal"], r["split_ideal_err"])["z"] for r in rows]
+    zw = [compare(r["split"], r["split_err"], r.get("walls_split", nan), r.get("walls_split_err", nan))["z"]
+          for r in rows]
+    meas = "; ".join(
+        f"L = {r['box']:g}: time means D1 = {_pm(r['D1'], r['D1_err'])}, D2 = {_pm(r['D2'], r['D2_err'])}, "
+        f"D1 - D2 = {_pm(r['split'], r['split_err'])} vs {_pm(r['split_ideal'], r['split_ideal_err'])} for "
+        f"independent random walkers (z = {a:+.1f}) and {_pm(r.get('walls_split', nan), r.get('walls_split_err', nan))} "
+        f"for the same gas between walls (D1 = {_pm(r.get('walls_D1', nan), r.get('walls_D1_err', nan))}, D2 = "
+        f"{_pm(r.get('walls_D2', nan), r.get('walls_D2_err', nan))}; two-sample z = {b:+.1f})"
+        for r, a, b in zip(rows, zn, zw))
+    fin_n = [v for v in zn if math.isfinite(v)]
+    fin_w = [v for v in zw if math.isfinite(v)]
+    both = bool(fin_w) and len(fin_w) == len(fin_n)
+    if not fin_n:
+        verdict = "undecided"
+    elif all(v > 2 for v in fin_n) and both and all(v > 2 for v in fin_w):
+        verdict = "agrees"
+    elif all(v < 2 for v in fin_n) or (both and all(v < 2 for v in fin_w)):
+        verdict = "disagrees"
+    else:
+        verdict = "undecided"
     return _claim("D1D2", _PAPER["D1D2"], meas, verdict,
-                  "a real anisotropy must exceed the ratio that the same estimator gives for as many "
-                  "independent random walkers (finite-N noise) by > 2 sigma at every L", rows=rows)
+                  "the quantity the paper plots, D1 and D2 of the tensor from I(t) over dt = 1, averaged over time: "
+                  "how strongly they differ is the time mean of D1 - D2 per run (errors over seeds); a real "
+                  "anisotropy of the periodic gas must exceed, by > 2 sigma at every L, both the splitting that the "
+                  "same estimator gives for as many independent random walkers (finite-N noise) and that of the "
+                  "same gas between reflecting walls (a two-sample test); disagrees if it exceeds neither by 2 "
+                  "sigma at any L, or does not exceed the walled gas' at any L", rows=rows, z_null=zn, z_walls=zw)
 
 
 def _r2_wall(s):
-    rows = _rows(s, "escape")
-    t = trend([r["box"] for r in rows], [r["D_common"] for r in rows], [r["D_common_err"] for r in rows])
+    rows = _rows(s, "walls")
+    t = trend([r["box"] for r in rows], [r["D"] for r in rows], [r["D_err"] for r in rows])
     res = 2 * t["rel_change_err"]
-    meas = ("D in the common window t = " + "-".join(f"{x:.3g}" for x in s["common_window"]) + ": "
-            + ", ".join(f"{r['box']:g}: {_pm(r['D_common'], r['D_common_err'])} ({r['trajectories']} escapes)"
-                        for r in rows) + f"; {_trend_text(t)}; resolves a change of {100 * res:.1f} % (2 sigma)")
+    lo, hi = rows[0]["window"]
+    meas = (f"bulk D of the walled gases on the fixed window t = {lo:g}-{hi:g} (every disk that starts within "
+            f"{rows[0].get('region', math.nan):g} of the centre, followed until its surface comes within "
+            f"{rows[0].get('margin', math.nan):g} of a wall): "
+            + ", ".join(f"{r['box']:g}: {_pm(r['D'], r['D_err'])} ({r['trajectories']} trajectories, "
+                        f"{100 * r['exited']:.2g} % out by t = {hi:g})" for r in rows)
+            + f"; {_trend_text(t)}; resolves a change of {100 * res:.1f} % (2 sigma)")
+    tc = trend([r["box"] for r in rows], [r["D_rel_centre"] for r in rows], [r["D_rel_centre_err"] for r in rows])
+    meas += ("; packing fraction at the centre " + ", ".join(f"{r['box']:g}: {r['phi_centre']:.4f}" for r in rows)
+             + f" (nominal N pi R^2 / L^2 = 0.30); D / D_Enskog(centre's phi, T): {_trend_text(tc)}")
+    bt = s.get("boundary_test") or {}
+    effect = "undecided"
+    if math.isfinite(bt.get("z", math.nan)):
+        tp = bt["periodic"]
+        effect = ("periodic grows faster" if bt["z"] > 2 else "walls grow faster" if bt["z"] < -2 else
+                  "no difference resolved")
+        meas += (f"; on the same window and boxes ({', '.join(f'{b:g}' for b in bt['boxes'])}) the periodic D: "
+                 f"{_trend_text(tp)}; slope periodic minus walls {_pm(tp['slope'] - bt['walls']['slope'], math.hypot(tp['slope_err'], bt['walls']['slope_err']))} "
+                 f"per unit L (z = {bt['z']:+.1f}): {effect}")
+    esc = s.get("escape") or []
+    if esc:
+        te = trend([r["box"] for r in esc], [r["D_common"] for r in esc], [r["D_common_err"] for r in esc])
+        meas += (f"; the paper's escape protocol (common window {s['common_window'][0]:g}-{s['common_window'][1]:.3g}, "
+                 f"{sum(r['trajectories'] for r in esc)} releases): {_trend_text(te)}")
     v = flat(t)
-    why = ("independent of L if no trend at p < 0.05, no end-to-end change > 2 sigma and |change| + 2 sigma < 5 %; "
-           + ("the escapes resolve 5 %" if res < FLAT else "these escapes cannot resolve a 5 % change"))
-    return _claim("R2_wall", _PAPER["R2_wall"], meas, v, why, trend=t, resolution=res)
+    why = ("independent of L if no trend at p < 0.05, no end-to-end change > 2 sigma and |change| + 2 sigma < 5 %, "
+           "on the bulk escapes' window fixed before the runs (errors over seeds); the boundary effect: the "
+           "slopes dD/dL of periodic and walled gases on that window and the same boxes, different if |z| > 2; "
+           + ("the bulk escapes resolve 5 %" if res < FLAT else "these runs cannot resolve a 5 % change"))
+    return _claim("R2_wall", _PAPER["R2_wall"], meas, v, why, trend=t, resolution=res, boundary_test=bt,
+                  boundary_effect=effect, trend_enskog_centre=tc,
+                  phi_centre=[r["phi_centre"] for r in rows], box=[r["box"] for r in rows])
 
 
 def _lange_v2(s):
@@ -817,6 +1075,13 @@ _BUILDERS = {"perio": _perio, "perio-vacf": _perio_vacf, "tau_r": _tau_r, "inert
              "finite-size-lnL": _finite_lnL, "vacf-tail": _vacf_tail, "heated-finite-size": _heated_fs}
 
 
+def _power_text(c: dict[str, Any]) -> str:
+    res, eff = c.get("resolution"), c.get("effect")
+    f = (lambda x: "n/a" if x is None or not math.isfinite(x) else f"{100 * x:.2g} %")
+    head = "resolved" if c.get("resolved") else "NOT RESOLVED at this scale"
+    return f"{head}: detects {f(res)} at 2 sigma; the rule tests {f(eff)} ({c.get('power_note', '')})"
+
+
 def table(items: list[dict[str, Any]]) -> str:
     """The claims as plain text: id, verdict, then the paper's statement, ours and why."""
     lines = [f"{'claim':<20} {'verdict':<10} measured", "-" * 100]
@@ -826,6 +1091,8 @@ def table(items: list[dict[str, Any]]) -> str:
         lines.append(f"{'':<20} {'':<10} why: {c['why']}")
         if c.get("cause"):
             lines.append(f"{'':<20} {'':<10} cause: {c['cause']} (explained below the table)")
+        if "resolved" in c:
+            lines.append(f"{'':<20} {'':<10} {_power_text(c)}")
     return "\n".join(lines)
 
 
@@ -834,11 +1101,14 @@ def markdown(items: list[dict[str, Any]], title: str = "The paper's claims",
     """The claims as a Markdown page: a table of id, verdict and shared cause, the causes
     explained once (``shared``, :func:`causes`), then each claim in full."""
     esc = (lambda t: str(t).replace("|", "\\|"))
-    lines = [f"# {title}", "", "| claim | verdict | cause | the paper says |", "|---|---|---|---|"]
-    lines += [f"| `{c['id']}` | **{c['verdict']}** | {c.get('cause') or ''} | {esc(c['paper'])} |" for c in items]
+    lines = [f"# {title}", "", "| claim | verdict | resolved | cause | the paper says |", "|---|---|---|---|---|"]
+    lines += [f"| `{c['id']}` | **{c['verdict']}** | {'yes' if c.get('resolved') else '**no**'} | {c.get('cause') or ''} | "
+              f"{esc(c['paper'])} |" for c in items]
     for cause in shared or []:
         lines += ["", f"## cause `{cause['id']}` ({', '.join(cause['claims'])})", "", cause["explanation"]]
     for c in items:
         lines += ["", f"## `{c['id']}`: {c['verdict']}", "", f"- paper: {c['paper']}",
                   f"- measured: {c['measured']}", f"- why: {c['why']}"]
+        if "resolved" in c:
+            lines.append(f"- power: {_power_text(c)}")
     return "\n".join(lines) + "\n"

@@ -71,7 +71,9 @@ from granxr.analyses import claims as cl
 from granxr.analyses import theory as th
 
 _COMMON = dict(periodic_divisor=40.0, sample_every=0.1, escape_sample=0.05, decorrelate=2.0,
-               long_factor=16.0, long_every=0.5, fs_wavevectors=3)
+               long_factor=16.0, long_every=0.5, fs_wavevectors=3,
+               walls_window=(1.0, 2.0), walls_every=0.1, walls_origin_every=1.0, walls_equilibrate=20.0,
+               walls_margin=1.0)
 SCALES: dict[str, dict[str, Any]] = {
     "tiny": dict(_COMMON, boxes=[10.0, 12.0, 14.0], seeds=2, min_duration=8.0,
                  escape_seeds=2, escape_trajectories=12, escape_duration=4.0,
@@ -83,7 +85,8 @@ SCALES: dict[str, dict[str, Any]] = {
                  inel_boxes=[10.0, 12.0, 14.0], inel_seeds=1,
                  engine_boxes=[10.0], engine_seeds=2, long_seeds=1,
                  collision_box=12.0, collision_seeds=2, collision_duration=10.0,
-                 fs_boxes=[10.0, 14.0, 20.0], fs_seeds=2, fs_min_duration=20.0),
+                 fs_boxes=[10.0, 14.0, 20.0], fs_seeds=2, fs_min_duration=20.0,
+                 walls_boxes=[10.0, 14.0, 20.0], walls_seeds=2, walls_duration=20.0),
     "quick": dict(_COMMON, boxes=[16.0, 24.0, 32.0], seeds=3, min_duration=20.0,
                   escape_seeds=3, escape_trajectories=60, escape_duration=5.0,
                   langevin_box=24.0, langevin_seeds=3, langevin_trajectories=40, langevin_duration=20.0,
@@ -95,7 +98,8 @@ SCALES: dict[str, dict[str, Any]] = {
                   inel_boxes=[16.0, 24.0, 32.0], inel_seeds=2,
                   engine_boxes=[16.0], engine_seeds=3, long_seeds=2,
                   collision_box=20.0, collision_seeds=3, collision_duration=40.0,
-                  fs_boxes=[16.0, 24.0, 32.0, 48.0], fs_seeds=3, fs_min_duration=200.0),
+                  fs_boxes=[16.0, 24.0, 32.0, 48.0], fs_seeds=3, fs_min_duration=200.0,
+                  walls_boxes=[16.0, 24.0, 32.0, 48.0], walls_seeds=3, walls_duration=150.0),
     "full": dict(_COMMON, boxes=[20.0, 30.0, 40.0, 50.0, 60.0], seeds=8, min_duration=40.0,
                  escape_seeds=8, escape_trajectories=250, escape_duration=6.0,
                  langevin_box=40.0, langevin_seeds=4, langevin_trajectories=125, langevin_duration=60.0,
@@ -104,10 +108,11 @@ SCALES: dict[str, dict[str, Any]] = {
                  eta0_sq=[6.25, 12.5, 25.0, 50.0, 100.0, 200.0], heating_seeds=3, heating_duration=40.0,
                  heating_R=[0.25, 0.5, 1.0], heating_box_radii=64.0, heating_R_eta0_sq=50.0,
                  heated_seeds=4, heated_duration=200.0, heated_trajectories=125, heated_escape_duration=20.0,
-                 inel_boxes=[20.0, 40.0, 60.0], inel_seeds=4,
+                 inel_boxes=[20.0, 40.0, 60.0], inel_seeds=8,
                  engine_boxes=[20.0, 30.0], engine_seeds=4, long_seeds=4,
                  collision_box=20.0, collision_seeds=4, collision_duration=200.0,
-                 fs_boxes=[20.0, 30.0, 40.0, 60.0, 120.0, 240.0], fs_seeds=8, fs_min_duration=400.0),
+                 fs_boxes=[20.0, 30.0, 40.0, 60.0, 120.0, 240.0], fs_seeds=8, fs_min_duration=400.0,
+                 walls_boxes=[20.0, 30.0, 40.0, 60.0, 120.0], walls_seeds=8, walls_duration=2000.0),
 }
 
 R_B = 0.5
@@ -236,6 +241,22 @@ def paper_scenes(scale: str = "quick", heated_eta0_sq: float | None = None) -> d
                                run_extra={"frames": "log", "record_particles": False},
                                correlators={"every": finite_every(L), "wavevectors": p["fs_wavevectors"]})
                         for i, L in enumerate(p["fs_boxes"]) for k in range(p["fs_seeds"])],
+        # elastic walled gases at the finite-size boxes: every disk that starts within 2.5 of the
+        # centre followed in the kernel until its surface comes within walls_margin of a wall
+        # (correlators.bulk_follow; a margin of 1 catches a disk at the 0.1 samples before it
+        # touches unless it moves faster than 10 = 2 rms speeds towards the wall), origins
+        # every walls_origin_every, no particle frames: the bulk D on the fixed window walls_window
+        "walls": [_scene(f"walls-L{L:g}", L, "reflecting", 140000 + 1000 * i + k, p["walls_duration"],
+                         p["walls_every"], equilibrate=p["walls_equilibrate"],
+                         run_extra={"frames": "log", "record_particles": False},
+                         correlators={"every": p["walls_every"], "bulk_follow": p["walls_window"][1],
+                                      "bulk_origin_every": p["walls_origin_every"],
+                                      "bulk_margin": p["walls_margin"]})
+                  for i, L in enumerate(p["walls_boxes"]) for k in range(p["walls_seeds"])],
+        # the walled control of D1D2: the periodic part's gases, durations and frames between walls
+        "walls_tensor": [_scene(f"walls-tensor-L{L:g}", L, "reflecting", 150000 + 1000 * i + k,
+                                _periodic_duration(p, L), p["sample_every"])
+                         for i, L in enumerate(p["boxes"]) for k in seeds],
         # the tracer's velocity change per collision, summed over every pair collision in the
         # kernel (run.collision_stats): the paper's nu~ measured directly
         "collision_stats": [_scene(f"collision-Rs{r:g}", p["collision_box"], "periodic", 130000 + 1000 * i + k,
@@ -358,6 +379,25 @@ def _walkers_ratio(n: int, box: float, D: float, T: float, samples: int = 400, s
     return float(np.median(q)), float(1.2533 * q.std(ddof=1) / math.sqrt(q.size))
 
 
+def _walkers_means(n: int, box: float, D: float, T: float, every: float, samples: int = 8, seed: int = 0):
+    """The time mean of D1 − D2 (the splitting of the paper's plotted eigenvalues) of the
+    diffusion tensor from I(t) at dt = 1 (:func:`granxr.analyses.diffusion_tensor` itself) for n
+    independent random walkers (D, uniform start, frames every ``every`` for T): its mean and
+    error over ``samples`` realisations, the finite-N value of the splitting."""
+    from granxr import analyses as an
+    from granxr.analyses import testing
+
+    rng = np.random.default_rng([seed, n, 2])
+    frames = int(round(T / every)) + 1
+    q = []
+    for _ in range(samples):
+        x = rng.uniform(0, box, (1, n, 2)) + np.concatenate(
+            [np.zeros((1, n, 2)), np.cumsum(rng.normal(0, math.sqrt(2 * D * every), (frames - 1, n, 2)), 0)])
+        t = an.diffusion_tensor(testing.stationary(x, dt=every, box=box, boundary="reflecting"), dt=1.0)
+        q.append(float((t["D1"] - t["D2"]).mean()))
+    return cl.mean_err(q)[:2]
+
+
 def _ratio_of(tensor_end, tensor_start):
     d = np.asarray(tensor_end) - np.asarray(tensor_start)
     w = np.linalg.eigvalsh(0.5 * (d + d.T))
@@ -476,6 +516,7 @@ def _periodic(cat, scenes, p, common, curves, out):
                         "Lz_std": _f(lz.std()),
                         "Lz_std_scaled": _f(lz.std()) / (m * math.sqrt(len(ds.particle) * d2 * v2 / 2)),
                         "D1": _f(dt_["D1"].mean()), "D2": _f(dt_["D2"].mean()),
+                        "split": _f((dt_["D1"] - dt_["D2"]).mean()),
                         "ratio": _ratio_of(tens[1], tens[0]), "T_span": T_span,
                         "diffusive": bool(d["diffusive"].values)})
             msds.append(an.msd(ds))
@@ -484,7 +525,7 @@ def _periodic(cat, scenes, p, common, curves, out):
         N = group[0].n_total
         st = _stat(per, ["D", "D_common", "tau_r", "tau_e", "tau_int", "coll_r", "coll_int", "coll_e", "D_gk", "Z",
                          "collision_rate", "anisotropy", "persistence", "omega_corr_time", "Lz_std",
-                         "Lz_std_scaled", "D1", "D2", "ratio"])
+                         "Lz_std_scaled", "D1", "D2", "ratio", "split"])
         rows.append({"box": L, "N": N, "seeds": len(per), "window": [lo, hi],
                      "diffusive": all(r["diffusive"] for r in per), **st})
         a_id = _anisotropy_ideal(N, L)
@@ -496,8 +537,10 @@ def _periodic(cat, scenes, p, common, curves, out):
         lz_rows.append({"box": L, "N": N, **{k: st[k] for k in ("Lz_std", "Lz_std_err", "Lz_std_scaled",
                                                                  "Lz_std_scaled_err")}})
         q = _walkers_ratio(N, L, st["D"], per[0]["T_span"])
-        d_rows.append({"box": L, "N": N, **{k: st[k] for k in ("D1", "D1_err", "D2", "D2_err", "ratio", "ratio_err")},
-                       "ratio_ideal": q[0], "ratio_ideal_err": q[1]})
+        qm = _walkers_means(N, L, st["D"], per[0]["T_span"], p["sample_every"])
+        d_rows.append({"box": L, "N": N, **{k: st[k] for k in ("D1", "D1_err", "D2", "D2_err", "ratio", "ratio_err",
+                                                                "split", "split_err")},
+                       "ratio_ideal": q[0], "ratio_ideal_err": q[1], "split_ideal": qm[0], "split_ideal_err": qm[1]})
         curves[f"msd_periodic_L{L:g}"] = _mean_curve(msds)
         curves[f"vacfint_periodic_L{L:g}"] = _mean_curve(ints)[0]
         curves[f"lz_L{L:g}"] = lzs[0]
@@ -506,6 +549,69 @@ def _periodic(cat, scenes, p, common, curves, out):
     curves["inertia"] = an.inertia(ds).compute()
     curves["diffusion_tensor"] = an.diffusion_tensor(ds, dt=1.0, unwrap=True).compute()
     out.update(periodic=rows, inertia=inertia_rows, lz=lz_rows, D1D2=d_rows, vacf_integral_lag=t_fix)
+
+
+def _walls_tensor(cat, scenes, rows: list[dict[str, Any]]) -> None:
+    """The walled control of D1D2 (``walls_tensor``): per box, the time means of D1, D2 and
+    D1 − D2 at dt = 1 (per run, mean ± error over seeds) added to the periodic part's D1D2 ``rows``
+    (in a closed box I(t) is stationary, so D1 + D2 averages to 0 and D1 − D2 is the tensor's
+    fluctuation alone)."""
+    from granxr import analyses as an
+
+    by_box = {r["box"]: r for r in rows}
+    for L, group in _groups(scenes.get("walls_tensor", []), lambda s: s.system.box).items():
+        per = []
+        for s in group:
+            t = an.diffusion_tensor(_open(cat, s.key), dt=1.0).compute()
+            per.append({"D1": _f(t["D1"].mean()), "D2": _f(t["D2"].mean()), "split": _f((t["D1"] - t["D2"]).mean())})
+        st = _stat(per, ["D1", "D2", "split"])
+        if L in by_box:
+            by_box[L].update({f"walls_{k}": v for k, v in st.items()}, walls_seeds=len(per))
+
+
+def _window_D(m, lo: float, hi: float) -> float:
+    """D = slope / 4 of a least-squares line through an MSD (on ``lag``) at the lags in [lo, hi]."""
+    lag = np.asarray(m["lag"].values, dtype=np.float64)
+    y = np.asarray(m.values, dtype=np.float64)
+    w = (lag >= lo - 1e-9) & (lag <= hi + 1e-9) & np.isfinite(y)
+    return float(np.polyfit(lag[w], y[w], 1)[0] / 4) if w.sum() >= 2 else math.nan
+
+
+def _walls(cat, scenes, p, curves) -> list[dict[str, Any]]:
+    """Per box of ``walls``: the bulk D on the fixed window ``walls_window`` from the online bulk
+    escapes (:func:`granxr.analyses.bulk_diffusion`; mean ± standard error over seeds), the
+    trajectories followed, the fraction at a wall by the window's end, and the runs' cost."""
+    from granxr import analyses as an
+
+    rows = []
+    lo, hi = p["walls_window"]
+    for L, group in _groups(scenes.get("walls", []), lambda s: s.system.box).items():
+        per, msds = [], []
+        for s in group:
+            ds = _open(cat, s.key)
+            b = an.bulk_diffusion(ds, lo, hi)
+            region, margin = float(ds.attrs.get("bulk_region", math.nan)), float(ds.attrs.get("bulk_margin", math.nan))
+            origins = int(ds.attrs.get("bulk_origins", 0))
+            # packing fraction at the centre: the disks in the central disc at the origins
+            phi_c = (int(b["trajectories"]) / origins / (math.pi * region**2) * math.pi * R_B**2
+                     if origins else math.nan)
+            T = float(ds.attrs["kinetic_energy_mean"]) / int(ds.sizes["particle"])
+            m = float(ds["mass"].values[0])
+            D_E = float(th.enskog_diffusion(th.number_density(phi_c, R_B), 2 * R_B, th.chi_henderson(phi_c), T, m))
+            per.append({"D": _f(b["D"]), "exited": _f(b["exited_fraction"]), "trajectories": int(b["trajectories"]),
+                        "phi_centre": phi_c, "D_rel_centre": _f(b["D"]) / D_E,
+                        "cpu": float(ds.attrs.get("cpu_time_s", math.nan)),
+                        "collisions": float(ds.attrs.get("collisions_total", math.nan)), "bytes": float(ds.nbytes)})
+            msds.append(ds["bulk_msd"].sel(type="b").rename(bulk_lag="lag").compute())
+        st = _stat(per, ["D", "exited", "phi_centre", "D_rel_centre"])
+        curves[f"bulk_msd_L{L:g}"] = _mean_curve(msds)
+        rows.append({"box": L, "N": group[0].n_total, "seeds": len(per), "window": [lo, hi], "region": region, "margin": margin,
+                     "duration": float(group[0].run.duration), **st,
+                     "trajectories": int(sum(r["trajectories"] for r in per)),
+                     "cpu_s": float(np.nansum([r["cpu"] for r in per])),
+                     "collisions": float(np.nansum([r["collisions"] for r in per])),
+                     "bytes_per_run": float(np.mean([r["bytes"] for r in per]))})
+    return rows
 
 
 def _escape_part(cat, scenes, common, curves):
@@ -822,11 +928,12 @@ def _finite_size(cat, scenes, p, curves) -> list[dict[str, Any]]:
             tcs.append(c * c["lag"])
             msds.append(m)
             dur = float(group[0].run.duration)
-            per.append({"D": _online_D(m, W), "T": float(ds.attrs["kinetic_energy_mean"]) / N,
+            per.append({"D": _online_D(m, W), "D_window": _window_D(m, *p["walls_window"]),
+                        "T": float(ds.attrs["kinetic_energy_mean"]) / N,
                         "rate": 2 * float(ds.attrs["collisions_recorded"]) / (N * dur),
                         "cpu": float(ds.attrs.get("cpu_time_s", math.nan)),
                         "collisions": float(ds.attrs.get("collisions_total", math.nan)), "bytes": float(ds.nbytes)})
-        st = _stat(per, ["D", "T", "rate"])
+        st = _stat(per, ["D", "D_window", "T", "rate"])
         stacked = _stack_currents(dss) if len(dss) > 1 else dss[0]
         vis = an.viscosity(stacked, kmax=p["fs_wavevectors"], online=True).compute()
         sk = an.transverse_structure_factor(stacked, kmax=p["fs_wavevectors"], online=True).compute()
@@ -875,6 +982,22 @@ def _finite_size(cat, scenes, p, curves) -> list[dict[str, Any]]:
     return rows
 
 
+def boundary_test(periodic: list[dict[str, Any]], walls: list[dict[str, Any]], window) -> dict[str, Any]:
+    """Periodic minus walls on the same window and boxes: the slopes dD/dL of the periodic
+    ``finite_size`` runs' D on ``window`` (``D_window``) and of the walls' bulk D, over the boxes
+    both have, and their two-sample comparison (``diff`` = periodic − walls, ``z``)."""
+    shared = sorted({r["box"] for r in periodic} & {r["box"] for r in walls})
+    if len(shared) < 3:
+        return {"boxes": shared, "window": list(window), "diff": math.nan, "err": math.nan, "z": math.nan}
+    pr = [next(r for r in periodic if r["box"] == L) for L in shared]
+    wr = [next(r for r in walls if r["box"] == L) for L in shared]
+    tp = cl.trend(shared, [r["D_window"] for r in pr], [r["D_window_err"] for r in pr])
+    tw = cl.trend(shared, [r["D"] for r in wr], [r["D_err"] for r in wr])
+    return {"boxes": shared, "window": list(window), "periodic": tp, "walls": tw,
+            "periodic_slope": tp["slope"], "reflecting_slope": tw["slope"],
+            **cl.compare(tp["slope"], tp["slope_err"], tw["slope"], tw["slope_err"])}
+
+
 def analyse(cat, scenes: dict[str, list], scale: str = "quick", heating: dict[str, Any] | None = None) -> dict[str, Any]:
     """Analyse the runs of :func:`paper_scenes` in catalog ``cat``: the summary dict (with the
     ``claims``), plus the curves the figures need under the private key ``_curves``."""
@@ -900,12 +1023,7 @@ def analyse(cat, scenes: dict[str, list], scale: str = "quick", heating: dict[st
                       "periodic": {f"{L:g}": list(periodic_window(p, L)) for L in p["boxes"]}}
     _periodic(cat, scenes, p, common, curves, out)
     out["escape"] = _escape_part(cat, scenes, common, curves)
-    tp = cl.trend([r["box"] for r in out["periodic"]], [r["D_common"] for r in out["periodic"]],
-                  [r["D_common_err"] for r in out["periodic"]])
-    tw = cl.trend([r["box"] for r in out["escape"]], [r["D_common"] for r in out["escape"]],
-                  [r["D_common_err"] for r in out["escape"]])
-    out["boundary_test"] = {"periodic_slope": tp["slope"], "reflecting_slope": tw["slope"],
-                            **cl.compare(tp["slope"], tp["slope_err"], tw["slope"], tw["slope_err"])}
+    _walls_tensor(cat, scenes, out["D1D2"])
     out["langevin"] = _langevin(cat, scenes, curves)
     out["radii"] = _radii(cat, scenes, curves)
     out["nu"] = _nu(out["radii"], 0.25)
@@ -917,6 +1035,8 @@ def analyse(cat, scenes: dict[str, list], scale: str = "quick", heating: dict[st
     out["heated_radii"] = _heated_radii(cat, scenes, out["heated_tracers"])
     out["periodic_long"] = _periodic_long(cat, scenes, p)
     out["finite_size"] = _finite_size(cat, scenes, p, curves)
+    out["walls"] = _walls(cat, scenes, p, curves)
+    out["boundary_test"] = boundary_test(out["finite_size"], out["walls"], p["walls_window"])
     out["collision_stats"] = _collision_stats(cat, scenes)
     out["protocol_notes"] = PROTOCOL_NOTES
     out["claims"] = cl.claims(out)
@@ -959,6 +1079,26 @@ def report(summary: dict[str, Any]) -> str:
     for r in summary["escape"]:
         t_w = f"{r['min_exit_time']:7.2f}" if math.isfinite(r["min_exit_time"]) else f"{'>' + format(r['recorded'], 'g'):>7}"
         lines.append(f"{r['box']:5g} {r['trajectories']:7d} {r['D_common']:7.3f} {r['D_common_err']:6.3f} {t_w}")
+    if summary.get("walls"):
+        w0 = summary["walls"][0]
+        lines += ["", f"reflecting walls, bulk escapes (every disk starting within {w0['region']:g} of the centre, followed "
+                  f"until within {w0['margin']:g} of a wall): D on the fixed window t = {w0['window'][0]:g}-"
+                  f"{w0['window'][1]:g}; the centre's packing fraction; D / D_Enskog at it; the periodic D on the same "
+                  "window (finite-size runs)",
+                  f"{'L':>5} {'N':>6} {'runs':>4} {'traj':>7} {'out %':>6} {'D':>7} {'±':>6} {'phi_c':>7} {'D/D_E':>6} "
+                  f"{'±':>6} {'D_per':>7} {'±':>6} {'CPU s':>7} {'MB/run':>6}"]
+        per = {r["box"]: r for r in summary.get("finite_size", [])}
+        for r in summary["walls"]:
+            q = per.get(r["box"], {})
+            dp = (f"{q['D_window']:7.3f} {q['D_window_err']:6.3f}" if "D_window" in q else f"{'-':>7} {'':>6}")
+            lines.append(f"{r['box']:5g} {r['N']:6d} {r['seeds']:4d} {r['trajectories']:7d} {100 * r['exited']:6.2f} "
+                         f"{r['D']:7.3f} {r['D_err']:6.3f} {r['phi_centre']:7.4f} {r['D_rel_centre']:6.3f} "
+                         f"{r['D_rel_centre_err']:6.3f} {dp} {r['cpu_s']:7.0f} {r['bytes_per_run'] / 1e6:6.2f}")
+        bt = summary.get("boundary_test") or {}
+        if math.isfinite(bt.get("z", math.nan)):
+            lines.append(f"slopes dD/dL on that window over L = {', '.join(f'{b:g}' for b in bt['boxes'])}: periodic "
+                         f"{bt['periodic']['slope']:.4g} ± {bt['periodic']['slope_err']:.2g}, walls "
+                         f"{bt['walls']['slope']:.4g} ± {bt['walls']['slope_err']:.2g}: periodic minus walls z = {bt['z']:+.1f}")
     lines += ["", "tracer radius (elastic): D vs v_s^2/(2 gamma)",
               f"{'R_s':>5} {'D':>7} {'±':>6} {'D_paper':>8} {'D_flux':>7} {'D_enskog':>8} {'coll/tau_e':>10}"]
     for r in summary["radii"]:

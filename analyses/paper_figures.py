@@ -5,7 +5,8 @@ and ``fig_<label>.html`` for every figure of Henrique, Batrouni & Bideau that th
 titled with the paper's figure label; points carry their standard errors over independent runs,
 theory is drawn as lines. Beyond the paper, the finite-size law: ``fig_finite_size_D`` (D against
 L on a log axis with the ln L law of the predicted slope, its error band, a line in L and
-saturation; walled boxes when the summary has ``finite_size_walls`` rows), ``fig_vacf_tail``
+saturation; both boundaries on the walls' fixed window: the walled gases' bulk D and the
+periodic D on the same window), ``fig_vacf_tail``
 (t·C(t) of every box, the tail amplitude, the largest box's mode sum and its τ_L), ``fig_nu_k``
 (ν(k) against Enskog) and ``fig_heated_S_perp`` (S⊥(k)/(T/m) of the heated periodic gas against
 van Noije et al.'s 1 + η0²/(2νk²T/m), the elastic runs at 1). Importing this module imports
@@ -194,10 +195,12 @@ def _finite_size_figures(summary: dict[str, Any], c: dict[str, Any], save) -> No
     fs = summary.get("finite_size") or []
     if fs:
         nums = _claim_numbers(summary, "finite-size-lnL")
-        walls = summary.get("finite_size_walls") or []  # a walled finite-size part, when the study has one
+        walls = summary.get("walls") or []
         items = [_pts(fs, "box", "D", "periodic: D at W = L²/40 (online MSD)")]
         if walls:
-            items.append(_pts(walls, "box", "D", "reflecting walls"))
+            lo, hi = walls[0]["window"]
+            items += [_pts(fs, "box", "D_window", f"periodic: D on t = {lo:g}-{hi:g}"),
+                      _pts(walls, "box", "D", f"reflecting walls: bulk D on t = {lo:g}-{hi:g}")]
         models = nums.get("models") or {}
         if models:
             L = np.array(nums["box"], float)
@@ -214,7 +217,7 @@ def _finite_size_figures(summary: dict[str, Any], c: dict[str, Any], save) -> No
                       plot.curve(grid, np.full(grid.size, models["saturation"]["params"][0]),
                                  f"saturation (AIC {models['saturation']['aic'] - models['lnL']['aic']:+.1f} vs ln L)",
                                  dashed=True)]
-        where = "periodic and walled" if walls else "periodic; walls: no walled finite-size runs in this study"
+        where = "periodic and walled" if walls else "periodic"
         save(plot.overlay(*items, title=f"Finite-size law: D against L, log axis ({where})", xlabel="L (log)",
                           ylabel="D", logx=True), "fig_finite_size_D")
         big = max(fs, key=lambda r: r["box"])

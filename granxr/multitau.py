@@ -451,6 +451,12 @@ class MultiTau:
             msd = np.where(st.bcnt > 0, st.bsum / np.maximum(st.bcnt, 1), np.nan)
         return np.arange(F) * self.dt, msd, st.bcnt.copy(), st.bexit.copy()
 
+    @property
+    def bulk_origins(self) -> int:
+        """The bulk escapes' origins taken (every origin step, while a whole follow fits)."""
+        F = self.state.bsum.shape[1]
+        return 0 if F == 0 or self.n_samples < F else (self.n_samples - F) // int(self.state.bstep[0]) + 1
+
     def currents(self) -> tuple[np.ndarray, np.ndarray]:
         """(n (K, 2) int, j (n_samples, K) complex): the transverse currents (module docstring)."""
         return self.state.kint.copy(), self.state.jk.copy()

@@ -267,6 +267,7 @@ def stationary(scene, state, engine, writer) -> None:
             blag, bmsd, bcnt, bexit = corr.bulk_result()
             writer.write_static(bulk_lag=blag, bulk_msd=bmsd, bulk_count=bcnt, bulk_exits=bexit)
             writer.attrs.update(bulk_region=float(bulk.region), bulk_margin=float(bulk.margin),
+                                bulk_origins=int(corr.bulk_origins),
                                 bulk_origin_every=float(bulk.origin_every), bulk_follow=float(bulk.follow))
     _collision_stats(engine, stats0, names, writer)
 

@@ -95,9 +95,15 @@ def _warm(scenes: list[Scene]) -> None:
         if sig in seen:
             continue
         seen.add(sig)
-        tiny = s.with_overrides({"system.box": max(8.0 * 2 * max(s.system.radius, s.tracer.radius if s.tracer else 0), 4.0),
-                                 "run.equilibrate": 0.0, "run.duration": s.run.sample_every,
-                                 "protocol.trajectories": 1, "initial.from": None})
+        box = max(8.0 * 2 * max(s.system.radius, s.tracer.radius if s.tracer else 0), 4.0)
+        over = {"system.box": box, "run.equilibrate": 0.0, "run.duration": s.run.sample_every,
+                "protocol.trajectories": 1, "initial.from": None}
+        cs = s.correlators
+        if cs is not None and cs.bulk_follow is not None:  # one sample's follow in the small box
+            every = cs.every if cs.every is not None else s.run.sample_every
+            over.update({"run.duration": max(every, s.run.sample_every), "correlators.bulk_follow": every,
+                         "correlators.bulk_region": box / 4, "correlators.bulk_origin_every": None})
+        tiny = s.with_overrides(over)
         with tempfile.TemporaryDirectory() as tmp:
             granxr.simulate(tiny, catalog=tmp)
 

@@ -153,6 +153,7 @@ def test_online_bulk_escapes_equal_the_frames(tmp_path):
     np.testing.assert_array_equal(ds.bulk_exits.sel(type="b").values, exits)
     assert exits.sum() > 0 and count[0] > 100
     assert ds.attrs["bulk_region"] == 2.0 and ds.attrs["bulk_origin_every"] == 1.0
+    assert ds.attrs["bulk_origins"] == b.attrs["bulk_origins"] == 28
     on, fr = ds.gran.bulk_diffusion(1.0, 2.0), A.bulk_diffusion(b, 1.0, 2.0)
     assert float(on.D) == pytest.approx(float(fr.D), rel=1e-9)
     assert int(on.trajectories) == int(fr.trajectories) == count[0]

@@ -60,9 +60,27 @@ def test_paper_job_tiny(tmp_path, capsys):
     claims = summary["claims"]
     assert [c["id"] for c in claims] == list(cl.CLAIM_IDS)
     for c in claims:
-        assert set(c) == {"id", "paper", "measured", "verdict", "why", "numbers", "cause"}
+        assert set(c) == {"id", "paper", "measured", "verdict", "why", "numbers", "cause", "resolved", "resolution",
+                          "effect", "power_note"}
         assert c["verdict"] in cl.VERDICTS and c["paper"] and c["measured"] and c["why"]
+        assert isinstance(c["resolved"], bool) and c["power_note"]
+        res, eff = (math.inf if c[k] is None else c[k] for k in ("resolution", "effect"))
+        assert c["resolved"] == (res < eff) or c["resolved"]  # a detected effect is resolved too
         assert c["cause"] is None or (c["verdict"] == "disagrees" and c["cause"] in {x["id"] for x in summary["causes"]})
+    # the tiny scale resolves little, and says so: the claims at L = 60 cannot be decided at L = 14
+    unresolved = [c["id"] for c in claims if not c["resolved"]]
+    assert "tau_r" in unresolved and len(unresolved) >= 6
+    assert (out / "summary.txt").read_text().count("NOT RESOLVED at this scale") == len(unresolved)
+    # the walls at the finite-size boxes: bulk D on the fixed window, the centre's density above
+    # the nominal 0.30 and falling with L (the strip the centres cannot enter), the D1D2 control
+    walls = summary["walls"]
+    assert [r["box"] for r in walls] == [10.0, 14.0, 20.0] and all(r["D"] > 0 and r["trajectories"] > 100 for r in walls)
+    phis = [r["phi_centre"] for r in walls]
+    assert 0.3 < phis[-1] < phis[0] < 0.37
+    assert all(r["window"] == [1.0, 2.0] and r["margin"] == 1.0 for r in walls)
+    assert all(math.isfinite(r["walls_split"]) and abs(r["walls_D1"] + r["walls_D2"]) < r["walls_split"]
+               for r in summary["D1D2"])  # closed box: I(t) stationary, D1 + D2 ~ 0
+    assert math.isfinite(summary["boundary_test"]["z"])
     assert "verdict" in (out / "summary.txt").read_text()
     # every figure as PNG and HTML
     pngs = summary["figures"]
