@@ -205,6 +205,25 @@ def _claim(cid: str, paper: str, measured: str, verdict: str, why: str, **number
             "numbers": {k: jsonable(v) for k, v in numbers.items()}}
 
 
+def read_summary(path) -> dict[str, Any]:
+    """A study's ``summary.json`` read back for :func:`claims`: JSON's nulls (NaN and inf when
+    written) as NaN, so that the claims can be decided again from the stored numbers."""
+    import json
+    from pathlib import Path
+
+    def nan(v):
+        if v is None:
+            return math.nan
+        if isinstance(v, dict):
+            return {k: nan(x) for k, x in v.items()}
+        if isinstance(v, list):
+            return [nan(x) for x in v]
+        return v
+
+    data = json.loads(Path(path).read_text())
+    return {k: (v if k in ("claims", "causes") else nan(v)) for k, v in data.items()}
+
+
 def jsonable(v):
     """``v`` with numpy floats as floats and NaN/inf as None, recursively (for JSON)."""
     if isinstance(v, dict):
@@ -269,8 +288,10 @@ def claims(summary: dict[str, Any]) -> list[dict[str, Any]]:
             c = _claim(cid, _PAPER[cid], "n/a", "undecided",
                        f"the study has no data for it ({type(exc).__name__}: {exc})")
         c["cause"] = CAUSE_OF.get(cid) if c["verdict"] == "disagrees" else None
-        if c["cause"] == "walls-bulk-density" and flat(c["numbers"]["trend_enskog_centre"]) == "disagrees":
-            c["cause"] = None  # the local density does not account for the walls' D(L)
+        if c["cause"] == "walls-bulk-density":
+            n = c["numbers"]  # named when the local density accounts for most of the walls' D(L)
+            if not abs(n["end_change_scaled"]) < 0.5 * abs(n["end_change"]):
+                c["cause"] = None
         c.update(power(cid, summary, c))
         out.append(c)
     return out
@@ -312,9 +333,20 @@ def _pw_inertia(s, c):
 
 def _pw_d1d2(s, c):
     rows = _rows(s, "D1D2")
-    res = max(_rel2(math.hypot(r["split_err"], r["walls_split_err"]), r["walls_split"]) for r in rows)
-    obs = min(abs(r["split"] / r["walls_split"] - 1) for r in rows)
-    return res, 0.1, "D1 - D2 of the periodic gas 10 % away from the walled gas'", obs
+    res = max(_rel2(math.hypot(r["split_err"], r["split_ideal_err"]), r["split_ideal"]) for r in rows)
+    obs = min(abs(r["split"] / r["split_ideal"] - 1) for r in rows)
+    return res, 0.1, "D1 - D2 of the periodic gas 10 % above the independent walkers' at every L", obs
+
+
+def _pw_r2_wall(s, c):
+    """The walls' rule decides on the end-to-end change as well as the line: its power is 2 sigma
+    of D(L_max) − D(L_min), relative."""
+    rows = sorted(_rows(s, "walls"), key=lambda r: r["box"])
+    lo, hi = rows[0], rows[-1]
+    t = c["numbers"]["trend"]
+    seen = abs(t["end_z"]) > 3 or t["p"] < ALPHA
+    return (_rel2(math.hypot(lo["D_err"], hi["D_err"]), lo["D"]), FLAT,
+            "a 5 % change from the smallest to the largest box", abs(hi["D"] / lo["D"] - 1), None if seen else math.inf)
 
 
 def _pw_lange_msd(s, c):
@@ -436,7 +468,8 @@ def _pw_heated_fs(s, c):
     cv, sp = n["convexity"], n["spectrum"]
     res = max(2 * cv["diff_err"] / abs(cv["g_small"]) if cv["g_small"] else math.inf,
               sp["power_err"] if math.isfinite(sp["power_err"] or math.nan) else math.inf)
-    return res, 0.5, "a 50 % steeper D/D_E against ln L in the larger boxes, and the power of S_perp to 25 % of 2", None
+    seen = abs(cv["diff"] / cv["g_small"]) if cv["g_small"] and abs(cv["z"]) > 2 else None
+    return res, 0.5, "a 50 % steeper D/D_E against ln L in the larger boxes, and the power of S_perp to 25 % of 2", seen
 
 
 #: claim id -> (summary, claim) -> (resolution at 2 sigma, the rule's tolerance, what it is, the
@@ -446,7 +479,7 @@ _POWER = {"perio": _pw_trend("trend", "a 5 % change over the boxes"),
                                          _pw_trend("trend_tau", "a 5 % change over the boxes")(s, c),
                                          key=lambda r: r[4] / max(r[3], r[1])),
           "tau_r": _pw_tau_r, "inertia": _pw_inertia, "lz": _pw_trend("trend", "a 5 % change over the boxes"),
-          "D1D2": _pw_d1d2, "R2_wall": _pw_trend("trend", "a 5 % change over the boxes"),
+          "D1D2": _pw_d1d2, "R2_wall": _pw_r2_wall,
           "lange-v2": _pw_lange_v2, "lange-msd": _pw_lange_msd, "nu_theta": _pw_nu, "nu-per-collision": _pw_nu,
           "nu-three-collisions": _pw_three, "D_el": _pw_d_el, "v2_eta": _pw_v2_eta, "v2-more-b": _pw_v2_tau,
           "energy-P": _pw_energy_p, "res-ine-v2": _pw_res_ine_v2, "res-ine-D": _pw_res_ine_d,
@@ -467,7 +500,7 @@ def power(cid: str, summary: dict[str, Any], claim: dict[str, Any]) -> dict[str,
     except (KeyError, IndexError, TypeError, ValueError, ZeroDivisionError) as exc:
         res, tol, note, seen, more = math.inf, math.nan, f"no data ({type(exc).__name__})", None, []
     res, eff = float(res), float(tol)
-    detect = float(more[0]) if more else res  # the smallest effect the rule's own test detects
+    detect = float(more[0]) if more and more[0] is not None else res  # what the rule's own test detects
     ok = bool(math.isfinite(res) and math.isfinite(eff) and res < eff)
     if seen is not None and math.isfinite(seen) and math.isfinite(eff):
         ok = ok or bool(detect < seen)
@@ -502,9 +535,10 @@ def causes(items: list[dict[str, Any]], summary: dict[str, Any]) -> list[dict[st
         phis = ", ".join(f"{b:g}: {p:.4f}" for b, p in zip(n.get("box", []), n.get("phi_centre", [])))
         text = ("with walls the disks' centres cannot enter the strip of width R along the walls, so at the same "
                 "nominal packing fraction N pi R^2 / L^2 the gas away from the walls is denser in a small box: the "
-                f"packing fraction measured in the central disc is {phis}; D scaled by the Enskog value at that "
-                f"local packing fraction and the run's temperature changes by {_trend_text(tc)} over the boxes "
-                "(where this is flat, the walls' D(L) is the density's, not a boundary effect on the dynamics)")
+                f"packing fraction measured in the central disc is {phis}; from the smallest to the largest box D "
+                f"changes by {100 * n['end_change']:+.1f} %, D scaled by the Enskog value at that local packing "
+                f"fraction and the run's temperature by {100 * n['end_change_scaled']:+.1f} % ({_trend_text(tc)}): the "
+                "density accounts for most of the walls' D(L); the rest is the walls' own effect on the dynamics")
         out.append({"id": "walls-bulk-density", "claims": [c["id"] for c in walls], "explanation": text,
                     "numbers": jsonable({"box": n.get("box"), "phi_centre": n.get("phi_centre"), "trend_enskog": tc})})
     return out
@@ -681,17 +715,22 @@ def _d1d2(s):
 def _r2_wall(s):
     rows = _rows(s, "walls")
     t = trend([r["box"] for r in rows], [r["D"] for r in rows], [r["D_err"] for r in rows])
-    res = 2 * t["rel_change_err"]
+    ends = sorted(rows, key=lambda r: r["box"])
+    res = 2 * math.hypot(ends[0]["D_err"], ends[-1]["D_err"]) / ends[0]["D"]
+    end_change = ends[-1]["D"] / ends[0]["D"] - 1
     lo, hi = rows[0]["window"]
     meas = (f"bulk D of the walled gases on the fixed window t = {lo:g}-{hi:g} (every disk that starts within "
             f"{rows[0].get('region', math.nan):g} of the centre, followed until its surface comes within "
             f"{rows[0].get('margin', math.nan):g} of a wall): "
             + ", ".join(f"{r['box']:g}: {_pm(r['D'], r['D_err'])} ({r['trajectories']} trajectories, "
                         f"{100 * r['exited']:.2g} % out by t = {hi:g})" for r in rows)
-            + f"; {_trend_text(t)}; resolves a change of {100 * res:.1f} % (2 sigma)")
+            + f"; {_trend_text(t)}; from L = {ends[0]['box']:g} to {ends[-1]['box']:g} {100 * end_change:+.1f} %, "
+              f"resolving {100 * res:.1f} % (2 sigma)")
     tc = trend([r["box"] for r in rows], [r["D_rel_centre"] for r in rows], [r["D_rel_centre_err"] for r in rows])
+    scaled = ends[-1]["D_rel_centre"] / ends[0]["D_rel_centre"] - 1
     meas += ("; packing fraction at the centre " + ", ".join(f"{r['box']:g}: {r['phi_centre']:.4f}" for r in rows)
-             + f" (nominal N pi R^2 / L^2 = 0.30); D / D_Enskog(centre's phi, T): {_trend_text(tc)}")
+             + f" (nominal N pi R^2 / L^2 = 0.30); D / D_Enskog(centre's phi, T): {_trend_text(tc)}, from the smallest "
+               f"to the largest box {100 * scaled:+.1f} %")
     bt = s.get("boundary_test") or {}
     effect = "undecided"
     if math.isfinite(bt.get("z", math.nan)):
@@ -712,7 +751,7 @@ def _r2_wall(s):
            "slopes dD/dL of periodic and walled gases on that window and the same boxes, different if |z| > 2; "
            + ("the bulk escapes resolve 5 %" if res < FLAT else "these runs cannot resolve a 5 % change"))
     return _claim("R2_wall", _PAPER["R2_wall"], meas, v, why, trend=t, resolution=res, boundary_test=bt,
-                  boundary_effect=effect, trend_enskog_centre=tc,
+                  boundary_effect=effect, trend_enskog_centre=tc, end_change=end_change, end_change_scaled=scaled,
                   phi_centre=[r["phi_centre"] for r in rows], box=[r["box"] for r in rows])
 
 

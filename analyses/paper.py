@@ -181,6 +181,12 @@ def finite_duration(p: dict[str, Any], box: float) -> float:
     return max(p["fs_min_duration"], 2 * periodic_window(p, box)[1])
 
 
+def walls_duration(p: dict[str, Any], box: float) -> float:
+    """Length of a ``walls`` run: ``walls_duration``, times L/60 beyond L = 60 (the bulk D's
+    error per trajectory grows with the box: its collective modes live longer)."""
+    return p["walls_duration"] * max(1.0, box / 60.0)
+
+
 def finite_equilibrate(box: float) -> float:
     """Equilibration of a ``finite_size`` run: at least one decay time 1/(νk²) ≈ L²/180 of the
     box's smallest shear mode (k = 2π/L, ν ≈ 4.5), at least 10. The initial state has zero
@@ -246,7 +252,7 @@ def paper_scenes(scale: str = "quick", heated_eta0_sq: float | None = None) -> d
         # (correlators.bulk_follow; a margin of 1 catches a disk at the 0.1 samples before it
         # touches unless it moves faster than 10 = 2 rms speeds towards the wall), origins
         # every walls_origin_every, no particle frames: the bulk D on the fixed window walls_window
-        "walls": [_scene(f"walls-L{L:g}", L, "reflecting", 140000 + 1000 * i + k, p["walls_duration"],
+        "walls": [_scene(f"walls-L{L:g}", L, "reflecting", 140000 + 1000 * i + k, walls_duration(p, L),
                          p["walls_every"], equilibrate=p["walls_equilibrate"],
                          run_extra={"frames": "log", "record_particles": False},
                          correlators={"every": p["walls_every"], "bulk_follow": p["walls_window"][1],
