@@ -734,12 +734,12 @@ def _r2_wall(s):
     bt = s.get("boundary_test") or {}
     effect = "undecided"
     if math.isfinite(bt.get("z", math.nan)):
-        tp = bt["periodic"]
         effect = ("periodic grows faster" if bt["z"] > 2 else "walls grow faster" if bt["z"] < -2 else
                   "no difference resolved")
-        meas += (f"; on the same window and boxes ({', '.join(f'{b:g}' for b in bt['boxes'])}) the periodic D: "
-                 f"{_trend_text(tp)}; slope periodic minus walls {_pm(tp['slope'] - bt['walls']['slope'], math.hypot(tp['slope_err'], bt['walls']['slope_err']))} "
-                 f"per unit L (z = {bt['z']:+.1f}): {effect}")
+        meas += (f"; on the same window from L = {bt['boxes'][0]:g} to {bt['boxes'][-1]:g} the periodic D changes by "
+                 f"{100 * bt['periodic_change']:+.1f} ± {100 * bt['periodic_change_err']:.1f} % and the walled by "
+                 f"{100 * bt['walls_change']:+.1f} ± {100 * bt['walls_change_err']:.1f} %: periodic minus walls "
+                 f"{100 * bt['diff']:+.1f} ± {100 * bt['err']:.1f} % (z = {bt['z']:+.1f}): {effect}")
     esc = s.get("escape") or []
     if esc:
         te = trend([r["box"] for r in esc], [r["D_common"] for r in esc], [r["D_common_err"] for r in esc])
@@ -748,7 +748,8 @@ def _r2_wall(s):
     v = flat(t)
     why = ("independent of L if no trend at p < 0.05, no end-to-end change > 2 sigma and |change| + 2 sigma < 5 %, "
            "on the bulk escapes' window fixed before the runs (errors over seeds); the boundary effect: the "
-           "slopes dD/dL of periodic and walled gases on that window and the same boxes, different if |z| > 2; "
+           "changes of D from the smallest to the largest box of periodic and walled gases on that window, "
+           "different if |z| > 2; "
            + ("the bulk escapes resolve 5 %" if res < FLAT else "these runs cannot resolve a 5 % change"))
     return _claim("R2_wall", _PAPER["R2_wall"], meas, v, why, trend=t, resolution=res, boundary_test=bt,
                   boundary_effect=effect, trend_enskog_centre=tc, end_change=end_change, end_change_scaled=scaled,

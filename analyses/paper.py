@@ -988,20 +988,31 @@ def _finite_size(cat, scenes, p, curves) -> list[dict[str, Any]]:
     return rows
 
 
+def _end_change(rows, key):
+    """D(L_max)/D(L_min) − 1 of ``rows`` (sorted by box) and its error."""
+    a, b = rows[0], rows[-1]
+    q = b[key] / a[key]
+    return q - 1, q * math.hypot(a[key + "_err"] / a[key], b[key + "_err"] / b[key])
+
+
 def boundary_test(periodic: list[dict[str, Any]], walls: list[dict[str, Any]], window) -> dict[str, Any]:
-    """Periodic minus walls on the same window and boxes: the slopes dD/dL of the periodic
-    ``finite_size`` runs' D on ``window`` (``D_window``) and of the walls' bulk D, over the boxes
-    both have, and their two-sample comparison (``diff`` = periodic − walls, ``z``)."""
+    """Periodic minus walls on the same window and boxes: the change of D from the smallest to
+    the largest box both have (the periodic ``finite_size`` runs' D on ``window``, ``D_window``,
+    and the walls' bulk D), its two-sample comparison (``diff`` = periodic − walls, ``z``, ``p``),
+    and, for reference, the weighted lines dD/dL (``periodic``, ``walls``: :func:`claims.trend`)."""
     shared = sorted({r["box"] for r in periodic} & {r["box"] for r in walls})
-    if len(shared) < 3:
-        return {"boxes": shared, "window": list(window), "diff": math.nan, "err": math.nan, "z": math.nan}
+    if len(shared) < 2:
+        return {"boxes": shared, "window": list(window), "diff": math.nan, "err": math.nan, "z": math.nan,
+                "p": math.nan}
     pr = [next(r for r in periodic if r["box"] == L) for L in shared]
     wr = [next(r for r in walls if r["box"] == L) for L in shared]
+    cp, ep = _end_change(pr, "D_window")
+    cw, ew = _end_change(wr, "D")
     tp = cl.trend(shared, [r["D_window"] for r in pr], [r["D_window_err"] for r in pr])
     tw = cl.trend(shared, [r["D"] for r in wr], [r["D_err"] for r in wr])
     return {"boxes": shared, "window": list(window), "periodic": tp, "walls": tw,
-            "periodic_slope": tp["slope"], "reflecting_slope": tw["slope"],
-            **cl.compare(tp["slope"], tp["slope_err"], tw["slope"], tw["slope_err"])}
+            "periodic_change": cp, "periodic_change_err": ep, "walls_change": cw, "walls_change_err": ew,
+            "diff": cp - cw, "err": math.hypot(ep, ew), **cl.compare(cp, ep, cw, ew)}
 
 
 def analyse(cat, scenes: dict[str, list], scale: str = "quick", heating: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -1102,9 +1113,10 @@ def report(summary: dict[str, Any]) -> str:
                          f"{r['D_rel_centre_err']:6.3f} {dp} {r['cpu_s']:7.0f} {r['bytes_per_run'] / 1e6:6.2f}")
         bt = summary.get("boundary_test") or {}
         if math.isfinite(bt.get("z", math.nan)):
-            lines.append(f"slopes dD/dL on that window over L = {', '.join(f'{b:g}' for b in bt['boxes'])}: periodic "
-                         f"{bt['periodic']['slope']:.4g} ± {bt['periodic']['slope_err']:.2g}, walls "
-                         f"{bt['walls']['slope']:.4g} ± {bt['walls']['slope_err']:.2g}: periodic minus walls z = {bt['z']:+.1f}")
+            lines.append(f"change of D on that window from L = {bt['boxes'][0]:g} to {bt['boxes'][-1]:g}: periodic "
+                         f"{100 * bt['periodic_change']:+.1f} ± {100 * bt['periodic_change_err']:.1f} %, walls "
+                         f"{100 * bt['walls_change']:+.1f} ± {100 * bt['walls_change_err']:.1f} %: periodic minus walls "
+                         f"z = {bt['z']:+.1f}")
     lines += ["", "tracer radius (elastic): D vs v_s^2/(2 gamma)",
               f"{'R_s':>5} {'D':>7} {'±':>6} {'D_paper':>8} {'D_flux':>7} {'D_enskog':>8} {'coll/tau_e':>10}"]
     for r in summary["radii"]:
