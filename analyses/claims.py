@@ -404,19 +404,23 @@ def _pw_energy_p(s, c):
 def _pw_res_ine_v2(s, c):
     rows = _rows(s, "heated_tracers")
     mid = next((r for r in rows if r["R_s"] == s["R_b"]), None)
-    if mid is None:
-        return math.inf, 0.05, "no tracer at R_b", None
+    small = [r for r in rows if r["R_s"] < s["R_b"]]
+    big = [r for r in rows if r["R_s"] > s["R_b"]]
+    if mid is None or not small or not big:
+        return math.inf, 0.05, "needs radii below, at and above R_b", None
+
     def res(r):
         return _rel2(math.hypot(r["v2_s_err"], mid["v2_s_err"]), mid["v2_s"])
 
-    small = [r for r in rows if r["R_s"] < s["R_b"]]
-    big = [r for r in rows if r["R_s"] > s["R_b"]]
-    if not small or not big:
-        return math.inf, 0.05, "needs radii below and above R_b", None
-    # the rule needs every small radius and one big one
-    r_small, r_big = max(small, key=res), min(big, key=res)
-    return (max(res(r_small), res(r_big)), 0.05, "v_s^2 to 5 % of the tracer R_s = R_b's",
-            min(abs(r["v2_s"] / mid["v2_s"] - 1) for r in (r_small, r_big)))
+    def ok(r):  # this comparison excludes 5 % or detects the difference it sees
+        return res(r) < max(0.05, abs(r["v2_s"] / mid["v2_s"] - 1))
+
+    # the rule needs every radius below R_b and one above (the one furthest above)
+    top = max(big, key=lambda r: (r["v2_s"] - mid["v2_s"]) / max(res(r), 1e-300))
+    need = small + [top]
+    return {"res": max(res(r) for r in need), "tol": 0.05, "seen": None,
+            "note": "v_s^2 against the tracer R_s = R_b's: each comparison the rule needs excludes 5 % or detects "
+                    "the difference it sees", "resolved": all(ok(r) for r in need)}
 
 
 def _pw_res_ine_d(s, c):
@@ -495,8 +499,13 @@ def power(cid: str, summary: dict[str, Any], claim: dict[str, Any]) -> dict[str,
     claim's conditions), ``effect`` (the relative size the rule tests: its tolerance, or the
     effect the data show where that is larger, since a detected effect is resolved;
     ``power_note`` says what it is) and ``resolved`` = resolution < effect."""
+    forced = None
     try:
-        res, tol, note, seen, *more = _POWER[cid](summary, claim)
+        got = _POWER[cid](summary, claim)
+        if isinstance(got, dict):  # a rule of several comparisons says itself whether it is resolved
+            res, tol, note, seen, more, forced = got["res"], got["tol"], got["note"], got["seen"], [], got["resolved"]
+        else:
+            res, tol, note, seen, *more = got
     except (KeyError, IndexError, TypeError, ValueError, ZeroDivisionError) as exc:
         res, tol, note, seen, more = math.inf, math.nan, f"no data ({type(exc).__name__})", None, []
     res, eff = float(res), float(tol)
@@ -505,6 +514,8 @@ def power(cid: str, summary: dict[str, Any], claim: dict[str, Any]) -> dict[str,
     if seen is not None and math.isfinite(seen) and math.isfinite(eff):
         ok = ok or bool(detect < seen)
         eff = max(eff, float(seen))
+    if forced is not None:
+        ok = bool(forced)
     return {"resolved": ok, "resolution": jsonable(res), "effect": jsonable(eff), "power_note": note}
 
 

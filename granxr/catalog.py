@@ -107,7 +107,7 @@ import pandas as pd
 
 from granxr import _listing, schema
 from granxr._listing import default_root
-from granxr.scene import PROTOCOL_FIELDS, Scene, run_key
+from granxr.scene import KEY_LENGTH, PROTOCOL_FIELDS, Scene, run_key
 from granxr.units import system_attrs
 
 log = logging.getLogger(__name__)
@@ -1493,12 +1493,19 @@ class Catalog:
         MSD and C(t) need, read straight from the stored chunks without a rechunk), particles
         and trajectories in blocks of the stored size; ``chunks`` overrides.
 
+        ``key`` may be a unique prefix of the key, as on the command line (:meth:`resolve`).
         KeyError if there is no run of ``key``; :class:`BrokenRun` (a ValueError and KeyError
         naming the key and what is wrong) if its store is incomplete, unreadable or lacks chunk
         files, which also records it in the index (:attr:`broken`)."""
         import xarray as xr
 
         path = self._run_path(key)
+        if not path.exists() and 0 < len(key) < KEY_LENGTH:
+            try:
+                key = self.resolve(key)
+            except ValueError as exc:
+                raise KeyError(str(exc)) from None
+            path = self._run_path(key)
         if not path.exists():
             raise KeyError(f"no complete run {key!r} in catalog {self.root}")
         try:

@@ -739,12 +739,16 @@ def keyed(scene: Scene, simulator: Any = None) -> dict[str, Any]:
     return out
 
 
+#: hex digits of a run key
+KEY_LENGTH = 16
+
+
 def run_key(scene: Scene, simulator: Any = None) -> str:
     """The 16-hex-digit run key of ``scene`` run by ``simulator`` (a name, class or instance;
     default ``scene.simulator``, resolved through :mod:`granxr.plugins`; an unknown simulator
     reads the :class:`granxr.plugins.Simulator` default sections)."""
     text = json.dumps(keyed(scene, simulator), sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
+    return hashlib.sha256(text.encode()).hexdigest()[:KEY_LENGTH]
 
 
 # ---------------------------------------------------------------------- helpers

@@ -525,3 +525,20 @@ def test_simulate_recomputes_an_older_version_and_keeps_the_old_store(tmp_path, 
     np.testing.assert_array_equal(xr.open_zarr(row.path, consolidated=False).position.values,
                                   ds.position.values)           # and its data
     assert "outdated" in repr(cat)
+
+
+def test_open_takes_a_unique_key_prefix(tmp_path):
+    """``cat.open`` accepts what the command line accepts: a unique prefix of the key."""
+    cat = Catalog(tmp_path)
+    a, b = scene(seed=1), scene(seed=2)
+    write(cat, a)
+    write(cat, b)
+    n = next(k for k in range(1, 16) if a.key[:k] != b.key[:k])
+    assert cat.open(a.key[:n]).attrs["seed"] == 1
+    assert cat.open(b.key[:n]).attrs["seed"] == 2
+    common = a.key[:n - 1]
+    if common:
+        with pytest.raises(KeyError, match="ambiguous"):
+            cat.open(common)
+    with pytest.raises(KeyError, match="no complete run"):
+        cat.open("zz")
