@@ -52,10 +52,15 @@ import math
 from collections import namedtuple
 
 import numpy as np
+from granxr._numba_cache import ensure_fresh
 from granxr.boundary_kernels import cell_image, min_image, wrap, wrap_periodic  # the box, per axis
 from granxr.scene import Collisions
 from granxr.simulators._random import JIT, JitOptions, gauss_pair_h, kick_hash
 from numba import njit
+
+# both kernels import this module first: numba cache files compiled from older versions of the
+# modules they inline (this one, boundary_kernels, _random, multitau) go before any is loaded
+ensure_fresh()
 
 __all__ = ["JIT", "JitOptions", "Space", "Law", "Heat", "Frames", "FrameRow", "cell_image", "min_image",
            "wrap", "wrap_periodic"]

@@ -20,6 +20,7 @@ def tree(tmp_path, monkeypatch):
     (pkg / "cli.py").write_text("print('no jit here')\n")
     monkeypatch.setattr(nc, "_roots", lambda: [pkg])
     monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    monkeypatch.setattr(nc, "_done", nc._done)  # restored after the test: the real check stays as it was
     return pkg
 
 
