@@ -6,6 +6,9 @@ the run's attrs) without computing dask-backed data. Plotting lives in
 :mod:`granxr.analyses.plot` (imported on demand: hvplot is heavy).
 """
 
+import sys as _sys
+
+from granxr import theory
 from granxr.analyses.angular import angular_momentum
 from granxr.analyses.bulk import bulk_diffusion, bulk_escapes
 from granxr.analyses.collisions import collision_frequency
@@ -23,6 +26,9 @@ from granxr.analyses.inertia import diffusion_tensor, inertia, rotation_persiste
 from granxr.analyses.msd import msd
 from granxr.analyses.vacf import relaxation_time, vacf, vacf_error, vacf_integral
 from granxr.analyses.viscosity import transverse_current_acf, transverse_structure_factor, viscosity
+
+# the theory lives below the simulators and the analyses (granxr.theory); this name stays
+_sys.modules.setdefault(__name__ + ".theory", theory)
 
 __all__ = [
     "msd", "vacf", "vacf_error", "vacf_integral", "relaxation_time", "diffusion", "v2",

@@ -63,11 +63,11 @@ Shapes
 
 from __future__ import annotations
 
-import os
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import scipy.fft as sfft
+from granxr._host import cores
 
 #: particles transformed together: at most BATCH, and few enough that the reused work buffers
 #: (zero-padded rows + spectra, ~16 n D bytes per particle) stay within BATCH_BYTES (long runs:
@@ -239,15 +239,7 @@ def _nthreads(workers: int) -> int:
     if workers is None:
         return 1
     workers = int(workers)
-    return workers if workers > 0 else max(1, _cores() + 1 + workers)
-
-
-def _cores() -> int:
-    """Cores this process may run on (its CPU affinity, e.g. under taskset or a pinned worker)."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not on Linux
-        return os.cpu_count() or 1
+    return workers if workers > 0 else max(1, cores() + 1 + workers)
 
 
 def _rfft_into(a: np.ndarray, out: np.ndarray, workers: int) -> np.ndarray:

@@ -170,8 +170,8 @@ def _line(t: np.ndarray, y: np.ndarray, t_min: float, t_max: float) -> tuple[flo
 
 
 def bulk_diffusion(ds: xr.Dataset, t_min: float = 1.0, t_max: float = 2.0, species: str | None = None) -> xr.Dataset:
-    """D of the bulk escapes on the lags [t_min, t_max] (module docstring): from a run's online
-    ``bulk_msd`` or from an escape dataset made by :func:`bulk_escapes`."""
+    """D of the bulk escapes on the lags [t_min, t_max], from a run's online ``bulk_msd`` or an
+    escape dataset of :func:`bulk_escapes`. Layout: the module docstring."""
     if not 0 <= t_min < t_max:
         raise ValueError(f"bulk_diffusion(): need 0 <= t_min < t_max, got {t_min}, {t_max}")
     if "bulk_msd" in ds:

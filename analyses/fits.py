@@ -46,10 +46,10 @@ import numpy as np
 import xarray as xr
 from granxr.analyses import _common as C
 from granxr.boundary import BOUNDARIES
-from granxr.analyses import theory
+from granxr import theory
 from granxr.analyses._kernels import fit_window, linfit_window, window_slope
-from granxr.analyses.theory import langevin_v2
-from granxr.analyses.theory import msd_between_collisions_heated as heated_free_msd
+from granxr.theory import langevin_v2
+from granxr.theory import msd_between_collisions_heated as heated_free_msd
 
 __all__ = ["diffusion", "v2", "langevin_v2", "langevin_msd", "langevin_fit", "langevin_msd_rms",
            "heated_free_msd", "power_law"]
@@ -199,7 +199,7 @@ def v2(ds: xr.Dataset, species: str | None = None, all_data: bool = False) -> xr
 
 
 def langevin_msd(t, gamma, v2_0, q=None, v2_inf=None):
-    """Eq. lang5 (:func:`granxr.analyses.theory.langevin_msd`) with the noise strength given as
+    """Eq. lang5 (:func:`granxr.theory.langevin_msd`) with the noise strength given as
     q or as v2_inf = q / gamma."""
     if v2_inf is None:
         if q is None:

@@ -50,7 +50,7 @@ averaged over the samples (frames with a valid particle) and the wavevectors of 
 against ``T_over_m`` = Σ_i m_i |v_i|² / (2 N m̄), the kinetic energy per particle over m̄ (T/m̄
 in 2D; from the same frames, or ``attrs["kinetic_energy_mean"]`` / (N m̄) for kept currents,
 the run's mean over its frames). A gas heated by white noise has S⊥(k) > T/m rising as 1/k² at
-small k (:func:`granxr.analyses.theory.heated_transverse_excess`). Errors: the standard error
+small k (:func:`granxr.theory.heated_transverse_excess`). Errors: the standard error
 over the runs of ``runs`` (each run's S⊥ and S⊥/T an estimate), else over ``n_blocks``
 consecutive time segments of each run (the segments must be longer than the decay time
 1/(νk²) of the smallest shell for the error to hold: |j⊥|² is correlated over it).
@@ -84,7 +84,7 @@ is brought into one chunk for the FFT. Only periodic boundaries are accepted: wi
 box's Fourier modes are not transverse hydrodynamic modes (no translational invariance, no-slip
 or reflecting walls impose their own shear profiles).
 
-References: 2D Enskog viscosity :func:`granxr.analyses.theory.enskog_viscosity` (Gass, J. Chem.
+References: 2D Enskog viscosity :func:`granxr.theory.enskog_viscosity` (Gass, J. Chem.
 Phys. 54, 1898 (1971)); measured hard-disk transport against Enskog: García-Rojo, Luding & Brey,
 Phys. Rev. E 74, 061305 (2006).
 """

@@ -44,7 +44,7 @@ def main(argv=None) -> None:
             f"Written by `granxr paper --scale {scale}` and `{_docs.command_line()}` ({took}; "
             f"{_docs.today()} (UTC), {', '.join(filter(None, [_docs.revision(), _docs.machine()]))}). "
             "Errors are standard errors over independent runs (seeds); every verdict follows the rule given "
-            "under `why` (`granxr.analyses.claims`), and `power` says whether this scale resolves what the rule "
+            "under `why` (`granxr.study.claims`), and `power` says whether this scale resolves what the rule "
             "tests. A claim whose disagreement rests on a cause shared with others names it; each cause is "
             "explained once below the table. The run's `summary.txt` has the tables behind the claims (the "
             "finite-size law: D(L), ν(k), the predicted slope and which law the data pick; the walls' bulk D "

@@ -3,7 +3,7 @@
     python benchmarks/study.py --catalog PATH [--scale full] [--summary PATH/summary.json] [--docs]
 
 Reads the catalog a ``granxr paper --scale SCALE --catalog PATH`` job filled: for every part of
-:func:`granxr.analyses.paper.paper_scenes` (the second-stage heated parts with the kick strength
+:func:`granxr.study.paper.paper_scenes` (the second-stage heated parts with the kick strength
 in ``--summary``, the job's ``summary.json``), the runs' own attributes: the pair collisions
 (``collisions_total``, equilibration included), the engine's CPU seconds (``cpu_time_s``) and the
 store's bytes on disk (every file of its Zarr directory). Parts missing from the catalog are
@@ -21,7 +21,7 @@ from pathlib import Path
 
 import zarr
 
-from granxr.analyses.paper import paper_scenes
+from granxr.study.paper import paper_scenes
 
 
 def store_bytes(path: Path) -> int:

@@ -168,8 +168,8 @@ class GranDatasetAccessor:
         return _an().bulk_escapes(self._ds, region=region, margin=margin, follow=follow, origin_every=origin_every)
 
     def bulk_diffusion(self, t_min=1.0, t_max=2.0, species=None):
-        """D of the bulk escapes on [t_min, t_max], from the online ``bulk_msd`` or a
-        :meth:`bulk_escapes` dataset. See :func:`granxr.analyses.bulk_diffusion`."""
+        """D of the bulk escapes on the lags [t_min, t_max], from a run's online ``bulk_msd`` or an
+        escape dataset of :func:`bulk_escapes`. See :func:`granxr.analyses.bulk_diffusion`."""
         return _an().bulk_diffusion(self._ds, t_min=t_min, t_max=t_max, species=species)
 
     def transverse_structure_factor(self, kmax=3, runs="auto", n_blocks=8, online=None):

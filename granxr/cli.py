@@ -227,7 +227,7 @@ def _cmd_sweep(args) -> int:
 
 
 def _cmd_paper(args) -> int:
-    from granxr.analyses.paper import run_paper
+    from granxr.study.paper import run_paper
 
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")

@@ -42,7 +42,7 @@ from typing import Any
 from distributed import Client
 from distributed.diagnostics.plugin import WorkerPlugin
 
-from granxr.analyses._kernels import _cores as cores  # the CPU affinity's cores
+from granxr._host import cores
 
 #: dask config for the cluster's scheduler, nannies and workers (set while they start)
 LEAN_CONFIG: dict[str, Any] = {

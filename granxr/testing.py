@@ -50,7 +50,7 @@ def make_engine(engine_cls, pos, vel, L, boundary="periodic", radius=0.5, mass=1
 
 def enskog_rate(phi, T, sigma=1.0, m=1.0):
     """Enskog collisions per particle per unit time of equal disks of diameter ``sigma``."""
-    from granxr.analyses import theory
+    from granxr import theory
 
     n = theory.number_density(phi, sigma / 2)
     return float(theory.enskog_rate(n, sigma, theory.chi_henderson(phi), T, m))

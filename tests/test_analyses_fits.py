@@ -177,7 +177,7 @@ def test_langevin_fit_block_errors_match_the_scatter_of_independent_ensembles():
 def test_release_from_rest_predicted_by_the_equilibrium_vacf():
     # exact OU tracers: v^2(t) after a release from rest equals v2_eq (1 - C(t)^2) with C(t) the
     # VACF measured from releases with equilibrium velocities; eq. lang4 is this with C = e^-gt
-    from granxr.analyses import theory
+    from granxr import theory
 
     g, dt, J = 1.2, 0.02, 4000
     t = np.arange(200) * dt

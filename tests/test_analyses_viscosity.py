@@ -17,7 +17,8 @@ import granxr.analyses as A
 import numpy as np
 import pytest
 import xarray as xr
-from granxr.analyses import testing, theory
+from granxr import theory
+from granxr.analyses import testing
 from granxr.analyses.viscosity import TAIL_FROM, shells
 from granxr.scene import Scene
 from scipy.signal import lfilter

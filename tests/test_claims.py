@@ -1,4 +1,4 @@
-"""The statistics behind the paper's verdicts (granxr.analyses.claims), on data with known answers."""
+"""The statistics behind the paper's verdicts (granxr.study.claims), on data with known answers."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from granxr.analyses import claims as cl
+from granxr.study import claims as cl
 
 
 def test_mean_err_is_the_standard_error_over_runs():

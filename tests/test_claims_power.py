@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from granxr.analyses import claims as cl
+from granxr.study import claims as cl
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 

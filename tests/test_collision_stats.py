@@ -1,6 +1,6 @@
 """Per-collision statistics summed inside the event-driven kernel (``run.collision_stats``):
 the tracer's mean relative velocity change per collision ⟨Δv·v⟩/⟨v²⟩ against the exact
-molecular-chaos value −4α/(2 + α), α = m_b/(m_s + m_b) (granxr.analyses.theory.nu_per_collision),
+molecular-chaos value −4α/(2 + α), α = m_b/(m_s + m_b) (granxr.theory.nu_per_collision),
 and against the paper's uniform angle average ν̃ (which it is not); a run without the option
 pays nothing: the same trajectory, no variables."""
 
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import granxr
-from granxr.analyses import theory
+from granxr import theory
 from granxr.plugins import UnsupportedScene, get_simulator
 from granxr.scene import Scene
 

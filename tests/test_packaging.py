@@ -16,10 +16,11 @@ def _modules(pkg) -> list[str]:
 def test_every_module_of_the_installed_package_imports():
     import granxr.analyses
     import granxr.simulators
+    import granxr.study
 
     # package-dir maps the subpackages to other folders: walk each one
-    names = _modules(granxr) + ["granxr.simulators", "granxr.analyses"]
-    names += _modules(granxr.simulators) + _modules(granxr.analyses)
+    names = _modules(granxr) + ["granxr.simulators", "granxr.analyses", "granxr.study"]
+    names += _modules(granxr.simulators) + _modules(granxr.analyses) + _modules(granxr.study)
     assert "granxr.simulators.event_driven" in names
     assert "granxr.analyses" in names
     for name in names:
@@ -29,9 +30,11 @@ def test_every_module_of_the_installed_package_imports():
 def test_subpackages_map_to_top_level_folders():
     import granxr.analyses
     import granxr.simulators
+    import granxr.study
 
     assert granxr.simulators.__file__.replace("\\", "/").rsplit("/", 2)[-2] == "simulators"
     assert granxr.analyses.__file__.replace("\\", "/").rsplit("/", 2)[-2] == "analyses"
+    assert granxr.study.__file__.replace("\\", "/").rsplit("/", 2)[-2] == "study"
 
 
 def test_entry_points_resolve():

@@ -8,8 +8,8 @@ import json
 import math
 
 import pytest
-from granxr.analyses import claims as cl
-from granxr.analyses import theory as th
+from granxr.study import claims as cl
+from granxr import theory as th
 
 from granxr.cli import main
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from granxr.analyses import theory as th
+from granxr import theory as th
 
 
 def test_henderson_relations():

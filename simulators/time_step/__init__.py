@@ -33,7 +33,7 @@ def speed_scale(scene) -> float:
     if scene.tracer is not None and scene.tracer.v2 is not None:
         v2 = max(v2, scene.tracer.v2)
     if scene.heating is not None:
-        from granxr.analyses import theory
+        from granxr import theory
 
         R = scene.system.radius
         phi = scene.packing_fraction

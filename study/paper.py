@@ -4,7 +4,7 @@
 (``"tiny"``: seconds, the tests; ``"quick"``: ~2-3 minutes on two cores, the README's main job;
 ``"full"``: the paper's sizes); :func:`run_paper` runs the missing ones on ``dask.distributed``
 (:func:`granxr.sweep.run_sweep`), analyses them from the catalog (:func:`analyse`), decides the
-paper's claims (:func:`granxr.analyses.claims.claims`) and writes ``summary.json``,
+paper's claims (:func:`granxr.study.claims.claims`) and writes ``summary.json``,
 ``summary.txt`` and the figures (PNG and HTML) to ``out``.
 
 Every measured number comes with the standard error over *independent runs* (seeds): blocks
@@ -47,7 +47,7 @@ finite_size_D, vacf_tail, nu_k)
     currents of the ``fs_wavevectors`` smallest |k| shells at every correlator sample, δ =
     :func:`finite_every` (0.1-0.5): 0.1-1.5 MB a run (L = 240: 1.5 MB, 0.55 MB of it the currents). Per L: the apparent D at W, ν(2π/L), T, ρ,
     the predicted dD/dlnL = T/(4πρ(D + ν)); the ln L law with that slope against a line in L and
-    saturation (:func:`granxr.analyses.claims.finite_size_models`); t·C(t) of the largest box
+    saturation (:func:`granxr.study.claims.finite_size_models`); t·C(t) of the largest box
     against 1/(8πn(D + ν)).
 ``engines`` (II.A -> engines-agree)
     periodic elastic scenes run by both simulators.
@@ -67,8 +67,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from granxr.analyses import claims as cl
-from granxr.analyses import theory as th
+from granxr.study import claims as cl
+from granxr import theory as th
 
 _COMMON = dict(periodic_divisor=40.0, sample_every=0.1, escape_sample=0.05, decorrelate=2.0,
                long_factor=16.0, long_every=0.5, fs_wavevectors=3,
@@ -462,7 +462,7 @@ def analyse_heating(cat, scenes: dict[str, list]) -> dict[str, Any]:
 
 def _power_law(x, y, err) -> dict[str, float]:
     """y = A x^b by a weighted line in log-log (errors of log y: err/y), the exponent's error from
-    :func:`granxr.analyses.claims.trend`; with fewer than 3 points the plain line, no error."""
+    :func:`granxr.study.claims.trend`; with fewer than 3 points the plain line, no error."""
     lx, ly = np.log(x), np.log(y)
     t = cl.trend(lx, ly, [_rel(e, v) for e, v in zip(err, y)])
     b = t["slope"]
@@ -1248,7 +1248,7 @@ def run_paper(scale: str = "quick", catalog=None, out: str | Path | None = None,
     out = Path(out) if out is not None else Path(cat.root) / "paper" / scale
     out.mkdir(parents=True, exist_ok=True)
     if draw:
-        from granxr.analyses.paper_figures import figures
+        from granxr.study.figures import figures
 
         summary["figures"] = [str(p) for p in figures(summary, out)]
     summary["wall_time_s"] = {"simulations": t_sim, "total": time.perf_counter() - t0}

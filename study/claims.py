@@ -1,6 +1,6 @@
-"""The paper's claims decided one by one from the study's numbers (:mod:`granxr.analyses.paper`).
+"""The paper's claims decided one by one from the study's numbers (:mod:`granxr.study.paper`).
 
-:func:`claims` turns the summary of :func:`granxr.analyses.paper.analyse` into a list of
+:func:`claims` turns the summary of :func:`granxr.study.paper.analyse` into a list of
 verdicts, one per figure or stated result of Henrique, Batrouni & Bideau, and three beyond the
 paper from the kinetic theory of the 2D long-time tail (``finite-size-lnL``, ``vacf-tail``,
 ``heated-finite-size``: the reference stated in ``paper``), each a dict::

@@ -1,5 +1,8 @@
 """Theory: the paper's formulas and the kinetic-theory references they are compared with.
 
+It lives below both the simulators (which size their soft contacts from the heated steady state)
+and the analyses (which compare with it); ``granxr.analyses.theory`` names the same module.
+
 Pure functions on floats or numpy arrays (broadcasting); 2D, k_B = 1, T per translational degree
 of freedom (⟨v²⟩ = 2T/m). n is the bath number density φ/(πR_b²) (the paper's d), σ a contact
 distance. References: Henrique, Batrouni & Bideau (the paper; equation labels in brackets),

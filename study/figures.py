@@ -1,4 +1,4 @@
-"""The study's figures, one per figure of the paper (PNG and HTML), from :func:`granxr.analyses.paper.analyse`.
+"""The study's figures, one per figure of the paper (PNG and HTML), from :func:`granxr.study.paper.analyse`.
 
 :func:`figures` takes the summary (with its private ``_curves``) and writes ``fig_<label>.png``
 and ``fig_<label>.html`` for every figure of Henrique, Batrouni & Bideau that the study compares,
@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 from granxr.analyses import plot
-from granxr.analyses import theory as th
+from granxr import theory as th
 
 
 def _stack(curves, prefix: str, dim: str = "box") -> xr.DataArray:
