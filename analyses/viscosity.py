@@ -176,7 +176,6 @@ def _acf_one(j, cnt, shell, n_shells):
     """j (..., T, Q) complex currents, cnt (..., T) valid particles per frame -> C⊥ (..., S, T):
     the masked time-origin average, / N̄ (mean count over valid frames), averaged over the modes
     of each shell (S = n_shells)."""
-    T = j.shape[-2]
     good = (cnt > 0).astype(np.float64)
     jz = np.where(good[..., None] > 0, j, 0.0)
     acf = _autocorr(jz).real

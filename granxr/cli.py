@@ -103,10 +103,13 @@ def _parser() -> argparse.ArgumentParser:
                        ("show", "attributes and variables of one run"),
                        ("reindex", "rename stores of an older key scheme to their key (deletes nothing) "
                                    "and rebuild the index from the stores"),
-                       ("clean", "delete leftovers of interrupted runs")):
+                       ("clean", "delete leftovers of interrupted runs"),
+                       ("rm", "delete complete runs (each a key or a unique prefix; all resolved before any goes)")):
         a = csub.add_parser(name, help=text, parents=[talk])
         if name == "show":
             a.add_argument("key", help="a run's key, or a unique prefix of it")
+        if name == "rm":
+            a.add_argument("keys", nargs="+", metavar="KEY", help="a run's key, or a unique prefix of it")
         if name == "list":
             a.add_argument("--where", action="append", default=[], metavar="FIELD=VALUE",
                            help="only runs whose index field equals VALUE, e.g. --where box=40 (repeatable)")
@@ -284,6 +287,11 @@ def _cmd_catalog(args) -> int:
         snap = cat._runs_now()
         if cat._listing_cacheable(snap):  # the next `catalog list` of a large catalog is quick
             cat._save_listing(snap, _list_text(cat, snap, cat._index_of(snap), False), _list_sources())
+    elif args.action == "rm":
+        keys = list(dict.fromkeys(cat.resolve(k) for k in args.keys))  # every name checked first
+        for key in keys:
+            cat.remove(key)
+            print(f"removed {key}")
     else:
         print(f"removed {cat.clean()} leftover(s) of interrupted runs")
     return 0
@@ -368,10 +376,12 @@ def _list_text(cat, snap, df, where: bool) -> str:
 
 
 def _list_sources() -> list[str]:
-    """The source files ``catalog list`` formats with (this one and the catalog's)."""
+    """The source files ``catalog list`` formats with (this one and the catalog package's)."""
+    from pathlib import Path
+
     import granxr.catalog
 
-    return [__file__, str(granxr.catalog.__file__)]
+    return [__file__] + sorted(str(p) for p in Path(granxr.catalog.__file__).parent.glob("*.py"))
 
 
 def _table(df) -> str:
@@ -429,12 +439,32 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("granxr: interrupted; the run was not added to the catalog", file=sys.stderr)
         return EXIT_INTERRUPT
+    except BrokenPipeError:  # the reader closed the pipe (`granxr catalog list --json | head`): quiet
+        _quiet_stdout()
+        return 0
     except (ValueError, KeyError, OSError, RuntimeError) as exc:
         from granxr.scene import describe_error
 
-        msg = describe_error(exc) if isinstance(exc, ValueError) else str(exc).strip("'\"")
+        if isinstance(exc, ValueError):
+            msg = describe_error(exc)
+        elif isinstance(exc, KeyError) and len(exc.args) == 1 and isinstance(exc.args[0], str):
+            msg = exc.args[0]  # str(KeyError) quotes its message
+        else:
+            msg = str(exc)
         print(f"granxr: error: {' '.join(msg.split())}", file=sys.stderr)
         return EXIT_USAGE
+
+
+def _quiet_stdout() -> None:
+    """Point stdout at /dev/null, so that the interpreter's final flush of what is still
+    buffered for the closed pipe raises nothing."""
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -1018,8 +1018,6 @@ def boundary_test(periodic: list[dict[str, Any]], walls: list[dict[str, Any]], w
 def analyse(cat, scenes: dict[str, list], scale: str = "quick", heating: dict[str, Any] | None = None) -> dict[str, Any]:
     """Analyse the runs of :func:`paper_scenes` in catalog ``cat``: the summary dict (with the
     ``claims``), plus the curves the figures need under the private key ``_curves``."""
-    from granxr import analyses as an
-
     p = SCALES[scale]
     out: dict[str, Any] = {"scale": scale, "R_b": R_B, "phi": PHI, "_curves": {}}
     curves = out["_curves"]

@@ -94,7 +94,7 @@ def test_write_open_lazy_and_valid(tmp_path):
 
 
 def test_chunks_suit_analyses(tmp_path, monkeypatch):
-    import granxr.catalog as c
+    import granxr.catalog.store as c  # the writer reads its chunk size there
 
     monkeypatch.setattr(c, "BUFFER_BYTES", 4096)  # force several appended chunks
     cat = Catalog(tmp_path)
@@ -164,7 +164,7 @@ KILL_SCRIPT = textwrap.dedent("""
     sys.path.insert(0, {tests!r})
     import granxr.catalog
     from granxr.catalog import Catalog
-    granxr.catalog.BUFFER_BYTES = 4096   # append a chunk every few frames
+    granxr.catalog.store.BUFFER_BYTES = 4096   # append a chunk every few frames
     import importlib.util
     spec = importlib.util.spec_from_file_location("tc", {this!r})
     tc = importlib.util.module_from_spec(spec); spec.loader.exec_module(tc)
@@ -286,7 +286,7 @@ def test_schema_rejects_malformed(tmp_path):
 def test_writer_memory_does_not_grow_with_run_length(tmp_path, monkeypatch):
     import tracemalloc
 
-    import granxr.catalog as c
+    import granxr.catalog.store as c  # the writer reads its budget there
 
     monkeypatch.setattr(c, "BUFFER_TOTAL_BYTES", 2**20)
     peaks = {}

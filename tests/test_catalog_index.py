@@ -23,7 +23,7 @@ import pandas as pd
 import pytest
 
 import granxr
-import granxr.catalog as catalog_module
+import granxr.catalog.index as catalog_module  # the index's constants are read there
 from granxr.catalog import INDEX_CACHE, INDEX_FILE, BrokenRun, Catalog
 from granxr.scene import Scene
 

@@ -208,3 +208,37 @@ def test_verbose_quiet_and_the_library_log(tmp_path, caplog):
                                                            "system.box": 10.0})
         gx.simulate(scene, catalog=cat)
     assert any(r.name == "granxr" and r.getMessage().startswith(f"reused {key}") for r in caplog.records)
+
+
+def test_a_closed_pipe_is_quiet_and_messages_keep_their_quotes(tmp_path):
+    """`granxr catalog list --json | head`: the reader closes the pipe before granxr writes;
+    granxr exits 0 with nothing on stderr. An error message that ends in a quoted name keeps
+    its closing quote."""
+    cat = tmp_path / "cat"
+    assert granxr("run", str(QUICK), "--catalog", str(cat), "--set", "run.duration=0.5",
+                  "--set", "run.equilibrate=0.1", "--set", "system.box=8.0").returncode == 0
+    r, w = os.pipe()
+    os.close(r)  # the reader is gone before granxr writes a byte
+    with os.fdopen(w, "wb") as out:
+        p = subprocess.run([sys.executable, "-m", "granxr.cli", "catalog", "list", "--json", "--catalog", str(cat)],
+                           stdout=out, stderr=subprocess.PIPE, text=True, timeout=600)
+    assert p.returncode == 0 and p.stderr == ""
+    err = granxr("catalog", "show", "zz", "--catalog", str(cat)).stderr.strip()
+    assert err.startswith("granxr: error:") and err.count("'") % 2 == 0, err
+
+
+def test_catalog_rm_resolves_every_key_first_then_removes(tmp_path):
+    """`granxr catalog rm KEY…`: unique prefixes; one unknown name removes nothing; then the runs
+    go and the others stay."""
+    cat = tmp_path / "cat"
+    keys = []
+    for seed in (1, 2, 3):
+        out = granxr("run", str(QUICK), "--catalog", str(cat), "--set", "run.duration=0.5",
+                     "--set", "run.equilibrate=0.1", "--set", "system.box=8.0", "--set", f"seed={seed}")
+        assert out.returncode == 0, out.stderr
+        keys.append(out.stdout.split()[0])
+    bad = granxr("catalog", "rm", keys[0][:8], "zz", "--catalog", str(cat))
+    assert bad.returncode == 2 and "zz" in bad.stderr and len(Catalog(cat).index) == 3
+    ok = granxr("catalog", "rm", keys[0][:8], keys[1], "--catalog", str(cat))
+    assert ok.returncode == 0 and ok.stdout.split() == ["removed", keys[0], "removed", keys[1]]
+    assert list(Catalog(cat).index["key"]) == [keys[2]]
