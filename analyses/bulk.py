@@ -161,11 +161,14 @@ def bulk_escapes(ds: xr.Dataset, region: float | None = None, margin: float = 0.
     return xr.Dataset(data, coords=coords, attrs=attrs)
 
 
-def _line(t: np.ndarray, y: np.ndarray, t_min: float, t_max: float) -> tuple[float, float]:
-    w = (t >= t_min - 1e-9) & (t <= t_max + 1e-9) & np.isfinite(y)
-    if w.sum() < 2:
+def window_line(t: np.ndarray, y: np.ndarray, t_min: float, t_max: float) -> tuple[float, float]:
+    """(slope, intercept) of the least-squares line through y(t) at the lags in [t_min, t_max]
+    (edges with a round-off tolerance); at least two such lags, else ValueError."""
+    from granxr.analyses._kernels import linfit_window
+
+    if np.sum((t >= t_min - 1e-9) & (t <= t_max + 1e-9) & np.isfinite(y)) < 2:
         raise ValueError(f"bulk_diffusion(): fewer than 2 lags with data in [{t_min:g}, {t_max:g}]")
-    slope, icpt = np.polyfit(t[w], y[w], 1)
+    slope, icpt = linfit_window(y, t, np.float64(t_min - 1e-9), np.float64(t_max + 1e-9))
     return float(slope), float(icpt)
 
 
@@ -204,7 +207,7 @@ def bulk_diffusion(ds: xr.Dataset, t_min: float = 1.0, t_max: float = 2.0, speci
                          "or the escape dataset of bulk_escapes()")
     if t_max > t[-1] + 1e-9:
         raise ValueError(f"bulk_diffusion(): t_max = {t_max:g} is past the followed time ({t[-1]:g})")
-    slope, icpt = _line(t, msd, t_min, t_max)
+    slope, icpt = window_line(t, msd, t_min, t_max)
     out = xr.Dataset({
         "D": xr.DataArray(slope / 4.0, attrs={"units": "length^2/time", "long_name": "bulk diffusion coefficient"}),
         "intercept": xr.DataArray(icpt, attrs={"units": "length^2"}),

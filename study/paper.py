@@ -576,11 +576,15 @@ def _walls_tensor(cat, scenes, rows: list[dict[str, Any]]) -> None:
 
 
 def _window_D(m, lo: float, hi: float) -> float:
-    """D = slope / 4 of a least-squares line through an MSD (on ``lag``) at the lags in [lo, hi]."""
-    lag = np.asarray(m["lag"].values, dtype=np.float64)
-    y = np.asarray(m.values, dtype=np.float64)
-    w = (lag >= lo - 1e-9) & (lag <= hi + 1e-9) & np.isfinite(y)
-    return float(np.polyfit(lag[w], y[w], 1)[0] / 4) if w.sum() >= 2 else math.nan
+    """D = slope / 4 of a least-squares line through an MSD (on ``lag``) at the lags in [lo, hi]
+    (NaN with fewer than two)."""
+    from granxr.analyses.bulk import window_line
+
+    try:
+        return window_line(np.asarray(m["lag"].values, dtype=np.float64), np.asarray(m.values, dtype=np.float64),
+                     lo, hi)[0] / 4
+    except ValueError:
+        return math.nan
 
 
 def _walls(cat, scenes, p, curves) -> list[dict[str, Any]]:
