@@ -168,7 +168,7 @@ def window_line(t: np.ndarray, y: np.ndarray, t_min: float, t_max: float) -> tup
 
     if np.sum((t >= t_min - 1e-9) & (t <= t_max + 1e-9) & np.isfinite(y)) < 2:
         raise ValueError(f"bulk_diffusion(): fewer than 2 lags with data in [{t_min:g}, {t_max:g}]")
-    slope, icpt = linfit_window(y, t, np.float64(t_min - 1e-9), np.float64(t_max + 1e-9))
+    slope, icpt = linfit_window(y, t, np.asarray(t_min - 1e-9), np.asarray(t_max + 1e-9))
     return float(slope), float(icpt)
 
 
