@@ -63,15 +63,15 @@ from granxr.analyses import _common as C
 __all__ = ["bulk_escapes", "bulk_diffusion"]
 
 
-def _walled(ds: xr.Dataset) -> tuple[bool, bool]:
+def _walled(ds: xr.Dataset):
+    """The run's :class:`granxr.boundary.Boundary`, which must have walls."""
     from granxr.boundary import make_boundary
 
     b = make_boundary(str(ds.attrs["boundary"]), float(ds.attrs["box"]))
-    walls = tuple(not p for p in b.periodic)
-    if not any(walls):
+    if not b.walls:
         raise ValueError(f"bulk_escapes() needs walls: this run's boundary is {ds.attrs['boundary']!r} "
                          f"(every axis periodic: no wall to escape to)")
-    return walls[0], walls[1]
+    return b
 
 
 def bulk_escapes(ds: xr.Dataset, region: float | None = None, margin: float = 0.0, follow: float | None = None,
@@ -84,7 +84,7 @@ def bulk_escapes(ds: xr.Dataset, region: float | None = None, margin: float = 0.
         raise ValueError("bulk_escapes() needs particle frames (position and velocity)")
     if not C.uniform(ds["time"]):
         raise ValueError("bulk_escapes() needs frames on a uniform time grid (this run's are log-spaced)")
-    wx, wy = _walled(ds)
+    box = _walled(ds)
     L = float(ds.attrs["box"])
     t = np.asarray(ds["time"].values, dtype=np.float64)
     T = t.size
@@ -104,10 +104,7 @@ def bulk_escapes(ds: xr.Dataset, region: float | None = None, margin: float = 0.
     v = np.asarray(ds["velocity"].transpose("time", "particle", "spatial").values, dtype=np.float64)
     R = np.broadcast_to(np.asarray(ds["radius"].values, dtype=np.float64), (x.shape[1],))
     # surface-to-wall distance per frame and disk along the walled axes (periodic axes: inf)
-    gap = np.full(x.shape[:2], np.inf)
-    for axis, walled in enumerate((wx, wy)):
-        if walled:
-            gap = np.minimum(gap, np.minimum(x[..., axis], L - x[..., axis]) - R)
+    gap = box.gap(x, R)
     out_frame = gap <= margin  # (T, N)
     centre = np.array([L / 2, L / 2])
     pos, vel, exits, who, when = [], [], [], [], []

@@ -39,6 +39,8 @@ from typing import ClassVar
 
 import numpy as np
 
+from granxr import boundary_kernels as BK
+
 
 @dataclass(frozen=True)
 class Boundary:
@@ -71,6 +73,59 @@ class Boundary:
     def kernel_axes(self) -> tuple[bool | None, bool | None]:
         """The engines' compile-time specialisation: True (periodic) or None (walls) per axis."""
         return tuple(True if p else None for p in self.periodic)  # type: ignore[return-value]
+
+    @property
+    def kernel_walls(self):
+        """The walls as the kernels' geometry record (:mod:`granxr.boundary_kernels`), or None."""
+        if not self.walls:
+            return None
+        x, y = (None if p else True for p in self.periodic)
+        return BK.Planes(float(self.box), x, y)
+
+    @property
+    def n_walls(self) -> int:
+        """The number of wall indices of :attr:`kernel_walls` (0 without walls)."""
+        return 4 if self.walls else 0
+
+    @property
+    def centre(self) -> np.ndarray:
+        """(2,): the centre of the box, the origin of the wall virial."""
+        return np.full(2, 0.5 * self.box)
+
+    # ------------------------------------------------------------------ geometry
+    def area(self, radius: float = 0.0) -> float:
+        """The area open to the centre of a disk of ``radius`` (0: the container's, for φ)."""
+        return float(np.prod(np.where(self.axes, self.box, self.box - 2.0 * radius)))
+
+    def perimeter(self, radius: float = 0.0) -> float:
+        """The length of the walls of the region open to the centre of a disk of ``radius`` (the
+        wall pressure is the momentum the walls take per time over this length)."""
+        side = np.where(self.axes, self.box, self.box - 2.0 * radius)
+        return float(2.0 * side[1] * (not self.periodic[0]) + 2.0 * side[0] * (not self.periodic[1]))
+
+    def gap(self, position, radius):
+        """(…,) the distance of each disk's rim to the nearest wall (< 0: overlap; inf: no walls);
+        the kernels' ``min_gap``, rounded the same way."""
+        pos = np.asarray(position, dtype=np.float64)
+        r = np.asarray(radius, dtype=np.float64)
+        g = np.full(pos.shape[:-1], np.inf)
+        for a in range(2):
+            if not self.periodic[a]:
+                g = np.minimum(g, np.minimum(pos[..., a] - r, self.box - r - pos[..., a]))
+        return g
+
+    def admissible(self, position, radius):
+        """(…,) bool: the disk lies inside every wall."""
+        return self.gap(position, radius) >= 0.0
+
+    def clip(self, position, radius):
+        """Positions moved onto the nearest admissible centre (unchanged where admissible)."""
+        pos = np.array(position, dtype=np.float64)
+        r = np.asarray(radius, dtype=np.float64)
+        for a in range(2):
+            if not self.periodic[a]:
+                pos[..., a] = np.clip(pos[..., a], r, self.box - r)
+        return pos
 
     # ------------------------------------------------------------------ kernels
     def displacement(self, a, b):

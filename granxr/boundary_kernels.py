@@ -11,7 +11,12 @@ the wrap of a walled axis at compile time. Importing this module compiles nothin
 
 from __future__ import annotations
 
-from numba import njit
+from collections import namedtuple
+from typing import Any
+
+import numpy as np
+from numba import njit, types
+from numba.extending import overload
 
 _JIT: dict = dict(cache=True, nogil=True, error_model="numpy")  # as the engines' kernels
 
@@ -62,3 +67,213 @@ def cell_image(c, nc, L, periodic):
     if c >= nc:
         return c - nc, L, True
     return c, 0.0, True
+
+
+# ---------------------------------------------------------------------- walls as geometry values
+# A boundary's walls reach the kernels as one record, ``Boundary.kernel_walls``: a namedtuple
+# whose *type* names its geometry (``Planes`` here; ``None`` for a box without walls). The
+# methods below are generic: numba picks the geometry's implementation from the record's type
+# when it compiles the caller, so a kernel holds only the code of its own walls. A geometry is
+# one class of njit functions registered with :func:`geometry`; walls are numbered 0 … count−1
+# within it and the kernels know nothing else about them ("wall w").
+#
+# Methods (scalars in, scalars out; r the disk's radius, (x, y) its centre, (vx, vy) its velocity)
+#   wall_range(g) -> (lo, hi)               the walls w in [lo, hi) of this record
+#   wall_time(g, x, y, vx, vy, r) -> (t, w) the earliest time ≥ 0 the moving disk touches a wall
+#                                           (inf, −1: never); 0 for a disk already at or beyond
+#                                           a wall and moving outwards
+#   wall_gap(g, w, x, y, r)                 distance of the disk's rim to wall w (< 0: overlap)
+#   wall_normal(g, w, x, y) -> (nx, ny)     the unit normal of wall w at the disk, into the box
+#   wall_touch(g, w, x, y, r) -> (x, y)     the centre moved onto contact with wall w
+#   min_gap(g, x, y, r)                     the smallest wall_gap (inf without walls)
+#   admissible(g, x, y, r)                  the disk lies inside every wall (min_gap ≥ 0)
+# The area and perimeter that φ and the wall pressure need are the Python value's
+# (:meth:`granxr.boundary.Boundary.area`, ``perimeter``).
+
+Planes = namedtuple("Planes", ["box", "x", "y"])
+"""Plane walls at 0 and ``box`` along each axis whose flag is True (None: no walls on that axis).
+Walls: 0 at x = box, 1 at x = 0, 2 at y = box, 3 at y = 0."""
+
+#: geometry record type → {method name: njit function}
+GEOMETRIES: dict[type, dict[str, Any]] = {}
+METHODS = ("wall_range", "wall_time", "wall_gap", "wall_normal", "wall_touch", "min_gap", "admissible")
+
+
+def geometry(record: type):
+    """Register the class's njit functions (named as :data:`METHODS`) as the walls of ``record``."""
+    def register(cls):
+        GEOMETRIES[record] = {m: getattr(cls, m) for m in METHODS}
+        return cls
+    return register
+
+
+def _impl(g, name: str):
+    """The geometry's njit function ``name`` for the numba type ``g`` of a walls record."""
+    if isinstance(g, (types.NamedTuple, types.NamedUniTuple)):
+        for record, methods in GEOMETRIES.items():
+            if g.instance_class is record:
+                return methods[name]
+    raise TypeError(f"walls of type {g} are not a registered geometry")
+
+
+def wall_range(g):
+    raise NotImplementedError("numba only")
+
+
+def wall_time(g, x, y, vx, vy, r):
+    raise NotImplementedError("numba only")
+
+
+def wall_gap(g, w, x, y, r):
+    raise NotImplementedError("numba only")
+
+
+def wall_normal(g, w, x, y):
+    raise NotImplementedError("numba only")
+
+
+def wall_touch(g, w, x, y, r):
+    raise NotImplementedError("numba only")
+
+
+def min_gap(g, x, y, r):
+    raise NotImplementedError("numba only")
+
+
+def admissible(g, x, y, r):
+    raise NotImplementedError("numba only")
+
+
+@overload(wall_range)
+def _ov_wall_range(g):
+    if isinstance(g, types.NoneType):
+        return lambda g: (0, 0)
+    f = _impl(g, "wall_range")
+    return lambda g: f(g)
+
+
+@overload(wall_time)
+def _ov_wall_time(g, x, y, vx, vy, r):
+    if isinstance(g, types.NoneType):
+        return lambda g, x, y, vx, vy, r: (np.inf, -1)
+    f = _impl(g, "wall_time")
+    return lambda g, x, y, vx, vy, r: f(g, x, y, vx, vy, r)
+
+
+@overload(wall_gap)
+def _ov_wall_gap(g, w, x, y, r):
+    if isinstance(g, types.NoneType):  # typed in a kernel's wall branch, never reached
+        return lambda g, w, x, y, r: np.inf
+    f = _impl(g, "wall_gap")
+    return lambda g, w, x, y, r: f(g, w, x, y, r)
+
+
+@overload(wall_normal)
+def _ov_wall_normal(g, w, x, y):
+    if isinstance(g, types.NoneType):  # typed in a kernel's wall branch, never reached
+        return lambda g, w, x, y: (0.0, 0.0)
+    f = _impl(g, "wall_normal")
+    return lambda g, w, x, y: f(g, w, x, y)
+
+
+@overload(wall_touch)
+def _ov_wall_touch(g, w, x, y, r):
+    if isinstance(g, types.NoneType):  # typed in a kernel's wall branch, never reached
+        return lambda g, w, x, y, r: (x, y)
+    f = _impl(g, "wall_touch")
+    return lambda g, w, x, y, r: f(g, w, x, y, r)
+
+
+@overload(min_gap)
+def _ov_min_gap(g, x, y, r):
+    if isinstance(g, types.NoneType):
+        return lambda g, x, y, r: np.inf
+    f = _impl(g, "min_gap")
+    return lambda g, x, y, r: f(g, x, y, r)
+
+
+@overload(admissible)
+def _ov_admissible(g, x, y, r):
+    if isinstance(g, types.NoneType):
+        return lambda g, x, y, r: True
+    f = _impl(g, "admissible")
+    return lambda g, x, y, r: f(g, x, y, r)
+
+
+@njit(inline="always", **_JIT)
+def _axis_time(walled, u, v, r, L):
+    """(time, side) until a disk at u moving at v touches the plane at L (side 0) or 0 (side 1)."""
+    if walled is None:
+        return np.inf, -1
+    if v > 0.0:
+        return (L - r - u) / v, 0
+    if v < 0.0:
+        return (r - u) / v, 1
+    return np.inf, -1
+
+
+@njit(inline="always", **_JIT)
+def _axis_gap(walled, u, r, L):
+    if walled is None:
+        return np.inf
+    return min(u - r, L - r - u)
+
+
+@geometry(Planes)
+class _Planes:
+    @staticmethod
+    @njit(inline="always", **_JIT)
+    def wall_range(g):
+        return (0 if g.x is not None else 2), (4 if g.y is not None else 2)
+
+    @staticmethod
+    @njit(inline="always", **_JIT)
+    def wall_time(g, x, y, vx, vy, r):
+        tx, sx = _axis_time(g.x, x, vx, r, g.box)
+        ty, sy = _axis_time(g.y, y, vy, r, g.box)
+        if ty < tx:
+            return ty, 2 + sy
+        return tx, sx
+
+    @staticmethod
+    @njit(inline="always", **_JIT)
+    def wall_gap(g, w, x, y, r):
+        if w == 0:
+            return g.box - (x + r)
+        if w == 1:
+            return x - r
+        if w == 2:
+            return g.box - (y + r)
+        return y - r
+
+    @staticmethod
+    @njit(inline="always", **_JIT)
+    def wall_normal(g, w, x, y):
+        if w == 0:
+            return -1.0, 0.0
+        if w == 1:
+            return 1.0, 0.0
+        if w == 2:
+            return 0.0, -1.0
+        return 0.0, 1.0
+
+    @staticmethod
+    @njit(inline="always", **_JIT)
+    def wall_touch(g, w, x, y, r):
+        if w == 0:
+            return g.box - r, y
+        if w == 1:
+            return r, y
+        if w == 2:
+            return x, g.box - r
+        return x, r
+
+    @staticmethod
+    @njit(inline="always", **_JIT)
+    def min_gap(g, x, y, r):
+        return min(_axis_gap(g.x, x, r, g.box), _axis_gap(g.y, y, r, g.box))
+
+    @staticmethod
+    @njit(inline="always", **_JIT)
+    def admissible(g, x, y, r):
+        return _axis_gap(g.x, x, r, g.box) >= 0.0 and _axis_gap(g.y, y, r, g.box) >= 0.0

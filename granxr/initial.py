@@ -52,7 +52,7 @@ import numba
 import numpy as np
 
 from granxr.boundary import Boundary, make_boundary
-from granxr.boundary_kernels import min_image
+from granxr.boundary_kernels import admissible, min_image
 from granxr.exact import mean_square, solve3, xsum
 from granxr.scene import Scene, Source, file_digest, gsd_frames
 
@@ -101,11 +101,12 @@ class SavedState:
 
 
 @numba.njit(cache=True)
-def _insert(pos, radius, placed, order, candidates, lo, hi, box, px, py, head, nxt, ncell, cell):
+def _insert(pos, radius, placed, order, candidates, lo, hi, box, px, py, walls, head, nxt, ncell, cell):
     """Random sequential insertion: try ``candidates`` (K, 2) in [0,1)² for the disks in ``order``.
 
-    ``lo``/``hi`` (N, 2): the admissible centres per disk and axis; ``px``/``py``: the axis is
-    periodic (True) or walled (None), ``Boundary.kernel_axes``. ``pos`` (N, 2) holds accepted
+    ``lo``/``hi`` (N, 2): the box around the admissible centres per disk and axis; ``px``/``py``:
+    the axis is periodic (True) or not (None), ``Boundary.kernel_axes``; ``walls`` the walls'
+    geometry record (``Boundary.kernel_walls``: a centre it finds inadmissible is rejected). ``pos`` (N, 2) holds accepted
     centres; ``placed`` counts how many of ``order`` are done;
     ``head``/``nxt`` form a cell linked list (cell size ``cell`` ≥ largest contact distance).
     Returns the new ``placed``.
@@ -118,6 +119,8 @@ def _insert(pos, radius, placed, order, candidates, lo, hi, box, px, py, head, n
         x = lo[i, 0] + candidates[k, 0] * (hi[i, 0] - lo[i, 0])
         y = lo[i, 1] + candidates[k, 1] * (hi[i, 1] - lo[i, 1])
         k += 1
+        if not admissible(walls, x, y, ri):
+            continue
         cx = int(x / cell) % ncell
         cy = int(y / cell) % ncell
         ok = True
@@ -193,7 +196,8 @@ def place_disks(radius: np.ndarray, boundary: Boundary, rng: np.random.Generator
         batch = max(1024, 4 * (free.size - placed))
         before = placed
         placed = _insert(pos, radius, placed, free, rng.random((batch, 2)), lo, hi, box,
-                         *boundary.kernel_axes, head, nxt, ncell, cell)
+                         *boundary.kernel_axes, boundary.kernel_walls, head, nxt,
+                         ncell, cell)
         accepted = placed - before
         stalls = stalls + 1 if accepted < max(1, 0.002 * (free.size - placed)) else 0
         if stalls >= 3 and placed < free.size:
@@ -221,7 +225,11 @@ def lattice_disks(radius: np.ndarray, boundary: Boundary, rng: np.random.Generat
     # big disks (the tracer) go at random admissible spots first, the lattice fills the rest
     for i in big:
         lo, hi = boundary.admissible_centre(radius[i])
-        fixed[i] = tuple(lo + rng.random(2) * (hi - lo))
+        while True:
+            c = lo + rng.random(2) * (hi - lo)
+            if boundary.admissible(c, radius[i]):
+                break
+        fixed[i] = tuple(c)
     rest = np.array([i for i in range(n) if i not in fixed], np.int64)
     r = radius[rest].max() if rest.size else 0.0
     lo, hi = boundary.admissible_centre(r)
@@ -245,7 +253,7 @@ def lattice_disks(radius: np.ndarray, boundary: Boundary, rng: np.random.Generat
         jy, jx = np.meshgrid(np.arange(ny), np.arange(nx), indexing="ij")
         sites = np.stack([(jx + 0.5 * (jy % 2)) * dx, jy * dy], axis=-1).reshape(-1, 2)
         sites = boundary.wrap(sites + lo)  # lo = 0 along periodic axes
-        keep = np.ones(len(sites), bool)
+        keep = boundary.admissible(sites, r)
         for i, c in fixed.items():
             d = boundary.displacement(sites, np.asarray(c))
             keep &= np.hypot(d[:, 0], d[:, 1]) >= radius[i] + r
@@ -265,7 +273,7 @@ def lattice_disks(radius: np.ndarray, boundary: Boundary, rng: np.random.Generat
         for i, c in fixed.items():
             d = boundary.displacement(cand, np.asarray(c))
             ok = ok and bool(np.all(np.hypot(d[:, 0], d[:, 1]) >= radius[i] + r))
-        inside = np.all(boundary.axes | ((cand >= lo) & (cand <= hi)), axis=1)
+        inside = boundary.admissible(cand, r)
         if ok:
             sites = np.where(np.asarray(inside)[..., None], boundary.wrap(cand), sites)
     pos = np.empty((n, 2))
@@ -613,7 +621,8 @@ def reinsert(position: np.ndarray, radius: np.ndarray, boundary: Boundary, mover
     placed = 0
     for _ in range(max_batches):
         placed = _insert(pos, radius, placed, movers, rng.random((1024, 2)), lo, hi, box,
-                         *boundary.kernel_axes, head, nxt, ncell, cell)
+                         *boundary.kernel_axes, boundary.kernel_walls, head, nxt,
+                         ncell, cell)
         if placed == movers.size:
             return pos
     raise ValueError(f"no room to reinsert {movers.size - placed} disks")

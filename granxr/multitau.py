@@ -21,7 +21,7 @@ Contract::
     # (one of each ±k pair); j (n_samples, K) complex: at every sample
     # j_⊥(k, t) = Σ_i (m_i / m̄) v_i·ê_⊥ exp(i k·r_i), ê_⊥ = (−k_y, k_x) / |k|
 
-    c = MultiTau(..., bulk=Bulk(follow, region, margin, origin_every, walls=(wx, wy)),
+    c = MultiTau(..., bulk=Bulk(follow, region, margin, origin_every, walls=boundary),
                  box=(Lx, Ly), radii=R (N,))                # and the bulk escapes
     lag, msd, count, exits = c.bulk_result()
     # lag (F,) = 0, δ, … (F − 1) δ; msd (n_types, F) <|r(t0+τ) − r(t0)|²> over the disks that
@@ -71,6 +71,8 @@ from collections import namedtuple
 import numba
 import numpy as np
 
+from granxr import boundary_kernels as BK
+
 __all__ = ["Bulk", "MultiTau", "Tau", "due", "slot", "settle", "wavevectors"]
 
 #: The correlator's arrays, as a kernel takes them: ``bx``, ``bv`` (L, p, 2, N) level buffers
@@ -85,13 +87,15 @@ __all__ = ["Bulk", "MultiTau", "Tau", "due", "slot", "settle", "wavevectors"]
 #: margin, centre x, centre y, x walled, y walled), ``bstep`` (2,) int64 (origin step in
 #: samples, origin sets S), ``brad`` (N,) radii by column, ``borig`` (S, 2, N) origin positions,
 #: ``bact`` (S, N) uint8 followed, ``bsum`` (n_types, F) sums of |Δr|², ``bcnt``, ``bexit``
-#: (n_types, F) int64 (F = 0: none).
+#: (n_types, F) int64 (F = 0: none), ``bwalls`` the walls' geometry record
+#: (:mod:`granxr.boundary_kernels`; None without bulk escapes) that the gaps are measured to.
 Tau = namedtuple("Tau", ["bx", "bv", "sched", "msd", "vcf", "npair", "starts", "col", "clock",
                          "tick", "p", "m", "kint", "kbox", "wm", "jk", "bpar", "bstep", "brad",
-                         "borig", "bact", "bsum", "bcnt", "bexit"])
+                         "borig", "bact", "bsum", "bcnt", "bexit", "bwalls"])
 
 #: What the bulk escapes follow (module docstring): ``follow`` and ``origin_every`` in time,
-#: ``region`` and ``margin`` in length, ``walls`` (x walled, y walled).
+#: ``region`` and ``margin`` in length, ``walls`` the box (a :class:`granxr.boundary.Boundary`
+#: with walls).
 Bulk = namedtuple("Bulk", ["follow", "region", "margin", "origin_every", "walls"])
 
 
@@ -186,11 +190,7 @@ def _bulk(tau, h):
                 uq = np.uintp(q)
                 x = tau.bx[0, uh, 0, uq]
                 y = tau.bx[0, uh, 1, uq]
-                gap = np.inf
-                if wx:
-                    gap = min(gap, min(x, Lx - x) - tau.brad[uq])
-                if wy:
-                    gap = min(gap, min(y, Ly - y) - tau.brad[uq])
+                gap = BK.min_gap(tau.bwalls, x, y, tau.brad[uq])
                 if lag == 0:
                     xr = x if wx else x - Lx * np.floor(x / Lx)
                     yr = y if wy else y - Ly * np.floor(y / Ly)
@@ -407,16 +407,18 @@ class MultiTau:
         wm = np.empty(N)
         wm[col] = mass / mass.mean()  # by column
         bpar, bstep, brad, F, sets = np.zeros(6), np.ones(2, np.int64), np.zeros(N), 0, 0
+        bwalls = None
         if bulk is not None:
             F = int(round(bulk.follow / self.dt)) + 1
             step = max(1, int(round(bulk.origin_every / self.dt)))
             sets = -(-F // step)
-            if not (F >= 2 and bulk.region > 0 and bulk.margin >= 0 and any(bulk.walls)):
+            if not (F >= 2 and bulk.region > 0 and bulk.margin >= 0 and bulk.walls.walls):
                 raise ValueError(f"bulk escapes need follow >= dt, region > 0, margin >= 0 and a wall, got {bulk}")
             if radii is None:
                 raise ValueError("bulk escapes need the radii (radii=)")
             bpar = np.array([bulk.region, bulk.margin, kbox[0] / 2, kbox[1] / 2,
-                             float(bulk.walls[0]), float(bulk.walls[1])])
+                             float(not bulk.walls.periodic[0]), float(not bulk.walls.periodic[1])])
+            bwalls = bulk.walls.kernel_walls
             bstep = np.array([step, sets], np.int64)
             brad[col] = np.broadcast_to(np.asarray(radii, dtype=np.float64), (N,))
         self.state = Tau(np.zeros((L, self.p, 2, N)), np.zeros((L, self.p, 2, N)), sched, np.zeros((n_types, L, self.p)), np.zeros((n_types, L, self.p)),
@@ -425,7 +427,8 @@ class MultiTau:
                          self.p, self.m, kint, kbox, wm,
                          np.zeros((self.n_samples if kint.shape[0] else 0, kint.shape[0]), np.complex128),
                          bpar, bstep, brad, np.zeros((sets, 2, N)), np.zeros((sets, N), np.uint8),
-                         np.zeros((n_types, F)), np.zeros((n_types, F), np.int64), np.zeros((n_types, F), np.int64))
+                         np.zeros((n_types, F)), np.zeros((n_types, F), np.int64), np.zeros((n_types, F), np.int64),
+                         bwalls)
 
     def start(self, t0: float) -> None:
         """Take the samples at the absolute times t0 + k·dt, k = 0 … n_samples − 1 (kernels)."""

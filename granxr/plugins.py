@@ -10,6 +10,7 @@ A simulator is a class registered in the entry-point group ``granxr.simulators``
         supports = frozenset({"collisions", "periodic", "walls", ...})   # effects it can simulate
         protocols = frozenset({"stationary"})
         records = frozenset({"position", "velocity", ...})                  # variables it may write
+        law_fields = frozenset({"normal_restitution", ...})                 # [collisions] fields it reads
         sections = Simulator.sections | {"my_section"}                      # scene sections it reads
         def run(self, scene, writer) -> None: ...                           # stream frames to writer
 
@@ -20,7 +21,8 @@ these, so a section a simulator ignores never makes another run. ``version`` is 
 stored in the run's attrs, not hashed into the key; a run of another version is recomputed and
 kept beside the new one (:mod:`granxr.catalog`).
 
-:func:`get_simulator` refuses a scene whose effects or protocol the simulator lacks *before* any
+:func:`get_simulator` refuses a scene whose effects, protocol or collision-law fields
+(``law_fields``) the simulator lacks *before* any
 work (:class:`UnsupportedScene`, a ``ValueError``). A plugin that fails to import warns and is
 skipped: it never breaks ``import granxr`` (as xarray's backend plugins).
 """
@@ -63,6 +65,10 @@ class Simulator:
     records: ClassVar[frozenset[str]] = frozenset()
     #: the scene sections this simulator reads (the run key hashes only these, see module docstring)
     sections: ClassVar[frozenset[str]] = PHYSICS_SECTIONS
+    #: the fields of the scene's ``[collisions]`` (the collision law) this simulator reads: a scene
+    #: that sets another is refused, so a law the simulator lacks never runs as its default
+    law_fields: ClassVar[frozenset[str]] = frozenset({"normal_restitution", "tangential_restitution",
+                                                      "friction", "contact_duration"})
     #: the deepest overlap (disk–disk or disk–wall) the model allows, relative to the radius:
     #: ~0 for hard disks, a few per cent for soft contacts
     max_overlap: ClassVar[float] = 0.0
@@ -73,6 +79,11 @@ class Simulator:
         if missing:
             raise UnsupportedScene(f"simulator {self.name!r} does not support effect(s) "
                                    f"{', '.join(missing)} (supports: {', '.join(sorted(self.supports))})")
+        if scene.collisions is not None:
+            unread = sorted(scene.collisions.model_fields_set - self.law_fields)
+            if unread:
+                raise UnsupportedScene(f"simulator {self.name!r} does not read collisions.{unread[0]} (its collision "
+                                       f"law reads {', '.join(sorted(self.law_fields))})")
         if scene.protocol.kind not in self.protocols:
             raise UnsupportedScene(f"simulator {self.name!r} does not support protocol "
                                    f"{scene.protocol.kind!r} (supports: {', '.join(sorted(self.protocols))})")

@@ -84,6 +84,7 @@ class Engine(Protocol):
     wall_collisions: int
     events: int
     virial: float
+    wall_momentum: float
     particle_collisions: np.ndarray  # (N,)
 
     def run_until(self, t: float) -> None:
@@ -190,7 +191,7 @@ def stationary(scene, state, engine, writer) -> None:
         from granxr.multitau import MultiTau  # numba: compiled when a run asks for it
 
         dt = cs.every if cs.every is not None else run.sample_every
-        walls = tuple(not p for p in make_boundary(scene.boundary.kind, scene.system.box).periodic)
+        walls = make_boundary(scene.boundary.kind, scene.system.box)
         corr = MultiTau(types, len(names), dt, run.duration, cs.points, cs.average, shells=cs.wavevectors,
                         box=(scene.system.box, scene.system.box), masses=state.mass,
                         bulk=cs.bulk(walls), radii=state.radius)

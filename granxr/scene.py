@@ -95,9 +95,9 @@ class _Section(BaseModel):
 
 
 class System(_Section):
-    box: float = Field(gt=0, allow_inf_nan=False, description="side L of the square box", json_schema_extra={"units": "length"})
+    box: float = Field(gt=0, allow_inf_nan=False, description="side L of the square box (of the square around a round container)", json_schema_extra={"units": "length"})
     packing_fraction: float | None = Field(default=None, gt=0, le=MAX_PACKING, allow_inf_nan=False, description=(
-        "area fraction φ of the disks, tracer included (gives the number of bath disks); give this "
+        "area fraction φ of the disks over the container's area, tracer included (gives the number of bath disks); give this "
         "or n_particles"), json_schema_extra={"units": "1"})
     n_particles: int | None = Field(default=None, ge=1, le=MAX_PARTICLES, description=(
         "number of bath disks; give this or packing_fraction"), json_schema_extra={"units": "1"})
@@ -427,8 +427,9 @@ class Correlators(_Section):
                                      f"escapes); set bulk_follow or leave {name} out")
         return self
 
-    def bulk(self, walls: tuple[bool, bool]):
-        """The :class:`granxr.multitau.Bulk` of this section (None without ``bulk_follow``)."""
+    def bulk(self, walls):
+        """The :class:`granxr.multitau.Bulk` of this section in the box ``walls`` (a
+        :class:`granxr.boundary.Boundary`; None without ``bulk_follow``)."""
         if self.bulk_follow is None:
             return None
         from granxr.multitau import Bulk
@@ -586,12 +587,13 @@ class Scene(BaseModel):
     # ------------------------------------------------------------------ derived numbers
     @property
     def n_particles(self) -> int:
-        """Bath particles; the tracer (if any) comes on top. From φ: N_b = round((φL² − πR_s²)/(πR_b²))."""
+        """Bath particles; the tracer (if any) comes on top. From φ: N_b = round((φA − πR_s²)/(πR_b²)),
+        A the container's area (L² for the square box)."""
         s = self.system
         if s.n_particles is not None:
             return s.n_particles
         assert s.packing_fraction is not None  # System requires exactly one of the two
-        area = s.packing_fraction * s.box**2 - (math.pi * self.tracer.radius**2 if self.tracer else 0.0)
+        area = s.packing_fraction * self.area - (math.pi * self.tracer.radius**2 if self.tracer else 0.0)
         return max(0, int(round(area / (math.pi * s.radius**2))))
 
     @property
@@ -604,7 +606,12 @@ class Scene(BaseModel):
         area = self.n_particles * math.pi * s.radius**2
         if self.tracer:
             area += math.pi * self.tracer.radius**2
-        return area / s.box**2
+        return area / self.area
+
+    @property
+    def area(self) -> float:
+        """The container's area, that φ is taken over (``Boundary.area``: L² for the square box)."""
+        return make_boundary(self.boundary.kind, self.system.box).area()
 
     def mass_of(self, radius: float) -> float:
         """m = ρ·4/3·πR³ for "sphere" (spheres in a plane, the paper), ρ·πR² for "disk"."""

@@ -166,8 +166,8 @@ def shared_args(namespace: dict) -> EngineArgs:
 def box_state(boundary: Boundary, pos, radius, tol: float, clip: bool):
     """Positions (N, 2) into the box and their image counts (N, 2) int64: wrapped into [0, L)
     along periodic axes (images floor(x / L), so unwrapped positions keep them; 0 along walls);
-    along walled axes a centre more than ``tol`` · R beyond R from a wall is a ValueError, and
-    with ``clip`` smaller excursions are clipped back."""
+    a disk overlapping a wall by more than ``tol`` · R is a ValueError, and with ``clip`` smaller
+    overlaps are moved back onto contact (``Boundary.gap``, ``Boundary.clip``)."""
     L = boundary.box
     axes = boundary.axes
     img = np.zeros(pos.shape, np.int64)
@@ -177,14 +177,12 @@ def box_state(boundary: Boundary, pos, radius, tol: float, clip: bool):
         pos[(pos >= L) & axes] -= L
         pos[(pos < 0) & axes] = 0.0
     if boundary.walls:
-        r = radius[:, None]
-        lo, hi = r, L - r
-        bad = ~axes & ((pos < lo - tol * r) | (pos > hi + tol * r))
+        bad = boundary.gap(pos, radius) < -tol * radius
         if np.any(bad):
-            i = int(np.nonzero(bad.any(axis=1))[0][0])
+            i = int(np.flatnonzero(bad)[0])
             raise ValueError(f"particle {i} at {pos[i]} crosses a wall (radius {radius[i]}, box {L})")
         if clip:
-            pos = np.where(axes, pos, np.clip(pos, lo, hi))
+            pos = boundary.clip(pos, radius)
     return pos, img
 
 
@@ -275,11 +273,12 @@ class CounterIndices(Protocol):
     S_COLL: int
     S_WALL: int
     F_VIRIAL: int
+    F_WALLP: int
 
 
 class KernelCounters:
     """Counters every engine reads from its kernel state arrays (``self.ist``, ``self.fst``)
-    through the kernel module ``_K`` (indices ``S_COLL``, ``S_WALL``, ``F_VIRIAL``)."""
+    through the kernel module ``_K`` (indices ``S_COLL``, ``S_WALL``, ``F_VIRIAL``, ``F_WALLP``)."""
 
     _K: CounterIndices | None = None   # the engine's kernel module
     ist: np.ndarray   # integer kernel state, set by the engine
@@ -300,3 +299,9 @@ class KernelCounters:
     @property
     def virial(self) -> float:
         return float(self.fst[self._indices().F_VIRIAL])
+
+    @property
+    def wall_momentum(self) -> float:
+        """The normal momentum the walls have taken (the wall pressure is its rate over
+        ``Boundary.perimeter(R)``)."""
+        return float(self.fst[self._indices().F_WALLP])

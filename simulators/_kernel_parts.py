@@ -5,10 +5,12 @@ the kernels take.
 Records (``collections.namedtuple``; numba specialises a kernel on the *types* of their fields,
 so a field that is ``None`` for an absent effect compiles that effect's code away)
 
-``Space(box, cell, nc, periodic_x, periodic_y)``
-    the square box [0, box)², its nc × nc grid of cells of side ``cell``, and per axis ``True``
-    (periodic) or ``None`` (walls at 0 and box): the numba side of
-    :class:`granxr.boundary.Boundary` (``Boundary.kernel_axes``), built by :func:`space`.
+``Space(box, cell, nc, periodic_x, periodic_y, walls)``
+    the square box [0, box)², its nc × nc grid of cells of side ``cell``, per axis ``True``
+    (periodic) or ``None`` (not periodic), and the ``walls``: a geometry record of
+    :mod:`granxr.boundary_kernels` (its methods give contact times, gaps, normals) or ``None``;
+    the numba side of :class:`granxr.boundary.Boundary` (``kernel_axes``, ``kernel_walls``),
+    built by :func:`space`.
 ``Law(normal_restitution, tangential_restitution, friction, contact_duration)``
     the fields of the scene's ``[collisions]`` section by name, ``None`` where the effect is
     absent (:meth:`granxr.scene.Collisions.kernel_law`; a rough law's friction ``None`` is no
@@ -65,7 +67,7 @@ ensure_fresh()
 __all__ = ["JIT", "JitOptions", "Space", "Law", "Heat", "Frames", "FrameRow", "cell_image", "min_image",
            "wrap", "wrap_periodic"]
 
-Space = namedtuple("Space", ["box", "cell", "nc", "periodic_x", "periodic_y"])
+Space = namedtuple("Space", ["box", "cell", "nc", "periodic_x", "periodic_y", "walls"])
 #: the collision law, field by field the scene's ``[collisions]`` (``Collisions.kernel_law``)
 LAW_FIELDS: tuple[str, ...] = tuple(Collisions.model_fields)
 Law = namedtuple("Law", LAW_FIELDS)  # type: ignore[misc]  # (fields from the scene model)
@@ -100,7 +102,7 @@ def ledger_from(lg: Ledger | None, start: int) -> Ledger | None:
 def space(boundary, cell: float, nc: int) -> Space:
     """The kernels' ``Space`` of a :class:`granxr.boundary.Boundary` and its cell grid."""
     px, py = boundary.kernel_axes
-    return Space(float(boundary.box), float(cell), int(nc), px, py)
+    return Space(float(boundary.box), float(cell), int(nc), px, py, boundary.kernel_walls)
 
 
 def law(fields: dict) -> Law:

@@ -32,7 +32,9 @@ Arrays (N particles, nc x nc cells, P = power of two >= max(N, 2))
     head    (nc*nc,) int32  first particle of each cell (-1 empty)
     ev_t    (N + 1,) float64  predicted event time of each particle (ev_t[N] = inf sentinel)
     ev_code (irec col 0)    >= 0: collision partner; -1/-2 cross x+/x-; -3/-4 cross y+/y-;
-                            -5/-6 wall x=L / x=0; -7/-8 wall y=L / y=0
+                            -5 - w: wall w of ``space.walls`` (a geometry record of
+                            :mod:`granxr.boundary_kernels`: the prediction asks it ``wall_time``,
+                            the collision ``wall_touch`` and ``wall_normal``)
     cand_t  (N,) float64    time of the collision candidate (irec cols 1-2: partner, its counter);
                             the event is min(candidate, cell crossing, wall).  After a crossing only
                             the 3 newly adjacent cells are scanned if the candidate is still valid
@@ -40,7 +42,8 @@ Arrays (N particles, nc x nc cells, P = power of two >= max(N, 2))
     tree    (2P,) int32     tournament tree of particle indices (tree[1] = next particle event);
                             updated leaf-to-root with the winner carried in registers (branch-free)
     pcoll   (N,) int64      per-particle pair-collision counts
-    fst     float64 state   (F_*): tnow, base, virial, collapse-window start (absolute), exit time
+    fst     float64 state   (F_*): tnow, base, virial, collapse-window start (absolute), exit time,
+                            the normal momentum taken by the walls
     ist     int64 state     (S_*): collisions, wall collisions, events, next kick index, loop
                             iterations (particle events incl. invalidated ones), window start, frames
                             done by the last call
@@ -65,7 +68,9 @@ from collections import namedtuple
 
 import numpy as np
 from granxr import multitau as MT
+from granxr import boundary_kernels as BK
 from granxr.simulators import _kernel_parts as KP
+from granxr.simulators import _laws as LW
 from numba import njit
 
 Law = KP.Law
@@ -78,7 +83,8 @@ F_BASE = 1
 F_VIRIAL = 2
 F_WIN_T0 = 3
 F_EXIT = 4
-NFST = 5
+F_WALLP = 5   # the normal momentum the walls took (Σ over wall collisions, the wall pressure)
+NFST = 6
 # ist
 S_COLL = 0
 S_WALL = 1
@@ -118,95 +124,28 @@ def advance_all(ps, t):
 
 
 @njit(**_JIT)
-def impulse(nx, ny, gx, gy, meff, mt, en, beta, mu, rough):
-    """Impulse (on particle i) of a collision with unit normal n (from j to i) and contact-point
-    relative velocity g = v_i - v_j (incl. spin terms).  Returns (dpx, dpy, sticking)."""
-    gn = gx * nx + gy * ny
-    jn = -meff * (1.0 + en) * gn
-    dpx = jn * nx
-    dpy = jn * ny
-    stick = True
-    if rough:
-        gtx = gx - gn * nx
-        gty = gy - gn * ny
-        gt = math.sqrt(gtx * gtx + gty * gty)
-        f = mt * (1.0 + beta)
-        if f * gt <= mu * abs(jn):
-            dpx -= f * gtx
-            dpy -= f * gty
-        else:
-            stick = False
-            if gt > 0.0:
-                s = mu * abs(jn) / gt
-                dpx -= s * gtx
-                dpy -= s * gty
-    return dpx, dpy, stick
-
-
-@njit(**_JIT)
-def pair_impulse(dx, dy, vxi, vyi, vxj, vyj, wi, wj, ri, rj, mi, mj, ii_, ij_, en, beta, mu,
-                 rough):
-    """Impulse (dpx, dpy) on i and torque factor (n x dp)_z of a pair collision at contact;
-    (dx, dy) = r_i - r_j (minimum image).  Scalars only (no array reference counting)."""
-    d = math.sqrt(dx * dx + dy * dy)
-    nx = dx / d
-    ny = dy / d
-    gx = vxi - vxj
-    gy = vyi - vyj
-    meff = mi * mj / (mi + mj)
-    mt = 0.0
-    if rough:
-        s = ri * wi + rj * wj
-        gx += s * ny
-        gy -= s * nx
-        mt = 1.0 / (1.0 / mi + 1.0 / mj + ri * ri / ii_ + rj * rj / ij_)
-    dpx, dpy, stick = impulse(nx, ny, gx, gy, meff, mt, en, beta, mu, rough)
-    return dpx, dpy, nx * dpy - ny * dpx
-
-
-@njit(**_JIT)
-def wall_collide(i, code, ps, mass, inertia, L, law):
-    """Collision of synchronised particle i with a wall (infinite mass, at rest, no spin).
-    code: -5 wall x=L, -6 wall x=0, -7 wall y=L, -8 wall y=0."""
+def wall_collide(i, w, ps, mass, inertia, walls, law):
+    """Collision of synchronised particle i with wall w of ``walls`` (infinite mass, at rest, no
+    spin): the disk is put on contact, then Walton's rule with the wall's inward normal.
+    Returns the normal impulse the wall gave (≥ 0)."""
     rough = law.tangential_restitution is not None
     r = ps[i, 5]
-    nx = 0.0
-    ny = 0.0
-    if code == -5:
-        nx = -1.0
-        ps[i, 0] = L - r
-    elif code == -6:
-        nx = 1.0
-        ps[i, 0] = r
-    elif code == -7:
-        ny = -1.0
-        ps[i, 1] = L - r
-    else:
-        ny = 1.0
-        ps[i, 1] = r
-    gx = ps[i, 2]
-    gy = ps[i, 3]
-    mi = mass[i]
-    en = KP.value(law.normal_restitution, 1.0)
-    beta = KP.value(law.tangential_restitution, -1.0)
-    mu = KP.value(law.friction, np.inf)
-    mt = 0.0
-    if rough:
-        s = r * ps[i, 6]
-        gx += s * ny
-        gy -= s * nx
-        mt = 1.0 / (1.0 / mi + r * r / inertia[i])
+    x, y = BK.wall_touch(walls, w, ps[i, 0], ps[i, 1], r)
+    ps[i, 0] = x
+    ps[i, 1] = y
+    nx, ny = BK.wall_normal(walls, w, x, y)
+    soft = False
     if law.contact_duration is not None:
         t = ps[i, 4]
-        if t - ps[i, 7] < KP.value(law.contact_duration, 0.0):
-            en = 1.0
-            mu = 0.0
+        soft = t - ps[i, 7] < KP.value(law.contact_duration, 0.0)
         ps[i, 7] = t
-    dpx, dpy, stick = impulse(nx, ny, gx, gy, mi, mt, en, beta, mu, rough)
+    mi = mass[i]
+    dpx, dpy, tq = LW.wall_impulse(law, nx, ny, ps[i, 2], ps[i, 3], ps[i, 6], r, mi, inertia[i], soft)
     ps[i, 2] += dpx / mi
     ps[i, 3] += dpy / mi
     if rough:
-        ps[i, 6] -= r / inertia[i] * (nx * dpy - ny * dpx)
+        ps[i, 6] -= r / inertia[i] * tq
+    return nx * dpx + ny * dpy
 
 
 @njit(**_JIT)
@@ -405,14 +344,10 @@ def collide(i, j, tnow, ps, mass, inertia, law, space, ledger, ids, stats):
     ps[j, 4] = tnow
     dx = KP.min_image(ps[i, 0] - ps[j, 0], L, space.periodic_x)
     dy = KP.min_image(ps[i, 1] - ps[j, 1], L, space.periodic_y)
-    en = KP.value(law.normal_restitution, 1.0)
-    beta = KP.value(law.tangential_restitution, -1.0)
-    mu = KP.value(law.friction, np.inf)
+    soft = False
     if is_tc:
         tcd = KP.value(law.contact_duration, 0.0)
-        if tnow - ps[i, 7] < tcd or tnow - ps[j, 7] < tcd:
-            en = 1.0
-            mu = 0.0
+        soft = tnow - ps[i, 7] < tcd or tnow - ps[j, 7] < tcd
         ps[i, 7] = tnow
         ps[j, 7] = tnow
     mi = mass[i]
@@ -423,14 +358,13 @@ def collide(i, j, tnow, ps, mass, inertia, law, space, ledger, ids, stats):
     if stats is not None:
         vxi, vyi, vxj, vyj = ps[i, 2], ps[i, 3], ps[j, 2], ps[j, 3]
     if is_rough:
-        dpx, dpy, tq = pair_impulse(dx, dy, ps[i, 2], ps[i, 3], ps[j, 2], ps[j, 3], ps[i, 6],
-                                    ps[j, 6], ps[i, 5], ps[j, 5], mi, mj, inertia[i],
-                                    inertia[j], en, beta, mu, True)
+        dpx, dpy, tq = LW.pair_impulse(law, dx, dy, ps[i, 2], ps[i, 3], ps[j, 2], ps[j, 3], ps[i, 6],
+                                       ps[j, 6], ps[i, 5], ps[j, 5], mi, mj, inertia[i], inertia[j], soft)
         ps[i, 6] -= ps[i, 5] / inertia[i] * tq
         ps[j, 6] -= ps[j, 5] / inertia[j] * tq
     else:
-        dpx, dpy, tq = pair_impulse(dx, dy, ps[i, 2], ps[i, 3], ps[j, 2], ps[j, 3], 0.0,
-                                    0.0, 0.0, 0.0, mi, mj, 1.0, 1.0, en, beta, mu, False)
+        dpx, dpy, tq = LW.pair_impulse(law, dx, dy, ps[i, 2], ps[i, 3], ps[j, 2], ps[j, 3], 0.0, 0.0, 0.0,
+                                       0.0, mi, mj, 1.0, 1.0, soft)
     ps[i, 2] += dpx / mi
     ps[i, 3] += dpy / mi
     ps[j, 2] -= dpx / mj
@@ -547,28 +481,10 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
             cyc = -3 if pyp else -4
             best = tx if tx <= ty else ty
             code = cxc if tx <= ty else cyc
-            if not is_px:
-                if vxi > 0.0:
-                    t = (L - ri - xi) / vxi
-                    if t < best:
-                        best = t
-                        code = -5
-                elif vxi < 0.0:
-                    t = (ri - xi) / vxi
-                    if t < best:
-                        best = t
-                        code = -6
-            if not is_py:
-                if vyi > 0.0:
-                    t = (L - ri - yi) / vyi
-                    if t < best:
-                        best = t
-                        code = -7
-                elif vyi < 0.0:
-                    t = (ri - yi) / vyi
-                    if t < best:
-                        best = t
-                        code = -8
+            tw, ww = BK.wall_time(space.walls, xi, yi, vxi, vyi, ri)
+            if tw < best:
+                best = tw
+                code = -5 - ww
             if best < 0.0:
                 best = 0.0
             tcross = best
@@ -858,7 +774,7 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
         ps[i, 4] = tnow
         if ledger is not None:
             ei = kinetic(i, ps, mass, inertia, is_rough)
-        wall_collide(i, code, ps, mass, inertia, L, law)
+        fst[F_WALLP] += wall_collide(i, -5 - code, ps, mass, inertia, space.walls, law)
         if ledger is not None:
             ledger.energy[0, ledger.ptype[ids[i]]] += kinetic(i, ps, mass, inertia, is_rough) - ei
         irec[i, 3] += 1

@@ -40,8 +40,9 @@ Arrays (N particles, M neighbour-list entries, nc x nc cells)
     vel (N, 2) f8  half-step velocities v_k - F_k dt/2m;  frc (N, 2) f8 forces F_k;  vp (N, 2) scratch
     spin, trq, inertia (N,) f8 (rough; spin is the half-step w_k - T_k dt/2I; else dummies)
     rad, mass, imass (N,) f8;  pcoll (N,) i8 contacts begun per particle
-    wflag (N,) i8  bit w set = touching wall w (0: x=0, 1: x=L, 2: y=0, 3: y=L; walled axes only); wxi (N, 8) f8
-                   tangential springs of the 4 wall contacts (rough; else (0, 8))
+    wflag (N,) i8  bit w set = touching wall w of ``space.walls`` (a geometry record of
+                   :mod:`granxr.boundary_kernels`: ``wall_range``, ``wall_gap``, ``wall_normal``);
+                   wxi (N, 2 W) f8 the tangential springs of the W wall contacts (rough; else (0, 2 W))
     nb_start (N+1,) i8, nb_j (M,) i8  half Verlet list (j > i, distance < R_i + R_j + skin), rebuilt
                    when sum over steps of max_i |v_half,i| dt (fst[F_MAXDISP], a bound on the largest
                    displacement) exceeds skin / 2
@@ -52,7 +53,9 @@ import math
 from collections import namedtuple
 
 import numpy as np
+from granxr import boundary_kernels as BK
 from granxr.simulators import _kernel_parts as KP
+from granxr.simulators import _laws as LW
 from numba import njit
 
 Contact = namedtuple("Contact", ["dt", "spring", "dashpot", "tangential_spring", "friction", "skin", "law"])
@@ -65,7 +68,8 @@ F_EXIT = 1
 F_MAXDISP = 2
 F_MAXOV = 3     # deepest overlap since the engine last looked (sigma - d; walls: 2 x overlap)
 F_MAXOV_T = 4   # the time of that overlap
-NFST = 5
+F_WALLP = 5     # the normal momentum the walls took (Σ over steps of the wall forces · dt)
+NFST = 6
 # ist
 S_STEP = 0
 S_COLL = 1
@@ -79,38 +83,6 @@ TOL_FRAC = 1e-6
 
 
 _JIT = KP.JIT
-
-
-@njit(**_JIT)
-def tangential(nx, ny, gx, gy, xix, xiy, kt, fn, mu, dt):
-    """Cundall-Strack spring update (scalars): rotate the spring xi into the tangent plane (keeping
-    its length), add the tangential contact-point displacement g_t dt, force -k_t xi capped at
-    mu fn (mu < 0: no cap; the spring is then shortened to the cap).  Returns (ftx, fty, xix, xiy)."""
-    xn = xix * nx + xiy * ny
-    old2 = xix * xix + xiy * xiy
-    xix -= xn * nx
-    xiy -= xn * ny
-    new2 = xix * xix + xiy * xiy
-    if new2 > 0.0:
-        f = math.sqrt(old2 / new2)
-        xix *= f
-        xiy *= f
-    gn = gx * nx + gy * ny
-    xix += (gx - gn * nx) * dt
-    xiy += (gy - gn * ny) * dt
-    ftx = -kt * xix
-    fty = -kt * xiy
-    if mu >= 0.0:
-        fmax = mu * fn
-        ft2 = ftx * ftx + fty * fty
-        if ft2 > fmax * fmax:
-            s = fmax / math.sqrt(ft2)
-            ftx *= s
-            fty *= s
-            if kt > 0.0:
-                xix = -ftx / kt
-                xiy = -fty / kt
-    return ftx, fty, xix, xiy
 
 
 @njit(**_JIT)
@@ -182,8 +154,6 @@ def forces(space, contact, st, nb_start, nb_j, nb_flag, nb_xi, count, stop_i):
     applied to ``vel`` / ``spin``, and frc / trq were zeroed by the caller's drift loop); else
     (init / set_state) frc / trq are zeroed here and contacts present are only flagged.
     Returns (sum over pairs of r_ij . F_ij, wall overlap of particle stop_i or -inf)."""
-    is_px = space.periodic_x is not None
-    is_py = space.periodic_y is not None
     is_inel = contact.dashpot is not None
     is_rough = contact.tangential_spring is not None
     pos, vel, frc, vp, img, spin, trq, rad, mass, imass, inertia, pcoll, wflag, wxi, fst, ist, ids = st
@@ -264,13 +234,10 @@ def forces(space, contact, st, nb_start, nb_j, nb_flag, nb_xi, count, stop_i):
             mj = mass[j]
             meff = mi * mj / (mi + mj)
             deepest = max(deepest, sig - d)
-            fn = meff * W2 * (sig - d)
             vn = 0.0
             if is_inel:
                 vn = (vp[i, 0] - vp[j, 0]) * nx + (vp[i, 1] - vp[j, 1]) * ny
-                fn -= meff * G * vn
-                if fn < 0.0:
-                    fn = 0.0
+            fn = LW.normal_force(meff, W2, contact.dashpot, sig - d, vn)
             tau = dt
             if nb_flag[e] == 0:
                 nb_flag[e] = 1
@@ -288,9 +255,7 @@ def forces(space, contact, st, nb_start, nb_j, nb_flag, nb_xi, count, stop_i):
                     if is_inel:
                         # the dashpot force jumps to gamma v_n at touch: impulse gamma v_n tau over
                         # the step instead of Verlet's (dt/2) gamma v_n
-                        jn = meff * G * (-vn) * (tau - 0.5 * dt)
-                        if jn < -fn * 0.5 * dt:
-                            jn = -fn * 0.5 * dt
+                        jn = LW.onset_impulse(meff, G, vn, tau, dt, fn)
                         jx = jn * nx
                         jy = jn * ny
                         vel[i, 0] += jx / mi
@@ -309,7 +274,7 @@ def forces(space, contact, st, nb_start, nb_j, nb_flag, nb_xi, count, stop_i):
                 gx = vel[i, 0] - vel[j, 0] + s * ny
                 gy = vel[i, 1] - vel[j, 1] - s * nx
                 mt = 1.0 / (1.0 / mi + 1.0 / mj + ri * ri / inertia[i] + rj * rj / inertia[j])
-                ftx, fty, xx, xy = tangential(nx, ny, gx, gy, nb_xi[e, 0], nb_xi[e, 1], mt * OT2,
+                ftx, fty, xx, xy = LW.tangential(nx, ny, gx, gy, nb_xi[e, 0], nb_xi[e, 1], mt * OT2,
                                               fn, mu, tau)
                 nb_xi[e, 0] = xx
                 nb_xi[e, 1] = xy
@@ -328,10 +293,9 @@ def forces(space, contact, st, nb_start, nb_j, nb_flag, nb_xi, count, stop_i):
         if is_rough:
             trq[i] += tqi
     ist[S_COLL] += ncoll
-    if not (is_px and is_py):
-        # walls of the walled axes: 0, 1 (x = 0, L), 2, 3 (y = 0, L)
-        wlo = 2 if is_px else 0
-        whi = 2 if is_py else 4
+    wlo, whi = BK.wall_range(space.walls)
+    if whi > wlo:
+        walls = space.walls
         nwall = 0
         for ii in range(n):
             i = np.uintp(ii)
@@ -339,26 +303,12 @@ def forces(space, contact, st, nb_start, nb_j, nb_flag, nb_xi, count, stop_i):
             x = pos[i, 0]
             y = pos[i, 1]
             fl = wflag[i]
-            if fl == 0 and (is_px or (x > ri and x < L - ri)) and (is_py or (y > ri and y < L - ri)):
+            if fl == 0 and BK.min_gap(walls, x, y, ri) > 0.0:
                 continue
             mi = mass[i]
             for wl in range(wlo, whi):
-                if wl == 0:
-                    ov = ri - x
-                    nx = 1.0
-                    ny = 0.0
-                elif wl == 1:
-                    ov = x + ri - L
-                    nx = -1.0
-                    ny = 0.0
-                elif wl == 2:
-                    ov = ri - y
-                    nx = 0.0
-                    ny = 1.0
-                else:
-                    ov = y + ri - L
-                    nx = 0.0
-                    ny = -1.0
+                ov = -BK.wall_gap(walls, wl, x, y, ri)
+                nx, ny = BK.wall_normal(walls, wl, x, y)
                 if ii == stop_i and ov > stop_ov:
                     stop_ov = ov
                 bit = np.int64(1) << wl
@@ -384,13 +334,10 @@ def forces(space, contact, st, nb_start, nb_j, nb_flag, nb_xi, count, stop_i):
                             wxi[i, 2 * wl + 1] = 0.0
                     continue
                 deepest = max(deepest, ov + ov)
-                fn = mi * W2 * ov
                 vn = 0.0
                 if is_inel:
                     vn = vp[i, 0] * nx + vp[i, 1] * ny
-                    fn -= mi * G * vn
-                    if fn < 0.0:
-                        fn = 0.0
+                fn = LW.normal_force(mi, W2, contact.dashpot, ov, vn)
                 tau = dt
                 if (fl & bit) == 0:
                     fl |= bit
@@ -403,11 +350,10 @@ def forces(space, contact, st, nb_start, nb_j, nb_flag, nb_xi, count, stop_i):
                                 if tau > dt:
                                     tau = dt
                         if is_inel:
-                            jn = mi * G * (-vn) * (tau - 0.5 * dt)
-                            if jn < -fn * 0.5 * dt:
-                                jn = -fn * 0.5 * dt
+                            jn = LW.onset_impulse(mi, G, vn, tau, dt, fn)
                             vel[i, 0] += jn * nx / mi
                             vel[i, 1] += jn * ny / mi
+                            fst[F_WALLP] += jn
                 fx = fn * nx
                 fy = fn * ny
                 if is_rough:
@@ -416,7 +362,7 @@ def forces(space, contact, st, nb_start, nb_j, nb_flag, nb_xi, count, stop_i):
                     gx = vel[i, 0] + s * ny
                     gy = vel[i, 1] - s * nx
                     mt = 1.0 / (1.0 / mi + ri * ri / inertia[i])
-                    ftx, fty, xx, xy = tangential(nx, ny, gx, gy, wxi[i, 2 * wl], wxi[i, 2 * wl + 1],
+                    ftx, fty, xx, xy = LW.tangential(nx, ny, gx, gy, wxi[i, 2 * wl], wxi[i, 2 * wl + 1],
                                                   mt * OT2, fn, mu, tau)
                     wxi[i, 2 * wl] = xx
                     wxi[i, 2 * wl + 1] = xy
@@ -425,6 +371,7 @@ def forces(space, contact, st, nb_start, nb_j, nb_flag, nb_xi, count, stop_i):
                     trq[i] -= ai * (nx * fty - ny * ftx)
                 frc[i, 0] += fx
                 frc[i, 1] += fy
+                fst[F_WALLP] += fn * dt
             wflag[i] = fl
         ist[S_WALL] += nwall
     elif stop_i >= 0:
@@ -438,14 +385,7 @@ def forces(space, contact, st, nb_start, nb_j, nb_flag, nb_xi, count, stop_i):
 @njit(**_JIT)
 def _wall_gap(pos, rad, space, i):
     """Smallest distance of disk i's rim to a wall (<= 0: touching)."""
-    r = rad[i]
-    L = space.box
-    g = np.inf
-    if space.periodic_x is None:
-        g = min(pos[i, 0] - r, L - r - pos[i, 0])
-    if space.periodic_y is None:
-        g = min(g, pos[i, 1] - r, L - r - pos[i, 1])
-    return g
+    return BK.min_gap(space.walls, pos[i, 0], pos[i, 1], rad[i])
 
 
 @njit(**_JIT)
@@ -710,19 +650,13 @@ def potential_energy(space, contact, pos, rad, mass, inertia, nb_start, nb_j, nb
                                 + rad[j] ** 2 / inertia[j])
                     e += 0.5 * mt * OT2 * (nb_xi[k, 0] ** 2 + nb_xi[k, 1] ** 2)
         r = rad[i]
-        walls = 0
-        if space.periodic_x is None:
-            walls += 2
-            for ov in (r - pos[i, 0], pos[i, 0] + r - L):
-                if ov > 0.0:
-                    e += 0.5 * mass[i] * W2 * ov * ov
-        if space.periodic_y is None:
-            walls += 2
-            for ov in (r - pos[i, 1], pos[i, 1] + r - L):
-                if ov > 0.0:
-                    e += 0.5 * mass[i] * W2 * ov * ov
-        if is_rough and walls > 0:
+        wlo, whi = BK.wall_range(space.walls)
+        for wl in range(wlo, whi):
+            ov = -BK.wall_gap(space.walls, wl, pos[i, 0], pos[i, 1], r)
+            if ov > 0.0:
+                e += 0.5 * mass[i] * W2 * ov * ov
+        if is_rough and whi > wlo:
             mt = 1.0 / (1.0 / mass[i] + r * r / inertia[i])
-            for wl in range(8):
+            for wl in range(wxi.shape[1]):
                 e += 0.5 * mt * OT2 * wxi[i, wl] ** 2
     return e

@@ -188,7 +188,7 @@ class Engine(KernelCounters):
         self.trq = np.zeros(n)
         self.pcoll = np.zeros(n, np.int64)
         self.wflag = np.zeros(n, np.int64)
-        self.wxi = np.zeros((n if rough else 0, 8))
+        self.wxi = np.zeros((n if rough else 0, 2 * a.boundary.n_walls))
         self.nb_start = np.zeros(0, np.int64)
         self.nb_j = np.zeros(0, np.int64)
         self.nb_flag = np.zeros(0, np.int64)
@@ -351,7 +351,7 @@ class Engine(KernelCounters):
         """Elastic energy in the contact springs (normal, tangential, walls)."""
         return float(K.potential_energy(self._space, self._contact, self.pos, self.radius, self.mass,
                                         self.inertia, self.nb_start, self.nb_j, self.nb_xi,
-                                        self.wxi if self.rough else np.zeros((self.n, 8))))
+                                        self.wxi if self.rough else np.zeros((self.n, 0))))
 
     def energy(self) -> float:
         return self.kinetic_energy() + self.potential_energy()
