@@ -39,8 +39,6 @@ from typing import ClassVar
 
 import numpy as np
 
-from granxr import boundary_kernels as BK
-
 
 @dataclass(frozen=True)
 class Boundary:
@@ -48,6 +46,8 @@ class Boundary:
     kind: ClassVar[str] = ""
     #: per axis (x, y): periodic (True) or walled (False)
     periodic: ClassVar[tuple[bool, bool]] = (False, False)
+    #: the walls' shape: "planes" (at 0 and L along the walled axes) or another geometry's name
+    shape: ClassVar[str] = "planes"
 
     # ------------------------------------------------------------------ derived
     @property
@@ -67,7 +67,10 @@ class Boundary:
 
     @property
     def effects(self) -> frozenset[str]:
-        return frozenset(({"periodic"} if self.records_images else set()) | ({"walls"} if self.walls else set()))
+        """``periodic`` and/or ``walls``, and the walls' shape where it is not the square's planes
+        (:attr:`shape`): a simulator that handles only plane walls refuses the others."""
+        fx = ({"periodic"} if self.records_images else set()) | ({"walls"} if self.walls else set())
+        return frozenset(fx | ({self.shape} if self.walls and self.shape != "planes" else set()))
 
     @property
     def kernel_axes(self) -> tuple[bool | None, bool | None]:
@@ -77,10 +80,12 @@ class Boundary:
     @property
     def kernel_walls(self):
         """The walls as the kernels' geometry record (:mod:`granxr.boundary_kernels`), or None."""
+        from granxr.boundary_kernels import Planes  # the kernels' side, imported when they ask
+
         if not self.walls:
             return None
         x, y = (None if p else True for p in self.periodic)
-        return BK.Planes(float(self.box), x, y)
+        return Planes(float(self.box), x, y)
 
     @property
     def n_walls(self) -> int:
@@ -167,7 +172,10 @@ class Channel(Boundary):
     periodic: ClassVar[tuple[bool, bool]] = (True, False)
 
 
-BOUNDARIES: dict[str, type[Boundary]] = {cls.kind: cls for cls in (Periodic, Reflecting, Channel)}
+BOUNDARIES: dict[str, type[Boundary]] = {cls.kind: cls for cls in Boundary.__subclasses__()}
+
+#: the effects of every kind: engines whose kernels ask the walls' geometry methods run them all
+BOUNDARY_EFFECTS: frozenset[str] = frozenset().union(*(cls(1.0).effects for cls in BOUNDARIES.values()))
 
 
 def make_boundary(kind: str, box: float) -> Boundary:

@@ -58,7 +58,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from granxr.boundary import make_boundary
+from granxr.boundary import BOUNDARY_EFFECTS, make_boundary
 from granxr.exact import mean_square, xdot2, xsum
 from granxr.plugins import Simulator
 
@@ -66,8 +66,8 @@ from granxr.plugins import Simulator
 SAMPLE_BLOCK = 256
 
 #: what an engine with the common API can simulate and what the protocols record
-ENGINE_EFFECTS = frozenset({"collisions", "periodic", "walls", "restitution", "contact_duration",
-                            "friction", "spin", "heating", "tracer", "saved_state"})
+ENGINE_EFFECTS = frozenset({"collisions", "restitution", "contact_duration", "friction", "spin", "heating",
+                            "tracer", "saved_state"}) | BOUNDARY_EFFECTS
 PROTOCOLS = frozenset({"stationary", "escape"})
 RECORDS = frozenset({"position", "image", "velocity", "spin", "radius", "mass", "collisions",
                      "tracer_position", "tracer_velocity", "tracer_collisions", "exit_time"})
@@ -118,24 +118,22 @@ class EngineSimulator(Simulator):
         run_protocol(self, scene, writer, self.engine_for)
 
 
-def engine_kwargs(scene, state) -> dict:
-    """The engine keywords every simulator shares: configuration, masses, box, boundary, seed
-    (``Scene.noise_seed``: the scene's seed, another for a run from a saved state), the scene's
-    ``[collisions]`` section as it is (inertia and spin only for rough disks) and heating."""
+def engine_spec(scene, state):
+    """The :class:`granxr.simulators._common.EngineSpec` every simulator's engine is built from:
+    configuration, masses, box, boundary, seed (``Scene.noise_seed``: the scene's seed, another
+    for a run from a saved state), the scene's collision law (``Collisions.kernel_law``; inertia
+    and spin only for rough disks), its ``[heating]`` section and the type indices it asks for."""
+    from granxr.simulators._common import EngineSpec
+
     c = scene.collisions
-    kwargs = dict(position=state.position, velocity=state.velocity, radius=state.radius,
-                  mass=state.mass, box=scene.system.box, boundary=scene.boundary.kind, seed=scene.noise_seed,
-                  collisions=c)
-    if c is not None and c.rough:
-        kwargs.update(inertia=state.inertia, spin=state.spin)
-    if scene.run.collision_stats:
-        kwargs["collision_types"] = _types(state.species)[1]
-    if scene.heating is not None:
-        h = scene.heating
-        kwargs["heating"] = (h.eta0_sq, h.interval, h.zero_momentum)
-    if scene.run.energy_ledger:
-        kwargs["ledger_types"] = _types(state.species)[1]
-    return kwargs
+    rough = c is not None and c.rough
+    types = _types(state.species)[1]
+    return EngineSpec(state.position, state.velocity, state.radius, state.mass, scene.system.box,
+                      scene.boundary.kind, inertia=state.inertia if rough else None,
+                      spin=state.spin if rough else None, law=c.kernel_law() if c is not None else {},
+                      heating=scene.heating, seed=scene.noise_seed,
+                      ledger_types=types if scene.run.energy_ledger else None,
+                      collision_types=types if scene.run.collision_stats else None)
 
 
 def run_protocol(simulator, scene, writer, engine_for) -> None:

@@ -33,16 +33,18 @@ _ORDER = ("mass", "length", "time")  # how expressions and units are written: ma
 CONVENTIONS = "CF-1.11"
 #: named dimensionless units kept as written (angles in radians)
 ANGLES = ("rad",)
-_TERM = re.compile(r"^\s*(length|time|mass)\s*(?:\^\s*(-?\d+))?\s*$")
+#: a base to a power: an integer, or a fraction in parentheses (``time^(1/5)``)
+_TERM = re.compile(r"^\s*(length|time|mass)\s*(?:\^\s*(-?\d+|\(\s*-?\d+\s*/\s*\d+\s*\)))?\s*$")
 
 
-def exponents(expr: str) -> dict[str, int]:
+def exponents(expr: str) -> dict[str, Fraction]:
     """``"mass*length^2/time"`` -> ``{"mass": 1, "length": 2, "time": -1}`` (``"1"`` or ``""``: {})."""
-    out = {b: 0 for b in BASES}
+    out = {b: Fraction(0) for b in BASES}
     text = expr.replace(" ", "")
     if text in ("", "1"):
         return {}
-    num, _, den = text.partition("/")
+    top = re.search(r"/(?![^()]*\))", text)  # the first "/" outside a fraction's parentheses
+    num, den = (text[:top.start()], text[top.end():]) if top else (text, "")
     for part, sign in ((num, 1), (den, -1)):
         for term in filter(None, part.split("*")):
             if term == "1":
@@ -50,15 +52,21 @@ def exponents(expr: str) -> dict[str, int]:
             m = _TERM.match(term)
             if m is None:
                 raise ValueError(f"not a dimensionality over length, time, mass: {expr!r}")
-            out[m.group(1)] += sign * int(m.group(2) or 1)
+            out[m.group(1)] += sign * Fraction((m.group(2) or "1").strip("() ").replace(" ", ""))
     return {b: e for b, e in out.items() if e}
 
 
-def expression(exps: Mapping[str, int]) -> str:
+def _power(e) -> str:
+    """An exponent as written: ``2``, or ``(1/5)`` for a fraction."""
+    e = Fraction(e)
+    return str(e.numerator) if e.denominator == 1 else f"({e})"
+
+
+def expression(exps: Mapping[str, Fraction | int]) -> str:
     """The canonical expression of exponents (inverse of :func:`exponents`)."""
     ordered = [(b, exps.get(b, 0)) for b in _ORDER]
-    num = [b if e == 1 else f"{b}^{e}" for b, e in ordered if e > 0]
-    den = [b if e == -1 else f"{b}^{-e}" for b, e in ordered if e < 0]
+    num = [b if e == 1 else f"{b}^{_power(e)}" for b, e in ordered if e > 0]
+    den = [b if e == -1 else f"{b}^{_power(-e)}" for b, e in ordered if e < 0]
     if not num and not den:
         return "1"
     return ("*".join(num) or "1") + ("/" + "*".join(den) if den else "")
@@ -76,8 +84,8 @@ def cf_units(expr: str, symbols: Mapping[str, str] | None = None) -> str:
     if symbols is None or not exps:
         return "1"
     ordered = [(b, exps[b]) for b in _ORDER if b in exps]
-    num = [symbols[b] if e == 1 else f"{symbols[b]}^{e}" for b, e in ordered if e > 0]
-    den = [symbols[b] if e == -1 else f"{symbols[b]}^{-e}" for b, e in ordered if e < 0]
+    num = [symbols[b] if e == 1 else f"{symbols[b]}^{_power(e)}" for b, e in ordered if e > 0]
+    den = [symbols[b] if e == -1 else f"{symbols[b]}^{_power(-e)}" for b, e in ordered if e < 0]
     return ("*".join(num) or "1") + ("/" + "*".join(den) if den else "")
 
 

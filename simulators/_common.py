@@ -1,8 +1,8 @@
 """What every engine with the common engine API validates the same way.
 
-:func:`engine_args` checks and normalises the constructor keywords shared by the event-driven
-and time-step engines (configuration arrays, box, boundary, collision law, heating) and returns
-an :class:`EngineArgs` of plain values and float64 arrays:
+:class:`EngineSpec` is the one record both engines are built from (configuration arrays, box,
+boundary, collision law, heating section, seed, type indices); :func:`engine_args` checks and
+normalises it and returns an :class:`EngineArgs` of plain values and float64 arrays:
 
 - ``pos``, ``vel`` (N, 2); ``radius``, ``mass``, ``inertia`` (N,) (inertia = 1 for smooth disks);
   ``spin`` (N,) or None (smooth disks: None; given non-zero spin for smooth disks is an error),
@@ -13,8 +13,8 @@ an :class:`EngineArgs` of plain values and float64 arrays:
   seed) or None,
 - ``sigmax``: the largest contact distance (sum of the two largest radii), for cell sizes.
 
-Every invalid value raises ``ValueError`` naming the keyword. The bounds are those of the scene's
-sections (:class:`granxr.scene.Collisions`, :class:`granxr.scene.Heating`), checked by them.
+Every invalid value raises ``ValueError`` naming the field. The bounds are those of the scene's
+sections (:class:`granxr.scene.Collisions`, :class:`granxr.scene.Heating`), checked by them once.
 
 The rest is what both engines do the same way around their kernels: :func:`box_state` (positions
 into the box, image counts, the wall check), :func:`wrapped` (the same for a synchronised state),
@@ -23,10 +23,10 @@ into the box, image counts, the wall check), :func:`wrapped` (the same for a syn
 
 from __future__ import annotations
 
-import inspect
 import math
-from dataclasses import dataclass
-from typing import Protocol
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, Protocol
 
 import numpy as np
 from granxr.boundary import Boundary, make_boundary
@@ -69,52 +69,100 @@ class EngineArgs:
     ledger: KP.Ledger | None = None
 
 
-def engine_args(*, position, velocity, radius, mass, box, boundary, inertia=None, spin=None,
-                collisions=None, normal_restitution=1.0, tangential_restitution=None, friction=0.0,
-                contact_duration=None, heating=None, seed=0, ledger_types=None) -> EngineArgs:
-    """See the module docstring. The collision law comes either from ``collisions``, a scene's
-    :class:`granxr.scene.Collisions` section (its fields reach the kernels by name,
-    ``Collisions.kernel_law``), or from the flat keywords, taken literally: a tangential
-    restitution with ``friction=0`` is a rough law with no tangential impulse (spin carried),
-    ``friction=inf`` no Coulomb cap, ``contact_duration`` the TC model's t_c whatever e_n."""
-    radius = np.array(radius, dtype=np.float64).ravel()
+@dataclass(frozen=True)
+class EngineSpec:
+    """The one record an engine is built from: the configuration arrays (N, 2) / (N,), the box,
+    the boundary kind, the collision law as the kernels read it (``law``: the fields of
+    ``_kernel_parts.Law`` by name, ``None`` or absent where an effect is absent; from a scene,
+    ``Collisions.kernel_law()``), the scene's ``[heating]`` section or None, the noise seed, and
+    the optional per-particle type indices of the energy ledger and the collision statistics.
+    :func:`granxr.protocols.engine_spec` makes it from a scene; :meth:`build` from keywords."""
+
+    position: Any
+    velocity: Any
+    radius: Any
+    mass: Any
+    box: float
+    boundary: str = "periodic"
+    inertia: Any = None
+    spin: Any = None
+    law: Mapping[str, float | None] = field(default_factory=dict)
+    heating: Any = None        # granxr.scene.Heating or None
+    seed: int = 0
+    ledger_types: Any = None
+    collision_types: Any = None
+
+    @classmethod
+    def build(cls, *, position, velocity, radius, mass, box, boundary="periodic", inertia=None, spin=None,
+              collisions=None, normal_restitution=1.0, tangential_restitution=None, friction=0.0,
+              contact_duration=None, heating=None, seed=0, ledger_types=None,
+              collision_types=None) -> EngineSpec:
+        """The spec of flat keywords. The collision law comes either from ``collisions``, a scene's
+        :class:`granxr.scene.Collisions` section, or from the law keywords, taken literally: a
+        tangential restitution with ``friction=0`` is a rough law with no tangential impulse (spin
+        carried), ``friction=inf`` no Coulomb cap, ``contact_duration`` the TC model's t_c whatever
+        e_n. ``heating``: a :class:`granxr.scene.Heating` or (eta0_sq, interval, zero_momentum)."""
+        from granxr.scene import Collisions, Heating
+
+        if collisions is None:
+            mu = float(friction)
+            tcd = None if contact_duration is None else float(contact_duration)
+            if tcd is not None and not tcd >= 0:
+                raise ValueError("contact_duration must be >= 0")
+            c = Collisions(normal_restitution=normal_restitution, tangential_restitution=tangential_restitution,
+                           friction=None if mu == math.inf else mu)  # the scene's bounds
+            en = c.normal_restitution
+            rough = tangential_restitution is not None or mu > 0.0
+            if rough and tangential_restitution is None:
+                raise ValueError("friction > 0 needs tangential_restitution (beta0)")
+            law = dict(normal_restitution=en if en < 1.0 else None,
+                       tangential_restitution=c.tangential_restitution if rough else None,
+                       friction=mu if rough else None, contact_duration=tcd)
+        else:
+            if (normal_restitution, tangential_restitution, friction, contact_duration) != (1.0, None, 0.0, None):
+                raise ValueError("give the collision law either as collisions= or as keywords, not both")
+            law = collisions.kernel_law()
+        if heating is not None and not isinstance(heating, Heating):
+            try:
+                eta0_sq, interval, zm = heating
+            except (TypeError, ValueError):
+                raise ValueError("heating must be a Heating section or (eta0_sq, interval, zero_momentum)") from None
+            heating = Heating(eta0_sq=eta0_sq, interval=interval, zero_momentum=bool(zm))
+        return cls(position, velocity, radius, mass, box, boundary, inertia, spin, law, heating, seed,
+                   ledger_types, collision_types)
+
+
+def engine_args(spec: EngineSpec, reads: frozenset[str]) -> EngineArgs:
+    """The validated arrays and records of ``spec`` (see the module docstring) for an engine
+    whose collision law reads the fields ``reads`` (its plugin's ``law_fields``): a law that sets
+    another is refused, so it can never run as the engine's default."""
+    radius = np.array(spec.radius, dtype=np.float64).ravel()
     n = radius.shape[0]
     if n < 1:
         raise ValueError("need at least one particle")
-    pos = f64(position, (n, 2), "position")
-    vel = f64(velocity, (n, 2), "velocity")
-    mass = f64(mass, (n,), "mass")
+    pos = f64(spec.position, (n, 2), "position")
+    vel = f64(spec.velocity, (n, 2), "velocity")
+    mass = f64(spec.mass, (n,), "mass")
     if np.any(radius <= 0) or not np.all(np.isfinite(radius)):
         raise ValueError("radius must be positive and finite")
     if np.any(mass <= 0):
         raise ValueError("mass must be positive")
-    L = float(box)
+    L = float(spec.box)
     if not (L > 0 and math.isfinite(L)):
         raise ValueError("box must be a positive float (side of the square box)")
-    bnd = make_boundary(boundary, L)
-    from granxr.scene import Collisions, Heating
-
-    if collisions is None:
-        mu = float(friction)
-        tcd = None if contact_duration is None else float(contact_duration)
-        if tcd is not None and not tcd >= 0:
-            raise ValueError("contact_duration must be >= 0")
-        c = Collisions(normal_restitution=normal_restitution, tangential_restitution=tangential_restitution,
-                       friction=None if mu == math.inf else mu)  # the scene's bounds
-        en = c.normal_restitution
-        rough = tangential_restitution is not None or mu > 0.0
-        if rough and tangential_restitution is None:
-            raise ValueError("friction > 0 needs tangential_restitution (beta0)")
-        law = dict(normal_restitution=en if en < 1.0 else None,
-                   tangential_restitution=c.tangential_restitution if rough else None,
-                   friction=mu if rough else None, contact_duration=tcd)
-    else:
-        if (normal_restitution, tangential_restitution, friction, contact_duration) != (1.0, None, 0.0, None):
-            raise ValueError("give the collision law either as collisions= or as keywords, not both")
-        law = collisions.kernel_law()
-        en, rough = collisions.normal_restitution, collisions.rough
-        mu = math.inf if collisions.friction is None else collisions.friction
-    beta = law["tangential_restitution"]
+    bnd = make_boundary(spec.boundary, L)
+    unknown = sorted(set(spec.law) - set(KP.LAW_FIELDS))
+    if unknown:
+        raise ValueError(f"law field {unknown[0]!r} unknown, allowed: {', '.join(KP.LAW_FIELDS)}")
+    unread = sorted(f for f, v in spec.law.items() if v is not None and f not in reads)
+    if unread:
+        raise ValueError(f"law field {unread[0]!r} is not read by this engine (it reads {', '.join(sorted(reads))})")
+    law = KP.law(dict(spec.law))
+    en = 1.0 if law.normal_restitution is None else law.normal_restitution
+    rough = law.tangential_restitution is not None
+    beta = law.tangential_restitution
+    mu = math.inf if law.friction is None else law.friction
+    inertia, spin = spec.inertia, spec.spin
     if rough:
         if inertia is None or spin is None:
             raise ValueError("rough disks need inertia and spin arrays")
@@ -127,23 +175,17 @@ def engine_args(*, position, velocity, radius, mass, box, boundary, inertia=None
             raise ValueError("spin given but the collision law is smooth (no tangential law)")
         inertia = np.ones(n)
         spin = None
-    heat = None
-    if heating is not None:
-        try:
-            eta0_sq, interval, zm = heating
-        except (TypeError, ValueError):
-            raise ValueError("heating must be (eta0_sq, interval, zero_momentum)") from None
-        h = Heating(eta0_sq=eta0_sq, interval=interval, zero_momentum=bool(zm))
-        heat = KP.heat(math.sqrt(h.eta0_sq * h.interval), h.interval, h.zero_momentum, seed)
+    h = spec.heating
+    heat = None if h is None else KP.heat(math.sqrt(h.eta0_sq * h.interval), h.interval, h.zero_momentum, spec.seed)
     rs = np.sort(radius)
     sigmax = float(rs[-1] + (rs[-2] if n > 1 else rs[-1]))
     ledger = None
-    if ledger_types is not None:
-        types = np.array(ledger_types, dtype=np.int64).ravel()
+    if spec.ledger_types is not None:
+        types = np.array(spec.ledger_types, dtype=np.int64).ravel()
         if types.shape != (n,) or np.any(types < 0):
             raise ValueError(f"ledger_types must be {n} non-negative integers (a type per particle)")
         ledger = KP.ledger(types, int(types.max()) + 1)
-    return EngineArgs(n, pos, vel, radius, mass, inertia, spin, L, bnd, en, mu, rough, beta, KP.law(law),
+    return EngineArgs(n, pos, vel, radius, mass, inertia, spin, L, bnd, en, mu, rough, beta, law,
                       heat, sigmax, ledger)
 
 
@@ -155,12 +197,6 @@ def cells_per_side(box: float, reach: float, max_side: int, periodic: bool, boun
     if periodic and nc < 3:
         raise ValueError(f"{boundary} box L={box} too small: need L >= 3 x {need}")
     return max(min(nc, max_side), 3 if periodic else 1)
-
-
-def shared_args(namespace: dict) -> EngineArgs:
-    """:func:`engine_args` of the keywords an engine's constructor shares with every engine
-    (``namespace``: its ``locals()``; the engine's own keywords are left out)."""
-    return engine_args(**{k: namespace[k] for k in ENGINE_KEYWORDS})
 
 
 def box_state(boundary: Boundary, pos, radius, tol: float, clip: bool):
@@ -214,10 +250,6 @@ def set_state_args(n, position, velocity, spin, rough, current_spin):
     else:
         spin = None
     return pos, vel, spin
-
-
-#: the constructor keywords every engine of the common API takes and :func:`engine_args` checks
-ENGINE_KEYWORDS = tuple(inspect.signature(engine_args).parameters)
 
 
 def sample_args(n, boundary: Boundary, now, times, particles, stop_on_wall_of, slack=0.0):

@@ -12,7 +12,7 @@ import granxr
 from granxr import schema
 from granxr.boundary import make_boundary
 from granxr.plugins import list_simulators
-from granxr.protocols import engine_kwargs
+from granxr.protocols import engine_spec
 from granxr.scene import Scene
 
 SIMULATORS = sorted(list_simulators())
@@ -221,7 +221,10 @@ def test_collision_law_reaches_the_kernels_by_name(sim):
     assert law == KP.Law(0.87, 0.4, 0.25, 1e-4)
     elastic = list_simulators()[sim].engine_for(_scene(simulator=sim), initial_state(_scene(simulator=sim)))
     assert (elastic._law if hasattr(elastic, "_law") else elastic._contact.law) == KP.Law(None, None, None, None)
-    kw = {k: v for k, v in engine_kwargs(scene, state).items() if k != "collisions"}
+    spec = engine_spec(scene, state)
+    assert spec.heating is scene.heating and spec.law == scene.collisions.kernel_law()  # one record, from the scene
+    kw = dict(position=spec.position, velocity=spec.velocity, radius=spec.radius, mass=spec.mass, box=spec.box,
+              boundary=spec.boundary, inertia=spec.inertia, spin=spec.spin, seed=spec.seed)
     cls = type(engine)
     extra = {"contact_time": engine.contact_time, "steps_per_contact": engine.steps_per_contact} \
         if hasattr(engine, "contact_time") else {}

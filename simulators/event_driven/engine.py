@@ -50,6 +50,7 @@ import math
 import numpy as np
 from granxr.simulators import _kernel_parts as KP
 from granxr.simulators import _common as C
+from granxr.simulators.event_driven import EventDrivenSimulator
 from granxr.simulators._common import InelasticCollapseError, KernelCounters
 from granxr.simulators.event_driven import _kernel as K
 
@@ -78,11 +79,16 @@ class Engine(KernelCounters):
 
     _K = K
 
-    def __init__(self, *, position, velocity, radius, mass, box, boundary, inertia=None, spin=None,
-                 collisions=None, normal_restitution=1.0, tangential_restitution=None, friction=0.0,
-                 contact_duration=None, heating=None, seed=0, ledger_types=None, collapse_rate=None,
-                 collision_types=None):
-        a = C.shared_args(locals())
+    def __init__(self, spec: C.EngineSpec | None = None, /, *, collapse_rate=None, **keywords):
+        """From ``spec`` (:class:`granxr.simulators._common.EngineSpec`), or from its keywords
+        (``EngineSpec.build``: position, velocity, radius, mass, box, boundary, the law, heating…).
+        ``collapse_rate``: see the module docstring."""
+        if spec is None:
+            spec = C.EngineSpec.build(**keywords)
+        elif keywords:
+            raise TypeError(f"give the system either as a spec or as keywords, not both ({', '.join(keywords)})")
+        a = C.engine_args(spec, EventDrivenSimulator.law_fields)
+        boundary, collision_types = spec.boundary, spec.collision_types
         n, pos, vel, radius, mass, inertia, L = a.n, a.pos, a.vel, a.radius, a.mass, a.inertia, a.L
         cr = 1e6 if collapse_rate is None else float(collapse_rate)
         if not cr > 0:

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 
 from granxr.plugins import UnsupportedScene
-from granxr.protocols import EngineSimulator, engine_kwargs
+from granxr.protocols import EngineSimulator, engine_spec
 from granxr.scene import TimeStep
 
 
@@ -61,6 +61,7 @@ class TimeStepSimulator(EngineSimulator):
     version = "4"  # 2: ziggurat heating kicks, energy-conserving escape releases; 3: exactly rounded momentum and energy sums (initial states, escape releases); 4: mean heating kick removed with equal weight per particle, heated escape releases keep the tracer's own velocity and never rescale the bath
     sections = EngineSimulator.sections | {"time_step"}  # the time step is part of its run key
     max_overlap = 0.1
+    law_fields = frozenset({"normal_restitution", "tangential_restitution", "friction", "contact_duration"})  # contact_duration: accepted, soft contacts cannot collapse
 
     def check(self, scene) -> None:
         super().check(scene)
@@ -91,5 +92,5 @@ class TimeStepSimulator(EngineSimulator):
         from granxr.simulators.time_step.engine import Engine
 
         ts = scene.time_step or TimeStep()
-        return Engine(**engine_kwargs(scene, state), contact_time=ts.contact_time,
+        return Engine(engine_spec(scene, state), contact_time=ts.contact_time,
                       steps_per_contact=ts.steps_per_contact, max_overlap=TimeStepSimulator.max_overlap)

@@ -70,6 +70,7 @@ import math
 import numpy as np
 from granxr.simulators import _kernel_parts as KP
 from granxr.simulators import _common as C
+from granxr.simulators.time_step import TimeStepSimulator
 from granxr.simulators._common import InelasticCollapseError, KernelCounters
 from granxr.simulators.time_step import _kernel as K
 
@@ -136,12 +137,18 @@ class Engine(KernelCounters):
 
     _K = K
 
-    def __init__(self, *, position, velocity, radius, mass, box, boundary, inertia=None, spin=None,
-                 collisions=None, normal_restitution=1.0, tangential_restitution=None, friction=0.0,
-                 contact_duration=None, heating=None, seed=0, ledger_types=None, collapse_rate=None,
-                 contact_time=0.002, steps_per_contact=50, skin=None, max_overlap=0.1,
-                 energy_tolerance=0.01):
-        a = C.shared_args(locals())
+    def __init__(self, spec: C.EngineSpec | None = None, /, *, collapse_rate=None, contact_time=0.002,
+                 steps_per_contact=50, skin=None, max_overlap=0.1, energy_tolerance=0.01, **keywords):
+        """From ``spec`` (:class:`granxr.simulators._common.EngineSpec`), or from its keywords
+        (``EngineSpec.build``); the contact model's own keywords: see the module docstring."""
+        if spec is None:
+            spec = C.EngineSpec.build(**keywords)
+        elif keywords:
+            raise TypeError(f"give the system either as a spec or as keywords, not both ({', '.join(keywords)})")
+        if spec.collision_types is not None:
+            raise ValueError("collision_types: the time-step engine has no per-collision statistics")
+        a = C.engine_args(spec, TimeStepSimulator.law_fields)
+        boundary = spec.boundary
         self._ledger = a.ledger  # KP.Ledger or None
         n, pos, vel, radius, mass, inertia, L = a.n, a.pos, a.vel, a.radius, a.mass, a.inertia, a.L
         en, mu, rough, beta = a.en, a.mu, a.rough, a.beta
