@@ -10,6 +10,7 @@ kind          periodic (x, y)  what it is
 periodic      (True, True)    a torus (the paper's periodic boundaries)
 reflecting    (False, False)  four walls (the paper's reflecting boundaries)
 channel       (True, False)   periodic along x, walls at y = 0 and y = L (a channel flow cell)
+circle        (False, False)  a hard circular container of diameter L about (L/2, L/2)
 ============  ==============  ==========================================================
 
 The value provides plain-numpy kernels on arrays whose last axis is ``spatial`` (size 2):
@@ -170,6 +171,44 @@ class Reflecting(Boundary):
 class Channel(Boundary):
     kind: ClassVar[str] = "channel"
     periodic: ClassVar[tuple[bool, bool]] = (True, False)
+
+
+@dataclass(frozen=True)
+class Circle(Boundary):
+    """A hard circular container of diameter ``box`` centred in the square [0, box)²; φ and the
+    wall pressure are taken over its disc and circumference."""
+    kind: ClassVar[str] = "circle"
+    periodic: ClassVar[tuple[bool, bool]] = (False, False)
+    shape: ClassVar[str] = "circle"
+
+    @property
+    def kernel_walls(self):
+        from granxr.boundary_kernels import Circle as Disc
+
+        return Disc(0.5 * self.box, 0.5 * self.box, 0.5 * self.box)
+
+    @property
+    def n_walls(self) -> int:
+        return 1
+
+    def area(self, radius: float = 0.0) -> float:
+        return float(np.pi * (0.5 * self.box - radius) ** 2)
+
+    def perimeter(self, radius: float = 0.0) -> float:
+        return float(2.0 * np.pi * (0.5 * self.box - radius))
+
+    def gap(self, position, radius):
+        d = np.asarray(position, dtype=np.float64) - 0.5 * self.box
+        return (0.5 * self.box - np.asarray(radius, dtype=np.float64)) - np.hypot(d[..., 0], d[..., 1])
+
+    def clip(self, position, radius):
+        pos = np.array(position, dtype=np.float64)
+        d = pos - 0.5 * self.box
+        s = 0.5 * self.box - np.asarray(radius, dtype=np.float64)
+        rho = np.hypot(d[..., 0], d[..., 1])
+        out = rho > s
+        f = np.where(out, s / np.where(out, rho, 1.0), 1.0)
+        return np.where(out[..., None], 0.5 * self.box + d * f[..., None], pos)
 
 
 BOUNDARIES: dict[str, type[Boundary]] = {cls.kind: cls for cls in Boundary.__subclasses__()}

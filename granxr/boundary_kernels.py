@@ -11,6 +11,7 @@ the wrap of a walled axis at compile time. Importing this module compiles nothin
 
 from __future__ import annotations
 
+import math
 from collections import namedtuple
 from typing import Any
 
@@ -277,3 +278,64 @@ class _Planes:
     @njit(inline="always", **_JIT)
     def admissible(g, x, y, r):
         return _axis_gap(g.x, x, r, g.box) >= 0.0 and _axis_gap(g.y, y, r, g.box) >= 0.0
+
+
+Circle = namedtuple("Circle", ["cx", "cy", "radius"])
+"""A hard circular container: wall 0, the circle of ``radius`` about (``cx``, ``cy``)."""
+
+
+@geometry(Circle)
+class _Circle:
+    @staticmethod
+    @njit(inline="always", **_JIT)
+    def wall_range(g):
+        return 0, 1
+
+    @staticmethod
+    @njit(inline="always", **_JIT)
+    def wall_time(g, x, y, vx, vy, r):
+        # |d + v t| = s, d the centre's offset, s = radius − r: the root t > 0 of a t² + 2 b t + c
+        dx = x - g.cx
+        dy = y - g.cy
+        s = g.radius - r
+        a = vx * vx + vy * vy
+        b = dx * vx + dy * vy
+        c = dx * dx + dy * dy - s * s
+        if a == 0.0:
+            return np.inf, -1
+        if c >= 0.0 and b >= 0.0:  # at or beyond the wall, moving out: now
+            return 0.0, 0
+        q = math.sqrt(max(b * b - a * c, 0.0))
+        t = (q - b) / a if b <= 0.0 else -c / (b + q)  # the stable form of the larger root
+        return max(t, 0.0), 0
+
+    @staticmethod
+    @njit(inline="always", **_JIT)
+    def wall_gap(g, w, x, y, r):
+        return (g.radius - r) - math.hypot(x - g.cx, y - g.cy)
+
+    @staticmethod
+    @njit(inline="always", **_JIT)
+    def wall_normal(g, w, x, y):
+        dx = g.cx - x
+        dy = g.cy - y
+        d = math.hypot(dx, dy)
+        return dx / d, dy / d
+
+    @staticmethod
+    @njit(inline="always", **_JIT)
+    def wall_touch(g, w, x, y, r):
+        dx = x - g.cx
+        dy = y - g.cy
+        f = (g.radius - r) / math.hypot(dx, dy)
+        return g.cx + dx * f, g.cy + dy * f
+
+    @staticmethod
+    @njit(inline="always", **_JIT)
+    def min_gap(g, x, y, r):
+        return (g.radius - r) - math.hypot(x - g.cx, y - g.cy)
+
+    @staticmethod
+    @njit(inline="always", **_JIT)
+    def admissible(g, x, y, r):
+        return (g.radius - r) - math.hypot(x - g.cx, y - g.cy) >= 0.0

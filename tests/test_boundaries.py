@@ -19,7 +19,7 @@ from granxr.scene import Scene
 def test_each_kind_closes_the_axes_it_says():
     L = 10.0
     a, b = np.array([9.5, 9.5]), np.array([0.5, 0.5])
-    want = {"periodic": [-1.0, -1.0], "reflecting": [9.0, 9.0], "channel": [-1.0, 9.0]}
+    want = {"periodic": [-1.0, -1.0], "reflecting": [9.0, 9.0], "channel": [-1.0, 9.0], "circle": [9.0, 9.0]}
     assert set(BOUNDARIES) == set(want)
     for kind, d in want.items():
         bnd = make_boundary(kind, L)
@@ -29,11 +29,11 @@ def test_each_kind_closes_the_axes_it_says():
         lo, hi = bnd.admissible_centre(0.5)
         np.testing.assert_allclose(lo, np.where(per, 0.0, 0.5))
         np.testing.assert_allclose(hi, np.where(per, L, L - 0.5))
-        assert bnd.effects == ({"periodic"} if per.any() else set()) | ({"walls"} if not per.all() else set())
+        assert bnd.effects - {"circle"} == ({"periodic"} if per.any() else set()) | ({"walls"} if not per.all() else set())
         assert bnd.kernel_axes == tuple(True if p else None for p in per)
         if bnd.records_images:
             np.testing.assert_allclose(bnd.unwrap(np.array([1.0, 2.0]), np.array([2, 0])), [21.0, 2.0])
-    with pytest.raises(ValueError, match="allowed: periodic, reflecting, channel"):
+    with pytest.raises(ValueError, match="allowed: periodic, reflecting, channel, circle"):
         make_boundary("helical", L)
 
 
