@@ -292,6 +292,22 @@ class Collisions(_Section):
         "t_c of the TC model (Luding & McNamara): a collision within t_c of a partner's previous "
         "one is elastic and smooth, which prevents inelastic collapse; inelastic scenes only"),
         json_schema_extra={"units": "time"})
+    viscoelastic: float | None = Field(default=None, ge=0, allow_inf_nan=False, description=(
+        "δ of viscoelastic disks (Brilliantov & Pöschel): e_n(g) = 1 − C1 δ g^(1/5) + C2 δ² g^(2/5) at the "
+        "normal impact speed g, C1 = 1.15344, C2 = 0.79826, clipped to [0, 1]; in place of a constant "
+        "normal_restitution"), json_schema_extra={"units": "time^(1/5)/length^(1/5)"})
+
+    @model_validator(mode="after")
+    def _one_normal_law(self):
+        if self.viscoelastic is not None and self.normal_restitution != 1:
+            raise ValueError("collisions.viscoelastic replaces normal_restitution: give one of them, got "
+                             f"normal_restitution = {self.normal_restitution}")
+        return self
+
+    @property
+    def inelastic(self) -> bool:
+        """Collisions lose energy: e_n < 1 or a viscoelastic δ > 0."""
+        return self.normal_restitution < 1 or bool(self.viscoelastic)
 
     @property
     def rough(self) -> bool:
@@ -303,13 +319,15 @@ class Collisions(_Section):
         """The law as the engines' kernels take it: a record with these fields by name (see
         ``granxr.simulators._kernel_parts.Law``), ``None`` where the effect is absent: e_n = 1
         (elastic), smooth disks (tangential restitution and friction; a rough law's friction
-        None is no Coulomb cap), no TC model (its t_c acts only on inelastic collisions). A new
-        collision law is a field here, its entry below and its rule in the kernels."""
-        inelastic = self.normal_restitution < 1
-        return dict(normal_restitution=self.normal_restitution if inelastic else None,
+        None is no Coulomb cap), no TC model (its t_c acts only on inelastic collisions), no
+        viscoelasticity (δ = 0). A new collision law is a field here, its entry below and its
+        effect in :attr:`Scene.effects`; its rule goes in ``granxr.simulators._laws`` and its name
+        in the ``law_fields`` of each simulator that has it."""
+        return dict(normal_restitution=self.normal_restitution if self.normal_restitution < 1 else None,
                     tangential_restitution=self.tangential_restitution if self.rough else None,
                     friction=self.friction if self.rough else None,
-                    contact_duration=self.contact_duration if inelastic else None)
+                    contact_duration=self.contact_duration if self.inelastic else None,
+                    viscoelastic=self.viscoelastic if self.viscoelastic else None)
 
 
 class Heating(_Section):
@@ -631,7 +649,7 @@ class Scene(BaseModel):
         fx |= make_boundary(self.boundary.kind, self.system.box).effects
         c = self.collisions
         if c is not None:
-            if c.normal_restitution < 1:
+            if c.inelastic:
                 fx.add("restitution")
                 if c.contact_duration is not None:
                     fx.add("contact_duration")

@@ -14,7 +14,9 @@ Hard disks (event-driven), Walton's rule with the normal restitution of :func:`r
     pair_impulse(law, dx, dy, vi, vj, wi, wj, ri, rj, mi, mj, Ii, Ij, soft) -> (dpx, dpy, n x dp)
     wall_impulse(law, nx, ny, vx, vy, w, r, m, I, soft) -> (dpx, dpy, n x dp)
     restitution(law, g) -> e_n of a collision with normal approach speed g: the constant
-        ``normal_restitution`` (None: 1)
+        ``normal_restitution`` (None: 1), or with ``viscoelastic`` δ the viscoelastic disks'
+        e_n(g) = 1 − C1 δ g^{1/5} + C2 δ² g^{2/5} (Brilliantov & Pöschel, *Kinetic Theory of
+        Granular Gases*, 2004; C1 = 1.15344, C2 = 0.79826) clipped to [0, 1]
 
 Soft disks (time-step), the linear spring-dashpot with a Cundall–Strack tangential spring::
 
@@ -34,10 +36,23 @@ from numba import njit
 
 _JIT = KP.JIT
 
+#: the viscoelastic restitution's coefficients (Brilliantov & Pöschel 2004, eq. 6.22)
+VISCO_C1 = 1.15344
+VISCO_C2 = 0.79826
+
+
+@njit(inline="always", **_JIT)
+def _normal_restitution(en, delta, g):
+    if delta is None:
+        return KP.value(en, 1.0)
+    u = KP.value(delta, 0.0) * max(g, 0.0) ** 0.2
+    return min(max(1.0 - VISCO_C1 * u + VISCO_C2 * u * u, 0.0), 1.0)
+
+
 @njit(inline="always", **_JIT)
 def restitution(law, g):
     """e_n of a collision at normal approach speed g ≥ 0 (module docstring)."""
-    return KP.value(law.normal_restitution, 1.0)
+    return _normal_restitution(law.normal_restitution, law.viscoelastic, g)
 
 
 @njit(**_JIT)

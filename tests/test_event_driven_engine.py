@@ -500,11 +500,11 @@ def test_specialisation_distinct():
     names = list(inspect.signature(K.run.py_func).parameters)
     picked = [names.index(n) for n in ("space", "law", "heat", "ledger", "tau", "stats")]
     sigs = [tuple(str(s[i]) for i in picked) for s in K.run.signatures]
-    elastic_periodic = ("Space(float64, float64, int64, bool, bool, none)", "Law(none x 4)", "none", "none",
+    elastic_periodic = ("Space(float64, float64, int64, bool, bool, none)", "Law(none x 5)", "none", "none",
                         "none", "none")
     assert elastic_periodic in sigs
     assert ("Space(float64, float64, int64, none, none, Planes(float64, bool, bool))",
-            "Law(float64, none, none, none)", "none", "none", "none", "none") in sigs
+            "Law(float64, none, none, none, none)", "none", "none", "none", "none") in sigs
     assert len(set(sigs)) == len(sigs) >= 2
 
 

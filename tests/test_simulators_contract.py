@@ -218,9 +218,9 @@ def test_collision_law_reaches_the_kernels_by_name(sim):
     state = initial_state(scene)
     engine = list_simulators()[sim].engine_for(scene, state)
     law = engine._law if hasattr(engine, "_law") else engine._contact.law
-    assert law == KP.Law(0.87, 0.4, 0.25, 1e-4)
+    assert law == KP.Law(0.87, 0.4, 0.25, 1e-4, None)
     elastic = list_simulators()[sim].engine_for(_scene(simulator=sim), initial_state(_scene(simulator=sim)))
-    assert (elastic._law if hasattr(elastic, "_law") else elastic._contact.law) == KP.Law(None, None, None, None)
+    assert (elastic._law if hasattr(elastic, "_law") else elastic._contact.law) == KP.Law(None, None, None, None, None)
     spec = engine_spec(scene, state)
     assert spec.heating is scene.heating and spec.law == scene.collisions.kernel_law()  # one record, from the scene
     kw = dict(position=spec.position, velocity=spec.velocity, radius=spec.radius, mass=spec.mass, box=spec.box,
