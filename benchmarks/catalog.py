@@ -48,7 +48,8 @@ from typing import TypeVar
 import granxr
 from granxr.catalog import INDEX_CACHE, INDEX_FILE, RACY_NS, Catalog
 from granxr.plugins import get_simulator
-from granxr.scene import Scene, run_key
+from granxr.catalog.keys import run_key
+from granxr.scene import Scene
 
 T = TypeVar("T")
 BOXES = (8.0, 9.0, 10.0)

@@ -80,7 +80,8 @@ def simulate(scene: Scene | str, simulator: str | None = None, catalog=None, pro
     """
     from granxr.catalog import open_catalog
     from granxr.plugins import get_simulator
-    from granxr.scene import Scene, run_key
+    from granxr.catalog.keys import run_key
+    from granxr.scene import Scene
 
     if not isinstance(scene, Scene):
         scene = Scene.from_toml(scene)

@@ -167,7 +167,7 @@ def _cmd_run(args) -> int:
     from granxr.scene import Scene
 
     from granxr.plugins import get_simulator
-    from granxr.scene import run_key
+    from granxr.catalog.keys import run_key
 
     scene = Scene.from_toml(args.scene)
     if args.overrides:
@@ -208,6 +208,7 @@ def _cmd_continue(args) -> int:
 
 def _cmd_sweep(args) -> int:
     import granxr
+    from granxr.catalog.keys import run_key
     from granxr.sweep import expand, grid_values, run_sweep
 
     scenes = expand(args.sweep)
@@ -218,10 +219,10 @@ def _cmd_sweep(args) -> int:
         from granxr.plugins import get_simulator
 
         for s in scenes:
-            state = ("complete" if cat.is_current(s.key, get_simulator(s.simulator, s)) else
-                     "outdated" if cat.is_complete(s.key) else "to run  ")
+            state = ("complete" if cat.is_current(run_key(s), get_simulator(s.simulator, s)) else
+                     "outdated" if cat.is_complete(run_key(s)) else "to run  ")
             values = "  ".join(f"{k}={v}" for k, v in grid_values(args.sweep, s).items())
-            print(f"{s.key}  {state}  {s.name}  {values}")
+            print(f"{run_key(s)}  {state}  {s.name}  {values}")
         return 0
     keys = run_sweep(scenes, catalog=cat, scheduler=args.scheduler, n_workers=args.workers,
                      progress=_progress(args))

@@ -5,8 +5,8 @@ A :class:`Scene` is a pydantic model loaded from TOML (:meth:`Scene.from_toml`) 
 exact. Absent sections mean absent physics: :attr:`Scene.effects` is the frozen set of effects a
 scene switches on, and simulators specialise on it.
 
-The run key (:func:`run_key`, :attr:`Scene.key`) names the run in the catalog. It hashes the
-physics, the scene *as the chosen simulator uses it* (the rule, exactly):
+The run key (:func:`granxr.catalog.keys.run_key`) names the run in the catalog; its rule is
+stated there.
 
 * the sha256 (first 16 hex digits) of the sorted, compact JSON of
   ``model_dump(mode="json", exclude_defaults=True)``, i.e. every field written with its default
@@ -674,9 +674,13 @@ class Scene(BaseModel):
     def to_json(self) -> str:
         return json.dumps(self.canonical(), sort_keys=True, separators=(",", ":"))
 
+
     @cached_property
     def key(self) -> str:
-        """The run key, :func:`run_key` with the scene's own simulator (``self.simulator``)."""
+        """The run key with the scene's own simulator: :func:`granxr.catalog.keys.run_key` (the
+        catalog's rule, which asks the plugins for the sections they read)."""
+        from granxr.catalog.keys import run_key
+
         return run_key(self)
 
     @cached_property
@@ -702,7 +706,6 @@ class Scene(BaseModel):
         if out["packing_fraction"] is None:
             out["packing_fraction"] = self.packing_fraction
         out["phi"] = self.packing_fraction  # actual, tracer included
-        out["key"] = self.key
         return out
 
     # ------------------------------------------------------------------ I/O
@@ -732,48 +735,6 @@ class Scene(BaseModel):
         for dotted, value in overrides.items():
             set_dotted(data, dotted, value)
         return Scene.model_validate(data)
-
-
-# ---------------------------------------------------------------------- run key
-def _simulator_sections(simulator: Any) -> tuple[str, frozenset[str]]:
-    """(name, sections) of a simulator given as a name, a class or an instance."""
-    from granxr import plugins
-
-    if isinstance(simulator, str):
-        cls = plugins.simulator_class(simulator)
-        return simulator, (cls or plugins.Simulator).sections
-    return str(simulator.name), frozenset(simulator.sections)
-
-
-def keyed(scene: Scene, simulator: Any = None) -> dict[str, Any]:
-    """What the run key hashes (rule in the module docstring): the scene as ``simulator`` (a
-    name, class or instance; default ``scene.simulator``) uses it, defaults omitted."""
-    name, sections = _simulator_sections(scene.simulator if simulator is None else simulator)
-    data = scene.model_dump(mode="json", exclude_defaults=True)
-    out: dict[str, Any] = {"seed": scene.seed, "simulator": name}
-    for section, fields in data.items():
-        if not isinstance(fields, dict) or section not in sections:
-            continue
-        if section == "protocol":
-            used = PROTOCOL_FIELDS[scene.protocol.kind]
-            fields = {k: v for k, v in fields.items() if k in used}
-        if section == "initial" and "from" in fields:  # the state's identity, not its path; v2 unused
-            fields = {"from": source_identity(parse_source(fields["from"]))}
-        if fields or section in PRESENCE_SECTIONS:
-            out[section] = fields
-    return out
-
-
-#: hex digits of a run key
-KEY_LENGTH = 16
-
-
-def run_key(scene: Scene, simulator: Any = None) -> str:
-    """The 16-hex-digit run key of ``scene`` run by ``simulator`` (a name, class or instance;
-    default ``scene.simulator``, resolved through :mod:`granxr.plugins`; an unknown simulator
-    reads the :class:`granxr.plugins.Simulator` default sections)."""
-    text = json.dumps(keyed(scene, simulator), sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode()).hexdigest()[:KEY_LENGTH]
 
 
 # ---------------------------------------------------------------------- helpers

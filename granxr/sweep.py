@@ -28,7 +28,7 @@ import logging
 import tomllib
 from pathlib import Path
 
-from granxr.catalog import open_catalog
+from granxr.catalog import open_catalog, run_key
 from granxr.scene import Scene
 
 log = logging.getLogger(__name__)
@@ -80,7 +80,7 @@ def _run_one(scene_json: str, root: str) -> str:
 
     scene = Scene.model_validate_json(scene_json)
     granxr.simulate(scene, catalog=root)
-    return scene.key
+    return run_key(scene)
 
 
 def _warm(scenes: list[Scene]) -> None:
@@ -121,9 +121,9 @@ def run_sweep(scenes: list[Scene], catalog=None, scheduler: str | None = None, n
         from granxr.initial import resolve_source
 
         scenes = [resolve_source(s, cat) for s in scenes]
-    sims = {s.key: get_simulator(s.simulator, s) for s in scenes}  # refuse unsupported scenes first
-    todo = [s for s in {s.key: s for s in scenes}.values() if not cat.is_current(s.key, sims[s.key])]
-    keys = [s.key for s in scenes]
+    sims = {run_key(s): get_simulator(s.simulator, s) for s in scenes}  # refuse unsupported scenes first
+    todo = [s for s in {run_key(s): s for s in scenes}.values() if not cat.is_current(run_key(s), sims[run_key(s)])]
+    keys = [run_key(s) for s in scenes]
     log.info("sweep: %d scenes, %d already complete in %s", len(keys), len(set(keys)) - len(todo), cat.root)
     if not todo:
         return keys
@@ -140,7 +140,7 @@ def run_sweep(scenes: list[Scene], catalog=None, scheduler: str | None = None, n
     log.info("sweep: %d runs to compute on %s%s", len(todo), client.scheduler.address,
              f"; dask dashboard: {link}" if link else "")
     try:
-        futures = [client.submit(_run_one, s.to_json(), root, key=f"granxr-run-{s.key}", pure=False)
+        futures = [client.submit(_run_one, s.to_json(), root, key=f"granxr-run-{run_key(s)}", pure=False)
                    for s in todo]
         bar = None
         if progress:

@@ -69,6 +69,7 @@ from typing import Any
 import numpy as np
 from granxr.study import claims as cl
 from granxr import theory as th
+from granxr.catalog.keys import run_key
 
 _COMMON = dict(periodic_divisor=40.0, sample_every=0.1, escape_sample=0.05, decorrelate=2.0,
                long_factor=16.0, long_every=0.5, fs_wavevectors=3,
@@ -416,7 +417,7 @@ def analyse_heating(cat, scenes: dict[str, list]) -> dict[str, Any]:
     from granxr import analyses as an
 
     def one(s):
-        ds = _open(cat, s.key)
+        ds = _open(cat, run_key(s))
         v = ds.velocity.where(ds.species == "b")
         v2 = _f((v**2).sum("spatial").mean())
         tau_c = _f(an.collision_frequency(ds)["tau_c"])
@@ -432,19 +433,19 @@ def analyse_heating(cat, scenes: dict[str, list]) -> dict[str, Any]:
             out["injected_per_dissipated"] = _f(ds.injected_energy.isel(time=-1).sum()) / lost
         return out
 
-    runs = {s.key: one(s) for s in scenes["heating"] + scenes["heating_radii"]}  # each run read once
+    runs = {run_key(s): one(s) for s in scenes["heating"] + scenes["heating_radii"]}  # each run read once
     rows = []
     for (en, eta), group in _groups(scenes["heating"], lambda s: (s.collisions.normal_restitution,
                                                                   s.heating.eta0_sq)).items():
-        per = [runs[s.key] for s in group]
+        per = [runs[run_key(s)] for s in group]
         rows.append({"normal_restitution": en, "eta0_sq": eta, "seeds": len(per), **_stat(per, ["v2", "tau_c", "P"])})
     fits, P = {}, {}
     for en in sorted({r["normal_restitution"] for r in rows}):
         sub = [r for r in rows if r["normal_restitution"] == en]
         fits[str(en)] = _power_law([r["eta0_sq"] for r in sub], [r["v2"] for r in sub], [r["v2_err"] for r in sub])
-        m, e, n = cl.mean_err([runs[s.key]["P"] for s in scenes["heating"] if s.collisions.normal_restitution == en])
+        m, e, n = cl.mean_err([runs[run_key(s)]["P"] for s in scenes["heating"] if s.collisions.normal_restitution == en])
         P[str(en)] = {"mean": m, "err": e, "n": n}
-        led = [runs[s.key] for s in scenes["heating"] if s.collisions.normal_restitution == en and "P_ledger" in runs[s.key]]
+        led = [runs[run_key(s)] for s in scenes["heating"] if s.collisions.normal_restitution == en and "P_ledger" in runs[run_key(s)]]
         if led:
             ml, el, nl = cl.mean_err([r["P_ledger"] for r in led])
             bal = cl.mean_err([r["injected_per_dissipated"] for r in led])
@@ -452,7 +453,7 @@ def analyse_heating(cat, scenes: dict[str, list]) -> dict[str, Any]:
                               injected_per_dissipated_err=bal[1])
     rr = []
     for r, group in _groups(scenes["heating_radii"], lambda s: s.system.radius).items():
-        per = [runs[s.key] for s in group]
+        per = [runs[run_key(s)] for s in group]
         rr.append({"radius": r, "seeds": len(per), **_stat(per, ["v2", "tau_c"])})
     f = _power_law([r["tau_c"] for r in rr], [r["v2"] for r in rr], [r["v2_err"] for r in rr])
     return {"heating": {"runs": rows, "power_law": fits, "paper_exponent": 2 / 3, "P": P, "paper_P_acetate": 0.145},
@@ -494,7 +495,7 @@ def _periodic(cat, scenes, p, common, curves, out):
         lo, hi = periodic_window(p, L)
         per, msds, ints, lzs = [], [], [], []
         for s in group:
-            ds = _open(cat, s.key)
+            ds = _open(cat, run_key(s))
             d = an.diffusion(ds, t_min=lo, t_max=hi).compute()
             dc = an.diffusion(ds, t_min=common[0], t_max=common[1]).compute()
             c = an.vacf(ds)
@@ -551,7 +552,7 @@ def _periodic(cat, scenes, p, common, curves, out):
         curves[f"vacfint_periodic_L{L:g}"] = _mean_curve(ints)[0]
         curves[f"lz_L{L:g}"] = lzs[0]
     big = max(groups)
-    ds = _open(cat, groups[big][0].key)
+    ds = _open(cat, run_key(groups[big][0]))
     curves["inertia"] = an.inertia(ds).compute()
     curves["diffusion_tensor"] = an.diffusion_tensor(ds, dt=1.0, unwrap=True).compute()
     out.update(periodic=rows, inertia=inertia_rows, lz=lz_rows, D1D2=d_rows, vacf_integral_lag=t_fix)
@@ -568,7 +569,7 @@ def _walls_tensor(cat, scenes, rows: list[dict[str, Any]]) -> None:
     for L, group in _groups(scenes.get("walls_tensor", []), lambda s: s.system.box).items():
         per = []
         for s in group:
-            t = an.diffusion_tensor(_open(cat, s.key), dt=1.0).compute()
+            t = an.diffusion_tensor(_open(cat, run_key(s)), dt=1.0).compute()
             per.append({"D1": _f(t["D1"].mean()), "D2": _f(t["D2"].mean()), "split": _f((t["D1"] - t["D2"]).mean())})
         st = _stat(per, ["D1", "D2", "split"])
         if L in by_box:
@@ -598,7 +599,7 @@ def _walls(cat, scenes, p, curves) -> list[dict[str, Any]]:
     for L, group in _groups(scenes.get("walls", []), lambda s: s.system.box).items():
         per, msds = [], []
         for s in group:
-            ds = _open(cat, s.key)
+            ds = _open(cat, run_key(s))
             b = an.bulk_diffusion(ds, lo, hi)
             region, margin = float(ds.attrs.get("bulk_region", math.nan)), float(ds.attrs.get("bulk_margin", math.nan))
             origins = int(ds.attrs.get("bulk_origins", 0))
@@ -629,7 +630,7 @@ def _escape_part(cat, scenes, common, curves):
 
     rows = []
     for L, group in _groups(scenes["escape"], lambda s: s.system.box).items():
-        dss = [_open(cat, s.key) for s in group]
+        dss = [_open(cat, run_key(s)) for s in group]
         per = [{"D_common": _f(an.diffusion(d, t_min=common[0], t_max=common[1])["D"]),
                 "min_exit": _f(d.exit_time.min())} for d in dss]
         st = _stat(per, ["D_common"])
@@ -646,7 +647,7 @@ def _langevin(cat, scenes, curves):
     from granxr import analyses as an
 
     group = scenes["langevin"]
-    dss = [_open(cat, s.key) for s in group]
+    dss = [_open(cat, run_key(s)) for s in group]
     r_s = group[0].tracer.radius
     m_s, m_b = _masses(r_s)
     per = []
@@ -709,7 +710,7 @@ def _radii(cat, scenes, curves):
     for r_s, group in _groups(scenes["radii"], lambda s: s.tracer.radius).items():
         per = []
         for s in group:
-            d = _open(cat, s.key)
+            d = _open(cat, run_key(s))
             dd = an.diffusion(d).compute()
             rt = an.relaxation_time(d).compute()
             rate = _f(an.collision_frequency(d)["frequency"])
@@ -743,7 +744,7 @@ def _collision_stats(cat, scenes) -> list[dict[str, Any]]:
     for r_s, group in _groups(scenes.get("collision_stats", []), lambda s: s.tracer.radius).items():
         per, counts = [], []
         for s in group:
-            ds = _open(cat, s.key)
+            ds = _open(cat, run_key(s))
             k = [str(t) for t in ds["type"].values].index("s")
             per.append({"nu": _f(ds["collision_dv_v"][k] / ds["collision_v2"][k])})
             counts.append(int(ds["collision_count"][k]))
@@ -764,7 +765,7 @@ def _inelastic_periodic(cat, scenes, p):
         lo, hi = periodic_window(p, L)
         per, sks, vks = [], [], []
         for s in group:
-            ds = _open(cat, s.key)
+            ds = _open(cat, run_key(s))
             D = _f(an.diffusion(ds, t_min=lo, t_max=hi)["D"])
             v2 = _f((ds.velocity**2).sum("spatial").mean())
             per.append({"D": D, "v2": v2, "D_rel": D / float(th.enskog_diffusion(n, 2 * R_B, chi, m * v2 / 2, m))})
@@ -802,7 +803,7 @@ def _engines(cat, scenes, p):
         lo, hi = periodic_window(p, L)
         res: dict[str, list] = defaultdict(list)
         for s in group:
-            ds = _open(cat, s.key)
+            ds = _open(cat, run_key(s))
             res[s.simulator].append({"D": _f(an.diffusion(ds, t_min=lo, t_max=hi)["D"]),
                                      "tau": _f(an.relaxation_time(ds)["tau_int"])})
         ed, ts = _stat(res["event-driven"], ["D", "tau"]), _stat(res["time-step"], ["D", "tau"])
@@ -817,7 +818,7 @@ def _heated_tracers(cat, scenes):
     for r_s, group in _groups(scenes.get("heated_tracers", []), lambda s: s.tracer.radius).items():
         per = []
         for s in group:
-            ds = _open(cat, s.key)
+            ds = _open(cat, run_key(s))
             v2 = (ds.velocity**2).sum("spatial")
             sp = ds.species.values
             row = {"v2_s": _f(v2.isel(particle=int(np.flatnonzero(sp == "s")[0])).mean()),
@@ -845,7 +846,7 @@ def _heated_radii(cat, scenes, tracers):
     for r_s, group in _groups(scenes.get("heated_radii", []), lambda s: s.tracer.radius).items():
         per = []
         for s in group:
-            d = _open(cat, s.key)
+            d = _open(cat, run_key(s))
             dd = an.diffusion(d).compute()
             rt = an.relaxation_time(d).compute()
             per.append({"D": _f(dd["D"]), "tau_e": _f(rt["tau_e"]), "diffusive": bool(dd["diffusive"].values),
@@ -873,7 +874,7 @@ def _periodic_long(cat, scenes, p) -> list[dict[str, Any]]:
         hi = periodic_window(p, L)[1]
         per: list[dict[str, float]] = []
         for s in group:
-            m = an.msd(_open(cat, s.key)).compute()
+            m = an.msd(_open(cat, run_key(s))).compute()
             row = {}
             for f in (1, 2, 4, 8):
                 t = f * hi
@@ -929,7 +930,7 @@ def _finite_size(cat, scenes, p, curves) -> list[dict[str, Any]]:
     rows = []
     for L, group in _groups(scenes.get("finite_size", []), lambda s: s.system.box).items():
         W = periodic_window(p, L)[1]
-        dss = [_open(cat, s.key) for s in group]
+        dss = [_open(cat, run_key(s)) for s in group]
         per, tcs, msds = [], [], []
         for ds in dss:
             N = int(ds.sizes["particle"])
@@ -1035,7 +1036,7 @@ def analyse(cat, scenes: dict[str, list], scale: str = "quick", heating: dict[st
                      "D_paper_equal": tracer_theory(R_B, V2_B)["D_paper"]}
     # one common window for both boundaries: from t = 1 (past the ballistic regime) to the smallest
     # exit time of all escape runs, capped at 2 (the 2D long-time tail makes the local slope grow)
-    exits = [_f(_open(cat, s.key).exit_time.min()) for s in scenes["escape"]]
+    exits = [_f(_open(cat, run_key(s)).exit_time.min()) for s in scenes["escape"]]
     common = (1.0, max(1.2, min([2.0] + [e for e in exits if math.isfinite(e)])))
     out["common_window"] = list(common)
     out["windows"] = {"periodic_divisor": p["periodic_divisor"], "common": list(common),
@@ -1234,9 +1235,9 @@ def run_paper(scale: str = "quick", catalog=None, out: str | Path | None = None,
     counts = {"computed": 0, "reused": 0}
 
     def sweep(todo):
-        missing = sum(not cat.is_current(s.key, get_simulator(s.simulator, s)) for s in {s.key: s for s in todo}.values())
+        missing = sum(not cat.is_current(run_key(s), get_simulator(s.simulator, s)) for s in {run_key(s): s for s in todo}.values())
         counts["computed"] += missing
-        counts["reused"] += len({s.key for s in todo}) - missing
+        counts["reused"] += len({run_key(s) for s in todo}) - missing
         run_sweep(todo, catalog=cat, n_workers=n_workers, progress=progress)
 
     scenes = paper_scenes(scale)

@@ -46,3 +46,16 @@ def test_the_theory_keeps_its_analyses_name():
     from granxr import theory
 
     assert old is theory and theory.chi_henderson(0.0) == 1.0
+
+
+def test_the_scene_is_below_the_plugins_and_the_catalog():
+    # the run key (granxr.catalog.keys) asks the plugins for their sections: the scene never
+    # imports the plugins, and only its Scene.key convenience reaches the catalog (at call time)
+    scene = ROOT / "granxr" / "scene.py"
+    assert not {n for n in imported(scene) if n.startswith("granxr.plugins")}
+    top = ast.parse(scene.read_text()).body
+    top_level = {n.module for n in top if isinstance(n, ast.ImportFrom) and n.module}
+    assert not {n for n in top_level if n.startswith(("granxr.catalog", "granxr.plugins"))}
+    plugins = ast.parse((ROOT / "granxr" / "plugins.py").read_text()).body
+    runtime = {n.module for n in plugins if isinstance(n, ast.ImportFrom) and n.module}
+    assert not {n for n in runtime if n.startswith("granxr.catalog")}

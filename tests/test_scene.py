@@ -167,7 +167,8 @@ def test_escape_key_reads_its_protocol_fields():
 
 def test_time_step_key_depends_on_its_section():
     from granxr.plugins import Simulator, simulator_class
-    from granxr.scene import PHYSICS_SECTIONS, keyed, run_key
+    from granxr.catalog.keys import keyed, run_key
+    from granxr.scene import PHYSICS_SECTIONS
 
     assert simulator_class("time-step").sections == PHYSICS_SECTIONS | {"time_step"}
     assert simulator_class("event-driven").sections == Simulator.sections == PHYSICS_SECTIONS
@@ -188,7 +189,7 @@ def test_time_step_key_depends_on_its_section():
 
 def test_simulator_version_is_not_in_the_key():
     from granxr.plugins import simulator_class
-    from granxr.scene import run_key
+    from granxr.catalog.keys import run_key
 
     s = Scene.model_validate(base())
     cls = simulator_class("event-driven")

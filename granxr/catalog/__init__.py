@@ -83,14 +83,15 @@ checks), :mod:`~granxr.catalog.index` (``index.sqlite``), :mod:`~granxr.catalog.
 listing shows) and :mod:`~granxr.catalog.core` (:class:`Catalog`, re-keying, reads).
 """
 
-from granxr.catalog.core import KEY_SCHEME, KEYS_FILE, Catalog, open_catalog
+from granxr.catalog.core import Catalog, open_catalog
+from granxr.catalog.keys import KEY_SCHEME, KEYS_FILE, run_key
 from granxr.catalog.index import (INDEX_CACHE, INDEX_FILE, INDEX_FORMAT, INDEX_TIMEOUT_S, PROGRESS_MIN_STORES, RACY_NS,
                                   VERIFY_MAX_STORES)
 from granxr.catalog.listing import display_columns
 from granxr.catalog.store import (BUFFER_BYTES, BUFFER_TOTAL_BYTES, CHUNKS_ATTR, PARTICLE_CHUNK, TRAJECTORY_CHUNK,
                                   BrokenRun, RunWriter, store_encoding, versions)
 
-__all__ = ["Catalog", "open_catalog", "RunWriter", "BrokenRun", "store_encoding", "versions", "display_columns",
+__all__ = ["Catalog", "open_catalog", "run_key", "RunWriter", "BrokenRun", "store_encoding", "versions", "display_columns",
            "KEY_SCHEME", "KEYS_FILE", "INDEX_FILE", "INDEX_CACHE", "INDEX_FORMAT", "INDEX_TIMEOUT_S", "RACY_NS",
            "VERIFY_MAX_STORES", "PROGRESS_MIN_STORES", "BUFFER_BYTES", "BUFFER_TOTAL_BYTES", "CHUNKS_ATTR",
            "PARTICLE_CHUNK", "TRAJECTORY_CHUNK"]

@@ -19,7 +19,6 @@ import shutil
 import sys
 import time as _time
 import uuid
-import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -29,21 +28,19 @@ import pandas as pd
 from granxr import _listing
 from granxr._listing import default_root
 from granxr.catalog import index as _ix
-from granxr.catalog.index import (INDEX_CACHE, Entry, Snapshot, _fingerprint, _Index, _list_runs, _progress,
-                                  _read_stores, _snapshot, _store_entry)
+from granxr.catalog.index import INDEX_CACHE, Snapshot, _Index, _list_runs, _read_stores, _snapshot
 from granxr.catalog.listing import _NOT_PHYSICS, _is_range, display_columns
 from granxr.catalog.store import (PARTICLE_CHUNK, TRAJECTORY_CHUNK, BrokenRun, RunWriter, _check_chunks, _read_attrs,
                                   _version_order, _with_unit_attrs)
-from granxr.scene import KEY_LENGTH, PROTOCOL_FIELDS, Scene, run_key
+from granxr.catalog import keys as _keys
+from granxr.catalog import rekey as _rekey
+from granxr.catalog.keys import KEY_LENGTH
+from granxr.scene import Scene
 
 log = logging.getLogger(__name__)
 
 if TYPE_CHECKING:
     import xarray as xr
-
-#: the key rule (granxr.scene.run_key); 1 was the hash of the whole canonical scene
-KEY_SCHEME = 2
-KEYS_FILE = ".keys.json"
 
 
 class Catalog:
@@ -164,7 +161,7 @@ class Catalog:
             self.runs_dir.mkdir()
         except FileExistsError:
             return
-        self._write_keys_file()  # a new catalog: every name it gets follows this key scheme
+        _keys.write_keys_file(self)  # a new catalog: every name it gets follows this key scheme
 
     def _install(self, src: Path, key: str, keep_equal: bool) -> tuple[Path, list[Path]]:
         """Move the store ``src`` to ``runs/<key>.zarr`` by an atomic rename. If a store is
@@ -206,58 +203,9 @@ class Catalog:
             return moved, aside
         raise RuntimeError(f"could not move run {key} into {final}: {error}")
 
-    # ---------------------------------------------------------------- re-keying
-    @staticmethod
-    def _key_rule() -> tuple[dict[str, Any], dict[str, list[str]]]:
-        """What the names in runs/ depend on: (the key scheme, the default sections and the
-        protocol fields each protocol reads; the sections each installed simulator reads)."""
-        from granxr.plugins import Simulator, list_simulators
-
-        rule = {"key_scheme": KEY_SCHEME, "default_sections": sorted(Simulator.sections),
-                "protocol_fields": {k: sorted(v) for k, v in PROTOCOL_FIELDS.items()}}
-        return rule, {name: sorted(cls.sections) for name, cls in list_simulators(warn=False).items()}
-
-    def _read_keys_file(self) -> dict[str, Any]:
-        try:
-            data = json.loads((self.root / KEYS_FILE).read_text())
-        except (OSError, ValueError):
-            return {}
-        return data if isinstance(data, dict) else {}
-
-    def _write_keys_file(self) -> None:
-        """Record the key rule the names follow; simulators recorded by another installation
-        (not installed here) are kept, so environments with other plugins share a catalog."""
-        rule, sims = self._key_rule()
-        old = self._read_keys_file()
-        if all(old.get(k) == v for k, v in rule.items()) and isinstance(old.get("simulators"), dict):
-            sims = {**old["simulators"], **sims}
-        tmp = self.root / f"{KEYS_FILE}.{uuid.uuid4().hex[:8]}"
-        tmp.write_text(json.dumps({**rule, "simulators": sims}, sort_keys=True, indent=1))
-        os.replace(tmp, self.root / KEYS_FILE)
-
-    def _keys_file_current(self) -> bool:
-        """The names follow the current rule for every simulator installed here."""
-        rule, sims = self._key_rule()
-        old = self._read_keys_file()
-        recorded = old.get("simulators")
-        if not isinstance(recorded, dict) or any(old.get(k) != v for k, v in rule.items()):
-            return False
-        return all(recorded.get(name, rule["default_sections"]) == sections
-                   for name, sections in sims.items())
-
+    # ---------------------------------------------------------------- re-keying (keys.py)
     def _ensure_keys(self) -> None:
-        """Re-key the catalog once if its ``.keys.json`` is missing or out of date."""
-        if self._keys_checked:
-            return
-        self._keys_checked = True
-        if not self.runs_dir.is_dir() or self._keys_file_current():
-            return
-        log.info("re-keying %s to the current key scheme", self.root)
-        try:
-            self._reindex(rebuild=False)  # the index follows the renames; reads catch up the rest
-        except OSError as exc:  # e.g. a read-only catalog: its runs are read where they are
-            warnings.warn(f"granxr: could not re-key catalog {self.root} ({exc}); run "
-                          f"`granxr catalog reindex` with write access", RuntimeWarning, stacklevel=3)
+        _rekey.ensure_keys(self)
 
     def _set_attrs(self, path: Path, **attrs: Any) -> None:
         """Update a store's attrs by an atomic rewrite of its zarr.json."""
@@ -295,94 +243,7 @@ class Catalog:
         run of its key being of another or the same simulator version) | ``displaced`` (a store
         that was at the key, ranked lower and went to outdated/).
         """
-        return self._reindex(rebuild=True)
-
-    def _reindex(self, rebuild: bool) -> list[dict[str, str]]:
-        """:meth:`reindex`; without ``rebuild`` only the renames (each noted in the index)."""
-        from granxr.plugins import simulator_class
-
-        moves: list[dict[str, str]] = []
-        failed: list[str] = []
-        if self.tmp_dir.is_dir():
-            for old in sorted(self.tmp_dir.glob("*.replaced-*")):
-                try:
-                    dest = self._move_aside(old, old.name.split(".")[0])
-                except OSError as exc:
-                    failed.append(f"{old}: {exc}")
-                    continue
-                if dest is not None:
-                    moves.append({"store": old.name, "key": dest.name.split(".")[0],
-                                  "path": str(dest), "action": "outdated"})
-        stores = sorted(self.runs_dir.glob("*.zarr")) if self.runs_dir.is_dir() else []
-        entries: dict[str, Entry] = {}  # the index, read in the same pass
-        touched: set[str] = set()       # names whose store a rename changed: read again after
-        bar = _progress(len(stores), "reindex", always=True) if rebuild else None
-        self._idx.deferred = rebuild
-        try:
-            for path in stores:
-                if bar is not None:
-                    bar.update()
-                sig = _fingerprint(path) if rebuild else None
-                try:
-                    attrs = self._read_attrs(path)
-                    if not attrs.get("complete"):
-                        if rebuild:
-                            entries[path.stem] = _store_entry(path, sig, attrs)
-                        continue
-                    scene = Scene.model_validate_json(attrs["scene"])
-                    if rebuild:
-                        entries[path.stem] = _store_entry(path, sig, attrs, scene)
-                    cls = simulator_class(str(attrs.get("simulator") or scene.simulator))
-                    if cls is None:  # its sections are unknown here: left under the name it has
-                        continue
-                    key = run_key(scene, cls)
-                except Exception:  # noqa: BLE001 - broken (or moved meanwhile): left as it is
-                    if rebuild:
-                        entries.setdefault(path.stem, _store_entry(path, sig))
-                    continue
-                if path.stem == key:
-                    continue
-                touched |= {path.stem, key}
-                self._rekey(path, key, attrs, moves, failed)
-        finally:
-            self._idx.deferred = False
-            if bar is not None:
-                bar.close()
-        if rebuild:
-            for name in touched:
-                entries.pop(name, None)
-                if self.path_of(name).exists():
-                    entries[name] = _store_entry(self.path_of(name))
-            if stores or self._idx.db_path.exists():
-                self._idx.rebuild(entries)
-        self._keys_checked = True
-        if failed:  # .keys.json stays out of date: the next read tries again
-            raise OSError(f"could not re-key {len(failed)} store(s): {'; '.join(failed[:3])}")
-        if self.runs_dir.is_dir():
-            self._write_keys_file()
-        return moves
-
-    def _rekey(self, path: Path, key: str, attrs: dict[str, Any], moves: list[dict[str, str]],
-               failed: list[str]) -> None:
-        """Rename the store ``path`` to ``key`` (see :meth:`reindex`), recording what moved."""
-        try:
-            self._set_attrs(path, key=key, previous_key=attrs.get("key", path.stem))
-            dest, aside = self._install(path, key, keep_equal=True)
-        except FileNotFoundError:  # re-keyed by a concurrent process
-            return
-        except (OSError, RuntimeError) as exc:  # e.g. read-only: read it where it is
-            self._aliases.setdefault(key, path)
-            failed.append(f"{path}: {exc}")
-            return
-        for a in aside:
-            moves.append({"store": key, "key": key, "path": str(a), "action": "displaced"})
-        if dest == self.path_of(key):
-            action = "renamed"
-        else:  # kept in outdated/: the same version as the run (a duplicate) or another
-            run = self._attrs_or_none(self.path_of(key)) or {}
-            same = str(run.get("simulator_version")) == str(attrs.get("simulator_version"))
-            action = "duplicate" if same else "outdated"
-        moves.append({"store": path.stem, "key": key, "path": str(dest), "action": action})
+        return _rekey.reindex(self, rebuild=True)
 
     # ---------------------------------------------------------------- index
     def _status(self, attrs: dict[str, Any]) -> str:

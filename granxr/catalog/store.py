@@ -36,7 +36,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from granxr import schema
-from granxr.scene import Scene, run_key
+from granxr.catalog.keys import run_key
+from granxr.scene import Scene
 from granxr.units import system_attrs
 
 log = logging.getLogger(__name__)
