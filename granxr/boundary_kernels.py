@@ -95,6 +95,9 @@ Planes = namedtuple("Planes", ["box", "x", "y"])
 """Plane walls at 0 and ``box`` along each axis whose flag is True (None: no walls on that axis).
 Walls: 0 at x = box, 1 at x = 0, 2 at y = box, 3 at y = 0."""
 
+#: how the generic methods compile into a kernel: inlined, with the kernels' options
+_OVERLOAD: dict = dict(inline="always", jit_options=dict(nogil=True, error_model="numpy"))
+
 #: geometry record type → {method name: njit function}
 GEOMETRIES: dict[type, dict[str, Any]] = {}
 METHODS = ("wall_range", "wall_time", "wall_gap", "wall_normal", "wall_touch", "min_gap", "admissible")
@@ -145,7 +148,7 @@ def admissible(g, x, y, r):
     raise NotImplementedError("numba only")
 
 
-@overload(wall_range)
+@overload(wall_range, **_OVERLOAD)
 def _ov_wall_range(g):
     if isinstance(g, types.NoneType):
         return lambda g: (0, 0)
@@ -153,7 +156,7 @@ def _ov_wall_range(g):
     return lambda g: f(g)
 
 
-@overload(wall_time)
+@overload(wall_time, **_OVERLOAD)
 def _ov_wall_time(g, x, y, vx, vy, r):
     if isinstance(g, types.NoneType):
         return lambda g, x, y, vx, vy, r: (np.inf, -1)
@@ -161,7 +164,7 @@ def _ov_wall_time(g, x, y, vx, vy, r):
     return lambda g, x, y, vx, vy, r: f(g, x, y, vx, vy, r)
 
 
-@overload(wall_gap)
+@overload(wall_gap, **_OVERLOAD)
 def _ov_wall_gap(g, w, x, y, r):
     if isinstance(g, types.NoneType):  # typed in a kernel's wall branch, never reached
         return lambda g, w, x, y, r: np.inf
@@ -169,7 +172,7 @@ def _ov_wall_gap(g, w, x, y, r):
     return lambda g, w, x, y, r: f(g, w, x, y, r)
 
 
-@overload(wall_normal)
+@overload(wall_normal, **_OVERLOAD)
 def _ov_wall_normal(g, w, x, y):
     if isinstance(g, types.NoneType):  # typed in a kernel's wall branch, never reached
         return lambda g, w, x, y: (0.0, 0.0)
@@ -177,7 +180,7 @@ def _ov_wall_normal(g, w, x, y):
     return lambda g, w, x, y: f(g, w, x, y)
 
 
-@overload(wall_touch)
+@overload(wall_touch, **_OVERLOAD)
 def _ov_wall_touch(g, w, x, y, r):
     if isinstance(g, types.NoneType):  # typed in a kernel's wall branch, never reached
         return lambda g, w, x, y, r: (x, y)
@@ -185,7 +188,7 @@ def _ov_wall_touch(g, w, x, y, r):
     return lambda g, w, x, y, r: f(g, w, x, y, r)
 
 
-@overload(min_gap)
+@overload(min_gap, **_OVERLOAD)
 def _ov_min_gap(g, x, y, r):
     if isinstance(g, types.NoneType):
         return lambda g, x, y, r: np.inf
@@ -193,7 +196,7 @@ def _ov_min_gap(g, x, y, r):
     return lambda g, x, y, r: f(g, x, y, r)
 
 
-@overload(admissible)
+@overload(admissible, **_OVERLOAD)
 def _ov_admissible(g, x, y, r):
     if isinstance(g, types.NoneType):
         return lambda g, x, y, r: True
