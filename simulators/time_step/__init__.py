@@ -58,7 +58,7 @@ def expected_overlap(v2: float, contact_time: float, sigma: float) -> float:
 class TimeStepSimulator(EngineSimulator):
     name = "time-step"
     description = "time-step soft disks (numba): linear spring-dashpot, Cundall-Strack friction, walls, random heating"
-    version = "4"  # 2: ziggurat heating kicks, energy-conserving escape releases; 3: exactly rounded momentum and energy sums (initial states, escape releases); 4: mean heating kick removed with equal weight per particle, heated escape releases keep the tracer's own velocity and never rescale the bath
+    version = "4"  # the history: CHANGELOG.md, "Simulator versions"
     sections = EngineSimulator.sections | {"time_step"}  # the time step is part of its run key
     max_overlap = 0.1
     law_fields = frozenset({"normal_restitution", "tangential_restitution", "friction", "contact_duration"})  # contact_duration: accepted, soft contacts cannot collapse
