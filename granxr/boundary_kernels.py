@@ -205,15 +205,30 @@ def _ov_admissible(g, x, y, r):
 
 
 @njit(inline="always", **_JIT)
-def _axis_time(walled, u, v, r, L):
-    """(time, side) until a disk at u moving at v touches the plane at L (side 0) or 0 (side 1)."""
-    if walled is None:
-        return np.inf, -1
-    if v > 0.0:
-        return (L - r - u) / v, 0
-    if v < 0.0:
-        return (r - u) / v, 1
-    return np.inf, -1
+def _planes_time(wx, wy, L, x, y, vx, vy, r):
+    """(time, wall) until a disk touches the planes at 0 and L of the walled axes (``wx``/``wy``
+    True; None: no walls), the x walls first on a tie."""
+    t = np.inf
+    w = -1
+    if wx is not None:
+        if vx > 0.0:
+            t = (L - r - x) / vx
+            w = 0
+        elif vx < 0.0:
+            t = (r - x) / vx
+            w = 1
+    if wy is not None:
+        if vy > 0.0:
+            ty = (L - r - y) / vy
+            if ty < t:
+                t = ty
+                w = 2
+        elif vy < 0.0:
+            ty = (r - y) / vy
+            if ty < t:
+                t = ty
+                w = 3
+    return t, w
 
 
 @njit(inline="always", **_JIT)
@@ -233,11 +248,7 @@ class _Planes:
     @staticmethod
     @njit(inline="always", **_JIT)
     def wall_time(g, x, y, vx, vy, r):
-        tx, sx = _axis_time(g.x, x, vx, r, g.box)
-        ty, sy = _axis_time(g.y, y, vy, r, g.box)
-        if ty < tx:
-            return ty, 2 + sy
-        return tx, sx
+        return _planes_time(g.x, g.y, g.box, x, y, vx, vy, r)
 
     @staticmethod
     @njit(inline="always", **_JIT)

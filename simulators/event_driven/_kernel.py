@@ -327,8 +327,9 @@ def kinetic(i, ps, mass, inertia, rough):
 def collide(i, j, tnow, ps, mass, inertia, law, space, ledger, ids, stats):
     """The pair collision of i and j at ``tnow``: both synchronised, Walton's rule applied (the TC
     model's collisions within t_c of a previous one are elastic and smooth); returns the virial
-    r_ij . dp_i.  Inlined: one step of :func:`run`'s loop, like :func:`predict` and
-    :func:`cross_cell`."""
+    r_ij . dp_i.  Inlined: one step of :func:`run`'s loop (the cell crossing and the prediction
+    stay written out in the loop: as functions, inlined or not, they make the whole engine
+    markedly slower, as ``python benchmarks/compare_builds.py`` shows)."""
     is_rough = law.tangential_restitution is not None
     is_tc = law.contact_duration is not None
     L = space.box
@@ -382,208 +383,6 @@ def collide(i, j, tnow, ps, mass, inertia, law, space, ledger, ids, stats):
     return dx * dpx + dy * dpy
 
 
-@njit(inline="always", **_JIT)
-def predict(i, tnow, space, ps, pf, irec, irf, head, ev_t, cand_t, rebuild, pmode, hb_c, hb_d, hb_j):
-    """Predict particle i's next event at ``tnow``: the earliest of its cell crossing, its wall
-    contact (``space.walls``) and its pair collision. Sets ``ev_t[i]``, its code ``irec[i, 0]``
-    and its candidate (``irec[i, 1:3]``, ``cand_t[i]``); returns the event's time from ``tnow``.
-    ``rebuild``: the pair candidate comes from :func:`pair_candidates` (``hb_*``); ``pmode`` a
-    cell crossing's code: only the 3 newly adjacent cells are scanned if the candidate holds.
-    Inlined into :func:`run` (``pf``/``irf``: flat views of ``ps``/``irec``)."""
-    is_px = space.periodic_x is not None
-    is_py = space.periodic_y is not None
-    nc = space.nc
-    L = space.box
-    w = space.cell
-    inf = np.inf
-    dt0 = tnow - ps[i, 4]
-    xi = ps[i, 0] + ps[i, 2] * dt0
-    yi = ps[i, 1] + ps[i, 3] * dt0
-    ps[i, 0] = xi
-    ps[i, 1] = yi
-    ps[i, 4] = tnow
-    vxi = ps[i, 2]
-    vyi = ps[i, 3]
-    ri = ps[i, 5]
-    cx = irec[i, 4]
-    cy = irec[i, 5]
-    # cell crossing (branch-free selects)
-    pxp = vxi > 0.0
-    pyp = vyi > 0.0
-    bx = (cx + 1) * w if pxp else cx * w
-    by = (cy + 1) * w if pyp else cy * w
-    tx = (bx - xi) / vxi
-    ty = (by - yi) / vyi
-    # no crossing out of the edge cells of a walled axis (walls come first)
-    if not is_px:
-        tx = inf if (cx == nc - 1 and pxp) or (cx == 0 and not pxp) else tx
-    if not is_py:
-        ty = inf if (cy == nc - 1 and pyp) or (cy == 0 and not pyp) else ty
-    tx = inf if vxi == 0.0 else tx
-    ty = inf if vyi == 0.0 else ty
-    cxc = -1 if pxp else -2
-    cyc = -3 if pyp else -4
-    best = tx if tx <= ty else ty
-    code = cxc if tx <= ty else cyc
-    tw, ww = BK.wall_time(space.walls, xi, yi, vxi, vyi, ri)
-    if tw < best:
-        best = tw
-        code = -5 - ww
-    if best < 0.0:
-        best = 0.0
-    tcross = best
-    ccross = code
-    # pair collisions: full 3x3 neighbourhood, or only the 3 cells that became adjacent after
-    # a cell crossing (then the stored candidate is kept if its partner is unchanged)
-    xlo = -1
-    xhi = 1
-    ylo = -1
-    yhi = 1
-    bc = 1.0
-    bden = 0.0
-    cj = -1
-    if rebuild:
-        bc = hb_c[i]
-        bden = hb_d[i]
-        cj = hb_j[i]
-        ylo = 2  # candidate from the symmetric pass: no scan
-    elif pmode != 0:
-        oj = irec[i, 1]
-        if oj < 0 or irec[i, 2] == irec[np.uintp(oj), 3]:
-            # no candidate, or one whose partner is unchanged: every other pair with the
-            # old neighbours is already predicted (by i before, or by the partner since)
-            if oj >= 0:
-                bc = cand_t[i] - tnow
-                bden = 1.0
-                cj = oj
-            if pmode == -1:
-                xlo = 1
-            elif pmode == -2:
-                xhi = -1
-            elif pmode == -3:
-                ylo = 1
-            else:
-                yhi = -1
-    for ddy in range(ylo, yhi + 1):
-        ny_, shy, oky = KP.cell_image(cy + ddy, nc, L, space.periodic_y)
-        if not oky:
-            continue
-        for ddx in range(xlo, xhi + 1):
-            nx_, shx, okx = KP.cell_image(cx + ddx, nc, L, space.periodic_x)
-            if not okx:
-                continue
-            j = head[np.uintp(ny_ * nc + nx_)]
-            while j >= 0:
-                uj = np.uintp(j)
-                u8 = uj << np.uintp(3)
-                if uj == i:
-                    # skip self (once per full scan; saves a whole pair evaluation)
-                    j = irf[u8 + np.uintp(6)]
-                    continue
-                dtj = tnow - pf[u8 + np.uintp(4)]
-                c, den, ok = approach(
-                    xi - (pf[u8 + np.uintp(0)] + pf[u8 + np.uintp(2)] * dtj + shx),
-                    yi - (pf[u8 + np.uintp(1)] + pf[u8 + np.uintp(3)] * dtj + shy),
-                    vxi - pf[u8 + np.uintp(2)], vyi - pf[u8 + np.uintp(3)],
-                    ri + pf[u8 + np.uintp(5)])
-                ok = ok & (c * bden < bc * den)  # earlier than the best so far
-                bc = c if ok else bc
-                bden = den if ok else bden
-                cj = j if ok else cj
-                j = irf[u8 + np.uintp(6)]
-    cbest = bc / bden
-    if cbest < 0.0:
-        cbest = 0.0
-    irec[i, 1] = cj
-    cand_t[i] = tnow + cbest
-    if cj >= 0:
-        irec[i, 2] = irec[np.uintp(cj), 3]
-    if cbest < tcross:
-        best = cbest
-        code = cj
-    else:
-        best = tcross
-        code = ccross
-    ev_t[i] = tnow + best
-    irec[i, 0] = code
-    return best
-
-@njit(inline="always", **_JIT)
-def cross_cell(i, code, tnow, space, ps, irec, head, img):
-    """Particle i crosses into the next cell (code −1/−2: x+/x−, −3/−4: y+/y−) at ``tnow``: moved
-    there, wrapped through a periodic side (its image count updated), relinked in the cell lists."""
-    is_px = space.periodic_x is not None
-    is_py = space.periodic_y is not None
-    nc = space.nc
-    L = space.box
-    dti = tnow - ps[i, 4]
-    ps[i, 0] += ps[i, 2] * dti
-    ps[i, 1] += ps[i, 3] * dti
-    ps[i, 4] = tnow
-    cx = irec[i, 4]
-    cy = irec[i, 5]
-    c_old = cy * nc + cx
-    if code == -1:
-        cx += 1
-        if is_px and cx == nc:
-            cx = 0
-            ps[i, 0] -= L
-            img[i, 0] += 1
-    elif code == -2:
-        cx -= 1
-        if is_px and cx < 0:
-            cx = nc - 1
-            ps[i, 0] += L
-            img[i, 0] -= 1
-    elif code == -3:
-        cy += 1
-        if is_py and cy == nc:
-            cy = 0
-            ps[i, 1] -= L
-            img[i, 1] += 1
-    else:
-        cy -= 1
-        if is_py and cy < 0:
-            cy = nc - 1
-            ps[i, 1] += L
-            img[i, 1] -= 1
-    # unlink from old cell
-    pv = irec[i, 7]
-    nx2 = irec[i, 6]
-    if pv >= 0:
-        irec[np.uintp(pv), 6] = nx2
-    else:
-        head[np.uintp(c_old)] = nx2
-    if nx2 >= 0:
-        irec[np.uintp(nx2), 7] = pv
-    # link into new cell
-    c_new = np.uintp(cy * nc + cx)
-    h = head[c_new]
-    irec[i, 6] = h
-    irec[i, 7] = -1
-    if h >= 0:
-        irec[np.uintp(h), 7] = i
-    head[c_new] = i
-    irec[i, 4] = cx
-    irec[i, 5] = cy
-
-
-@njit(inline="always", **_JIT)
-def sample_correlator(tau, tnow, ps, img, ids, L):
-    """A correlator sample at ``tnow``: every particle's unwrapped position and velocity, by id,
-    into level 0 of ``tau`` (:mod:`granxr.multitau`), then correlated."""
-    h = np.uintp(MT.slot(tau))
-    for q in range(ps.shape[0]):
-        uq = np.uintp(q)
-        c = np.uintp(tau.col[ids[uq]])
-        dtp = tnow - ps[uq, 4]
-        tau.bx[0, h, 0, c] = ps[uq, 0] + ps[uq, 2] * dtp + img[uq, 0] * L
-        tau.bx[0, h, 1, c] = ps[uq, 1] + ps[uq, 3] * dtp + img[uq, 1] * L
-        tau.bv[0, h, 0, c] = ps[uq, 2]
-        tau.bv[0, h, 1, c] = ps[uq, 3]
-    MT.settle(tau, h)
-
-
 @njit(**_JIT)
 def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, ledger, tau, stats):
     """Advance the system ``st`` through ``times`` (absolute, increasing), recording frames of
@@ -600,6 +399,8 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
     None (none of its arithmetic compiled in).
     On return all particles are synchronised at the last time and the clock is re-based.
     Returns 0 (ok), 1 (inelastic collapse detected; state then is not resumable) or 2 (max_iter)."""
+    is_px = space.periodic_x is not None
+    is_py = space.periodic_y is not None
     is_tc = law.contact_duration is not None
     is_rough = law.tangential_restitution is not None
     ps, mass, inertia, img, irec, head, ev_t, cand_t, tree, pcoll, fst, ist, ids = st
@@ -608,6 +409,7 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
     nc = space.nc
     P = ctl.tree_size
     L = space.box
+    w = space.cell
     inf = np.inf
     nframes = times.shape[0]
     nsel = sel.shape[0]
@@ -649,8 +451,116 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
         for q in range(npend):
             ii = pending[np.uintp(q)]
             i = np.uintp(ii)
-            best = predict(i, tnow, space, ps, pf, irec, irf, head, ev_t, cand_t, rebuild, pmode, hb_c,
-                           hb_d, hb_j)
+            dt0 = tnow - ps[i, 4]
+            xi = ps[i, 0] + ps[i, 2] * dt0
+            yi = ps[i, 1] + ps[i, 3] * dt0
+            ps[i, 0] = xi
+            ps[i, 1] = yi
+            ps[i, 4] = tnow
+            vxi = ps[i, 2]
+            vyi = ps[i, 3]
+            ri = ps[i, 5]
+            cx = irec[i, 4]
+            cy = irec[i, 5]
+            # cell crossing (branch-free selects)
+            pxp = vxi > 0.0
+            pyp = vyi > 0.0
+            bx = (cx + 1) * w if pxp else cx * w
+            by = (cy + 1) * w if pyp else cy * w
+            tx = (bx - xi) / vxi
+            ty = (by - yi) / vyi
+            # no crossing out of the edge cells of a walled axis (walls come first)
+            if not is_px:
+                tx = inf if (cx == nc - 1 and pxp) or (cx == 0 and not pxp) else tx
+            if not is_py:
+                ty = inf if (cy == nc - 1 and pyp) or (cy == 0 and not pyp) else ty
+            tx = inf if vxi == 0.0 else tx
+            ty = inf if vyi == 0.0 else ty
+            cxc = -1 if pxp else -2
+            cyc = -3 if pyp else -4
+            best = tx if tx <= ty else ty
+            code = cxc if tx <= ty else cyc
+            tw, ww = BK.wall_time(space.walls, xi, yi, vxi, vyi, ri)
+            if tw < best:
+                best = tw
+                code = -5 - ww
+            if best < 0.0:
+                best = 0.0
+            tcross = best
+            ccross = code
+            # pair collisions: full 3x3 neighbourhood, or only the 3 cells that became adjacent after
+            # a cell crossing (then the stored candidate is kept if its partner is unchanged)
+            xlo = -1
+            xhi = 1
+            ylo = -1
+            yhi = 1
+            bc = 1.0
+            bden = 0.0
+            cj = -1
+            if rebuild:
+                bc = hb_c[i]
+                bden = hb_d[i]
+                cj = hb_j[i]
+                ylo = 2  # candidate from the symmetric pass: no scan
+            elif pmode != 0:
+                oj = irec[i, 1]
+                if oj < 0 or irec[i, 2] == irec[np.uintp(oj), 3]:
+                    # no candidate, or one whose partner is unchanged: every other pair with the
+                    # old neighbours is already predicted (by i before, or by the partner since)
+                    if oj >= 0:
+                        bc = cand_t[i] - tnow
+                        bden = 1.0
+                        cj = oj
+                    if pmode == -1:
+                        xlo = 1
+                    elif pmode == -2:
+                        xhi = -1
+                    elif pmode == -3:
+                        ylo = 1
+                    else:
+                        yhi = -1
+            for ddy in range(ylo, yhi + 1):
+                ny_, shy, oky = KP.cell_image(cy + ddy, nc, L, space.periodic_y)
+                if not oky:
+                    continue
+                for ddx in range(xlo, xhi + 1):
+                    nx_, shx, okx = KP.cell_image(cx + ddx, nc, L, space.periodic_x)
+                    if not okx:
+                        continue
+                    j = head[np.uintp(ny_ * nc + nx_)]
+                    while j >= 0:
+                        uj = np.uintp(j)
+                        u8 = uj << np.uintp(3)
+                        if uj == i:
+                            # skip self (once per full scan; saves a whole pair evaluation)
+                            j = irf[u8 + np.uintp(6)]
+                            continue
+                        dtj = tnow - pf[u8 + np.uintp(4)]
+                        c, den, ok = approach(
+                            xi - (pf[u8 + np.uintp(0)] + pf[u8 + np.uintp(2)] * dtj + shx),
+                            yi - (pf[u8 + np.uintp(1)] + pf[u8 + np.uintp(3)] * dtj + shy),
+                            vxi - pf[u8 + np.uintp(2)], vyi - pf[u8 + np.uintp(3)],
+                            ri + pf[u8 + np.uintp(5)])
+                        ok = ok & (c * bden < bc * den)  # earlier than the best so far
+                        bc = c if ok else bc
+                        bden = den if ok else bden
+                        cj = j if ok else cj
+                        j = irf[u8 + np.uintp(6)]
+            cbest = bc / bden
+            if cbest < 0.0:
+                cbest = 0.0
+            irec[i, 1] = cj
+            cand_t[i] = tnow + cbest
+            if cj >= 0:
+                irec[i, 2] = irec[np.uintp(cj), 3]
+            if cbest < tcross:
+                best = cbest
+                code = cj
+            else:
+                best = tcross
+                code = ccross
+            ev_t[i] = tnow + best
+            irec[i, 0] = code
             if not rebuild:
                 # tournament update: carry the winner in registers, siblings are independent loads
                 tw = tnow + best
@@ -714,7 +624,16 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
                 # correlator sample: every particle, by id, into level 0
                 if ttau > tnow:
                     tnow = ttau
-                sample_correlator(tau, tnow, ps, img, ids, L)
+                h = np.uintp(MT.slot(tau))
+                for q in range(n):
+                    uq = np.uintp(q)
+                    c = np.uintp(tau.col[ids[uq]])
+                    dtp = tnow - ps[uq, 4]
+                    tau.bx[0, h, 0, c] = ps[uq, 0] + ps[uq, 2] * dtp + img[uq, 0] * L
+                    tau.bx[0, h, 1, c] = ps[uq, 1] + ps[uq, 3] * dtp + img[uq, 1] * L
+                    tau.bv[0, h, 0, c] = ps[uq, 2]
+                    tau.bv[0, h, 1, c] = ps[uq, 3]
+                MT.settle(tau, h)
                 continue
         if ttar <= tev and ttar <= tkick:
             # record frame
@@ -786,7 +705,57 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
             pmode = 0
             continue
         if code >= -4:
-            cross_cell(i, code, tnow, space, ps, irec, head, img)
+            # cell crossing
+            dti = tnow - ps[i, 4]
+            ps[i, 0] += ps[i, 2] * dti
+            ps[i, 1] += ps[i, 3] * dti
+            ps[i, 4] = tnow
+            cx = irec[i, 4]
+            cy = irec[i, 5]
+            c_old = cy * nc + cx
+            if code == -1:
+                cx += 1
+                if is_px and cx == nc:
+                    cx = 0
+                    ps[i, 0] -= L
+                    img[i, 0] += 1
+            elif code == -2:
+                cx -= 1
+                if is_px and cx < 0:
+                    cx = nc - 1
+                    ps[i, 0] += L
+                    img[i, 0] -= 1
+            elif code == -3:
+                cy += 1
+                if is_py and cy == nc:
+                    cy = 0
+                    ps[i, 1] -= L
+                    img[i, 1] += 1
+            else:
+                cy -= 1
+                if is_py and cy < 0:
+                    cy = nc - 1
+                    ps[i, 1] += L
+                    img[i, 1] -= 1
+            # unlink from old cell
+            pv = irec[i, 7]
+            nx2 = irec[i, 6]
+            if pv >= 0:
+                irec[np.uintp(pv), 6] = nx2
+            else:
+                head[np.uintp(c_old)] = nx2
+            if nx2 >= 0:
+                irec[np.uintp(nx2), 7] = pv
+            # link into new cell
+            c_new = np.uintp(cy * nc + cx)
+            h = head[c_new]
+            irec[i, 6] = h
+            irec[i, 7] = -1
+            if h >= 0:
+                irec[np.uintp(h), 7] = i
+            head[c_new] = i
+            irec[i, 4] = cx
+            irec[i, 5] = cy
             ist[S_EVENTS] += 1
             pending[0] = i
             npend = 1
