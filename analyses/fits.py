@@ -90,9 +90,13 @@ def _time_blocks(ds: xr.Dataset, species: str | None, n_blocks: int) -> xr.DataA
 
 def diffusion(ds: xr.Dataset, t_min: float | None = None, t_max: float | None = None,
               species: str | None = None, n_blocks: int = 8, all_data: bool = False,
-              saturation_fraction: float = 0.05, slope_max: float = 1.2) -> xr.Dataset:
+              saturation_fraction: float = 0.05, slope_max: float = 1.2, online: bool | None = None) -> xr.Dataset:
     """D from MSD ~ 4 D t + c on [t_min, t_max]; Dataset D, D_err, intercept, t_min, t_max,
     diffusive, slope.
+
+    ``online``: fit the run's online multiple-tau MSD (``msd_online``, a ``[correlators]`` run)
+    instead of the frames; default: when the run has it and no particle frames. It is summed
+    over the particles, so D_err is NaN (errors come from independent runs).
 
     ``saturation_fraction``: for reflecting walls the default window ends where the MSD reaches
     this fraction of the plateau (L - 2R)^2/3; confinement already lowers the fitted D by ~10 %
@@ -105,7 +109,15 @@ def diffusion(ds: xr.Dataset, t_min: float | None = None, t_max: float | None = 
     from granxr.analyses.msd import escape_displacement2, msd_sums
 
     escape = C.is_escape(ds, species)
-    if escape:
+    from_online = not escape and (online or (online is None and "position" not in ds and "msd_online" in ds))
+    blocks = None
+    if from_online:
+        from granxr.analyses.msd import msd as _msd
+
+        total = _msd(ds, species=species, online=True)
+        frac = 0.25
+        how = "none: the online MSD is summed over the particles"
+    elif escape:
         d2 = escape_displacement2(ds, all_data=all_data)
         db = C.blocked(d2, "trajectory", n_blocks)
         s = db.sum("member", skipna=True)
@@ -114,12 +126,13 @@ def diffusion(ds: xr.Dataset, t_min: float | None = None, t_max: float | None = 
     else:
         s, n = msd_sums(ds, species, n_blocks=n_blocks)
         frac = 0.25
-    total = s.sum("block", skipna=False) / n.sum("block", skipna=False).where(lambda x: x > 0)
-    blocks = s / n.where(n > 0)
-    how = "trajectories" if escape else "particles"
-    if blocks.sizes["block"] < 2 and not escape:  # a single tracer: blocks of time instead
-        blocks = _time_blocks(ds, species, n_blocks)
-        how = "time segments"
+    if not from_online:
+        total = s.sum("block", skipna=False) / n.sum("block", skipna=False).where(lambda x: x > 0)
+        blocks = s / n.where(n > 0)
+        how = "trajectories" if escape else "particles"
+        if blocks.sizes["block"] < 2 and not escape:  # a single tracer: blocks of time instead
+            blocks = _time_blocks(ds, species, n_blocks)
+            how = "time segments"
     lag = total["lag"]
     sat = _saturation(ds, species)
     tmin_in = np.nan if t_min is None else float(t_min)
@@ -148,20 +161,27 @@ def diffusion(ds: xr.Dataset, t_min: float | None = None, t_max: float | None = 
             dask_gufunc_kwargs={"output_sizes": {"coef": 2}},
         )
 
-    ft, fb = fit(total), fit(blocks)
+    ft = fit(total)
     D = ft.isel(coef=0, drop=True) / 4.0
-    Db = fb.isel(coef=0, drop=True) / 4.0
-    err = C.block_stderr(Db)
+    if blocks is None:
+        err = xr.full_like(D, np.nan)
+    else:
+        err = C.block_stderr(fit(blocks).isel(coef=0, drop=True) / 4.0)
     rule = (f"MSD ~ 4 D t + c on [t_min, t_max]; default t_min: local log-log slope < {slope_max:g}; "
             f"default t_max: {frac:g} x longest lag" + ("" if escape else
             f", reflecting: before MSD reaches {saturation_fraction:g} x (L-2R)^2/3"))
     out = xr.Dataset(attrs=dict(ds.attrs))
     out["D"] = C.label(D, ds, "length^2/time", "diffusion coefficient D", window_rule=rule)
-    note = ("NaN unless at least 2 blocks have a fit: a single tracer's time segments (duration / "
-            "n_blocks) must be longer than t_max") if how == "time segments" else \
-        "NaN unless at least 2 blocks have a fit"
-    out["D_err"] = C.label(err, ds, "length^2/time", f"standard error of D (blocks of {how})",
-                           n_blocks=int(blocks.sizes["block"]), note=note)
+    if blocks is None:
+        out["D_err"] = C.label(err, ds, "length^2/time", "standard error of D (no blocks)",
+                               n_blocks=0, note=f"NaN: {how}; take errors over independent runs")
+        out["D"].attrs["msd_estimator"] = "online multiple-tau correlator (granxr.multitau)"
+    else:
+        note = ("NaN unless at least 2 blocks have a fit: a single tracer's time segments (duration / "
+                "n_blocks) must be longer than t_max") if how == "time segments" else \
+            "NaN unless at least 2 blocks have a fit"
+        out["D_err"] = C.label(err, ds, "length^2/time", f"standard error of D (blocks of {how})",
+                               n_blocks=int(blocks.sizes["block"]), note=note)
     out["intercept"] = C.label(ft.isel(coef=1, drop=True), ds, "length^2", "fit intercept c")
     out["t_min"] = C.label(lo.drop_vars("bound", errors="ignore"), ds, "time", "fit window start")
     out["t_max"] = C.label(hi.drop_vars("bound", errors="ignore"), ds, "time", "fit window end")
@@ -184,6 +204,8 @@ def _speed2(ds: xr.Dataset, species: str | None, all_data: bool) -> tuple[xr.Dat
         if not all_data and "exit_time" in ds:
             s = s.where(~(ds["time"] >= ds["exit_time"].min("trajectory", skipna=True)))
         return s, "trajectory"
+    if "velocity" not in ds:
+        C.positions(ds)  # the error that names what such a run has
     v = C.select_species(ds, species)["velocity"].astype(np.float64, copy=False)
     return (v ** 2).sum("spatial", skipna=False), "particle"
 

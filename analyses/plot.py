@@ -557,7 +557,8 @@ def _save_png(obj, path: str) -> None:
 
 
 def save(obj, path: str) -> str:
-    """Render ``obj`` to ``path``: .html via bokeh, .png (and any other suffix) via matplotlib,
+    """Render ``obj`` to ``path``: .html via bokeh (self-contained: bokeh's resources inline, so
+    the page opens offline), .png (and any other suffix) via matplotlib,
     with the options of ``obj`` for that backend (completed from the other backend's, see the
     module docstring). The current HoloViews backend is left as it was. Returns the path."""
     path = str(path)
@@ -568,6 +569,8 @@ def save(obj, path: str) -> str:
         target = _for_backend(obj, backend)
         if path.endswith(".png"):
             _save_png(target, path)
+        elif path.endswith(".html"):  # bokeh's JavaScript embedded: the page opens offline
+            hv.save(target, path, backend=backend, resources="inline")
         else:
             hv.save(target, path, backend=backend)
     finally:

@@ -80,7 +80,9 @@ def simulate(scene: Scene | str, simulator: str | None = None, catalog=None, pro
     """
     from granxr.catalog import open_catalog
     from granxr.plugins import get_simulator
-    from granxr.catalog.keys import run_key
+    import warnings
+
+    from granxr.catalog.keys import UnusedFieldWarning, run_key, unread
     from granxr.scene import Scene
 
     if not isinstance(scene, Scene):
@@ -93,6 +95,8 @@ def simulate(scene: Scene | str, simulator: str | None = None, catalog=None, pro
 
         scene = resolve_source(scene, cat)
     sim = get_simulator(scene.simulator, scene)
+    for why in unread(scene, sim):
+        warnings.warn(why, UnusedFieldWarning, stacklevel=2)
     key = run_key(scene, sim)
     if not cat.is_current(key, sim):
         _log.debug("computing %s (%s, %s) into %s", key, scene.name, sim.name, cat.root)

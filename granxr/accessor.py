@@ -83,11 +83,12 @@ class GranDatasetAccessor:
                                      n_blocks=n_blocks, floor_sigmas=floor_sigmas, c_err=c_err)
 
     def diffusion(self, t_min=None, t_max=None, species=None, n_blocks=8, all_data=False,
-                  saturation_fraction=0.05, slope_max=1.2):
-        """D from MSD ~ 4 D t + c on [t_min, t_max]. See :func:`granxr.analyses.diffusion`."""
+                  saturation_fraction=0.05, slope_max=1.2, online=None):
+        """D from MSD ~ 4 D t + c on [t_min, t_max] (frames, or the online correlators). See
+        :func:`granxr.analyses.diffusion`."""
         return _an().diffusion(self._ds, t_min=t_min, t_max=t_max, species=species,
                                n_blocks=n_blocks, all_data=all_data,
-                               saturation_fraction=saturation_fraction, slope_max=slope_max)
+                               saturation_fraction=saturation_fraction, slope_max=slope_max, online=online)
 
     def v2(self, species=None, all_data=False):
         """Mean square velocity v^2(t) = <|v|^2> over particles or trajectories, dims (..., time).
@@ -262,11 +263,11 @@ class GranDataTreeAccessor:
                          floor_sigmas=floor_sigmas)
 
     def diffusion(self, t_min=None, t_max=None, species=None, n_blocks=8, all_data=False,
-                  saturation_fraction=0.05, slope_max=1.2):
+                  saturation_fraction=0.05, slope_max=1.2, online=None):
         """:meth:`GranDatasetAccessor.diffusion` of every run."""
         return self._map("diffusion", t_min=t_min, t_max=t_max, species=species,
                          n_blocks=n_blocks, all_data=all_data,
-                         saturation_fraction=saturation_fraction, slope_max=slope_max)
+                         saturation_fraction=saturation_fraction, slope_max=slope_max, online=online)
 
     def v2(self, species=None, all_data=False):
         """:meth:`GranDatasetAccessor.v2` of every run."""

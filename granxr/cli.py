@@ -112,7 +112,9 @@ def _parser() -> argparse.ArgumentParser:
             a.add_argument("keys", nargs="+", metavar="KEY", help="a run's key, or a unique prefix of it")
         if name == "list":
             a.add_argument("--where", action="append", default=[], metavar="FIELD=VALUE",
-                           help="only runs whose index field equals VALUE, e.g. --where box=40 (repeatable)")
+                           help="only runs whose field equals VALUE: a scene's name or an index column, e.g. "
+                                "--where boundary.kind=reflecting --where system.box=20..40 (a range), "
+                                "--where tracer.radius=none (repeatable)")
             fmt = a.add_mutually_exclusive_group()
             fmt.add_argument("--json", action="store_true", help="the listed rows as JSON records")
             fmt.add_argument("--csv", action="store_true", help="the listed rows as CSV")
@@ -162,6 +164,19 @@ def _overrides(items: list[str]) -> dict:
     return out
 
 
+def _where(items: list[str]) -> dict:
+    """``--where FIELD=VALUE`` (a scene's dotted name or an index column), read by the field's type."""
+    from granxr.catalog import fields
+
+    out = {}
+    for item in items:
+        field, eq, value = item.partition("=")
+        if not eq or not field:
+            raise ValueError(f"--where {item!r}: expected FIELD=VALUE, e.g. boundary.kind=reflecting")
+        out[field.strip()] = fields.parse(field.strip(), value)
+    return out
+
+
 def _cmd_run(args) -> int:
     import granxr
     from granxr.scene import Scene
@@ -181,6 +196,7 @@ def _cmd_run(args) -> int:
     sim = get_simulator(scene.simulator, scene)
     reused = granxr.open_catalog(args.catalog).is_current(run_key(scene, sim), sim)
     ds = granxr.simulate(scene, catalog=args.catalog, progress=not args.no_progress and _progress(args))
+    _done()
     a = ds.attrs
     print(f"{a['key']}  {a['simulator']}  {scene.name}: {a['protocol']} {a['boundary']} L={a['box']:g} "
           f"N={a.get('n_particles', '?')}  collisions={a.get('collisions_total', '?')}  "
@@ -199,6 +215,7 @@ def _cmd_continue(args) -> int:
         raise ValueError(f"--duration must be > 0, got {args.duration}")
     ds = granxr.continue_run(args.key, args.duration, catalog=args.catalog, simulator=args.simulator,
                              progress=not args.no_progress and _progress(args))
+    _done()
     a = ds.attrs
     print(f"{a['key']}  continues {a.get('initial_from', '?')} for {args.duration:g}: "
           f"{a['simulator']} N={a.get('n_particles', '?')}  wall {a['wall_time_s']:.2f} s")
@@ -226,6 +243,7 @@ def _cmd_sweep(args) -> int:
         return 0
     keys = run_sweep(scenes, catalog=cat, scheduler=args.scheduler, n_workers=args.workers,
                      progress=_progress(args))
+    _done()
     print(f"{len(keys)} runs complete in {cat.root}")
     return 0
 
@@ -237,6 +255,7 @@ def _cmd_paper(args) -> int:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     summary = run_paper(args.scale, catalog=args.catalog, out=args.out, n_workers=args.workers,
                         draw=not args.no_figures, progress=_progress(args))
+    _done()
     print(summary["report"])
     for path in summary.get("figures", []):
         print(f"figure: {path}")
@@ -262,7 +281,7 @@ def _cmd_catalog(args) -> int:
     if args.action == "list":
         snap = cat._runs_now()  # one read of the catalog for the runs and the broken stores
         index = cat._index_of(snap)
-        df = cat._search(index, None, _overrides(args.where)) if args.where else index
+        df = cat._search(index, None, _where(args.where)) if args.where else index
         if args.json:
             print(df.to_json(orient="records", indent=1))
             return 0
@@ -428,7 +447,14 @@ def _progress(args) -> bool:
     return sys.stderr.isatty() and not getattr(args, "quiet", False)
 
 
+def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    print(f"granxr: warning: {message}", file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
+    import warnings
+
+    warnings.showwarning = _one_line_warning
     try:
         args = _parser().parse_args(argv)
         _configure_logging(args)
@@ -438,7 +464,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"granxr: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
-        print("granxr: interrupted; the run was not added to the catalog", file=sys.stderr)
+        print("granxr: interrupted; no unfinished run was added to the catalog (complete ones are kept)",
+              file=sys.stderr)
         return EXIT_INTERRUPT
     except BrokenPipeError:  # the reader closed the pipe (`granxr catalog list --json | head`): quiet
         _quiet_stdout()
@@ -454,6 +481,16 @@ def main(argv: list[str] | None = None) -> int:
             msg = str(exc)
         print(f"granxr: error: {' '.join(msg.split())}", file=sys.stderr)
         return EXIT_USAGE
+
+
+def _done() -> None:
+    """The work is committed: a Ctrl-C from now on is ignored, so the command reports what it
+    did and exits 0."""
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _quiet_stdout() -> None:

@@ -37,6 +37,9 @@ The dashboard's profile page is empty as a consequence; pass ``profile=True`` to
 
 from __future__ import annotations
 
+import contextlib
+import signal
+import threading
 from typing import Any
 
 from distributed import Client
@@ -68,11 +71,26 @@ class SingleThreadZarr(WorkerPlugin):
         zarr.config.set({"threading.max_workers": 1})
 
 
+@contextlib.contextmanager
+def _workers_ignore_ctrl_c():
+    """Start processes with SIGINT ignored (a disposition they keep across exec, and Python keeps
+    for an ignored SIGINT): Ctrl-C then reaches only this process, which stops the sweep and
+    closes the cluster, instead of every worker printing its traceback."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
 def local_cluster(n_workers: int | None = None, profile: bool = False, dashboard: bool = False,
                   **kwargs) -> Client:
     """A Client on a new LocalCluster (closed with the client) of ``n_workers`` single-threaded
-    worker processes; ``profile=True`` keeps the workers' profiler, ``dashboard=True`` serves
-    the dashboard on a free port."""
+    worker processes, which ignore Ctrl-C (the caller handles it); ``profile=True`` keeps the
+    workers' profiler, ``dashboard=True`` serves the dashboard on a free port."""
     import dask
 
     config = dict(LEAN_CONFIG)
@@ -84,7 +102,7 @@ def local_cluster(n_workers: int | None = None, profile: bool = False, dashboard
     kwargs.setdefault("threads_per_worker", 1)
     kwargs.setdefault("processes", True)
     kwargs.setdefault("dashboard_address", ":0" if dashboard else None)
-    with dask.config.set(config):
+    with dask.config.set(config), _workers_ignore_ctrl_c():
         client = Client(n_workers=n_workers or cores(), **kwargs)  # owns its LocalCluster
     try:
         client.register_plugin(SingleThreadZarr())

@@ -26,9 +26,11 @@ from __future__ import annotations
 import itertools
 import logging
 import tomllib
+import warnings
 from pathlib import Path
 
 from granxr.catalog import open_catalog, run_key
+from granxr.catalog.keys import UnusedFieldWarning
 from granxr.scene import Scene
 
 log = logging.getLogger(__name__)
@@ -104,7 +106,8 @@ def _warm(scenes: list[Scene]) -> None:
             over.update({"run.duration": max(every, s.run.sample_every), "correlators.bulk_follow": every,
                          "correlators.bulk_region": box / 4, "correlators.bulk_origin_every": None})
         tiny = s.with_overrides(over)
-        with tempfile.TemporaryDirectory() as tmp:
+        with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
+            warnings.simplefilter("ignore", UnusedFieldWarning)  # the tiny copy's own settings
             granxr.simulate(tiny, catalog=tmp)
 
 
@@ -139,10 +142,11 @@ def run_sweep(scenes: list[Scene], catalog=None, scheduler: str | None = None, n
         link = None
     log.info("sweep: %d runs to compute on %s%s", len(todo), client.scheduler.address,
              f"; dask dashboard: {link}" if link else "")
+    futures: list = []
+    bar = None
     try:
         futures = [client.submit(_run_one, s.to_json(), root, key=f"granxr-run-{run_key(s)}", pure=False)
                    for s in todo]
-        bar = None
         if progress:
             from tqdm.auto import tqdm
 
@@ -151,8 +155,44 @@ def run_sweep(scenes: list[Scene], catalog=None, scheduler: str | None = None, n
             log.debug("sweep: %s complete", fut.result())  # re-raises a worker's error here
             if bar is not None:
                 bar.update()
+    except KeyboardInterrupt:
+        _stop_quietly(client, bar)
+        _clean_unfinished(cat, todo)
+        raise
+    finally:
         if bar is not None:
             bar.close()
-    finally:
         client.close()  # and the LocalCluster it owns
     return keys
+
+
+def _stop_quietly(client, bar) -> None:
+    """Ctrl-C: close the cluster (its workers, which ignore Ctrl-C, end with it, and the runs
+    they were writing with them) without the shutdown's log lines."""
+    _quiet_logs()
+    if bar is not None:
+        bar.disable = True
+    try:
+        client.run(_quiet_logs)  # the workers too: their tasks end as they close
+    except Exception:  # noqa: BLE001 - a worker that is already gone says nothing either
+        pass
+    client.close()  # the runs in flight end with their workers: nothing is cancelled one by one
+
+
+def _quiet_logs() -> None:
+    """No log lines from dask's shutdown in this process."""
+    import logging
+
+    for name in ["distributed", "tornado", "asyncio", *logging.root.manager.loggerDict]:
+        if name.split(".")[0] in ("distributed", "tornado", "asyncio"):
+            logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+
+
+def _clean_unfinished(cat, scenes: list[Scene]) -> None:
+    """Remove the temporary stores the interrupted runs left (their workers were stopped
+    mid-write): only those of this sweep's runs, never another process's."""
+    import shutil
+
+    for s in scenes:
+        for tmp in cat.tmp_dir.glob(f"{run_key(s)}-*.zarr"):
+            shutil.rmtree(tmp, ignore_errors=True)

@@ -173,9 +173,13 @@ def with_units(obj: Any, length: str, time: str, mass: str = "1 kg") -> Any:
 
     def factor(expr: str) -> float:
         f = Fraction(1)
+        root = 1.0  # the fractional powers (time^(1/5)), in floating point
         for b, e in exponents(expr).items():
-            f *= Fraction(scale[b]) ** e
-        return float(f)
+            if e.denominator == 1:
+                f *= Fraction(scale[b]) ** int(e)
+            else:
+                root *= float(scale[b]) ** float(e)
+        return float(f) * root
 
     def convert(var: xr.DataArray | xr.Variable) -> Any:
         expr = var.attrs.get("dimensionality")

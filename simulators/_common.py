@@ -157,11 +157,12 @@ def engine_args(spec: EngineSpec, reads: frozenset[str]) -> EngineArgs:
     unread = sorted(f for f, v in spec.law.items() if v is not None and f not in reads)
     if unread:
         raise ValueError(f"law field {unread[0]!r} is not read by this engine (it reads {', '.join(sorted(reads))})")
-    law = KP.law(dict(spec.law))
-    en = 1.0 if law.normal_restitution is None else law.normal_restitution
-    rough = law.tangential_restitution is not None
-    beta = law.tangential_restitution
-    mu = math.inf if law.friction is None else law.friction
+    fields = {f: spec.law.get(f) for f in KP.LAW_FIELDS}
+    law = KP.law(fields)
+    en = 1.0 if fields["normal_restitution"] is None else float(fields["normal_restitution"])
+    beta = None if fields["tangential_restitution"] is None else float(fields["tangential_restitution"])
+    rough = beta is not None
+    mu = math.inf if fields["friction"] is None else float(fields["friction"])
     inertia, spin = spec.inertia, spec.spin
     if rough:
         if inertia is None or spin is None:

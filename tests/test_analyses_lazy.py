@@ -9,6 +9,9 @@ import pytest
 import xarray as xr
 from granxr.analyses import testing
 
+# one worker runs this file: its module fixtures are made once (pytest-xdist, --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("test_analyses_lazy")
+
 
 def _no_compute(*args, **kwargs):
     raise AssertionError("an analysis computed dask data while building its result")

@@ -59,8 +59,13 @@ def _check_png(path):
 
 
 def _check_html(path):
+    import re
+
     text = path.read_text()
     assert len(text) > 1000 and "<html" in text.lower()
+    # offline: bokeh's JavaScript is in the page, no script is loaded from elsewhere
+    assert not re.search(r"<script[^>]+src=[\"']https?://", text), "the page loads scripts from the network"
+    assert "Bokeh" in text and len(text) > 200_000
 
 
 @pytest.mark.parametrize("what", ["msd", "vacf", "vacf_integral", "v2", "inertia",

@@ -23,6 +23,9 @@ from granxr.analyses.viscosity import TAIL_FROM, shells
 from granxr.scene import Scene
 from scipy.signal import lfilter
 
+# one worker runs this file: its module fixtures are made once (pytest-xdist, --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("test_analyses_viscosity")
+
 QUICKSTART = "catalog/scenes/quickstart.toml"
 
 

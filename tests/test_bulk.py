@@ -15,6 +15,9 @@ from granxr import schema
 from granxr.analyses import testing
 from granxr.scene import Scene
 
+# one worker runs this file: its module fixtures are made once (pytest-xdist, --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("test_bulk")
+
 
 def walkers(T=4000, N=400, L=40.0, D=0.5, dt=0.05, seed=3, boundary="reflecting"):
     """Independent Brownian walkers reflected at the walls [R, L − R], R = 0.5."""

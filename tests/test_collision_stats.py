@@ -14,6 +14,9 @@ from granxr import theory
 from granxr.plugins import UnsupportedScene, get_simulator
 from granxr.scene import Scene
 
+# one worker runs this file: its module fixtures are made once (pytest-xdist, --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("test_collision_stats")
+
 QUICK = "catalog/scenes/quickstart.toml"
 
 

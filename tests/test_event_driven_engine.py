@@ -15,6 +15,9 @@ from granxr.simulators.event_driven.engine import Engine, InelasticCollapseError
 from granxr.testing import enskog_rate as _enskog_rate
 from granxr.testing import lattice_config, make_engine
 
+# one worker runs this file: its module fixtures are made once (pytest-xdist, --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("test_event_driven_engine")
+
 R = 0.5
 
 

@@ -25,6 +25,9 @@ from granxr.catalog import open_catalog
 from granxr.initial import resolve_source
 from granxr.scene import Scene
 
+# one worker runs this file: its module fixtures are made once (pytest-xdist, --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("test_initial_from")
+
 #: a small rough, inelastic gas in a channel (periodic in x: images; walls in y; spin)
 ROUGH = {"name": "rough", "seed": 2, "system": {"box": 12.0, "n_particles": 40}, "initial": {"v2": 16.0},
          "boundary": {"kind": "channel"},

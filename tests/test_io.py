@@ -28,6 +28,9 @@ from granxr.io import (read_gsd, read_lammps_data, read_lammps_dump, write_extxy
 from granxr.io._common import inertia_of, timestep_of
 from granxr.scene import Scene
 
+# one worker runs this file: its module fixtures are made once (pytest-xdist, --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("test_io")
+
 DATA = Path(__file__).resolve().parent / "data" / "lammps"
 LMP = shutil.which("lmp") or shutil.which("lmp_serial")
 needs_lammps = pytest.mark.skipif(LMP is None, reason="LAMMPS (lmp) is not installed: apt-get install lammps")

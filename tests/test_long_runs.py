@@ -11,6 +11,9 @@ import granxr
 from granxr.multitau import MultiTau
 from granxr.scene import Run
 
+# one worker runs this file: its module fixtures are made once (pytest-xdist, --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("test_long_runs")
+
 
 def brute_msd(x, origins, k):
     o = origins[origins + k < x.shape[0]]
@@ -119,8 +122,16 @@ def test_online_and_frame_estimators_agree(runs):
     stored = sum(v.nbytes for v in kb.variables.values())
     assert stored < 0.01 * sum(ds[v].nbytes for v in ("position", "velocity", "image"))
     np.testing.assert_allclose(kb.gran.msd().values[1:][short[1:]], online.values[1:][short[1:]], rtol=0.03)
+    # D from the online correlators, of this run and of the one without frames: the frames' D on
+    # the same window, within its error (24 disks: the estimators' other time origins)
+    d_fr = ds.gran.diffusion(t_min=1.0, t_max=10.0, online=False).compute()
+    for run in (ds, kb):
+        d_on = run.gran.diffusion(t_min=1.0, t_max=10.0, online=True).compute()
+        assert abs(float(d_on.D) - float(d_fr.D)) < 2 * float(d_fr.D_err) and np.isnan(float(d_on.D_err))
+    assert kb.gran.diffusion().D.attrs["msd_estimator"].startswith("online")  # the default without frames
+    assert float(bare.gran.diffusion().D) == pytest.approx(float(ds.gran.diffusion(online=True).D), rel=1e-12)
     with pytest.raises(ValueError, match="no particle frames"):
-        kb.gran.diffusion()
+        kb.gran.v2()
     # the time-step engine feeds the same correlator
     ts = runs["ts"]
     m_ts = ts.gran.msd(online=True).compute()

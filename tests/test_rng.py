@@ -11,6 +11,9 @@ from granxr.simulators._random import gauss_pair
 from numba import njit
 from scipy import stats
 
+# one worker runs this file: its module fixtures are made once (pytest-xdist, --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("test_rng")
+
 
 @njit(cache=False)
 def _draw(seed, kicks, n):

@@ -14,6 +14,9 @@ import xarray as xr
 import granxr
 from granxr.units import combine, expression, exponents, with_units
 
+# one worker runs this file: its module fixtures are made once (pytest-xdist, --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("test_units")
+
 UREG = pint.UnitRegistry()
 
 

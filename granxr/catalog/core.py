@@ -32,6 +32,7 @@ from granxr.catalog.index import INDEX_CACHE, Snapshot, _Index, _list_runs, _rea
 from granxr.catalog.listing import _NOT_PHYSICS, _is_range, display_columns
 from granxr.catalog.store import (PARTICLE_CHUNK, TRAJECTORY_CHUNK, BrokenRun, RunWriter, _check_chunks, _read_attrs,
                                   _version_order, _with_unit_attrs)
+from granxr.catalog import fields as _fields
 from granxr.catalog import keys as _keys
 from granxr.catalog import rekey as _rekey
 from granxr.catalog.keys import KEY_LENGTH
@@ -363,7 +364,9 @@ class Catalog:
 
     def search(self, query: str | None = None, **fields: Any) -> pd.DataFrame:
         """Rows of :attr:`index` matching every field, then the pandas ``query`` string if given
-        (e.g. ``"box >= 30 and seed < 4"``). A field's value may be:
+        (e.g. ``"box >= 30 and seed < 4"``). A field is named as in a scene (``boundary.kind``,
+        ``system.box``: pass them as ``**{"system.box": 40}``) or by its index column (``box``);
+        a value that can never match is a ValueError (:mod:`granxr.catalog.fields`). A value may be:
 
         * a value: equal (numbers to a relative 1e-12);
         * a list, set or array: any of its values;
@@ -379,9 +382,8 @@ class Catalog:
         if df.empty:
             return df
         for name, want in fields.items():
-            if name not in df.columns:
-                raise ValueError(f"unknown catalog field {name!r}; known: {', '.join(sorted(df.columns))}")
-            col = df[name]
+            _fields.check(name, want)
+            col = df[_fields.column_of(name, df.columns)]
             if _is_range(want):
                 lo, hi = want
                 num = pd.to_numeric(col, errors="coerce")

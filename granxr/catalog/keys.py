@@ -8,6 +8,7 @@ Contract::
 
     run_key(scene, simulator=None) -> str     # 16 hex digits (KEY_LENGTH)
     keyed(scene, simulator=None) -> dict      # what the key hashes
+    unread(scene, simulator=None) -> [str]    # the fields it sets that the run ignores, and why
     key_rule() -> (rule, sections per simulator)   # what the names in runs/ depend on
     keys_file_current(cat) -> bool; write_keys_file(cat)   # .keys.json
 
@@ -61,6 +62,31 @@ def keyed(scene: Scene, simulator: Any = None) -> dict[str, Any]:
             fields = {"from": source_identity(parse_source(fields["from"]))}
         if fields or section in PRESENCE_SECTIONS:
             out[section] = fields
+    return out
+
+
+class UnusedFieldWarning(UserWarning):
+    """A scene sets a field its run does not read (the run key leaves it out)."""
+
+
+def unread(scene: Scene, simulator: Any = None) -> list[str]:
+    """One line per field or section ``scene`` sets that its run by ``simulator`` does not read,
+    saying why: the very fields :func:`keyed` leaves out of the key."""
+    name, sections = _simulator_sections(scene.simulator if simulator is None else simulator)
+    out = []
+    for section in sorted(scene.model_fields_set):
+        value = getattr(scene, section, None)
+        if value is None or not hasattr(value, "model_dump"):
+            continue
+        chosen = set(value.model_dump(exclude_defaults=True))  # a default changes nothing
+        if section not in sections:
+            out.append(f"[{section}] is ignored: simulator {name!r} does not read it")
+        elif section == "protocol":
+            used = PROTOCOL_FIELDS[scene.protocol.kind]
+            out += [f"protocol.{f} is ignored: protocol.kind = {scene.protocol.kind!r} reads only "
+                    f"{', '.join(sorted(used))}" for f in sorted(chosen - used)]
+        elif section == "initial" and scene.initial.from_ is not None and "v2" in chosen:
+            out.append("initial.v2 is ignored: the run starts from the velocities of initial.from")
     return out
 
 

@@ -1,0 +1,97 @@
+"""Ctrl-C on the command line, with real signals to real processes: `granxr run` and
+`granxr sweep` (a dask LocalCluster whose workers ignore Ctrl-C) print one line and exit 130,
+leave nothing half-written in the catalog or in its `.tmp/`, and keep the runs that completed;
+a Ctrl-C after the work is committed changes nothing (the command reports and exits 0)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import granxr
+
+SCENE = """name = "slow"
+seed = 1
+[system]
+box = 60.0
+packing_fraction = 0.3
+radius = 0.5
+[initial]
+v2 = 25.0
+[run]
+equilibrate = 1.0
+duration = {duration}
+sample_every = 0.5
+"""
+
+
+def _start(args: list[str], cwd: Path) -> subprocess.Popen:
+    # a session of its own: the signal goes to its whole process group, as a terminal's Ctrl-C does
+    return subprocess.Popen([sys.executable, "-m", "granxr.cli", *args], cwd=cwd, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+
+
+def _wait_for(pred, timeout: float = 240.0) -> None:
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        if pred():
+            return
+        time.sleep(0.1)
+    raise AssertionError("timed out")
+
+
+def _ctrl_c(proc: subprocess.Popen) -> tuple[int, str]:
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    return proc.returncode, err
+
+
+def _in_progress(cat: Path) -> bool:
+    return any((cat / ".tmp").glob("*.zarr/zarr.json"))
+
+
+def test_ctrl_c_during_run(tmp_path):
+    (tmp_path / "slow.toml").write_text(SCENE.format(duration=2000.0))
+    cat = tmp_path / "cat"
+    proc = _start(["run", "slow.toml", "--catalog", str(cat), "-q"], tmp_path)
+    _wait_for(lambda: _in_progress(cat))
+    time.sleep(0.5)
+    rc, err = _ctrl_c(proc)
+    assert rc == 130
+    assert len(err.strip().splitlines()) == 1 and "interrupted" in err, err
+    assert not list((cat / ".tmp").glob("*"))
+    c = granxr.Catalog(cat)
+    assert len(c.index) == 0 and len(c.broken) == 0
+
+
+@pytest.mark.slow
+def test_ctrl_c_during_sweep_keeps_the_complete_runs(tmp_path):
+    (tmp_path / "slow.toml").write_text(SCENE.format(duration=2.0))
+    (tmp_path / "grid.toml").write_text('scene = "slow.toml"\n[grid]\n"seed" = [1, 2, 3, 4, 5, 6, 7, 8]\n'
+                                        '"run.duration" = [2.0, 2000.0]\n')
+    cat = tmp_path / "cat"
+    proc = _start(["sweep", "grid.toml", "--catalog", str(cat), "--workers", "2", "-q"], tmp_path)
+    # some short runs complete, then a long one is being written
+    _wait_for(lambda: len(list((cat / "runs").glob("*.zarr"))) >= 1 and _in_progress(cat))
+    time.sleep(1.0)
+    rc, err = _ctrl_c(proc)
+    assert rc == 130
+    assert len(err.strip().splitlines()) == 1 and "interrupted" in err, err
+    assert not list((cat / ".tmp").glob("*"))
+    c = granxr.Catalog(cat)
+    assert len(c.broken) == 0 and len(c.index) >= 1
+    for key in c.index["key"]:
+        assert c.open(key).sizes["time"] > 1  # complete runs, readable
+
+
+def test_ctrl_c_after_the_work_is_committed_changes_nothing(tmp_path):
+    script = ("import os, signal, time\nfrom granxr import cli\ncli._done()\n"
+              "os.kill(os.getpid(), signal.SIGINT)\ntime.sleep(0.3)\nprint('reported')\n")
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0 and out.stdout.strip() == "reported", out.stderr
