@@ -104,12 +104,21 @@ def _parser() -> argparse.ArgumentParser:
                        ("reindex", "rename stores of an older key scheme to their key (deletes nothing) "
                                    "and rebuild the index from the stores"),
                        ("clean", "delete leftovers of interrupted runs"),
-                       ("rm", "delete complete runs (each a key or a unique prefix; all resolved before any goes)")):
+                       ("rm", "delete complete runs (each a key or a unique prefix; all resolved before any goes)"),
+                       ("note", "add a note and/or tags to a run (shown and searchable: --where tags=NAME, "
+                                "--where notes=TEXT)"),
+                       ("verify", "check every store; --deep reads every chunk of every run back")):
         a = csub.add_parser(name, help=text, parents=[talk])
         if name == "show":
             a.add_argument("key", help="a run's key, or a unique prefix of it")
         if name == "rm":
             a.add_argument("keys", nargs="+", metavar="KEY", help="a run's key, or a unique prefix of it")
+        if name == "note":
+            a.add_argument("key", help="a run's key, or a unique prefix of it")
+            a.add_argument("text", nargs="?", help="the note (free text)")
+            a.add_argument("--tag", action="append", default=[], help="a tag to add (repeatable)")
+        if name == "verify":
+            a.add_argument("--deep", action="store_true", help="read every chunk of every complete run")
         if name == "list":
             a.add_argument("--where", action="append", default=[], metavar="FIELD=VALUE",
                            help="only runs whose field equals VALUE: a scene's name or an index column, e.g. "
@@ -118,6 +127,10 @@ def _parser() -> argparse.ArgumentParser:
             fmt = a.add_mutually_exclusive_group()
             fmt.add_argument("--json", action="store_true", help="the listed rows as JSON records")
             fmt.add_argument("--csv", action="store_true", help="the listed rows as CSV")
+            cols = a.add_mutually_exclusive_group()
+            cols.add_argument("--columns", metavar="A,B,…",
+                              help="these columns (a scene's dotted names or index columns), after the key")
+            cols.add_argument("--all", action="store_true", help="every column of the index, however wide")
             a.add_argument("--verify", action="store_true",
                            help="check every store's zarr.json for edits made by hand (always done "
                                 "up to 20000 stores)")
@@ -226,7 +239,7 @@ def _cmd_continue(args) -> int:
 def _cmd_sweep(args) -> int:
     import granxr
     from granxr.catalog.keys import run_key
-    from granxr.sweep import expand, grid_values, run_sweep
+    from granxr.sweep import expand, grid_axes, grid_values, record, run_sweep, sweep_name
 
     scenes = expand(args.sweep)
     cat = granxr.open_catalog(args.catalog)
@@ -243,8 +256,10 @@ def _cmd_sweep(args) -> int:
         return 0
     keys = run_sweep(scenes, catalog=cat, scheduler=args.scheduler, n_workers=args.workers,
                      progress=_progress(args))
+    name = sweep_name(args.sweep)
+    record(cat, name, grid_axes(args.sweep), scenes, [grid_values(args.sweep, s) for s in scenes])
     _done()
-    print(f"{len(keys)} runs complete in {cat.root}")
+    print(f"{len(keys)} runs complete in {cat.root}: cat.open_sweep({name!r})")
     return 0
 
 
@@ -268,7 +283,9 @@ def _cmd_catalog(args) -> int:
     from granxr import _listing
 
     root = Path(args.catalog) if args.catalog is not None else _listing.default_root()
-    plain = args.action == "list" and not (args.where or args.json or args.csv or args.verify)
+    width = _terminal_width() if args.action == "list" and not (args.all or args.columns) else None
+    plain = args.action == "list" and not (args.where or args.json or args.csv or args.verify or args.all
+                                           or args.columns or width)
     if plain:  # a large catalog as it was listed last, if nothing it depends on changed
         text = _listing.cached(root)
         if text is not None:
@@ -288,7 +305,7 @@ def _cmd_catalog(args) -> int:
         if args.csv:
             print(df.to_csv(index=False), end="")
             return 0
-        text = _list_text(cat, snap, df, bool(args.where))
+        text = _list_text(cat, snap, df, bool(args.where), columns=args.columns, every=args.all, width=width)
         print(text, end="")
         if plain:
             cat._save_listing(snap, text, _list_sources())
@@ -307,6 +324,17 @@ def _cmd_catalog(args) -> int:
         snap = cat._runs_now()
         if cat._listing_cacheable(snap):  # the next `catalog list` of a large catalog is quick
             cat._save_listing(snap, _list_text(cat, snap, cat._index_of(snap), False), _list_sources())
+    elif args.action == "note":
+        got = cat.note(args.key, args.text, args.tag)
+        print(f"{cat.resolve(args.key)}: {len(got['notes'])} note(s), tags: {', '.join(got['tags']) or 'none'}")
+    elif args.action == "verify":
+        bad = cat.check(deep=args.deep)
+        for _, r in bad.iterrows():
+            where = f" variable {r['variable']!r} chunk {r['chunk']}" if r["variable"] is not None else ""
+            print(f"{r['key']}{where}: {r['error']}")
+        n = len(cat.index)
+        print(f"{n} complete run(s){' read back chunk by chunk' if args.deep else ''}: {len(bad)} problem(s)")
+        return 1 if len(bad) else 0
     elif args.action == "rm":
         keys = list(dict.fromkeys(cat.resolve(k) for k in args.keys))  # every name checked first
         for key in keys:
@@ -380,13 +408,39 @@ def _cmd_simulators(args) -> int:
     return 0
 
 
-def _list_text(cat, snap, df, where: bool) -> str:
-    """What ``catalog list`` prints: the runs of ``df`` (rows of the index of ``snap``), then the
-    stores kept in outdated/ and the broken stores of ``snap``."""
-    from granxr.catalog import display_columns
+def _terminal_width() -> int | None:
+    """The terminal's width when the listing goes to one (or ``$COLUMNS`` says), else None."""
+    import os
+    import shutil
 
-    lines = [_table(df[display_columns(df)])] if len(df) else \
-        [f"(no complete runs in {cat.root}" + (" matching --where" if where else "") + ")"]
+    if not (sys.stdout.isatty() or os.environ.get("COLUMNS")):
+        return None
+    return shutil.get_terminal_size(fallback=(100, 24)).columns or None
+
+
+def _list_text(cat, snap, df, where: bool, columns: str | None = None, every: bool = False,
+               width: int | None = None) -> str:
+    """What ``catalog list`` prints: the runs of ``df`` (rows of the index of ``snap``) in the
+    columns that vary (``columns``: these, ``every``: all), as many as fit in ``width``, then
+    the stores kept in outdated/ and the broken stores of ``snap``."""
+    from granxr.catalog import display_columns, fields
+
+    if not len(df):
+        lines = [f"(no complete runs in {cat.root}" + (" matching --where" if where else "") + ")"]
+    else:
+        if every:
+            cols = list(df.columns)
+        elif columns:
+            cols = ["key"] + [c for c in (fields.column_of(n.strip(), df.columns) for n in columns.split(",")
+                                          if n.strip()) if c != "key"]
+        else:
+            cols = display_columns(df)
+        dropped = []
+        while width and len(cols) > 3 and len(_table(df[cols].head(50)).split("\n", 1)[0]) > width:
+            dropped.insert(0, cols.pop(-2 if cols[-1] == "wall_time_s" else -1))
+        lines = [_table(df[cols])]
+        if dropped:
+            lines.append(f"({len(dropped)} more column(s): {', '.join(dropped)}; --columns A,B or --all)")
     for _, row in cat.outdated.iterrows():
         lines.append(f"{row['status'].upper()} {row['key']}  {row['simulator'] or '?'} "
                      f"v{row['simulator_version'] or '?'}  {row['name'] or '?'}: {row['path']}")
@@ -417,10 +471,11 @@ def _table(df) -> str:
         if column.dtype.kind == "f":
             column = column.astype(np.float64)
             codes, bits = pd.factorize(column.view(np.int64))
-            text = ["NaN" if v != v else "%g" % v for v in np.asarray(bits).view(np.float64).tolist()]
+            text = ["-" if v != v else "%g" % v for v in np.asarray(bits).view(np.float64).tolist()]
         else:
             codes, uniques = pd.factorize(column, use_na_sentinel=False)
-            text = [str(v) for v in np.asarray(uniques, dtype=object).tolist()]
+            text = ["-" if v is None or (isinstance(v, float) and v != v) else str(v)
+                    for v in np.asarray(uniques, dtype=object).tolist()]
         cols.append(np.array(text, dtype=object)[codes].tolist())
         widths.append(max([len(str(name))] + [len(t) for t in text]))
     row = " ".join(f"{{:>{w}}}" for w in widths).format

@@ -3,6 +3,7 @@
 A sweep file (TOML) names a base scene, a grid of dotted overrides (the Cartesian product is run)
 and optional fixed overrides::
 
+    name = "boundaries"                    # optional: the file's stem
     scene = "periodic-L60.toml"            # relative to the sweep file
     [grid]
     "boundary.kind" = ["periodic", "reflecting"]
@@ -11,6 +12,8 @@ and optional fixed overrides::
     "run.duration" = 50.0
 
 :func:`expand` validates every scene before anything runs (one bad combination names its field);
+:func:`record` notes the sweep's name and grid in each of its runs, so that
+``Catalog.open_sweep("boundaries")`` opens it with the grid's dims;
 :func:`run_sweep` skips runs already complete in the catalog, prints the dask dashboard's address,
 warms the numba cache once in this
 process (concurrent compiles into one cache directory can race), then maps the rest over a
@@ -45,9 +48,9 @@ def expand(path: str | Path) -> list[Scene]:
         raise ValueError(f"cannot read sweep file {path}: {exc.strerror}") from None
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{path}: not valid TOML: {exc}") from None
-    unknown = set(spec) - {"scene", "grid", "set"}
+    unknown = set(spec) - {"scene", "grid", "set", "name"}
     if unknown:
-        raise ValueError(f"{path}: unknown sweep key(s) {', '.join(sorted(unknown))} (allowed: scene, grid, set)")
+        raise ValueError(f"{path}: unknown sweep key(s) {', '.join(sorted(unknown))} (allowed: name, scene, grid, set)")
     if "scene" not in spec:
         raise ValueError(f"{path}: a sweep needs scene = \"BASE.toml\"")
     base = Scene.from_toml((path.parent / spec["scene"]).resolve())
@@ -62,6 +65,31 @@ def expand(path: str | Path) -> list[Scene]:
         over.update(zip(grid, combo))
         scenes.append(base.with_overrides(over) if over else base)
     return scenes
+
+
+def sweep_name(path: str | Path) -> str:
+    """The sweep's name: its file's ``name``, else the file's stem (``boundaries``)."""
+    name = tomllib.loads(Path(path).read_text()).get("name", Path(path).stem)
+    if not isinstance(name, str) or not name.strip():
+        raise ValueError(f"{path}: name must be a non-empty string")
+    return name.strip()
+
+
+def grid_axes(path: str | Path) -> dict[str, list]:
+    """The sweep file's grid: dotted field → its values, in the file's order."""
+    return dict(tomllib.loads(Path(path).read_text()).get("grid", {}))
+
+
+def record(cat, name: str, axes: dict[str, list], scenes: list[Scene], values: list[dict]) -> None:
+    """Note in each run's attrs (``sweeps``) that it belongs to sweep ``name``, with the grid
+    (``axes``) and its own place in it: :meth:`Catalog.open_sweep` then opens it by name."""
+    for s, here in zip(scenes, values):
+        path = cat.path_of(run_key(s))
+        sweeps = dict(cat._read_attrs(path).get("sweeps") or {})
+        entry = {"axes": axes, "values": here}
+        if sweeps.get(name) != entry:
+            sweeps[name] = entry
+            cat._set_attrs(path, sweeps=sweeps)
 
 
 def grid_values(path: str | Path, scene: Scene) -> dict[str, object]:

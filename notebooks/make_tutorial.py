@@ -39,8 +39,9 @@ ds"""),
     ("md", """## Analyses through `ds.gran`
 
 Every analysis returns a DataArray or Dataset with units and long names. `diffusion` fits MSD ≈ 4Dt
-in a window it picks from the data; the window is reported."""),
-    ("code", """ds.gran.diffusion()[["D", "D_err", "t_min", "t_max"]]"""),
+in a window it picks from the data; the window is reported. Results are lazy (dask) until
+`.compute()`."""),
+    ("code", """ds.gran.diffusion()[["D", "D_err", "t_min", "t_max"]].compute()"""),
     ("md", """## A small sweep on dask.distributed
 
 `run_sweep` runs a grid of scenes on a `LocalCluster` (one worker process per core) and skips runs

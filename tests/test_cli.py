@@ -158,7 +158,7 @@ def test_catalog_list_filters_formats_and_key_prefixes(tmp_path, capsys):
 
 def test_catalog_table_prints_every_value_aligned():
     """catalog list's table: one line a row, columns right-aligned, each cell reads back as its
-    value (%g floats, -0.0 kept apart from 0.0, NaN, float32, text, integers)."""
+    value (%g floats, -0.0 kept apart from 0.0, a missing value as "-", float32, text, integers)."""
     import numpy as np
     import pandas as pd
 
@@ -173,7 +173,7 @@ def test_catalog_table_prints_every_value_aligned():
     assert lines[0].split() == list(df.columns)
     cells = [line.split() for line in lines[1:]]
     assert [c[0] for c in cells] == list(df["key"])
-    x = [float(c[1]) for c in cells]
+    x = [float("nan") if c[1] == "-" else float(c[1]) for c in cells]
     assert x[0] == 1.5 and np.isnan(x[1]) and np.signbit(x[2]) and not np.signbit(x[3]) and x[4] == 1e-7
     assert [int(c[2]) for c in cells] == list(df["n"]) and [float(c[3]) for c in cells] == [0.25, 2, 3, 4, 5]
 

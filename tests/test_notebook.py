@@ -35,3 +35,7 @@ def test_tutorial_notebook_executes_and_keeps_its_outputs():
     assert not [o for o in outputs if o.output_type == "error"]
     assert any("image/png" in o.get("data", {}) for o in outputs)
     assert [c.source for c in nb.cells] == [c.source for c in saved.cells]
+    # what a reader sees: numbers, not dask's placeholders
+    d_cell = next(c for c in nb.cells if c.cell_type == "code" and "gran.diffusion()" in c.source)
+    text = "".join(o.get("data", {}).get("text/plain", "") for o in d_cell.outputs)
+    assert "D " in text and "dask.array" not in text and "float64" in text, text

@@ -359,6 +359,12 @@ class Catalog:
         if len(keys) == 1:
             return str(keys[0])
         if not keys:
+            broken = self.broken
+            bad = broken[broken["key"].astype(str).str.startswith(prefix)] if prefix and len(broken) else broken[:0]
+            if len(bad) == 1:
+                row = bad.iloc[0]
+                raise ValueError(f"run {row['key']} is broken ({row['reason']}): {row['path']}; "
+                                 f"`granxr catalog rm {str(row['key'])[:8]}` removes it")
             raise ValueError(f"no complete run whose key starts with {prefix!r} in {self.root}")
         raise ValueError(f"key prefix {prefix!r} is ambiguous: {', '.join(sorted(map(str, keys))[:8])}")
 
@@ -397,7 +403,11 @@ class Catalog:
             values = list(want) if isinstance(want, (list, tuple, set, np.ndarray)) else [want]
             mask = np.zeros(len(df), bool)
             for v in values:
-                if v is None:
+                if v is not None and col.name in _fields.LIST_COLUMNS:  # "a,b": has v
+                    mask |= col.fillna("").map(lambda c, v=v: str(v) in str(c).split(",")).to_numpy(bool)
+                elif v is not None and col.name in _fields.TEXT_COLUMNS:  # contains v
+                    mask |= col.fillna("").str.contains(str(v), case=False, regex=False).to_numpy(bool)
+                elif v is None:
                     mask |= col.isna().to_numpy()
                 elif isinstance(v, (int, float)) and not isinstance(v, bool) and col.dtype.kind in "fi":
                     mask |= np.isclose(col.astype(float), float(v), rtol=1e-12, atol=0)
@@ -457,20 +467,30 @@ class Catalog:
         return BrokenRun(f"run {key!r} in catalog {self.root} is broken: {type(exc).__name__}: {exc} "
                          f"(store {path})")
 
-    def open_sweep(self, **fields: Any) -> xr.Dataset:
+    def open_sweep(self, name: str | None = None, /, **fields: Any) -> xr.Dataset:
         """Runs stacked lazily along the fields given as lists (dims named after the fields).
 
-        Scalar fields filter. Each combination of the listed values must match exactly one run
-        (vary ``seed`` too, as a list, to stack replicas). Runs of different sizes are aligned by
-        an outer join (missing particles are NaN, which the analyses mask).
+        ``name``: a sweep run by ``granxr sweep`` (its file's ``name`` or stem): its own runs, on
+        its grid's dims (the dotted fields of its ``[grid]``); ``fields`` then narrow it. Scalar
+        fields filter (a scene's dotted name or an index column, :meth:`search`). Each combination
+        of the listed values must match exactly one run (vary ``seed`` too, as a list, to stack
+        replicas). Runs of different sizes are aligned by an outer join (missing particles are
+        NaN, which the analyses mask).
         """
         import xarray as xr
 
+        df = self.index
+        if name is not None:
+            df = self._of_sweep(df, name)
+            grid = self._read_attrs(Path(df["path"].iloc[0])).get("sweeps", {}).get(name, {}).get("axes", {})
+            given = {_fields.column_of(k, df.columns) for k in fields}
+            fields = {**{k: list(v) for k, v in grid.items() if _fields.column_of(k, df.columns) not in given},
+                      **fields}
         axes = {k: list(v) for k, v in fields.items() if isinstance(v, (list, tuple, np.ndarray))}
         if not axes:
-            raise ValueError("open_sweep needs at least one field given as a list of values")
+            raise ValueError("open_sweep needs a sweep's name or at least one field given as a list of values")
         fields = {k: (axes[k] if k in axes else v) for k, v in fields.items()}  # axes: any of their values
-        df = self.search(**fields)
+        df = self._search(df, None, fields)
         grid: list[Any] = []
         keys: dict[tuple, str] = {}
         for combo in itertools.product(*axes.values()):  # in the rows found: one read of the index
@@ -501,8 +521,72 @@ class Catalog:
                                 data_vars="all", coords="different", compat="no_conflicts",
                                 fill_value=fill)
         out = out.assign_coords({d: axes[d] for d in dims}).transpose(*dims, ...)
+        # a dim named as in a scene ("system.box") also carries its index column's name ("box"):
+        # what the analyses read a sweep's box and boundary from
+        out = out.assign_coords({col: (d, axes[d]) for d in dims
+                                 if (col := _fields.column_of(d, df.columns)) != d and col not in out.coords})
         out.attrs["sweep_dims"] = ",".join(dims)
         return out
+
+    def note(self, key: str, text: str | None = None, tags: tuple[str, ...] | list[str] = ()) -> dict[str, Any]:
+        """Add a free-form note and/or tags to a run (a key or a unique prefix), like a job
+        document: kept in its attrs (``notes``: [{"at", "text"}], ``tags``: sorted names), shown
+        and searchable in the index (``search(tags="good")``: runs with that tag;
+        ``search(notes="drift")``: runs whose notes contain the text). Returns the run's
+        ``notes`` and ``tags``."""
+        import datetime
+
+        key = self.resolve(key)
+        path = self.path_of(key)
+        attrs = self._read_attrs(path)
+        notes = list(attrs.get("notes") or [])
+        if text:
+            notes.append({"at": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+                          "text": str(text)})
+        clean = [str(t).strip() for t in tags]
+        if any(not t or "," in t for t in clean):
+            raise ValueError(f"tags must be non-empty names without commas, got {list(tags)!r}")
+        tag_set = sorted(set(attrs.get("tags") or []) | set(clean))
+        if not text and not clean:
+            raise ValueError("catalog note: give a text, a tag or both")
+        self._set_attrs(path, notes=notes, tags=tag_set)
+        return {"notes": notes, "tags": tag_set}
+
+    def check(self, deep: bool = False) -> pd.DataFrame:
+        """Check every store in ``runs/``: the broken ones (:attr:`broken`) and, with ``deep``,
+        every chunk of every complete run read back (a truncated or corrupt chunk file is only
+        found so). One row per problem: key, variable, chunk (its grid index), error."""
+        import zarr
+
+        rows = [dict(key=r["key"], variable=None, chunk=None, error=r["reason"]) for _, r in self.broken.iterrows()]
+        if deep:
+            for key, path in zip(self.index.get("key", []), self.index.get("path", [])):
+                group = zarr.open_group(str(path), mode="r")
+                for name, arr in sorted(group.arrays()):
+                    grid = [range(-(-n // c)) for n, c in zip(arr.shape, arr.chunks)]
+                    for idx in itertools.product(*grid):
+                        sel = tuple(slice(i * c, min((i + 1) * c, n)) for i, c, n in zip(idx, arr.chunks, arr.shape))
+                        try:
+                            arr[sel]
+                        except Exception as exc:  # noqa: BLE001 - whatever the codec says, the chunk is bad
+                            rows.append(dict(key=key, variable=name, chunk=idx, error=" ".join(str(exc).split())))
+        return pd.DataFrame(rows, columns=["key", "variable", "chunk", "error"])
+
+    def sweeps(self) -> list[str]:
+        """The names of the sweeps whose runs are in the catalog (:meth:`open_sweep`)."""
+        col = self.index.get("sweeps")
+        return sorted({n for v in ([] if col is None else col.dropna()) for n in str(v).split(",") if n})
+
+    def _of_sweep(self, df, name: str):
+        """The rows of sweep ``name``; ValueError naming the sweeps there are."""
+        col = df.get("sweeps")
+        mask = np.zeros(len(df), bool) if col is None else \
+            col.fillna("").map(lambda v: name in str(v).split(",")).to_numpy(bool)
+        if not mask.any():
+            known = self.sweeps()
+            raise ValueError(f"no sweep {name!r} in the catalog; sweeps: {', '.join(known) or 'none'} "
+                             f"(`granxr sweep FILE.toml` records its runs under the file's name)")
+        return df[mask]
 
     def open_tree(self) -> xr.DataTree:
         """All complete runs as a DataTree whose paths name the parameter values:

@@ -23,6 +23,11 @@ from granxr.scene import FLAT_NAMES, Scene, parse_value
 DOTTED: dict[str, str] = {(f"{s}.{f}" if s else f): col for (s, f), col in FLAT_NAMES.items()}
 _FIELD_OF: dict[str, tuple[str, str]] = {col: key for key, col in FLAT_NAMES.items()}
 
+#: index columns that hold comma-separated names: a value matches a row that has it
+LIST_COLUMNS = frozenset({"sweeps", "tags"})
+#: index columns of free text: a value matches a row whose text contains it (any case)
+TEXT_COLUMNS = frozenset({"notes"})
+
 _TRUE = {"true", "yes", "on", "1"}
 _FALSE = {"false", "no", "off", "0"}
 _NONE = {"none", "null", "~"}
@@ -67,8 +72,7 @@ def _info(col: str):
 
 def parse(name: str, text: str) -> Any:
     """A command line's ``--where`` value of field ``name``, read by the field's type."""
-    col = column_of(name)
-    kind, _ = _info(col)
+    kind, _ = _info(DOTTED.get(name, name))
     t = text.strip()
     if t.lower() in _NONE:
         return None
@@ -87,9 +91,9 @@ def parse(name: str, text: str) -> Any:
 
 
 def check(name: str, value: Any) -> None:
-    """ValueError if ``value`` (or any of a list's values) can never match field ``name``."""
-    col = column_of(name)
-    kind, allowed = _info(col)
+    """ValueError if ``value`` (or any of a list's values) can never match field ``name`` (a
+    column that is not a scene field, such as ``tags``, takes anything)."""
+    kind, allowed = _info(DOTTED.get(name, name))
     values = list(value) if isinstance(value, (list, set)) else [value]
     for v in values:
         if v is None or isinstance(value, tuple):

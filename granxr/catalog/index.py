@@ -84,7 +84,10 @@ def _row(name: str, attrs: dict[str, Any], scene: Scene) -> dict[str, Any]:
     row.update(key=name, simulator=attrs.get("simulator"),
                simulator_version=str(attrs.get("simulator_version")),
                wall_time_s=attrs.get("wall_time_s"), created=attrs.get("created"),
-               collisions_total=attrs.get("collisions_total"))
+               collisions_total=attrs.get("collisions_total"),
+               sweeps=",".join(sorted(attrs.get("sweeps") or {})) or None,
+               tags=",".join(attrs.get("tags") or []) or None,
+               notes=" | ".join(str(n.get("text", "")) for n in attrs.get("notes") or []) or None)
     if attrs.get("packing_fraction") is not None:  # an imported run's own disks (polydisperse too)
         row["phi"] = float(attrs["packing_fraction"])
     return row
