@@ -506,6 +506,7 @@ FLAT_NAMES: dict[tuple[str, str], str] = {
     ("collisions", "normal_restitution"): "normal_restitution",
     ("collisions", "tangential_restitution"): "tangential_restitution",
     ("collisions", "friction"): "friction", ("collisions", "contact_duration"): "contact_duration",
+    ("collisions", "viscoelastic"): "viscoelastic",
     ("heating", "eta0_sq"): "eta0_sq", ("heating", "interval"): "heating_interval",
     ("heating", "zero_momentum"): "heating_zero_momentum",
     ("run", "equilibrate"): "equilibrate", ("run", "duration"): "duration",
