@@ -270,11 +270,11 @@ def _line(da: xr.DataArray, x: str, logx: bool = False, logy: bool = False, titl
     extra = [d for d in da.dims if d != x]
     name = da.name or "value"
     da = da.rename(name)
-    kw = {"x": x, "logx": logx, "logy": logy, "title": title}
-    if xlabel is not None:
-        kw["xlabel"] = xlabel
-    if ylabel is not None:
-        kw["ylabel"] = ylabel
+    # the axes say what the quantity is built of ("length^2") in reduced units, or its physical
+    # units after with_units, never hvplot's "(1)"
+    xlabel = _label(da[x], x) if xlabel is None else xlabel
+    ylabel = _label(da, name) if ylabel is None else ylabel
+    kw = {"x": x, "logx": logx, "logy": logy, "title": title, "xlabel": xlabel, "ylabel": ylabel}
     if extra:
         kw["by"] = extra if len(extra) > 1 else extra[0]
     p = da.hvplot.line(**kw) if _HVPLOT else _hv_line(da, x, extra)

@@ -348,3 +348,18 @@ def test_plain_holoviews_options_reach_both_backends(tmp_path):
                                                    backend="matplotlib")
     ax, fig = _check_same(*plot.save_both(b, tmp_path / "b"), False, True, "mpl only")
     assert "--" in ax["linestyles"] and fig["dashes"] == {"dashed"}
+
+
+def test_axis_labels_carry_the_dimensionality_or_the_units(tmp_path):
+    """A reduced-unit run's axes name what the quantity is built of; after with_units, its
+    physical units (docs/units.md)."""
+    from granxr.analyses import plot
+    from granxr.units import with_units
+
+    m = _ds().gran.msd()
+    for obj, want in ((m, ("lag time (time)", "mean square displacement (length^2)")),
+                      (with_units(m, length="3 mm", time="20 ms"), ("lag time (ms)", "mean square displacement (mm^2)"))):
+        path = plot.save(plot.msd(obj), tmp_path / "m.png")
+        (ax,) = _png_axes(path)
+        assert (ax["xlabel"], ax["ylabel"]) == want
+        assert "(1)" not in ax["xlabel"] + ax["ylabel"]
