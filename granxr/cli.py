@@ -435,7 +435,7 @@ def _list_text(cat, snap, df, where: bool, columns: str | None = None, every: bo
                                           if n.strip()) if c != "key"]
         else:
             cols = display_columns(df)
-        dropped = []
+        dropped: list[str] = []
         while width and len(cols) > 3 and len(_table(df[cols].head(50)).split("\n", 1)[0]) > width:
             dropped.insert(0, cols.pop(-2 if cols[-1] == "wall_time_s" else -1))
         lines = [_table(df[cols])]

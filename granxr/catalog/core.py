@@ -482,9 +482,9 @@ class Catalog:
         df = self.index
         if name is not None:
             df = self._of_sweep(df, name)
-            grid = self._read_attrs(Path(df["path"].iloc[0])).get("sweeps", {}).get(name, {}).get("axes", {})
+            spec = self._read_attrs(Path(df["path"].iloc[0])).get("sweeps", {}).get(name, {}).get("axes", {})
             given = {_fields.column_of(k, df.columns) for k in fields}
-            fields = {**{k: list(v) for k, v in grid.items() if _fields.column_of(k, df.columns) not in given},
+            fields = {**{k: list(v) for k, v in spec.items() if _fields.column_of(k, df.columns) not in given},
                       **fields}
         axes = {k: list(v) for k, v in fields.items() if isinstance(v, (list, tuple, np.ndarray))}
         if not axes:
