@@ -120,7 +120,7 @@ def continue_run(key: str, duration: float, catalog=None, simulator: str | None 
     records a frame before the kick due at its instant, so when the last frame falls on a kick
     time the joined trajectory lacks that one kick."""
     from granxr.catalog import open_catalog
-    from granxr.scene import Scene
+    from granxr.scene import Initial, Scene
 
     cat = open_catalog(catalog)
     full = cat.resolve(key)
@@ -128,7 +128,8 @@ def continue_run(key: str, duration: float, catalog=None, simulator: str | None 
     if attrs.get("protocol") != "stationary":
         raise ValueError(f"run {full} is an {attrs.get('protocol')!r} run: only stationary runs continue")
     scene = Scene.model_validate_json(attrs["scene"]).with_overrides(
-        {"initial.from": f"{full}@last", "run.equilibrate": 0.0, "run.duration": float(duration)})
+        {"initial.from": f"{full}@last", "run.equilibrate": 0.0, "run.duration": float(duration),
+         "initial.v2": Initial.model_fields["v2"].default})  # the velocities come from the state
     return simulate(scene, simulator=simulator, catalog=cat, progress=progress)
 
 
