@@ -131,6 +131,8 @@ def _parser() -> argparse.ArgumentParser:
             cols.add_argument("--columns", metavar="A,B,…",
                               help="these columns (a scene's dotted names or index columns), after the key")
             cols.add_argument("--all", action="store_true", help="every column of the index, however wide")
+            a.add_argument("--width", type=int, help="fit the table to this many characters (default: the "
+                                                     "terminal's width; no limit into a pipe)")
             a.add_argument("--verify", action="store_true",
                            help="check every store's zarr.json for edits made by hand (always done "
                                 "up to 20000 stores)")
@@ -283,7 +285,7 @@ def _cmd_catalog(args) -> int:
     from granxr import _listing
 
     root = Path(args.catalog) if args.catalog is not None else _listing.default_root()
-    width = _terminal_width() if args.action == "list" and not (args.all or args.columns) else None
+    width = _terminal_width(args) if args.action == "list" and not (args.all or args.columns) else None
     plain = args.action == "list" and not (args.where or args.json or args.csv or args.verify or args.all
                                            or args.columns or width)
     if plain:  # a large catalog as it was listed last, if nothing it depends on changed
@@ -408,12 +410,16 @@ def _cmd_simulators(args) -> int:
     return 0
 
 
-def _terminal_width() -> int | None:
-    """The terminal's width when the listing goes to one (or ``$COLUMNS`` says), else None."""
-    import os
+def _terminal_width(args) -> int | None:
+    """The width a listing is fitted to: ``--width``, else the terminal's when it goes to one;
+    None (every column) into a pipe or a file."""
     import shutil
 
-    if not (sys.stdout.isatty() or os.environ.get("COLUMNS")):
+    if args.width is not None:
+        if args.width < 20:
+            raise ValueError(f"--width must be >= 20, got {args.width}")
+        return int(args.width)
+    if not sys.stdout.isatty():
         return None
     return shutil.get_terminal_size(fallback=(100, 24)).columns or None
 

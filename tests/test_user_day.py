@@ -120,10 +120,11 @@ def test_the_listing_fits_the_terminal(tmp_path):
         s = Scene.from_toml(QUICK).with_overrides({"run.duration": 1.0, "run.equilibrate": 0.0, "seed": seed,
                                                    "system.box": box, "initial.v2": 1.0 + seed})
         granxr.simulate(s, catalog=tmp_path)
-    env = {**os.environ, "COLUMNS": "60"}
+    env = {**os.environ, "COLUMNS": "60"}  # not a terminal: only --width fits the table
     run = lambda *a: subprocess.run([sys.executable, "-m", "granxr.cli", "catalog", "list", "--catalog", str(tmp_path),
                                      *a], capture_output=True, text=True, timeout=120, env=env)
-    out = run()
+    assert "more column(s)" not in run().stdout
+    out = run("--width", "60")
     assert out.returncode == 0, out.stderr
     table = [ln for ln in out.stdout.splitlines() if not ln.startswith("(")]
     assert max(map(len, table)) <= 60 and table[0].split()[:3] == ["key", "name", "status"]
