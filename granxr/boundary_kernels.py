@@ -298,6 +298,12 @@ Circle = namedtuple("Circle", ["cx", "cy", "radius"])
 """A hard circular container: wall 0, the circle of ``radius`` about (``cx``, ``cy``)."""
 
 
+@njit(inline="always", **_JIT)
+def _disc_gap(g, x, y, r):
+    """The rim's distance to the circle (the one wall of a Circle record)."""
+    return (g.radius - r) - math.hypot(x - g.cx, y - g.cy)
+
+
 @geometry(Circle)
 class _Circle:
     @staticmethod
@@ -326,7 +332,7 @@ class _Circle:
     @staticmethod
     @njit(inline="always", **_JIT)
     def wall_gap(g, w, x, y, r):
-        return (g.radius - r) - math.hypot(x - g.cx, y - g.cy)
+        return _disc_gap(g, x, y, r)
 
     @staticmethod
     @njit(inline="always", **_JIT)
@@ -347,9 +353,9 @@ class _Circle:
     @staticmethod
     @njit(inline="always", **_JIT)
     def min_gap(g, x, y, r):
-        return (g.radius - r) - math.hypot(x - g.cx, y - g.cy)
+        return _disc_gap(g, x, y, r)
 
     @staticmethod
     @njit(inline="always", **_JIT)
     def admissible(g, x, y, r):
-        return (g.radius - r) - math.hypot(x - g.cx, y - g.cy) >= 0.0
+        return _disc_gap(g, x, y, r) >= 0.0

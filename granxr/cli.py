@@ -167,29 +167,29 @@ def _version() -> str:
     return f"granxr {__version__}"
 
 
-def _overrides(items: list[str]) -> dict:
-    from granxr.scene import parse_value
-
+def _pairs(items: list[str], option: str, expected: str, read) -> dict:
+    """``OPTION FIELD=VALUE`` items → {field: read(field, value text)}; ValueError naming the item."""
     out = {}
     for item in items:
         field, eq, value = item.partition("=")
-        if not eq or not field:
-            raise ValueError(f"--set {item!r}: expected SECTION.FIELD=VALUE")
-        out[field.strip()] = parse_value(value.strip())
+        if not eq or not field.strip():
+            raise ValueError(f"{option} {item!r}: expected {expected}")
+        out[field.strip()] = read(field.strip(), value)
     return out
+
+
+def _overrides(items: list[str]) -> dict:
+    """``--set SECTION.FIELD=VALUE``: TOML scalar values."""
+    from granxr.scene import parse_value
+
+    return _pairs(items, "--set", "SECTION.FIELD=VALUE", lambda _, v: parse_value(v.strip()))
 
 
 def _where(items: list[str]) -> dict:
     """``--where FIELD=VALUE`` (a scene's dotted name or an index column), read by the field's type."""
     from granxr.catalog import fields
 
-    out = {}
-    for item in items:
-        field, eq, value = item.partition("=")
-        if not eq or not field:
-            raise ValueError(f"--where {item!r}: expected FIELD=VALUE, e.g. boundary.kind=reflecting")
-        out[field.strip()] = fields.parse(field.strip(), value)
-    return out
+    return _pairs(items, "--where", "FIELD=VALUE, e.g. boundary.kind=reflecting", fields.parse)
 
 
 def _cmd_run(args) -> int:
