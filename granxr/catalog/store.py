@@ -284,9 +284,16 @@ class RunWriter:
         return final
 
     def abort(self) -> None:
+        """Remove the temporary store. A chunk write still in flight in zarr's I/O threads (an
+        interrupt lands mid-append) can recreate files after the first removal: try again
+        until the folder stays gone (at most about a second)."""
         if self._bar is not None:
             self._bar.close()
-        shutil.rmtree(self.path, ignore_errors=True)
+        for _ in range(20):
+            shutil.rmtree(self.path, ignore_errors=True)
+            _time.sleep(0.05)
+            if not self.path.exists():
+                break
 
     def __enter__(self) -> RunWriter:
         return self
