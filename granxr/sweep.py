@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import itertools
 import logging
+import time
 import tomllib
 import warnings
 from pathlib import Path
@@ -179,10 +180,17 @@ def run_sweep(scenes: list[Scene], catalog=None, scheduler: str | None = None, n
             from tqdm.auto import tqdm
 
             bar = tqdm(total=len(futures), desc="sweep", unit="run")
-        for fut in as_completed(futures):
-            log.debug("sweep: %s complete", fut.result())  # re-raises a worker's error here
-            if bar is not None:
-                bar.update()
+        with _CtrlC() as ctrl_c:
+            runs = as_completed(futures)
+            while not runs.is_empty():
+                ctrl_c.check()
+                if not runs.has_ready():
+                    time.sleep(POLL_S)
+                    continue
+                for fut in runs.next_batch(block=False):
+                    log.debug("sweep: %s complete", fut.result())  # re-raises a worker's error here
+                    if bar is not None:
+                        bar.update()
     except KeyboardInterrupt:
         _stop_quietly(client, bar)
         _clean_unfinished(cat, todo)
@@ -192,6 +200,42 @@ def run_sweep(scenes: list[Scene], catalog=None, scheduler: str | None = None, n
             bar.close()
         client.close()  # and the LocalCluster it owns
     return keys
+
+
+#: how often (s) the sweep's main loop looks for a Ctrl-C between finished runs
+POLL_S = 0.2
+
+
+class _CtrlC:
+    """Ctrl-C while the sweep waits for its runs: the handler only notes it, and the waiting loop
+    raises KeyboardInterrupt at its next look (:meth:`check`). A KeyboardInterrupt raised by the
+    default handler can land in a finalizer that the interpreter runs in the main thread (a
+    dask future's ``__del__``), which swallows it, and the sweep would go on to its end."""
+
+    def __init__(self):
+        import threading
+
+        self.hit = threading.Event()
+        self._old = None
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            self._old = signal.signal(signal.SIGINT, lambda signum, frame: self.hit.set())
+        return self
+
+    def __exit__(self, *exc):
+        import signal
+
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+        return False
+
+    def check(self) -> None:
+        if self.hit.is_set():
+            raise KeyboardInterrupt
 
 
 def _stop_quietly(client, bar) -> None:

@@ -1,5 +1,5 @@
 """Ctrl-C on the command line, with real signals to real processes: `granxr run` and
-`granxr sweep` (a dask LocalCluster whose workers ignore Ctrl-C) print one line and exit 130,
+`granxr sweep` (a dask LocalCluster whose workers ignore Ctrl-C) and `granxr paper` print one line and exit 130,
 leave nothing half-written in the catalog or in its `.tmp/`, and keep the runs that completed;
 a Ctrl-C after the work is committed changes nothing (the command reports and exits 0)."""
 
@@ -56,18 +56,29 @@ def _in_progress(cat: Path) -> bool:
     return any((cat / ".tmp").glob("*.zarr/zarr.json"))
 
 
+def _interrupted_cleanly(proc: subprocess.Popen, cat: Path, ready, settle: float) -> granxr.Catalog:
+    """Wait until ``ready()``, then Ctrl-C: one line, exit 130, nothing left in ``.tmp`` or broken."""
+    _wait_for(ready)
+    time.sleep(settle)
+    rc, err = _ctrl_c(proc)
+    assert rc == 130, err
+    assert len(err.strip().splitlines()) == 1 and "interrupted" in err, err
+    assert not list((cat / ".tmp").glob("*"))
+    c = granxr.Catalog(cat)
+    assert len(c.broken) == 0
+    return c
+
+
+def _complete_runs(cat: Path) -> int:
+    return len(list((cat / "runs").glob("*.zarr")))
+
+
 def test_ctrl_c_during_run(tmp_path):
     (tmp_path / "slow.toml").write_text(SCENE.format(duration=2000.0))
     cat = tmp_path / "cat"
     proc = _start(["run", "slow.toml", "--catalog", str(cat), "-q"], tmp_path)
-    _wait_for(lambda: _in_progress(cat))
-    time.sleep(0.5)
-    rc, err = _ctrl_c(proc)
-    assert rc == 130
-    assert len(err.strip().splitlines()) == 1 and "interrupted" in err, err
-    assert not list((cat / ".tmp").glob("*"))
-    c = granxr.Catalog(cat)
-    assert len(c.index) == 0 and len(c.broken) == 0
+    c = _interrupted_cleanly(proc, cat, lambda: _in_progress(cat), settle=0.5)
+    assert len(c.index) == 0
 
 
 @pytest.mark.slow
@@ -78,16 +89,20 @@ def test_ctrl_c_during_sweep_keeps_the_complete_runs(tmp_path):
     cat = tmp_path / "cat"
     proc = _start(["sweep", "grid.toml", "--catalog", str(cat), "--workers", "2", "-q"], tmp_path)
     # some short runs complete, then a long one is being written
-    _wait_for(lambda: len(list((cat / "runs").glob("*.zarr"))) >= 1 and _in_progress(cat))
-    time.sleep(1.0)
-    rc, err = _ctrl_c(proc)
-    assert rc == 130
-    assert len(err.strip().splitlines()) == 1 and "interrupted" in err, err
-    assert not list((cat / ".tmp").glob("*"))
-    c = granxr.Catalog(cat)
-    assert len(c.broken) == 0 and len(c.index) >= 1
+    c = _interrupted_cleanly(proc, cat, lambda: _complete_runs(cat) >= 1 and _in_progress(cat), settle=1.0)
+    assert len(c.index) >= 1
     for key in c.index["key"]:
         assert c.open(key).sizes["time"] > 1  # complete runs, readable
+
+
+@pytest.mark.slow
+def test_ctrl_c_during_paper(tmp_path):
+    """``granxr paper`` goes through the sweep: Ctrl-C while its first runs are written."""
+    cat = tmp_path / "cat"
+    proc = _start(["paper", "--scale", "tiny", "--catalog", str(cat), "--no-figures", "-q"], tmp_path)
+    c = _interrupted_cleanly(proc, cat, lambda: _in_progress(cat), settle=0.3)
+    assert not (cat / "paper" / "tiny" / "summary.json").exists()
+    assert all(c.open(key).sizes["time"] > 1 for key in c.index["key"] if "time" in c.open(key).sizes)
 
 
 def test_ctrl_c_after_the_work_is_committed_changes_nothing(tmp_path):
