@@ -111,6 +111,11 @@ def test_notes_tags_and_a_deep_verify_name_the_broken_chunk(tmp_path):
     out = _cli("catalog", "verify", "--deep", cat=tmp_path)
     assert out.returncode == 1 and f"{key} variable 'position' chunk" in out.stdout, out.stdout
     assert "1 problem(s)" in out.stdout
+    # and at compute time, where an analysis reads it: the run, the variable and the block
+    from granxr.catalog.store import ChunkError
+
+    with pytest.raises(ChunkError, match=rf"run {key} variable 'position' \(time 0:\d+, particle 0:\d+"):
+        granxr.Catalog(tmp_path).open(key).gran.msd().compute()
 
 
 def test_the_listing_fits_the_terminal(tmp_path):

@@ -31,7 +31,7 @@ from granxr.catalog import index as _ix
 from granxr.catalog.index import INDEX_CACHE, Snapshot, _Index, _list_runs, _read_stores, _snapshot
 from granxr.catalog.listing import _NOT_PHYSICS, _is_range, display_columns
 from granxr.catalog.store import (PARTICLE_CHUNK, TRAJECTORY_CHUNK, BrokenRun, RunWriter, _check_chunks, _read_attrs,
-                                  _version_order, _with_unit_attrs)
+                                  _version_order, _with_unit_attrs, dask_variables)
 from granxr.catalog import fields as _fields
 from granxr.catalog import keys as _keys
 from granxr.catalog import rekey as _rekey
@@ -432,6 +432,7 @@ class Catalog:
         naming the key and what is wrong) if its store is incomplete, unreadable or lacks chunk
         files, which also records it in the index (:attr:`broken`)."""
         import xarray as xr
+        from dask.base import tokenize
 
         path = self._run_path(key)
         if not path.exists() and 0 < len(key) < KEY_LENGTH:
@@ -453,7 +454,12 @@ class Catalog:
         if chunks is None:
             chunks = {"time": -1, "particle": PARTICLE_CHUNK, "trajectory": TRAJECTORY_CHUNK}
         try:
-            ds = xr.open_zarr(path, consolidated=False, chunks=chunks)
+            if isinstance(chunks, dict) and all(isinstance(v, int) for v in chunks.values()):
+                lazy = xr.open_dataset(path, engine="zarr", consolidated=False, chunks=None, cache=False)
+                token = f"{(path / 'zarr.json').stat().st_mtime_ns:x}-{tokenize(chunks)}"
+                ds = dask_variables(lazy, key, chunks, token)
+            else:
+                ds = xr.open_zarr(path, consolidated=False, chunks=chunks)
         except Exception as exc:  # noqa: BLE001 - with the default chunks, only the store can be wrong
             if not default:
                 raise

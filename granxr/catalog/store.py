@@ -334,6 +334,48 @@ def _with_unit_attrs(ds: xr.Dataset) -> xr.Dataset:
     return ds
 
 
+class ChunkError(OSError):
+    """A stored chunk that cannot be read back (truncated, corrupt): raised at compute time,
+    naming the run, the variable and the chunk (its index range)."""
+
+
+class _ReportedArray:
+    """A lazily read variable of a run's store (``xarray.Variable``, no dask) as dask reads it:
+    ``self[k]`` reads the block ``k`` (a tuple of slices) and names the run and variable if the
+    read fails. ``shape``, ``dtype`` and ``ndim`` are the variable's."""
+
+    def __init__(self, variable, key: str, name: str):
+        self.variable, self.key, self.name = variable, key, name
+        self.shape, self.dtype, self.ndim = variable.shape, variable.dtype, variable.ndim
+
+    def __getitem__(self, k):
+        try:
+            return self.variable[k].to_numpy()
+        except Exception as exc:  # noqa: BLE001 - whatever the codec raises, name what it read
+            where = ", ".join(f"{d} {s.start or 0}:{s.stop if s.stop is not None else n}"
+                              for d, s, n in zip(self.variable.dims, k, self.shape) if isinstance(s, slice))
+            raise ChunkError(f"run {self.key} variable {self.name!r} ({where}) cannot be read: "
+                             f"{type(exc).__name__}: {exc} (`granxr catalog verify --deep` checks every chunk)"
+                             ) from exc
+
+
+def dask_variables(lazy: xr.Dataset, key: str, chunks: dict[str, int], token: str) -> xr.Dataset:
+    """``lazy`` (a run opened without dask) with every data variable a dask array of the
+    given chunks (``-1``: the whole axis; a dim not given: its stored chunk), whose blocks
+    name the run and variable when they cannot be read (:class:`ChunkError`)."""
+    import dask.array as da
+
+    out = {}
+    for name, var in lazy.data_vars.items():
+        stored = var.encoding.get("chunks") or var.shape
+        spec = tuple(n if chunks.get(d, c) == -1 else min(int(chunks.get(d, c)), max(n, 1))
+                     for d, n, c in zip(var.dims, var.shape, stored))
+        data = da.from_array(_ReportedArray(var.variable, key, str(name)), chunks=spec,
+                             name=f"run-{key}-{name}-{token}", asarray=False, inline_array=True)
+        out[name] = var.copy(data=data)
+    return lazy.assign(out)
+
+
 class BrokenRun(ValueError, KeyError):
     """A store in ``runs/`` that cannot be read as a complete run (unreadable or incomplete
     attrs, chunk files missing); a KeyError too, as a run that is not there."""
