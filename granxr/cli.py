@@ -76,7 +76,7 @@ def _parser() -> argparse.ArgumentParser:
 
     cn = sub.add_parser("continue", parents=[talk], help="continue a stationary run from its last frame "
                         "(a new run: initial.from = KEY@last)")
-    cn.add_argument("key", help="the run's key, or a unique prefix of it")
+    cn.add_argument("key", help="the run's key, a unique prefix of it, or latest (the run created last)")
     cn.add_argument("--duration", type=float, required=True, help="time to record after the run's last frame")
     cn.add_argument("--simulator", help="simulator plugin (default: the run's)")
     cn.add_argument("--catalog", help="catalog folder (default: $GRANXR_CATALOG or ./catalog)")
@@ -110,11 +110,11 @@ def _parser() -> argparse.ArgumentParser:
                        ("verify", "check every store; --deep reads every chunk of every run back")):
         a = csub.add_parser(name, help=text, parents=[talk])
         if name == "show":
-            a.add_argument("key", help="a run's key, or a unique prefix of it")
+            a.add_argument("key", help="a run's key, a unique prefix of it, or latest (the run created last)")
         if name == "rm":
-            a.add_argument("keys", nargs="+", metavar="KEY", help="a run's key, or a unique prefix of it")
+            a.add_argument("keys", nargs="+", metavar="KEY", help="a run's key, a unique prefix of it, or latest (the run created last)")
         if name == "note":
-            a.add_argument("key", help="a run's key, or a unique prefix of it")
+            a.add_argument("key", help="a run's key, a unique prefix of it, or latest (the run created last)")
             a.add_argument("text", nargs="?", help="the note (free text)")
             a.add_argument("--tag", action="append", default=[], help="a tag to add (repeatable)")
         if name == "verify":
@@ -151,7 +151,7 @@ def _parser() -> argparse.ArgumentParser:
                                                      "default type1, type2, ...)")
     im.add_argument("--catalog", help="catalog folder (default: $GRANXR_CATALOG or ./catalog)")
     ex = sub.add_parser("export", parents=[talk], help="write a run as another code's trajectory file (granxr.io)")
-    ex.add_argument("key", help="run key or a unique prefix")
+    ex.add_argument("key", help="a run's key, a unique prefix of it, or latest (the run created last)")
     ex.add_argument("--format", choices=list(_EXPORTS), required=True)
     ex.add_argument("--time", type=float, default=None,
                     help="only the frame at this time (lammps-data: default the last frame)")

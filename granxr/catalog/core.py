@@ -36,6 +36,9 @@ from granxr.catalog import fields as _fields
 from granxr.catalog import keys as _keys
 from granxr.catalog import rekey as _rekey
 from granxr.catalog.keys import KEY_LENGTH
+
+#: the name of the run created last, wherever a key or a prefix is taken
+LATEST = "latest"
 from granxr.scene import Scene
 
 log = logging.getLogger(__name__)
@@ -354,7 +357,14 @@ class Catalog:
 
     def resolve(self, prefix: str) -> str:
         """The key of the one complete run whose key starts with ``prefix`` (like git's short
-        hashes); ValueError naming the candidates when none or several match."""
+        hashes), or of the run created last for ``"latest"``; ValueError naming the candidates
+        when none or several match."""
+        if prefix == LATEST:
+            df = self.index
+            if not len(df):
+                raise ValueError(f"no complete run in {self.root}: 'latest' names none")
+            last = df[df["created"].astype(str) == df["created"].astype(str).max()]  # to the second
+            return str(max(zip(last["path"], last["key"]), key=lambda pk: (Path(pk[0]) / "zarr.json").stat().st_mtime_ns)[1])
         keys = [k for k in self.index.get("key", []) if str(k).startswith(prefix)] if prefix else []
         if len(keys) == 1:
             return str(keys[0])
