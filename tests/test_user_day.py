@@ -67,6 +67,9 @@ def test_a_sweep_is_a_named_thing(tmp_path):
     # by fields: the dotted names and the index columns are one vocabulary
     by_fields = c.open_sweep(**{"boundary.kind": ["periodic", "reflecting"]}, box=16.0)
     assert by_fields.sizes["boundary.kind"] == 2
+    idx = c.index  # and the index's columns
+    assert list(idx["system.box"]) == list(idx["box"]) and list(idx[["boundary.kind", "seed"]].columns) == [
+        "boundary", "seed"]
     with pytest.raises(ValueError, match="no sweep 'wals' in the catalog; sweeps: walls"):
         c.open_sweep("wals")
     with pytest.raises(ValueError, match="can never match: allowed periodic, reflecting, channel, circle"):

@@ -281,11 +281,11 @@ class Catalog:
     def _index_of(self, snap: Snapshot) -> pd.DataFrame:
         frame = snap["frame"]
         if frame.empty:
-            return pd.DataFrame(columns=["key", "simulator", "name", "status", "wall_time_s", "created"])
+            return _fields.IndexFrame(columns=["key", "simulator", "name", "status", "wall_time_s", "created"])
         df = frame.assign(status=self._statuses(frame),
                           path=str(self.runs_dir) + os.sep + frame["key"] + ".zarr")
         first = ["key", "simulator", "name", "status", "protocol", "boundary", "box", "n_particles"]
-        return df[first + [c for c in df.columns if c not in first]].set_index("key", drop=False)
+        return _fields.IndexFrame(df[first + [c for c in df.columns if c not in first]].set_index("key", drop=False))
 
     def _broken_of(self, snap: Snapshot) -> pd.DataFrame:
         rows = [{"key": name, "path": str(self.path_of(name)), "reason": reason}
@@ -319,7 +319,8 @@ class Catalog:
     @property
     def index(self) -> pd.DataFrame:
         """One row per complete run in ``runs/``: key, simulator, status (current | outdated |
-        unknown), flat scene fields (name included), wall time, created."""
+        unknown), flat scene fields (name included; a column is also selected by the field's dotted
+        name, ``index["system.box"]``), wall time, created."""
         return self._index_of(self._runs_now())
 
     @property

@@ -10,12 +10,15 @@ Contract::
                                          # -> (20.0, 40.0) ("20.." or "..40": an open end)
     check(name, value)                   # ValueError if the value can never match (a kind not
                                          # allowed, a word for a number, a number for a word)
+    IndexFrame                           # the index table: index["system.box"] is its "box"
 """
 
 from __future__ import annotations
 
 import typing
 from typing import Any
+
+import pandas as pd
 
 from granxr.scene import FLAT_NAMES, Scene, parse_value
 
@@ -31,6 +34,22 @@ TEXT_COLUMNS = frozenset({"notes"})
 _TRUE = {"true", "yes", "on", "1"}
 _FALSE = {"false", "no", "off", "0"}
 _NONE = {"none", "null", "~"}
+
+
+class IndexFrame(pd.DataFrame):
+    """The catalog's index, a DataFrame whose columns a scene's dotted name selects too:
+    ``index["system.box"]`` is ``index["box"]``, ``index[["boundary.kind", "seed"]]`` two columns."""
+
+    @property
+    def _constructor(self):
+        return IndexFrame
+
+    def __getitem__(self, key):
+        if isinstance(key, str) and key in DOTTED and key not in self.columns:
+            key = DOTTED[key]
+        elif isinstance(key, list) and all(isinstance(k, str) for k in key):
+            key = [DOTTED[k] if k in DOTTED and k not in self.columns else k for k in key]
+        return super().__getitem__(key)
 
 
 def column_of(name: str, columns=None) -> str:
