@@ -368,8 +368,8 @@ def dask_variables(lazy: xr.Dataset, key: str, chunks: dict[str, int], token: st
     out = {}
     for name, var in lazy.data_vars.items():
         stored = var.encoding.get("chunks") or var.shape
-        spec = tuple(n if chunks.get(d, c) == -1 else min(int(chunks.get(d, c)), max(n, 1))
-                     for d, n, c in zip(var.dims, var.shape, stored))
+        want = [chunks.get(str(d), int(c)) for d, c in zip(var.dims, stored)]
+        spec = tuple(n if w == -1 else min(int(w), max(n, 1)) for w, n in zip(want, var.shape))
         data = da.from_array(_ReportedArray(var.variable, key, str(name)), chunks=spec,
                              name=f"run-{key}-{name}-{token}", asarray=False, inline_array=True)
         out[name] = var.copy(data=data)
