@@ -371,7 +371,7 @@ def dask_variables(lazy: xr.Dataset, key: str, chunks: dict[str, int], token: st
         want = [chunks.get(str(d), int(c)) for d, c in zip(var.dims, stored)]
         spec = tuple(n if w == -1 else min(int(w), max(n, 1)) for w, n in zip(want, var.shape))
         data = da.from_array(_ReportedArray(var.variable, key, str(name)), chunks=spec,
-                             name=f"run-{key}-{name}-{token}", asarray=False, inline_array=True)
+                             name=f"run-{key}-{name}-{token}", asarray=False)
         out[name] = var.copy(data=data)
     return lazy.assign(out)
 
