@@ -129,12 +129,12 @@ static void predict(int i, double tnow, int mode, int update) {
 
     /* collision candidate */
     int xlo = -1, xhi = 1, ylo = -1, yhi = 1;
-    double bc = 1.0, bd = 0.0; /* best time = bc / bd (bd = 0: none) */
+    double tb = INFINITY; /* best collision time from now */
     int best = -1;
     if (mode != 0) {
         int o = cand[i];
         if (o < 0 || cand_cnt[i] == d[o].cnt) {
-            if (o >= 0) { bc = cand_t[i] - tnow; bd = 1.0; best = o; }
+            if (o >= 0) { tb = cand_t[i] - tnow; best = o; }
             if (mode == -1) xlo = 1;
             else if (mode == -2) xhi = -1;
             else if (mode == -3) ylo = 1;
@@ -162,16 +162,15 @@ static void predict(int i, double tnow, int mode, int update) {
                 double cc = rx * rx + ry * ry - sig2;
                 double aa = ux * ux + uy * uy;
                 double disc = bb * bb - aa * cc;
-                double den = sqrt(disc > 0.0 ? disc : 0.0) - bb;
+                double t = cc / (sqrt(disc > 0.0 ? disc : 0.0) - bb);
                 /* branch-free: approaching, a real root, earlier than the best so far */
-                int ok = (bb < 0.0) & (disc >= 0.0) & (cc * bd < bc * den);
-                bc = ok ? cc : bc;
-                bd = ok ? den : bd;
+                int ok = (bb < 0.0) & (disc >= 0.0) & (t < tb);
+                tb = ok ? t : tb;
                 best = ok ? j : best;
             }
         }
     }
-    double tc = bd > 0.0 ? bc / bd : INFINITY;
+    double tc = tb;
     if (tc < 0.0) tc = 0.0;
     cand[i] = best;
     cand_t[i] = tnow + tc;
