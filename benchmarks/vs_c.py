@@ -1,0 +1,231 @@
+"""The event-driven engine against a plain C loop of the same algorithm, in the same run (not a test).
+
+    python benchmarks/vs_c.py [--quick] [--rounds 3] [--large] [--docs]
+
+Builds ``benchmarks/c_reference/ed_reference.c`` with the system compiler (``cc -O3
+-march=native``, into ``benchmarks/c_reference/build/``), then, for each size (N = 37² = 1369 and
+149² = 22,201; with ``--large`` also 316² = 99,856), elastic hard disks of radius 0.5 in a
+periodic box at φ = 0.30 from the same initial state (``granxr.testing.lattice_config``, seed 0):
+
+* alternating rounds of granxr (``Engine``, in this process) and of the C program (a
+  subprocess), both pinned to the same core (``granxr.testing.pin_one_core``; ``taskset`` for the
+  C program); each round starts from the initial state, runs a warm-up (simulated time 0.2, not
+  timed), then at least the given number of pair collisions, timed in CPU time
+  (``time.process_time`` here, ``clock()`` in the C program);
+* the medians of the collision rates (M collisions per CPU-second) and the median of the
+  per-round ratios granxr / C;
+* a physical check: the collision rate per particle per unit time of the two (each the mean
+  over its rounds) agree within 1 %, and each conserves the kinetic energy to 1e-10 (relative);
+* heating: the CPU per collision of a heated run (kicks every 0.01 of standard deviation 0.01 per
+  component, elastic disks, φ = 0.30) over that of the elastic run, alternating rounds, at
+  N = 1369 and 22,201: the target is at most 5×.
+
+Targets (issue 25): granxr ≥ 0.8× the C loop at N = 1369 and ≥ 1.0× at N ≥ 20,000; heating ≤ 5×.
+
+``--quick``: fewer collisions a round (noisier). ``--docs`` writes the tables into section
+``vs_c`` of docs/benchmarks.md (``benchmarks/_docs.py``).
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from granxr.testing import lattice_config, pin_one_core
+
+HERE = Path(__file__).resolve().parent
+SOURCE = HERE / "c_reference" / "ed_reference.c"
+BUILD = HERE / "c_reference" / "build"
+R = 0.5
+PHI = 0.30
+WARM = 0.2
+TARGET_SMALL = 0.8
+TARGET_LARGE = 1.0
+TARGET_HEAT = 5.0
+HEATING = (0.01, 0.01, True)  # kick std, interval, zero momentum
+
+
+def build() -> Path:
+    """Compile the C reference; returns the executable."""
+    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
+    if cc is None:
+        raise SystemExit("no C compiler (cc, gcc or clang) found")
+    BUILD.mkdir(parents=True, exist_ok=True)
+    exe = BUILD / "ed_reference"
+    subprocess.run([cc, "-O3", "-march=native", "-o", str(exe), str(SOURCE), "-lm"], check=True)
+    return exe
+
+
+def state(n_side):
+    pos, vel, L = lattice_config(n_side, PHI, radius=R, seed=0)
+    return np.ascontiguousarray(pos), np.ascontiguousarray(vel), L
+
+
+def write_state(path, pos, vel, L):
+    """The C program's input: int64 N, float64 L, R, then positions (N, 2) and velocities (N, 2)."""
+    with open(path, "wb") as f:
+        np.array([len(pos)], np.int64).tofile(f)
+        np.array([L, R]).tofile(f)
+        pos.tofile(f)
+        vel.tofile(f)
+
+
+def kinetic(v):
+    return 0.5 * float(np.sum(v * v))
+
+
+def engine(pos, vel, L, **kw):
+    from granxr.simulators.event_driven.engine import Engine
+
+    n = len(pos)
+    return Engine(position=pos, velocity=vel, radius=np.full(n, R), mass=np.ones(n), box=L,
+                  boundary="periodic", **kw)
+
+
+def granxr_round(pos, vel, L, ncoll, **kw):
+    """One round of granxr: {rate (M coll / CPU-s), per (collisions per particle per time), drift}."""
+    e = engine(pos, vel, L, **kw)
+    e.run_until(WARM)
+    n = e.n
+    c0, t_0 = e.collisions, e.time
+    k0 = kinetic(e.state()["velocity"])
+    chunk = ncoll / (1.2 * n * 8)  # ~8 calls (about 2.4 collisions per particle per unit time)
+    cpu = 0.0
+    while e.collisions - c0 < ncoll:
+        t0 = time.process_time()
+        e.run_until(e.time + chunk)
+        cpu += time.process_time() - t0
+    dc = e.collisions - c0
+    k1 = kinetic(e.state()["velocity"])
+    return dict(rate=dc / cpu, per=2.0 * dc / (n * (e.time - t_0)), drift=k1 / k0 - 1.0, cpu_per=cpu / dc)
+
+
+def c_round(exe, path, core, ncoll):
+    cmd = [str(exe), str(path), repr(WARM), str(ncoll)]
+    if core is not None and shutil.which("taskset"):
+        cmd = ["taskset", "-c", str(core)] + cmd
+    out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.split()
+    d = {k: float(v) for k, v in zip(out[::2], out[1::2])}
+    return dict(rate=d["collisions"] / d["cpu_seconds"], per=d["rate"], drift=d["ke_end"] / d["ke_start"] - 1.0)
+
+
+def compare(exe, core, n_side, ncoll, rounds, tmp):
+    pos, vel, L = state(n_side)
+    path = Path(tmp) / f"state{n_side}.bin"
+    write_state(path, pos, vel, L)
+    g, c = [], []
+    for r in range(rounds):
+        g.append(granxr_round(pos, vel, L, ncoll))
+        c.append(c_round(exe, path, core, ncoll))
+        print(f"  N = {n_side ** 2:6d} round {r + 1}: granxr {g[-1]['rate'] / 1e6:.3f}, "
+              f"C {c[-1]['rate'] / 1e6:.3f} M collisions/CPU-s", flush=True)
+    ratios = [a["rate"] / b["rate"] for a, b in zip(g, c)]
+    pg, pc = np.mean([a["per"] for a in g]), np.mean([b["per"] for b in c])
+    return dict(n=n_side ** 2, granxr=float(np.median([a["rate"] for a in g])),
+                c=float(np.median([b["rate"] for b in c])), ratio=float(np.median(ratios)),
+                lo=min(ratios), hi=max(ratios), per_g=float(pg), per_c=float(pc),
+                drift_g=max(abs(a["drift"]) for a in g), drift_c=max(abs(b["drift"]) for b in c))
+
+
+def heating(n_side, ncoll, rounds):
+    """Median over alternating rounds of CPU per collision heated / elastic."""
+    pos, vel, L = state(n_side)
+    ratios, he, el = [], [], []
+    for _ in range(rounds):
+        a = granxr_round(pos, vel, L, ncoll)
+        b = granxr_round(pos, vel, L, ncoll, heating=HEATING)
+        ratios.append(b["cpu_per"] / a["cpu_per"])
+        el.append(a["rate"])
+        he.append(b["rate"])
+    return dict(n=n_side ** 2, ratio=float(np.median(ratios)), lo=min(ratios), hi=max(ratios),
+                elastic=float(np.median(el)), heated=float(np.median(he)))
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--large", action="store_true", help="also N = 99,856")
+    ap.add_argument("--docs", action="store_true", help="write the tables into docs/benchmarks.md")
+    args = ap.parse_args()
+    pin_one_core()  # the last allowed core (override with GRANXR_BENCH_CPU)
+    try:
+        core = sorted(os.sched_getaffinity(0))[0]
+    except (AttributeError, OSError):
+        core = None
+    exe = build()
+    q = args.quick
+    sizes = [(37, 300_000 if q else 3_000_000), (149, 600_000 if q else 3_000_000)]
+    if args.large:
+        sizes.append((316, 1_000_000 if q else 5_000_000))
+    e = engine(*state(37))
+    e.run_until(0.01)  # compile / load outside the timing
+    engine(*state(37), heating=HEATING).run_until(0.02)
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for n_side, ncoll in sizes:
+            rows.append(compare(exe, core, n_side, ncoll, args.rounds, tmp))
+            rows[-1]["ncoll"] = ncoll
+    print("elastic periodic, φ = 0.30 (medians of %d alternating rounds, pinned to core %s):" % (args.rounds, core))
+    ok_all = True
+    for r in rows:
+        target = TARGET_SMALL if r["n"] < 20_000 else TARGET_LARGE
+        agree = abs(r["per_g"] / r["per_c"] - 1.0) < 0.01
+        conserved = r["drift_g"] < 1e-10 and r["drift_c"] < 1e-10
+        ok_all &= agree and conserved
+        print(f"  N = {r['n']:6d}: granxr {r['granxr'] / 1e6:.3f}, C {r['c'] / 1e6:.3f} M collisions/CPU-s, "
+              f"ratio {r['ratio']:.2f} ({r['lo']:.2f}–{r['hi']:.2f}; target ≥ {target:g}); collisions per "
+              f"particle per unit time {r['per_g']:.4f} vs {r['per_c']:.4f} ({'agree' if agree else 'DIFFER'} "
+              f"within 1 %); |ΔE/E| {r['drift_g']:.1e} vs {r['drift_c']:.1e}")
+    heat = [heating(37, 100_000 if q else 1_000_000, args.rounds)]
+    heat.append(heating(149, 300_000 if q else 2_000_000, args.rounds))
+    for h in heat:
+        print(f"  heating (kicks every {HEATING[1]:g}), N = {h['n']}: CPU per collision heated / elastic "
+              f"{h['ratio']:.2f}× ({h['lo']:.2f}–{h['hi']:.2f}; target ≤ {TARGET_HEAT:g}×); "
+              f"{h['heated'] / 1e6:.3f} vs {h['elastic'] / 1e6:.3f} M collisions/CPU-s")
+    if not ok_all:
+        print("PHYSICAL CHECK FAILED: the two disagree (rate or energy)", file=sys.stderr)
+    if args.docs:
+        write_docs(rows, heat, args)
+    return 0 if ok_all else 1
+
+
+def write_docs(rows, heat, args):
+    """Section ``vs_c`` of docs/benchmarks.md."""
+    from _docs import command_line, table, write_section
+
+    t1 = table(["N", "granxr, M collisions/CPU-s", "C, M collisions/CPU-s",
+                "granxr / C: median (range)", "target", "collisions per particle per unit time: granxr / C",
+                "max. energy change |ΔE/E|: granxr / C"],
+               [(f"{r['n']:,}", f"{r['granxr'] / 1e6:.3f}", f"{r['c'] / 1e6:.3f}",
+                 f"{r['ratio']:.2f}× ({r['lo']:.2f}–{r['hi']:.2f})",
+                 f"≥ {TARGET_SMALL if r['n'] < 20_000 else TARGET_LARGE:g}×",
+                 f"{r['per_g']:.4f} / {r['per_c']:.4f}", f"{r['drift_g']:.0e} / {r['drift_c']:.0e}")
+                for r in rows])
+    t2 = table(["N", "CPU per collision, heated / elastic: median (range)", "target",
+                "M collisions/CPU-s: heated / elastic"],
+               [(f"{h['n']:,}", f"{h['ratio']:.2f}× ({h['lo']:.2f}–{h['hi']:.2f})", f"≤ {TARGET_HEAT:g}×",
+                 f"{h['heated'] / 1e6:.3f} / {h['elastic'] / 1e6:.3f}") for h in heat])
+    body = "\n\n".join([
+        f"{'Quick sizes (--quick). ' if args.quick else ''}Elastic hard disks (radius 0.5) in a periodic "
+        f"box, φ = 0.30, the same initial state for both; granxr's `Engine` against "
+        f"`benchmarks/c_reference/ed_reference.c` (`cc -O3 -march=native`), both pinned to the same "
+        f"core, {args.rounds} alternating rounds of {', '.join(format(r['ncoll'], ',') for r in rows)} "
+        f"collisions (by size) after a warm-up to t = {WARM:g}, CPU time:",
+        t1,
+        f"Heating: kicks every {HEATING[1]:g} (standard deviation {HEATING[0]:g} per component), elastic "
+        f"disks, φ = 0.30: the CPU per collision of the heated run over that of the elastic one, "
+        f"{args.rounds} alternating rounds:",
+        t2])
+    write_section("vs_c", command_line(), body)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
