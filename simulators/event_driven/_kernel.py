@@ -197,12 +197,18 @@ def closest_pair(ps, cxy, head, nxt, space, tol):
 
 
 @njit(**_JIT)
-def pair_candidates(space, ps, irec, cell, start, order, rec, jb, hb_c, hb_d, hb_j):
+def pair_candidates(space, ps, irec, cell, start, order, rec, jb, hb_c, hb_d, hb_j, horizon):
     """Earliest collision candidate of every particle, all synchronised (one clock), each pair
     evaluated once: half shell of cells (own cell after i, then E, NW, N, NE).
     Writes hb_c / hb_d (candidate time = hb_c / hb_d, compared by cross-multiplication as in
     :func:`run`; hb_d = 0: none) and hb_j (partner, or -1).  Used when *every* particle is
     predicted (start, re-sorting, heating kicks): half the pair evaluations of N full scans.
+
+    ``horizon`` (time from now; ``inf``: none): only collisions before it are needed (a heating
+    kick comes then and predicts everybody again), so a pair is solved only if it approaches with
+    r^2 - sigma^2 < 2 |r.v| horizon (a root before the horizon implies it: t >= c / (2 |b|)); the
+    others, most pairs, cost no square root. Every candidate earlier than the horizon is the one
+    the full pass finds; a later one may be missing (hb_d = 0).
 
     The particles are first counting-sorted by cell into ``rec`` (N, 8) float64 (x, y, vx, vy,
     radius, best c, best den; ``order`` (N,) int64 sorted position -> particle, ``start``
@@ -215,6 +221,8 @@ def pair_candidates(space, ps, irec, cell, start, order, rec, jb, hb_c, hb_d, hb
     L = space.box
     nc = space.nc
     n = ps.shape[0]
+    cut = horizon < np.inf
+    hz2 = -2.0 * (horizon * (1.0 + 1e-6) + 1e-300)  # margin: round-off of the bound and of the root
     for i in range(n):
         cell[i] = irec[i, 5] * nc + irec[i, 4]
     KP.count_sort(cell, start, order)
@@ -286,6 +294,29 @@ def pair_candidates(space, ps, irec, cell, start, order, rec, jb, hb_c, hb_d, hb
         for q in range(ns):
             shx = sh[q, 0]
             shy = sh[q, 1]
+            if cut:
+                for m in range(seg[q, 0], seg[q, 1]):
+                    um = np.uintp(m)
+                    m8 = um << np.uintp(3)
+                    rx = xi - (rf[m8] + shx)
+                    ry = yi - (rf[m8 + np.uintp(1)] + shy)
+                    ux = vxi - rf[m8 + np.uintp(2)]
+                    uy = vyi - rf[m8 + np.uintp(3)]
+                    sig = ri + rf[m8 + np.uintp(4)]
+                    b = rx * ux + ry * uy
+                    if (b < 0.0) & (rx * rx + ry * ry - sig * sig < hz2 * b):  # rarely: a root before the horizon
+                        c, den, ok = approach(rx, ry, ux, uy, sig)
+                        oki = ok & (c * bdi < bci * den)
+                        bci = c if oki else bci
+                        bdi = den if oki else bdi
+                        cji = m if oki else cji
+                        hc = rf[m8 + np.uintp(5)]
+                        hd = rf[m8 + np.uintp(6)]
+                        okj = ok & (c * hd < hc * den)
+                        rf[m8 + np.uintp(5)] = c if okj else hc
+                        rf[m8 + np.uintp(6)] = den if okj else hd
+                        jb[um] = k if okj else jb[um]
+                continue
             for m in range(seg[q, 0], seg[q, 1]):
                 um = np.uintp(m)
                 m8 = um << np.uintp(3)
@@ -312,6 +343,72 @@ def pair_candidates(space, ps, irec, cell, start, order, rec, jb, hb_c, hb_d, hb
         hb_d[i] = rec[uk, 6]
         m = jb[uk]
         hb_j[i] = order[np.uintp(m)] if m >= 0 else -1
+
+
+@njit(**_JIT)
+def predict_all(space, ps, irec, ev_t, cand_t, tree, tnow, horizon, cs_cell, cs_start, cs_order, cs_rec, cs_jb,
+                hb_c, hb_d, hb_j):
+    """Predict every particle at ``tnow`` and rebuild the tournament tree bottom-up (start,
+    re-sorting, heating kicks): all synchronised, the pair candidates from the symmetric pass
+    (:func:`pair_candidates`), then each particle's cell crossing or wall and its event, in one
+    branch-light pass over the particles; the tree (``tree`` (2P,)) is built in O(P).
+    The events are those :func:`run`'s per-particle prediction gives (the same arithmetic)."""
+    is_px = space.periodic_x is not None
+    is_py = space.periodic_y is not None
+    n = ps.shape[0]
+    nc = space.nc
+    w = space.cell
+    inf = np.inf
+    advance_all(ps, tnow)
+    pair_candidates(space, ps, irec, cs_cell, cs_start, cs_order, cs_rec, cs_jb, hb_c, hb_d, hb_j, horizon)
+    for q in range(n):
+        i = np.uintp(q)
+        xi = ps[i, 0]
+        yi = ps[i, 1]
+        vxi = ps[i, 2]
+        vyi = ps[i, 3]
+        cx = irec[i, 4]
+        cy = irec[i, 5]
+        pxp = vxi > 0.0
+        pyp = vyi > 0.0
+        bx = (cx + 1) * w if pxp else cx * w
+        by = (cy + 1) * w if pyp else cy * w
+        tx = (bx - xi) / vxi
+        ty = (by - yi) / vyi
+        if not is_px:
+            tx = inf if (cx == nc - 1 and pxp) or (cx == 0 and not pxp) else tx
+        if not is_py:
+            ty = inf if (cy == nc - 1 and pyp) or (cy == 0 and not pyp) else ty
+        tx = inf if vxi == 0.0 else tx
+        ty = inf if vyi == 0.0 else ty
+        best = tx if tx <= ty else ty
+        code = (-1 if pxp else -2) if tx <= ty else (-3 if pyp else -4)
+        tw, ww = BK.wall_time(space.walls, xi, yi, vxi, vyi, ps[i, 5])
+        if tw < best:
+            best = tw
+            code = -5 - ww
+        if best < 0.0:
+            best = 0.0
+        cj = hb_j[i]
+        cbest = hb_c[i] / hb_d[i]
+        if cbest < 0.0:
+            cbest = 0.0
+        irec[i, 1] = cj
+        cand_t[i] = tnow + cbest
+        if cj >= 0:
+            irec[i, 2] = irec[np.uintp(cj), 3]
+        if cbest < best:
+            best = cbest
+            code = cj
+        ev_t[i] = tnow + best
+        irec[i, 0] = code
+    P = tree.shape[0] // 2
+    for q in range(P):
+        tree[np.uintp(P + q)] = q if q < n else n
+    for k in range(P - 1, 0, -1):
+        a_ = tree[np.uintp(2 * k)]
+        b_ = tree[np.uintp(2 * k + 1)]
+        tree[np.uintp(k)] = a_ if ev_t[np.uintp(a_)] <= ev_t[np.uintp(b_)] else b_
 
 
 @njit(inline="always", **_JIT)
@@ -416,15 +513,11 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
     window = ctl.window
     rebase_every = ctl.rebase
 
-    pending = np.empty(n + 2, np.int64)
+    pending = np.empty(2, np.int64)  # the particles to predict after an event (1 or 2)
     pf = ps.reshape(n * 8)       # flat views: constant-stride addressing in the neighbour loop
     irf = irec.reshape(n * 8)
     npend = 0
     pmode = 0
-    if rebuild:
-        for q in range(n):
-            pending[q] = q
-        npend = n
     tnow = fst[F_TNOW]
     base = fst[F_BASE]
     status = 0
@@ -445,9 +538,13 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
     while True:
         # ---------------- (re)predict pending particles ----------------
         if rebuild:
-            # every particle: synchronise, then all pair candidates in one symmetric pass
-            advance_all(ps, tnow)
-            pair_candidates(space, ps, irec, cs_cell, cs_start, cs_order, cs_rec, cs_jb, hb_c, hb_d, hb_j)
+            # every particle: synchronise, all pair candidates in one symmetric pass, the tree in O(N)
+            # (heated: a kick comes at its time, so only the events before it are needed)
+            horizon = inf if heat is None else ist[S_KICK] * heat.interval - base - tnow
+            predict_all(space, ps, irec, ev_t, cand_t, tree, tnow, horizon, cs_cell, cs_start, cs_order, cs_rec,
+                        cs_jb, hb_c, hb_d, hb_j)
+            rebuild = False
+            npend = 0
         for q in range(npend):
             ii = pending[np.uintp(q)]
             i = np.uintp(ii)
@@ -497,12 +594,7 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
             bc = 1.0
             bden = 0.0
             cj = -1
-            if rebuild:
-                bc = hb_c[i]
-                bden = hb_d[i]
-                cj = hb_j[i]
-                ylo = 2  # candidate from the symmetric pass: no scan
-            elif pmode != 0:
+            if pmode != 0:
                 oj = irec[i, 1]
                 if oj < 0 or irec[i, 2] == irec[np.uintp(oj), 3]:
                     # no candidate, or one whose partner is unchanged: every other pair with the
@@ -561,27 +653,18 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
                 code = ccross
             ev_t[i] = tnow + best
             irec[i, 0] = code
-            if not rebuild:
-                # tournament update: carry the winner in registers, siblings are independent loads
-                tw = tnow + best
-                wn = ii
-                pp = P + ii
-                while pp > 1:
-                    sb = tree[np.uintp(pp ^ 1)]
-                    tsb = ev_t[np.uintp(sb)]
-                    m_ = -np.int64(tsb < tw)
-                    wn = wn ^ ((wn ^ sb) & m_)
-                    tw = min(tw, tsb)
-                    pp >>= 1
-                    tree[np.uintp(pp)] = wn
-        if rebuild:
-            for q in range(P):
-                tree[np.uintp(P + q)] = q if q < n else n
-            for k in range(P - 1, 0, -1):
-                a_ = tree[np.uintp(2 * k)]
-                b_ = tree[np.uintp(2 * k + 1)]
-                tree[np.uintp(k)] = a_ if ev_t[np.uintp(a_)] <= ev_t[np.uintp(b_)] else b_
-            rebuild = False
+            # tournament update: carry the winner in registers, siblings are independent loads
+            tw = tnow + best
+            wn = ii
+            pp = P + ii
+            while pp > 1:
+                sb = tree[np.uintp(pp ^ 1)]
+                tsb = ev_t[np.uintp(sb)]
+                m_ = -np.int64(tsb < tw)
+                wn = wn ^ ((wn ^ sb) & m_)
+                tw = min(tw, tsb)
+                pp >>= 1
+                tree[np.uintp(pp)] = wn
         npend = 0
         if ist[S_ITER] >= max_iter:
             status = 2
@@ -670,11 +753,7 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
                 if ledger is not None:
                     KP.add_kinetic(ps[:, 2:4], mass, ids, ledger.ptype, ledger.energy[1], 1.0)
                 for q in range(n):
-                    uq = np.uintp(q)
-                    irec[uq, 3] += 1
-                    pending[uq] = q
-                npend = n
-                pmode = 0
+                    irec[np.uintp(q), 3] += 1
                 rebuild = True
                 ist[S_KICK] += 1
                 ist[S_EVENTS] += 1
