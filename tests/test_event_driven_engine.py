@@ -656,26 +656,15 @@ def test_symmetric_pair_pass_equals_brute_force(boundary, n_side, tracer):
     hb_c, hb_d, hb_j = np.empty(n), np.empty(n), np.empty(n, np.int64)
     work = (np.empty(n, np.int64), np.empty(e.nc * e.nc + 1, np.int64), np.empty(n, np.int64),
             np.empty((n, 8)), np.empty(n, np.int64))
+    K.pair_candidates(e._space, e.ps, e.irec, *work, hb_c, hb_d, hb_j)
+    with np.errstate(divide="ignore"):
+        t = np.where(hb_d > 0, hb_c / np.where(hb_d > 0, hb_d, 1.0), np.inf)
     ref = _brute_candidates(e.ps[:, :2], e.ps[:, 2:4], e.ps[:, 5], e.irec[:, 4:6], e.nc, e.box,
                             bnd.axes)
     assert np.isfinite(ref).sum() > n // 4
-    # without a horizon every candidate; with one (heating: the next kick), every candidate
-    # earlier than it, the same partner and time to the bit
-    full = None
-    for horizon in (np.inf, float(np.quantile(ref[np.isfinite(ref)], 0.3))):
-        K.pair_candidates(e._space, e.ps, e.irec, *work, hb_c, hb_d, hb_j, horizon)
-        with np.errstate(divide="ignore"):
-            t = np.where(hb_d > 0, hb_c / np.where(hb_d > 0, hb_d, 1.0), np.inf)
-        if full is None:
-            np.testing.assert_allclose(t, ref, rtol=1e-12)
-            fin = np.isfinite(ref)
-            assert np.all(hb_j[fin] >= 0) and np.all(hb_j[~fin] == -1)
-            full = t.copy(), hb_j.copy()
-            continue
-        early = full[0] < horizon
-        assert 0 < early.sum() < n
-        assert np.array_equal(t[early], full[0][early]) and np.array_equal(hb_j[early], full[1][early])
-        assert np.all(t[~early] >= horizon)
+    np.testing.assert_allclose(t, ref, rtol=1e-12)
+    fin = np.isfinite(ref)
+    assert np.all(hb_j[fin] >= 0) and np.all(hb_j[~fin] == -1)
 
 
 @pytest.mark.parametrize("phi", [0.3, 0.02, 1e-4])

@@ -197,18 +197,27 @@ def closest_pair(ps, cxy, head, nxt, space, tol):
 
 
 @njit(**_JIT)
-def pair_candidates(space, ps, irec, cell, start, order, rec, jb, hb_c, hb_d, hb_j, horizon):
+def pair_candidates(space, ps, irec, cell, start, order, rec, jb, hb_c, hb_d, hb_j):
+    """:func:`pair_pass`, its results by particle: hb_c / hb_d (candidate time = hb_c / hb_d; hb_d = 0:
+    none) and hb_j (partner, or -1)."""
+    pair_pass(space, ps, irec, cell, start, order, rec, jb)
+    for k in range(ps.shape[0]):
+        uk = np.uintp(k)
+        i = np.uintp(order[uk])
+        hb_c[i] = rec[uk, 5]
+        hb_d[i] = rec[uk, 6]
+        m = jb[uk]
+        hb_j[i] = order[np.uintp(m)] if m >= 0 else -1
+
+
+@njit(**_JIT)
+def pair_pass(space, ps, irec, cell, start, order, rec, jb):
     """Earliest collision candidate of every particle, all synchronised (one clock), each pair
     evaluated once: half shell of cells (own cell after i, then E, NW, N, NE).
-    Writes hb_c / hb_d (candidate time = hb_c / hb_d, compared by cross-multiplication as in
-    :func:`run`; hb_d = 0: none) and hb_j (partner, or -1).  Used when *every* particle is
+    Leaves, by sorted position k, rec[k, 5] / rec[k, 6] (candidate time = their ratio, compared by
+    cross-multiplication as in :func:`run`; rec[k, 6] = 0: none) and jb[k] (the partner's sorted
+    position, or -1).  Used when *every* particle is
     predicted (start, re-sorting, heating kicks): half the pair evaluations of N full scans.
-
-    ``horizon`` (time from now; ``inf``: none): only collisions before it are needed (a heating
-    kick comes then and predicts everybody again), so a pair is solved only if it approaches with
-    r^2 - sigma^2 < 2 |r.v| horizon (a root before the horizon implies it: t >= c / (2 |b|)); the
-    others, most pairs, cost no square root. Every candidate earlier than the horizon is the one
-    the full pass finds; a later one may be missing (hb_d = 0).
 
     The particles are first counting-sorted by cell into ``rec`` (N, 8) float64 (x, y, vx, vy,
     radius, best c, best den; ``order`` (N,) int64 sorted position -> particle, ``start``
@@ -221,8 +230,6 @@ def pair_candidates(space, ps, irec, cell, start, order, rec, jb, hb_c, hb_d, hb
     L = space.box
     nc = space.nc
     n = ps.shape[0]
-    cut = horizon < np.inf
-    hz2 = -2.0 * (horizon * (1.0 + 1e-6) + 1e-300)  # margin: round-off of the bound and of the root
     for i in range(n):
         cell[i] = irec[i, 5] * nc + irec[i, 4]
     KP.count_sort(cell, start, order)
@@ -294,29 +301,6 @@ def pair_candidates(space, ps, irec, cell, start, order, rec, jb, hb_c, hb_d, hb
         for q in range(ns):
             shx = sh[q, 0]
             shy = sh[q, 1]
-            if cut:
-                for m in range(seg[q, 0], seg[q, 1]):
-                    um = np.uintp(m)
-                    m8 = um << np.uintp(3)
-                    rx = xi - (rf[m8] + shx)
-                    ry = yi - (rf[m8 + np.uintp(1)] + shy)
-                    ux = vxi - rf[m8 + np.uintp(2)]
-                    uy = vyi - rf[m8 + np.uintp(3)]
-                    sig = ri + rf[m8 + np.uintp(4)]
-                    b = rx * ux + ry * uy
-                    if (b < 0.0) & (rx * rx + ry * ry - sig * sig < hz2 * b):  # rarely: a root before the horizon
-                        c, den, ok = approach(rx, ry, ux, uy, sig)
-                        oki = ok & (c * bdi < bci * den)
-                        bci = c if oki else bci
-                        bdi = den if oki else bdi
-                        cji = m if oki else cji
-                        hc = rf[m8 + np.uintp(5)]
-                        hd = rf[m8 + np.uintp(6)]
-                        okj = ok & (c * hd < hc * den)
-                        rf[m8 + np.uintp(5)] = c if okj else hc
-                        rf[m8 + np.uintp(6)] = den if okj else hd
-                        jb[um] = k if okj else jb[um]
-                continue
             for m in range(seg[q, 0], seg[q, 1]):
                 um = np.uintp(m)
                 m8 = um << np.uintp(3)
@@ -336,21 +320,13 @@ def pair_candidates(space, ps, irec, cell, start, order, rec, jb, hb_c, hb_d, hb
         rf[u8 + np.uintp(5)] = bci
         rf[u8 + np.uintp(6)] = bdi
         jb[uk] = cji
-    for k in range(n):
-        uk = np.uintp(k)
-        i = np.uintp(order[uk])
-        hb_c[i] = rec[uk, 5]
-        hb_d[i] = rec[uk, 6]
-        m = jb[uk]
-        hb_j[i] = order[np.uintp(m)] if m >= 0 else -1
 
 
 @njit(**_JIT)
-def predict_all(space, ps, irec, ev_t, cand_t, tree, tnow, horizon, cs_cell, cs_start, cs_order, cs_rec, cs_jb,
-                hb_c, hb_d, hb_j):
+def predict_all(space, ps, irec, ev_t, cand_t, tree, tnow, cs_cell, cs_start, cs_order, cs_rec, cs_jb):
     """Predict every particle at ``tnow`` and rebuild the tournament tree bottom-up (start,
     re-sorting, heating kicks): all synchronised, the pair candidates from the symmetric pass
-    (:func:`pair_candidates`), then each particle's cell crossing or wall and its event, in one
+    (:func:`pair_pass`), then each particle's cell crossing or wall and its event, in one
     branch-light pass over the particles; the tree (``tree`` (2P,)) is built in O(P).
     The events are those :func:`run`'s per-particle prediction gives (the same arithmetic)."""
     is_px = space.periodic_x is not None
@@ -360,13 +336,14 @@ def predict_all(space, ps, irec, ev_t, cand_t, tree, tnow, horizon, cs_cell, cs_
     w = space.cell
     inf = np.inf
     advance_all(ps, tnow)
-    pair_candidates(space, ps, irec, cs_cell, cs_start, cs_order, cs_rec, cs_jb, hb_c, hb_d, hb_j, horizon)
-    for q in range(n):
-        i = np.uintp(q)
-        xi = ps[i, 0]
-        yi = ps[i, 1]
-        vxi = ps[i, 2]
-        vyi = ps[i, 3]
+    pair_pass(space, ps, irec, cs_cell, cs_start, cs_order, cs_rec, cs_jb)
+    for k in range(n):  # in cell order: the pair pass's records are read in sequence
+        uk = np.uintp(k)
+        i = np.uintp(cs_order[uk])
+        xi = cs_rec[uk, 0]
+        yi = cs_rec[uk, 1]
+        vxi = cs_rec[uk, 2]
+        vyi = cs_rec[uk, 3]
         cx = irec[i, 4]
         cy = irec[i, 5]
         pxp = vxi > 0.0
@@ -383,14 +360,15 @@ def predict_all(space, ps, irec, ev_t, cand_t, tree, tnow, horizon, cs_cell, cs_
         ty = inf if vyi == 0.0 else ty
         best = tx if tx <= ty else ty
         code = (-1 if pxp else -2) if tx <= ty else (-3 if pyp else -4)
-        tw, ww = BK.wall_time(space.walls, xi, yi, vxi, vyi, ps[i, 5])
+        tw, ww = BK.wall_time(space.walls, xi, yi, vxi, vyi, cs_rec[uk, 4])
         if tw < best:
             best = tw
             code = -5 - ww
         if best < 0.0:
             best = 0.0
-        cj = hb_j[i]
-        cbest = hb_c[i] / hb_d[i]
+        m = cs_jb[uk]
+        cj = cs_order[np.uintp(m)] if m >= 0 else -1
+        cbest = cs_rec[uk, 5] / cs_rec[uk, 6]
         if cbest < 0.0:
             cbest = 0.0
         irec[i, 1] = cj
@@ -525,9 +503,6 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
     fst[F_EXIT] = np.nan
     next_rebase = ist[S_ITER] + rebase_every
 
-    hb_c = np.empty(n)
-    hb_d = np.empty(n)
-    hb_j = np.empty(n, np.int64)
     cs_start = np.empty(nc * nc + 1, np.int64)  # work arrays of pair_candidates
     cs_order = np.empty(n, np.int64)
     cs_rec = np.empty((n, 8))
@@ -539,10 +514,7 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
         # ---------------- (re)predict pending particles ----------------
         if rebuild:
             # every particle: synchronise, all pair candidates in one symmetric pass, the tree in O(N)
-            # (heated: a kick comes at its time, so only the events before it are needed)
-            horizon = inf if heat is None else ist[S_KICK] * heat.interval - base - tnow
-            predict_all(space, ps, irec, ev_t, cand_t, tree, tnow, horizon, cs_cell, cs_start, cs_order, cs_rec,
-                        cs_jb, hb_c, hb_d, hb_j)
+            predict_all(space, ps, irec, ev_t, cand_t, tree, tnow, cs_cell, cs_start, cs_order, cs_rec, cs_jb)
             rebuild = False
             npend = 0
         for q in range(npend):
