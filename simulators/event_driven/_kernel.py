@@ -51,9 +51,11 @@ Arrays (N particles, nc x nc cells, P = power of two >= max(N, 2))
                             particles sorted by cell for memory locality); heating random numbers
                             are keyed by (seed, kick index, original id)
 
-When every particle must be predicted (start, after re-sorting, after a heating kick) the pair
-candidates come from :func:`pair_candidates`, one half-shell pass that evaluates each pair once
-over the particles counting-sorted by cell (contiguous ranges instead of linked cells).
+When every particle must be predicted (start, after re-sorting, after a heating kick),
+:func:`predict_all` does it in one pass: the pair candidates from :func:`pair_pass`, one half-shell
+pass that evaluates each pair once over the particles counting-sorted by cell (contiguous ranges
+instead of linked cells), then every crossing, wall and event in cell order, and the tournament
+tree built bottom-up in O(N) (no per-particle tree updates).
 
 Event loop invariants: every particle holds exactly one predicted event (pair collision, cell
 crossing, wall) in the tree; a pair prediction is valid iff the partner's counter is unchanged;
