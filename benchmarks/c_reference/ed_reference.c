@@ -115,17 +115,16 @@ static void predict(int i, double tnow, int mode, int update) {
     double vxi = a->vx, vyi = a->vy;
     int ci = cx[i], cj = cy[i];
 
-    /* cell crossing */
-    double tx = INFINITY, ty = INFINITY;
-    if (vxi > 0.0) tx = ((ci + 1) * w - xi) / vxi;
-    else if (vxi < 0.0) tx = (ci * w - xi) / vxi;
-    if (vyi > 0.0) ty = ((cj + 1) * w - yi) / vyi;
-    else if (vyi < 0.0) ty = (cj * w - yi) / vyi;
-    double tcross;
-    int ccross;
-    if (tx <= ty) { tcross = tx; ccross = vxi > 0.0 ? -1 : -2; }
-    else { tcross = ty; ccross = vyi > 0.0 ? -3 : -4; }
-    if (tcross < 0.0) tcross = 0.0;
+    /* cell crossing (selects, no branches on the signs of the velocity) */
+    int pxp = vxi > 0.0, pyp = vyi > 0.0;
+    double tx = ((pxp ? ci + 1 : ci) * w - xi) / vxi;
+    double ty = ((pyp ? cj + 1 : cj) * w - yi) / vyi;
+    tx = vxi == 0.0 ? INFINITY : tx;
+    ty = vyi == 0.0 ? INFINITY : ty;
+    int xfirst = tx <= ty;
+    double tcross = xfirst ? tx : ty;
+    int ccross = xfirst ? (pxp ? -1 : -2) : (pyp ? -3 : -4);
+    tcross = tcross < 0.0 ? 0.0 : tcross;
 
     /* collision candidate */
     int xlo = -1, xhi = 1, ylo = -1, yhi = 1;
