@@ -51,9 +51,11 @@ Arrays (N particles, nc x nc cells, P = power of two >= max(N, 2))
                             particles sorted by cell for memory locality); heating random numbers
                             are keyed by (seed, kick index, original id)
 
-When every particle must be predicted (start, after re-sorting, after a heating kick) the pair
-candidates come from :func:`pair_candidates`, one half-shell pass that evaluates each pair once
-over the particles counting-sorted by cell (contiguous ranges instead of linked cells).
+When every particle must be predicted (start, after re-sorting, after a heating kick),
+:func:`predict_all` does it in one pass: the pair candidates from :func:`pair_pass`, one half-shell
+pass that evaluates each pair once over the particles counting-sorted by cell (contiguous ranges
+instead of linked cells), then every crossing, wall and event in cell order, and the tournament
+tree built bottom-up in O(N) (no per-particle tree updates).
 
 Event loop invariants: every particle holds exactly one predicted event (pair collision, cell
 crossing, wall) in the tree; a pair prediction is valid iff the partner's counter is unchanged;
@@ -198,10 +200,25 @@ def closest_pair(ps, cxy, head, nxt, space, tol):
 
 @njit(**_JIT)
 def pair_candidates(space, ps, irec, cell, start, order, rec, jb, hb_c, hb_d, hb_j):
+    """:func:`pair_pass`, its results by particle: hb_c / hb_d (candidate time = hb_c / hb_d; hb_d = 0:
+    none) and hb_j (partner, or -1)."""
+    pair_pass(space, ps, irec, cell, start, order, rec, jb)
+    for k in range(ps.shape[0]):
+        uk = np.uintp(k)
+        i = np.uintp(order[uk])
+        hb_c[i] = rec[uk, 5]
+        hb_d[i] = rec[uk, 6]
+        m = jb[uk]
+        hb_j[i] = order[np.uintp(m)] if m >= 0 else -1
+
+
+@njit(**_JIT)
+def pair_pass(space, ps, irec, cell, start, order, rec, jb):
     """Earliest collision candidate of every particle, all synchronised (one clock), each pair
     evaluated once: half shell of cells (own cell after i, then E, NW, N, NE).
-    Writes hb_c / hb_d (candidate time = hb_c / hb_d, compared by cross-multiplication as in
-    :func:`run`; hb_d = 0: none) and hb_j (partner, or -1).  Used when *every* particle is
+    Leaves, by sorted position k, rec[k, 5] / rec[k, 6] (candidate time = their ratio, compared by
+    cross-multiplication as in :func:`run`; rec[k, 6] = 0: none) and jb[k] (the partner's sorted
+    position, or -1).  Used when *every* particle is
     predicted (start, re-sorting, heating kicks): half the pair evaluations of N full scans.
 
     The particles are first counting-sorted by cell into ``rec`` (N, 8) float64 (x, y, vx, vy,
@@ -305,13 +322,73 @@ def pair_candidates(space, ps, irec, cell, start, order, rec, jb, hb_c, hb_d, hb
         rf[u8 + np.uintp(5)] = bci
         rf[u8 + np.uintp(6)] = bdi
         jb[uk] = cji
-    for k in range(n):
+
+
+@njit(**_JIT)
+def predict_all(space, ps, irec, ev_t, cand_t, tree, tnow, cs_cell, cs_start, cs_order, cs_rec, cs_jb):
+    """Predict every particle at ``tnow`` and rebuild the tournament tree bottom-up (start,
+    re-sorting, heating kicks): all synchronised, the pair candidates from the symmetric pass
+    (:func:`pair_pass`), then each particle's cell crossing or wall and its event, in one
+    branch-light pass over the particles; the tree (``tree`` (2P,)) is built in O(P).
+    The events are those :func:`run`'s per-particle prediction gives (the same arithmetic)."""
+    is_px = space.periodic_x is not None
+    is_py = space.periodic_y is not None
+    n = ps.shape[0]
+    nc = space.nc
+    w = space.cell
+    inf = np.inf
+    advance_all(ps, tnow)
+    pair_pass(space, ps, irec, cs_cell, cs_start, cs_order, cs_rec, cs_jb)
+    for k in range(n):  # in cell order: the pair pass's records are read in sequence
         uk = np.uintp(k)
-        i = np.uintp(order[uk])
-        hb_c[i] = rec[uk, 5]
-        hb_d[i] = rec[uk, 6]
-        m = jb[uk]
-        hb_j[i] = order[np.uintp(m)] if m >= 0 else -1
+        i = np.uintp(cs_order[uk])
+        xi = cs_rec[uk, 0]
+        yi = cs_rec[uk, 1]
+        vxi = cs_rec[uk, 2]
+        vyi = cs_rec[uk, 3]
+        cx = irec[i, 4]
+        cy = irec[i, 5]
+        pxp = vxi > 0.0
+        pyp = vyi > 0.0
+        bx = (cx + 1) * w if pxp else cx * w
+        by = (cy + 1) * w if pyp else cy * w
+        tx = (bx - xi) / vxi
+        ty = (by - yi) / vyi
+        if not is_px:
+            tx = inf if (cx == nc - 1 and pxp) or (cx == 0 and not pxp) else tx
+        if not is_py:
+            ty = inf if (cy == nc - 1 and pyp) or (cy == 0 and not pyp) else ty
+        tx = inf if vxi == 0.0 else tx
+        ty = inf if vyi == 0.0 else ty
+        best = tx if tx <= ty else ty
+        code = (-1 if pxp else -2) if tx <= ty else (-3 if pyp else -4)
+        tw, ww = BK.wall_time(space.walls, xi, yi, vxi, vyi, cs_rec[uk, 4])
+        if tw < best:
+            best = tw
+            code = -5 - ww
+        if best < 0.0:
+            best = 0.0
+        m = cs_jb[uk]
+        cj = cs_order[np.uintp(m)] if m >= 0 else -1
+        cbest = cs_rec[uk, 5] / cs_rec[uk, 6]
+        if cbest < 0.0:
+            cbest = 0.0
+        irec[i, 1] = cj
+        cand_t[i] = tnow + cbest
+        if cj >= 0:
+            irec[i, 2] = irec[np.uintp(cj), 3]
+        if cbest < best:
+            best = cbest
+            code = cj
+        ev_t[i] = tnow + best
+        irec[i, 0] = code
+    P = tree.shape[0] // 2
+    for q in range(P):
+        tree[np.uintp(P + q)] = q if q < n else n
+    for k in range(P - 1, 0, -1):
+        a_ = tree[np.uintp(2 * k)]
+        b_ = tree[np.uintp(2 * k + 1)]
+        tree[np.uintp(k)] = a_ if ev_t[np.uintp(a_)] <= ev_t[np.uintp(b_)] else b_
 
 
 @njit(inline="always", **_JIT)
@@ -416,15 +493,11 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
     window = ctl.window
     rebase_every = ctl.rebase
 
-    pending = np.empty(n + 2, np.int64)
+    pending = np.empty(2, np.int64)  # the particles to predict after an event (1 or 2)
     pf = ps.reshape(n * 8)       # flat views: constant-stride addressing in the neighbour loop
     irf = irec.reshape(n * 8)
     npend = 0
     pmode = 0
-    if rebuild:
-        for q in range(n):
-            pending[q] = q
-        npend = n
     tnow = fst[F_TNOW]
     base = fst[F_BASE]
     status = 0
@@ -432,9 +505,6 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
     fst[F_EXIT] = np.nan
     next_rebase = ist[S_ITER] + rebase_every
 
-    hb_c = np.empty(n)
-    hb_d = np.empty(n)
-    hb_j = np.empty(n, np.int64)
     cs_start = np.empty(nc * nc + 1, np.int64)  # work arrays of pair_candidates
     cs_order = np.empty(n, np.int64)
     cs_rec = np.empty((n, 8))
@@ -445,9 +515,10 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
     while True:
         # ---------------- (re)predict pending particles ----------------
         if rebuild:
-            # every particle: synchronise, then all pair candidates in one symmetric pass
-            advance_all(ps, tnow)
-            pair_candidates(space, ps, irec, cs_cell, cs_start, cs_order, cs_rec, cs_jb, hb_c, hb_d, hb_j)
+            # every particle: synchronise, all pair candidates in one symmetric pass, the tree in O(N)
+            predict_all(space, ps, irec, ev_t, cand_t, tree, tnow, cs_cell, cs_start, cs_order, cs_rec, cs_jb)
+            rebuild = False
+            npend = 0
         for q in range(npend):
             ii = pending[np.uintp(q)]
             i = np.uintp(ii)
@@ -497,12 +568,7 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
             bc = 1.0
             bden = 0.0
             cj = -1
-            if rebuild:
-                bc = hb_c[i]
-                bden = hb_d[i]
-                cj = hb_j[i]
-                ylo = 2  # candidate from the symmetric pass: no scan
-            elif pmode != 0:
+            if pmode != 0:
                 oj = irec[i, 1]
                 if oj < 0 or irec[i, 2] == irec[np.uintp(oj), 3]:
                     # no candidate, or one whose partner is unchanged: every other pair with the
@@ -561,27 +627,18 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
                 code = ccross
             ev_t[i] = tnow + best
             irec[i, 0] = code
-            if not rebuild:
-                # tournament update: carry the winner in registers, siblings are independent loads
-                tw = tnow + best
-                wn = ii
-                pp = P + ii
-                while pp > 1:
-                    sb = tree[np.uintp(pp ^ 1)]
-                    tsb = ev_t[np.uintp(sb)]
-                    m_ = -np.int64(tsb < tw)
-                    wn = wn ^ ((wn ^ sb) & m_)
-                    tw = min(tw, tsb)
-                    pp >>= 1
-                    tree[np.uintp(pp)] = wn
-        if rebuild:
-            for q in range(P):
-                tree[np.uintp(P + q)] = q if q < n else n
-            for k in range(P - 1, 0, -1):
-                a_ = tree[np.uintp(2 * k)]
-                b_ = tree[np.uintp(2 * k + 1)]
-                tree[np.uintp(k)] = a_ if ev_t[np.uintp(a_)] <= ev_t[np.uintp(b_)] else b_
-            rebuild = False
+            # tournament update: carry the winner in registers, siblings are independent loads
+            tw = tnow + best
+            wn = ii
+            pp = P + ii
+            while pp > 1:
+                sb = tree[np.uintp(pp ^ 1)]
+                tsb = ev_t[np.uintp(sb)]
+                m_ = -np.int64(tsb < tw)
+                wn = wn ^ ((wn ^ sb) & m_)
+                tw = min(tw, tsb)
+                pp >>= 1
+                tree[np.uintp(pp)] = wn
         npend = 0
         if ist[S_ITER] >= max_iter:
             status = 2
@@ -670,11 +727,7 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
                 if ledger is not None:
                     KP.add_kinetic(ps[:, 2:4], mass, ids, ledger.ptype, ledger.energy[1], 1.0)
                 for q in range(n):
-                    uq = np.uintp(q)
-                    irec[uq, 3] += 1
-                    pending[uq] = q
-                npend = n
-                pmode = 0
+                    irec[np.uintp(q), 3] += 1
                 rebuild = True
                 ist[S_KICK] += 1
                 ist[S_EVENTS] += 1
