@@ -18,7 +18,9 @@ periodic box at φ = 0.30 from the same initial state (``granxr.testing.lattice_
   over its rounds) agree within 1 %, and each conserves the kinetic energy to 1e-10 (relative);
 * heating: the CPU per collision of a heated run (kicks every 0.01 of standard deviation 0.01 per
   component, elastic disks, φ = 0.30) over that of the elastic run, alternating rounds, at
-  N = 1369 and 22,201: the target is at most 5×.
+  N = 1369 and 22,201 (⟨v²⟩ = 2), and at N = 1369 with the study's ⟨v²⟩ = 25: the target is at
+  most 5×. A kick re-predicts every disk, so the ratio is set by the collisions a disk has
+  between two kicks (printed), which grow as the speed.
 
 Targets (issue 25): granxr ≥ 0.8× the C loop at N = 1369 and ≥ 1.0× at N ≥ 20,000; heating ≤ 5×.
 
@@ -50,6 +52,7 @@ TARGET_SMALL = 0.8
 TARGET_LARGE = 1.0
 TARGET_HEAT = 5.0
 HEATING = (0.01, 0.01, True)  # kick std, interval, zero momentum
+STUDY_V2 = 25.0  # the mean square speed of the study's scenes (initial.v2)
 
 
 def build() -> Path:
@@ -134,18 +137,22 @@ def compare(exe, core, n_side, ncoll, rounds, tmp):
                 drift_g=max(abs(a["drift"]) for a in g), drift_c=max(abs(b["drift"]) for b in c))
 
 
-def heating(n_side, ncoll, rounds):
-    """Median over alternating rounds of CPU per collision heated / elastic."""
+def heating(n_side, ncoll, rounds, v2=2.0):
+    """Median over alternating rounds of CPU per collision heated / elastic, from the state with
+    its velocities scaled to the mean square speed ``v2`` (the lattice's is 2: T = 1)."""
     pos, vel, L = state(n_side)
-    ratios, he, el = [], [], []
+    vel = vel * math.sqrt(v2 / 2.0)
+    ratios, he, el, per = [], [], [], []
     for _ in range(rounds):
         a = granxr_round(pos, vel, L, ncoll)
         b = granxr_round(pos, vel, L, ncoll, heating=HEATING)
         ratios.append(b["cpu_per"] / a["cpu_per"])
         el.append(a["rate"])
         he.append(b["rate"])
+        per.append(b["per"])
     return dict(n=n_side ** 2, ratio=float(np.median(ratios)), lo=min(ratios), hi=max(ratios),
-                elastic=float(np.median(el)), heated=float(np.median(he)))
+                elastic=float(np.median(el)), heated=float(np.median(he)), v2=v2,
+                per_kick=float(np.mean(per)) * HEATING[1])
 
 
 def main():
@@ -186,8 +193,10 @@ def main():
               f"within 1 %); |ΔE/E| {r['drift_g']:.1e} vs {r['drift_c']:.1e}")
     heat = [heating(37, 100_000 if q else 1_000_000, args.rounds)]
     heat.append(heating(149, 300_000 if q else 2_000_000, args.rounds))
+    heat.append(heating(37, 300_000 if q else 3_000_000, args.rounds, v2=STUDY_V2))
     for h in heat:
-        print(f"  heating (kicks every {HEATING[1]:g}), N = {h['n']}: CPU per collision heated / elastic "
+        print(f"  heating (kicks every {HEATING[1]:g}), N = {h['n']}, <v^2> = {h['v2']:g} "
+              f"({h['per_kick']:.3f} collisions per disk per kick): CPU per collision heated / elastic "
               f"{h['ratio']:.2f}× ({h['lo']:.2f}–{h['hi']:.2f}; target ≤ {TARGET_HEAT:g}×); "
               f"{h['heated'] / 1e6:.3f} vs {h['elastic'] / 1e6:.3f} M collisions/CPU-s")
     if not ok_all:
@@ -209,9 +218,10 @@ def write_docs(rows, heat, args):
                  f"≥ {TARGET_SMALL if r['n'] < 20_000 else TARGET_LARGE:g}×",
                  f"{r['per_g']:.4f} / {r['per_c']:.4f}", f"{r['drift_g']:.0e} / {r['drift_c']:.0e}")
                 for r in rows])
-    t2 = table(["N", "CPU per collision, heated / elastic: median (range)", "target",
-                "M collisions/CPU-s: heated / elastic"],
-               [(f"{h['n']:,}", f"{h['ratio']:.2f}× ({h['lo']:.2f}–{h['hi']:.2f})", f"≤ {TARGET_HEAT:g}×",
+    t2 = table(["N", "⟨v²⟩", "collisions per disk per kick interval", "CPU per collision, heated / elastic: median (range)",
+                "target", "M collisions/CPU-s: heated / elastic"],
+               [(f"{h['n']:,}", f"{h['v2']:g}", f"{h['per_kick']:.3f}", f"{h['ratio']:.2f}× ({h['lo']:.2f}–{h['hi']:.2f})",
+                 f"≤ {TARGET_HEAT:g}×",
                  f"{h['heated'] / 1e6:.3f} / {h['elastic'] / 1e6:.3f}") for h in heat])
     body = "\n\n".join([
         f"{'Quick sizes (--quick). ' if args.quick else ''}Elastic hard disks (radius 0.5) in a periodic "
@@ -222,7 +232,8 @@ def write_docs(rows, heat, args):
         t1,
         f"Heating: kicks every {HEATING[1]:g} (standard deviation {HEATING[0]:g} per component), elastic "
         f"disks, φ = 0.30: the CPU per collision of the heated run over that of the elastic one, "
-        f"{args.rounds} alternating rounds:",
+        f"{args.rounds} alternating rounds, at the lattice's ⟨v²⟩ = 2 (T = 1) and at the study's "
+        f"⟨v²⟩ = {STUDY_V2:g}:",
         t2])
     write_section("vs_c", command_line(), body)
 
