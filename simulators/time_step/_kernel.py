@@ -550,8 +550,10 @@ def run(space, contact, heat, st, nb_start, nb_j, nb_flag, nb_xi, times, sel, fr
             frc[uq, 0] = 0.0
             frc[uq, 1] = 0.0
             if is_rough:
-                spin[uq] += dt * trq[uq] / inertia[uq]
-                trq[uq] = 0.0
+                tq = trq[uq]
+                if tq != 0.0:  # most disks touch nothing: skip the division
+                    spin[uq] += dt * tq / inertia[uq]
+                    trq[uq] = 0.0
             if is_inel:
                 vp[uq, 0] = vx + hdt * ax
                 vp[uq, 1] = vy + hdt * ay
