@@ -63,6 +63,7 @@ Shapes
 
 from __future__ import annotations
 
+import threading
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -254,6 +255,29 @@ def _rfft_into(a: np.ndarray, out: np.ndarray, workers: int) -> np.ndarray:
     return out
 
 
+class _Work(threading.local):
+    key: tuple | None = None
+    arrays: tuple | None = None
+
+
+_WORK = _Work()
+
+
+def _work_buffers(bmax: int, D: int, n: int, T: int):
+    """(buf (bmax, D, n) zero-padded beyond T, F (bmax, D, n//2 + 1) complex, sums (bmax, D)): the
+    fast paths' work buffers, kept per thread for the next call of the same sizes. The padding
+    buf[..., T:] is never written (calloc'ed pages that are only read map the zero page: no
+    memset), so a kept buffer is still zero there; keeping them saves faulting in and zeroing
+    ~30 MiB of fresh pages per call (a dask task per particle block makes many calls)."""
+    key = (bmax, D, n, T)
+    if _WORK.key != key or _WORK.arrays is None:
+        _WORK.arrays = None  # the old buffers go before the new ones are made
+        _WORK.arrays = (np.zeros((bmax, D, n)), np.empty((bmax, D, n // 2 + 1), dtype=np.complex128),
+                        np.empty((bmax, D)))
+        _WORK.key = key
+    return _WORK.arrays
+
+
 #: lags k < SHORT_K are summed directly (the ``center`` kernel of _jit)
 SHORT_K = 16
 
@@ -323,11 +347,7 @@ def _msd_serial(x: np.ndarray, img: np.ndarray | None, L: float,
     bad: list[int] = []  # particles with a missing frame (masked path)
     J = _jit()
     bmax = _batch(P, D, n)
-    # zero-padded work buffer, reused; the padding is never written (calloc'ed pages that are
-    # only read map the zero page: no memset, no page zeroing)
-    buf = np.zeros((bmax, D, n))
-    F = np.empty((bmax, D, n // 2 + 1), dtype=np.complex128)
-    sums = np.empty((bmax, D))
+    buf, F, sums = _work_buffers(bmax, D, n, T)
     fimg = None
     if img is not None:
         fimg = img if img.dtype.kind in "iuf" and img.dtype.isnative else img.astype(np.float64)
@@ -448,11 +468,7 @@ def _vacf_serial(v: np.ndarray, workers: int):
     bad: list[int] = []  # particles with a missing frame (masked path)
     J = _jit()
     bmax = _batch(P, D, n)
-    # zero-padded work buffer, reused; the padding is never written (calloc'ed pages that are
-    # only read map the zero page: no memset, no page zeroing)
-    buf = np.zeros((bmax, D, n))
-    F = np.empty((bmax, D, n // 2 + 1), dtype=np.complex128)
-    sums = np.empty((bmax, D))
+    buf, F, sums = _work_buffers(bmax, D, n, T)
     for s in range(0, P, bmax):  # optimistic fast path, as in _msd_block
         b = min(bmax, P - s)
         J["load"](v, s, b, buf, sums)

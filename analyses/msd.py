@@ -39,6 +39,7 @@ import xarray as xr
 from granxr.analyses import _common as C
 from granxr.analyses import sparse
 from granxr.analyses._kernels import msd_parts, msd_parts_pp
+from granxr.analyses._zarr_direct import direct
 
 __all__ = ["msd", "msd_sums", "escape_displacement2"]
 
@@ -46,13 +47,13 @@ __all__ = ["msd", "msd_sums", "escape_displacement2"]
 def _packed_sums(ds: xr.Dataset, species: str | None, n_blocks: int | None) -> xr.DataArray:
     """Per-block partial sums of the stationary MSD, packed (..., block, out = [num | den])."""
     ds = C.select_species(ds, species)
-    x = C.positions(ds, unwrap=False)
+    x = direct(C.positions(ds, unwrap=False))
     T = x.sizes["time"]
     core = ["time", "member", "spatial"]  # time-major, as stored
     args = [C.blocked(x, "particle", n_blocks, core=("time", "spatial"))]
     cores = [core]
     if "image" in ds:  # unwrapped inside the kernel (x + image * L), saving a pass over the data
-        img = C.drop_dim_coords(ds["image"], "particle")
+        img = direct(C.drop_dim_coords(ds["image"], "particle"))
         if C.is_dask(x):  # same particle blocks as x
             x_chunks = x.variable.chunks
             assert x_chunks is not None  # dask-backed, hence chunked

@@ -44,6 +44,7 @@ import xarray as xr
 from granxr.analyses import _common as C
 from granxr.analyses import sparse
 from granxr.analyses._kernels import first_crossing, first_zero, integral_to, noise_cutoff, vacf_parts
+from granxr.analyses._zarr_direct import direct
 
 __all__ = ["vacf", "vacf_error", "vacf_integral", "relaxation_time"]
 
@@ -71,6 +72,7 @@ def _packed(ds: xr.Dataset, species: str | None, all_data: bool, n_blocks: int |
     """Per-block VACF sums packed (..., block, out = [corr | pairs | sum v | count]), their
     sizes, and the member dim ("particle" or "trajectory")."""
     v, member = _velocities(ds, species, all_data)
+    v = direct(v)
     T = v.sizes["time"]
     vb = C.blocked(v, member, n_blocks, core=("time", "spatial"))
     sizes = (T, T, v.sizes["spatial"], None)
