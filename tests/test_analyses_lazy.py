@@ -222,3 +222,32 @@ def test_blocks_are_read_where_they_are_computed(tmp_path):
     for i, ds in enumerate(runs):
         np.testing.assert_allclose(m.isel(box=i).values, A.msd(ds).values, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(c.isel(box=i).values, A.vacf(ds).values, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.filterwarnings("ignore:The specified chunks separate the stored chunks")
+@pytest.mark.parametrize("compress", [False, True])
+def test_direct_zarr_reads_equal_zarr_reads(tmp_path, compress):
+    """analyses._zarr_direct reads every block (mapped whole chunks, partial chunks, edge chunks,
+    zstd chunks, missing chunks) exactly as zarr does, and msd from the store is unchanged."""
+    from granxr.analyses import _zarr_direct as Z
+    from zarr.codecs import ZstdCodec
+
+    ds = _run(3, T=150, N=40)
+    ds["position"][:, 16:24] = np.nan  # a chunk of fill values: zarr writes no file for it
+    path = tmp_path / "run.zarr"
+    enc = {v: {"chunks": (64, 8, 2)} for v in ("position", "image")}
+    for v in enc:
+        enc[v]["compressors"] = (ZstdCodec(),) if compress else ()
+    ds.to_zarr(path, zarr_format=3, consolidated=False, encoding=enc)
+    for chunks in ({"time": -1, "particle": 8}, {"time": 64, "particle": 8}, {"time": 50, "particle": 12}, {}):
+        lazy = xr.open_zarr(path, chunks=chunks, consolidated=False)
+        for v in ("position", "image"):
+            fast = Z.direct(lazy[v])
+            graph = dict(fast.data.__dask_graph__())
+            assert any(getattr(t, "func", None) is Z.read for t in graph.values()), (v, chunks)
+            np.testing.assert_array_equal(fast.values, lazy[v].values)
+            with dask.config.set(scheduler="sync"):
+                np.testing.assert_array_equal(fast.data.compute(), ds[v].values)
+    lazy = xr.open_zarr(path, chunks={"time": -1, "particle": 8}, consolidated=False)
+    ref = A.msd(ds.compute()).values
+    np.testing.assert_allclose(A.msd(lazy).values, ref, rtol=1e-12, equal_nan=True)
