@@ -12,10 +12,14 @@ Figures printed (``--quick`` shrinks every size by ~5-20x for a smoke run):
    64 lags for 8 particles.
 2. T = 200 000 x N = 10, in memory, both on one core: granxr vs tidynamics, alternating calls
    (median of the per-pair CPU-time ratios); then granxr's wall time on all cores.
-3. A sweep of 8 runs (stacked along ``box``, stored as the catalog stores runs) on a
+3. A sweep of 32 runs of T = 20 000 x N = 1536 (stacked along ``box``, stored as the catalog
+   stores runs; 8 trajectories, each under 4 store names made of hard links, so that the 32 runs
+   fit the disk and its page cache; ~30 s of msd on one worker) on a
    ``dask.distributed`` LocalCluster of 1 and of 2 single-threaded worker processes
    (:func:`granxr.cluster.local_cluster`: zarr on one thread per worker, lean monitoring), three
-   rounds (order alternating): wall time and speed-up of the computation and end to end.
+   rounds (order alternating): wall time and speed-up of the computation and end to end, the
+   machine's load average before and after, and in the same rounds a reference: a CPU-bound job
+   (FFT batches) in 1 and split over 2 processes, what the shared machine gives 2 workers.
 
 Targets: >= 5x faster than tidynamics, peak memory <= 1.3x the input, <= 1e-10 relative error;
 the sweep >= 1.8x faster on 2 workers than on 1.
@@ -202,30 +206,68 @@ def _long(T, N, repeat):
     return res
 
 
-def section_sweep(T, N, workdir, rounds=3):
+def _fft_work(units):
+    """``units`` real FFTs of 52 zero-padded rows of 40 000 points (~10 ms each, the sweep's kernel
+    tasks' largest part): CPU time of a process, for :func:`reference_speedup`."""
+    import scipy.fft as sfft
+
+    a = np.zeros((52, 40_000))
+    a[:, :20_000] = np.random.default_rng(0).normal(size=(52, 20_000))
+    for _ in range(units):
+        sfft.rfft(a, axis=-1)
+    return units
+
+
+def reference_speedup(units=300):
+    """Wall time of ``units`` FFT batches in 1 process and split over 2 processes: what 2 cores
+    give a CPU-bound job on this machine at the moment (the other loads included)."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    walls = {}
+    for n in (1, 2):
+        with ProcessPoolExecutor(n, mp_context=mp.get_context("spawn")) as ex:
+            list(ex.map(_fft_work, [1] * n))  # start the processes, import scipy
+            w0 = time.perf_counter()
+            list(ex.map(_fft_work, [units // n] * n))
+            walls[n] = time.perf_counter() - w0
+    return walls[1], walls[2]
+
+
+def section_sweep(T, N, workdir, rounds=3, distinct=8, names=4):
     from granxr.cluster import local_cluster
 
-    print(f"\n== sweep of 8 runs ({T} x {N}, stored as the catalog stores runs) on "
+    m = distinct * names
+    print(f"\n== sweep of {m} runs ({T} x {N}, stored as the catalog stores runs: {distinct} trajectories, "
+          f"each under {names} store names, hard links) on "
           f"dask.distributed: {rounds} rounds of a fresh granxr.cluster.local_cluster of 1 and "
           "of 2 single-threaded worker processes (order alternating); the speed-up is the median of the per-round "
-          "wall-time ratios, of the computation (workers) and end to end (+ opening the 8 stores "
+          f"wall-time ratios, of the computation (workers) and end to end (+ opening the {m} stores "
           "and building the graph in the client) ==")
     paths = []
-    for i in range(8):
+    for i in range(distinct):
         p = os.path.join(workdir, f"run{i}.zarr")
         write_like_catalog(make_run(T, N, seed=10 + i).drop_vars("species"), p)
         paths.append(p)
+    for k in range(1, names):  # the same files under other store names: distinct runs to dask
+        for i in range(distinct):
+            q = os.path.join(workdir, f"run{i}-{k}.zarr")
+            shutil.copytree(paths[i], q, copy_function=os.link)
+            paths.append(q)
 
     def sweep():
         runs = [xr.open_zarr(p, chunks={"time": -1, "particle": 128}, consolidated=False)
                 for p in paths]
-        return xr.concat(runs, "box", coords="minimal", compat="override").assign_coords(box=np.arange(8.0))
+        return xr.concat(runs, "box", coords="minimal", compat="override").assign_coords(box=np.arange(float(m)))
 
+    load0 = os.getloadavg()
     walls = {1: [], 2: []}
     builds = {1: [], 2: []}
     busy = {1: [], 2: []}
     outs = {}
+    refs = []
     for r in range(rounds):
+        refs.append(reference_speedup())
         for n in ((1, 2) if r % 2 == 0 else (2, 1)):  # alternating order: the machine drifts
             with local_cluster(n) as client:  # lean monitoring, zarr on one thread per worker
                 A.msd(sweep().isel(box=slice(0, n))).compute()  # warm-up: imports, numba cache
@@ -236,7 +278,11 @@ def section_sweep(T, N, workdir, rounds=3):
             walls[n].append(wall)
             builds[n].append(build)
             busy[n].append(sum(cpu1[w] - cpu0[w] for w in cpu0))
-    res = {"T": T, "N": N, "rounds": rounds, "workers": {}, "speedup": {}}
+    load1 = os.getloadavg()
+    res = {"T": T, "N": N, "rounds": rounds, "workers": {}, "speedup": {}, "runs": m, "distinct": distinct,
+           "names": names, "load": (load0, load1)}
+    print(f"load average (1, 5, 15 min) before: {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}, "
+          f"after: {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
     for n in (1, 2):
         w, b = np.median(walls[n]), np.median(busy[n])
         res["workers"][n] = (w, min(walls[n]), max(walls[n]), b, b / (n * w), np.median(builds[n]))
@@ -247,6 +293,10 @@ def section_sweep(T, N, workdir, rounds=3):
                     ("end to end", (np.add(walls[1], builds[1])) / np.add(walls[2], builds[2]))):
         print(f"speed-up 2 vs 1 worker, {what}: {np.median(r):.2f}x (range {r.min():.2f}-{r.max():.2f})")
         res["speedup"][what] = (np.median(r), r.min(), r.max())
+    ref = np.array([a / b for a, b in refs])
+    res["reference"] = (float(np.median(ref)), float(ref.min()), float(ref.max()))
+    print(f"reference, a CPU-bound job (FFTs) in 1 vs 2 processes, same rounds: {np.median(ref):.2f}x "
+          f"(range {ref.min():.2f}-{ref.max():.2f})")
     res["equal"] = bool(np.allclose(outs[1], outs[2], rtol=1e-12))
     print(f"results equal: {res['equal']}")
     return res
@@ -313,10 +363,18 @@ def docs_sweep(r):
     sp = r["speedup"]
     srows = [(what, f"{sp[what][0]:.2f}×", f"{sp[what][1]:.2f}–{sp[what][2]:.2f}×",
               f"≥ {TARGET_SWEEP:g}×" if what == "computation" else "") for what in ("computation", "end to end")]
-    return (f"`msd()` of a sweep of 8 runs of T = {r['T']:,} × N = {r['N']} (stacked along `box`, stored as the "
-            f"catalog stores runs) on `granxr.cluster.local_cluster` of 1 and of 2 single-threaded worker "
+    rf = r["reference"]
+    srows.append(("reference: FFT batches in 1 vs 2 processes, in the same rounds (what the machine "
+                  "gave a CPU-bound job)", f"{rf[0]:.2f}×", f"{rf[1]:.2f}–{rf[2]:.2f}×", ""))
+    l0, l1 = r["load"]
+    return (f"`msd()` of a sweep of {r['runs']} runs of T = {r['T']:,} × N = {r['N']} (stacked along `box`, "
+            f"stored as the catalog stores runs: {r['distinct']} trajectories, each under {r['names']} store "
+            f"names as hard links, so that they fit the disk and its page cache) on "
+            f"`granxr.cluster.local_cluster` of 1 and of 2 single-threaded worker "
             f"processes, {r['rounds']} rounds in alternating order; results equal on 1 and 2 workers: "
-            f"{'yes' if r['equal'] else 'NO'}:\n\n" +
+            f"{'yes' if r['equal'] else 'NO'}. The machine's load average (1 / 5 / 15 min) was "
+            f"{l0[0]:.2f} / {l0[1]:.2f} / {l0[2]:.2f} before and {l1[0]:.2f} / {l1[1]:.2f} / {l1[2]:.2f} "
+            "after (2 cores: above ~1, other processes took CPU time from the workers):\n\n" +
             table(["", "computation, wall s: median (range)", "workers' CPU s", "parallel efficiency",
                    "opening the stores + building the graph, s"], rows) + "\n\n" +
             table(["speed-up, 2 vs 1 workers", "median", "range", "target"], srows))
@@ -331,7 +389,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     big = (4000, 280) if args.quick else (20_000, 1400)
     long = (40_000, 10) if args.quick else (200_000, 10)
-    sweep = (2000, 128) if args.quick else (20_000, 512)
+    sweep = (2000, 128) if args.quick else (20_000, 1536)
     workdir = tempfile.mkdtemp(prefix="granxr-bench-")
     run = {"big", "long", "sweep"} if args.only is None else {args.only}
     if args.no_sweep:
