@@ -1,4 +1,4 @@
-"""Direct reads of uncompressed local Zarr arrays in the analyses' dask graphs (private).
+"""Direct reads of local Zarr arrays in the analyses' dask graphs (private).
 
 Contract
 --------
@@ -9,26 +9,33 @@ it is not dask-backed).
 :func:`rewrite` (dsk) -> dsk: in a task dict (``dask._task_spec`` tasks), every read of a Zarr
 array opened by xarray (``getter(adapter, slices)``, the tasks of ``xr.open_zarr(...,
 chunks=...)``) that this module can do itself becomes a :func:`read` task that returns the same
-array (the same bytes, dtype and shape, C order); every other task is left as it is. It can when
+array (the same values, dtype and shape; a read-only array when it maps the files); every other
+task is left as it is. It can when
 
 * the array is Zarr v3 in a ``LocalStore``, its codecs the ``bytes`` codec alone or followed by
-  ``zstd`` (no other compressor, filters, sharding or transpose), its chunk grid regular, its data type a fixed-size numpy one,
-  its chunk keys the default encoding (``c/i/j/k`` or ``c.i.j.k``);
+  ``zstd`` (no other compressor, filters, sharding or transpose), its chunk grid regular, its
+  data type a fixed-size native numpy one, its chunk keys the default encoding (``c/i/j/k``);
 * xarray reads it as stored: the backend array under ``CopyOnWriteArray(LazilyIndexedArray(...))``
   with the whole-array key (no CF mask, scale or offset decoding in between);
 * the task's key is a tuple of basic slices of step 1 and the task has no keyword arguments.
 
-A chunk file that is missing is the array's fill value (as zarr reads it); a chunk file of an
-unexpected size makes that task read through zarr after all (:func:`read` keeps the original
-reader as its fallback).
+A chunk file that is missing is the array's fill value (as zarr reads it); an uncompressed chunk
+file of another size than its chunk, or a zstd chunk that does not decode to it, makes that
+task read through zarr after all (:func:`read` keeps the original reader as its fallback).
 
 Why: zarr reads a (20000, 128, 2) float64 block of a catalog store (ten 4 MiB chunk files) at
 ~1.2 GB/s of CPU, ~8x a plain ``readinto`` of the same files: its event loop and codec pipeline,
 a fresh buffer per chunk and a fresh output per block, whose pages the OS faults in and zeroes
-on first touch. :func:`read` reads each chunk file with ``readinto`` straight into the output
-where the chunk's part is contiguous there (else into a reused chunk buffer, then copied), and
-takes the output from a per-thread pool of arrays that nothing references any more
-(:class:`_Pool`), so a worker reading block after block reuses the same pages.
+on first touch; then the kernel reads that copy again. :func:`read` instead
+
+* maps the chunk files of a block that is whole chunks along every axis but the first (the
+  catalog's particle blocks) one after the other into one address range (Linux): the block is
+  the OS's file cache itself, no copy, and the kernel's one pass over it costs what it costs in
+  memory;
+* otherwise reads each chunk file with ``readinto`` straight into the output where the chunk's
+  part is contiguous there (else into a reused chunk buffer, then copied), and decodes zstd
+  chunks the same way, into an output from a per-thread pool of arrays that nothing references
+  any more (:class:`_Pool`), so a worker reading block after block reuses the same pages.
 """
 
 from __future__ import annotations
@@ -153,8 +160,8 @@ def _mapped(info: ChunkedArray, lo, hi, chunk_bytes) -> np.ndarray | None:
                 return None
         lib = _Mapping.get()
         total = chunk_bytes * len(fds)
-        addr = lib.mmap(None, total, mmap.PROT_NONE if hasattr(mmap, "PROT_NONE") else 0,
-                        mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS, -1, 0)
+        # reserve the range (PROT_NONE = 0), then map each file over its part of it
+        addr = lib.mmap(None, total, 0, mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS, -1, 0)
         if addr is None or addr == _MAP_FAILED:
             return None
         buf = (ctypes.c_char * total).from_address(addr)

@@ -22,7 +22,9 @@ dask-backed result (time is brought into one chunk, particles stay split, one pa
 particle chunk, combined by ``sum`` over blocks). The unwrapping ``position + image * L`` is done
 inside the kernel, block by block (L may be a ``box`` sweep coordinate). Open stores with
 time-contiguous chunks (``xr.open_zarr(path, chunks={"time": -1, "particle": 128})``) to avoid a
-rechunk (and, on a distributed cluster, transfers between workers).
+rechunk (and, on a distributed cluster, transfers between workers). The blocks of a local
+uncompressed or zstd Zarr store are read without zarr (:mod:`granxr.analyses._zarr_direct`:
+mapped file pages where a block is whole chunks, the same values).
 
 Accuracy: relative error <= ~5e-12 against direct sums at every lag for T = 2e4 (lags < 16
 summed directly, see :mod:`granxr.analyses._kernels`); tidynamics' FFT MSD is off by ~4e-9 at
