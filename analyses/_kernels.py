@@ -17,7 +17,8 @@ components are finite and 0 otherwise, the time-origin sums at lag k are
     den(k) = sum_t w_t w_{t+k}
 
 and every term is a linear correlation, i.e. ``irfft(conj(F f) * F g)`` with zero padding to
-``n >= 2T - 1`` (``scipy.fft.next_fast_len``). Correlations are linear in their inputs, so the
+``n >= 2T - 1`` (:func:`_nfft`: ``scipy.fft.next_fast_len``, or a 2^k, 3·2^k, 5·2^k length
+up to 5 % longer, which pocketfft transforms faster). Correlations are linear in their inputs, so the
 power spectra of all particles in a block are summed *before* the single inverse FFT of the
 block. Fully valid particles take the fast path (``w = 1``: A + B from cumulative sums,
 ``den = T - k`` exactly, one real FFT per component); particles that are NaN at every frame are
@@ -89,8 +90,24 @@ TILE = 128
 #: already run blocks in parallel.
 
 
+#: a length 2^k, 3·2^k or 5·2^k up to this much longer than scipy's next fast length is taken
+#: instead: pocketfft transforms such lengths faster (T = 2e4: 40 960 points in ~15 % less
+#: time than 40 000 = 2^6·5^4)
+POW2_SLACK = 1.05
+
+
 def _nfft(T: int) -> int:
-    return sfft.next_fast_len(max(2 * T - 1, 1), real=True)
+    """Zero-padded FFT length for linear correlations of T samples (>= 2T - 1)."""
+    m = max(2 * T - 1, 1)
+    fast = sfft.next_fast_len(m, real=True)  # the smallest 5-smooth length
+    best = fast
+    for q in (1, 3, 5):
+        n = q
+        while n < m:
+            n *= 2
+        if n <= POW2_SLACK * fast:
+            best = n if best == fast else min(best, n)
+    return best
 
 
 def _valid(x: np.ndarray) -> np.ndarray:
