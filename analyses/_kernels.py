@@ -17,7 +17,8 @@ components are finite and 0 otherwise, the time-origin sums at lag k are
     den(k) = sum_t w_t w_{t+k}
 
 and every term is a linear correlation, i.e. ``irfft(conj(F f) * F g)`` with zero padding to
-``n >= 2T - 1`` (``scipy.fft.next_fast_len``). Correlations are linear in their inputs, so the
+``n >= 2T - 1`` (:func:`_nfft`: ``scipy.fft.next_fast_len``, or a 2^k, 3·2^k, 5·2^k length
+up to 5 % longer, which pocketfft transforms faster). Correlations are linear in their inputs, so the
 power spectra of all particles in a block are summed *before* the single inverse FFT of the
 block. Fully valid particles take the fast path (``w = 1``: A + B from cumulative sums,
 ``den = T - k`` exactly, one real FFT per component); particles that are NaN at every frame are
@@ -63,6 +64,7 @@ Shapes
 
 from __future__ import annotations
 
+import threading
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -88,8 +90,24 @@ TILE = 128
 #: already run blocks in parallel.
 
 
+#: a length 2^k, 3·2^k or 5·2^k up to this much longer than scipy's next fast length is taken
+#: instead: pocketfft transforms such lengths faster (T = 2e4: 40 960 points in ~15 % less
+#: time than 40 000 = 2^6·5^4)
+POW2_SLACK = 1.05
+
+
 def _nfft(T: int) -> int:
-    return sfft.next_fast_len(max(2 * T - 1, 1), real=True)
+    """Zero-padded FFT length for linear correlations of T samples (>= 2T - 1)."""
+    m = max(2 * T - 1, 1)
+    fast = sfft.next_fast_len(m, real=True)  # the smallest 5-smooth length
+    best = fast
+    for q in (1, 3, 5):
+        n = q
+        while n < m:
+            n *= 2
+        if n <= POW2_SLACK * fast:
+            best = n if best == fast else min(best, n)
+    return best
 
 
 def _valid(x: np.ndarray) -> np.ndarray:
@@ -254,6 +272,29 @@ def _rfft_into(a: np.ndarray, out: np.ndarray, workers: int) -> np.ndarray:
     return out
 
 
+class _Work(threading.local):
+    key: tuple | None = None
+    arrays: tuple | None = None
+
+
+_WORK = _Work()
+
+
+def _work_buffers(bmax: int, D: int, n: int, T: int):
+    """(buf (bmax, D, n) zero-padded beyond T, F (bmax, D, n//2 + 1) complex, sums (bmax, D)): the
+    fast paths' work buffers, kept per thread for the next call of the same sizes. The padding
+    buf[..., T:] is never written (calloc'ed pages that are only read map the zero page: no
+    memset), so a kept buffer is still zero there; keeping them saves faulting in and zeroing
+    ~30 MiB of fresh pages per call (a dask task per particle block makes many calls)."""
+    key = (bmax, D, n, T)
+    if _WORK.key != key or _WORK.arrays is None:
+        _WORK.arrays = None  # the old buffers go before the new ones are made
+        _WORK.arrays = (np.zeros((bmax, D, n)), np.empty((bmax, D, n // 2 + 1), dtype=np.complex128),
+                        np.empty((bmax, D)))
+        _WORK.key = key
+    return _WORK.arrays
+
+
 #: lags k < SHORT_K are summed directly (the ``center`` kernel of _jit)
 SHORT_K = 16
 
@@ -323,11 +364,7 @@ def _msd_serial(x: np.ndarray, img: np.ndarray | None, L: float,
     bad: list[int] = []  # particles with a missing frame (masked path)
     J = _jit()
     bmax = _batch(P, D, n)
-    # zero-padded work buffer, reused; the padding is never written (calloc'ed pages that are
-    # only read map the zero page: no memset, no page zeroing)
-    buf = np.zeros((bmax, D, n))
-    F = np.empty((bmax, D, n // 2 + 1), dtype=np.complex128)
-    sums = np.empty((bmax, D))
+    buf, F, sums = _work_buffers(bmax, D, n, T)
     fimg = None
     if img is not None:
         fimg = img if img.dtype.kind in "iuf" and img.dtype.isnative else img.astype(np.float64)
@@ -448,11 +485,7 @@ def _vacf_serial(v: np.ndarray, workers: int):
     bad: list[int] = []  # particles with a missing frame (masked path)
     J = _jit()
     bmax = _batch(P, D, n)
-    # zero-padded work buffer, reused; the padding is never written (calloc'ed pages that are
-    # only read map the zero page: no memset, no page zeroing)
-    buf = np.zeros((bmax, D, n))
-    F = np.empty((bmax, D, n // 2 + 1), dtype=np.complex128)
-    sums = np.empty((bmax, D))
+    buf, F, sums = _work_buffers(bmax, D, n, T)
     for s in range(0, P, bmax):  # optimistic fast path, as in _msd_block
         b = min(bmax, P - s)
         J["load"](v, s, b, buf, sums)

@@ -22,7 +22,9 @@ dask-backed result (time is brought into one chunk, particles stay split, one pa
 particle chunk, combined by ``sum`` over blocks). The unwrapping ``position + image * L`` is done
 inside the kernel, block by block (L may be a ``box`` sweep coordinate). Open stores with
 time-contiguous chunks (``xr.open_zarr(path, chunks={"time": -1, "particle": 128})``) to avoid a
-rechunk (and, on a distributed cluster, transfers between workers).
+rechunk (and, on a distributed cluster, transfers between workers). The blocks of a local
+uncompressed or zstd Zarr store are read without zarr (:mod:`granxr.analyses._zarr_direct`:
+mapped file pages where a block is whole chunks, the same values).
 
 Accuracy: relative error <= ~5e-12 against direct sums at every lag for T = 2e4 (lags < 16
 summed directly, see :mod:`granxr.analyses._kernels`); tidynamics' FFT MSD is off by ~4e-9 at
@@ -39,6 +41,7 @@ import xarray as xr
 from granxr.analyses import _common as C
 from granxr.analyses import sparse
 from granxr.analyses._kernels import msd_parts, msd_parts_pp
+from granxr.analyses._zarr_direct import direct
 
 __all__ = ["msd", "msd_sums", "escape_displacement2"]
 
@@ -46,13 +49,13 @@ __all__ = ["msd", "msd_sums", "escape_displacement2"]
 def _packed_sums(ds: xr.Dataset, species: str | None, n_blocks: int | None) -> xr.DataArray:
     """Per-block partial sums of the stationary MSD, packed (..., block, out = [num | den])."""
     ds = C.select_species(ds, species)
-    x = C.positions(ds, unwrap=False)
+    x = direct(C.positions(ds, unwrap=False))
     T = x.sizes["time"]
     core = ["time", "member", "spatial"]  # time-major, as stored
     args = [C.blocked(x, "particle", n_blocks, core=("time", "spatial"))]
     cores = [core]
     if "image" in ds:  # unwrapped inside the kernel (x + image * L), saving a pass over the data
-        img = C.drop_dim_coords(ds["image"], "particle")
+        img = direct(C.drop_dim_coords(ds["image"], "particle"))
         if C.is_dask(x):  # same particle blocks as x
             x_chunks = x.variable.chunks
             assert x_chunks is not None  # dask-backed, hence chunked
