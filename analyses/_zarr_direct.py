@@ -16,7 +16,9 @@ task is left as it is. It can when
   ``zstd`` (no other compressor, filters, sharding or transpose), its chunk grid regular, its
   data type a fixed-size native numpy one, its chunk keys the default encoding (``c/i/j/k``);
 * xarray reads it as stored: the backend array under ``CopyOnWriteArray(LazilyIndexedArray(...))``
-  with the whole-array key (no CF mask, scale or offset decoding in between);
+  with the whole-array key (no CF mask, scale or offset decoding in between), held by xarray's
+  adapter or by the catalog's reader (``Catalog.open``: its ``lazy_variable``, whose reads name the
+  run and variable of a chunk that cannot be read; a chunk that falls back reads through it);
 * the task's key is a tuple of basic slices of step 1 and the task has no keyword arguments.
 
 A chunk file that is missing is the array's fill value (as zarr reads it); an uncompressed chunk
@@ -260,9 +262,12 @@ def _describe(adapter) -> ChunkedArray | None:
         from zarr.storage import LocalStore
     except ImportError:  # pragma: no cover - other xarray / zarr layouts
         return None
-    if type(adapter) is not ImplicitToExplicitIndexingAdapter:
+    if hasattr(adapter, "lazy_variable"):  # granxr.catalog's reader (it names a chunk it cannot read)
+        cow = adapter.lazy_variable._data
+    elif type(adapter) is ImplicitToExplicitIndexingAdapter:
+        cow = adapter.array
+    else:
         return None
-    cow = adapter.array
     if type(cow) is not CopyOnWriteArray or type(cow.array) is not LazilyIndexedArray:
         return None
     lazy = cow.array
@@ -327,8 +332,9 @@ def rewrite(dsk: dict) -> dict:
     described: dict = {}
     out = dict(dsk)
     for k, node in dsk.items():
-        if not isinstance(node, Task) or node.func is not getter or node.kwargs or len(node.args) != 2:
-            continue
+        if (not isinstance(node, Task) or node.func is not getter or len(node.args) != 2
+                or any(v is not False for v in node.kwargs.values()) or set(node.kwargs) - {"asarray", "lock"}):
+            continue  # a getter(adapter, slices), without a lock or with the array's own asarray
         ref, key = node.args
         if not isinstance(ref, TaskRef) or not isinstance(key, DataNode) or ref.key not in dsk:
             continue

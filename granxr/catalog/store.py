@@ -340,20 +340,21 @@ class ChunkError(OSError):
 
 
 class _ReportedArray:
-    """A lazily read variable of a run's store (``xarray.Variable``, no dask) as dask reads it:
-    ``self[k]`` reads the block ``k`` (a tuple of slices) and names the run and variable if the
-    read fails. ``shape``, ``dtype`` and ``ndim`` are the variable's."""
+    """A lazily read variable of a run's store (``lazy_variable``: an ``xarray.Variable``, no dask)
+    as dask reads it: ``self[k]`` reads the block ``k`` (a tuple of slices) and names the run and
+    variable if the read fails. ``shape``, ``dtype`` and ``ndim`` are the variable's. The
+    analyses read its chunk files themselves where they can (``granxr.analyses._zarr_direct``)."""
 
     def __init__(self, variable, key: str, name: str):
-        self.variable, self.key, self.name = variable, key, name
+        self.lazy_variable, self.key, self.name = variable, key, name
         self.shape, self.dtype, self.ndim = variable.shape, variable.dtype, variable.ndim
 
     def __getitem__(self, k):
         try:
-            return self.variable[k].to_numpy()
+            return self.lazy_variable[k].to_numpy()
         except Exception as exc:  # noqa: BLE001 - whatever the codec raises, name what it read
             where = ", ".join(f"{d} {s.start or 0}:{s.stop if s.stop is not None else n}"
-                              for d, s, n in zip(self.variable.dims, k, self.shape) if isinstance(s, slice))
+                              for d, s, n in zip(self.lazy_variable.dims, k, self.shape) if isinstance(s, slice))
             raise ChunkError(f"run {self.key} variable {self.name!r} ({where}) cannot be read: "
                              f"{type(exc).__name__}: {exc} (`granxr catalog verify --deep` checks every chunk)"
                              ) from exc
