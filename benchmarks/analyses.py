@@ -46,6 +46,7 @@ import xarray as xr
 from granxr.analyses import testing
 
 TARGET_SPEEDUP, TARGET_MEMORY, TARGET_ERROR, TARGET_SWEEP = 5.0, 1.3, 1e-10, 1.8
+TARGET_STORE_MSD = 10.0  # msd from a Zarr store against tidynamics in memory (issue 25)
 
 
 def make_run(T, N, seed=0, L=60.0):
@@ -322,7 +323,8 @@ def docs_big(r):
     rows.append(("CPU speed-up vs tidynamics, granxr in memory", *(_x(r["tidy"][m][3]) for m in ("msd", "vacf")),
                  f"≥ {TARGET_SPEEDUP:g}×"))
     rows.append(("CPU speed-up vs tidynamics in memory, granxr from the store (time-contiguous chunks)",
-                 *(_x(r["tidy"][m][4]) for m in ("msd", "vacf")), f"≥ {TARGET_SPEEDUP:g}×"))
+                 *(_x(r["tidy"][m][4]) for m in ("msd", "vacf")),
+                 f"msd ≥ {TARGET_STORE_MSD:g}×, vacf ≥ {TARGET_SPEEDUP:g}×"))
     for how, label in (("store chunks", "store chunks"), ("catalog chunks", "time-contiguous chunks")):
         rows.append((f"peak traced memory / input, from the store ({label})",
                      *(f"{r['lazy'][(m, how)][2]:.2f}" for m in ("msd", "vacf")), f"≤ {TARGET_MEMORY:g}"))
