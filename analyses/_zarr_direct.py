@@ -222,10 +222,10 @@ def _read(info: ChunkedArray, key: tuple[slice, ...]) -> np.ndarray:
                 raise _Unsupported("chunk file of another size than its chunk")
             if whole and dst.flags.c_contiguous:  # rows a[0]..b[0] of the chunk, straight into out
                 f.seek((a[0] - index[0] * cs[0]) * row_bytes)
-                _readinto(f, memoryview(dst).cast("B"))
+                _readinto(f, dst.data.cast("B"))
             else:
                 piece = _POOL.chunk(chunk_bytes)
-                _readinto(f, memoryview(piece))
+                _readinto(f, piece.data)
                 part = piece.view(dtype).reshape(cs)
                 dst[...] = part[tuple(slice(x - i * c, y - i * c) for x, y, i, c in zip(a, b, index, cs))]
     return out
@@ -233,7 +233,7 @@ def _read(info: ChunkedArray, key: tuple[slice, ...]) -> np.ndarray:
 
 def _decode(raw: bytes, out: np.ndarray) -> np.ndarray:
     """A zstd-compressed chunk decoded into ``out`` (C-contiguous, the chunk's size)."""
-    from numcodecs import Zstd
+    from numcodecs import Zstd  # type: ignore[import-untyped]
 
     try:
         Zstd().decode(raw, out=out)
@@ -277,6 +277,8 @@ def _describe(adapter) -> ChunkedArray | None:
     if type(wrapper) is not ZarrArrayWrapper:
         return None
     z = getattr(wrapper, "_array", None)
+    if z is None:
+        return None
     try:
         meta = z.metadata
         codecs = meta.codecs
