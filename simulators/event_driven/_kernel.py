@@ -330,7 +330,9 @@ def predict_all(space, ps, irec, ev_t, cand_t, tree, tnow, cs_cell, cs_start, cs
     re-sorting, heating kicks): all synchronised, the pair candidates from the symmetric pass
     (:func:`pair_pass`), then each particle's cell crossing or wall and its event, in one
     branch-light pass over the particles; the tree (``tree`` (2P,)) is built in O(P).
-    The events are those :func:`run`'s per-particle prediction gives (the same arithmetic)."""
+    The events are those :func:`run`'s per-particle prediction gives (the same arithmetic, written
+    out in both: the crossing as an inlined function shared with the loop cost the elastic engine
+    5–7 %, ``python benchmarks/compare_builds.py --base HEAD --rounds 3``)."""
     is_px = space.periodic_x is not None
     is_py = space.periodic_y is not None
     n = ps.shape[0]
