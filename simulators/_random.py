@@ -69,10 +69,12 @@ def _normal(h):
     while True:
         h = _mix64(h)
         k = np.intp(h & np.uint64(255))
-        neg = ((h >> np.uint64(8)) & np.uint64(1)) != np.uint64(0)
+        # the sign as a factor ±1 (exact): a select on a random bit compiles to a branch that
+        # mispredicts half the time, which cost more than the rest of the sampler
+        sgn = 1.0 - 2.0 * np.float64(np.int64((h >> np.uint64(8)) & np.uint64(1)))
         z = _u53(h) * _ZX[k]
         if z < _ZX[k + 1]:          # inside the part of layer k under the curve (~99 %)
-            return (-z if neg else z), h
+            return z * sgn, h
         if k == 0:                  # base layer beyond r: the tail (Marsaglia 1964)
             while True:
                 h = _mix64(h)
@@ -81,11 +83,11 @@ def _normal(h):
                 b = -math.log(1.0 - _u53(h))
                 if 2.0 * b > a * a:
                     z = _ZR + a
-                    return (-z if neg else z), h
+                    return z * sgn, h
         h = _mix64(h)
         y = _ZF[k] + _u53(h) * (_ZF[k + 1] - _ZF[k])
         if y < math.exp(-0.5 * z * z):
-            return (-z if neg else z), h
+            return z * sgn, h
 
 
 @njit(inline="always", **_JIT)
@@ -94,14 +96,37 @@ def kick_hash(seed, kick):
     return _mix64(np.uint64(seed) ^ _mix64(np.uint64(kick) * np.uint64(0x2545F4914F6CDD1D)))
 
 
+@njit(inline="always", **_JIT)
+def _rectangle(h):
+    """The ziggurat's common case for the hash state h: (candidate z with its sign, accepted)."""
+    k = np.intp(h & np.uint64(255))
+    z = _u53(h) * _ZX[k]
+    sgn = 1.0 - 2.0 * np.float64(np.int64((h >> np.uint64(8)) & np.uint64(1)))
+    return z * sgn, z < _ZX[k + 1]
+
+
 @njit(**_JIT)
-def gauss_pair_h(hk, i):
-    """:func:`gauss_pair` from the kick's hash ``hk = kick_hash(seed, kick)`` (hoisted out of
-    the loop over particles: half the hashing of a kick)."""
-    h = _mix64(np.uint64(hk) ^ (np.uint64(i) * np.uint64(0x9E3779B97F4A7C15)))
+def _pair_sequential(h):
+    """Two normals by :func:`_normal` from the state h (the rare draws that leave a rectangle)."""
     z1, h = _normal(h)
     z2, h = _normal(h)
     return z1, z2
+
+
+@njit(inline="always", **_JIT)
+def gauss_pair_h(hk, i):
+    """:func:`gauss_pair` from the kick's hash ``hk = kick_hash(seed, kick)`` (hoisted out of
+    the loop over particles: half the hashing of a kick).  Both draws are tried in their
+    rectangles first (97 % of pairs); otherwise the same chain is drawn again by
+    :func:`_normal` in an outlined call, so the common path holds no call and no loop."""
+    h = _mix64(np.uint64(hk) ^ (np.uint64(i) * np.uint64(0x9E3779B97F4A7C15)))
+    h1 = _mix64(h)
+    h2 = _mix64(h1)
+    z1, ok1 = _rectangle(h1)
+    z2, ok2 = _rectangle(h2)
+    if ok1 & ok2:
+        return z1, z2
+    return _pair_sequential(h)
 
 
 @njit(**_JIT)
