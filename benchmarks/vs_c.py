@@ -16,15 +16,17 @@ periodic box at φ = 0.30 from the same initial state (``granxr.testing.lattice_
   per-round ratios granxr / C;
 * a physical check: the collision rate per particle per unit time of the two (each the mean
   over its rounds) agree within 1 %, and each conserves the kinetic energy to 1e-10 (relative);
-* heating: the CPU per collision of a heated run (kicks every 0.01 of standard deviation 0.01 per
-  component, elastic disks, φ = 0.30) over that of the elastic run, alternating rounds, at
-  N = 1369 and 22,201 (⟨v²⟩ = 2), and at N = 1369 with the study's ⟨v²⟩ = 25: the target is at
-  most 5×. A kick re-predicts every disk, so the ratio is set by the collisions a disk has
-  between two kicks (printed), which grow as the speed.
+* heating: the CPU per collision of a heated gas over that of the elastic one, alternating
+  rounds. The heated gas is the study's kind at its steady state: e_n = 0.87, kicks every 0.01
+  (zero total momentum), η0² chosen so that the steady ⟨v²⟩ of van Noije & Ernst is the elastic
+  run's; at the study's ⟨v²⟩ = 25 for N = 1369 and 22,201, and at ⟨v²⟩ = 2 (N = 1369), where a
+  disk has a tenth as many collisions between two kicks. A kick re-predicts every disk, so the
+  ratio is set by those collisions (printed, with the ⟨v²⟩ the run kept): the target is at
+  most 5×.
 
 Targets (issue 25): granxr ≥ 0.8× the C loop at N = 1369 and ≥ 1.0× at N ≥ 20,000; heating ≤ 5×.
 
-``--quick``: fewer collisions a round (noisier). ``--docs`` writes the tables into section
+``--quick``: fewer collisions a round (noisier); ``--only c`` or ``--only heating``: one part. ``--docs`` writes the tables into section
 ``vs_c`` of docs/benchmarks.md (``benchmarks/_docs.py``).
 """
 from __future__ import annotations
@@ -51,8 +53,10 @@ WARM = 0.2
 TARGET_SMALL = 0.8
 TARGET_LARGE = 1.0
 TARGET_HEAT = 5.0
-HEATING = (0.01, 0.01, True)  # kick std, interval, zero momentum
+HEAT_EN = 0.87  # the study's normal restitution (cellulose acetate)
+HEAT_INTERVAL = 0.01
 STUDY_V2 = 25.0  # the mean square speed of the study's scenes (initial.v2)
+COLD_V2 = 2.0  # the lattice's (T = 1): a tenth of the collisions between two kicks
 
 
 def build() -> Path:
@@ -107,7 +111,8 @@ def granxr_round(pos, vel, L, ncoll, **kw):
         cpu += time.process_time() - t0
     dc = e.collisions - c0
     k1 = kinetic(e.state()["velocity"])
-    return dict(rate=dc / cpu, per=2.0 * dc / (n * (e.time - t_0)), drift=k1 / k0 - 1.0, cpu_per=cpu / dc)
+    return dict(rate=dc / cpu, per=2.0 * dc / (n * (e.time - t_0)), drift=k1 / k0 - 1.0, cpu_per=cpu / dc,
+                v2=(k0 + k1) / n)
 
 
 def c_round(exe, path, core, ncoll):
@@ -137,22 +142,35 @@ def compare(exe, core, n_side, ncoll, rounds, tmp):
                 drift_g=max(abs(a["drift"]) for a in g), drift_c=max(abs(b["drift"]) for b in c))
 
 
-def heating(n_side, ncoll, rounds, v2=2.0):
-    """Median over alternating rounds of CPU per collision heated / elastic, from the state with
-    its velocities scaled to the mean square speed ``v2`` (the lattice's is 2: T = 1)."""
+def steady_eta0_sq(n, L, v2):
+    """The noise strength η0² whose steady state (van Noije & Ernst, ``granxr.theory``) has the mean
+    square speed ``v2``, for HEAT_EN and unit masses: T_st ∝ (η0²)^(2/3)."""
+    from granxr import theory
+
+    rho = n / L ** 2
+    t1 = theory.heated_temperature(1.0, HEAT_EN, rho, 2 * R, theory.chi_henderson(PHI), 1.0)
+    return (v2 / 2 / t1) ** 1.5
+
+
+def heating(n_side, ncoll, rounds, v2):
+    """Median over alternating rounds of CPU per collision heated / elastic: the heated gas of the
+    study's kind (e_n = HEAT_EN, kicks every HEAT_INTERVAL) at its steady ⟨v²⟩ = ``v2``, against
+    the elastic gas at the same ⟨v²⟩, both from the lattice state with its velocities scaled."""
     pos, vel, L = state(n_side)
     vel = vel * math.sqrt(v2 / 2.0)
-    ratios, he, el, per = [], [], [], []
+    heat = (steady_eta0_sq(len(pos), L, v2), HEAT_INTERVAL, True)
+    ratios, he, el, per, v2s = [], [], [], [], []
     for _ in range(rounds):
         a = granxr_round(pos, vel, L, ncoll)
-        b = granxr_round(pos, vel, L, ncoll, heating=HEATING)
+        b = granxr_round(pos, vel, L, ncoll, heating=heat, normal_restitution=HEAT_EN)
         ratios.append(b["cpu_per"] / a["cpu_per"])
         el.append(a["rate"])
         he.append(b["rate"])
         per.append(b["per"])
+        v2s.append(b["v2"])
     return dict(n=n_side ** 2, ratio=float(np.median(ratios)), lo=min(ratios), hi=max(ratios),
-                elastic=float(np.median(el)), heated=float(np.median(he)), v2=v2,
-                per_kick=float(np.mean(per)) * HEATING[1])
+                elastic=float(np.median(el)), heated=float(np.median(he)), v2=v2, eta0_sq=heat[0],
+                v2_run=float(np.mean(v2s)), per_kick=float(np.mean(per)) * HEAT_INTERVAL)
 
 
 def main():
@@ -161,20 +179,25 @@ def main():
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--large", action="store_true", help="also N = 99,856")
     ap.add_argument("--docs", action="store_true", help="write the tables into docs/benchmarks.md")
+    ap.add_argument("--only", choices=["c", "heating"], help="one of the two parts (not with --docs)")
     args = ap.parse_args()
+    if args.only and args.docs:
+        ap.error("--docs writes both parts: drop --only")
     pin_one_core()  # the last allowed core (override with GRANXR_BENCH_CPU)
     try:
         core = sorted(os.sched_getaffinity(0))[0]
     except (AttributeError, OSError):
         core = None
-    exe = build()
+    exe = build() if args.only != "heating" else None
     q = args.quick
     sizes = [(37, 300_000 if q else 3_000_000), (149, 600_000 if q else 3_000_000)]
-    if args.large:
+    if args.only == "heating":
+        sizes = []
+    elif args.large:
         sizes.append((316, 1_000_000 if q else 5_000_000))
     e = engine(*state(37))
     e.run_until(0.01)  # compile / load outside the timing
-    engine(*state(37), heating=HEATING).run_until(0.02)
+    engine(*state(37), heating=(1.0, HEAT_INTERVAL, True), normal_restitution=HEAT_EN).run_until(0.02)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for n_side, ncoll in sizes:
@@ -191,12 +214,14 @@ def main():
               f"ratio {r['ratio']:.2f} ({r['lo']:.2f}–{r['hi']:.2f}; target ≥ {target:g}); collisions per "
               f"particle per unit time {r['per_g']:.4f} vs {r['per_c']:.4f} ({'agree' if agree else 'DIFFER'} "
               f"within 1 %); |ΔE/E| {r['drift_g']:.1e} vs {r['drift_c']:.1e}")
-    heat = [heating(37, 100_000 if q else 1_000_000, args.rounds)]
-    heat.append(heating(149, 300_000 if q else 2_000_000, args.rounds))
-    heat.append(heating(37, 300_000 if q else 3_000_000, args.rounds, v2=STUDY_V2))
+    heat = [] if args.only == "c" else [
+        heating(37, 300_000 if q else 3_000_000, args.rounds, STUDY_V2),
+        heating(149, 600_000 if q else 3_000_000, args.rounds, STUDY_V2),
+        heating(37, 100_000 if q else 1_000_000, args.rounds, COLD_V2)]
     for h in heat:
-        print(f"  heating (kicks every {HEATING[1]:g}), N = {h['n']}, <v^2> = {h['v2']:g} "
-              f"({h['per_kick']:.3f} collisions per disk per kick): CPU per collision heated / elastic "
+        print(f"  heating (e_n = {HEAT_EN:g}, kicks every {HEAT_INTERVAL:g}, eta0^2 = {h['eta0_sq']:.3g}), "
+              f"N = {h['n']}, steady <v^2> = {h['v2']:g} (in the run {h['v2_run']:.3g}; "
+              f"{h['per_kick']:.3f} collisions per disk per kick): CPU per collision heated / elastic "
               f"{h['ratio']:.2f}× ({h['lo']:.2f}–{h['hi']:.2f}; target ≤ {TARGET_HEAT:g}×); "
               f"{h['heated'] / 1e6:.3f} vs {h['elastic'] / 1e6:.3f} M collisions/CPU-s")
     if not ok_all:
@@ -218,9 +243,9 @@ def write_docs(rows, heat, args):
                  f"≥ {TARGET_SMALL if r['n'] < 20_000 else TARGET_LARGE:g}×",
                  f"{r['per_g']:.4f} / {r['per_c']:.4f}", f"{r['drift_g']:.0e} / {r['drift_c']:.0e}")
                 for r in rows])
-    t2 = table(["N", "⟨v²⟩", "collisions per disk per kick interval", "CPU per collision, heated / elastic: median (range)",
+    t2 = table(["N", "⟨v²⟩: steady (in the run)", "η0²", "collisions per disk per kick interval", "CPU per collision, heated / elastic: median (range)",
                 "target", "M collisions/CPU-s: heated / elastic"],
-               [(f"{h['n']:,}", f"{h['v2']:g}", f"{h['per_kick']:.3f}", f"{h['ratio']:.2f}× ({h['lo']:.2f}–{h['hi']:.2f})",
+               [(f"{h['n']:,}", f"{h['v2']:g} ({h['v2_run']:.3g})", f"{h['eta0_sq']:.3g}", f"{h['per_kick']:.3f}", f"{h['ratio']:.2f}× ({h['lo']:.2f}–{h['hi']:.2f})",
                  f"≤ {TARGET_HEAT:g}×",
                  f"{h['heated'] / 1e6:.3f} / {h['elastic'] / 1e6:.3f}") for h in heat])
     body = "\n\n".join([
@@ -230,10 +255,10 @@ def write_docs(rows, heat, args):
         f"core, {args.rounds} alternating rounds of {', '.join(format(r['ncoll'], ',') for r in rows)} "
         f"collisions (by size) after a warm-up to t = {WARM:g}, CPU time:",
         t1,
-        f"Heating: kicks every {HEATING[1]:g} (standard deviation {HEATING[0]:g} per component), elastic "
-        f"disks, φ = 0.30: the CPU per collision of the heated run over that of the elastic one, "
-        f"{args.rounds} alternating rounds, at the lattice's ⟨v²⟩ = 2 (T = 1) and at the study's "
-        f"⟨v²⟩ = {STUDY_V2:g}:",
+        f"Heating: the study's heated gas (e_n = {HEAT_EN:g}, kicks every {HEAT_INTERVAL:g} with zero "
+        f"total momentum, φ = 0.30) at its steady state, η0² chosen for the ⟨v²⟩ of the table "
+        f"(van Noije & Ernst; the run's own ⟨v²⟩ is printed), against elastic disks at that ⟨v²⟩: the CPU "
+        f"per collision of the heated run over that of the elastic one, {args.rounds} alternating rounds:",
         t2])
     write_section("vs_c", command_line(), body)
 

@@ -362,26 +362,26 @@ def predict_all(space, ps, irec, ev_t, cand_t, tree, tnow, cs_cell, cs_start, cs
             ty = inf if (cy == nc - 1 and pyp) or (cy == 0 and not pyp) else ty
         tx = inf if vxi == 0.0 else tx
         ty = inf if vyi == 0.0 else ty
-        best = tx if tx <= ty else ty
-        code = (-1 if pxp else -2) if tx <= ty else (-3 if pyp else -4)
+        # the selects on the signs and on which time is first are arithmetic: as branches they
+        # mispredict half the time on a gas (this loop then cost 3x more)
+        xfirst = np.int64(tx <= ty)
+        best = min(tx, ty)
+        code = (np.int64(pyp) - 4) + (np.int64(pxp) - np.int64(pyp) + 2) * xfirst
         tw, ww = BK.wall_time(space.walls, xi, yi, vxi, vyi, cs_rec[uk, 4])
         if tw < best:
             best = tw
             code = -5 - ww
-        if best < 0.0:
-            best = 0.0
+        best = max(best, 0.0)
         m = cs_jb[uk]
-        cj = cs_order[np.uintp(m)] if m >= 0 else -1
-        cbest = cs_rec[uk, 5] / cs_rec[uk, 6]
-        if cbest < 0.0:
-            cbest = 0.0
+        mc = max(m, 0)
+        cj = np.int64(cs_order[np.uintp(mc)]) * (m >= 0) - (m < 0)
+        cbest = max(cs_rec[uk, 5] / cs_rec[uk, 6], 0.0)
         irec[i, 1] = cj
         cand_t[i] = tnow + cbest
-        if cj >= 0:
-            irec[i, 2] = irec[np.uintp(cj), 3]
-        if cbest < best:
-            best = cbest
-            code = cj
+        irec[i, 2] = irec[np.uintp(max(cj, 0)), 3]  # read only with a partner (cj >= 0)
+        cfirst = np.int64(cbest < best)
+        best = min(cbest, best)
+        code = code + (cj - code) * cfirst
         ev_t[i] = tnow + best
         irec[i, 0] = code
     P = tree.shape[0] // 2
@@ -549,16 +549,15 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
                 ty = inf if (cy == nc - 1 and pyp) or (cy == 0 and not pyp) else ty
             tx = inf if vxi == 0.0 else tx
             ty = inf if vyi == 0.0 else ty
-            cxc = -1 if pxp else -2
-            cyc = -3 if pyp else -4
-            best = tx if tx <= ty else ty
-            code = cxc if tx <= ty else cyc
+            # arithmetic selects (as branches on the signs they mispredict half the time)
+            xfirst = np.int64(tx <= ty)
+            best = min(tx, ty)
+            code = (np.int64(pyp) - 4) + (np.int64(pxp) - np.int64(pyp) + 2) * xfirst
             tw, ww = BK.wall_time(space.walls, xi, yi, vxi, vyi, ri)
             if tw < best:
                 best = tw
                 code = -5 - ww
-            if best < 0.0:
-                best = 0.0
+            best = max(best, 0.0)
             tcross = best
             ccross = code
             # pair collisions: full 3x3 neighbourhood, or only the 3 cells that became adjacent after
@@ -614,19 +613,13 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
                         bden = den if ok else bden
                         cj = j if ok else cj
                         j = irf[u8 + np.uintp(6)]
-            cbest = bc / bden
-            if cbest < 0.0:
-                cbest = 0.0
+            cbest = max(bc / bden, 0.0)
             irec[i, 1] = cj
             cand_t[i] = tnow + cbest
-            if cj >= 0:
-                irec[i, 2] = irec[np.uintp(cj), 3]
-            if cbest < tcross:
-                best = cbest
-                code = cj
-            else:
-                best = tcross
-                code = ccross
+            irec[i, 2] = irec[np.uintp(max(cj, 0)), 3]  # read only with a partner (cj >= 0)
+            cfirst = np.int64(cbest < tcross)
+            best = min(cbest, tcross)
+            code = ccross + (cj - ccross) * cfirst
             ev_t[i] = tnow + best
             irec[i, 0] = code
             # tournament update: carry the winner in registers, siblings are independent loads
