@@ -12,19 +12,25 @@
  * rate (pair collisions per particle per unit time over the measured part: 2 C / (N t)).
  *
  * Algorithm: the usual one-event-per-particle scheme.
- *  - Cells: nc x nc square cells of side w = L / nc >= 2R (nc >= 3), doubly linked lists of the
- *    disks in each cell; positions stay in [0, L) (wrapped at cell crossings), neighbours across
- *    the box edge are seen through an image shift of +-L.
- *  - Each disk keeps its own clock t (free flight is lazy: the position is that at time t).
+ *  - Cells: nc x nc square cells of side w = L / nc >= 2R (nc >= 3).  Each cell is a fixed-size
+ *    record: a count and CAP slots of disk indices (CAP bounds the number of points at mutual
+ *    distance >= 2R in a w x w square, Oler's inequality).  Positions stay in [0, L) (wrapped at
+ *    cell crossings), neighbours across the box edge are seen through an image shift of +-L.
+ *  - Disks are not reordered.  A disk's record holds its velocity and its position extrapolated
+ *    back to time 0 of the current epoch (x(t) = x0 + v t): no per-disk clock, the free flight
+ *    costs nothing.  The epoch is moved forward every EPOCH units of time (O(N)), so that the
+ *    extrapolated positions stay small.
  *  - Each disk holds exactly one predicted event: the earliest of its cell crossing and its
- *    collision candidate (the earliest approaching pair in the 3 x 3 cells around it).
+ *    collision candidate (the earliest approaching pair in the 3 x 3 cells around it).  The scan
+ *    first copies the slots of the cells into one short list (branch-free), then predicts the
+ *    pairs in one loop (branch-free; the disk itself gives b = 0 and is rejected).
  *  - A collision prediction stores the partner's event counter; a popped collision whose
  *    partner has changed velocity since (counter differs) is stale: the disk is predicted again.
  *  - After a cell crossing only the 3 cells that became adjacent are scanned, if the stored
  *    candidate is still valid (or there is none): pairs with the old neighbours are predicted.
- *  - Event queue: a tournament tree (complete binary tree over P >= N leaves, each inner node
- *    holding the disk with the earlier event of its two children): the next event is tree[1],
- *    an update walks one leaf-to-root path with conditional moves.
+ *  - Event queue: a tournament tree (complete binary tree over P >= N leaves) whose nodes hold
+ *    (time, disk) of the earlier event of their two children: the next event is node 1, an update
+ *    walks one leaf-to-root path with conditional moves, reading only the siblings' nodes.
  *  - Collision times: t = c / (sqrt(b^2 - a c) - b) (a = |v|^2, b = r.v < 0, c = r^2 - s^2), the
  *    stable root; overlapping approaching pairs (c < 0) collide at once.
  */
@@ -34,29 +40,32 @@
 #include <stdlib.h>
 #include <time.h>
 
-/* the hot record of a disk, one cache line: what the neighbour scan reads */
-typedef struct {
-    double x, y, vx, vy, t; /* position at the disk's own clock t, velocity */
-    int nxt, prv;           /* doubly linked list of the disk's cell */
-    int cnt;                /* incremented at every velocity change */
-    int pad;
-} __attribute__((aligned(64))) disk;
+#ifndef CAP
+#define CAP 4           /* slots per cell; the cell side is chosen so that CAP disks always fit */
+#endif
+#define CSTRIDE (CAP + 1)
+#define EPOCH 4.0       /* length of an epoch (time units) */
+
+typedef struct { double x, y, vx, vy; } disk;                 /* x, y: position at time 0 */
+typedef struct { double ct; int code, cand, ccnt, cnt; } book; /* cold per-disk data */
+typedef struct { double t; int64_t i; } node;
 
 static int n, nc, P;
-static double L, sig, sig2, w;
-static disk *d;
-static double *ev_t;         /* (n + 1) predicted event time; ev_t[n] = inf (empty leaves) */
-static double *cand_t;       /* time of the collision candidate */
-static int *ev_code;         /* >= 0 partner, -1/-2 cross x+/x-, -3/-4 cross y+/y- */
-static int *cand;            /* partner of the collision candidate, or -1 */
-static int *cand_cnt;        /* the partner's counter at prediction */
-static int *cx, *cy, *head;
-static int *tree;            /* (2P) tournament tree of disk indices */
+static double L, sig2, w;
+static disk *restrict D;
+static book *restrict B;     /* ct, cand, ccnt: collision candidate (time, partner, partner's
+                                counter); code: event >= 0 partner, -1/-2 cross x+/x-, -3/-4
+                                cross y+/y-; cnt: incremented at every velocity change */
+static int *restrict cxy;    /* 2 n: the cell coordinates of each disk */
+static int *restrict cell;   /* nc^2 x (count, CAP slots) */
+static node *restrict tr;    /* 2 P nodes, leaves at P + i */
+static double base;          /* absolute time of the epoch's time 0 */
 static long long ncoll, nevents;
+static const double reject[2] = {INFINITY, 0.0};
 
 static double kinetic(void) {
     double e = 0.0;
-    for (int i = 0; i < n; i++) e += 0.5 * (d[i].vx * d[i].vx + d[i].vy * d[i].vy);
+    for (int i = 0; i < n; i++) e += 0.5 * (D[i].vx * D[i].vx + D[i].vy * D[i].vy);
     return e;
 }
 
@@ -65,181 +74,193 @@ static inline int cell_of(double x) {
     return c < 0 ? 0 : (c >= nc ? nc - 1 : c);
 }
 
-static inline void link_cell(int i) {
-    int c = cy[i] * nc + cx[i];
-    int h = head[c];
-    d[i].nxt = h;
-    d[i].prv = -1;
-    if (h >= 0) d[h].prv = i;
-    head[c] = i;
+static inline void cell_add(int i) {
+    int *c = cell + (cxy[2 * i + 1] * nc + cxy[2 * i]) * CSTRIDE;
+    if (__builtin_expect(c[0] == CAP, 0)) { fprintf(stderr, "cell overflow (overlapping disks?)\n"); exit(1); }
+    c[1 + c[0]++] = i;
 }
 
-static inline void unlink_cell(int i) {
-    int p = d[i].prv, q = d[i].nxt;
-    if (p >= 0) d[p].nxt = q;
-    else head[cy[i] * nc + cx[i]] = q;
-    if (q >= 0) d[q].prv = p;
+static inline void cell_remove(int i) {
+    int *c = cell + (cxy[2 * i + 1] * nc + cxy[2 * i]) * CSTRIDE;
+    int s = 1;
+    while (c[s] != i) s++;
+    c[s] = c[c[0]--];
 }
 
-/* leaf i changed: replay its path to the root, the winner carried in registers */
-static inline void tree_update(int i) {
-    int win = i;
-    double tw = ev_t[i];
-    for (int p = P + i; p > 1; p >>= 1) {
-        int s = tree[p ^ 1];
-        double ts = ev_t[s];
+/* leaf i now holds event time t: replay its path to the root, the winner carried in registers */
+static inline void tree_update(int i, double t) {
+    int p = P + i;
+    double tw = t;
+    int64_t win = i;
+    tr[p].t = t;
+    for (; p > 1; p >>= 1) {
+        double ts = tr[p ^ 1].t;
+        int64_t s = tr[p ^ 1].i;
         int lt = ts < tw;
         win = lt ? s : win;
         tw = lt ? ts : tw;
-        tree[p >> 1] = win;
+        tr[p >> 1].t = tw;
+        tr[p >> 1].i = win;
     }
 }
 
 static void tree_build(void) {
-    for (int q = 0; q < P; q++) tree[P + q] = q < n ? q : n;
-    for (int k = P - 1; k >= 1; k--) {
-        int a = tree[2 * k], b = tree[2 * k + 1];
-        tree[k] = ev_t[a] <= ev_t[b] ? a : b;
-    }
+    for (int k = P - 1; k >= 1; k--) tr[k] = tr[2 * k].t <= tr[2 * k + 1].t ? tr[2 * k] : tr[2 * k + 1];
 }
 
-/* Predict disk i (synchronised to tnow first). mode: 0 full 3x3 scan; a crossing code -1..-4:
- * the 3 newly adjacent cells only, keeping the stored candidate if it is still valid. */
-static void predict(int i, double tnow, int mode, int update) {
-    disk *a = &d[i];
-    double dt0 = tnow - a->t;
-    double xi = a->x + a->vx * dt0, yi = a->y + a->vy * dt0;
-    a->x = xi;
-    a->y = yi;
-    a->t = tnow;
-    double vxi = a->vx, vyi = a->vy;
-    int ci = cx[i], cj = cy[i];
+/* Predict disk i at time tnow (of the epoch). mode: 0 full 3x3 scan; a crossing code -1..-4: the
+ * 3 newly adjacent cells only, keeping the stored candidate if it is still valid. Returns the
+ * event's time; the tree is the caller's. */
+static inline double predict(int i, double tnow, int mode) {
+    const disk a = D[i];
+    book *bi = &B[i];
+    double xi = a.x + a.vx * tnow, yi = a.y + a.vy * tnow;
+    int ci = cxy[2 * i], cj = cxy[2 * i + 1];
 
     /* cell crossing (selects, no branches on the signs of the velocity) */
-    int pxp = vxi > 0.0, pyp = vyi > 0.0;
-    double tx = ((pxp ? ci + 1 : ci) * w - xi) / vxi;
-    double ty = ((pyp ? cj + 1 : cj) * w - yi) / vyi;
-    tx = vxi == 0.0 ? INFINITY : tx;
-    ty = vyi == 0.0 ? INFINITY : ty;
+    int pxp = a.vx > 0.0, pyp = a.vy > 0.0;
+    double tx = ((pxp ? ci + 1 : ci) * w - xi) / a.vx;
+    double ty = ((pyp ? cj + 1 : cj) * w - yi) / a.vy;
+    tx = a.vx == 0.0 ? INFINITY : tx;
+    ty = a.vy == 0.0 ? INFINITY : ty;
     int xfirst = tx <= ty;
     double tcross = xfirst ? tx : ty;
     int ccross = xfirst ? (pxp ? -1 : -2) : (pyp ? -3 : -4);
     tcross = tcross < 0.0 ? 0.0 : tcross;
 
-    /* collision candidate */
+    /* the disks of the cells to scan, with their image shifts */
     int xlo = -1, xhi = 1, ylo = -1, yhi = 1;
     double tb = INFINITY; /* best collision time from now */
     int best = -1;
     if (mode != 0) {
-        int o = cand[i];
-        if (o < 0 || cand_cnt[i] == d[o].cnt) {
-            if (o >= 0) { tb = cand_t[i] - tnow; best = o; }
+        int o = bi->cand;
+        if (o < 0 || bi->ccnt == B[o].cnt) {
+            if (o >= 0) { tb = bi->ct - tnow; best = o; }
             if (mode == -1) xlo = 1;
             else if (mode == -2) xhi = -1;
             else if (mode == -3) ylo = 1;
             else yhi = -1;
         }
     }
+    int lst[9 * CAP];
+    double shx[9 * CAP], shy[9 * CAP];
+    int m = 0;
     for (int dy = ylo; dy <= yhi; dy++) {
         int ny = cj + dy;
-        double shy = 0.0;
-        if (ny < 0) { ny += nc; shy = -L; }
-        else if (ny >= nc) { ny -= nc; shy = L; }
+        double sy = 0.0;
+        if (ny < 0) { ny += nc; sy = -L; }
+        else if (ny >= nc) { ny -= nc; sy = L; }
         for (int dx = xlo; dx <= xhi; dx++) {
             int nx = ci + dx;
-            double shx = 0.0;
-            if (nx < 0) { nx += nc; shx = -L; }
-            else if (nx >= nc) { nx -= nc; shx = L; }
-            for (int j = head[ny * nc + nx]; j >= 0; j = d[j].nxt) {
-                if (j == i) continue;
-                const disk *b = &d[j];
-                double dtj = tnow - b->t;
-                double rx = xi - (b->x + b->vx * dtj + shx);
-                double ry = yi - (b->y + b->vy * dtj + shy);
-                double ux = vxi - b->vx, uy = vyi - b->vy;
-                double bb = rx * ux + ry * uy;
-                double cc = rx * rx + ry * ry - sig2;
-                double aa = ux * ux + uy * uy;
-                double disc = bb * bb - aa * cc;
-                double t = cc / (sqrt(disc > 0.0 ? disc : 0.0) - bb);
-                /* branch-free: approaching, a real root, earlier than the best so far */
-                int ok = (bb < 0.0) & (disc >= 0.0) & (t < tb);
-                tb = ok ? t : tb;
-                best = ok ? j : best;
+            double sx = 0.0;
+            if (nx < 0) { nx += nc; sx = -L; }
+            else if (nx >= nc) { nx -= nc; sx = L; }
+            const int *c = cell + (ny * nc + nx) * CSTRIDE;
+            for (int s = 0; s < CAP; s++) {
+                lst[m + s] = c[1 + s];
+                shx[m + s] = xi - sx;
+                shy[m + s] = yi - sy;
             }
+            m += c[0];
         }
     }
-    double tc = tb;
-    if (tc < 0.0) tc = 0.0;
-    cand[i] = best;
-    cand_t[i] = tnow + tc;
-    if (best >= 0) cand_cnt[i] = d[best].cnt;
-    if (tc < tcross) { ev_t[i] = tnow + tc; ev_code[i] = best; }
-    else { ev_t[i] = tnow + tcross; ev_code[i] = ccross; }
-    if (update) tree_update(i);
+
+    /* pair predictions, branch-free: approaching, a real root, earlier than the best so far */
+    for (int k = 0; k < m; k++) {
+        int j = lst[k];
+        const disk b = D[j];
+        double rx = shx[k] - (b.x + b.vx * tnow);
+        double ry = shy[k] - (b.y + b.vy * tnow);
+        double ux = a.vx - b.vx, uy = a.vy - b.vy;
+        double bb = rx * ux + ry * uy;
+        double cc = rx * rx + ry * ry - sig2;
+        double aa = ux * ux + uy * uy;
+        double disc = bb * bb - aa * cc;
+        double t = cc / (sqrt(fabs(disc)) - bb);
+        t += reject[(bb < 0.0) & (disc >= 0.0)]; /* +inf unless approaching with a real root */
+        best = t < tb ? j : best;
+        tb = t < tb ? t : tb;
+    }
+    double tc = tb < 0.0 ? 0.0 : tb;
+    bi->cand = best;
+    bi->ct = tnow + tc;
+    if (best >= 0) bi->ccnt = B[best].cnt;
+    int win = tc < tcross;
+    bi->code = win ? best : ccross;
+    return tnow + (win ? tc : tcross);
 }
 
-static inline void advance(int i, double tnow) {
-    double dt = tnow - d[i].t;
-    d[i].x += d[i].vx * dt;
-    d[i].y += d[i].vy * dt;
-    d[i].t = tnow;
-}
-
-static void collide(int i, int j, double tnow) {
-    advance(i, tnow);
-    advance(j, tnow);
-    double rx = d[i].x - d[j].x, ry = d[i].y - d[j].y;
+static void collide(int i, int j, double t) {
+    disk *a = &D[i], *b = &D[j];
+    double rx = (a->x + a->vx * t) - (b->x + b->vx * t);
+    double ry = (a->y + a->vy * t) - (b->y + b->vy * t);
     if (rx > 0.5 * L) rx -= L; else if (rx < -0.5 * L) rx += L;
     if (ry > 0.5 * L) ry -= L; else if (ry < -0.5 * L) ry += L;
-    double r2 = rx * rx + ry * ry;
-    double f = ((d[i].vx - d[j].vx) * rx + (d[i].vy - d[j].vy) * ry) / r2; /* equal unit masses */
-    d[i].vx -= f * rx;
-    d[i].vy -= f * ry;
-    d[j].vx += f * rx;
-    d[j].vy += f * ry;
-    d[i].cnt++;
-    d[j].cnt++;
+    double f = ((a->vx - b->vx) * rx + (a->vy - b->vy) * ry) / (rx * rx + ry * ry); /* unit masses */
+    double fx = f * rx, fy = f * ry;
+    a->vx -= fx; a->vy -= fy;
+    b->vx += fx; b->vy += fy;
+    a->x += fx * t; a->y += fy * t; /* the same position at t with the new velocity */
+    b->x -= fx * t; b->y -= fy * t;
+    B[i].cnt++;
+    B[j].cnt++;
 }
 
-static void cross(int i, int code, double tnow) {
-    advance(i, tnow);
-    unlink_cell(i);
+static inline void cross(int i, int code) {
+    cell_remove(i);
+    int *c = cxy + 2 * i;
     switch (code) {
-    case -1: if (++cx[i] == nc) { cx[i] = 0; d[i].x -= L; } break;
-    case -2: if (--cx[i] < 0) { cx[i] = nc - 1; d[i].x += L; } break;
-    case -3: if (++cy[i] == nc) { cy[i] = 0; d[i].y -= L; } break;
-    default: if (--cy[i] < 0) { cy[i] = nc - 1; d[i].y += L; } break;
+    case -1: if (++c[0] == nc) { c[0] = 0; D[i].x -= L; } break;
+    case -2: if (--c[0] < 0) { c[0] = nc - 1; D[i].x += L; } break;
+    case -3: if (++c[1] == nc) { c[1] = 0; D[i].y -= L; } break;
+    default: if (--c[1] < 0) { c[1] = nc - 1; D[i].y += L; } break;
     }
-    link_cell(i);
+    cell_add(i);
 }
 
-/* process events until time t_stop or collision count c_stop; returns the clock */
+/* move time 0 of the epoch to tnow */
+static void rebase(double tnow) {
+    for (int i = 0; i < n; i++) {
+        D[i].x += D[i].vx * tnow;
+        D[i].y += D[i].vy * tnow;
+        B[i].ct -= tnow;
+    }
+    for (int k = 1; k < 2 * P; k++) tr[k].t -= tnow;
+    base += tnow;
+}
+
+/* process events until absolute time t_stop or collision count c_stop; returns the clock */
 static double run(double tnow, double t_stop, long long c_stop) {
+    double stop = t_stop - base;
     while (ncoll < c_stop) {
-        int i = tree[1];
-        double t = ev_t[i];
-        if (t > t_stop) break;
+        double t = tr[1].t;
+        int i = (int)tr[1].i;
+        if (t > stop) break;
         if (t > tnow) tnow = t;
-        int code = ev_code[i];
+        if (__builtin_expect(tnow > EPOCH, 0)) {
+            rebase(tnow);
+            stop = t_stop - base;
+            tnow = 0.0;
+        }
+        int code = B[i].code;
         if (code >= 0) {
-            if (cand_cnt[i] != d[code].cnt) { predict(i, tnow, 0, 1); continue; } /* stale */
+            if (B[i].ccnt != B[code].cnt) { tree_update(i, predict(i, tnow, 0)); continue; } /* stale */
             collide(i, code, tnow);
             ncoll++;
             nevents++;
-            predict(i, tnow, 0, 1);
-            predict(code, tnow, 0, 1);
+            tree_update(i, predict(i, tnow, 0));
+            tree_update(code, predict(code, tnow, 0));
         } else {
-            cross(i, code, tnow);
+            cross(i, code);
             nevents++;
-            predict(i, tnow, code, 1);
+            tree_update(i, predict(i, tnow, code));
         }
     }
     return tnow;
 }
 
 static void *xmalloc(size_t s) {
-    void *p = malloc(s);
+    void *p = aligned_alloc(64, (s + 63) / 64 * 64);
     if (!p) { fprintf(stderr, "out of memory\n"); exit(1); }
     return p;
 }
@@ -260,58 +281,58 @@ int main(int argc, char **argv) {
     n = (int)n64;
     double warm = atof(argv[2]);
     long long want = atoll(argv[3]);
-    sig = 2.0 * R;
+    double sig = 2.0 * R;
     sig2 = sig * sig;
-    nc = (int)floor(L / sig);
+    /* the most cells of side >= sig whose capacity bound (Oler: at most 2/sqrt(3) (w/s)^2 +
+     * 2 w/s + 1 points at mutual distances >= s in a w x w square) is at most CAP */
+    for (nc = (int)floor(L / sig); nc >= 3; nc--) {
+        double u = L / nc / sig;
+        if (floor(2.0 / sqrt(3.0) * u * u + 2.0 * u + 1.0 + 1e-9) <= CAP) break;
+    }
     if (nc < 3) { fprintf(stderr, "box too small for 3 cells a side\n"); return 1; }
     w = L / nc;
     for (P = 2; P < n; P *= 2) {}
 
-    d = aligned_alloc(64, sizeof(disk) * n);
-    if (!d) { fprintf(stderr, "out of memory\n"); return 1; }
-    ev_t = xmalloc(sizeof(double) * (n + 1));
-    cand_t = xmalloc(sizeof(double) * n);
-    ev_code = xmalloc(sizeof(int) * n);
-    cand = xmalloc(sizeof(int) * n);
-    cand_cnt = xmalloc(sizeof(int) * n);
-        cx = xmalloc(sizeof(int) * n);
-    cy = xmalloc(sizeof(int) * n);
-    head = xmalloc(sizeof(int) * nc * nc);
-    tree = xmalloc(sizeof(int) * 2 * P);
+    D = xmalloc(sizeof(disk) * n);
+    B = xmalloc(sizeof(book) * n);
+    cxy = xmalloc(sizeof(int) * 2 * n);
+    cell = xmalloc(sizeof(int) * nc * nc * CSTRIDE);
+    tr = xmalloc(sizeof(node) * 2 * P);
     double *buf = xmalloc(sizeof(double) * 4 * n);
     if (fread(buf, 8, 4 * (size_t)n, f) != 4 * (size_t)n) { fprintf(stderr, "short file\n"); return 1; }
     fclose(f);
     for (int i = 0; i < n; i++) {
-        d[i].x = buf[2 * i];
-        d[i].y = buf[2 * i + 1];
-        d[i].vx = buf[2 * n + 2 * i];
-        d[i].vy = buf[2 * n + 2 * i + 1];
-        d[i].t = 0.0;
-        d[i].cnt = 0;
+        D[i].x = buf[2 * i];
+        D[i].y = buf[2 * i + 1];
+        D[i].vx = buf[2 * n + 2 * i];
+        D[i].vy = buf[2 * n + 2 * i + 1];
+        B[i].cnt = 0;
+        B[i].cand = -1;
     }
     free(buf);
-    for (int c = 0; c < nc * nc; c++) head[c] = -1;
+    for (int c = 0; c < nc * nc * CSTRIDE; c++) cell[c] = 0;
     for (int i = 0; i < n; i++) {
-        cx[i] = cell_of(d[i].x);
-        cy[i] = cell_of(d[i].y);
-        link_cell(i);
+        cxy[2 * i] = cell_of(D[i].x);
+        cxy[2 * i + 1] = cell_of(D[i].y);
+        cell_add(i);
     }
-    ev_t[n] = INFINITY;
-    for (int i = 0; i < n; i++) predict(i, 0.0, 0, 0);
+    for (int q = 0; q < P; q++) {
+        tr[P + q].t = q < n ? predict(q, 0.0, 0) : INFINITY;
+        tr[P + q].i = q < n ? q : 0;
+    }
     tree_build();
 
     double tnow = run(0.0, warm, 1LL << 62);
-    for (int i = 0; i < n; i++) advance(i, tnow);
-    double ke0 = kinetic(), t0 = tnow;
+    double ke0 = kinetic(), t0 = base + tnow;
     long long c0 = ncoll, e0 = nevents;
     clock_t k0 = clock();
     tnow = run(tnow, INFINITY, ncoll + want);
     clock_t k1 = clock();
-    for (int i = 0; i < n; i++) advance(i, tnow);
     double ke1 = kinetic();
     long long dc = ncoll - c0;
+    double span = base + tnow - t0;
     printf("collisions %lld events %lld cpu_seconds %.6f sim_time %.17g ke_start %.17g ke_end %.17g "
-           "rate %.10g\n", dc, nevents - e0, (double)(k1 - k0) / CLOCKS_PER_SEC, tnow - t0, ke0, ke1,
-           2.0 * (double)dc / ((double)n * (tnow - t0)));
+           "rate %.10g\n", dc, nevents - e0, (double)(k1 - k0) / CLOCKS_PER_SEC, span, ke0, ke1,
+           2.0 * (double)dc / ((double)n * span));
     return 0;
 }
