@@ -117,16 +117,16 @@ static inline double predict(int i, double tnow, int mode) {
     double xi = a.x + a.vx * tnow, yi = a.y + a.vy * tnow;
     int ci = cxy[2 * i], cj = cxy[2 * i + 1];
 
-    /* cell crossing (selects, no branches on the signs of the velocity) */
+    /* cell crossing (integer arithmetic and selects, no branches on the signs of the velocity) */
     int pxp = a.vx > 0.0, pyp = a.vy > 0.0;
-    double tx = ((pxp ? ci + 1 : ci) * w - xi) / a.vx;
-    double ty = ((pyp ? cj + 1 : cj) * w - yi) / a.vy;
+    double tx = ((ci + pxp) * w - xi) / a.vx;
+    double ty = ((cj + pyp) * w - yi) / a.vy;
     tx = a.vx == 0.0 ? INFINITY : tx;
     ty = a.vy == 0.0 ? INFINITY : ty;
     int xfirst = tx <= ty;
-    double tcross = xfirst ? tx : ty;
-    int ccross = xfirst ? (pxp ? -1 : -2) : (pyp ? -3 : -4);
-    tcross = tcross < 0.0 ? 0.0 : tcross;
+    double tcross = tx < ty ? tx : ty;
+    tcross = tcross > 0.0 ? tcross : 0.0;
+    int ccross = -4 + pyp + xfirst * (2 + pxp - pyp); /* -1/-2 x+/x-, -3/-4 y+/y- */
 
     /* the disks of the cells to scan, with their image shifts */
     int xlo = -1, xhi = 1, ylo = -1, yhi = 1;
@@ -187,7 +187,7 @@ static inline double predict(int i, double tnow, int mode) {
     if (best >= 0) bi->ccnt = B[best].cnt;
     int win = tc < tcross;
     bi->code = win ? best : ccross;
-    return tnow + (win ? tc : tcross);
+    return tnow + (tc < tcross ? tc : tcross);
 }
 
 static void collide(int i, int j, double t) {
