@@ -28,9 +28,10 @@
  *    partner has changed velocity since (counter differs) is stale: the disk is predicted again.
  *  - After a cell crossing only the 3 cells that became adjacent are scanned, if the stored
  *    candidate is still valid (or there is none): pairs with the old neighbours are predicted.
- *  - Event queue: a tournament tree (complete binary tree over P >= N leaves) whose nodes hold
- *    (time, disk) of the earlier event of their two children: the next event is node 1, an update
- *    walks one leaf-to-root path with conditional moves, reading only the siblings' nodes.
+ *  - Event queue: a tournament tree over the N disks in the implicit layout of 2N nodes (leaf
+ *    N + i for disk i, node k < N the earlier of 2k and 2k + 1; no padding to a power of two).
+ *    Nodes hold (time, disk): the next event is node 1, an update walks one leaf-to-root path
+ *    with conditional moves, reading only the siblings' nodes.
  *  - Collision times: t = c / (sqrt(b^2 - a c) - b) (a = |v|^2, b = r.v < 0, c = r^2 - s^2), the
  *    stable root; overlapping approaching pairs (c < 0) collide at once.
  */
@@ -50,7 +51,7 @@ typedef struct { double x, y, vx, vy; } disk;                 /* x, y: position 
 typedef struct { double ct; int code, cand, ccnt, cnt; } book; /* cold per-disk data */
 typedef struct { double t; int64_t i; } node;
 
-static int n, nc, P;
+static int n, nc;
 static double L, sig2, w;
 static disk *restrict D;
 static book *restrict B;     /* ct, cand, ccnt: collision candidate (time, partner, partner's
@@ -58,7 +59,7 @@ static book *restrict B;     /* ct, cand, ccnt: collision candidate (time, partn
                                 cross y+/y-; cnt: incremented at every velocity change */
 static int *restrict cxy;    /* 2 n: the cell coordinates of each disk */
 static int *restrict cell;   /* nc^2 x (count, CAP slots) */
-static node *restrict tr;    /* 2 P nodes, leaves at P + i */
+static node *restrict tr;    /* 2 n nodes: leaf n + i is disk i, node k < n the earlier of 2k, 2k + 1 */
 static double base;          /* absolute time of the epoch's time 0 */
 static long long ncoll, nevents;
 static const double reject[2] = {INFINITY, 0.0};
@@ -89,7 +90,7 @@ static inline void cell_remove(int i) {
 
 /* leaf i now holds event time t: replay its path to the root, the winner carried in registers */
 static inline void tree_update(int i, double t) {
-    int p = P + i;
+    int p = n + i;
     double tw = t;
     int64_t win = i;
     tr[p].t = t;
@@ -105,7 +106,7 @@ static inline void tree_update(int i, double t) {
 }
 
 static void tree_build(void) {
-    for (int k = P - 1; k >= 1; k--) tr[k] = tr[2 * k].t <= tr[2 * k + 1].t ? tr[2 * k] : tr[2 * k + 1];
+    for (int k = n - 1; k >= 1; k--) tr[k] = tr[2 * k].t <= tr[2 * k + 1].t ? tr[2 * k] : tr[2 * k + 1];
 }
 
 /* Predict disk i at time tnow (of the epoch). mode: 0 full 3x3 scan; a crossing code -1..-4: the
@@ -225,7 +226,7 @@ static void rebase(double tnow) {
         D[i].y += D[i].vy * tnow;
         B[i].ct -= tnow;
     }
-    for (int k = 1; k < 2 * P; k++) tr[k].t -= tnow;
+    for (int k = 1; k < 2 * n; k++) tr[k].t -= tnow;
     base += tnow;
 }
 
@@ -291,13 +292,12 @@ int main(int argc, char **argv) {
     }
     if (nc < 3) { fprintf(stderr, "box too small for 3 cells a side\n"); return 1; }
     w = L / nc;
-    for (P = 2; P < n; P *= 2) {}
 
     D = xmalloc(sizeof(disk) * n);
     B = xmalloc(sizeof(book) * n);
     cxy = xmalloc(sizeof(int) * 2 * n);
     cell = xmalloc(sizeof(int) * nc * nc * CSTRIDE);
-    tr = xmalloc(sizeof(node) * 2 * P);
+    tr = xmalloc(sizeof(node) * 2 * n);
     double *buf = xmalloc(sizeof(double) * 4 * n);
     if (fread(buf, 8, 4 * (size_t)n, f) != 4 * (size_t)n) { fprintf(stderr, "short file\n"); return 1; }
     fclose(f);
@@ -316,9 +316,9 @@ int main(int argc, char **argv) {
         cxy[2 * i + 1] = cell_of(D[i].y);
         cell_add(i);
     }
-    for (int q = 0; q < P; q++) {
-        tr[P + q].t = q < n ? predict(q, 0.0, 0) : INFINITY;
-        tr[P + q].i = q < n ? q : 0;
+    for (int q = 0; q < n; q++) {
+        tr[n + q].t = predict(q, 0.0, 0);
+        tr[n + q].i = q;
     }
     tree_build();
 
