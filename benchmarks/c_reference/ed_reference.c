@@ -187,7 +187,7 @@ static inline double predict(int i, double tnow, int mode) {
     bi->ct = tnow + tc;
     if (best >= 0) bi->ccnt = B[best].cnt;
     int win = tc < tcross;
-    bi->code = win ? best : ccross;
+    bi->code = ccross + win * (best - ccross); /* win ? best : ccross, without a branch */
     return tnow + (tc < tcross ? tc : tcross);
 }
 
@@ -207,15 +207,18 @@ static void collide(int i, int j, double t) {
     B[j].cnt++;
 }
 
+/* the cell steps of the crossing codes -1..-4 (x+, x-, y+, y-) */
+static const int step_x[4] = {1, -1, 0, 0}, step_y[4] = {0, 0, 1, -1};
+
 static inline void cross(int i, int code) {
     cell_remove(i);
     int *c = cxy + 2 * i;
-    switch (code) {
-    case -1: if (++c[0] == nc) { c[0] = 0; D[i].x -= L; } break;
-    case -2: if (--c[0] < 0) { c[0] = nc - 1; D[i].x += L; } break;
-    case -3: if (++c[1] == nc) { c[1] = 0; D[i].y -= L; } break;
-    default: if (--c[1] < 0) { c[1] = nc - 1; D[i].y += L; } break;
-    }
+    int x = c[0] + step_x[-1 - code], y = c[1] + step_y[-1 - code];
+    int wx = (x == nc) - (x < 0), wy = (y == nc) - (y < 0); /* through the box edge: +-1 */
+    c[0] = x - wx * nc;
+    c[1] = y - wy * nc;
+    D[i].x -= wx * L;
+    D[i].y -= wy * L;
     cell_add(i);
 }
 
