@@ -47,17 +47,20 @@
 #define CSTRIDE (CAP + 1)
 #define EPOCH 4.0       /* length of an epoch (time units) */
 
-typedef struct { double x, y, vx, vy; } disk;                 /* x, y: position at time 0 */
-typedef struct { double ct; int code, cand, ccnt, cnt; } book; /* cold per-disk data */
+/* a disk, one cache line: what its prediction reads and writes, and what a neighbour's scan reads */
+typedef struct {
+    double x, y, vx, vy; /* position at time 0 of the epoch, velocity */
+    double ct;           /* collision candidate: time, */
+    int cand, ccnt;      /* partner (or -1) and the partner's counter at prediction */
+    int code;            /* the event: >= 0 partner, -1/-2 cross x+/x-, -3/-4 cross y+/y- */
+    int cnt;             /* incremented at every velocity change */
+    int cx, cy;          /* the disk's cell */
+} __attribute__((aligned(64))) disk;
 typedef struct { double t; int64_t i; } node;
 
 static int n, nc;
 static double L, sig2, w;
 static disk *restrict D;
-static book *restrict B;     /* ct, cand, ccnt: collision candidate (time, partner, partner's
-                                counter); code: event >= 0 partner, -1/-2 cross x+/x-, -3/-4
-                                cross y+/y-; cnt: incremented at every velocity change */
-static int *restrict cxy;    /* 2 n: the cell coordinates of each disk */
 static int *restrict cell;   /* nc^2 x (count, CAP slots) */
 static node *restrict tr;    /* 2 n nodes: leaf n + i is disk i, node k < n the earlier of 2k, 2k + 1 */
 static double base;          /* absolute time of the epoch's time 0 */
@@ -76,13 +79,13 @@ static inline int cell_of(double x) {
 }
 
 static inline void cell_add(int i) {
-    int *c = cell + (cxy[2 * i + 1] * nc + cxy[2 * i]) * CSTRIDE;
+    int *c = cell + (D[i].cy * nc + D[i].cx) * CSTRIDE;
     if (__builtin_expect(c[0] == CAP, 0)) { fprintf(stderr, "cell overflow (overlapping disks?)\n"); exit(1); }
     c[1 + c[0]++] = i;
 }
 
 static inline void cell_remove(int i) {
-    int *c = cell + (cxy[2 * i + 1] * nc + cxy[2 * i]) * CSTRIDE;
+    int *c = cell + (D[i].cy * nc + D[i].cx) * CSTRIDE;
     int s = 1;
     while (c[s] != i) s++;
     c[s] = c[c[0]--];
@@ -113,10 +116,10 @@ static void tree_build(void) {
  * 3 newly adjacent cells only, keeping the stored candidate if it is still valid. Returns the
  * event's time; the tree is the caller's. */
 static inline double predict(int i, double tnow, int mode) {
-    const disk a = D[i];
-    book *bi = &B[i];
+    const disk a = D[i]; /* a copy: the fields used below are not written before the end */
+    disk *bi = &D[i];
     double xi = a.x + a.vx * tnow, yi = a.y + a.vy * tnow;
-    int ci = cxy[2 * i], cj = cxy[2 * i + 1];
+    int ci = a.cx, cj = a.cy;
 
     /* cell crossing (integer arithmetic and selects, no branches on the signs of the velocity) */
     int pxp = a.vx > 0.0, pyp = a.vy > 0.0;
@@ -135,7 +138,7 @@ static inline double predict(int i, double tnow, int mode) {
     int best = -1;
     if (mode != 0) {
         int o = bi->cand;
-        if (o < 0 || bi->ccnt == B[o].cnt) {
+        if (o < 0 || bi->ccnt == D[o].cnt) {
             if (o >= 0) { tb = bi->ct - tnow; best = o; }
             if (mode == -1) xlo = 1;
             else if (mode == -2) xhi = -1;
@@ -185,7 +188,7 @@ static inline double predict(int i, double tnow, int mode) {
     double tc = tb < 0.0 ? 0.0 : tb;
     bi->cand = best;
     bi->ct = tnow + tc;
-    if (best >= 0) bi->ccnt = B[best].cnt;
+    if (best >= 0) bi->ccnt = D[best].cnt;
     int win = tc < tcross;
     bi->code = ccross + win * (best - ccross); /* win ? best : ccross, without a branch */
     return tnow + (tc < tcross ? tc : tcross);
@@ -203,8 +206,8 @@ static void collide(int i, int j, double t) {
     b->vx += fx; b->vy += fy;
     a->x += fx * t; a->y += fy * t; /* the same position at t with the new velocity */
     b->x -= fx * t; b->y -= fy * t;
-    B[i].cnt++;
-    B[j].cnt++;
+    D[i].cnt++;
+    D[j].cnt++;
 }
 
 /* the cell steps of the crossing codes -1..-4 (x+, x-, y+, y-) */
@@ -212,13 +215,13 @@ static const int step_x[4] = {1, -1, 0, 0}, step_y[4] = {0, 0, 1, -1};
 
 static inline void cross(int i, int code) {
     cell_remove(i);
-    int *c = cxy + 2 * i;
-    int x = c[0] + step_x[-1 - code], y = c[1] + step_y[-1 - code];
+    disk *c = &D[i];
+    int x = c->cx + step_x[-1 - code], y = c->cy + step_y[-1 - code];
     int wx = (x == nc) - (x < 0), wy = (y == nc) - (y < 0); /* through the box edge: +-1 */
-    c[0] = x - wx * nc;
-    c[1] = y - wy * nc;
-    D[i].x -= wx * L;
-    D[i].y -= wy * L;
+    c->cx = x - wx * nc;
+    c->cy = y - wy * nc;
+    c->x -= wx * L;
+    c->y -= wy * L;
     cell_add(i);
 }
 
@@ -227,7 +230,7 @@ static void rebase(double tnow) {
     for (int i = 0; i < n; i++) {
         D[i].x += D[i].vx * tnow;
         D[i].y += D[i].vy * tnow;
-        B[i].ct -= tnow;
+        D[i].ct -= tnow;
     }
     for (int k = 1; k < 2 * n; k++) tr[k].t -= tnow;
     base += tnow;
@@ -246,9 +249,9 @@ static double run(double tnow, double t_stop, long long c_stop) {
             stop = t_stop - base;
             tnow = 0.0;
         }
-        int code = B[i].code;
+        int code = D[i].code;
         if (code >= 0) {
-            if (B[i].ccnt != B[code].cnt) { tree_update(i, predict(i, tnow, 0)); continue; } /* stale */
+            if (D[i].ccnt != D[code].cnt) { tree_update(i, predict(i, tnow, 0)); continue; } /* stale */
             collide(i, code, tnow);
             ncoll++;
             nevents++;
@@ -297,8 +300,6 @@ int main(int argc, char **argv) {
     w = L / nc;
 
     D = xmalloc(sizeof(disk) * n);
-    B = xmalloc(sizeof(book) * n);
-    cxy = xmalloc(sizeof(int) * 2 * n);
     cell = xmalloc(sizeof(int) * nc * nc * CSTRIDE);
     tr = xmalloc(sizeof(node) * 2 * n);
     double *buf = xmalloc(sizeof(double) * 4 * n);
@@ -309,14 +310,14 @@ int main(int argc, char **argv) {
         D[i].y = buf[2 * i + 1];
         D[i].vx = buf[2 * n + 2 * i];
         D[i].vy = buf[2 * n + 2 * i + 1];
-        B[i].cnt = 0;
-        B[i].cand = -1;
+        D[i].cnt = 0;
+        D[i].cand = -1;
     }
     free(buf);
     for (int c = 0; c < nc * nc * CSTRIDE; c++) cell[c] = 0;
     for (int i = 0; i < n; i++) {
-        cxy[2 * i] = cell_of(D[i].x);
-        cxy[2 * i + 1] = cell_of(D[i].y);
+        D[i].cx = cell_of(D[i].x);
+        D[i].cy = cell_of(D[i].y);
         cell_add(i);
     }
     for (int q = 0; q < n; q++) {
