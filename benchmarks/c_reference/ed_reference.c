@@ -112,6 +112,32 @@ static void tree_build(void) {
     for (int k = n - 1; k >= 1; k--) tr[k] = tr[2 * k].t <= tr[2 * k + 1].t ? tr[2 * k] : tr[2 * k + 1];
 }
 
+/* the pair predictions of disk a (at xi, yi at time tnow) with the m disks of lst (through the
+ * image shifts folded into sx, sy, or none if NULL), branch-free: approaching, a real root,
+ * earlier than the best so far (*tb from now, partner *best) */
+static inline void pairs(const disk *a, double xi, double yi, double tnow, const int *lst, int m,
+                         const double *sx, const double *sy, double *tb_, int *best_) {
+    double tb = *tb_;
+    int best = *best_;
+    for (int k = 0; k < m; k++) {
+        int j = lst[k];
+        const disk *b = &D[j];
+        double rx = (sx ? sx[k] : xi) - (b->x + b->vx * tnow);
+        double ry = (sy ? sy[k] : yi) - (b->y + b->vy * tnow);
+        double ux = a->vx - b->vx, uy = a->vy - b->vy;
+        double bb = rx * ux + ry * uy;
+        double cc = rx * rx + ry * ry - sig2;
+        double aa = ux * ux + uy * uy;
+        double disc = bb * bb - aa * cc;
+        double t = cc / (sqrt(fabs(disc)) - bb);
+        t += reject[(bb < 0.0) & (disc >= 0.0)]; /* +inf unless approaching with a real root */
+        best = t < tb ? j : best;
+        tb = t < tb ? t : tb;
+    }
+    *tb_ = tb;
+    *best_ = best;
+}
+
 /* Predict disk i at time tnow (of the epoch). mode: 0 full 3x3 scan; a crossing code -1..-4: the
  * 3 newly adjacent cells only, keeping the stored candidate if it is still valid. Returns the
  * event's time; the tree is the caller's. */
@@ -132,7 +158,7 @@ static inline double predict(int i, double tnow, int mode) {
     tcross = tcross > 0.0 ? tcross : 0.0;
     int ccross = -4 + pyp + xfirst * (2 + pxp - pyp); /* -1/-2 x+/x-, -3/-4 y+/y- */
 
-    /* the disks of the cells to scan, with their image shifts */
+    /* the disks of the cells to scan */
     int xlo = -1, xhi = 1, ylo = -1, yhi = 1;
     double tb = INFINITY; /* best collision time from now */
     int best = -1;
@@ -147,43 +173,40 @@ static inline double predict(int i, double tnow, int mode) {
         }
     }
     int lst[9 * CAP];
-    double shx[9 * CAP], shy[9 * CAP];
     int m = 0;
-    for (int dy = ylo; dy <= yhi; dy++) {
-        int ny = cj + dy;
-        double sy = 0.0;
-        if (ny < 0) { ny += nc; sy = -L; }
-        else if (ny >= nc) { ny -= nc; sy = L; }
-        for (int dx = xlo; dx <= xhi; dx++) {
-            int nx = ci + dx;
-            double sx = 0.0;
-            if (nx < 0) { nx += nc; sx = -L; }
-            else if (nx >= nc) { nx -= nc; sx = L; }
-            const int *c = cell + (ny * nc + nx) * CSTRIDE;
-            for (int s = 0; s < CAP; s++) {
-                lst[m + s] = c[1 + s];
-                shx[m + s] = xi - sx;
-                shy[m + s] = yi - sy;
+    if (__builtin_expect(ci > 0 && ci < nc - 1 && cj > 0 && cj < nc - 1, 1)) {
+        /* away from the box edge: no image shifts */
+        for (int dy = ylo; dy <= yhi; dy++) {
+            const int *row = cell + ((cj + dy) * nc + ci) * CSTRIDE;
+            for (int dx = xlo; dx <= xhi; dx++) {
+                const int *c = row + dx * CSTRIDE;
+                for (int s = 0; s < CAP; s++) lst[m + s] = c[1 + s];
+                m += c[0];
             }
-            m += c[0];
         }
-    }
-
-    /* pair predictions, branch-free: approaching, a real root, earlier than the best so far */
-    for (int k = 0; k < m; k++) {
-        int j = lst[k];
-        const disk b = D[j];
-        double rx = shx[k] - (b.x + b.vx * tnow);
-        double ry = shy[k] - (b.y + b.vy * tnow);
-        double ux = a.vx - b.vx, uy = a.vy - b.vy;
-        double bb = rx * ux + ry * uy;
-        double cc = rx * rx + ry * ry - sig2;
-        double aa = ux * ux + uy * uy;
-        double disc = bb * bb - aa * cc;
-        double t = cc / (sqrt(fabs(disc)) - bb);
-        t += reject[(bb < 0.0) & (disc >= 0.0)]; /* +inf unless approaching with a real root */
-        best = t < tb ? j : best;
-        tb = t < tb ? t : tb;
+        pairs(&a, xi, yi, tnow, lst, m, NULL, NULL, &tb, &best);
+    } else {
+        double shx[9 * CAP], shy[9 * CAP]; /* the disk's position minus the neighbour's shift */
+        for (int dy = ylo; dy <= yhi; dy++) {
+            int ny = cj + dy;
+            double sy = 0.0;
+            if (ny < 0) { ny += nc; sy = -L; }
+            else if (ny >= nc) { ny -= nc; sy = L; }
+            for (int dx = xlo; dx <= xhi; dx++) {
+                int nx = ci + dx;
+                double sx = 0.0;
+                if (nx < 0) { nx += nc; sx = -L; }
+                else if (nx >= nc) { nx -= nc; sx = L; }
+                const int *c = cell + (ny * nc + nx) * CSTRIDE;
+                for (int s = 0; s < CAP; s++) {
+                    lst[m + s] = c[1 + s];
+                    shx[m + s] = xi - sx;
+                    shy[m + s] = yi - sy;
+                }
+                m += c[0];
+            }
+        }
+        pairs(&a, xi, yi, tnow, lst, m, shx, shy, &tb, &best);
     }
     double tc = tb < 0.0 ? 0.0 : tb;
     bi->cand = best;
