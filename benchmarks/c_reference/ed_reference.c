@@ -117,7 +117,7 @@ static void tree_build(void) {
  * earlier than the best so far (*tb from now, partner *best) */
 static inline void pairs(const disk *a, double xi, double yi, double tnow, const int *lst, int m,
                          const double *sx, const double *sy, double *tb_, int *best_) {
-    double tb = *tb_;
+    double cb = *tb_ < INFINITY ? *tb_ : 1.0, db = *tb_ < INFINITY ? 1.0 : 0.0; /* tb = cb / db */
     int best = *best_;
     for (int k = 0; k < m; k++) {
         int j = lst[k];
@@ -129,12 +129,14 @@ static inline void pairs(const disk *a, double xi, double yi, double tnow, const
         double cc = rx * rx + ry * ry - sig2;
         double aa = ux * ux + uy * uy;
         double disc = bb * bb - aa * cc;
-        double t = cc / (sqrt(fabs(disc)) - bb);
-        t += reject[(bb < 0.0) & (disc >= 0.0)]; /* +inf unless approaching with a real root */
-        best = t < tb ? j : best;
-        tb = t < tb ? t : tb;
+        double den = sqrt(fabs(disc)) - bb;
+        cc += reject[(bb < 0.0) & (disc >= 0.0)]; /* +inf unless approaching with a real root */
+        int lt = cc * db < cb * den;              /* cc / den < cb / db, both denominators > 0 */
+        best = lt ? j : best;
+        cb = lt ? cc : cb;
+        db = lt ? den : db;
     }
-    *tb_ = tb;
+    *tb_ = cb / db;
     *best_ = best;
 }
 
