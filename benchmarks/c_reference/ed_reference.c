@@ -11,29 +11,40 @@
  * sim_time, ke_start and ke_end (kinetic energy at the start and the end of the measured part),
  * rate (pair collisions per particle per unit time over the measured part: 2 C / (N t)).
  *
- * Algorithm: the usual one-event-per-particle scheme.
- *  - Cells: nc x nc square cells of side w = L / nc >= 2R (nc >= 3).  Each cell is a fixed-size
- *    record: a count and CAP slots of disk indices (CAP bounds the number of points at mutual
- *    distance >= 2R in a w x w square, Oler's inequality).  Positions stay in [0, L) (wrapped at
- *    cell crossings), neighbours across the box edge are seen through an image shift of +-L.
- *  - Disks are not reordered.  A disk's record holds its velocity and its position extrapolated
- *    back to time 0 of the current epoch (x(t) = x0 + v t): no per-disk clock, the free flight
- *    costs nothing.  The epoch is moved forward every EPOCH units of time (O(N)), so that the
- *    extrapolated positions stay small.
+ * Algorithm: the usual one-event-per-particle scheme (cell list, crossings, tournament tree).
+ *  - Cells: nc x nc square cells of side w = L / nc >= 2R (nc >= 3), the most cells for which
+ *    CAP = 4 disks always fit (Oler's bound on points at mutual distance >= 2R in a w x w
+ *    square).  Each cell is a fixed-size record: a count and CAP slots of disk indices (removal
+ *    moves the last slot into the hole).  Positions stay in [0, L) (wrapped at cell crossings);
+ *    neighbours across the box edge are seen through an image shift of +-L.
+ *  - Disks are not reordered.  A disk is one 64-byte record: its velocity, its position
+ *    extrapolated back to time 0 of the current epoch (x(t) = x0 + v t: no per-disk clock, a
+ *    free flight costs nothing), its collision candidate, its event, its counter and its cell.
+ *    The epoch's time 0 moves forward every EPOCH units of time (O(N)), so that x0 stays small.
  *  - Each disk holds exactly one predicted event: the earliest of its cell crossing and its
  *    collision candidate (the earliest approaching pair in the 3 x 3 cells around it).  The scan
- *    first copies the slots of the cells into one short list (branch-free), then predicts the
- *    pairs in one loop (branch-free; the disk itself gives b = 0 and is rejected).
+ *    copies the cells' slots into one short list (the whole CAP slots of each cell, then the
+ *    length advanced by its count: no branches), then predicts the pairs in one loop without
+ *    branches: the disk itself is in the list and rejected (b = 0); a pair that is not
+ *    approaching or has no real root gets c = +inf (a two-entry table indexed by the test);
+ *    candidates are compared by cross-multiplication, c1 d2 < c2 d1 for t = c / d, so that a
+ *    scan has one division.  Away from the box edge (all 9 cells inside) the scan has no image
+ *    shifts; at the edge each list entry carries the disk's position minus its cell's shift.
+ *  - The crossing time: the wall ahead from (cell + (v > 0)) w, the direction's event code by
+ *    integer arithmetic, the earlier of x and y by a select (no branches on the signs).
  *  - A collision prediction stores the partner's event counter; a popped collision whose
  *    partner has changed velocity since (counter differs) is stale: the disk is predicted again.
  *  - After a cell crossing only the 3 cells that became adjacent are scanned, if the stored
  *    candidate is still valid (or there is none): pairs with the old neighbours are predicted.
  *  - Event queue: a tournament tree over the N disks in the implicit layout of 2N nodes (leaf
  *    N + i for disk i, node k < N the earlier of 2k and 2k + 1; no padding to a power of two).
- *    Nodes hold (time, disk): the next event is node 1, an update walks one leaf-to-root path
- *    with conditional moves, reading only the siblings' nodes.
+ *    Nodes hold (time, disk), so the next event is node 1 and an update walks one leaf-to-root
+ *    path with conditional moves, reading only the siblings' nodes (no indirection to times).
  *  - Collision times: t = c / (sqrt(b^2 - a c) - b) (a = |v|^2, b = r.v < 0, c = r^2 - s^2), the
  *    stable root; overlapping approaching pairs (c < 0) collide at once.
+ *  - The code is written so that the compiler (GCC at -O3) emits selects, not branches, where
+ *    the outcome is unpredictable (hence sqrt(fabs(disc)), the reject table, arithmetic
+ *    selects, ternaries rather than fmin/fmax, which without -ffast-math are library calls).
  */
 #include <math.h>
 #include <stdint.h>
@@ -41,10 +52,8 @@
 #include <stdlib.h>
 #include <time.h>
 
-#ifndef CAP
 #define CAP 4           /* slots per cell; the cell side is chosen so that CAP disks always fit */
-#endif
-#define CSTRIDE (CAP + 1)
+#define CSTRIDE (CAP + 1) /* a cell: count, CAP slots */
 #define EPOCH 4.0       /* length of an epoch (time units) */
 
 /* a disk, one cache line: what its prediction reads and writes, and what a neighbour's scan reads */
@@ -65,7 +74,7 @@ static int *restrict cell;   /* nc^2 x (count, CAP slots) */
 static node *restrict tr;    /* 2 n nodes: leaf n + i is disk i, node k < n the earlier of 2k, 2k + 1 */
 static double base;          /* absolute time of the epoch's time 0 */
 static long long ncoll, nevents;
-static const double reject[2] = {INFINITY, 0.0};
+static const double reject[2] = {INFINITY, 0.0}; /* added to c: a rejected pair, a root */
 
 static double kinetic(void) {
     double e = 0.0;
