@@ -12,24 +12,28 @@
  * rate (pair collisions per particle per unit time over the measured part: 2 C / (N t)).
  *
  * Algorithm: the usual one-event-per-particle scheme (cell list, crossings, tournament tree).
- *  - Cells: nc x nc square cells of side w = L / nc >= 2R (nc >= 3), the most cells for which
- *    CAP = 4 disks always fit (Oler's bound on points at mutual distance >= 2R in a w x w
- *    square).  Each cell is a fixed-size record: a count and CAP slots of disk indices (removal
- *    moves the last slot into the hole).  Positions stay in [0, L) (wrapped at cell crossings);
- *    neighbours across the box edge are seen through an image shift of +-L.
+ *  - Cells: nc x nc square cells of side w = L / nc >= 2R (nc >= 3), the most cells in which at
+ *    most CAP = 4 disks fit (Oler's bound on points at mutual distance >= 2R in a w x w square).
+ *    Each cell is a singly linked list: head[c] (4 bytes a cell, the smallest cell array) and
+ *    the disks' nxt; a crossing unlinks the disk (from the head in most cases) and pushes it onto
+ *    its new cell.  Positions stay in [0, L) (wrapped at cell crossings); neighbours across the
+ *    box edge are seen through an image shift of +-L.
  *  - Disks are not reordered.  A disk is one 64-byte record: its velocity, its position
  *    extrapolated back to time 0 of the current epoch (x(t) = x0 + v t: no per-disk clock, a
- *    free flight costs nothing), its collision candidate, its event, its counter and its cell.
- *    The epoch's time 0 moves forward every EPOCH units of time (O(N)), so that x0 stays small.
+ *    free flight costs nothing), its collision candidate, its event, its counter, its cell and
+ *    its successor in the cell's list.  The epoch's time 0 moves forward every EPOCH units of
+ *    time (O(N)), so that x0 stays small.
  *  - Each disk holds exactly one predicted event: the earliest of its cell crossing and its
  *    collision candidate (the earliest approaching pair in the 3 x 3 cells around it).  The scan
- *    copies the cells' slots into one short list (the whole CAP slots of each cell, then the
- *    length advanced by its count: no branches), then predicts the pairs in one loop without
- *    branches: the disk itself is in the list and rejected (b = 0); a pair that is not
- *    approaching or has no real root gets c = +inf (a two-entry table indexed by the test);
- *    candidates are compared by cross-multiplication, c1 d2 < c2 d1 for t = c / d, so that a
- *    scan has one division.  Away from the box edge (all 9 cells inside) the scan has no image
- *    shifts; at the edge each list entry carries the disk's position minus its cell's shift.
+ *    first copies the cells' disks into one short list: each cell's head is stored
+ *    unconditionally and the length advanced if it is a disk, its successor is read through a
+ *    sentinel disk D[n] for an empty cell (the only branch is on a second disk in a cell,
+ *    rare).  Then one loop predicts the pairs without branches: the disk itself is in the list
+ *    and rejected (b = 0); a pair that is not approaching or has no real root gets c = +inf (a
+ *    two-entry table indexed by the test); candidates are compared by cross-multiplication,
+ *    c1 d2 < c2 d1 for t = c / d, so that a scan has one division.  Away from the box edge (all 9
+ *    cells inside) the scan has no image shifts; at the edge each list entry carries the disk's
+ *    position minus its cell's shift.
  *  - The crossing time: the wall ahead from (cell + (v > 0)) w, the direction's event code by
  *    integer arithmetic, the earlier of x and y by a select (no branches on the signs).
  *  - A collision prediction stores the partner's event counter; a popped collision whose
@@ -52,8 +56,7 @@
 #include <stdlib.h>
 #include <time.h>
 
-#define CAP 4           /* slots per cell; the cell side is chosen so that CAP disks always fit */
-#define CSTRIDE (CAP + 1) /* a cell: count, CAP slots */
+#define CAP 4           /* the most disks in a cell (its side is chosen so that no more fit) */
 #define EPOCH 4.0       /* length of an epoch (time units) */
 
 /* a disk, one cache line: what its prediction reads and writes, and what a neighbour's scan reads */
@@ -63,14 +66,15 @@ typedef struct {
     int cand, ccnt;      /* partner (or -1) and the partner's counter at prediction */
     int code;            /* the event: >= 0 partner, -1/-2 cross x+/x-, -3/-4 cross y+/y- */
     int cnt;             /* incremented at every velocity change */
-    int cx, cy;          /* the disk's cell */
+    int nxt;             /* the next disk of the cell's list, or -1 */
+    int16_t cx, cy;      /* the disk's cell */
 } __attribute__((aligned(64))) disk;
 typedef struct { double t; int64_t i; } node;
 
 static int n, nc;
 static double L, sig2, w;
 static disk *restrict D;
-static int *restrict cell;   /* nc^2 x (count, CAP slots) */
+static int *restrict head;   /* nc^2: the first disk of each cell's list, or -1 */
 static node *restrict tr;    /* 2 n nodes: leaf n + i is disk i, node k < n the earlier of 2k, 2k + 1 */
 static double base;          /* absolute time of the epoch's time 0 */
 static long long ncoll, nevents;
@@ -88,16 +92,27 @@ static inline int cell_of(double x) {
 }
 
 static inline void cell_add(int i) {
-    int *c = cell + (D[i].cy * nc + D[i].cx) * CSTRIDE;
-    if (__builtin_expect(c[0] == CAP, 0)) { fprintf(stderr, "cell overflow (overlapping disks?)\n"); exit(1); }
-    c[1 + c[0]++] = i;
+    int *h = head + D[i].cy * nc + D[i].cx;
+    D[i].nxt = *h;
+    *h = i;
 }
 
 static inline void cell_remove(int i) {
-    int *c = cell + (D[i].cy * nc + D[i].cx) * CSTRIDE;
-    int s = 1;
-    while (c[s] != i) s++;
-    c[s] = c[c[0]--];
+    int *p = head + D[i].cy * nc + D[i].cx;
+    while (*p != i) p = &D[*p].nxt;
+    *p = D[i].nxt;
+}
+
+/* append the disks of the cell list starting at j to lst[m..]: the first without a branch on
+ * whether there is one (D[n] is a sentinel with nxt = -1); returns the new length */
+static inline int append(int *lst, int m, int j) {
+    lst[m] = j;
+    m += j >= 0;
+    for (int k = D[j < 0 ? n : j].nxt; __builtin_expect(k >= 0, 0); k = D[k].nxt) {
+        if (m == 9 * CAP) { fprintf(stderr, "cell overflow (overlapping disks?)\n"); exit(1); }
+        lst[m++] = k;
+    }
+    return m;
 }
 
 /* leaf i now holds event time t: replay its path to the root, the winner carried in registers */
@@ -183,21 +198,17 @@ static inline double predict(int i, double tnow, int mode) {
             else yhi = -1;
         }
     }
-    int lst[9 * CAP];
+    int lst[9 * CAP + 1];
     int m = 0;
     if (__builtin_expect(ci > 0 && ci < nc - 1 && cj > 0 && cj < nc - 1, 1)) {
         /* away from the box edge: no image shifts */
         for (int dy = ylo; dy <= yhi; dy++) {
-            const int *row = cell + ((cj + dy) * nc + ci) * CSTRIDE;
-            for (int dx = xlo; dx <= xhi; dx++) {
-                const int *c = row + dx * CSTRIDE;
-                for (int s = 0; s < CAP; s++) lst[m + s] = c[1 + s];
-                m += c[0];
-            }
+            const int *row = head + (cj + dy) * nc + ci;
+            for (int dx = xlo; dx <= xhi; dx++) m = append(lst, m, row[dx]);
         }
         pairs(&a, xi, yi, tnow, lst, m, NULL, NULL, &tb, &best);
     } else {
-        double shx[9 * CAP], shy[9 * CAP]; /* the disk's position minus the neighbour's shift */
+        double shx[10 * CAP], shy[10 * CAP]; /* the disk's position minus the neighbour's shift */
         for (int dy = ylo; dy <= yhi; dy++) {
             int ny = cj + dy;
             double sy = 0.0;
@@ -208,13 +219,10 @@ static inline double predict(int i, double tnow, int mode) {
                 double sx = 0.0;
                 if (nx < 0) { nx += nc; sx = -L; }
                 else if (nx >= nc) { nx -= nc; sx = L; }
-                const int *c = cell + (ny * nc + nx) * CSTRIDE;
-                for (int s = 0; s < CAP; s++) {
-                    lst[m + s] = c[1 + s];
-                    shx[m + s] = xi - sx;
-                    shy[m + s] = yi - sy;
-                }
-                m += c[0];
+                int m0 = m;
+                m = append(lst, m, head[ny * nc + nx]);
+                for (int k = m0; k < m0 + CAP; k++) { shx[k] = xi - sx; shy[k] = yi - sy; }
+                for (int k = m0 + CAP; k < m; k++) { shx[k] = xi - sx; shy[k] = yi - sy; } /* never */
             }
         }
         pairs(&a, xi, yi, tnow, lst, m, shx, shy, &tb, &best);
@@ -331,10 +339,11 @@ int main(int argc, char **argv) {
         if (floor(2.0 / sqrt(3.0) * u * u + 2.0 * u + 1.0 + 1e-9) <= CAP) break;
     }
     if (nc < 3) { fprintf(stderr, "box too small for 3 cells a side\n"); return 1; }
+    if (nc > INT16_MAX) { fprintf(stderr, "too many cells a side\n"); return 1; }
     w = L / nc;
 
-    D = xmalloc(sizeof(disk) * n);
-    cell = xmalloc(sizeof(int) * nc * nc * CSTRIDE);
+    D = xmalloc(sizeof(disk) * (n + 1));
+    head = xmalloc(sizeof(int) * nc * nc);
     tr = xmalloc(sizeof(node) * 2 * n);
     double *buf = xmalloc(sizeof(double) * 4 * n);
     if (fread(buf, 8, 4 * (size_t)n, f) != 4 * (size_t)n) { fprintf(stderr, "short file\n"); return 1; }
@@ -348,7 +357,8 @@ int main(int argc, char **argv) {
         D[i].cand = -1;
     }
     free(buf);
-    for (int c = 0; c < nc * nc * CSTRIDE; c++) cell[c] = 0;
+    for (int c = 0; c < nc * nc; c++) head[c] = -1;
+    D[n].nxt = -1;
     for (int i = 0; i < n; i++) {
         D[i].cx = cell_of(D[i].x);
         D[i].cy = cell_of(D[i].y);
