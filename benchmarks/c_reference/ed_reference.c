@@ -221,8 +221,10 @@ static inline double predict(int i, double tnow, int mode) {
                 else if (nx >= nc) { nx -= nc; sx = L; }
                 int m0 = m;
                 m = append(lst, m, head[ny * nc + nx]);
+                /* CAP entries unconditionally; the second loop only runs for a cell holding more
+                 * than CAP disks, which overlapping disks alone could make */
                 for (int k = m0; k < m0 + CAP; k++) { shx[k] = xi - sx; shy[k] = yi - sy; }
-                for (int k = m0 + CAP; k < m; k++) { shx[k] = xi - sx; shy[k] = yi - sy; } /* never */
+                for (int k = m0 + CAP; k < m; k++) { shx[k] = xi - sx; shy[k] = yi - sy; }
             }
         }
         pairs(&a, xi, yi, tnow, lst, m, shx, shy, &tb, &best);
