@@ -96,6 +96,7 @@ S_FRAME = 6
 NIST = 7
 
 _JIT = KP.JIT
+NO_PAIR = np.array([np.inf, 0.0])  # added to a pair's time by `ok` (False: it cannot collide)
 
 
 @njit(inline="always", **_JIT)
@@ -566,8 +567,7 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
             xhi = 1
             ylo = -1
             yhi = 1
-            bc = 1.0
-            bden = 0.0
+            bt = inf
             cj = -1
             if pmode != 0:
                 oj = irec[i, 1]
@@ -575,8 +575,7 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
                     # no candidate, or one whose partner is unchanged: every other pair with the
                     # old neighbours is already predicted (by i before, or by the partner since)
                     if oj >= 0:
-                        bc = cand_t[i] - tnow
-                        bden = 1.0
+                        bt = (cand_t[i] - tnow) / 1.0
                         cj = oj
                     if pmode == -1:
                         xlo = 1
@@ -608,12 +607,11 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
                             yi - (pf[u8 + np.uintp(1)] + pf[u8 + np.uintp(3)] * dtj + shy),
                             vxi - pf[u8 + np.uintp(2)], vyi - pf[u8 + np.uintp(3)],
                             ri + pf[u8 + np.uintp(5)])
-                        ok = ok & (c * bden < bc * den)  # earlier than the best so far
-                        bc = c if ok else bc
-                        bden = den if ok else bden
-                        cj = j if ok else cj
+                        t = c / den + NO_PAIR[np.uintp(ok)]
+                        cj = j if t < bt else cj
+                        bt = min(bt, t)
                         j = irf[u8 + np.uintp(6)]
-            cbest = max(bc / bden, 0.0)
+            cbest = max(bt, 0.0)
             irec[i, 1] = cj
             cand_t[i] = tnow + cbest
             irec[i, 2] = irec[np.uintp(max(cj, 0)), 3]  # read only with a partner (cj >= 0)
