@@ -103,8 +103,12 @@ NO_PAIR = np.array([np.inf, 0.0])  # added to a pair's time by `ok` (False: it c
 def approach(rx, ry, vx, vy, sig):
     """Collision root of a pair at separation r, relative velocity v, contact distance sig, as
     (c, den, ok): time = c / den (c = r^2 - sig^2, den = sqrt(b^2 - a c) - b, the stable form),
-    ok iff approaching (b = r.v < 0) with a real root.  Branch-free, division-free: callers
-    compare candidates by cross-multiplication.  Scalars only."""
+    ok iff approaching (b = r.v < 0) with a real root.  Branch-free.  :func:`run`'s scan compares
+    the pairs by their times c / den + NO_PAIR[ok] (inf, or NaN, which loses every ``<`` and
+    ``min``, for a pair that cannot collide): a ``min`` and a cmov a pair, where comparing by
+    cross-multiplication needs selects of floats, which x86 code makes a branch that mispredicts
+    on a gas.  :func:`pair_pass`, which also updates the partner's best, stays faster
+    cross-multiplied.  Scalars only."""
     b = rx * vx + ry * vy
     c = rx * rx + ry * ry - sig * sig
     a = vx * vx + vy * vy
@@ -218,7 +222,7 @@ def pair_pass(space, ps, irec, cell, start, order, rec, jb):
     """Earliest collision candidate of every particle, all synchronised (one clock), each pair
     evaluated once: half shell of cells (own cell after i, then E, NW, N, NE).
     Leaves, by sorted position k, rec[k, 5] / rec[k, 6] (candidate time = their ratio, compared by
-    cross-multiplication as in :func:`run`; rec[k, 6] = 0: none) and jb[k] (the partner's sorted
+    cross-multiplication; rec[k, 6] = 0: none) and jb[k] (the partner's sorted
     position, or -1).  Used when *every* particle is
     predicted (start, re-sorting, heating kicks): half the pair evaluations of N full scans.
 
@@ -607,7 +611,7 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
                             yi - (pf[u8 + np.uintp(1)] + pf[u8 + np.uintp(3)] * dtj + shy),
                             vxi - pf[u8 + np.uintp(2)], vyi - pf[u8 + np.uintp(3)],
                             ri + pf[u8 + np.uintp(5)])
-                        t = c / den + NO_PAIR[np.uintp(ok)]
+                        t = c / den + NO_PAIR[np.uintp(ok)]  # earlier than the best so far?
                         cj = j if t < bt else cj
                         bt = min(bt, t)
                         j = irf[u8 + np.uintp(6)]
