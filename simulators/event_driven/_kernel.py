@@ -40,6 +40,8 @@ Arrays (N particles, nc x nc cells, P = power of two >= max(N, 2))
                             the 3 newly adjacent cells are scanned if the candidate is still valid
                             (or there is none).
     tree    (2P,) int32     tournament tree of particle indices (tree[1] = next particle event);
+    tree_t  (2P,) float64   the event time of each node's particle (a node's sibling is compared
+                            without reading ev_t through its index)
                             updated leaf-to-root with the winner carried in registers (branch-free)
     pcoll   (N,) int64      per-particle pair-collision counts
     fst     float64 state   (F_*): tnow, base, virial, collapse-window start (absolute), exit time,
@@ -75,7 +77,7 @@ from numba import njit
 
 Law = KP.Law
 Control = namedtuple("Control", ["n", "tree_size", "window", "rebase", "collapse_rate", "sigma"])
-State = namedtuple("State", ["ps", "mass", "inertia", "img", "irec", "head", "ev_t", "cand_t", "tree",
+State = namedtuple("State", ["ps", "mass", "inertia", "img", "irec", "head", "ev_t", "cand_t", "tree", "tree_t",
                              "pcoll", "fst", "ist", "ids"])
 # fst
 F_TNOW = 0
@@ -330,7 +332,7 @@ def pair_pass(space, ps, irec, cell, start, order, rec, jb):
 
 
 @njit(**_JIT)
-def predict_all(space, ps, irec, ev_t, cand_t, tree, tnow, cs_cell, cs_start, cs_order, cs_rec, cs_jb):
+def predict_all(space, ps, irec, ev_t, cand_t, tree, tree_t, tnow, cs_cell, cs_start, cs_order, cs_rec, cs_jb):
     """Predict every particle at ``tnow`` and rebuild the tournament tree bottom-up (start,
     re-sorting, heating kicks): all synchronised, the pair candidates from the symmetric pass
     (:func:`pair_pass`), then each particle's cell crossing or wall and its event, in one
@@ -392,10 +394,14 @@ def predict_all(space, ps, irec, ev_t, cand_t, tree, tnow, cs_cell, cs_start, cs
     P = tree.shape[0] // 2
     for q in range(P):
         tree[np.uintp(P + q)] = q if q < n else n
+        tree_t[np.uintp(P + q)] = ev_t[np.uintp(q)] if q < n else inf
     for k in range(P - 1, 0, -1):
         a_ = tree[np.uintp(2 * k)]
         b_ = tree[np.uintp(2 * k + 1)]
-        tree[np.uintp(k)] = a_ if ev_t[np.uintp(a_)] <= ev_t[np.uintp(b_)] else b_
+        ta = tree_t[np.uintp(2 * k)]
+        tb = tree_t[np.uintp(2 * k + 1)]
+        tree[np.uintp(k)] = a_ if ta <= tb else b_
+        tree_t[np.uintp(k)] = min(ta, tb)  # ta at a tie
 
 
 @njit(inline="always", **_JIT)
@@ -487,7 +493,7 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
     is_py = space.periodic_y is not None
     is_tc = law.contact_duration is not None
     is_rough = law.tangential_restitution is not None
-    ps, mass, inertia, img, irec, head, ev_t, cand_t, tree, pcoll, fst, ist, ids = st
+    ps, mass, inertia, img, irec, head, ev_t, cand_t, tree, tree_t, pcoll, fst, ist, ids = st
 
     n = ctl.n
     nc = space.nc
@@ -523,7 +529,7 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
         # ---------------- (re)predict pending particles ----------------
         if rebuild:
             # every particle: synchronise, all pair candidates in one symmetric pass, the tree in O(N)
-            predict_all(space, ps, irec, ev_t, cand_t, tree, tnow, cs_cell, cs_start, cs_order, cs_rec, cs_jb)
+            predict_all(space, ps, irec, ev_t, cand_t, tree, tree_t, tnow, cs_cell, cs_start, cs_order, cs_rec, cs_jb)
             rebuild = False
             npend = 0
         for q in range(npend):
@@ -628,14 +634,16 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
             tw = tnow + best
             wn = ii
             pp = P + ii
+            tree_t[np.uintp(pp)] = tw
             while pp > 1:
                 sb = tree[np.uintp(pp ^ 1)]
-                tsb = ev_t[np.uintp(sb)]
+                tsb = tree_t[np.uintp(pp ^ 1)]
                 m_ = -np.int64(tsb < tw)
                 wn = wn ^ ((wn ^ sb) & m_)
                 tw = min(tw, tsb)
                 pp >>= 1
                 tree[np.uintp(pp)] = wn
+                tree_t[np.uintp(pp)] = tw
         npend = 0
         if ist[S_ITER] >= max_iter:
             status = 2
@@ -662,12 +670,14 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
                 cand_t[q] -= tnow
                 if is_tc:
                     ps[q, 7] -= tnow
+            for q in range(2 * P):
+                tree_t[q] -= tnow
             base += tnow
             tnow = 0.0
 
         # ---------------- next thing to do ----------------
         i = np.uintp(tree[1])
-        tev = ev_t[i]
+        tev = tree_t[1]
         ttar = times[frame] - base
         tkick = inf
         if heat is not None:
@@ -844,6 +854,8 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
             cand_t[uq] -= tnow
             if is_tc:
                 ps[uq, 7] -= tnow
+        for q in range(2 * P):
+            tree_t[q] -= tnow
         base += tnow
         tnow = 0.0
     fst[F_TNOW] = tnow

@@ -141,6 +141,7 @@ class Engine(KernelCounters):
         self.ev_t = np.full(n + 1, np.inf)
         self.cand_t = np.full(n, np.inf)
         self.tree = np.zeros(2 * p2, np.int32)
+        self.tree_t = np.full(2 * p2, np.inf)
         self.pcoll = np.zeros(n, np.int64)
         self.fst = np.zeros(K.NFST)
         self.ist = np.zeros(K.NIST, np.int64)
@@ -192,7 +193,7 @@ class Engine(KernelCounters):
             stop_int = int(self.inv[stop_i]) if stop_i >= 0 else -1
             max_iter = int(self.ist[K.S_ITER]) + self._resort_every
             st = K.State(self.ps, self._m, self._I, self.img, self.irec, self.head, self.ev_t,
-                         self.cand_t, self.tree, self.pcoll, self.fst, self.ist, self.ids)
+                         self.cand_t, self.tree, self.tree_t, self.pcoll, self.fst, self.ist, self.ids)
             status = K.run(self._space, self._law, self._heat, self._ctl, st, times[done:], sel_int,
                            KP.frames_from(fr, done), np.int64(stop_int), rebuild, np.int64(max_iter),
                            KP.ledger_from(lg, done), self._tau, self._stats)
