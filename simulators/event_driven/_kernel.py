@@ -98,19 +98,16 @@ S_FRAME = 6
 NIST = 7
 
 _JIT = KP.JIT
-NO_PAIR = np.array([np.inf, 0.0])  # added to a pair's time by `ok` (False: it cannot collide)
 
 
 @njit(inline="always", **_JIT)
 def approach(rx, ry, vx, vy, sig):
     """Collision root of a pair at separation r, relative velocity v, contact distance sig, as
     (c, den, ok): time = c / den (c = r^2 - sig^2, den = sqrt(b^2 - a c) - b, the stable form),
-    ok iff approaching (b = r.v < 0) with a real root.  Branch-free.  :func:`run`'s scan compares
-    the pairs by their times c / den + NO_PAIR[ok] (inf, or NaN, which loses every ``<`` and
-    ``min``, for a pair that cannot collide): a ``min`` and a cmov a pair, where comparing by
-    cross-multiplication needs selects of floats, which x86 code makes a branch that mispredicts
-    on a gas.  :func:`pair_pass`, which also updates the partner's best, stays faster
-    cross-multiplied.  Scalars only."""
+    ok iff approaching (b = r.v < 0) with a real root.  Branch-free, division-free: callers
+    compare candidates by cross-multiplication (comparing the quotients instead is faster in the
+    event loop's scan, but it picks another partner where two times agree to about an ulp,
+    which symmetric states meet: a new simulator version).  Scalars only."""
     b = rx * vx + ry * vy
     c = rx * rx + ry * ry - sig * sig
     a = vx * vx + vy * vy
@@ -224,7 +221,7 @@ def pair_pass(space, ps, irec, cell, start, order, rec, jb):
     """Earliest collision candidate of every particle, all synchronised (one clock), each pair
     evaluated once: half shell of cells (own cell after i, then E, NW, N, NE).
     Leaves, by sorted position k, rec[k, 5] / rec[k, 6] (candidate time = their ratio, compared by
-    cross-multiplication; rec[k, 6] = 0: none) and jb[k] (the partner's sorted
+    cross-multiplication as in :func:`run`; rec[k, 6] = 0: none) and jb[k] (the partner's sorted
     position, or -1).  Used when *every* particle is
     predicted (start, re-sorting, heating kicks): half the pair evaluations of N full scans.
 
@@ -577,7 +574,8 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
             xhi = 1
             ylo = -1
             yhi = 1
-            bt = inf
+            bc = 1.0
+            bden = 0.0
             cj = -1
             if pmode != 0:
                 oj = irec[i, 1]
@@ -585,7 +583,8 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
                     # no candidate, or one whose partner is unchanged: every other pair with the
                     # old neighbours is already predicted (by i before, or by the partner since)
                     if oj >= 0:
-                        bt = (cand_t[i] - tnow) / 1.0
+                        bc = cand_t[i] - tnow
+                        bden = 1.0
                         cj = oj
                     if pmode == -1:
                         xlo = 1
@@ -617,11 +616,12 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
                             yi - (pf[u8 + np.uintp(1)] + pf[u8 + np.uintp(3)] * dtj + shy),
                             vxi - pf[u8 + np.uintp(2)], vyi - pf[u8 + np.uintp(3)],
                             ri + pf[u8 + np.uintp(5)])
-                        t = c / den + NO_PAIR[np.uintp(ok)]  # earlier than the best so far?
-                        cj = j if t < bt else cj
-                        bt = min(bt, t)
+                        ok = ok & (c * bden < bc * den)  # earlier than the best so far
+                        bc = c if ok else bc
+                        bden = den if ok else bden
+                        cj = j if ok else cj
                         j = irf[u8 + np.uintp(6)]
-            cbest = max(bt, 0.0)
+            cbest = max(bc / bden, 0.0)
             irec[i, 1] = cj
             cand_t[i] = tnow + cbest
             irec[i, 2] = irec[np.uintp(max(cj, 0)), 3]  # read only with a partner (cj >= 0)
