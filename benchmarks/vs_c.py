@@ -26,8 +26,8 @@ periodic box at φ = 0.30 from the same initial state (``granxr.testing.lattice_
 
 Targets (issue 25): granxr ≥ 0.8× the C loop at N = 1369 and ≥ 1.0× at N ≥ 20,000; heating ≤ 5×.
 
-``--quick``: fewer collisions a round (noisier); ``--only c`` or ``--only heating``: one part. ``--docs`` writes the tables into section
-``vs_c`` of docs/benchmarks.md (``benchmarks/_docs.py``).
+``--quick``: fewer collisions a round (noisier); ``--only c`` or ``--only heating``: one part.
+``--docs`` writes the tables into section ``vs_c`` of docs/benchmarks.md (``benchmarks/_docs.py``).
 """
 from __future__ import annotations
 

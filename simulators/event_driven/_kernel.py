@@ -117,6 +117,21 @@ def approach(rx, ry, vx, vy, sig):
 
 
 @njit(**_JIT)
+def shift_clock(ps, ev_t, cand_t, tree_t, t, tc):
+    """Re-base every relative time by t (the kernel's clock then reads t lower): local clocks,
+    event, candidate and tree times, and the TC model's last-collision times if ``tc``."""
+    for q in range(ps.shape[0]):
+        uq = np.uintp(q)
+        ps[uq, 4] -= t
+        ev_t[uq] -= t
+        cand_t[uq] -= t
+        if tc:
+            ps[uq, 7] -= t
+    for q in range(tree_t.shape[0]):
+        tree_t[np.uintp(q)] -= t
+
+
+@njit(**_JIT)
 def advance_all(ps, t):
     """Move every particle to its position at time t (free flight from its local clock)."""
     for q in range(ps.shape[0]):
@@ -664,14 +679,7 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
             fst[F_WIN_T0] = base + tnow
         if ist[S_ITER] >= next_rebase:
             next_rebase = ist[S_ITER] + rebase_every
-            for q in range(n):
-                ps[q, 4] -= tnow
-                ev_t[q] -= tnow
-                cand_t[q] -= tnow
-                if is_tc:
-                    ps[q, 7] -= tnow
-            for q in range(2 * P):
-                tree_t[q] -= tnow
+            shift_clock(ps, ev_t, cand_t, tree_t, tnow, is_tc)
             base += tnow
             tnow = 0.0
 
@@ -846,16 +854,8 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
     # ---------------- synchronise everybody and re-base ----------------
     ist[S_FRAME] = frame
     if status != 1:
-        advance_all(ps, tnow)
-        for q in range(n):
-            uq = np.uintp(q)
-            ps[uq, 4] = 0.0
-            ev_t[uq] -= tnow
-            cand_t[uq] -= tnow
-            if is_tc:
-                ps[uq, 7] -= tnow
-        for q in range(2 * P):
-            tree_t[q] -= tnow
+        advance_all(ps, tnow)  # every local clock is tnow, then 0 after the shift
+        shift_clock(ps, ev_t, cand_t, tree_t, tnow, is_tc)
         base += tnow
         tnow = 0.0
     fst[F_TNOW] = tnow
