@@ -5,6 +5,8 @@ the same MSD within errors."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 import xarray as xr
@@ -108,21 +110,27 @@ def small_box(tmp_path_factory):
 
 
 def test_bulk_escapes_give_the_single_tracer_msd(small_box):
-    """t = 1 .. 1.5, below (almost) every exit: the bulk MSD (errors over the 3 runs) equals the
-    escape protocol's (errors over its 1200 releases; |Δr|² is heavy-tailed, so a few hundred
-    releases scatter by ~10 %) within 3 combined standard errors, and the bulk estimator's error
-    is several times smaller. (Measured: the releases' MSD is 3 % above the bulk's, 1.1 σ: the
-    release's re-inserted bath disks leave the tracer a little more room at first.)"""
+    """t = 1 .. 1.5, below (almost) every exit: the bulk MSD equals the escape protocol's (errors
+    over its 1200 releases; |Δr|² is heavy-tailed, so a few hundred releases scatter by ~10 %)
+    within 3 combined standard errors, and it gets there with far less simulated time.
+    The bulk error is from 12 blocks of origins (4 per run, ~29 time units each): every disk in
+    the region at one time shares the region's density fluctuation, so the disks are not
+    independent samples, and a spread of 3 run means (2 degrees of freedom) is no error bar.
+    (Measured: 6.47 ± 0.20 bulk against 6.76 ± 0.19 released, 1.0 σ, from 375 against 6000
+    time units of simulation: per unit of simulated time the bulk error is 3.8x smaller.)"""
     stat, esc = small_box
     window = (1.0, 1.5)
-    bulk = []
+    blocks = []
     for ds in stat:
         b = ds.gran.bulk_escapes(region=1.5, margin=0.0, follow=3.0, origin_every=1.0)
         assert not np.any(b.exit_time.values <= window[1])  # NaN: still in after follow
-        m = A.msd(b).sel(lag=slice(*window))
-        bulk.append(float(m.mean()))
-    bulk = np.array(bulk)
-    b_mean, b_err = bulk.mean(), bulk.std(ddof=1) / np.sqrt(bulk.size)
+        o = b.origin_time.values
+        edges = np.linspace(o.min(), o.max() + 1e-9, 5)
+        for lo, hi in zip(edges[:-1], edges[1:]):
+            part = b.isel(trajectory=np.flatnonzero((o >= lo) & (o < hi)))
+            blocks.append(float(A.msd(part).sel(lag=slice(*window)).mean()))
+    blocks = np.array(blocks)
+    b_mean, b_err = blocks.mean(), blocks.std(ddof=1) / np.sqrt(blocks.size)
     per = []
     for ds in esc:
         d2 = ((ds.tracer_position - ds.tracer_position.isel(time=0)) ** 2).sum("spatial")
@@ -132,7 +140,12 @@ def test_bulk_escapes_give_the_single_tracer_msd(small_box):
     per = per[np.isfinite(per)]
     e_mean, e_err = per.mean(), per.std(ddof=1) / np.sqrt(per.size)
     assert abs(b_mean - e_mean) < 3 * np.hypot(b_err, e_err), (b_mean, b_err, e_mean, e_err)
-    assert 3 * b_err < e_err, (b_err, e_err)
+    # simulated time: equilibration + run per seed; decorrelation + flight per release
+    sc = [json.loads(ds.attrs["scene"]) for ds in stat + esc]
+    t_bulk = sum(s["run"]["equilibrate"] + s["run"]["duration"] for s in sc[:len(stat)])
+    t_esc = sum(s["protocol"]["trajectories"] * (s["protocol"]["decorrelate"] + s["run"]["duration"])
+                for s in sc[len(stat):])
+    assert 2 * b_err * np.sqrt(t_bulk) < e_err * np.sqrt(t_esc), (b_err, t_bulk, e_err, t_esc)
 
 
 def test_online_bulk_escapes_equal_the_frames(tmp_path):

@@ -12,7 +12,7 @@ from granxr.protocols import ENGINE_EFFECTS, EngineSimulator, engine_spec
 class EventDrivenSimulator(EngineSimulator):
     name = "event-driven"
     description = "event-driven hard disks (numba): elastic, inelastic, rough (Walton), TC, walls, random heating"
-    version = "6"  # the history: CHANGELOG.md, "Simulator versions"
+    version = "7"  # the history: CHANGELOG.md, "Simulator versions"
     max_overlap = 1e-9
     law_fields = frozenset({"normal_restitution", "tangential_restitution", "friction", "contact_duration",
                             "viscoelastic"})

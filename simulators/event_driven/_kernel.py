@@ -98,6 +98,7 @@ S_FRAME = 6
 NIST = 7
 
 _JIT = KP.JIT
+_REJECT = np.array([np.inf, 0.0])  # added to c by the event loop's scan: a rejected pair, a root
 
 
 @njit(inline="always", **_JIT)
@@ -589,8 +590,7 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
             xhi = 1
             ylo = -1
             yhi = 1
-            bc = 1.0
-            bden = 0.0
+            bt = inf
             cj = -1
             if pmode != 0:
                 oj = irec[i, 1]
@@ -598,8 +598,7 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
                     # no candidate, or one whose partner is unchanged: every other pair with the
                     # old neighbours is already predicted (by i before, or by the partner since)
                     if oj >= 0:
-                        bc = cand_t[i] - tnow
-                        bden = 1.0
+                        bt = cand_t[i] - tnow
                         cj = oj
                     if pmode == -1:
                         xlo = 1
@@ -631,12 +630,13 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
                             yi - (pf[u8 + np.uintp(1)] + pf[u8 + np.uintp(3)] * dtj + shy),
                             vxi - pf[u8 + np.uintp(2)], vyi - pf[u8 + np.uintp(3)],
                             ri + pf[u8 + np.uintp(5)])
-                        ok = ok & (c * bden < bc * den)  # earlier than the best so far
-                        bc = c if ok else bc
-                        bden = den if ok else bden
-                        cj = j if ok else cj
+                        # the pair's time (inf if rejected; den > 0 for a root) against the best
+                        tq = (c + _REJECT[np.intp(ok)]) / abs(den)
+                        m_ = -np.int64(tq < bt)
+                        cj = cj ^ ((cj ^ j) & m_)
+                        bt = min(bt, tq)
                         j = irf[u8 + np.uintp(6)]
-            cbest = max(bc / bden, 0.0)
+            cbest = max(bt, 0.0)
             irec[i, 1] = cj
             cand_t[i] = tnow + cbest
             irec[i, 2] = irec[np.uintp(max(cj, 0)), 3]  # read only with a partner (cj >= 0)
