@@ -105,10 +105,11 @@ _REJECT = np.array([np.inf, 0.0])  # added to c by the event loop's scan: a reje
 def approach(rx, ry, vx, vy, sig):
     """Collision root of a pair at separation r, relative velocity v, contact distance sig, as
     (c, den, ok): time = c / den (c = r^2 - sig^2, den = sqrt(b^2 - a c) - b, the stable form),
-    ok iff approaching (b = r.v < 0) with a real root.  Branch-free, division-free: callers
-    compare candidates by cross-multiplication (comparing the quotients instead is faster in the
-    event loop's scan, but it picks another partner where two times agree to about an ulp,
-    which symmetric states meet: a new simulator version).  Scalars only."""
+    ok iff approaching (b = r.v < 0) with a real root.  Branch-free, division-free: the event
+    loop's scan compares its candidates by their times (one division a pair, a cmov; version 7),
+    the full re-prediction's symmetric pass by cross-multiplication (cheaper where each pair
+    updates two bests).  The two orders can pick different partners only where two times agree
+    to about an ulp.  Scalars only."""
     b = rx * vx + ry * vy
     c = rx * rx + ry * ry - sig * sig
     a = vx * vx + vy * vy
@@ -237,7 +238,7 @@ def pair_pass(space, ps, irec, cell, start, order, rec, jb):
     """Earliest collision candidate of every particle, all synchronised (one clock), each pair
     evaluated once: half shell of cells (own cell after i, then E, NW, N, NE).
     Leaves, by sorted position k, rec[k, 5] / rec[k, 6] (candidate time = their ratio, compared by
-    cross-multiplication as in :func:`run`; rec[k, 6] = 0: none) and jb[k] (the partner's sorted
+    cross-multiplication; rec[k, 6] = 0: none) and jb[k] (the partner's sorted
     position, or -1).  Used when *every* particle is
     predicted (start, re-sorting, heating kicks): half the pair evaluations of N full scans.
 
@@ -350,8 +351,8 @@ def predict_all(space, ps, irec, ev_t, cand_t, tree, tree_t, tnow, cs_cell, cs_s
     re-sorting, heating kicks): all synchronised, the pair candidates from the symmetric pass
     (:func:`pair_pass`), then each particle's cell crossing or wall and its event, in one
     branch-light pass over the particles; the tree (``tree`` (2P,)) is built in O(P).
-    The events are those :func:`run`'s per-particle prediction gives (the same arithmetic, written
-    out in both: the crossing as an inlined function shared with the loop cost the elastic engine
+    The events are those :func:`run`'s per-particle prediction gives, up to the partner at a
+    near-tie of about an ulp (:func:`approach`) (the same arithmetic, written out in both: the crossing as an inlined function shared with the loop cost the elastic engine
     5–7 %, ``python benchmarks/compare_builds.py --base HEAD --rounds 3``)."""
     is_px = space.periodic_x is not None
     is_py = space.periodic_y is not None
