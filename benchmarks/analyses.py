@@ -135,6 +135,17 @@ def section_big(T, N, workdir):
             print(f"granxr {name:5s} from Zarr, {how:22s}: wall {wall:6.2f} s  cpu {cpu:6.2f} s  "
                   f"peak traced {peak / 2**20:5.0f} MiB = {peak / nbytes:.2f} x input")
             res["lazy"][(name, how)] = (wall, cpu, peak / nbytes)
+    # the same work on one thread (dask's synchronous scheduler), as the reference runs: the
+    # threaded CPU above includes what two threads lose to each other on a 2-core host
+    res["sync"] = {}
+    lazy = xr.open_zarr(path, chunks={"time": -1, "particle": 128}, consolidated=False)
+    for name, f in (("msd", A.msd), ("vacf", A.vacf)):
+        with dask.config.set(scheduler="synchronous"):
+            runs = sorted((timed(lambda: f(lazy).compute())[1:] for _ in range(3)), key=lambda r: r[1])
+        wall, cpu = runs[1]
+        res["sync"][name] = (wall, cpu)
+        print(f"granxr {name:5s} from Zarr, catalog chunks, one thread: wall {wall:6.2f} s  cpu {cpu:6.2f} s "
+              "(median of 3)")
     eager = xr.open_zarr(path, consolidated=False).load()
     for name, f in (("msd", A.msd), ("vacf", A.vacf)):
         out, wall, cpu = timed(lambda: f(eager).values)
@@ -151,10 +162,12 @@ def section_big(T, N, workdir):
         g = results[name]
         print(f"tidynamics {name:5s} loop: wall {wall:6.2f} s  cpu {cpu:6.2f} s   "
               f"rel. diff granxr vs tidynamics (lags 1..T/2): {rel(g[1:T // 2], ref[1:T // 2]):.2e}")
+        one = res["sync"][name][1]
         print(f"  speed-up {name} (cpu, same run): {cpu / cpu_of[(name, 'memory')]:.1f}x in memory, "
-              f"{cpu / cpu_of[(name, 'catalog chunks')]:.1f}x granxr from Zarr vs tidynamics in memory")
+              f"{cpu / cpu_of[(name, 'catalog chunks')]:.1f}x granxr from Zarr vs tidynamics in memory "
+              f"({cpu / one:.1f}x on one thread)")
         res["tidy"][name] = (wall, cpu, rel(g[1:T // 2], ref[1:T // 2]), cpu / cpu_of[(name, "memory")],
-                             cpu / cpu_of[(name, "catalog chunks")])
+                             cpu / cpu_of[(name, "catalog chunks")], cpu / one)
     lags = np.unique(np.geomspace(1, T - 1, 64).astype(int))
     sub = x[:, :8]
     ref = direct_msd(sub, lags)
@@ -316,6 +329,8 @@ def docs_big(r):
                        ("catalog chunks", "time-contiguous chunks, as `Catalog.open` reads")):
         rows.append((f"granxr from the Zarr store, {label}: wall / CPU s",
                      *(f"{r['lazy'][(m, how)][0]:.2f} / {r['lazy'][(m, how)][1]:.2f}" for m in ("msd", "vacf")), ""))
+    rows.append(("granxr from the store, time-contiguous chunks, one thread (median of 3): wall / CPU s",
+                 *(f"{r['sync'][m][0]:.2f} / {r['sync'][m][1]:.2f}" for m in ("msd", "vacf")), ""))
     rows.append(("granxr in memory (numpy): wall / CPU s",
                  *(f"{r['eager'][m][0]:.2f} / {r['eager'][m][1]:.2f}" for m in ("msd", "vacf")), ""))
     rows.append(("tidynamics per-particle loop in memory: wall / CPU s",
@@ -325,6 +340,8 @@ def docs_big(r):
     rows.append(("CPU speed-up vs tidynamics in memory, granxr from the store (time-contiguous chunks)",
                  *(_x(r["tidy"][m][4]) for m in ("msd", "vacf")),
                  f"msd ≥ {TARGET_STORE_MSD:g}×, vacf ≥ {TARGET_SPEEDUP:g}×"))
+    rows.append(("the same on one thread (the reference's setting)",
+                 *(_x(r["tidy"][m][5]) for m in ("msd", "vacf")), f"msd ≥ {TARGET_STORE_MSD:g}×"))
     for how, label in (("store chunks", "store chunks"), ("catalog chunks", "time-contiguous chunks")):
         rows.append((f"peak traced memory / input, from the store ({label})",
                      *(f"{r['lazy'][(m, how)][2]:.2f}" for m in ("msd", "vacf")), f"≤ {TARGET_MEMORY:g}"))
