@@ -264,10 +264,11 @@ def pair_pass(space, ps, irec, cell, start, order, rec, jb):
         rec[uk, 2] = ps[i, 2]
         rec[uk, 3] = ps[i, 3]
         rec[uk, 4] = ps[i, 5]
-        rec[uk, 5] = 1.0
-        rec[uk, 6] = 0.0
+        rec[uk, 5] = np.inf
+        rec[uk, 6] = 1.0
         jb[uk] = -1
     rf = rec.reshape(n * 8)
+    seen = 0
     seg = np.empty((4, 2), np.int64)
     sh = np.empty((4, 2))
     for k in range(n):
@@ -318,8 +319,7 @@ def pair_pass(space, ps, irec, cell, start, order, rec, jb):
         vxi = rf[u8 + np.uintp(2)]
         vyi = rf[u8 + np.uintp(3)]
         ri = rf[u8 + np.uintp(4)]
-        bci = rf[u8 + np.uintp(5)]
-        bdi = rf[u8 + np.uintp(6)]
+        bti = rf[u8 + np.uintp(5)]
         cji = jb[uk]
         for q in range(ns):
             shx = sh[q, 0]
@@ -330,19 +330,23 @@ def pair_pass(space, ps, irec, cell, start, order, rec, jb):
                 c, den, ok = approach(xi - (rf[m8] + shx), yi - (rf[m8 + np.uintp(1)] + shy),
                                       vxi - rf[m8 + np.uintp(2)], vyi - rf[m8 + np.uintp(3)],
                                       ri + rf[m8 + np.uintp(4)])
-                oki = ok & (c * bdi < bci * den)
-                bci = c if oki else bci
-                bdi = den if oki else bdi
-                cji = m if oki else cji
-                hc = rf[m8 + np.uintp(5)]
-                hd = rf[m8 + np.uintp(6)]
-                okj = ok & (c * hd < hc * den)
-                rf[m8 + np.uintp(5)] = c if okj else hc
-                rf[m8 + np.uintp(6)] = den if okj else hd
-                jb[um] = k if okj else jb[um]
-        rf[u8 + np.uintp(5)] = bci
-        rf[u8 + np.uintp(6)] = bdi
+                # the pair's time (inf if rejected), then both bests by min and an integer mask
+                # (float selects here compile to branches that mispredict on a gas)
+                tq = (c + _REJECT[np.intp(ok)]) / abs(den)
+                mi = -np.int64(tq < bti)
+                cji = cji ^ ((cji ^ m) & mi)
+                bti = min(bti, tq)
+                htm = rf[m8 + np.uintp(5)]
+                mj = -np.int64(tq < htm)
+                rf[m8 + np.uintp(5)] = min(htm, tq)
+                jm = jb[um]
+                jb[um] = jm ^ ((jm ^ k) & mj)
+                seen ^= jm
+        rf[u8 + np.uintp(5)] = bti
         jb[uk] = cji
+    # the partners read get a second use, so the compiler keeps their loads unconditional
+    # instead of moving them into a branch on the comparison (a mispredicted one)
+    rec[0, 7] = seen
 
 
 @njit(**_JIT)
