@@ -98,18 +98,17 @@ S_FRAME = 6
 NIST = 7
 
 _JIT = KP.JIT
-_REJECT = np.array([np.inf, 0.0])  # added to c by the event loop's scan: a rejected pair, a root
+_REJECT = np.array([np.inf, 0.0])  # added to c of a rejected pair (ok False), of a root
 
 
 @njit(inline="always", **_JIT)
 def approach(rx, ry, vx, vy, sig):
     """Collision root of a pair at separation r, relative velocity v, contact distance sig, as
     (c, den, ok): time = c / den (c = r^2 - sig^2, den = sqrt(b^2 - a c) - b, the stable form),
-    ok iff approaching (b = r.v < 0) with a real root.  Branch-free, division-free: the event
-    loop's scan compares its candidates by their times (one division a pair, a cmov; version 7),
-    the full re-prediction's symmetric pass by cross-multiplication (cheaper where each pair
-    updates two bests).  The two orders can pick different partners only where two times agree
-    to about an ulp.  Scalars only."""
+    ok iff approaching (b = r.v < 0) with a real root.  Branch-free, division-free; the callers
+    compare candidates by their times (c plus :data:`_REJECT` [ok], over den: one division a
+    pair, then ``min`` and an integer mask; version 7, where version 6 cross-multiplied, which
+    picks the other partner only where two times agree to about an ulp).  Scalars only."""
     b = rx * vx + ry * vy
     c = rx * rx + ry * ry - sig * sig
     a = vx * vx + vy * vy
@@ -237,13 +236,14 @@ def pair_candidates(space, ps, irec, cell, start, order, rec, jb, hb_c, hb_d, hb
 def pair_pass(space, ps, irec, cell, start, order, rec, jb):
     """Earliest collision candidate of every particle, all synchronised (one clock), each pair
     evaluated once: half shell of cells (own cell after i, then E, NW, N, NE).
-    Leaves, by sorted position k, rec[k, 5] / rec[k, 6] (candidate time = their ratio, compared by
-    cross-multiplication; rec[k, 6] = 0: none) and jb[k] (the partner's sorted
-    position, or -1).  Used when *every* particle is
-    predicted (start, re-sorting, heating kicks): half the pair evaluations of N full scans.
+    Leaves, by sorted position k, rec[k, 5] the candidate's time (inf: none; rec[k, 6] = 1, so
+    the time is rec[k, 5] / rec[k, 6]) and jb[k] (the partner's sorted position, or -1).  Used
+    when *every* particle is predicted (start, re-sorting, heating kicks): half the pair
+    evaluations of N full scans.  Both disks' bests are updated by their times with ``min`` and
+    integer masks (float selects compile to branches that mispredict on a gas).
 
     The particles are first counting-sorted by cell into ``rec`` (N, 8) float64 (x, y, vx, vy,
-    radius, best c, best den; ``order`` (N,) int64 sorted position -> particle, ``start``
+    radius, best time, 1, scratch; ``order`` (N,) int64 sorted position -> particle, ``start``
     (nc*nc + 1,) int64 first sorted position of each cell, ``jb`` (N,) int64 partner's sorted
     position, ``cell`` (N,) int64 work array): a half shell is then at most 4 contiguous ranges
     (own cell + E, the 3 cells above, a wrapped E / NW / NE cell), scanned without per-cell
@@ -355,8 +355,8 @@ def predict_all(space, ps, irec, ev_t, cand_t, tree, tree_t, tnow, cs_cell, cs_s
     re-sorting, heating kicks): all synchronised, the pair candidates from the symmetric pass
     (:func:`pair_pass`), then each particle's cell crossing or wall and its event, in one
     branch-light pass over the particles; the tree (``tree`` (2P,)) is built in O(P).
-    The events are those :func:`run`'s per-particle prediction gives, up to the partner at a
-    near-tie of about an ulp (:func:`approach`) (the same arithmetic, written out in both: the crossing as an inlined function shared with the loop cost the elastic engine
+    The events are those :func:`run`'s per-particle prediction gives, up to the partner where two
+    candidates' times are equal (scanned in another order) (the same arithmetic, written out in both: the crossing as an inlined function shared with the loop cost the elastic engine
     5–7 %, ``python benchmarks/compare_builds.py --base HEAD --rounds 3``)."""
     is_px = space.periodic_x is not None
     is_py = space.periodic_y is not None
