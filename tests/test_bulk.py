@@ -117,7 +117,7 @@ def test_bulk_escapes_give_the_single_tracer_msd(small_box):
     the region at one time shares the region's density fluctuation, so the disks are not
     independent samples, and a spread of 3 run means (2 degrees of freedom) is no error bar.
     (Measured: 6.47 ± 0.20 bulk against 6.76 ± 0.19 released, 1.0 σ, from 375 against 6000
-    time units of simulation: per unit of simulated time the bulk error is 3.8x smaller.)"""
+    time units of simulation: per unit of simulated time the bulk error is 3.7x smaller.)"""
     stat, esc = small_box
     window = (1.0, 1.5)
     blocks = []
