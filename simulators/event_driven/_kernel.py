@@ -103,18 +103,19 @@ _REJECT = np.array([np.inf, 0.0])  # added to c of a rejected pair (ok False), o
 
 @njit(inline="always", **_JIT)
 def approach(rx, ry, vx, vy, sig):
-    """Collision root of a pair at separation r, relative velocity v, contact distance sig, as
-    (c, den, ok): time = c / den (c = r^2 - sig^2, den = sqrt(b^2 - a c) - b, the stable form),
-    ok iff approaching (b = r.v < 0) with a real root.  Branch-free, division-free; the callers
-    compare candidates by their times (c plus :data:`_REJECT` [ok], over den: one division a
-    pair, then ``min`` and an integer mask; version 7, where version 6 cross-multiplied, which
-    picks the other partner only where two times agree to about an ulp).  Scalars only."""
+    """Collision time of a pair at separation r, relative velocity v, contact distance sig, from
+    the stable root c / (sqrt(b^2 - a c) - b) (c = r^2 - sig^2, b = r.v, a = |v|^2); inf unless
+    approaching (b < 0) with a real root (negative for an overlapping approaching pair).
+    Branch-free: a rejected pair's c is made infinite by :data:`_REJECT`, so callers keep the
+    earliest with ``min`` and an integer mask (version 7; version 6 compared (c, den) pairs
+    cross-multiplied, which picks the other partner only where two times agree to about an
+    ulp).  Scalars only."""
     b = rx * vx + ry * vy
     c = rx * rx + ry * ry - sig * sig
     a = vx * vx + vy * vy
     disc = b * b - a * c
     den = math.sqrt(max(disc, 0.0)) - b
-    return c, den, (b < 0.0) & (disc >= 0.0)
+    return (c + _REJECT[np.intp((b < 0.0) & (disc >= 0.0))]) / abs(den)  # den > 0 for a root
 
 
 @njit(**_JIT)
@@ -327,12 +328,10 @@ def pair_pass(space, ps, irec, cell, start, order, rec, jb):
             for m in range(seg[q, 0], seg[q, 1]):
                 um = np.uintp(m)
                 m8 = um << np.uintp(3)
-                c, den, ok = approach(xi - (rf[m8] + shx), yi - (rf[m8 + np.uintp(1)] + shy),
-                                      vxi - rf[m8 + np.uintp(2)], vyi - rf[m8 + np.uintp(3)],
-                                      ri + rf[m8 + np.uintp(4)])
-                # the pair's time (inf if rejected), then both bests by min and an integer mask
-                # (float selects here compile to branches that mispredict on a gas)
-                tq = (c + _REJECT[np.intp(ok)]) / abs(den)
+                # the pair's time, then both bests by min and an integer mask (float selects
+                # here compile to branches that mispredict on a gas)
+                tq = approach(xi - (rf[m8] + shx), yi - (rf[m8 + np.uintp(1)] + shy),
+                              vxi - rf[m8 + np.uintp(2)], vyi - rf[m8 + np.uintp(3)], ri + rf[m8 + np.uintp(4)])
                 mi = -np.int64(tq < bti)
                 cji = cji ^ ((cji ^ m) & mi)
                 bti = min(bti, tq)
@@ -356,7 +355,8 @@ def predict_all(space, ps, irec, ev_t, cand_t, tree, tree_t, tnow, cs_cell, cs_s
     (:func:`pair_pass`), then each particle's cell crossing or wall and its event, in one
     branch-light pass over the particles; the tree (``tree`` (2P,)) is built in O(P).
     The events are those :func:`run`'s per-particle prediction gives, up to the partner where two
-    candidates' times are equal (scanned in another order) (the same arithmetic, written out in both: the crossing as an inlined function shared with the loop cost the elastic engine
+    candidates' times are equal (scanned in another order).  The arithmetic is written out in
+    both: the crossing as an inlined function shared with the loop cost the elastic engine
     5–7 %, ``python benchmarks/compare_builds.py --base HEAD --rounds 3``)."""
     is_px = space.periodic_x is not None
     is_py = space.periodic_y is not None
@@ -630,13 +630,11 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
                             j = irf[u8 + np.uintp(6)]
                             continue
                         dtj = tnow - pf[u8 + np.uintp(4)]
-                        c, den, ok = approach(
+                        tq = approach(
                             xi - (pf[u8 + np.uintp(0)] + pf[u8 + np.uintp(2)] * dtj + shx),
                             yi - (pf[u8 + np.uintp(1)] + pf[u8 + np.uintp(3)] * dtj + shy),
                             vxi - pf[u8 + np.uintp(2)], vyi - pf[u8 + np.uintp(3)],
                             ri + pf[u8 + np.uintp(5)])
-                        # the pair's time (inf if rejected; den > 0 for a root) against the best
-                        tq = (c + _REJECT[np.intp(ok)]) / abs(den)
                         m_ = -np.int64(tq < bt)
                         cj = cj ^ ((cj ^ j) & m_)
                         bt = min(bt, tq)
