@@ -28,6 +28,14 @@ Targets (issue 25): granxr ≥ 0.8× the C loop at N = 1369 and ≥ 1.0× at N �
 
 ``--quick``: fewer collisions a round (noisier); ``--only c`` or ``--only heating``: one part.
 ``--docs`` writes the tables into section ``vs_c`` of docs/benchmarks.md (``benchmarks/_docs.py``).
+
+``--scaling`` (instead of the above; ``--docs`` writes section ``vs_c:scaling``): the elastic
+comparison from N = 37² to 894² (about 8 × 10⁵ disks), with the disks in the lattice's order
+(rows of the lattice: neighbours in space are mostly neighbours in memory, the C loop's best
+case, its state at the start of a run) and shuffled (memory order uncorrelated with space, as a
+long run leaves it: granxr re-sorts, the C loop does not), the same input to both programs.  It
+shows where granxr's spatial sorting pays: only when the C loop's disks and tree no longer fit
+the last-level cache (about 100 bytes a disk against 32 MiB here: N ≳ 3 × 10⁵).
 """
 from __future__ import annotations
 
@@ -57,6 +65,8 @@ HEAT_EN = 0.87  # the study's normal restitution (cellulose acetate)
 HEAT_INTERVAL = 0.01
 STUDY_V2 = 25.0  # the mean square speed of the study's scenes (initial.v2)
 COLD_V2 = 2.0  # the lattice's (T = 1): a tenth of the collisions between two kicks
+SCALING_SIDES = (37, 74, 149, 316, 447, 632, 894)
+SCALING_COLLISIONS = 2_000_000  # a round, every size (2.5 collisions a disk at the largest)
 
 
 def build() -> Path:
@@ -70,8 +80,12 @@ def build() -> Path:
     return exe
 
 
-def state(n_side):
+def state(n_side, shuffled=False):
+    """The lattice state of n_side² disks, in the lattice's order or (``shuffled``) permuted."""
     pos, vel, L = lattice_config(n_side, PHI, radius=R, seed=0)
+    if shuffled:
+        p = np.random.default_rng(1).permutation(len(pos))
+        pos, vel = pos[p], vel[p]
     return np.ascontiguousarray(pos), np.ascontiguousarray(vel), L
 
 
@@ -124,8 +138,8 @@ def c_round(exe, path, core, ncoll):
     return dict(rate=d["collisions"] / d["cpu_seconds"], per=d["rate"], drift=d["ke_end"] / d["ke_start"] - 1.0)
 
 
-def compare(exe, core, n_side, ncoll, rounds, tmp):
-    pos, vel, L = state(n_side)
+def compare(exe, core, n_side, ncoll, rounds, tmp, shuffled=False):
+    pos, vel, L = state(n_side, shuffled)
     path = Path(tmp) / f"state{n_side}.bin"
     write_state(path, pos, vel, L)
     g, c = [], []
@@ -180,14 +194,21 @@ def main():
     ap.add_argument("--large", action="store_true", help="also N = 99,856")
     ap.add_argument("--docs", action="store_true", help="write the tables into docs/benchmarks.md")
     ap.add_argument("--only", choices=["c", "heating"], help="one of the two parts (not with --docs)")
+    ap.add_argument("--scaling", action="store_true",
+                    help=f"only the elastic comparison at N = {SCALING_SIDES[0]}² … {SCALING_SIDES[-1]}², "
+                         "lattice order and shuffled")
     args = ap.parse_args()
     if args.only and args.docs:
         ap.error("--docs writes both parts: drop --only")
+    if args.scaling and (args.only or args.large or args.quick):
+        ap.error("--scaling runs its own sizes: drop --only / --large / --quick")
     pin_one_core()  # the last allowed core (override with GRANXR_BENCH_CPU)
     try:
         core = sorted(os.sched_getaffinity(0))[0]
     except (AttributeError, OSError):
         core = None
+    if args.scaling:
+        return scaling(core, args)
     exe = build() if args.only != "heating" else None
     q = args.quick
     sizes = [(37, 300_000 if q else 3_000_000), (149, 600_000 if q else 3_000_000)]
@@ -228,6 +249,43 @@ def main():
         print("PHYSICAL CHECK FAILED: the two disagree (rate or energy)", file=sys.stderr)
     if args.docs:
         write_docs(rows, heat, args)
+    return 0 if ok_all else 1
+
+
+def scaling(core, args):
+    """The elastic comparison over SCALING_SIDES, lattice order and shuffled (see the module)."""
+    exe = build()
+    engine(*state(37)).run_until(0.01)  # compile / load outside the timing
+    rows = []
+    ok_all = True
+    with tempfile.TemporaryDirectory() as tmp:
+        for n_side in SCALING_SIDES:
+            pair = [compare(exe, core, n_side, SCALING_COLLISIONS, args.rounds, tmp, shuffled)
+                    for shuffled in (False, True)]
+            rows.append(pair)
+            for r, how in zip(pair, ("lattice order", "shuffled")):
+                agree = abs(r["per_g"] / r["per_c"] - 1.0) < 0.01
+                ok_all &= agree and r["drift_g"] < 1e-10 and r["drift_c"] < 1e-10
+                print(f"N = {r['n']:7,d} {how:13s}: granxr {r['granxr'] / 1e6:.3f}, C {r['c'] / 1e6:.3f} "
+                      f"M collisions/CPU-s, ratio {r['ratio']:.2f} ({r['lo']:.2f}–{r['hi']:.2f}); collision "
+                      f"rates {'agree' if agree else 'DIFFER'}", flush=True)
+    if not ok_all:
+        print("PHYSICAL CHECK FAILED: the two disagree (rate or energy)", file=sys.stderr)
+    if args.docs:
+        from _docs import command_line, table, write_section
+
+        t = table(["N", "granxr / C, lattice order: median (range)", "M collisions/CPU-s: granxr / C",
+                   "granxr / C, shuffled: median (range)", "M collisions/CPU-s: granxr / C"],
+                  [(f"{a['n']:,}",
+                    f"{a['ratio']:.2f}× ({a['lo']:.2f}–{a['hi']:.2f})", f"{a['granxr'] / 1e6:.3f} / {a['c'] / 1e6:.3f}",
+                    f"{b['ratio']:.2f}× ({b['lo']:.2f}–{b['hi']:.2f})", f"{b['granxr'] / 1e6:.3f} / {b['c'] / 1e6:.3f}")
+                   for a, b in rows])
+        write_section("vs_c:scaling", command_line(), "\n\n".join([
+            f"The elastic comparison above (φ = 0.30, radius 0.5, periodic, both pinned to one core) "
+            f"from N = {SCALING_SIDES[0] ** 2:,} to {SCALING_SIDES[-1] ** 2:,}: {args.rounds} alternating "
+            f"rounds of {SCALING_COLLISIONS:,} collisions after a warm-up to t = {WARM:g}, the disks given "
+            f"to both programs in the lattice's order (rows: the C loop's best case) and shuffled (memory "
+            f"order uncorrelated with space, as a long run leaves the C loop's; granxr re-sorts):", t]))
     return 0 if ok_all else 1
 
 
