@@ -118,6 +118,31 @@ def approach(rx, ry, vx, vy, sig):
     return (c + _REJECT[np.intp((b < 0.0) & (disc >= 0.0))]) / abs(den)  # den > 0 for a root
 
 
+@njit(inline="always", **_JIT)
+def cell_pairs(j, i, pf, irf, tnow, xi, yi, vxi, vyi, ri, shx, shy, bt, cj):
+    """The pairs of particle i (at xi, yi, velocity vxi, vyi, radius ri, at time tnow) with the
+    cell list starting at j, whose positions are shifted by (shx, shy) (a periodic image): the
+    earliest time bt and its partner cj, updated by ``min`` and an integer mask; i itself is
+    skipped.  ``pf``, ``irf``: the flat views of ``ps`` and ``irec``.  Inlined into :func:`run`."""
+    while j >= 0:
+        uj = np.uintp(j)
+        u8 = uj << np.uintp(3)
+        if uj == i:
+            j = irf[u8 + np.uintp(6)]
+            continue
+        dtj = tnow - pf[u8 + np.uintp(4)]
+        tq = approach(
+            xi - (pf[u8 + np.uintp(0)] + pf[u8 + np.uintp(2)] * dtj + shx),
+            yi - (pf[u8 + np.uintp(1)] + pf[u8 + np.uintp(3)] * dtj + shy),
+            vxi - pf[u8 + np.uintp(2)], vyi - pf[u8 + np.uintp(3)],
+            ri + pf[u8 + np.uintp(5)])
+        m_ = -np.int64(tq < bt)
+        cj = cj ^ ((cj ^ j) & m_)
+        bt = min(bt, tq)
+        j = irf[u8 + np.uintp(6)]
+    return bt, cj
+
+
 @njit(**_JIT)
 def shift_clock(ps, ev_t, cand_t, tree_t, t, tc):
     """Re-base every relative time by t (the kernel's clock then reads t lower): local clocks,
@@ -613,6 +638,16 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
                         ylo = 1
                     else:
                         yhi = -1
+            if (cx > 0) & (cx < nc - 1) & (cy > 0) & (cy < nc - 1):
+                # away from the box edge every neighbour cell exists and has no image shift:
+                # row-major cell indices, no per-cell image arithmetic (the loop below is then empty)
+                for ddy in range(ylo, yhi + 1):
+                    rb = (cy + ddy) * nc + cx
+                    for ddx in range(xlo, xhi + 1):
+                        bt, cj = cell_pairs(head[np.uintp(rb + ddx)], i, pf, irf, tnow, xi, yi, vxi, vyi, ri,
+                                            0.0, 0.0, bt, cj)
+                ylo = 1
+                yhi = 0
             for ddy in range(ylo, yhi + 1):
                 ny_, shy, oky = KP.cell_image(cy + ddy, nc, L, space.periodic_y)
                 if not oky:
@@ -621,24 +656,8 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
                     nx_, shx, okx = KP.cell_image(cx + ddx, nc, L, space.periodic_x)
                     if not okx:
                         continue
-                    j = head[np.uintp(ny_ * nc + nx_)]
-                    while j >= 0:
-                        uj = np.uintp(j)
-                        u8 = uj << np.uintp(3)
-                        if uj == i:
-                            # skip self (once per full scan; saves a whole pair evaluation)
-                            j = irf[u8 + np.uintp(6)]
-                            continue
-                        dtj = tnow - pf[u8 + np.uintp(4)]
-                        tq = approach(
-                            xi - (pf[u8 + np.uintp(0)] + pf[u8 + np.uintp(2)] * dtj + shx),
-                            yi - (pf[u8 + np.uintp(1)] + pf[u8 + np.uintp(3)] * dtj + shy),
-                            vxi - pf[u8 + np.uintp(2)], vyi - pf[u8 + np.uintp(3)],
-                            ri + pf[u8 + np.uintp(5)])
-                        m_ = -np.int64(tq < bt)
-                        cj = cj ^ ((cj ^ j) & m_)
-                        bt = min(bt, tq)
-                        j = irf[u8 + np.uintp(6)]
+                    bt, cj = cell_pairs(head[np.uintp(ny_ * nc + nx_)], i, pf, irf, tnow, xi, yi, vxi, vyi, ri,
+                                        shx, shy, bt, cj)
             cbest = max(bt, 0.0)
             irec[i, 1] = cj
             cand_t[i] = tnow + cbest
