@@ -99,6 +99,8 @@ NIST = 7
 
 _JIT = KP.JIT
 _REJECT = np.array([np.inf, 0.0])  # added to c of a rejected pair (ok False), of a root
+_STEP_X = np.array([1, -1, 0, 0])  # the cell steps of the crossing codes -1 … -4 (x+, x-, y+, y-)
+_STEP_Y = np.array([0, 0, 1, -1])
 
 
 @njit(inline="always", **_JIT)
@@ -143,6 +145,46 @@ def cell_pairs(j, i, pf, irf, tnow, xi, yi, vxi, vyi, ri, shx, shy, bt, cj):
     return bt, cj
 
 
+@njit(inline="always", **_JIT)
+def tree_update(tree, tree_t, P, i, t):
+    """Leaf i of the tournament tree (``tree``, ``tree_t`` (2P,)) now holds event time t: its
+    path to the root is replayed with the winner carried in registers (the siblings are
+    independent loads, the selects an integer mask and ``min``).  Inlined into :func:`run`."""
+    tw = t
+    wn = i
+    pp = P + i
+    tree_t[np.uintp(pp)] = tw
+    while pp > 1:
+        sb = tree[np.uintp(pp ^ 1)]
+        tsb = tree_t[np.uintp(pp ^ 1)]
+        m_ = -np.int64(tsb < tw)
+        wn = wn ^ ((wn ^ sb) & m_)
+        tw = min(tw, tsb)
+        pp >>= 1
+        tree[np.uintp(pp)] = wn
+        tree_t[np.uintp(pp)] = tw
+
+
+@njit(inline="always", **_JIT)
+def cell_move(i, c_old, c_new, irec, head):
+    """Particle i leaves cell c_old's doubly linked list (``irec`` columns 6 and 7, ``head``)
+    and is pushed onto cell c_new's.  Inlined into :func:`run`."""
+    pv = irec[i, 7]
+    nx = irec[i, 6]
+    if pv >= 0:
+        irec[np.uintp(pv), 6] = nx
+    else:
+        head[np.uintp(c_old)] = nx
+    if nx >= 0:
+        irec[np.uintp(nx), 7] = pv
+    h = head[np.uintp(c_new)]
+    irec[i, 6] = h
+    irec[i, 7] = -1
+    if h >= 0:
+        irec[np.uintp(h), 7] = i
+    head[np.uintp(c_new)] = i
+
+
 @njit(**_JIT)
 def shift_clock(ps, ev_t, cand_t, tree_t, t, tc):
     """Re-base every relative time by t (the kernel's clock then reads t lower): local clocks,
@@ -170,11 +212,18 @@ def advance_all(ps, t):
 
 
 @njit(**_JIT)
-def wall_collide(i, w, ps, mass, inertia, walls, law):
-    """Collision of synchronised particle i with wall w of ``walls`` (infinite mass, at rest, no
-    spin): the disk is put on contact, then Walton's rule with the wall's inward normal.
+def wall_collide(i, w, tnow, ps, mass, inertia, walls, law, ledger, ids):
+    """Collision of particle i with wall w of ``walls`` (infinite mass, at rest, no spin) at
+    ``tnow``: the disk is synchronised and put on contact, then Walton's rule with the wall's
+    inward normal; the energy change goes into ``ledger`` (or None).
     Returns the normal impulse the wall gave (≥ 0)."""
     rough = law.tangential_restitution is not None
+    dti = tnow - ps[i, 4]
+    ps[i, 0] += ps[i, 2] * dti
+    ps[i, 1] += ps[i, 3] * dti
+    ps[i, 4] = tnow
+    if ledger is not None:
+        ei = kinetic(i, ps, mass, inertia, rough)
     r = ps[i, 5]
     x, y = BK.wall_touch(walls, w, ps[i, 0], ps[i, 1], r)
     ps[i, 0] = x
@@ -191,6 +240,8 @@ def wall_collide(i, w, ps, mass, inertia, walls, law):
     ps[i, 3] += dpy / mi
     if rough:
         ps[i, 6] -= r / inertia[i] * tq
+    if ledger is not None:
+        ledger.energy[0, ledger.ptype[ids[i]]] += kinetic(i, ps, mass, inertia, rough) - ei
     return nx * dpx + ny * dpy
 
 
@@ -462,7 +513,8 @@ def collide(i, j, tnow, ps, mass, inertia, law, space, ledger, ids, stats):
     model's collisions within t_c of a previous one are elastic and smooth); returns the virial
     r_ij . dp_i.  Inlined: one step of :func:`run`'s loop (the cell crossing and the prediction
     stay written out in the loop: as functions, inlined or not, they make the whole engine
-    markedly slower, as ``python benchmarks/compare_builds.py`` shows)."""
+    markedly slower, as ``python benchmarks/compare_builds.py`` shows; the crossing's list
+    update, :func:`cell_move`, and the tree's, :func:`tree_update`, inline without a cost)."""
     is_rough = law.tangential_restitution is not None
     is_tc = law.contact_duration is not None
     L = space.box
@@ -517,6 +569,79 @@ def collide(i, j, tnow, ps, mass, inertia, law, space, ledger, ids, stats):
 
 
 @njit(**_JIT)
+def collapsed(ps, ctl, ist, fst, t_abs):
+    """The inelastic-collapse guard at absolute time ``t_abs``, once a window of ``ctl.window``
+    loop iterations has passed: True if the window's iterations per particle per unit time
+    exceed ``ctl.collapse_rate`` times the rms speed over the mean diameter; else the next
+    window starts (ist[S_WIN_IT], fst[F_WIN_T0]) and False."""
+    n = ps.shape[0]
+    el = t_abs - fst[F_WIN_T0]
+    v2 = 0.0
+    for q in range(n):
+        v2 += ps[q, 2] * ps[q, 2] + ps[q, 3] * ps[q, 3]
+    vr = math.sqrt(v2 / n)
+    rate = (ist[S_ITER] - ist[S_WIN_IT]) / (n * el)
+    if not (rate <= ctl.collapse_rate * vr / ctl.sigma):
+        return True
+    ist[S_WIN_IT] = ist[S_ITER]
+    fst[F_WIN_T0] = t_abs
+    return False
+
+
+@njit(**_JIT)
+def tau_sample(tau, ps, img, ids, L, tnow):
+    """A correlator sample at ``tnow``: every particle's unwrapped position and velocity, by
+    original id, into level 0 of ``tau`` (a ``granxr.multitau.Tau``)."""
+    h = np.uintp(MT.slot(tau))
+    for q in range(ps.shape[0]):
+        uq = np.uintp(q)
+        c = np.uintp(tau.col[ids[uq]])
+        dtp = tnow - ps[uq, 4]
+        tau.bx[0, h, 0, c] = ps[uq, 0] + ps[uq, 2] * dtp + img[uq, 0] * L
+        tau.bx[0, h, 1, c] = ps[uq, 1] + ps[uq, 3] * dtp + img[uq, 1] * L
+        tau.bv[0, h, 0, c] = ps[uq, 2]
+        tau.bv[0, h, 1, c] = ps[uq, 3]
+    MT.settle(tau, h)
+
+
+@njit(**_JIT)
+def record_frame(fr, frame, row, ps, img, pcoll, sel, tnow, ncoll, space, ledger):
+    """Frame ``frame`` of the particles ``sel`` at ``tnow`` into the ``Frames`` ``fr``, through
+    the work row ``row`` (``KP.frame_row``); the ledger's energies too (or None)."""
+    f_xy, f_img, f_vel, f_spin, f_pc = row
+    for q in range(sel.shape[0]):
+        p = np.uintp(sel[q])
+        dtp = tnow - ps[p, 4]
+        f_xy[q, 0] = ps[p, 0] + ps[p, 2] * dtp
+        f_xy[q, 1] = ps[p, 1] + ps[p, 3] * dtp
+        f_img[q, 0] = img[p, 0]
+        f_img[q, 1] = img[p, 1]
+        f_vel[q, 0] = ps[p, 2]
+        f_vel[q, 1] = ps[p, 3]
+        f_spin[q] = ps[p, 6]
+        f_pc[q] = pcoll[p]
+    KP.store_frame(fr, frame, row, ncoll, space.box, space.periodic_x, space.periodic_y)
+    if ledger is not None:
+        ledger.frames[frame, 0] = ledger.energy[0]
+        ledger.frames[frame, 1] = ledger.energy[1]
+
+
+@njit(**_JIT)
+def heat_kick(ps, mass, irec, ids, heat, k, tnow, ledger):
+    """Heating kick number ``k`` at ``tnow``: every particle synchronised (positions move with
+    the velocities before the kick), kicked (``KP.kick``), its counter incremented (every
+    prediction is stale); the energy gained goes into ``ledger`` (or None)."""
+    advance_all(ps, tnow)
+    if ledger is not None:
+        KP.add_kinetic(ps[:, 2:4], mass, ids, ledger.ptype, ledger.energy[1], -1.0)
+    KP.kick(ps[:, 2:4], ids, heat, k)
+    if ledger is not None:
+        KP.add_kinetic(ps[:, 2:4], mass, ids, ledger.ptype, ledger.energy[1], 1.0)
+    for q in range(ps.shape[0]):
+        irec[np.uintp(q), 3] += 1
+
+
+@njit(**_JIT)
 def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, ledger, tau, stats):
     """Advance the system ``st`` through ``times`` (absolute, increasing), recording frames of
     particles ``sel`` into the ``Frames`` ``fr`` (pass empty ``sel`` for no recording).
@@ -535,7 +660,6 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
     is_px = space.periodic_x is not None
     is_py = space.periodic_y is not None
     is_tc = law.contact_duration is not None
-    is_rough = law.tangential_restitution is not None
     ps, mass, inertia, img, irec, head, ev_t, cand_t, tree, tree_t, pcoll, fst, ist, ids = st
 
     n = ctl.n
@@ -545,7 +669,6 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
     w = space.cell
     inf = np.inf
     nframes = times.shape[0]
-    nsel = sel.shape[0]
     window = ctl.window
     rebase_every = ctl.rebase
 
@@ -566,8 +689,7 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
     cs_rec = np.empty((n, 8))
     cs_jb = np.empty(n, np.int64)
     cs_cell = np.empty(n, np.int64)
-    row = KP.frame_row(nsel)  # a frame of the selected particles, before store_frame
-    f_xy, f_img, f_vel, f_spin, f_pc = row
+    row = KP.frame_row(sel.shape[0])  # a frame of the selected particles, before store_frame
     while True:
         # ---------------- (re)predict pending particles ----------------
         if rebuild:
@@ -667,38 +789,16 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
             code = ccross + (cj - ccross) * cfirst
             ev_t[i] = tnow + best
             irec[i, 0] = code
-            # tournament update: carry the winner in registers, siblings are independent loads
-            tw = tnow + best
-            wn = ii
-            pp = P + ii
-            tree_t[np.uintp(pp)] = tw
-            while pp > 1:
-                sb = tree[np.uintp(pp ^ 1)]
-                tsb = tree_t[np.uintp(pp ^ 1)]
-                m_ = -np.int64(tsb < tw)
-                wn = wn ^ ((wn ^ sb) & m_)
-                tw = min(tw, tsb)
-                pp >>= 1
-                tree[np.uintp(pp)] = wn
-                tree_t[np.uintp(pp)] = tw
+            tree_update(tree, tree_t, P, ii, tnow + best)
         npend = 0
         if ist[S_ITER] >= max_iter:
             status = 2
             break
 
         # ---------------- collapse guard & re-basing ----------------
-        if ist[S_ITER] - ist[S_WIN_IT] >= window:
-            el = (base + tnow) - fst[F_WIN_T0]
-            v2 = 0.0
-            for q in range(n):
-                v2 += ps[q, 2] * ps[q, 2] + ps[q, 3] * ps[q, 3]
-            vr = math.sqrt(v2 / n)
-            rate = (ist[S_ITER] - ist[S_WIN_IT]) / (n * el)
-            if not (rate <= ctl.collapse_rate * vr / ctl.sigma):
-                status = 1
-                break
-            ist[S_WIN_IT] = ist[S_ITER]
-            fst[F_WIN_T0] = base + tnow
+        if ist[S_ITER] - ist[S_WIN_IT] >= window and collapsed(ps, ctl, ist, fst, base + tnow):
+            status = 1
+            break
         if ist[S_ITER] >= next_rebase:
             next_rebase = ist[S_ITER] + rebase_every
             shift_clock(ps, ev_t, cand_t, tree_t, tnow, is_tc)
@@ -715,57 +815,24 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
         if tau is not None:
             ttau = MT.due(tau) - base
             if ttau <= ttar and ttau <= tev and ttau <= tkick:
-                # correlator sample: every particle, by id, into level 0
                 if ttau > tnow:
                     tnow = ttau
-                h = np.uintp(MT.slot(tau))
-                for q in range(n):
-                    uq = np.uintp(q)
-                    c = np.uintp(tau.col[ids[uq]])
-                    dtp = tnow - ps[uq, 4]
-                    tau.bx[0, h, 0, c] = ps[uq, 0] + ps[uq, 2] * dtp + img[uq, 0] * L
-                    tau.bx[0, h, 1, c] = ps[uq, 1] + ps[uq, 3] * dtp + img[uq, 1] * L
-                    tau.bv[0, h, 0, c] = ps[uq, 2]
-                    tau.bv[0, h, 1, c] = ps[uq, 3]
-                MT.settle(tau, h)
+                tau_sample(tau, ps, img, ids, L, tnow)
                 continue
         if ttar <= tev and ttar <= tkick:
-            # record frame
             if ttar > tnow:
                 tnow = ttar
-            for q in range(nsel):
-                p = np.uintp(sel[q])
-                dtp = tnow - ps[p, 4]
-                f_xy[q, 0] = ps[p, 0] + ps[p, 2] * dtp
-                f_xy[q, 1] = ps[p, 1] + ps[p, 3] * dtp
-                f_img[q, 0] = img[p, 0]
-                f_img[q, 1] = img[p, 1]
-                f_vel[q, 0] = ps[p, 2]
-                f_vel[q, 1] = ps[p, 3]
-                f_spin[q] = ps[p, 6]
-                f_pc[q] = pcoll[p]
-            KP.store_frame(fr, frame, row, ist[S_COLL], L, space.periodic_x, space.periodic_y)
-            if ledger is not None:
-                ledger.frames[frame, 0] = ledger.energy[0]
-                ledger.frames[frame, 1] = ledger.energy[1]
+            record_frame(fr, frame, row, ps, img, pcoll, sel, tnow, ist[S_COLL], space, ledger)
             frame += 1
             if frame == nframes:
                 break
             continue
         if heat is not None:
             if tkick < tev:
-                # heating kick: synchronise everybody, kick, re-predict all
                 if tkick > tnow:
                     tnow = tkick
-                advance_all(ps, tnow)  # positions move with the velocities before the kick
-                if ledger is not None:
-                    KP.add_kinetic(ps[:, 2:4], mass, ids, ledger.ptype, ledger.energy[1], -1.0)
-                KP.kick(ps[:, 2:4], ids, heat, ist[S_KICK])
-                if ledger is not None:
-                    KP.add_kinetic(ps[:, 2:4], mass, ids, ledger.ptype, ledger.energy[1], 1.0)
-                for q in range(n):
-                    irec[np.uintp(q), 3] += 1
-                rebuild = True
+                heat_kick(ps, mass, irec, ids, heat, ist[S_KICK], tnow, ledger)
+                rebuild = True  # every velocity changed: predict every particle
                 ist[S_KICK] += 1
                 ist[S_EVENTS] += 1
                 continue
@@ -795,7 +862,8 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
             pmode = 0
             continue
         if code >= -4:
-            # cell crossing
+            # cell crossing: synchronise, step (through a periodic edge: wrap, count the image;
+            # integer arithmetic, the direction is unpredictable), relink the cell lists
             dti = tnow - ps[i, 4]
             ps[i, 0] += ps[i, 2] * dti
             ps[i, 1] += ps[i, 3] * dti
@@ -803,47 +871,17 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
             cx = irec[i, 4]
             cy = irec[i, 5]
             c_old = cy * nc + cx
-            if code == -1:
-                cx += 1
-                if is_px and cx == nc:
-                    cx = 0
-                    ps[i, 0] -= L
-                    img[i, 0] += 1
-            elif code == -2:
-                cx -= 1
-                if is_px and cx < 0:
-                    cx = nc - 1
-                    ps[i, 0] += L
-                    img[i, 0] -= 1
-            elif code == -3:
-                cy += 1
-                if is_py and cy == nc:
-                    cy = 0
-                    ps[i, 1] -= L
-                    img[i, 1] += 1
-            else:
-                cy -= 1
-                if is_py and cy < 0:
-                    cy = nc - 1
-                    ps[i, 1] += L
-                    img[i, 1] -= 1
-            # unlink from old cell
-            pv = irec[i, 7]
-            nx2 = irec[i, 6]
-            if pv >= 0:
-                irec[np.uintp(pv), 6] = nx2
-            else:
-                head[np.uintp(c_old)] = nx2
-            if nx2 >= 0:
-                irec[np.uintp(nx2), 7] = pv
-            # link into new cell
-            c_new = np.uintp(cy * nc + cx)
-            h = head[c_new]
-            irec[i, 6] = h
-            irec[i, 7] = -1
-            if h >= 0:
-                irec[np.uintp(h), 7] = i
-            head[c_new] = i
+            cx += _STEP_X[np.uintp(-1 - code)]
+            cy += _STEP_Y[np.uintp(-1 - code)]
+            wx = np.int64(cx == nc) - np.int64(cx < 0)  # 0 on a walled axis: never beyond its edge
+            wy = np.int64(cy == nc) - np.int64(cy < 0)
+            cx -= wx * nc
+            cy -= wy * nc
+            ps[i, 0] -= wx * L
+            ps[i, 1] -= wy * L
+            img[i, 0] += wx
+            img[i, 1] += wy
+            cell_move(i, c_old, cy * nc + cx, irec, head)
             irec[i, 4] = cx
             irec[i, 5] = cy
             ist[S_EVENTS] += 1
@@ -857,15 +895,7 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
             KP.nan_fill(fr, frame)
             frame = nframes
             break
-        dti = tnow - ps[i, 4]
-        ps[i, 0] += ps[i, 2] * dti
-        ps[i, 1] += ps[i, 3] * dti
-        ps[i, 4] = tnow
-        if ledger is not None:
-            ei = kinetic(i, ps, mass, inertia, is_rough)
-        fst[F_WALLP] += wall_collide(i, -5 - code, ps, mass, inertia, space.walls, law)
-        if ledger is not None:
-            ledger.energy[0, ledger.ptype[ids[i]]] += kinetic(i, ps, mass, inertia, is_rough) - ei
+        fst[F_WALLP] += wall_collide(i, -5 - code, tnow, ps, mass, inertia, space.walls, law, ledger, ids)
         irec[i, 3] += 1
         ist[S_WALL] += 1
         ist[S_EVENTS] += 1
