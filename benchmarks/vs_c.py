@@ -156,6 +156,12 @@ def compare(exe, core, n_side, ncoll, rounds, tmp, shuffled=False):
                 drift_g=max(abs(a["drift"]) for a in g), drift_c=max(abs(b["drift"]) for b in c))
 
 
+def physics_agree(r):
+    """(collision rates per particle agree within 1 %, both conserve the energy to 1e-10) for a
+    :func:`compare` row."""
+    return abs(r["per_g"] / r["per_c"] - 1.0) < 0.01, r["drift_g"] < 1e-10 and r["drift_c"] < 1e-10
+
+
 def steady_eta0_sq(n, L, v2):
     """The noise strength η0² whose steady state (van Noije & Ernst, ``granxr.theory``) has the mean
     square speed ``v2``, for HEAT_EN and unit masses: T_st ∝ (η0²)^(2/3)."""
@@ -228,8 +234,7 @@ def main():
     ok_all = True
     for r in rows:
         target = TARGET_SMALL if r["n"] < 20_000 else TARGET_LARGE
-        agree = abs(r["per_g"] / r["per_c"] - 1.0) < 0.01
-        conserved = r["drift_g"] < 1e-10 and r["drift_c"] < 1e-10
+        agree, conserved = physics_agree(r)
         ok_all &= agree and conserved
         print(f"  N = {r['n']:6d}: granxr {r['granxr'] / 1e6:.3f}, C {r['c'] / 1e6:.3f} M collisions/CPU-s, "
               f"ratio {r['ratio']:.2f} ({r['lo']:.2f}–{r['hi']:.2f}; target ≥ {target:g}); collisions per "
@@ -264,8 +269,8 @@ def scaling(core, args):
                     for shuffled in (False, True)]
             rows.append(pair)
             for r, how in zip(pair, ("lattice order", "shuffled")):
-                agree = abs(r["per_g"] / r["per_c"] - 1.0) < 0.01
-                ok_all &= agree and r["drift_g"] < 1e-10 and r["drift_c"] < 1e-10
+                agree, conserved = physics_agree(r)
+                ok_all &= agree and conserved
                 print(f"N = {r['n']:7,d} {how:13s}: granxr {r['granxr'] / 1e6:.3f}, C {r['c'] / 1e6:.3f} "
                       f"M collisions/CPU-s, ratio {r['ratio']:.2f} ({r['lo']:.2f}–{r['hi']:.2f}); collision "
                       f"rates {'agree' if agree else 'DIFFER'}", flush=True)

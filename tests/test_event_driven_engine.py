@@ -653,12 +653,10 @@ def test_symmetric_pair_pass_equals_brute_force(boundary, n_side, tracer):
     e = Engine(position=pos, velocity=vel, radius=rad, mass=np.ones(len(pos)), box=L,
                boundary=boundary)
     n = e.n
-    hb_c, hb_d, hb_j = np.empty(n), np.empty(n), np.empty(n, np.int64)
+    t, hb_j = np.empty(n), np.empty(n, np.int64)
     work = (np.empty(n, np.int64), np.empty(e.nc * e.nc + 1, np.int64), np.empty(n, np.int64),
             np.empty((n, 8)), np.empty(n, np.int64))
-    K.pair_candidates(e._space, e.ps, e.irec, *work, hb_c, hb_d, hb_j)
-    with np.errstate(divide="ignore"):
-        t = np.where(hb_d > 0, hb_c / np.where(hb_d > 0, hb_d, 1.0), np.inf)
+    K.pair_candidates(e._space, e.ps, e.irec, *work, t, hb_j)
     ref = _brute_candidates(e.ps[:, :2], e.ps[:, 2:4], e.ps[:, 5], e.irec[:, 4:6], e.nc, e.box,
                             bnd.axes)
     assert np.isfinite(ref).sum() > n // 4

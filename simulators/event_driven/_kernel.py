@@ -296,15 +296,14 @@ def closest_pair(ps, cxy, head, nxt, space, tol):
 
 
 @njit(**_JIT)
-def pair_candidates(space, ps, irec, cell, start, order, rec, jb, hb_c, hb_d, hb_j):
-    """:func:`pair_pass`, its results by particle: hb_c / hb_d (candidate time = hb_c / hb_d; hb_d = 0:
-    none) and hb_j (partner, or -1)."""
+def pair_candidates(space, ps, irec, cell, start, order, rec, jb, hb_t, hb_j):
+    """:func:`pair_pass`, its results by particle: hb_t (candidate time, inf: none) and hb_j
+    (partner, or -1)."""
     pair_pass(space, ps, irec, cell, start, order, rec, jb)
     for k in range(ps.shape[0]):
         uk = np.uintp(k)
         i = np.uintp(order[uk])
-        hb_c[i] = rec[uk, 5]
-        hb_d[i] = rec[uk, 6]
+        hb_t[i] = rec[uk, 5]
         m = jb[uk]
         hb_j[i] = order[np.uintp(m)] if m >= 0 else -1
 
@@ -313,14 +312,14 @@ def pair_candidates(space, ps, irec, cell, start, order, rec, jb, hb_c, hb_d, hb
 def pair_pass(space, ps, irec, cell, start, order, rec, jb):
     """Earliest collision candidate of every particle, all synchronised (one clock), each pair
     evaluated once: half shell of cells (own cell after i, then E, NW, N, NE).
-    Leaves, by sorted position k, rec[k, 5] the candidate's time (inf: none; rec[k, 6] = 1, so
-    the time is rec[k, 5] / rec[k, 6]) and jb[k] (the partner's sorted position, or -1).  Used
+    Leaves, by sorted position k, rec[k, 5] the candidate's time (inf: none) and jb[k] (the
+    partner's sorted position, or -1).  Used
     when *every* particle is predicted (start, re-sorting, heating kicks): half the pair
     evaluations of N full scans.  Both disks' bests are updated by their times with ``min`` and
     integer masks (float selects compile to branches that mispredict on a gas).
 
     The particles are first counting-sorted by cell into ``rec`` (N, 8) float64 (x, y, vx, vy,
-    radius, best time, 1, scratch; ``order`` (N,) int64 sorted position -> particle, ``start``
+    radius, best time, unused, scratch; ``order`` (N,) int64 sorted position -> particle, ``start``
     (nc*nc + 1,) int64 first sorted position of each cell, ``jb`` (N,) int64 partner's sorted
     position, ``cell`` (N,) int64 work array): a half shell is then at most 4 contiguous ranges
     (own cell + E, the 3 cells above, a wrapped E / NW / NE cell), scanned without per-cell
@@ -342,7 +341,6 @@ def pair_pass(space, ps, irec, cell, start, order, rec, jb):
         rec[uk, 3] = ps[i, 3]
         rec[uk, 4] = ps[i, 5]
         rec[uk, 5] = np.inf
-        rec[uk, 6] = 1.0
         jb[uk] = -1
     rf = rec.reshape(n * 8)
     seen = 0
@@ -476,7 +474,7 @@ def predict_all(space, ps, irec, ev_t, cand_t, tree, tree_t, tnow, cs_cell, cs_s
         m = cs_jb[uk]
         mc = max(m, 0)
         cj = np.int64(cs_order[np.uintp(mc)]) * (m >= 0) - (m < 0)
-        cbest = max(cs_rec[uk, 5] / cs_rec[uk, 6], 0.0)
+        cbest = max(cs_rec[uk, 5], 0.0)
         irec[i, 1] = cj
         cand_t[i] = tnow + cbest
         irec[i, 2] = irec[np.uintp(max(cj, 0)), 3]  # read only with a partner (cj >= 0)
