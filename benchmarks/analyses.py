@@ -6,10 +6,13 @@ Figures printed (``--quick`` shrinks every size by ~5-20x for a smoke run):
    catalog's chunking (time 2048, particles 128), analysed lazily (dask threads) when opened
    with the store chunks (the analysis rechunks time) and with time-contiguous dask chunks
    (``open_zarr(chunks={"time": -1, "particle": 128})``, no rechunk): wall and CPU time, peak
-   traced memory (tracemalloc, separate pass) relative to the input size; then in memory (numpy)
-   against a ``tidynamics.msd`` / ``tidynamics.acf`` per-particle loop (loading not timed for
-   tidynamics); relative error of granxr against tidynamics and against direct O(T) sums at
-   64 lags for 8 particles.
+   traced memory (tracemalloc, separate pass) relative to the input size; in memory (numpy);
+   then from the store on one thread, alternating on one core with a ``tidynamics.msd`` /
+   ``tidynamics.acf`` per-particle loop in memory (loading not timed for tidynamics; the median
+   of the per-pair CPU-time ratios); relative error of granxr against tidynamics and against direct O(T) sums at
+   64 lags for 8 particles; and the floor: granxr's real FFTs alone on one thread (same rows,
+   same zero-padded length), the speed-up over tidynamics an analysis costing only those
+   transforms would have.
 2. T = 200 000 x N = 10, in memory, both on one core: granxr vs tidynamics, alternating calls
    (median of the per-pair CPU-time ratios); then granxr's wall time on all cores.
 3. A sweep of 32 runs of T = 20 000 x N = 1536 (stacked along ``box``, stored as the catalog
@@ -47,6 +50,7 @@ from granxr.analyses import testing
 
 TARGET_SPEEDUP, TARGET_MEMORY, TARGET_ERROR, TARGET_SWEEP = 5.0, 1.3, 1e-10, 1.8
 TARGET_STORE_MSD = 10.0  # msd from a Zarr store against tidynamics in memory (issue 25)
+PAIRS = 3  # alternating granxr / tidynamics pairs on one core in the big section
 
 
 def make_run(T, N, seed=0, L=60.0):
@@ -90,6 +94,28 @@ def tidy_vacf(v):
     acf = np.mean([tidynamics.acf(v[:, p]) for p in range(v.shape[1])], axis=0)
     m2 = (v.reshape(-1, 2).mean(0) ** 2).sum()
     return (acf - m2) / (acf[0] - m2)
+
+
+def fft_floor(T, N, D=2, repeat=3):
+    """CPU seconds of the msd's real FFTs alone, on one thread: N particles' D rows of T samples,
+    zero-padded to granxr's transform length and transformed in its batches into its reused
+    buffers (median of ``repeat``).  The part of the one-thread msd no other pass can remove: the
+    speed-up over tidynamics of an msd that cost only these transforms."""
+    from granxr.analyses import _kernels as K
+
+    n = K._nfft(T)
+    b = K._batch(N, D, n)
+    buf = np.zeros((b, D, n))
+    buf[..., :T] = np.random.default_rng(0).normal(size=(b, D, T))
+    F = np.empty((b, D, n // 2 + 1), dtype=np.complex128)
+
+    def transforms():
+        for s in range(0, N, b):
+            m = min(b, N - s)
+            K._rfft_into(buf[:m], F[:m], 1)
+
+    transforms()
+    return float(np.median([timed(transforms)[2] for _ in range(repeat)]))
 
 
 def direct_msd(x, lags):
@@ -137,15 +163,6 @@ def section_big(T, N, workdir):
             res["lazy"][(name, how)] = (wall, cpu, peak / nbytes)
     # the same work on one thread (dask's synchronous scheduler), as the reference runs: the
     # threaded CPU above includes what two threads lose to each other on a 2-core host
-    res["sync"] = {}
-    lazy = xr.open_zarr(path, chunks={"time": -1, "particle": 128}, consolidated=False)
-    for name, f in (("msd", A.msd), ("vacf", A.vacf)):
-        with dask.config.set(scheduler="synchronous"):
-            runs = sorted((timed(lambda: f(lazy).compute())[1:] for _ in range(3)), key=lambda r: r[1])
-        wall, cpu = runs[1]
-        res["sync"][name] = (wall, cpu)
-        print(f"granxr {name:5s} from Zarr, catalog chunks, one thread: wall {wall:6.2f} s  cpu {cpu:6.2f} s "
-              "(median of 3)")
     eager = xr.open_zarr(path, consolidated=False).load()
     for name, f in (("msd", A.msd), ("vacf", A.vacf)):
         out, wall, cpu = timed(lambda: f(eager).values)
@@ -157,17 +174,43 @@ def section_big(T, N, workdir):
     x = (eager["position"] + eager["image"] * 60.0).values
     v = eager["velocity"].values
     del eager
-    for name, f, arr in (("msd", tidy_msd, x), ("vacf", tidy_vacf, v)):
-        ref, wall, cpu = timed(f, arr)
-        g = results[name]
-        print(f"tidynamics {name:5s} loop: wall {wall:6.2f} s  cpu {cpu:6.2f} s   "
-              f"rel. diff granxr vs tidynamics (lags 1..T/2): {rel(g[1:T // 2], ref[1:T // 2]):.2e}")
-        one = res["sync"][name][1]
-        print(f"  speed-up {name} (cpu, same run): {cpu / cpu_of[(name, 'memory')]:.1f}x in memory, "
-              f"{cpu / cpu_of[(name, 'catalog chunks')]:.1f}x granxr from Zarr vs tidynamics in memory "
-              f"({cpu / one:.1f}x on one thread)")
-        res["tidy"][name] = (wall, cpu, rel(g[1:T // 2], ref[1:T // 2]), cpu / cpu_of[(name, "memory")],
-                             cpu / cpu_of[(name, "catalog chunks")], cpu / one)
+    # granxr from the store on one thread (dask's synchronous scheduler) and the reference,
+    # alternating on one core: the reference's own setting, and the threaded CPU above includes
+    # what two threads lose to each other on a 2-core host; the speed-up is the median of the
+    # per-pair ratios, as the shared machine's speed drifts over a minute
+    res["sync"], res["pairs"] = {}, PAIRS
+    lazy = xr.open_zarr(path, chunks={"time": -1, "particle": 128}, consolidated=False)
+    allowed = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {max(allowed)})
+    try:
+        res["fft"] = fft_floor(T, N)
+        for name, f, tf, arr in (("msd", A.msd, tidy_msd, x), ("vacf", A.vacf, tidy_vacf, v)):
+            mine, ref_runs = [], []
+            with dask.config.set(scheduler="synchronous"):
+                f(lazy).compute()
+                for _ in range(PAIRS):
+                    mine.append(timed(lambda: f(lazy).compute())[1:])
+                    ref, *wc = timed(tf, arr)
+                    ref_runs.append(wc)
+            ratio = [r[1] / m[1] for m, r in zip(mine, ref_runs)]
+            (wall, one), (twall, cpu) = np.median(mine, axis=0), np.median(ref_runs, axis=0)
+            res["sync"][name] = (wall, one)
+            g = results[name]
+            print(f"granxr {name:5s} from Zarr, catalog chunks, one thread: wall {wall:6.2f} s  "
+                  f"cpu {one:6.2f} s (median of {PAIRS})")
+            print(f"tidynamics {name:5s} loop: wall {twall:6.2f} s  cpu {cpu:6.2f} s (median of {PAIRS})  "
+                  f"rel. diff granxr vs tidynamics (lags 1..T/2): {rel(g[1:T // 2], ref[1:T // 2]):.2e}")
+            print(f"  speed-up {name} (cpu, same run): {cpu / cpu_of[(name, 'memory')]:.1f}x in memory, "
+                  f"{cpu / cpu_of[(name, 'catalog chunks')]:.1f}x granxr from Zarr (threads) vs "
+                  f"tidynamics in memory; on one core {np.median(ratio):.1f}x (pairs {min(ratio):.1f}-"
+                  f"{max(ratio):.1f}x)")
+            res["tidy"][name] = (twall, cpu, rel(g[1:T // 2], ref[1:T // 2]), cpu / cpu_of[(name, "memory")],
+                                 cpu / cpu_of[(name, "catalog chunks")], float(np.median(ratio)),
+                                 cpu / res["fft"], min(ratio), max(ratio))
+            print(f"  {name} costing only granxr's FFTs would be {cpu / res['fft']:.1f}x tidynamics "
+                  f"(the FFTs alone: cpu {res['fft']:.2f} s, {res['fft'] / one:.0%} of granxr's {name})")
+    finally:
+        os.sched_setaffinity(0, allowed)
     lags = np.unique(np.geomspace(1, T - 1, 64).astype(int))
     sub = x[:, :8]
     ref = direct_msd(sub, lags)
@@ -329,19 +372,24 @@ def docs_big(r):
                        ("catalog chunks", "time-contiguous chunks, as `Catalog.open` reads")):
         rows.append((f"granxr from the Zarr store, {label}: wall / CPU s",
                      *(f"{r['lazy'][(m, how)][0]:.2f} / {r['lazy'][(m, how)][1]:.2f}" for m in ("msd", "vacf")), ""))
-    rows.append(("granxr from the store, time-contiguous chunks, one thread (median of 3): wall / CPU s",
+    rows.append((f"granxr from the store, time-contiguous chunks, one thread (median of {r['pairs']}): wall / CPU s",
                  *(f"{r['sync'][m][0]:.2f} / {r['sync'][m][1]:.2f}" for m in ("msd", "vacf")), ""))
     rows.append(("granxr in memory (numpy): wall / CPU s",
                  *(f"{r['eager'][m][0]:.2f} / {r['eager'][m][1]:.2f}" for m in ("msd", "vacf")), ""))
-    rows.append(("tidynamics per-particle loop in memory: wall / CPU s",
+    rows.append((f"tidynamics per-particle loop in memory, one thread (median of {r['pairs']}): wall / CPU s",
                  *(f"{r['tidy'][m][0]:.2f} / {r['tidy'][m][1]:.2f}" for m in ("msd", "vacf")), ""))
     rows.append(("CPU speed-up vs tidynamics, granxr in memory", *(_x(r["tidy"][m][3]) for m in ("msd", "vacf")),
                  f"≥ {TARGET_SPEEDUP:g}×"))
     rows.append(("CPU speed-up vs tidynamics in memory, granxr from the store (time-contiguous chunks)",
                  *(_x(r["tidy"][m][4]) for m in ("msd", "vacf")),
                  f"msd ≥ {TARGET_STORE_MSD:g}×, vacf ≥ {TARGET_SPEEDUP:g}×"))
-    rows.append(("the same on one thread (the reference's setting)",
-                 *(_x(r["tidy"][m][5]) for m in ("msd", "vacf")), f"msd ≥ {TARGET_STORE_MSD:g}×"))
+    rows.append((f"the same on one core, alternating with the reference (the reference's setting): "
+                 f"median (range) of {r['pairs']} pairs",
+                 *(f"{r['tidy'][m][5]:.1f}× ({r['tidy'][m][7]:.1f}–{r['tidy'][m][8]:.1f})" for m in ("msd", "vacf")),
+                 f"msd ≥ {TARGET_STORE_MSD:g}×"))
+    rows.append((f"granxr's real FFTs alone, one thread: {r['fft']:.2f} CPU s "
+                 f"({r['fft'] / r['sync']['msd'][1]:.0%} of msd's); tidynamics / that",
+                 *(_x(r["tidy"][m][6]) for m in ("msd", "vacf")), "the ceiling with these transforms"))
     for how, label in (("store chunks", "store chunks"), ("catalog chunks", "time-contiguous chunks")):
         rows.append((f"peak traced memory / input, from the store ({label})",
                      *(f"{r['lazy'][(m, how)][2]:.2f}" for m in ("msd", "vacf")), f"≤ {TARGET_MEMORY:g}"))
