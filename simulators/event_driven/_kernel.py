@@ -166,6 +166,19 @@ def tree_update(tree, tree_t, P, i, t):
 
 
 @njit(inline="always", **_JIT)
+def cell_step(cx, cy, code, nc):
+    """Cell (cx, cy) of an nc x nc grid after crossing code -1..-4 (x+, x-, y+, y-): returns
+    (cx, cy, wx, wy), the new cell and the image step (±1 through a periodic edge, where the cell
+    wraps; always 0 on a walled axis, never crossed beyond its edge cells).  Integer arithmetic
+    (the direction is unpredictable).  Inlined into :func:`run`."""
+    cx += _STEP_X[np.uintp(-1 - code)]
+    cy += _STEP_Y[np.uintp(-1 - code)]
+    wx = np.int64(cx == nc) - np.int64(cx < 0)
+    wy = np.int64(cy == nc) - np.int64(cy < 0)
+    return cx - wx * nc, cy - wy * nc, wx, wy
+
+
+@njit(inline="always", **_JIT)
 def cell_move(i, c_old, c_new, irec, head):
     """Particle i leaves cell c_old's doubly linked list (``irec`` columns 6 and 7, ``head``)
     and is pushed onto cell c_new's.  Inlined into :func:`run`."""
@@ -200,15 +213,21 @@ def shift_clock(ps, ev_t, cand_t, tree_t, t, tc):
         tree_t[np.uintp(q)] -= t
 
 
+@njit(inline="always", **_JIT)
+def advance(ps, i, t):
+    """Particle i moved to its position at time t by free flight from its local clock
+    (``ps[i, 4]``), which becomes t.  Inlined."""
+    dt = t - ps[i, 4]
+    ps[i, 0] += ps[i, 2] * dt
+    ps[i, 1] += ps[i, 3] * dt
+    ps[i, 4] = t
+
+
 @njit(**_JIT)
 def advance_all(ps, t):
     """Move every particle to its position at time t (free flight from its local clock)."""
     for q in range(ps.shape[0]):
-        uq = np.uintp(q)
-        dtq = t - ps[uq, 4]
-        ps[uq, 0] += ps[uq, 2] * dtq
-        ps[uq, 1] += ps[uq, 3] * dtq
-        ps[uq, 4] = t
+        advance(ps, np.uintp(q), t)
 
 
 @njit(**_JIT)
@@ -218,10 +237,7 @@ def wall_collide(i, w, tnow, ps, mass, inertia, walls, law, ledger, ids):
     inward normal; the energy change goes into ``ledger`` (or None).
     Returns the normal impulse the wall gave (≥ 0)."""
     rough = law.tangential_restitution is not None
-    dti = tnow - ps[i, 4]
-    ps[i, 0] += ps[i, 2] * dti
-    ps[i, 1] += ps[i, 3] * dti
-    ps[i, 4] = tnow
+    advance(ps, i, tnow)
     if ledger is not None:
         ei = kinetic(i, ps, mass, inertia, rough)
     r = ps[i, 5]
@@ -512,18 +528,13 @@ def collide(i, j, tnow, ps, mass, inertia, law, space, ledger, ids, stats):
     r_ij . dp_i.  Inlined: one step of :func:`run`'s loop (the cell crossing and the prediction
     stay written out in the loop: as functions, inlined or not, they make the whole engine
     markedly slower, as ``python benchmarks/compare_builds.py`` shows; the crossing's list
-    update, :func:`cell_move`, and the tree's, :func:`tree_update`, inline without a cost)."""
+    update, :func:`cell_move`, its step, :func:`cell_step`, a disk's free flight, :func:`advance`,
+    and the tree's, :func:`tree_update`, inline without a cost)."""
     is_rough = law.tangential_restitution is not None
     is_tc = law.contact_duration is not None
     L = space.box
-    dti = tnow - ps[i, 4]
-    ps[i, 0] += ps[i, 2] * dti
-    ps[i, 1] += ps[i, 3] * dti
-    ps[i, 4] = tnow
-    dtj = tnow - ps[j, 4]
-    ps[j, 0] += ps[j, 2] * dtj
-    ps[j, 1] += ps[j, 3] * dtj
-    ps[j, 4] = tnow
+    advance(ps, i, tnow)
+    advance(ps, j, tnow)
     dx = KP.min_image(ps[i, 0] - ps[j, 0], L, space.periodic_x)
     dy = KP.min_image(ps[i, 1] - ps[j, 1], L, space.periodic_y)
     soft = False
@@ -625,10 +636,12 @@ def record_frame(fr, frame, row, ps, img, pcoll, sel, tnow, ncoll, space, ledger
 
 
 @njit(**_JIT)
-def heat_kick(ps, mass, irec, ids, heat, k, tnow, ledger):
-    """Heating kick number ``k`` at ``tnow``: every particle synchronised (positions move with
-    the velocities before the kick), kicked (``KP.kick``), its counter incremented (every
-    prediction is stale); the energy gained goes into ``ledger`` (or None)."""
+def heat_kick(ps, mass, irec, ids, heat, ist, tnow, ledger):
+    """Heating kick number ``ist[S_KICK]`` at ``tnow``: every particle synchronised (positions
+    move with the velocities before the kick), kicked (``KP.kick``), its counter incremented
+    (every prediction is stale); the energy gained goes into ``ledger`` (or None).  The kick and
+    event counters ``ist[S_KICK]``, ``ist[S_EVENTS]`` count it."""
+    k = ist[S_KICK]
     advance_all(ps, tnow)
     if ledger is not None:
         KP.add_kinetic(ps[:, 2:4], mass, ids, ledger.ptype, ledger.energy[1], -1.0)
@@ -637,6 +650,29 @@ def heat_kick(ps, mass, irec, ids, heat, k, tnow, ledger):
         KP.add_kinetic(ps[:, 2:4], mass, ids, ledger.ptype, ledger.energy[1], 1.0)
     for q in range(ps.shape[0]):
         irec[np.uintp(q), 3] += 1
+    ist[S_KICK] += 1
+    ist[S_EVENTS] += 1
+
+
+@njit(**_JIT)
+def pair_work(n, nc):
+    """The work arrays of :func:`predict_all`'s pair pass for n particles in nc x nc cells:
+    (cell (n,), start (nc*nc + 1,), order (n,), rec (n, 8), jb (n,))."""
+    return (np.empty(n, np.int64), np.empty(nc * nc + 1, np.int64), np.empty(n, np.int64),
+            np.empty((n, 8)), np.empty(n, np.int64))
+
+
+@njit(**_JIT)
+def finish(ps, ev_t, cand_t, tree_t, fst, tnow, base, tc, resumable):
+    """The end of :func:`run`: every particle synchronised at tnow and the clock re-based to it
+    (unless the state is not ``resumable``, after a collapse); the clock and base stored in fst."""
+    if resumable:
+        advance_all(ps, tnow)  # every local clock is tnow, then 0 after the shift
+        shift_clock(ps, ev_t, cand_t, tree_t, tnow, tc)
+        base += tnow
+        tnow = 0.0
+    fst[F_TNOW] = tnow
+    fst[F_BASE] = base
 
 
 @njit(**_JIT)
@@ -682,11 +718,7 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
     fst[F_EXIT] = np.nan
     next_rebase = ist[S_ITER] + rebase_every
 
-    cs_start = np.empty(nc * nc + 1, np.int64)  # work arrays of pair_candidates
-    cs_order = np.empty(n, np.int64)
-    cs_rec = np.empty((n, 8))
-    cs_jb = np.empty(n, np.int64)
-    cs_cell = np.empty(n, np.int64)
+    cs_cell, cs_start, cs_order, cs_rec, cs_jb = pair_work(n, nc)
     row = KP.frame_row(sel.shape[0])  # a frame of the selected particles, before store_frame
     while True:
         # ---------------- (re)predict pending particles ----------------
@@ -698,12 +730,9 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
         for q in range(npend):
             ii = pending[np.uintp(q)]
             i = np.uintp(ii)
-            dt0 = tnow - ps[i, 4]
-            xi = ps[i, 0] + ps[i, 2] * dt0
-            yi = ps[i, 1] + ps[i, 3] * dt0
-            ps[i, 0] = xi
-            ps[i, 1] = yi
-            ps[i, 4] = tnow
+            advance(ps, i, tnow)
+            xi = ps[i, 0]
+            yi = ps[i, 1]
             vxi = ps[i, 2]
             vyi = ps[i, 3]
             ri = ps[i, 5]
@@ -829,10 +858,8 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
             if tkick < tev:
                 if tkick > tnow:
                     tnow = tkick
-                heat_kick(ps, mass, irec, ids, heat, ist[S_KICK], tnow, ledger)
+                heat_kick(ps, mass, irec, ids, heat, ist, tnow, ledger)
                 rebuild = True  # every velocity changed: predict every particle
-                ist[S_KICK] += 1
-                ist[S_EVENTS] += 1
                 continue
 
         # ---------------- particle event ----------------
@@ -862,19 +889,11 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
         if code >= -4:
             # cell crossing: synchronise, step (through a periodic edge: wrap, count the image;
             # integer arithmetic, the direction is unpredictable), relink the cell lists
-            dti = tnow - ps[i, 4]
-            ps[i, 0] += ps[i, 2] * dti
-            ps[i, 1] += ps[i, 3] * dti
-            ps[i, 4] = tnow
+            advance(ps, i, tnow)
             cx = irec[i, 4]
             cy = irec[i, 5]
             c_old = cy * nc + cx
-            cx += _STEP_X[np.uintp(-1 - code)]
-            cy += _STEP_Y[np.uintp(-1 - code)]
-            wx = np.int64(cx == nc) - np.int64(cx < 0)  # 0 on a walled axis: never beyond its edge
-            wy = np.int64(cy == nc) - np.int64(cy < 0)
-            cx -= wx * nc
-            cy -= wy * nc
+            cx, cy, wx, wy = cell_step(cx, cy, code, nc)
             ps[i, 0] -= wx * L
             ps[i, 1] -= wy * L
             img[i, 0] += wx
@@ -901,13 +920,6 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
         npend = 1
         pmode = 0
 
-    # ---------------- synchronise everybody and re-base ----------------
     ist[S_FRAME] = frame
-    if status != 1:
-        advance_all(ps, tnow)  # every local clock is tnow, then 0 after the shift
-        shift_clock(ps, ev_t, cand_t, tree_t, tnow, is_tc)
-        base += tnow
-        tnow = 0.0
-    fst[F_TNOW] = tnow
-    fst[F_BASE] = base
+    finish(ps, ev_t, cand_t, tree_t, fst, tnow, base, is_tc, status != 1)
     return status
