@@ -9,8 +9,8 @@ Figures printed (``--quick`` shrinks every size by ~5-20x for a smoke run):
    traced memory (tracemalloc, separate pass) relative to the input size; in memory (numpy);
    then from the store on one thread, alternating on one core with a ``tidynamics.msd`` /
    ``tidynamics.acf`` per-particle loop in memory (loading not timed for tidynamics; the median
-   of the per-pair CPU-time ratios); relative error of granxr against tidynamics and against direct O(T) sums at
-   64 lags for 8 particles; and the floor: granxr's real FFTs alone on one thread (same rows,
+   of the per-pair CPU-time ratios); relative error of granxr against tidynamics and against
+   direct O(T) sums at 64 lags for 8 particles; and the floor: granxr's real FFTs alone on one thread (same rows,
    same zero-padded length), the speed-up over tidynamics an analysis costing only those
    transforms would have.
 2. T = 200 000 x N = 10, in memory, both on one core: granxr vs tidynamics, alternating calls
@@ -161,8 +161,6 @@ def section_big(T, N, workdir):
             print(f"granxr {name:5s} from Zarr, {how:22s}: wall {wall:6.2f} s  cpu {cpu:6.2f} s  "
                   f"peak traced {peak / 2**20:5.0f} MiB = {peak / nbytes:.2f} x input")
             res["lazy"][(name, how)] = (wall, cpu, peak / nbytes)
-    # the same work on one thread (dask's synchronous scheduler), as the reference runs: the
-    # threaded CPU above includes what two threads lose to each other on a 2-core host
     eager = xr.open_zarr(path, consolidated=False).load()
     for name, f in (("msd", A.msd), ("vacf", A.vacf)):
         out, wall, cpu = timed(lambda: f(eager).values)

@@ -654,8 +654,7 @@ def test_symmetric_pair_pass_equals_brute_force(boundary, n_side, tracer):
                boundary=boundary)
     n = e.n
     t, hb_j = np.empty(n), np.empty(n, np.int64)
-    work = (np.empty(n, np.int64), np.empty(e.nc * e.nc + 1, np.int64), np.empty(n, np.int64),
-            np.empty((n, 8)), np.empty(n, np.int64))
+    work = K.pair_work(n, e.nc)
     K.pair_candidates(e._space, e.ps, e.irec, *work, t, hb_j)
     ref = _brute_candidates(e.ps[:, :2], e.ps[:, 2:4], e.ps[:, 5], e.irec[:, 4:6], e.nc, e.box,
                             bnd.axes)
