@@ -31,7 +31,7 @@ at lag 16 for T = 2e5 x N = 10; SHORT_K = 8 would give 3e-10 there, hence 16).
 
 Passes over the data (fast path, per batch of BATCH particles; numba kernels from ``_jit``)
 ------------------------------------------------------------------------------------------
-1. ``load``/``load_img``: one pass over the input in its own (time, particle, spatial) order,
+1. ``load``: one pass over the input in its own (time, particle, spatial) order,
    unwrapping ``x + img * L`` on the fly, transposing into the zero-padded (b, D, n) buffer in
    tiles of TILE frames, and summing every row (mean, finiteness check);
 2. ``center``: one pass per row while it is in cache: centre, accumulate ``sq_t``, and the
@@ -135,8 +135,9 @@ def _jit():
         tile = TILE
 
         @numba.njit(**opts)
-        def load(x, s, b, out, sums):  # pragma: no cover - compiled
-            # out[i, d, t] = x[s + i, t, d]; sums[i, d] = sum_t (NaN/inf -> not finite)
+        def load(x, img, L, s, b, out, sums):  # pragma: no cover - compiled
+            # out[i, d, t] = x[s + i, t, d] (+ img * L, a NaN image counting as 0; img None:
+            # no image, compiled away); sums[i, d] = sum_t (NaN/inf -> not finite)
             T, D = x.shape[1], x.shape[2]
             sums[:b] = 0.0
             for t0 in range(0, T, tile):
@@ -146,25 +147,10 @@ def _jit():
                         acc = 0.0
                         for t in range(t0, t1):
                             val = x[s + i, t, d]
-                            out[i, d, t] = val
-                            acc += val
-                        sums[i, d] += acc
-
-        @numba.njit(**opts)
-        def load_img(x, img, L, s, b, out, sums):  # pragma: no cover - compiled
-            # as load, with x + img * L (a NaN image counts as 0)
-            T, D = x.shape[1], x.shape[2]
-            sums[:b] = 0.0
-            for t0 in range(0, T, tile):
-                t1 = min(T, t0 + tile)
-                for i in range(b):
-                    for d in range(D):
-                        acc = 0.0
-                        for t in range(t0, t1):
-                            im = img[s + i, t, d]
-                            val = x[s + i, t, d]
-                            if im == im:
-                                val = val + im * L
+                            if img is not None:
+                                im = img[s + i, t, d]
+                                if im == im:
+                                    val = val + im * L
                             out[i, d, t] = val
                             acc += val
                         sums[i, d] += acc
@@ -242,7 +228,7 @@ def _jit():
                         z = F[i, d, f]
                         spec[f] += z.real * z.real + z.imag * z.imag
 
-        _JIT = {"load": load, "load_img": load_img, "center": center, "zero_bad": zero_bad,
+        _JIT = {"load": load, "center": center, "zero_bad": zero_bad,
                 "power": power}
     return _JIT
 
@@ -371,10 +357,7 @@ def _msd_serial(x: np.ndarray, img: np.ndarray | None, L: float,
     for s in range(0, P, bmax):
         b = min(bmax, P - s)
         # one pass over the input (its own memory order): unwrap, transpose, per-row sums
-        if fimg is None:
-            J["load"](x, s, b, buf, sums)
-        else:
-            J["load_img"](x, fimg, float(L), s, b, buf, sums)
+        J["load"](x, fimg, float(L), s, b, buf, sums)
         good = np.isfinite(sums[:b]).all(axis=-1)
         ngood = int(good.sum())
         if ngood < b:
@@ -488,7 +471,7 @@ def _vacf_serial(v: np.ndarray, workers: int):
     buf, F, sums = _work_buffers(bmax, D, n, T)
     for s in range(0, P, bmax):  # optimistic fast path, as in _msd_block
         b = min(bmax, P - s)
-        J["load"](v, s, b, buf, sums)
+        J["load"](v, None, 0.0, s, b, buf, sums)
         tot = sums[:b]
         good = np.isfinite(tot).all(axis=-1)
         ngood = int(good.sum())

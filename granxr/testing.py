@@ -3,7 +3,8 @@
 :func:`lattice_config` returns a jittered square lattice of equal disks in a periodic box of the
 requested packing fraction, with Maxwellian velocities of zero total momentum:
 ``pos`` (N, 2), ``vel`` (N, 2), ``L``; N = n_side². :func:`make_engine` builds any engine of the
-common engine API on it with equal radii and masses.
+common engine API on it with equal radii and masses; :func:`cross` is the 2D cross product of
+(..., 2) arrays.
 """
 
 from __future__ import annotations
@@ -46,6 +47,11 @@ def make_engine(engine_cls, pos, vel, L, boundary="periodic", radius=0.5, mass=1
     n = len(pos)
     return engine_cls(position=pos, velocity=vel, radius=np.broadcast_to(radius, (n,)).copy(),
                       mass=np.broadcast_to(mass, (n,)).copy(), box=L, boundary=boundary, **kw)
+
+
+def cross(a, b):
+    """z component of a x b for (..., 2) arrays: (...,)."""
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
 def enskog_rate(phi, T, sigma=1.0, m=1.0):

@@ -12,8 +12,7 @@ from granxr.boundary import make_boundary
 from granxr.simulators.event_driven import _kernel as K
 from granxr.simulators.event_driven.engine import Engine, InelasticCollapseError
 
-from granxr.testing import enskog_rate as _enskog_rate
-from granxr.testing import lattice_config, make_engine
+from granxr.testing import cross, enskog_rate, lattice_config, make_engine
 
 # one worker runs this file: its module fixtures are made once (pytest-xdist, --dist loadgroup)
 pytestmark = pytest.mark.xdist_group("test_event_driven_engine")
@@ -24,14 +23,6 @@ R = 0.5
 # ----------------------------------------------------------------------------- helpers
 def make(pos, vel, L, boundary="periodic", radius=R, mass=1.0, **kw):
     return make_engine(Engine, pos, vel, L, boundary=boundary, radius=radius, mass=mass, **kw)
-
-
-def enskog_rate(phi, T, sigma=2 * R, m=1.0):
-    return _enskog_rate(phi, T, sigma=sigma, m=m)
-
-
-def cross(a, b):
-    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
 def analytic_pair(ri, rj, vi, vj, wi, wj, Ri, Rj, mi, mj, Ii, Ij, en, beta, mu):
@@ -684,4 +675,4 @@ def test_dilute_gases_get_fewer_larger_cells_and_the_same_physics(phi):
     c0, t0 = e.collisions, e.time
     e.run_until(t0 + 4000.0 * (0.02 / phi))
     rate = 2 * (e.collisions - c0) / n / (e.time - t0)
-    assert rate == pytest.approx(_enskog_rate(phi, T), rel=0.05)
+    assert rate == pytest.approx(enskog_rate(phi, T), rel=0.05)

@@ -13,8 +13,7 @@ import pytest
 from granxr.simulators.time_step import _kernel as K
 from granxr.simulators.time_step.engine import Engine, clamped_collision, contact_law
 
-from granxr.testing import enskog_rate as _enskog_rate
-from granxr.testing import lattice_config, make_engine
+from granxr.testing import cross, enskog_rate, lattice_config, make_engine
 
 R = 0.5
 TAU = 0.002
@@ -23,14 +22,6 @@ TAU = 0.002
 # ----------------------------------------------------------------------------- helpers
 def make(pos, vel, L, boundary="periodic", radius=R, mass=1.0, **kw):
     return make_engine(Engine, pos, vel, L, boundary=boundary, radius=radius, mass=mass, **kw)
-
-
-def enskog_rate(phi, T, sigma=2 * R, m=1.0):
-    return _enskog_rate(phi, T, sigma=sigma, m=m)
-
-
-def cross(a, b):
-    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
 def separation(r, v, sig):
@@ -307,7 +298,7 @@ def _energy_increments(spc, n_side=20, t_eq=0.3, dt_meas=0.1, k=30):
     return e, np.sqrt(np.mean(np.diff(E) ** 2)) / E[0], (E[-1] - E[0]) / E[0]
 
 
-def test_elastic_gas_energy_order_and_enskog_rate():
+def test_elastic_gas_energy_order_andenskog_rate():
     e25, rms25, drift25 = _energy_increments(25)
     e50, rms50, drift50 = _energy_increments(50)
     # per-collision energy errors add like a random walk; their size is second order (or better)
