@@ -404,6 +404,25 @@ def sync_kinetic(vel, frc, imass, mass, spin, trq, inertia, hdt, ids, ptype, out
         out[ptype[ids[uq]]] += e
 
 
+@njit(inline="always", **_JIT)
+def snapshot(st, sel, hdt, is_rough, o_xy, o_vel, o_img, o_spin, o_pc):
+    """The step-boundary state of particles ``sel`` (nsel,) into (nsel, 2) o_xy, o_vel, o_img and
+    (nsel,) o_spin (rough disks only), o_pc: position, velocity v_half + F dt/2m, image, spin
+    w_half + T dt/2I, pair-collision count.  Inlined into :func:`run`."""
+    pos, vel, frc, _vp, img, spin, trq, _rad, _mass, imass, inertia, pcoll = st[:12]
+    for q in range(sel.shape[0]):
+        p = np.uintp(sel[q])
+        o_xy[q, 0] = pos[p, 0]
+        o_xy[q, 1] = pos[p, 1]
+        o_vel[q, 0] = vel[p, 0] + hdt * frc[p, 0] * imass[p]
+        o_vel[q, 1] = vel[p, 1] + hdt * frc[p, 1] * imass[p]
+        o_img[q, 0] = img[p, 0]
+        o_img[q, 1] = img[p, 1]
+        if is_rough:
+            o_spin[q] = spin[p] + hdt * trq[p] / inertia[p]
+        o_pc[q] = pcoll[p]
+
+
 @njit(**_JIT)
 def run(space, contact, heat, st, nb_start, nb_j, nb_flag, nb_xi, times, sel, fr, target_step, stop_i,
         init, ledger):
@@ -478,17 +497,7 @@ def run(space, contact, heat, st, nb_start, nb_j, nb_flag, nb_xi, times, sel, fr
             break
         # ---------------- frames at this step boundary ----------------
         while frame < nframes and times[frame] <= t + tol:
-            for q in range(nsel):
-                p = np.uintp(sel[q])
-                f_xy[q, 0] = pos[p, 0]
-                f_xy[q, 1] = pos[p, 1]
-                f_vel[q, 0] = vel[p, 0] + hdt * frc[p, 0] * imass[p]
-                f_vel[q, 1] = vel[p, 1] + hdt * frc[p, 1] * imass[p]
-                f_img[q, 0] = img[p, 0]
-                f_img[q, 1] = img[p, 1]
-                if is_rough:
-                    f_spin[q] = spin[p] + hdt * trq[p] / inertia[p]
-                f_pc[q] = pcoll[p]
+            snapshot(st, sel, hdt, is_rough, f_xy, f_vel, f_img, f_spin, f_pc)
             KP.store_frame(fr, frame, row, ist[S_COLL], L, space.periodic_x, space.periodic_y)
             if ledger is not None:
                 ledger.frames[frame, 0] = ledger.energy[0]
@@ -518,17 +527,7 @@ def run(space, contact, heat, st, nb_start, nb_j, nb_flag, nb_xi, times, sel, fr
         t1 = (step + 1) * dt
         inside = frame < nframes and times[frame] < t1 - tol
         if inside:
-            for q in range(nsel):
-                p = np.uintp(sel[q])
-                b_pos[q, 0] = pos[p, 0]
-                b_pos[q, 1] = pos[p, 1]
-                b_vel[q, 0] = vel[p, 0] + hdt * frc[p, 0] * imass[p]
-                b_vel[q, 1] = vel[p, 1] + hdt * frc[p, 1] * imass[p]
-                b_img[q, 0] = img[p, 0]
-                b_img[q, 1] = img[p, 1]
-                if is_rough:
-                    b_spin[q] = spin[p] + hdt * trq[p] / inertia[p]
-                b_pc[q] = pcoll[p]
+            snapshot(st, sel, hdt, is_rough, b_pos, b_vel, b_img, b_spin, b_pc)
         coll0 = ist[S_COLL]
         if ledger is not None and inside:
             e_start[0] = ledger.energy[0]
