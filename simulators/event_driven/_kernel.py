@@ -30,7 +30,6 @@ Arrays (N particles, nc x nc cells, P = power of two >= max(N, 2))
                             prediction), 3 counter (incremented whenever the velocity changes),
                             4-5 cell coordinates cx, cy, 6-7 nxt/prv of the doubly linked cell list
     head    (nc*nc,) int32  first particle of each cell (-1 empty)
-    ev_t    (N + 1,) float64  predicted event time of each particle (ev_t[N] = inf sentinel)
     ev_code (irec col 0)    >= 0: collision partner; -1/-2 cross x+/x-; -3/-4 cross y+/y-;
                             -5 - w: wall w of ``space.walls`` (a geometry record of
                             :mod:`granxr.boundary_kernels`: the prediction asks it ``wall_time``,
@@ -39,10 +38,12 @@ Arrays (N particles, nc x nc cells, P = power of two >= max(N, 2))
                             the event is min(candidate, cell crossing, wall).  After a crossing only
                             the 3 newly adjacent cells are scanned if the candidate is still valid
                             (or there is none).
-    tree    (2P,) int32     tournament tree of particle indices (tree[1] = next particle event);
-    tree_t  (2P,) float64   the event time of each node's particle (a node's sibling is compared
-                            without reading ev_t through its index)
-                            updated leaf-to-root with the winner carried in registers (branch-free)
+    tree    (2P,) int32     tournament tree of particle indices (tree[1] = next particle event;
+                            leaf P + i is particle i, leaves P + N … 2P - 1 hold N at time inf)
+    tree_t  (2P,) float64   the event time of each node's particle (leaf P + i: particle i's
+                            predicted event, the only copy); a node's sibling is compared without
+                            an indirection, updated leaf-to-root with the winner carried in
+                            registers (branch-free)
     pcoll   (N,) int64      per-particle pair-collision counts
     fst     float64 state   (F_*): tnow, base, virial, collapse-window start (absolute), exit time,
                             the normal momentum taken by the walls
@@ -77,7 +78,7 @@ from numba import njit
 
 Law = KP.Law
 Control = namedtuple("Control", ["n", "tree_size", "window", "rebase", "collapse_rate", "sigma"])
-State = namedtuple("State", ["ps", "mass", "inertia", "img", "irec", "head", "ev_t", "cand_t", "tree", "tree_t",
+State = namedtuple("State", ["ps", "mass", "inertia", "img", "irec", "head", "cand_t", "tree", "tree_t",
                              "pcoll", "fst", "ist", "ids"])
 # fst
 F_TNOW = 0
@@ -199,13 +200,12 @@ def cell_move(i, c_old, c_new, irec, head):
 
 
 @njit(**_JIT)
-def shift_clock(ps, ev_t, cand_t, tree_t, t, tc):
+def shift_clock(ps, cand_t, tree_t, t, tc):
     """Re-base every relative time by t (the kernel's clock then reads t lower): local clocks,
     event, candidate and tree times, and the TC model's last-collision times if ``tc``."""
     for q in range(ps.shape[0]):
         uq = np.uintp(q)
         ps[uq, 4] -= t
-        ev_t[uq] -= t
         cand_t[uq] -= t
         if tc:
             ps[uq, 7] -= t
@@ -438,7 +438,7 @@ def pair_pass(space, ps, irec, cell, start, order, rec, jb):
 
 
 @njit(**_JIT)
-def predict_all(space, ps, irec, ev_t, cand_t, tree, tree_t, tnow, cs_cell, cs_start, cs_order, cs_rec, cs_jb):
+def predict_all(space, ps, irec, cand_t, tree, tree_t, tnow, cs_cell, cs_start, cs_order, cs_rec, cs_jb):
     """Predict every particle at ``tnow`` and rebuild the tournament tree bottom-up (start,
     re-sorting, heating kicks): all synchronised, the pair candidates from the symmetric pass
     (:func:`pair_pass`), then each particle's cell crossing or wall and its event, in one
@@ -453,6 +453,7 @@ def predict_all(space, ps, irec, ev_t, cand_t, tree, tree_t, tnow, cs_cell, cs_s
     nc = space.nc
     w = space.cell
     inf = np.inf
+    P = tree.shape[0] // 2
     advance_all(ps, tnow)
     pair_pass(space, ps, irec, cs_cell, cs_start, cs_order, cs_rec, cs_jb)
     for k in range(n):  # in cell order: the pair pass's records are read in sequence
@@ -496,12 +497,12 @@ def predict_all(space, ps, irec, ev_t, cand_t, tree, tree_t, tnow, cs_cell, cs_s
         cfirst = np.int64(cbest < best)
         best = min(cbest, best)
         code = code + (cj - code) * cfirst
-        ev_t[i] = tnow + best
+        tree_t[np.uintp(P) + i] = tnow + best
         irec[i, 0] = code
-    P = tree.shape[0] // 2
     for q in range(P):
         tree[np.uintp(P + q)] = q if q < n else n
-        tree_t[np.uintp(P + q)] = ev_t[np.uintp(q)] if q < n else inf
+        if q >= n:
+            tree_t[np.uintp(P + q)] = inf
     for k in range(P - 1, 0, -1):
         a_ = tree[np.uintp(2 * k)]
         b_ = tree[np.uintp(2 * k + 1)]
@@ -662,12 +663,12 @@ def pair_work(n, nc):
 
 
 @njit(**_JIT)
-def finish(ps, ev_t, cand_t, tree_t, fst, tnow, base, tc, resumable):
+def finish(ps, cand_t, tree_t, fst, tnow, base, tc, resumable):
     """The end of :func:`run`: every particle synchronised at tnow and the clock re-based to it
     (unless the state is not ``resumable``, after a collapse); the clock and base stored in fst."""
     if resumable:
         advance_all(ps, tnow)  # every local clock is tnow, then 0 after the shift
-        shift_clock(ps, ev_t, cand_t, tree_t, tnow, tc)
+        shift_clock(ps, cand_t, tree_t, tnow, tc)
         base += tnow
         tnow = 0.0
     fst[F_TNOW] = tnow
@@ -693,7 +694,7 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
     is_px = space.periodic_x is not None
     is_py = space.periodic_y is not None
     is_tc = law.contact_duration is not None
-    ps, mass, inertia, img, irec, head, ev_t, cand_t, tree, tree_t, pcoll, fst, ist, ids = st
+    ps, mass, inertia, img, irec, head, cand_t, tree, tree_t, pcoll, fst, ist, ids = st
 
     n = ctl.n
     nc = space.nc
@@ -723,7 +724,7 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
         # ---------------- (re)predict pending particles ----------------
         if rebuild:
             # every particle: synchronise, all pair candidates in one symmetric pass, the tree in O(N)
-            predict_all(space, ps, irec, ev_t, cand_t, tree, tree_t, tnow, cs_cell, cs_start, cs_order, cs_rec, cs_jb)
+            predict_all(space, ps, irec, cand_t, tree, tree_t, tnow, cs_cell, cs_start, cs_order, cs_rec, cs_jb)
             rebuild = False
             npend = 0
         for q in range(npend):
@@ -813,7 +814,6 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
             cfirst = np.int64(cbest < tcross)
             best = min(cbest, tcross)
             code = ccross + (cj - ccross) * cfirst
-            ev_t[i] = tnow + best
             irec[i, 0] = code
             tree_update(tree, tree_t, P, ii, tnow + best)
         npend = 0
@@ -827,7 +827,7 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
             break
         if ist[S_ITER] >= next_rebase:
             next_rebase = ist[S_ITER] + rebase_every
-            shift_clock(ps, ev_t, cand_t, tree_t, tnow, is_tc)
+            shift_clock(ps, cand_t, tree_t, tnow, is_tc)
             base += tnow
             tnow = 0.0
 
@@ -920,5 +920,5 @@ def run(space, law, heat, ctl, st, times, sel, fr, stop_i, rebuild, max_iter, le
         pmode = 0
 
     ist[S_FRAME] = frame
-    finish(ps, ev_t, cand_t, tree_t, fst, tnow, base, is_tc, status != 1)
+    finish(ps, cand_t, tree_t, fst, tnow, base, is_tc, status != 1)
     return status

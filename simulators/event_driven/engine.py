@@ -138,7 +138,6 @@ class Engine(KernelCounters):
         self.irec = np.zeros((n, 8), np.int32)
         self.irec[:, 1] = -1
         self.head = np.full(nc * nc, -1, np.int32)
-        self.ev_t = np.full(n + 1, np.inf)
         self.cand_t = np.full(n, np.inf)
         self.tree = np.zeros(2 * p2, np.int32)
         self.tree_t = np.full(2 * p2, np.inf)
@@ -192,8 +191,8 @@ class Engine(KernelCounters):
             sel_int = self.inv[sel]
             stop_int = int(self.inv[stop_i]) if stop_i >= 0 else -1
             max_iter = int(self.ist[K.S_ITER]) + self._resort_every
-            st = K.State(self.ps, self._m, self._I, self.img, self.irec, self.head, self.ev_t,
-                         self.cand_t, self.tree, self.tree_t, self.pcoll, self.fst, self.ist, self.ids)
+            st = K.State(self.ps, self._m, self._I, self.img, self.irec, self.head, self.cand_t,
+                         self.tree, self.tree_t, self.pcoll, self.fst, self.ist, self.ids)
             status = K.run(self._space, self._law, self._heat, self._ctl, st, times[done:], sel_int,
                            KP.frames_from(fr, done), np.int64(stop_int), rebuild, np.int64(max_iter),
                            KP.ledger_from(lg, done), self._tau, self._stats)
