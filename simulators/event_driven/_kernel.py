@@ -214,12 +214,18 @@ def shift_clock(ps, cand_t, tree_t, t, tc):
 
 
 @njit(inline="always", **_JIT)
-def advance(ps, i, t):
-    """Particle i moved to its position at time t by free flight from its local clock
-    (``ps[i, 4]``), which becomes t.  Inlined."""
+def position(ps, i, t):
+    """(x, y) of particle i at time t, by free flight from its local clock (``ps[i, 4]``).
+    Inlined."""
     dt = t - ps[i, 4]
-    ps[i, 0] += ps[i, 2] * dt
-    ps[i, 1] += ps[i, 3] * dt
+    return ps[i, 0] + ps[i, 2] * dt, ps[i, 1] + ps[i, 3] * dt
+
+
+@njit(inline="always", **_JIT)
+def advance(ps, i, t):
+    """Particle i moved to its :func:`position` at time t, and its local clock set to t.
+    Inlined."""
+    ps[i, 0], ps[i, 1] = position(ps, i, t)
     ps[i, 4] = t
 
 
@@ -500,9 +506,9 @@ def predict_all(space, ps, irec, cand_t, tree, tree_t, tnow, cs_cell, cs_start, 
         tree_t[np.uintp(P) + i] = tnow + best
         irec[i, 0] = code
     for q in range(P):
-        tree[np.uintp(P + q)] = q if q < n else n
-        if q >= n:
-            tree_t[np.uintp(P + q)] = inf
+        tree[np.uintp(P + q)] = min(q, n)
+    for q in range(n, P):  # the padding leaves: particle n, never due
+        tree_t[np.uintp(P + q)] = inf
     for k in range(P - 1, 0, -1):
         a_ = tree[np.uintp(2 * k)]
         b_ = tree[np.uintp(2 * k + 1)]
@@ -605,9 +611,9 @@ def tau_sample(tau, ps, img, ids, L, tnow):
     for q in range(ps.shape[0]):
         uq = np.uintp(q)
         c = np.uintp(tau.col[ids[uq]])
-        dtp = tnow - ps[uq, 4]
-        tau.bx[0, h, 0, c] = ps[uq, 0] + ps[uq, 2] * dtp + img[uq, 0] * L
-        tau.bx[0, h, 1, c] = ps[uq, 1] + ps[uq, 3] * dtp + img[uq, 1] * L
+        x, y = position(ps, uq, tnow)
+        tau.bx[0, h, 0, c] = x + img[uq, 0] * L
+        tau.bx[0, h, 1, c] = y + img[uq, 1] * L
         tau.bv[0, h, 0, c] = ps[uq, 2]
         tau.bv[0, h, 1, c] = ps[uq, 3]
     MT.settle(tau, h)
@@ -620,9 +626,7 @@ def record_frame(fr, frame, row, ps, img, pcoll, sel, tnow, ncoll, space, ledger
     f_xy, f_img, f_vel, f_spin, f_pc = row
     for q in range(sel.shape[0]):
         p = np.uintp(sel[q])
-        dtp = tnow - ps[p, 4]
-        f_xy[q, 0] = ps[p, 0] + ps[p, 2] * dtp
-        f_xy[q, 1] = ps[p, 1] + ps[p, 3] * dtp
+        f_xy[q, 0], f_xy[q, 1] = position(ps, p, tnow)
         f_img[q, 0] = img[p, 0]
         f_img[q, 1] = img[p, 1]
         f_vel[q, 0] = ps[p, 2]
