@@ -140,8 +140,9 @@ _MAP_FAILED = (1 << 64) - 1  # (void *) -1
 def _mapped(info: ChunkedArray, lo, hi, chunk_bytes) -> np.ndarray | None:
     """The block lo..hi as a read-only view of its chunk files mapped one after the other into
     one address range (no copy: the pages are the OS's file cache), or None if the block is not
-    whole chunks along every axis but the first, starting at a chunk boundary, or a chunk file
-    is missing or of another size. Unmapped when the last view of it goes."""
+    one chunk along every axis but the first (a whole chunk, or the part of the array's last
+    chunk that the array holds: a strided view), starting at a chunk boundary, or a chunk file is
+    missing or of another size. Unmapped when the last view of it goes."""
     import ctypes
     import mmap
     import weakref
@@ -149,7 +150,9 @@ def _mapped(info: ChunkedArray, lo, hi, chunk_bytes) -> np.ndarray | None:
     cs = info.chunks
     if sys.platform != "linux" or chunk_bytes % mmap.PAGESIZE or lo[0] % cs[0]:
         return None
-    if any(l % c or h - l != c for l, h, c in zip(lo[1:], hi[1:], cs[1:])):
+    # one chunk along every other axis: a whole one, or the array's last (its file is whole)
+    if any(l % c or not (h - l == c or l < h == n < l + c)
+           for l, h, c, n in zip(lo[1:], hi[1:], cs[1:], info.shape[1:])):
         return None
     first, last = lo[0] // cs[0], (hi[0] - 1) // cs[0]
     rest = tuple(l // c for l, c in zip(lo[1:], cs[1:]))
@@ -177,8 +180,8 @@ def _mapped(info: ChunkedArray, lo, hi, chunk_bytes) -> np.ndarray | None:
     finally:
         for fd in fds:
             os.close(fd)
-    rows = hi[0] - lo[0]
-    arr = np.frombuffer(buf, dtype=info.dtype).reshape((-1,) + cs[1:])[:rows]
+    arr = np.frombuffer(buf, dtype=info.dtype).reshape((-1,) + cs[1:])
+    arr = arr[tuple(slice(0, h - l) for l, h in zip(lo, hi))]
     arr.flags.writeable = False
     return arr
 

@@ -228,11 +228,12 @@ def test_blocks_are_read_where_they_are_computed(tmp_path):
 @pytest.mark.parametrize("compress", [False, True])
 def test_direct_zarr_reads_equal_zarr_reads(tmp_path, compress):
     """analyses._zarr_direct reads every block (mapped whole chunks, partial chunks, edge chunks,
-    zstd chunks, missing chunks) exactly as zarr does, and msd from the store is unchanged."""
+    zstd chunks, missing chunks) exactly as zarr does, and msd from the store is unchanged. The
+    particle blocks of time-contiguous chunks, the last (4 of 8 particles) too, are mapped."""
     from granxr.analyses import _zarr_direct as Z
     from zarr.codecs import ZstdCodec
 
-    ds = _run(3, T=150, N=40)
+    ds = _run(3, T=150, N=44)
     ds["position"][:, 16:24] = np.nan  # a chunk of fill values: zarr writes no file for it
     path = tmp_path / "run.zarr"
     enc = {v: {"chunks": (64, 8, 2)} for v in ("position", "image")}
@@ -248,6 +249,13 @@ def test_direct_zarr_reads_equal_zarr_reads(tmp_path, compress):
             np.testing.assert_array_equal(fast.values, lazy[v].values)
             with dask.config.set(scheduler="sync"):
                 np.testing.assert_array_equal(fast.data.compute(), ds[v].values)
+            if chunks == {"time": -1, "particle": 8} and not compress:
+                info = next(t.args[0].value for t in graph.values() if getattr(t, "func", None) is Z.read)
+                for p0 in (8, 40):  # a whole block, then the array's last, partial one
+                    key = (slice(0, 150), slice(p0, min(p0 + 8, 44)), slice(0, 2))
+                    block = Z._read(info, key)
+                    assert not block.flags.writeable, p0  # the mapped files, not a copy
+                    np.testing.assert_array_equal(block, ds[v].values[key])
     lazy = xr.open_zarr(path, chunks={"time": -1, "particle": 8}, consolidated=False)
     ref = A.msd(ds.compute()).values
     np.testing.assert_allclose(A.msd(lazy).values, ref, rtol=1e-12, equal_nan=True)
