@@ -4,7 +4,8 @@
 requested packing fraction, with Maxwellian velocities of zero total momentum:
 ``pos`` (N, 2), ``vel`` (N, 2), ``L``; N = n_side². :func:`make_engine` builds any engine of the
 common engine API on it with equal radii and masses; :func:`cross` is the 2D cross product of
-(..., 2) arrays.
+(..., 2) arrays; :func:`enskog_rate` the Enskog collision rate and :func:`haff_cooling` a free
+cooling run against Haff's law.
 """
 
 from __future__ import annotations
@@ -60,6 +61,32 @@ def enskog_rate(phi, T, sigma=1.0, m=1.0):
 
     n = theory.number_density(phi, sigma / 2)
     return float(theory.enskog_rate(n, sigma, theory.chi_henderson(phi), T, m))
+
+
+def haff_cooling(make, phi, restitution, seeds, relax, n_side=20):
+    """Homogeneous cooling of ``n_side``² disks at ``phi`` against Haff's law, one run a seed.
+
+    ``make(pos, vel, L, **kw)`` builds an engine of the common API. Each run relaxes the lattice
+    elastically for ``relax`` time units, rescales the velocities to T = 1 with zero mean, then
+    cools with ``normal_restitution=restitution``; T(t) / T_Haff(t) = T(t) (1 + t/t0)² is taken
+    at t = t0/4 and t0/2, with t0 = 4 / ((1 - e_n²) ω_E(T = 1)) (2D).
+    Returns (mean ratio (2,), its standard error (2,), mean T(t0/2)/T(0))."""
+    ratios, cooled = [], []
+    for seed in seeds:
+        pos, vel, L = lattice_config(n_side, phi, seed=seed)
+        el = make(pos, vel, L)
+        el.run_until(relax)
+        st = el.state()
+        v = st["velocity"] - st["velocity"].mean(0)
+        v /= np.sqrt(np.mean(v ** 2))
+        e = make(st["position"], v, L, normal_restitution=restitution)
+        t0 = 4.0 / ((1 - restitution ** 2) * enskog_rate(phi, 1.0))
+        ts = np.array([0.0, 0.25, 0.5]) * t0
+        T = np.mean(e.sample(e.time + ts)["velocity"] ** 2, axis=(1, 2))
+        ratios.append(T[1:] * (1 + ts[1:] / t0) ** 2)
+        cooled.append(T[2] / T[0])
+    r = np.array(ratios)
+    return r.mean(0), r.std(0, ddof=1) / math.sqrt(len(r)), float(np.mean(cooled))
 
 
 _COMPILE_SNIPPET = """

@@ -12,7 +12,7 @@ from granxr.boundary import make_boundary
 from granxr.simulators.event_driven import _kernel as K
 from granxr.simulators.event_driven.engine import Engine, InelasticCollapseError
 
-from granxr.testing import cross, enskog_rate, lattice_config, make_engine
+from granxr.testing import cross, enskog_rate, haff_cooling, lattice_config, make_engine
 
 # one worker runs this file: its module fixtures are made once (pytest-xdist, --dist loadgroup)
 pytestmark = pytest.mark.xdist_group("test_event_driven_engine")
@@ -339,28 +339,11 @@ def test_stop_on_wall():
 # ----------------------------------------------------------------------------- inelastic
 def test_haff_law():
     """Homogeneous cooling, e_n = 0.9, phi = 0.1, N = 400, up to t0/2 (before clustering)."""
-    phi, en = 0.1, 0.9
-    ratios, cooled = [], []
-    for seed in range(12):
-        pos, vel, L = lattice_config(20, phi, seed=seed)
-        e = make(pos, vel, L)
-        e.run_until(10.0)  # equilibrate structure elastically
-        st = e.state()
-        v = st["velocity"] - st["velocity"].mean(0)
-        v /= np.sqrt(np.mean(v ** 2))
-        e = make(st["position"], v, L, normal_restitution=en)
-        t0 = 4 / ((1 - en ** 2) * enskog_rate(phi, 1.0))
-        ts = np.array([0.0, 0.25, 0.5]) * t0
-        s = e.sample(ts)
-        T = np.mean(s["velocity"] ** 2, axis=(1, 2))
-        ratios.append(T[1:] / (1 / (1 + ts[1:] / t0) ** 2))
-        cooled.append(T[2] / T[0])
-    ratios = np.array(ratios)
-    m, se = ratios.mean(0), ratios.std(0, ddof=1) / math.sqrt(len(ratios))
+    m, se, cooled = haff_cooling(make, 0.1, 0.9, range(12), relax=10.0)
     # statistical error (4 sigma) + 1 % for the Sonine / finite-size corrections
     assert np.all(np.abs(m - 1) < 4 * se + 0.01), (m, se)
     # the gas did cool: T(t0/2)/T(0) = 0.444 by Haff's law, 1 without dissipation
-    assert np.mean(cooled) < 0.6, cooled
+    assert cooled < 0.6, cooled
 
 
 def test_collapse_raises_without_tc_and_tc_prevents_it():

@@ -10,10 +10,9 @@ import math
 
 import numpy as np
 import pytest
-from granxr.simulators.time_step import _kernel as K
 from granxr.simulators.time_step.engine import Engine, clamped_collision, contact_law
 
-from granxr.testing import cross, enskog_rate, lattice_config, make_engine
+from granxr.testing import cross, enskog_rate, haff_cooling, lattice_config, make_engine
 
 R = 0.5
 TAU = 0.002
@@ -327,27 +326,10 @@ def test_haff_cooling():
     """Homogeneous cooling, e_n = 0.9, phi = 0.3, N = 400, up to t0/2 (before clustering), 4 seeds.
     Tolerance: 4 standard errors + 2 % (at phi = 0.3 the Enskog rate of this small system is a few %
     off: the event-driven engine, same initial states, gives T/T_Haff = 1.01 at t0/4, 1.05 at t0/2)."""
-    phi, en = 0.3, 0.9
-    ratios, cooled = [], []
-    for seed in range(4):
-        pos, vel, L = lattice_config(20, phi, seed=seed)
-        el = make(pos, vel, L)
-        el.run_until(2.0)  # relax the lattice (elastic)
-        st = el.state()
-        v = st["velocity"] - st["velocity"].mean(0)
-        v /= np.sqrt(np.mean(v ** 2))
-        e = make(st["position"], v, L, normal_restitution=en)
-        t0 = 4.0 / ((1 - en ** 2) * enskog_rate(phi, 1.0))
-        ts = np.array([0.0, 0.25, 0.5]) * t0
-        s = e.sample(e.time + ts)
-        T = np.mean(s["velocity"] ** 2, axis=(1, 2))
-        ratios.append(T[1:] / (1 / (1 + ts[1:] / t0) ** 2))
-        cooled.append(T[2] / T[0])
-    ratios = np.array(ratios)
-    m, se = ratios.mean(0), ratios.std(0, ddof=1) / math.sqrt(len(ratios))
+    m, se, cooled = haff_cooling(make, 0.3, 0.9, range(4), relax=2.0)
     assert np.all(np.abs(m - 1) < 4 * se + 0.02), (m, se)
     # the gas did cool: T(t0/2)/T(0) = 0.444 by Haff's law, 1 without dissipation
-    assert np.mean(cooled) < 0.6, cooled
+    assert cooled < 0.6, cooled
 
 
 def test_determinism_and_chunking():
