@@ -159,6 +159,7 @@ def _currents(tau, h):
     for kk in range(K):
         tau.jk[s, kk] = acc[kk]
 
+
 @numba.njit(cache=True, fastmath=True, error_model="numpy")
 def _bulk(tau, h):
     """Add sample ``tick`` of level 0 row h to the bulk escapes (``bsum``, ``bcnt``, ``bexit``)."""
