@@ -151,7 +151,7 @@ def _mapped(info: ChunkedArray, lo, hi, chunk_bytes) -> np.ndarray | None:
     if sys.platform != "linux" or chunk_bytes % mmap.PAGESIZE or lo[0] % cs[0]:
         return None
     # one chunk along every other axis: a whole one, or the array's last (its file is whole)
-    if any(l % c or not (h - l == c or l < h == n < l + c)
+    if any(l % c or not (h - l == c or (h == n and h - l < c))
            for l, h, c, n in zip(lo[1:], hi[1:], cs[1:], info.shape[1:])):
         return None
     first, last = lo[0] // cs[0], (hi[0] - 1) // cs[0]

@@ -10,9 +10,9 @@ Figures printed (``--quick`` shrinks every size by ~5-20x for a smoke run):
    then from the store on one thread, alternating on one core with a ``tidynamics.msd`` /
    ``tidynamics.acf`` per-particle loop in memory (loading not timed for tidynamics; the median
    of the per-pair CPU-time ratios); relative error of granxr against tidynamics and against
-   direct O(T) sums at 64 lags for 8 particles; and the floor: granxr's real FFTs alone on one thread (same rows,
-   same zero-padded length), the speed-up over tidynamics an analysis costing only those
-   transforms would have.
+   direct O(T) sums at 64 lags for 8 particles; and the floor: granxr's real FFTs alone on one
+   thread (same rows, same zero-padded length), the speed-up over tidynamics an analysis
+   costing only those transforms would have.
 2. T = 200 000 x N = 10, in memory, both on one core: granxr vs tidynamics, alternating calls
    (median of the per-pair CPU-time ratios); then granxr's wall time on all cores.
 3. A sweep of 32 runs of T = 20 000 x N = 1536 (stacked along ``box``, stored as the catalog

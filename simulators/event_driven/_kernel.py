@@ -335,14 +335,16 @@ def pair_pass(space, ps, irec, cell, start, order, rec, jb):
     """Earliest collision candidate of every particle, all synchronised (one clock), each pair
     evaluated once: half shell of cells (own cell after i, then E, NW, N, NE).
     Leaves, by sorted position k, rec[k, 5] the candidate's time (inf: none) and jb[k] (the
-    partner's sorted position, or -1).  Used when *every* particle is predicted (start, re-sorting, heating kicks): half the pair
-    evaluations of N full scans.  Both disks' bests are updated by their times with ``min`` and
-    integer masks (float selects compile to branches that mispredict on a gas).
+    partner's sorted position, or -1).  Used when *every* particle is predicted (start,
+    re-sorting, heating kicks): half the pair evaluations of N full scans.  Both disks' bests
+    are updated by their times with ``min`` and integer masks (float selects compile to branches
+    that mispredict on a gas).
 
     The particles are first counting-sorted by cell into ``rec`` (N, 8) float64 (x, y, vx, vy,
-    radius, best time, unused (a row is 64 bytes), scratch; ``order`` (N,) int64 sorted position -> particle, ``start``
-    (nc*nc + 1,) int64 first sorted position of each cell, ``jb`` (N,) int64 partner's sorted
-    position, ``cell`` (N,) int64 work array): a half shell is then at most 4 contiguous ranges
+    radius, best time, unused (a row is 64 bytes), scratch; ``order`` (N,) int64 sorted
+    position -> particle, ``start`` (nc*nc + 1,) int64 first sorted position of each cell,
+    ``jb`` (N,) int64 partner's sorted position, ``cell`` (N,) int64 work array): a half shell
+    is then at most 4 contiguous ranges
     (own cell + E, the 3 cells above, a wrapped E / NW / NE cell), scanned without per-cell
     branches on empty cells."""
     is_px = space.periodic_x is not None
