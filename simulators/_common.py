@@ -18,13 +18,14 @@ sections (:class:`granxr.scene.Collisions`, :class:`granxr.scene.Heating`), chec
 
 The rest is what both engines do the same way around their kernels: :func:`box_state` (positions
 into the box, image counts, the wall check), :func:`wrapped` (the same for a synchronised state),
-:func:`set_state_args`, :func:`sample_args` and :func:`sample_dict`.
+:func:`set_state_args`, :func:`sample_args`, :func:`sample_dict` and :func:`interruptible`.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -35,6 +36,24 @@ from granxr.simulators import _kernel_parts as KP
 
 class InelasticCollapseError(RuntimeError):
     """The collision rate of an inelastic hard-disk run exploded (use the TC model)."""
+
+
+@contextmanager
+def interruptible() -> Iterator[None]:
+    """Around a compiled kernel's call: a Ctrl-C stays a ``KeyboardInterrupt``.
+
+    A kernel holds the GIL, so the SIGINT handler's exception is raised in the first Python code
+    that runs after it, which may be numba's own boxing of the kernel's results; numba then raises
+    ``SystemError`` ("returned a result with an exception set") caused by the interrupt."""
+    try:
+        yield
+    except SystemError as exc:
+        cause: BaseException | None = exc
+        while cause is not None and not isinstance(cause, KeyboardInterrupt):
+            cause = cause.__cause__ or cause.__context__
+        if cause is None:
+            raise
+        raise KeyboardInterrupt from None
 
 
 def f64(a, shape, name):

@@ -73,8 +73,11 @@ def _complete_runs(cat: Path) -> int:
     return len(list((cat / "runs").glob("*.zarr")))
 
 
-def test_ctrl_c_during_run(tmp_path):
-    (tmp_path / "slow.toml").write_text(SCENE.format(duration=2000.0))
+@pytest.mark.parametrize("simulator", ["event-driven", "time-step"])
+def test_ctrl_c_during_run(tmp_path, simulator):
+    # the time-step kernel returns objects that numba boxes in Python: a Ctrl-C there surfaced as
+    # numba's SystemError before the engines' calls were made interruptible
+    (tmp_path / "slow.toml").write_text(f'simulator = "{simulator}"\n' + SCENE.format(duration=2000.0))
     cat = tmp_path / "cat"
     proc = _start(["run", "slow.toml", "--catalog", str(cat), "-q"], tmp_path)
     c = _interrupted_cleanly(proc, cat, lambda: _in_progress(cat), settle=0.5)

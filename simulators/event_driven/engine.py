@@ -193,9 +193,10 @@ class Engine(KernelCounters):
             max_iter = int(self.ist[K.S_ITER]) + self._resort_every
             st = K.State(self.ps, self._m, self._I, self.img, self.irec, self.head, self.cand_t,
                          self.tree, self.tree_t, self.pcoll, self.fst, self.ist, self.ids)
-            status = K.run(self._space, self._law, self._heat, self._ctl, st, times[done:], sel_int,
-                           KP.frames_from(fr, done), np.int64(stop_int), rebuild, np.int64(max_iter),
-                           KP.ledger_from(lg, done), self._tau, self._stats)
+            with C.interruptible():
+                status = K.run(self._space, self._law, self._heat, self._ctl, st, times[done:], sel_int,
+                               KP.frames_from(fr, done), np.int64(stop_int), rebuild, np.int64(max_iter),
+                               KP.ledger_from(lg, done), self._tau, self._stats)
             done += int(self.ist[K.S_FRAME])
             if status == 1:
                 self._collapsed = f"collapse at t ~ {self.fst[K.F_BASE] + self.fst[K.F_TNOW]:.6g}"

@@ -278,9 +278,10 @@ class Engine(KernelCounters):
                      self.mass, self.imass, self.inertia, self.pcoll, self.wflag, self.wxi, self.fst,
                      self.ist, self._ids)
         lg = KP.ledger_for(self._ledger, times.shape[0])
-        status, self.nb_start, self.nb_j, self.nb_flag, self.nb_xi = K.run(
-            self._space, self._contact, self._heat, st, self.nb_start, self.nb_j, self.nb_flag,
-            self.nb_xi, times, sel, fr, np.int64(target_step), np.int64(stop_i), bool(init), lg)
+        with C.interruptible():
+            status, self.nb_start, self.nb_j, self.nb_flag, self.nb_xi = K.run(
+                self._space, self._contact, self._heat, st, self.nb_start, self.nb_j, self.nb_flag,
+                self.nb_xi, times, sel, fr, np.int64(target_step), np.int64(stop_i), bool(init), lg)
         self._last_ledger = lg
         if not init:
             self._check()
