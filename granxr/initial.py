@@ -259,7 +259,9 @@ def lattice_disks(radius: np.ndarray, boundary: Boundary, rng: np.random.Generat
             keep &= np.hypot(d[:, 0], d[:, 1]) >= radius[i] + r
         sites = sites[keep]
         if gap < 2 * r:
-            raise ValueError(f"cannot place {n} disks in a box of side {box:g}: packing fraction too high")
+            raise ValueError(f"system.packing_fraction: cannot place {n} disks in the {boundary.kind} box of side "
+                             f"{box:g} (a lattice's spacing {gap:.4g} < 2R = {2 * r:g}): lower "
+                             f"system.packing_fraction or system.n_particles")
         if len(sites) >= rest.size:
             break
         target += max(1, rest.size - len(sites))
