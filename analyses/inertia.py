@@ -42,8 +42,10 @@ persistence d, omega_corr_time ~ d / 4.
 Shapes: ``position`` (..., time, particle, spatial), ``mass`` (..., particle)
 -> Dataset of (..., time) and ``tensor`` (..., time, i, j) with i, j in ["x", "y"];
 :func:`rotation_persistence`: angle (..., time) -> Dataset of (...) scalars.
-NaN (padded) particles are excluded. Lazy: only xarray reductions, plus time-wise kernels
-(unwrap, rotation statistics) via ``apply_ufunc`` with time in one chunk.
+NaN (padded) particles are excluded; a frame with none left (the NaN padding of a sweep of runs
+of different lengths) gives NaN, and the angle is unwrapped over the other frames. Lazy: only
+xarray reductions, plus time-wise kernels (unwrap, rotation statistics) via ``apply_ufunc`` with
+time in one chunk.
 """
 
 from __future__ import annotations
@@ -76,21 +78,33 @@ def _gyration(ds: xr.Dataset, species: str | None, unwrap: bool, what: str):
     valid = r.notnull().all("spatial")
     m = sel["mass"].astype(np.float64).where(valid, 0.0)
     M = m.sum("particle")
+    some = M > 0  # frames with at least one particle (NaN padding has none: NaN, not 0)
     r0 = r.fillna(0.0)
     rc = (m * r0).sum("particle") / M
     d = (r0 - rc).where(valid, 0.0)
     dx, dy = d.sel(spatial="x", drop=True), d.sel(spatial="y", drop=True)
-    gxx = (m * dx * dx).sum("particle")
-    gyy = (m * dy * dy).sum("particle")
-    gxy = (m * dx * dy).sum("particle")
-    return gxx, gxy, gyy, M, rc
+    gxx = (m * dx * dx).sum("particle").where(some)
+    gyy = (m * dy * dy).sum("particle").where(some)
+    gxy = (m * dx * dy).sum("particle").where(some)
+    return gxx, gxy, gyy, M.where(some), rc.where(some)
+
+
+def _nan_unwrap(a: np.ndarray) -> np.ndarray:
+    """np.unwrap along the last axis over the finite samples of each row (NaN stays NaN and does
+    not spread to the samples after it)."""
+    out = np.full(a.shape, np.nan)
+    flat, rows = a.reshape(-1, a.shape[-1]), out.reshape(-1, a.shape[-1])
+    for row, res in zip(flat, rows):
+        ok = np.isfinite(row)
+        res[ok] = np.unwrap(row[ok])
+    return out
 
 
 def _unwrap_half_angle(theta2: xr.DataArray) -> xr.DataArray:
     if C.is_dask(theta2):
         theta2 = theta2.chunk({"time": -1})
-    return 0.5 * xr.apply_ufunc(np.unwrap, theta2, input_core_dims=[["time"]],
-                                output_core_dims=[["time"]], kwargs={"axis": -1},
+    return 0.5 * xr.apply_ufunc(_nan_unwrap, theta2, input_core_dims=[["time"]],
+                                output_core_dims=[["time"]],
                                 dask="parallelized", output_dtypes=[np.float64])
 
 

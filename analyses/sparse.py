@@ -2,9 +2,9 @@
 
 Two routes, chosen by :func:`granxr.analyses.msd` and :func:`granxr.analyses.vacf`:
 
-* **frame pairs** (``run.frames = "log"``, or any irregular ``time``): every pair of frames
-  (t_i < t_j) gives one time origin at lag t_j − t_i; the lags are the distinct differences (on
-  the frames' grid: multiples of the smallest frame interval), each averaged over its pairs and
+* **frame pairs** (``run.frames = "log"``, or any other non-uniform ``time`` whose frames lie on
+  a common grid, integer multiples of one step): every pair of frames (t_i < t_j) gives one time
+  origin at lag t_j − t_i; the lags are the distinct differences, each averaged over its pairs and
   the particles. O(T² N) for T frames; a log-spaced run has T ~ 10² frames. The result's ``lag``
   coordinate holds only the lags the frames have, and a ``pairs`` coordinate how many frame pairs
   each averages.
@@ -28,10 +28,35 @@ from granxr.analyses import _common as C
 __all__ = ["pair_lags", "msd_pairs", "vacf_pairs", "online"]
 
 
+#: the grid step is the smallest frame interval divided by at most this
+MAX_DIVISOR = 1000
+
+#: frame times within this many grid steps of a grid point are on it (round-off)
+GRID_TOL = 1e-6
+
+
+def _grid_step(t: np.ndarray) -> float:
+    """The largest step dt = min(diff t) / q, q = 1 ... MAX_DIVISOR, of which every t - t[0] is an
+    integer multiple (to GRID_TOL steps); ValueError if there is none."""
+    d = np.diff(t)
+    if not (d > 0).all():
+        raise ValueError("time: the frame times must increase")
+    base = float(d.min())
+    rel = (t - t[0]) / base
+    for q in range(1, MAX_DIVISOR + 1):
+        x = rel * q
+        if np.abs(x - np.rint(x)).max() <= GRID_TOL:
+            return base / q
+    raise ValueError(f"time: the {t.size} frame times are not on a common grid (integer multiples of one "
+                     f"step, down to 1/{MAX_DIVISOR} of the smallest interval {base:g}); the frame-pair "
+                     f"MSD and C(t) average pairs of frames by their lag on such a grid")
+
+
 def pair_lags(time: xr.DataArray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    """(integer frame steps (T,), distinct lag steps (K,), pairs per lag (K,), grid step)."""
+    """(integer frame steps (T,), distinct lag steps (K,), pairs per lag (K,), grid step): the
+    frames' times are integer multiples of the grid step (:func:`_grid_step`)."""
     t = np.asarray(time.values, dtype=np.float64)
-    dt = float(np.min(np.diff(t))) if t.size > 1 else 1.0
+    dt = _grid_step(t) if t.size > 1 else 1.0
     steps = np.rint((t - t[0]) / dt).astype(np.int64)
     diffs = (steps[None, :] - steps[:, None])[np.triu_indices(steps.size)]
     lags, pairs = np.unique(diffs, return_counts=True)

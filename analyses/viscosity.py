@@ -360,9 +360,13 @@ def _kept(ds: xr.Dataset, nvec: np.ndarray) -> xr.DataArray:
     """(..., time, mode) complex from the kept currents: j⊥ of ``nvec`` (Q, 2) (a kept −n gives
     j⊥(n) = −j⊥(−n)*) and, as mode Q, the number of particles."""
     j = ds["transverse_current"]
-    kept = np.asarray(ds["wavevector_n"].values)
-    if kept.ndim != 2:
-        raise ValueError("the kept currents' wavevector_n must be the same for every run of a sweep")
+    kept = np.asarray(ds["wavevector_n"].transpose(..., "wavevector", "spatial").values)
+    if kept.ndim > 2:  # a sweep: one list per run, which must be the same
+        runs = kept.reshape((-1,) + kept.shape[-2:])
+        if not (runs == runs[:1]).all():
+            raise ValueError("the kept currents' wavevector_n must be the same for every run of a sweep "
+                             "(the same correlators.wavevectors); these runs kept different ones")
+        kept = runs[0]
     cols, flip = [], []
     for n in nvec:
         same = np.flatnonzero((kept == n).all(1))

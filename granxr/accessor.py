@@ -133,11 +133,11 @@ class GranDatasetAccessor:
         """
         return _an().diffusion_tensor(self._ds, dt=dt, species=species, unwrap=unwrap)
 
-    def angular_momentum(self, species=None):
-        """Total L_z(t) about the centre of mass (wrapped positions) and per-frame crossing jumps.
-        See :func:`granxr.analyses.angular_momentum`.
+    def angular_momentum(self, species=None, about="centre_of_mass"):
+        """Total L_z(t) about the centre of mass (or ``about="box"``: the box centre, wrapped
+        positions) and per-frame crossing jumps. See :func:`granxr.analyses.angular_momentum`.
         """
-        return _an().angular_momentum(self._ds, species=species)
+        return _an().angular_momentum(self._ds, species=species, about=about)
 
     def collision_frequency(self):
         """Collision rate per particle ``frequency`` and mean free time ``tau_c`` = 1/frequency.
@@ -291,9 +291,9 @@ class GranDataTreeAccessor:
         """:meth:`GranDatasetAccessor.diffusion_tensor` of every run."""
         return self._map("diffusion_tensor", dt=dt, species=species, unwrap=unwrap)
 
-    def angular_momentum(self, species=None):
+    def angular_momentum(self, species=None, about="centre_of_mass"):
         """:meth:`GranDatasetAccessor.angular_momentum` of every run."""
-        return self._map("angular_momentum", species=species)
+        return self._map("angular_momentum", species=species, about=about)
 
     def collision_frequency(self):
         """:meth:`GranDatasetAccessor.collision_frequency` of every run."""

@@ -204,3 +204,21 @@ def test_rotation_persistence_lazy_sweep():
     for k in eager.data_vars:
         np.testing.assert_allclose(got[k].values, eager[k].values, rtol=1e-12)
     np.testing.assert_allclose(eager["persistence"].values, [1.0, 2.0, 4.0], rtol=1e-12)
+
+
+def test_padded_frames_give_nan_not_zero():
+    """A sweep of runs of different lengths pads the shorter runs' frames with NaN: there the
+    whole-system observables are NaN (no particle), and the angle unwraps over the real frames."""
+    import xarray as xr
+
+    ds, r0, m, t, omega = rigid_rotation(T=300)
+    short = ds.isel(time=slice(0, 200)).reindex(time=ds["time"])  # frames 200... all NaN
+    sweep = xr.concat([ds, short], "run")
+    I, L = A.inertia(sweep), A.angular_momentum(sweep)
+    for name in ("lambda_n", "lambda_p", "trace", "angle"):
+        assert np.isnan(I[name].isel(run=1, time=slice(200, None)).values).all(), name
+        np.testing.assert_allclose(I[name].isel(run=1, time=slice(0, 200)).values,
+                                   I[name].isel(run=0, time=slice(0, 200)).values, rtol=1e-10, atol=1e-12)
+    assert np.isnan(I["centre_of_mass"].isel(run=1, time=slice(200, None)).values).all()
+    assert np.isnan(L["L_z"].isel(run=1, time=slice(200, None)).values).all()
+    np.testing.assert_allclose(I["angle"].isel(run=0).values, omega * t, atol=1e-9)

@@ -201,3 +201,22 @@ def test_a_dataset_without_box_gets_a_clear_error():
     del ds.attrs["box"]
     with pytest.raises(ValueError, match=r"no attrs\['box'\].*boundary.*protocol"):
         A.msd(ds)
+
+
+def test_irregular_frames_on_a_finer_grid():
+    """Frames at t = 0, 1, 2.5, 4, 5 ...: the lags are multiples of 0.5 (the frames' common
+    grid), not of the smallest interval 1; free flight gives MSD = v² lag² at every lag."""
+    t = np.array([0.0, 1.0, 2.5, 4.0, 5.0, 6.5, 7.5])
+    v = np.random.default_rng(2).normal(size=(5, 2))
+    ds = testing.stationary(t[:, None, None] * v[None], np.broadcast_to(v, (t.size, 5, 2)))
+    ds = ds.assign_coords(time=("time", t, ds["time"].attrs))
+    m = A.msd(ds)
+    lags = np.unique((t[None] - t[:, None])[np.triu_indices(t.size)])
+    np.testing.assert_allclose(m["lag"].values, lags, rtol=1e-12)
+    np.testing.assert_allclose(m.values, (v ** 2).sum(1).mean() * lags ** 2, rtol=1e-12)
+    off = ds.assign_coords(time=("time", t * np.r_[1, 1, 1, 1, 1, 1, np.sqrt(2)], ds["time"].attrs))
+    with pytest.raises(ValueError, match="time: the 7 frame times are not on a common grid"):
+        A.msd(off)
+    back = ds.assign_coords(time=("time", t[::-1], ds["time"].attrs))
+    with pytest.raises(ValueError, match="time: the frame times must increase"):
+        A.msd(back)

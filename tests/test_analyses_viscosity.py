@@ -440,3 +440,23 @@ def test_without_frames_the_kept_currents_give_nu_and_equipartition(tmp_path):
 def test_kept_currents_need_a_periodic_box():
     with pytest.raises(ValueError, match="correlators.wavevectors is for boundary.kind = 'periodic'"):
         Scene.from_toml(QUICKSTART).with_overrides({"boundary.kind": "channel", "correlators.wavevectors": 2})
+
+
+def test_a_sweep_of_kept_currents_gives_each_runs_viscosity(tmp_path):
+    """Stacked runs carry ``wavevector_n`` once per run; ν online of the sweep, each member on its
+    own, is each run's ν."""
+    s = Scene.from_toml(QUICKSTART).with_overrides(
+        {"system.box": 12.0, "run.equilibrate": 0.5, "run.duration": 3.0, "run.sample_every": 0.5,
+         "correlators.wavevectors": 2, "correlators.every": 0.05})
+    for seed in (1, 2):
+        granxr.simulate(s.with_overrides({"seed": seed}), catalog=tmp_path)
+    cat = granxr.Catalog(tmp_path)
+    sweep = cat.open_sweep(seed=[1, 2])
+    assert sweep["wavevector_n"].dims[0] == "seed"
+    both = A.viscosity(sweep, online=True, kmax=1, runs=None).compute()
+    assert both["nu"].dims == ("seed", "k")
+    pooled = A.viscosity(sweep, online=True, kmax=1).compute()  # averaged over the seeds
+    assert pooled["nu"].dims == ("k",) and np.isfinite(pooled["nu_err"]).all()
+    for seed in (1, 2):
+        one = A.viscosity(cat.open(cat.search(seed=seed).index[0]), online=True, kmax=1).compute()
+        np.testing.assert_allclose(both["nu"].sel(seed=seed).values, one["nu"].values, rtol=1e-12)

@@ -113,3 +113,17 @@ def test_escape_protocol_ends_on_the_wall(tmp_path, sim):
     last = np.array([p[np.isfinite(p[:, 0])][-1] for p in pos])
     gap = make_boundary("circle", 20.0).gap(last, 1.5)
     assert np.all(gap < 1.0) and np.all(gap > -0.1)
+
+
+def test_the_analysis_lz_about_the_box_centre_is_conserved(tmp_path):
+    """``angular_momentum(about="box")`` of a circle run is the conserved L_z; about the centre of
+    mass (which the wall pushes around) it is not."""
+    ds = granxr.simulate(_scene("event-driven", **{"run.duration": 30.0, "run.sample_every": 1.0}),
+                         catalog=tmp_path)
+    box = ds.gran.angular_momentum(about="box")["L_z"].values
+    com = ds.gran.angular_momentum()["L_z"].values
+    scale = float((ds["mass"] * 0.5 * ds.attrs["box"] * np.hypot(*ds["velocity"].isel(time=0).values.T)).sum())
+    assert np.abs(box - box[0]).max() < 1e-11 * scale
+    assert np.abs(com - com[0]).max() > 1e-4 * scale
+    with pytest.raises(ValueError, match="about: one of 'centre_of_mass', 'box'"):
+        ds.gran.angular_momentum(about="origin")
