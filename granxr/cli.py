@@ -354,14 +354,21 @@ _EXPORTS = {"gsd": ("write_gsd", "gsd"), "extxyz": ("write_extxyz", "xyz"),
 
 def _typed(text: str | None, option: str, cast=float):
     """``--radius 0.5`` -> 0.5; ``--species 1=b,2=s`` -> {1: "b", 2: "s"}; None stays None."""
+    def value(v: str):
+        try:
+            return cast(v)
+        except ValueError:
+            raise ValueError(f"{option} {text!r}: {v!r} is not a number; expected VALUE or TYPE=VALUE,... "
+                             f"with integer LAMMPS types") from None
+
     if text is None or "=" not in text:
-        return None if text is None else cast(text)
+        return None if text is None else value(text)
     out = {}
     for item in text.split(","):
         k, eq, v = item.partition("=")
         if not eq or not k.strip().isdigit():
             raise ValueError(f"{option} {text!r}: expected TYPE=VALUE,... with integer LAMMPS types")
-        out[int(k)] = cast(v.strip())
+        out[int(k)] = value(v.strip())
     return out
 
 

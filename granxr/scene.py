@@ -714,9 +714,11 @@ class Scene(BaseModel):
     def from_toml(cls, path: str | Path) -> Scene:
         path = Path(path)
         try:
-            text = path.read_text()
+            text = path.read_text(encoding="utf-8")
         except OSError as exc:
             raise ValueError(f"cannot read scene file {path}: {exc.strerror}") from None
+        except UnicodeDecodeError as exc:
+            raise ValueError(f"{path}: not a TOML scene file: byte {exc.start} is not UTF-8 text") from None
         return cls.from_toml_string(text, source=str(path))
 
     @classmethod

@@ -16,6 +16,7 @@ from granxr.catalog import Catalog, open_catalog
 
 REPO = Path(__file__).resolve().parents[1]
 QUICK = REPO / "catalog" / "scenes" / "quickstart.toml"
+DUMP = REPO / "tests" / "data" / "lammps" / "periodic.dump"
 
 
 def granxr(*args, env=None, cwd=None):
@@ -60,8 +61,15 @@ def test_simulators_and_help():
     (["run", str(QUICK), "--set", "system.radius=-2"], "system.radius"),
     (["catalog", "show", "0000"], "no complete run"),
     (["frobnicate"], "invalid choice"),
+    (["run", "NOT_UTF8"], "NOT_UTF8.toml: not a TOML scene file: byte 8 is not UTF-8"),
+    (["import", "lammps", str(DUMP), "--dt", "0.005", "--radius", "1=0.5,2=abc"], "--radius '1=0.5,2=abc': 'abc' is not a number"),
+    (["import", "lammps", str(DUMP), "--dt", "0", "--radius", "0.5"], "dt: the run's timestep must be a finite number > 0"),
+    (["import", "lammps", str(DUMP), "--dt", "0.005", "--radius", "-0.5"], "radius: every disk's radius must be"),
 ])
 def test_bad_input_one_line(tmp_path, args, needle):
+    if "NOT_UTF8" in args:
+        (tmp_path / "NOT_UTF8.toml").write_bytes(b'name = "\xff\xfe"\n')
+        args = [str(tmp_path / "NOT_UTF8.toml") if a == "NOT_UTF8" else a for a in args]
     out = granxr(*args, "--catalog", str(tmp_path)) if args[0] != "frobnicate" else granxr(*args)
     assert out.returncode == 2
     err = out.stderr.strip()

@@ -256,6 +256,54 @@ def test_what_a_dump_cannot_say_is_refused_in_one_line(tmp_path):
         read_lammps_dump(DATA / "periodic.dump", dt=0.005)
 
 
+def test_bad_headers_and_arguments_are_refused_in_one_line(tmp_path):
+    """Headers that are not numbers, a dump that ends inside a header, repeated ids, a dt that is
+    not > 0, radii or masses that are not > 0, and a dt that disagrees with ITEM: TIME."""
+    def at(item, k, text):
+        def edit(lines):
+            i = [j for j, x in enumerate(lines) if x.startswith(item)][k]
+            lines[i + 1] = text
+            return lines
+        return edit
+
+    for name, edit, words in [
+            ("step.dump", at("ITEM: TIMESTEP", 2, "1e2.5"), ("frame 2", "TIMESTEP", "an integer", "'1e2.5'")),
+            ("atoms.dump", at("ITEM: NUMBER OF ATOMS", 1, "many"),
+             ("frame 1", "timestep 50", "NUMBER OF ATOMS", "an integer")),
+            ("half.dump", at("ITEM: NUMBER OF ATOMS", 0, "224.5"), ("frame 0", "NUMBER OF ATOMS", "an integer")),
+            ("bounds.dump", at("ITEM: BOX BOUNDS", 4, "0 nan"), ("frame 4", "BOX BOUNDS (xlo xhi)", "2 numbers")),
+            ("ylo.dump", at("ITEM: BOX BOUNDS", 0, "0"), ("frame 0", "line 6", "BOX BOUNDS (xlo xhi)")),
+            ("ends.dump", lambda lines: lines + ["ITEM: TIMESTEP"], ("frame 31", "truncated header", "TIMESTEP")),
+            ("twice.dump", lambda lines: lines[:9] + [lines[10]] + lines[10:], ("frame 0", "atom id", "more than once"))]:
+        with pytest.raises(ValueError) as e:
+            read_lammps_dump(edited(tmp_path, name, edit), dt=0.001)
+        one_line(e, name, *words)
+    # a timed dump that ends on its ITEM: TIME without a newline
+    text = (DATA / "granular_timed.dump").read_text()
+    (tmp_path / "tail.dump").write_text(text + "ITEM: TIME\n1.55")
+    with pytest.raises(ValueError) as e:
+        read_lammps_dump(tmp_path / "tail.dump")
+    one_line(e, "tail.dump", "truncated header", "'ITEM: TIMESTEP'")
+    (tmp_path / "tail2.dump").write_text(text + "ITEM: TIME")
+    with pytest.raises(ValueError) as e:
+        read_lammps_dump(tmp_path / "tail2.dump")
+    one_line(e, "tail2.dump", "truncated header", "the time after 'ITEM: TIME'")
+    for dt in (0.0, -0.001, float("nan"), float("inf")):
+        with pytest.raises(ValueError) as e:
+            read_lammps_dump(DATA / "granular.dump", dt=dt)
+        one_line(e, "dt", "> 0")
+    for key, value in (("radius", -0.5), ("radius", {1: 0.0}), ("mass", float("nan"))):
+        with pytest.raises(ValueError) as e:
+            read_lammps_dump(DATA / "periodic.dump", dt=0.005, **{"radius": 0.5, key: value})
+        one_line(e, "periodic.dump", f"{key}: every disk's {key} must be a finite number > 0", "atom id 1")
+    # the timed dump's dt is 0.001: that dt agrees, another does not
+    np.testing.assert_allclose(read_lammps_dump(DATA / "granular_timed.dump", dt=0.001).time.values,
+                               read_lammps_dump(DATA / "granular_timed.dump").time.values, rtol=1e-12)
+    with pytest.raises(ValueError) as e:
+        read_lammps_dump(DATA / "granular_timed.dump", dt=0.002)
+    one_line(e, "granular_timed.dump", "frame 1", "ITEM: TIME", "disagrees with timestep x dt", "leave out dt")
+
+
 # ----------------------------------------------------------------------------- writers
 @pytest.fixture(scope="module")
 def cat(tmp_path_factory):

@@ -9,6 +9,7 @@
   states (box, N, radii, boundary, sampling) and the real packing fraction Σ πR²/L²;
 * :func:`inertia_of` is the moment of inertia per disk (N,) of a dataset, from its scene's
   mass rule (``sphere``: 2/5 m R², ``disk``: 1/2 m R²) or its ``inertia_factor`` attr;
+* :func:`check_dt` refuses a timestep that is not a finite number > 0;
 * :func:`frame_at` finds the frame at a time; :func:`timestep_of` gives a run's timesteps for formats that count them (LAMMPS, GSD);
 * :func:`import_dataset` registers a dataset as a run of a catalog.
 """
@@ -67,6 +68,32 @@ def inertia_of(ds: xr.Dataset) -> np.ndarray:
     return float(q) * ds["mass"].values * ds["radius"].values ** 2
 
 
+def check_dt(dt: float | None) -> float | None:
+    """A reader's ``dt`` (the run's timestep), None or a finite number > 0, else ValueError."""
+    if dt is None:
+        return None
+    try:
+        value = float(dt)
+    except (TypeError, ValueError):
+        raise ValueError(f"dt: the run's timestep, a number > 0, got {dt!r}") from None
+    if not (np.isfinite(value) and value > 0):
+        raise ValueError(f"dt: the run's timestep must be a finite number > 0, got {dt!r}")
+    return value
+
+
+def positive(values: np.ndarray, name: str, source: str, labels: np.ndarray | None = None,
+             label: str = "particle") -> None:
+    """ValueError naming the first of ``values`` (N,) that is not a finite number > 0, by its
+    ``label`` (``labels[k]``, default the index k), and how many more there are."""
+    bad = np.flatnonzero(~(np.isfinite(values) & (values > 0)))
+    if bad.size:
+        k = int(bad[0])
+        who = labels[k] if labels is not None else k
+        raise ValueError(f"{source}: {name}: every disk's {name} must be a finite number > 0; "
+                         f"{label} {who} has {float(values[k])!r}"
+                         + (f" ({bad.size - 1} more)" if bad.size > 1 else ""))
+
+
 def packing_fraction(radius: np.ndarray, box: float) -> float:
     return float(np.sum(np.pi * np.asarray(radius, dtype=np.float64) ** 2) / box**2)
 
@@ -83,6 +110,10 @@ def frames_dataset(*, name: str, simulator: str, box: float, kind: str, time: np
     from granxr import __version__
 
     T, n = position.shape[:2]
+    source = str((attrs or {}).get("source", name))
+    radius, mass = np.asarray(radius, np.float64), np.asarray(mass, np.float64)
+    positive(radius, "radius", source)
+    positive(mass, "mass", source)
     time = np.asarray(time, dtype=np.float64)
     sample = float(np.median(np.diff(time))) if T > 1 else 1.0
     species = np.asarray(species, dtype=object)

@@ -14,7 +14,9 @@
       they keep their place on the unwrapped path), the unwrapped columns themselves, or images
       reconstructed from jumps of more than L/2 between frames (exact when no disk moves L/2
       between two frames);
-    * time: ``ITEM: TIME`` when dumped (``dump_modify time yes``), else timestep x ``dt``;
+    * time: ``ITEM: TIME`` when dumped (``dump_modify time yes``), else timestep x ``dt`` (a
+      ``dt`` given with a dumped time must agree with it: a ValueError names the first frame
+      where it does not);
       without either, times are timesteps only if the caller says so (``time_unit="timestep"``)
       and velocities then come from central differences of the unwrapped path (the dumped
       ``vx vy`` are in the dump's time unit, which the dump does not state);
@@ -33,8 +35,9 @@
 
     Refused, in one line naming the file, the frame and the field: a triclinic box, a box that
     is not square or changes, 3D data (``z`` that varies or ``vz`` not zero), a changing number
-    of atoms or columns, other atom ids, velocities without a time scale, a truncated frame or a
-    row that is not numbers.
+    of atoms or columns, other or repeated atom ids, velocities without a time scale, a
+    truncated frame, a header value or a row that is not numbers, a ``dt`` that is not > 0, a
+    radius or mass that is not > 0.
 :func:`write_lammps_dump` (ds, path, *, dt=None, time=False) -> Path
     a stationary run as a ``dump custom`` text file that LAMMPS ``rerun``/``read_dump`` and
     MDAnalysis read: ``id type x y z ix iy iz vx vy vz radius mass`` (+ ``omegaz`` with spin),
@@ -69,7 +72,8 @@ import numpy as np
 import xarray as xr
 
 from granxr.boundary import BOUNDARIES, make_boundary
-from granxr.io._common import file_seed, file_sha256, frames_dataset, species_of, stationary, timestep_of
+from granxr.io._common import (check_dt, file_seed, file_sha256, frames_dataset, positive, species_of, stationary,
+                               timestep_of)
 
 __all__ = ["read_lammps_dump", "write_lammps_dump", "read_lammps_data", "write_lammps_data", "type_map"]
 
@@ -121,6 +125,28 @@ def _number_rows(path, lines: list[str], start: int, n: int, k: int, where: str)
     return flat.reshape(n, k)
 
 
+def _header(lines: list[str], i: int, where: str, item: str) -> str:
+    """Line ``i`` (0-based), or the error that the file ends before ``item``."""
+    if i >= len(lines) or (i == len(lines) - 1 and not lines[i].strip()):
+        raise ValueError(f"{where}: truncated header: the file ends before {item}")
+    return lines[i]
+
+
+def _header_numbers(lines: list[str], i: int, k: int, cast, where: str, item: str) -> list:
+    """The first ``k`` values of line ``i`` as ``cast`` (int or float), or a one-line error
+    naming the line and the item."""
+    text = _header(lines, i, where, item)
+    parts = text.split()[:k]
+    try:
+        values = [float(p) for p in parts]
+        if len(values) < k or not all(math.isfinite(v) and (cast is float or v.is_integer()) for v in values):
+            raise ValueError
+        return [cast(v) for v in values]
+    except ValueError:
+        what = "an integer" if cast is int and k == 1 else f"{k} numbers" if k > 1 else "a number"
+        raise ValueError(f"{where}: line {i + 1}: {item}: expected {what}, got {text.strip()[:40]!r}") from None
+
+
 def _dump_frames(path: Path):
     """The frames of a dump, each a :class:`_Frame` (bounds (3, 2), rows (n, k) float)."""
     with open(path) as f:
@@ -133,28 +159,25 @@ def _dump_frames(path: Path):
         start, time = i, None
         where = f"{path}: frame {index}"
         if lines[i].startswith("ITEM: TIME") and not lines[i].startswith("ITEM: TIMESTEP"):
-            try:
-                time = float(lines[i + 1].split()[0])
-            except (IndexError, ValueError):
-                raise ValueError(f"{where}: line {i + 2}: expected the time after 'ITEM: TIME'") from None
+            time = _header_numbers(lines, i + 1, 1, float, where, "the time after 'ITEM: TIME'")[0]
             i += 2
-        if not lines[i].startswith("ITEM: TIMESTEP"):
+        if not _header(lines, i, where, "'ITEM: TIMESTEP'").startswith("ITEM: TIMESTEP"):
             raise ValueError(f"{path}: line {i + 1}: expected 'ITEM: TIMESTEP', got {lines[i][:40]!r}")
-        try:
-            step = int(float(lines[i + 1].split()[0]))
-            where = f"{path}: frame {index} (timestep {step})"
-            if not lines[i + 2].startswith("ITEM: NUMBER OF ATOMS"):
-                raise ValueError(f"{where}: line {i + 3}: expected 'ITEM: NUMBER OF ATOMS'")
-            n = int(lines[i + 3])
-            head = lines[i + 4].split()
-            if head[:3] != ["ITEM:", "BOX", "BOUNDS"]:
-                raise ValueError(f"{where}: line {i + 5}: expected 'ITEM: BOX BOUNDS'")
-            if any(h in ("xy", "xz", "yz") for h in head[3:]):
-                raise ValueError(f"{where}: BOX BOUNDS {' '.join(head[3:])}: a triclinic box; granxr boxes are square")
-            bounds = np.array([[float(v) for v in lines[i + 5 + k].split()[:2]] for k in range(3)])
-            cols = lines[i + 8].split()
-        except IndexError:
-            raise ValueError(f"{where}: truncated header") from None
+        step = _header_numbers(lines, i + 1, 1, int, where, "TIMESTEP")[0]
+        where = f"{path}: frame {index} (timestep {step})"
+        if not _header(lines, i + 2, where, "'ITEM: NUMBER OF ATOMS'").startswith("ITEM: NUMBER OF ATOMS"):
+            raise ValueError(f"{where}: line {i + 3}: expected 'ITEM: NUMBER OF ATOMS'")
+        n = _header_numbers(lines, i + 3, 1, int, where, "NUMBER OF ATOMS")[0]
+        if n < 0:
+            raise ValueError(f"{where}: line {i + 4}: NUMBER OF ATOMS: {n} < 0")
+        head = _header(lines, i + 4, where, "'ITEM: BOX BOUNDS'").split()
+        if head[:3] != ["ITEM:", "BOX", "BOUNDS"]:
+            raise ValueError(f"{where}: line {i + 5}: expected 'ITEM: BOX BOUNDS'")
+        if any(h in ("xy", "xz", "yz") for h in head[3:]):
+            raise ValueError(f"{where}: BOX BOUNDS {' '.join(head[3:])}: a triclinic box; granxr boxes are square")
+        bounds = np.array([_header_numbers(lines, i + 5 + k, 2, float, where, f"BOX BOUNDS ({'xyz'[k]}lo {'xyz'[k]}hi)")
+                           for k in range(3)])
+        cols = _header(lines, i + 8, where, "'ITEM: ATOMS'").split()
         if cols[:2] != ["ITEM:", "ATOMS"]:
             raise ValueError(f"{where}: line {i + 9}: expected 'ITEM: ATOMS'")
         rows = _number_rows(path, lines, i + 9, n, len(cols) - 2, where)
@@ -225,6 +248,7 @@ def read_lammps_dump(path, *, dt: float | None = None, time_unit: str | None = N
     path = Path(path)
     if time_unit not in (None, "timestep"):
         raise ValueError(f"time_unit: 'timestep' or None (with dt or ITEM: TIME), got {time_unit!r}")
+    dt = check_dt(dt)
     frames = list(_dump_frames(path))
     if not frames:
         raise ValueError(f"{path}: no frames")
@@ -274,6 +298,9 @@ def read_lammps_dump(path, *, dt: float | None = None, time_unit: str | None = N
         rows = fr.rows[np.argsort(fr.rows[:, col["id"]], kind="stable")]
         if ids is None:
             ids = rows[:, col["id"]].astype(np.int64)
+            twice = ids[1:][np.diff(ids) == 0]
+            if twice.size:
+                raise ValueError(f"{where}: id: atom id {int(twice[0])} appears more than once")
             types = rows[:, col["type"]].astype(np.int64) if "type" in col else None
             per_atom = {k: rows[:, col[k]].copy() for k in ("radius", "diameter", "mass") if k in col}
         elif not np.array_equal(rows[:, col["id"]].astype(np.int64), ids):
@@ -304,7 +331,16 @@ def read_lammps_dump(path, *, dt: float | None = None, time_unit: str | None = N
     if not unwrapped and not has_img and T > 1 and axes.any():  # jumps of more than L/2 are crossings
         jump = -np.round(np.diff(pos, axis=0) / L).astype(np.int64)
         img = np.where(axes, np.concatenate([np.zeros((1, n, 2), np.int64), np.cumsum(jump, axis=0)]), 0)
-    if timed and dt is None:
+    if timed and dt is not None:  # both state the time: they must agree
+        stated = np.array([fr.time for fr in frames], dtype=np.float64)
+        by_dt = (steps - steps[0]) * dt
+        off = ~np.isclose(stated - stated[0], by_dt, rtol=1e-6, atol=1e-9 * max(abs(by_dt[-1]), dt))
+        if off.any():
+            k = int(np.argmax(off))  # the first frame where they disagree
+            raise ValueError(f"{frames[k].where(path)}: ITEM: TIME {stated[k]:.9g} disagrees with timestep x dt "
+                             f"({steps[k]} x {dt:g}, from frame 0 at time {stated[0]:.9g}): the dump states its "
+                             f"time, so leave out dt (--dt), or give the run's real timestep")
+    if timed:
         time = np.array([fr.time for fr in frames], dtype=np.float64)
         time_label = "the dump's time unit (ITEM: TIME)"
     else:
@@ -327,6 +363,8 @@ def read_lammps_dump(path, *, dt: float | None = None, time_unit: str | None = N
         raise ValueError(f"{path}: no radius or diameter column; pass radius= (--radius: one value, or "
                          f"TYPE=R,... per type)")
     m = per_atom["mass"] if "mass" in per_atom else _per_atom(1.0 if mass is None else mass, "mass", types, n, path)
+    positive(rad, "radius", str(path), ids, "atom id")
+    positive(m, "mass", str(path), ids, "atom id")
     names, table = _species(types, species, path)
     if types is None:
         names = np.full(n, "b", dtype=object)
