@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from granxr.io._common import (file_seed, file_sha256, frames_dataset, inertia_of, need, species_of,
+from granxr.io._common import (check_dt, file_seed, file_sha256, frames_dataset, inertia_of, need, species_of,
                                stationary, timestep_of)
 from granxr.io.lammps import wrap
 
@@ -105,6 +105,7 @@ def read_gsd(path, *, dt: float | None = None, time_unit: str | None = None) -> 
     path = Path(path)
     if time_unit not in (None, "timestep"):
         raise ValueError(f"time_unit: 'timestep' or None (with dt or log/granxr/time), got {time_unit!r}")
+    dt = check_dt(dt)
     with hoomd.open(str(path), "r") as f:
         frames = list(f)
         if not frames:
