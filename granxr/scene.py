@@ -290,7 +290,8 @@ class Collisions(_Section):
         "no cap (always sticking), 0: smooth"), json_schema_extra={"units": "1"})
     contact_duration: float | None = Field(default=None, gt=0, allow_inf_nan=False, description=(
         "t_c of the TC model (Luding & McNamara): a collision within t_c of a partner's previous "
-        "one is elastic and smooth, which prevents inelastic collapse; inelastic scenes only"),
+        "one is elastic and smooth, which prevents inelastic collapse; inelastic scenes only (an "
+        "elastic scene has no collapse to prevent and ignores it)"),
         json_schema_extra={"units": "time"})
     viscoelastic: float | None = Field(default=None, ge=0, allow_inf_nan=False, description=(
         "δ of viscoelastic disks (Brilliantov & Pöschel): e_n(g) = 1 − C1 δ g^(1/5) + C2 δ² g^(2/5) at the "

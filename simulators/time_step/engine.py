@@ -16,7 +16,7 @@ Contact law and documented choices
   (dimensionless, it depends only on the damping ratio zeta): zeta is chosen so that the clamped
   collision has restitution e_n, and omega0 so that the **overlap** lasts exactly tau_c (touch to
   separation; the force itself vanishes slightly earlier, at t* < tau_c).  Hence any pair type (tracer,
-  wall) has the requested e_n and duration.  Reachable: e_n >= 0.1356 (critical damping);
+  wall) has the requested e_n and duration.  Reachable: e_n >= e^-2 = 0.1353 (critical damping);
   ``normal_restitution`` below that raises ValueError.  Elastic: gamma_n = 0, omega0 = pi / tau_c.
 * Tangential (rough disks, only when ``tangential_restitution`` beta0 is given): Cundall-Strack spring
   xi (rotated into the tangent plane each step), F_t = -k_t xi, Coulomb cap mu F_n (friction=inf: no
@@ -29,6 +29,13 @@ Contact law and documented choices
   same law with 1/m_t = 1/m_i + R_i^2/I_i.  Torque lever arms a_i = R_i d/(R_i + R_j), so total
   angular momentum is conserved to round-off.  Measured (oblique, spinning, 50 steps/contact,
   friction=inf): beta0 = 0.4 -> 0.4015, 1 -> 1.002, -0.5 -> -0.502 (``benchmarks/time_step.py``).
+  With a finite mu this is not Walton's rule beta = min(beta0, -1 + mu (1 + e_n)(1 + 1/q) |g_n|/|g_t|)
+  that the event-driven engine applies (Walton & Braun 1986): in a collision that slips and then
+  sticks the spring stores less than a full oscillation's energy, so the contact keeps less tangential
+  velocity reversal than beta0 and returns less spin to translation (Schaefer, Dippel & Wolf 1996).
+  For the acetate gas (e_n = 0.87, beta0 = 0.4, mu = 0.25) a sticking-range oblique collision ends at
+  g_t'/g_t ~ -0.30 instead of -0.4, and a heated rough gas settles at a lower T_rot / T_tr than the
+  event-driven run of the same scene; scenes that must match Walton's rule use the event-driven engine.
 * Integrator: velocity Verlet (leapfrog form: the half-step velocity is the stored state, the
   full-step one is computed for output, so chunking / sampling never changes the trajectory, bit for
   bit) with the dashpot evaluated at the predicted velocity v* = v_half + F_k dt/2m (see
