@@ -338,7 +338,7 @@ def read_lammps_dump(path, *, dt: float | None = None, time_unit: str | None = N
         if off.any():
             k = int(np.argmax(off))  # the first frame where they disagree
             raise ValueError(f"{frames[k].where(path)}: ITEM: TIME {stated[k]:.9g} disagrees with timestep x dt "
-                             f"({steps[k]} x {dt:g}, from frame 0 at time {stated[0]:.9g}): the dump states its "
+                             f"({steps[k] - steps[0]} steps x {dt:g} after frame 0 at time {stated[0]:.9g}): the dump states its "
                              f"time, so leave out dt (--dt), or give the run's real timestep")
     if timed:
         time = np.array([fr.time for fr in frames], dtype=np.float64)
