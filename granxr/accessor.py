@@ -134,8 +134,9 @@ class GranDatasetAccessor:
         return _an().diffusion_tensor(self._ds, dt=dt, species=species, unwrap=unwrap)
 
     def angular_momentum(self, species=None, about="centre_of_mass"):
-        """Total L_z(t) about the centre of mass (or ``about="box"``: the box centre, wrapped
-        positions) and per-frame crossing jumps. See :func:`granxr.analyses.angular_momentum`.
+        """Total L_z(t) about the centre of mass (``about="centre_of_mass"``, the paper's) or the box
+        centre (``about="box"``), from wrapped positions, and per-frame crossing jumps. See
+        :func:`granxr.analyses.angular_momentum`.
         """
         return _an().angular_momentum(self._ds, species=species, about=about)
 

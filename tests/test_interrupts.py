@@ -37,13 +37,18 @@ def _start(args: list[str], cwd: Path) -> subprocess.Popen:
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
 
 
-def _wait_for(pred, timeout: float = 240.0) -> None:
+def _wait_for(pred, proc: subprocess.Popen, timeout: float = 240.0) -> None:
+    """Until ``pred()``; a process that ends first, or the timeout, fails with its stderr (and the
+    process group is stopped: nothing keeps running after the test)."""
     deadline = time.time() + timeout
     while time.time() < deadline:
         if pred():
             return
+        if proc.poll() is not None:
+            raise AssertionError(f"the command ended (exit {proc.returncode}) first: {proc.communicate()[1][-2000:]}")
         time.sleep(0.1)
-    raise AssertionError("timed out")
+    os.killpg(proc.pid, signal.SIGKILL)
+    raise AssertionError(f"timed out after {timeout:g} s: {proc.communicate()[1][-2000:]}")
 
 
 def _ctrl_c(proc: subprocess.Popen) -> tuple[int, str]:
@@ -58,7 +63,7 @@ def _in_progress(cat: Path) -> bool:
 
 def _interrupted_cleanly(proc: subprocess.Popen, cat: Path, ready, settle: float) -> granxr.Catalog:
     """Wait until ``ready()``, then Ctrl-C: one line, exit 130, nothing left in ``.tmp`` or broken."""
-    _wait_for(ready)
+    _wait_for(ready, proc)
     time.sleep(settle)
     rc, err = _ctrl_c(proc)
     assert rc == 130, err
@@ -79,7 +84,8 @@ def test_ctrl_c_during_run(tmp_path, simulator):
     # numba's SystemError before the engines' calls were made interruptible
     (tmp_path / "slow.toml").write_text(f'simulator = "{simulator}"\n' + SCENE.format(duration=2000.0))
     cat = tmp_path / "cat"
-    proc = _start(["run", "slow.toml", "--catalog", str(cat), "-q"], tmp_path)
+    # the run's store appears with its first block of frames: sampled often enough to be quick
+    proc = _start(["run", "slow.toml", "--catalog", str(cat), "-q", "--set", "run.sample_every=0.01"], tmp_path)
     c = _interrupted_cleanly(proc, cat, lambda: _in_progress(cat), settle=0.5)
     assert len(c.index) == 0
 
