@@ -78,14 +78,20 @@ def _complete_runs(cat: Path) -> int:
     return len(list((cat / "runs").glob("*.zarr")))
 
 
+@pytest.mark.xdist_group("ctrl_c_during_run")  # one after the other: each has a core for its run
 @pytest.mark.parametrize("simulator", ["event-driven", "time-step"])
 def test_ctrl_c_during_run(tmp_path, simulator):
-    # the time-step kernel returns objects that numba boxes in Python: a Ctrl-C there surfaced as
-    # numba's SystemError before the engines' calls were made interruptible
-    (tmp_path / "slow.toml").write_text(f'simulator = "{simulator}"\n' + SCENE.format(duration=2000.0))
+    # The time-step kernel returns objects that numba boxes in Python: a Ctrl-C there surfaced as
+    # numba's SystemError before the engines' calls were made interruptible.
+    # Long enough that no run ends before the Ctrl-C, on a loaded machine too: the event-driven
+    # run covers some 400 time units a CPU-second, the time-step one about 0.5. The store appears
+    # with the first block of frames, so the time-step run samples often enough for that to be
+    # quick (the event-driven one, sampled so, would write gigabytes)
+    duration = 1e5 if simulator == "event-driven" else 2000.0
+    (tmp_path / "slow.toml").write_text(f'simulator = "{simulator}"\n' + SCENE.format(duration=duration))
     cat = tmp_path / "cat"
-    # the run's store appears with its first block of frames: sampled often enough to be quick
-    proc = _start(["run", "slow.toml", "--catalog", str(cat), "-q", "--set", "run.sample_every=0.01"], tmp_path)
+    often = ["--set", "run.sample_every=0.01"] if simulator == "time-step" else []
+    proc = _start(["run", "slow.toml", "--catalog", str(cat), "-q", *often], tmp_path)
     c = _interrupted_cleanly(proc, cat, lambda: _in_progress(cat), settle=0.5)
     assert len(c.index) == 0
 
@@ -94,7 +100,7 @@ def test_ctrl_c_during_run(tmp_path, simulator):
 def test_ctrl_c_during_sweep_keeps_the_complete_runs(tmp_path):
     (tmp_path / "slow.toml").write_text(SCENE.format(duration=2.0))
     (tmp_path / "grid.toml").write_text('scene = "slow.toml"\n[grid]\n"seed" = [1, 2, 3, 4, 5, 6, 7, 8]\n'
-                                        '"run.duration" = [2.0, 2000.0]\n')
+                                        '"run.duration" = [2.0, 1e5]\n')
     cat = tmp_path / "cat"
     proc = _start(["sweep", "grid.toml", "--catalog", str(cat), "--workers", "2", "-q"], tmp_path)
     # some short runs complete, then a long one is being written
