@@ -49,7 +49,9 @@ def _grid_step(t: np.ndarray) -> float:
             return base / q
     raise ValueError(f"time: the {t.size} frame times are not on a common grid (integer multiples of one "
                      f"step, down to 1/{MAX_DIVISOR} of the smallest interval {base:g}); the frame-pair "
-                     f"MSD and C(t) average pairs of frames by their lag on such a grid")
+                     f"MSD and C(t) average pairs of frames by their lag on such a grid: times written "
+                     f"with few digits can be put back on theirs, "
+                     f"ds.assign_coords(time=np.round(ds.time / dt) * dt)")
 
 
 def pair_lags(time: xr.DataArray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
