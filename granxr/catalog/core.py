@@ -125,11 +125,14 @@ class Catalog:
 
     # ---------------------------------------------------------------- placing stores
     def _rank(self, path: Path) -> tuple:
-        """Which of two stores for one key is the run: complete over not, then newer version."""
+        """Which of two stores for one key is the run: complete over not, simulated over imported
+        (an imported copy, e.g. a granxr run read back from a GSD file, is float32 and not what
+        the scene's simulator makes), then newer version."""
         a = self._attrs_or_none(path)
         if not (a and a.get("complete")):
-            return (0, ())
-        return (1, _version_order(a.get("simulator_version")))
+            return (0, 0, ())
+        version = a.get("simulator_version")
+        return (1, int(str(version) != "imported"), _version_order(version))
 
     def _move_aside(self, path: Path, key: str) -> Path | None:
         """Rename ``path`` into ``outdated/<key>.v<version>[-n].zarr`` (``.broken`` when it is not

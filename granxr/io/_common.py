@@ -9,7 +9,8 @@
   states (box, N, radii, boundary, sampling) and the real packing fraction Σ πR²/L²;
 * :func:`inertia_of` is the moment of inertia per disk (N,) of a dataset, from its scene's
   mass rule (``sphere``: 2/5 m R², ``disk``: 1/2 m R²) or its ``inertia_factor`` attr;
-* :func:`check_dt` refuses a timestep that is not a finite number > 0;
+* :func:`check_dt` refuses a timestep that is not a finite number > 0; :func:`images_from_jumps`
+  rebuilds image counts from the jumps of wrapped positions;
 * :func:`frame_at` finds the frame at a time; :func:`timestep_of` gives a run's timesteps for formats that count them (LAMMPS, GSD);
 * :func:`import_dataset` registers a dataset as a run of a catalog.
 """
@@ -94,6 +95,15 @@ def positive(values: np.ndarray, name: str, source: str, labels: np.ndarray | No
                          + (f" ({bad.size - 1} more)" if bad.size > 1 else ""))
 
 
+def images_from_jumps(position: np.ndarray, axes: np.ndarray, box: float) -> np.ndarray:
+    """Image counts (T, N, 2), 0 at frame 0, rebuilt from wrapped positions (T, N, 2) in [0, L):
+    a jump of more than L/2 between two frames along a periodic axis (``axes`` (2,) bool) is a
+    crossing (exact when no disk moves L/2 between two frames)."""
+    jump = -np.round(np.diff(position, axis=0) / box).astype(np.int64)
+    img = np.concatenate([np.zeros((1,) + position.shape[1:], np.int64), np.cumsum(jump, axis=0)])
+    return np.where(axes, img, 0)
+
+
 def packing_fraction(radius: np.ndarray, box: float) -> float:
     return float(np.sum(np.pi * np.asarray(radius, dtype=np.float64) ** 2) / box**2)
 
@@ -114,7 +124,17 @@ def frames_dataset(*, name: str, simulator: str, box: float, kind: str, time: np
     radius, mass = np.asarray(radius, np.float64), np.asarray(mass, np.float64)
     positive(radius, "radius", source)
     positive(mass, "mass", source)
+    if not (np.isfinite(box) and box > 0):
+        raise ValueError(f"{source}: box: the side must be a finite number > 0, got {box!r}")
+    for what, values in (("position", position), ("velocity", velocity)):
+        bad = ~np.isfinite(values).all(axis=(-2, -1))
+        if bad.any():
+            raise ValueError(f"{source}: {what}: not finite (NaN or inf) in frame {int(np.flatnonzero(bad)[0])}")
     time = np.asarray(time, dtype=np.float64)
+    if T > 1 and not (np.diff(time) > 0).all():
+        k = int(np.flatnonzero(np.diff(time) <= 0)[0]) + 1
+        raise ValueError(f"{source}: time: frame {k} is at {time[k]:g}, not after frame {k - 1} ({time[k - 1]:g}): "
+                         f"the frames' times must increase")
     sample = float(np.median(np.diff(time))) if T > 1 else 1.0
     species = np.asarray(species, dtype=object)
     tracer = np.flatnonzero(species == "s")
