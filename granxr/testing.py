@@ -5,7 +5,8 @@ requested packing fraction, with Maxwellian velocities of zero total momentum:
 ``pos`` (N, 2), ``vel`` (N, 2), ``L``; N = n_side². :func:`make_engine` builds any engine of the
 common engine API on it with equal radii and masses; :func:`cross` is the 2D cross product of
 (..., 2) arrays; :func:`enskog_rate` the Enskog collision rate and :func:`haff_cooling` a free
-cooling run against Haff's law.
+cooling run against Haff's law; :func:`one_line` checks that an error is one line holding
+given words.
 """
 
 from __future__ import annotations
@@ -116,3 +117,13 @@ def compile_times(module: str, run_time: float) -> list[float]:
             r = subprocess.run([sys.executable, "-c", code], env=env, check=True, capture_output=True, text=True)
             out.append(float(r.stdout.strip().splitlines()[-1]))
     return out
+
+
+def one_line(exc, *words: str) -> str:
+    """The message of ``exc`` (a ``pytest.ExceptionInfo`` or an exception), asserted to be one
+    line that contains every one of ``words``."""
+    msg = str(getattr(exc, "value", exc))
+    assert "\n" not in msg, msg
+    for w in words:
+        assert w in msg, (w, msg)
+    return msg

@@ -27,6 +27,7 @@ from granxr.io import (read_gsd, read_lammps_data, read_lammps_dump, write_extxy
                        write_lammps_dump)
 from granxr.io._common import inertia_of, timestep_of
 from granxr.scene import Scene
+from granxr.testing import one_line
 
 # one worker runs this file: its module fixtures are made once (pytest-xdist, --dist loadgroup)
 pytestmark = pytest.mark.xdist_group("test_io")
@@ -184,14 +185,6 @@ def edited(tmp_path: Path, name: str, edit) -> Path:
     path = tmp_path / name
     path.write_text("\n".join(edit(lines)) + "\n")
     return path
-
-
-def one_line(exc: pytest.ExceptionInfo, *words: str) -> str:
-    msg = str(exc.value)
-    assert "\n" not in msg
-    for w in words:
-        assert w in msg, (w, msg)
-    return msg
 
 
 def test_what_a_dump_cannot_say_is_refused_in_one_line(tmp_path):

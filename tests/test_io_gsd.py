@@ -18,6 +18,7 @@ import granxr
 from granxr.io import import_dataset, read_gsd, write_gsd
 from granxr.io._common import inertia_of
 from granxr.scene import Scene
+from granxr.testing import one_line
 
 hoomd = pytest.importorskip("gsd.hoomd", reason="gsd is not installed")
 
@@ -120,13 +121,6 @@ def test_the_files_moment_of_inertia_is_kept(tmp_path):
         np.testing.assert_allclose(f[1].particles.angmom[:, 3], 2 * 0.25 * 4.0)
 
 
-def _one_line(exc: pytest.ExceptionInfo, *words: str) -> None:
-    msg = str(exc.value)
-    assert "\n" not in msg
-    for w in words:
-        assert w in msg, (w, msg)
-
-
 @pytest.mark.parametrize("edit,words", [
     (lambda k, fr: setattr(fr.particles, "position", np.full((N, 3), np.nan, np.float32)) if k == 1 else None,
      ("frame 1", "particles.position", "not finite")),
@@ -145,7 +139,7 @@ def test_what_is_not_a_granxr_trajectory_is_refused_in_one_line(tmp_path, edit, 
             f.append(fr)
     with pytest.raises(ValueError) as e:
         read_gsd(path, time_unit="timestep")
-    _one_line(e, "bad.gsd", *words)
+    one_line(e, "bad.gsd", *words)
 
 
 def test_an_imported_copy_never_stands_in_for_the_simulation(tmp_path):

@@ -54,7 +54,19 @@
     a data file (``atom_style sphere``, or ``atomic`` with ``Masses`` and ``radius``) as a
     one-frame dataset (a data file does not state its boundary: ``boundary`` does):
     positions, images, velocities (zero where the file has no ``Velocities``: attrs
-    ``velocity_source`` says so), radius, mass, spin (``wz``) for spheres.
+    ``velocity_source`` says so), radius, mass, spin (``wz``) for spheres. The atom style is
+    the comment after ``Atoms`` (``Atoms # sphere``, as LAMMPS ``write_data`` writes it); without
+    one, only a column count that one LAMMPS style alone has says it (5: atomic). Sections it
+    does not need (``Bonds``, ``Pair Coeffs``, ``Bond Coeffs``, ...) are skipped by their header.
+
+    Refused, in one line naming the file, the line and the field: a style comment naming
+    another style; no style comment and a column count that several styles have (7 or 10:
+    sphere, full, ellipsoid, ...; 8: atomic with images, line, tri, ...); a column count the
+    style does not have; a row that is not numbers, not finite, or not as long as the first; a
+    capitalised line that is no LAMMPS section; repeated atom ids; an ``N atoms`` that is not an
+    integer > 0; a type without a mass in ``Masses`` (atomic); ``Velocities`` with other ids;
+    3D data (``z`` that varies, ``vz``, ``wx`` or ``wy`` not zero); a triclinic or non-square
+    box; a radius or mass that is not > 0 (the atom id is named).
 
 Species -> LAMMPS types when writing (:func:`type_map`): ``b`` is type 1, the other names
 follow in sorted order (``s`` is 2 in a tracer run); ``type<k>`` names keep their number.
@@ -72,8 +84,8 @@ import numpy as np
 import xarray as xr
 
 from granxr.boundary import BOUNDARIES, make_boundary
-from granxr.io._common import (check_dt, file_seed, file_sha256, frames_dataset, positive, species_of, stationary,
-                               timestep_of)
+from granxr.io._common import (check_dt, file_seed, file_sha256, frames_dataset, images_from_jumps, positive,
+                               species_of, stationary, timestep_of)
 
 __all__ = ["read_lammps_dump", "write_lammps_dump", "read_lammps_data", "write_lammps_data", "type_map"]
 
@@ -329,8 +341,7 @@ def read_lammps_dump(path, *, dt: float | None = None, time_unit: str | None = N
     img = np.where(axes, img, 0)
     pos, img = wrap(raw, img, L, axes)
     if not unwrapped and not has_img and T > 1 and axes.any():  # jumps of more than L/2 are crossings
-        jump = -np.round(np.diff(pos, axis=0) / L).astype(np.int64)
-        img = np.where(axes, np.concatenate([np.zeros((1, n, 2), np.int64), np.cumsum(jump, axis=0)]), 0)
+        img = images_from_jumps(pos, axes, L)
     if timed and dt is not None:  # both state the time: they must agree
         stated = np.array([fr.time for fr in frames], dtype=np.float64)
         by_dt = (steps - steps[0]) * dt
@@ -476,99 +487,255 @@ def write_lammps_data(ds: xr.Dataset, path, *, frame: int = -1) -> Path:
     return path
 
 
-def _sections(path: Path) -> tuple[list[str], dict[str, list[str]]]:
-    """(header lines, section name -> its lines) of a LAMMPS data file (comments stripped
-    except the style comment on a section's title line, kept in the name)."""
-    head: list[str] = []
-    sections: dict[str, list[str]] = {}
-    current: list[str] | None = None
+#: the section headers of a LAMMPS data file (read_data); the reader reads Atoms, Velocities
+#: and (atom_style atomic) Masses, and skips the others by their header
+_DATA_SECTIONS = frozenset((
+    "Atoms", "Velocities", "Masses", "Ellipsoids", "Lines", "Triangles", "Bodies", "Bonds", "Angles", "Dihedrals",
+    "Impropers", "Pair Coeffs", "PairIJ Coeffs", "Bond Coeffs", "Angle Coeffs", "Dihedral Coeffs", "Improper Coeffs",
+    "BondBond Coeffs", "BondAngle Coeffs", "MiddleBondTorsion Coeffs", "EndBondTorsion Coeffs", "AngleTorsion Coeffs",
+    "AngleAngleTorsion Coeffs", "BondBond13 Coeffs", "AngleAngle Coeffs", "Atom Type Labels", "Bond Type Labels",
+    "Angle Type Labels", "Dihedral Type Labels", "Improper Type Labels"))
+#: the Atoms columns (without the optional image flags ix iy iz) of the styles granxr reads
+_DATA_STYLES = {"sphere": ("id", "type", "diameter", "density", "x", "y", "z"), "atomic": ("id", "type", "x", "y", "z")}
+#: the Velocities columns of those styles
+_DATA_VELOCITIES = {"sphere": ("id", "vx", "vy", "vz", "wx", "wy", "wz"), "atomic": ("id", "vx", "vy", "vz")}
+#: Atoms columns (without image flags) of other LAMMPS atom styles: a count that several styles
+#: have does not say which style the file is
+_OTHER_STYLES = {"charge": 6, "bond": 6, "angle": 6, "molecular": 6, "dpd": 6, "full": 7, "ellipsoid": 7,
+                 "peri": 7, "body": 7, "line": 8, "tri": 8, "electron": 8, "dipole": 9, "spin": 9}
+_SECTION_LIKE = re.compile(r"[A-Z][A-Za-z0-9]*( +[A-Za-z][A-Za-z0-9/]*)*")
+
+
+class _Section:
+    __slots__ = ("name", "line", "style", "rows")
+
+    def __init__(self, name: str, line: int, style: str | None):
+        self.name, self.line, self.style = name, line, style
+        self.rows: list[tuple[int, str]] = []  # (line number, text without its comment)
+
+
+def _data_sections(path: Path) -> tuple[list[tuple[int, str]], dict[str, _Section]]:
+    """(header lines, section name -> :class:`_Section`) of a LAMMPS data file, with 1-based line
+    numbers; comments are stripped, the style comment of a section's title (``Atoms # sphere``)
+    is kept as its ``style``. A line that looks like a section header but is none is refused."""
+    head: list[tuple[int, str]] = []
+    sections: dict[str, _Section] = {}
+    current: _Section | None = None
     with open(path) as f:
-        lines = f.read().split("\n")[1:]  # the first line is a title
-    for line in lines:
-        text = line.split("#")[0].strip()
-        title = line.strip()
-        word = re.match(r"[A-Z][A-Za-z ]*[a-z]", title)
-        if word and word.group(0).strip() in ("Atoms", "Velocities", "Masses", "Bonds", "Angles", "Pair Coeffs",
-                                               "Ellipsoids", "Lines", "Triangles", "Bodies", "Dihedrals",
-                                               "Impropers"):
-            current = sections.setdefault(title, [])
-            continue
+        lines = f.read().split("\n")
+    for k, line in enumerate(lines[1:], start=2):  # the first line is a title
+        text, _, comment = line.partition("#")
+        text = " ".join(text.split())
         if not text:
             continue
-        (head if current is None else current).append(text)
+        if text in _DATA_SECTIONS:
+            if text in sections:
+                raise ValueError(f"{path}: line {k}: {text}: a second {text} section "
+                                 f"(the first is at line {sections[text].line})")
+            style = comment.split()[0] if comment.split() else None
+            current = sections[text] = _Section(text, k, style)
+        elif _SECTION_LIKE.fullmatch(text):
+            raise ValueError(f"{path}: line {k}: {text[:40]!r}: not a section of a LAMMPS data file (read_data "
+                             f"knows Atoms, Velocities, Masses, Bonds, ..., Pair Coeffs, Bond Coeffs, ...)")
+        elif current is None:
+            head.append((k, text))
+        else:
+            current.rows.append((k, text))
     return head, sections
+
+
+def _data_rows(path: Path, section: _Section, columns: tuple[str, ...], k: int) -> np.ndarray:
+    """The rows of ``section`` as (n, k) floats, every row ``k`` numbers named by ``columns``
+    (k long), or a one-line error naming the line and the column."""
+    parts = [text.split() for _, text in section.rows]
+    for (line, _), p in zip(section.rows, parts):
+        if len(p) != k:
+            raise ValueError(f"{path}: line {line}: {section.name}: {len(p)} values, the first row "
+                             f"(line {section.rows[0][0]}) has {k}")
+    try:
+        rows = np.array(parts, dtype=np.float64).reshape(len(parts), k)
+    except ValueError:
+        for (line, text), p in zip(section.rows, parts):
+            for c, v in enumerate(p):
+                try:
+                    float(v)
+                except ValueError:
+                    raise ValueError(f"{path}: line {line}: {section.name}: {columns[c]}: not a number: "
+                                     f"{v[:20]!r} in {text[:60]!r}") from None
+        raise
+    bad = np.argwhere(~np.isfinite(rows))
+    if bad.size:
+        r, c = bad[0]
+        raise ValueError(f"{path}: line {section.rows[r][0]}: {section.name}: {columns[c]}: "
+                         f"{section.rows[r][1].split()[c]!r} is not a finite number "
+                         f"({'atom id' if columns[0] == 'id' else columns[0]} {section.rows[r][1].split()[0]})")
+    for c, name in enumerate(columns):
+        if name in ("id", "type", "ix", "iy", "iz"):
+            odd = np.flatnonzero(rows[:, c] != np.round(rows[:, c]))
+            if odd.size:
+                raise ValueError(f"{path}: line {section.rows[odd[0]][0]}: {section.name}: {name}: "
+                                 f"{section.rows[odd[0]][1].split()[c]!r} is not an integer")
+    return rows
+
+
+def _atom_style(path: Path, atoms: _Section, k: int) -> str:
+    """The atom style of the Atoms section with ``k`` columns: its style comment (``Atoms #
+    sphere``, as LAMMPS write_data writes it), else the one style that has k columns."""
+    where = f"{path}: line {atoms.line}: Atoms"
+    if atoms.style is not None:
+        style = atoms.style
+        if style not in _DATA_STYLES:
+            raise ValueError(f"{where} # {style}: granxr reads atom_style sphere or atomic, not {style}")
+        base = len(_DATA_STYLES[style])
+        if k not in (base, base + 3):
+            raise ValueError(f"{path}: line {atoms.rows[0][0]}: Atoms: {k} columns, atom_style {style} has "
+                             f"{base} or {base + 3} (with image flags)")
+        return style
+    counts = {s: len(c) for s, c in _DATA_STYLES.items()} | _OTHER_STYLES
+    having = [s for s, b in counts.items() if k in (b, b + 3)]
+    if len(having) == 1 and having[0] in _DATA_STYLES:
+        return having[0]
+    if any(s in _DATA_STYLES for s in having):
+        raise ValueError(f"{where}: no style comment, and {k} columns fit atom_style {', '.join(having)}: "
+                         f"add '# sphere' (or '# atomic') after 'Atoms' to say which")
+    raise ValueError(f"{where}: {k} columns" + (f", as in atom_style {', '.join(having)}" if having else "")
+                     + ": granxr reads atom_style sphere (7 or 10 columns) or atomic (5 or 8)")
+
+
+def _data_header(path: Path, head: list[tuple[int, str]]) -> tuple[int, dict[str, tuple[float, float]]]:
+    """(N atoms, axis -> (lo, hi)) from the header lines, or a one-line error naming the line."""
+    box: dict[str, tuple[float, float]] = {}
+    n = n_line = None
+    for k, line in head:
+        parts = line.split()
+        if parts[-1:] == ["atoms"] and len(parts) == 2:
+            if not re.fullmatch(r"[+-]?\d+", parts[0]):
+                raise ValueError(f"{path}: line {k}: atoms: expected an integer, got {line[:40]!r}")
+            n, n_line = int(parts[0]), k
+        elif len(parts) == 4 and parts[2:] in (["xlo", "xhi"], ["ylo", "yhi"], ["zlo", "zhi"]):
+            axis = parts[2][0]
+            try:
+                lo, hi = float(parts[0]), float(parts[1])
+            except ValueError:
+                lo = hi = math.nan
+            if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
+                raise ValueError(f"{path}: line {k}: {axis}lo {axis}hi: expected two finite numbers lo < hi, "
+                                 f"got {line[:40]!r}")
+            box[axis] = (lo, hi)
+        elif (parts[-3:] == ["xy", "xz", "yz"] or parts[-1] in ("avec", "bvec", "cvec")
+              or parts[-2:] == ["abc", "origin"]):
+            raise ValueError(f"{path}: line {k}: {line[:40]}: a triclinic box; granxr boxes are square")
+    if n is None:
+        raise ValueError(f"{path}: the header gives no 'N atoms' line")
+    if n <= 0:
+        raise ValueError(f"{path}: line {n_line}: atoms: {n} atoms: no atoms to read")
+    for axis in "xy":
+        if axis not in box:
+            raise ValueError(f"{path}: the header gives no '{axis}lo {axis}hi' line")
+    return n, box
 
 
 def read_lammps_data(path, *, species: dict | None = None, radius=None, boundary: str = "periodic") -> xr.Dataset:
     """A LAMMPS data file as a one-frame granxr dataset (see the module docstring)."""
     path = Path(path)
-    head, sections = _sections(path)
-    box: dict[str, tuple[float, float]] = {}
-    n = None
-    for line in head:
-        parts = line.split()
-        if parts[-1] == "atoms":
-            n = int(parts[0])
-        elif len(parts) == 4 and parts[2:] in (["xlo", "xhi"], ["ylo", "yhi"], ["zlo", "zhi"]):
-            box[parts[2][0]] = (float(parts[0]), float(parts[1]))
-        elif parts[-1] == "xz" or parts[-1] == "yz" or "xy" in parts[-3:]:
-            raise ValueError(f"{path}: {line}: a triclinic box; granxr boxes are square")
-    if n is None or "x" not in box or "y" not in box:
-        raise ValueError(f"{path}: the header gives no 'N atoms' or no xlo xhi / ylo yhi")
+    if boundary not in BOUNDARIES:
+        raise ValueError(f"boundary: one of {', '.join(BOUNDARIES)}, got {boundary!r}")
+    head, sections = _data_sections(path)
+    n, box = _data_header(path, head)
     L = box["x"][1] - box["x"][0]
     if not math.isclose(L, box["y"][1] - box["y"][0], rel_tol=1e-9):
         raise ValueError(f"{path}: the box is {L:g} x {box['y'][1] - box['y'][0]:g}; granxr boxes are square")
-    atoms_title = next((t for t in sections if t.startswith("Atoms")), None)
-    if atoms_title is None:
+    atoms = sections.get("Atoms")
+    if atoms is None:
         raise ValueError(f"{path}: no Atoms section")
-    style = atoms_title.split("#")[1].strip() if "#" in atoms_title else None
-    rows = np.array([[float(v) for v in r.split()] for r in sections[atoms_title]])
-    if rows.shape[0] != n:
-        raise ValueError(f"{path}: Atoms: {rows.shape[0]} rows for {n} atoms")
-    k = rows.shape[1]
-    if style is None:
-        style = "sphere" if k in (7, 10) else "atomic" if k in (5, 8) else None
-    if style == "sphere":
-        xyz, img_at, has_img = 4, 7, k >= 10
-    elif style == "atomic":
-        xyz, img_at, has_img = 2, 5, k >= 8
-    else:
-        raise ValueError(f"{path}: Atoms # {style}: granxr reads atom_style sphere or atomic")
-    rows = rows[np.argsort(rows[:, 0], kind="stable")]
+    if len(atoms.rows) != n:
+        raise ValueError(f"{path}: line {atoms.line}: Atoms: {len(atoms.rows)} rows for {n} atoms")
+    k = len(atoms.rows[0][1].split())
+    style = _atom_style(path, atoms, k)
+    base = _DATA_STYLES[style]
+    has_img = k == len(base) + 3
+    rows = _data_rows(path, atoms, base + (("ix", "iy", "iz") if has_img else ()), k)
+    line_of = np.array([line for line, _ in atoms.rows])
+    order = np.argsort(rows[:, 0], kind="stable")
+    rows, line_of = rows[order], line_of[order]
     ids, types = rows[:, 0].astype(np.int64), rows[:, 1].astype(np.int64)
-    if np.ptp(rows[:, xyz + 2]) > 1e-9 * L:
-        raise ValueError(f"{path}: Atoms: z varies: 3D data; granxr reads 2D data files")
+    twice = np.flatnonzero(np.diff(ids) == 0)
+    if twice.size:
+        j = int(twice[0])
+        raise ValueError(f"{path}: line {line_of[j + 1]}: Atoms: id: atom id {ids[j]} appears more than once "
+                         f"(also at line {line_of[j]})")
+    xyz = base.index("x")
+    z = rows[:, xyz + 2]
+    off = np.flatnonzero(np.abs(z - z[0]) > 1e-9 * L)
+    if off.size:
+        j = int(off[0])
+        raise ValueError(f"{path}: line {line_of[j]}: Atoms: z: z varies ({z[0]:g} for atom id {ids[0]}, {z[j]:g} "
+                         f"for atom id {ids[j]}): 3D data; granxr reads 2D data files (LAMMPS dimension 2)")
     if style == "sphere":
         radius = rows[:, 2] / 2
         mass = np.where(radius > 0, rows[:, 3] * _SPHERE_VOLUME * radius**3, rows[:, 3])
     else:
-        masses = {int(r.split()[0]): float(r.split()[1]) for r in next(
-            (v for t, v in sections.items() if t.startswith("Masses")), [])}
-        if not masses:
+        msec = sections.get("Masses")
+        if msec is None or not msec.rows:
             raise ValueError(f"{path}: atom_style atomic without a Masses section")
+        mrows = _data_rows(path, msec, ("type", "mass"), 2)
+        masses: dict[int, float] = {}
+        for (line, _), (t, m) in zip(msec.rows, mrows):
+            if int(t) in masses:
+                raise ValueError(f"{path}: line {line}: Masses: type: type {int(t)} appears more than once")
+            masses[int(t)] = float(m)
+        missing = sorted(set(types.tolist()) - set(masses))
+        if missing:
+            j = int(np.flatnonzero(types == missing[0])[0])
+            raise ValueError(f"{path}: line {line_of[j]}: Atoms: type: type {missing[0]} has no mass in Masses "
+                             f"(line {msec.line}: types {', '.join(map(str, sorted(masses)))})")
         mass = np.array([masses[int(t)] for t in types])
         if radius is None:
             raise ValueError(f"{path}: atom_style atomic has no radii: pass radius= (one value or TYPE=R per type)")
         radius = _per_atom(radius, "radius", types, n, path)
+    positive(radius, "radius", str(path), ids, "atom id")
+    positive(mass, "mass", str(path), ids, "atom id")
     vel = np.zeros((n, 2))
     spin = None
     velocity_source = "none in the file: zero"
-    vtitle = next((t for t in sections if t.startswith("Velocities")), None)
-    if vtitle is not None:
-        vrows = np.array([[float(v) for v in r.split()] for r in sections[vtitle]])
-        vrows = vrows[np.argsort(vrows[:, 0], kind="stable")]
-        if vrows.shape[0] != n or not np.array_equal(vrows[:, 0].astype(np.int64), ids):
-            raise ValueError(f"{path}: Velocities: other atom ids than the Atoms section's")
-        if np.abs(vrows[:, 3]).max(initial=0.0) > 0:
-            raise ValueError(f"{path}: Velocities: vz not zero: 3D data; granxr reads 2D data files")
+    vsec = sections.get("Velocities")
+    if vsec is not None:
+        vcols = _DATA_VELOCITIES[style]
+        if not vsec.rows:
+            raise ValueError(f"{path}: line {vsec.line}: Velocities: no rows for {n} atoms")
+        kv = len(vsec.rows[0][1].split())
+        if kv != len(vcols):
+            raise ValueError(f"{path}: line {vsec.rows[0][0]}: Velocities: {kv} columns, atom_style {style} has "
+                             f"{len(vcols)} ({' '.join(vcols)})")
+        vrows = _data_rows(path, vsec, vcols, kv)
+        vline = np.array([line for line, _ in vsec.rows])
+        vorder = np.argsort(vrows[:, 0], kind="stable")
+        vrows, vline = vrows[vorder], vline[vorder]
+        vids = vrows[:, 0].astype(np.int64)
+        if vids.shape != ids.shape or not np.array_equal(vids, ids):
+            extra = np.setdiff1d(vids, ids)
+            twice = vids[1:][np.diff(vids) == 0]
+            lacking = np.setdiff1d(ids, vids)
+            what = (f"atom id {extra[0]} is not in Atoms" if extra.size else
+                    f"atom id {twice[0]} appears more than once" if twice.size else
+                    f"atom id {lacking[0]} has no row")
+            raise ValueError(f"{path}: line {vsec.line}: Velocities: id: {what}: other atom ids than the "
+                             f"Atoms section's")
+        for c, name in enumerate(vcols):
+            if name in ("vz", "wx", "wy"):
+                moving = np.flatnonzero(vrows[:, c] != 0)
+                if moving.size:
+                    j = int(moving[0])
+                    how = "moves along z" if name == "vz" else "rotates out of the plane"
+                    raise ValueError(f"{path}: line {vline[j]}: Velocities: {name}: atom id {vids[j]} {how} "
+                                     f"({name} = {vrows[j, c]:g}): 3D data; granxr reads 2D data files "
+                                     f"(LAMMPS dimension 2)")
         vel = vrows[:, 1:3]
         velocity_source = "data file (Velocities)"
-        if style == "sphere" and vrows.shape[1] >= 7:
+        if style == "sphere":
             spin = vrows[:, 6][None]
     raw = rows[:, xyz:xyz + 2] - np.array([box["x"][0], box["y"][0]])
-    img = rows[:, img_at:img_at + 2].astype(np.int64) if has_img else np.zeros((n, 2), np.int64)
-    if boundary not in BOUNDARIES:
-        raise ValueError(f"boundary: one of {', '.join(BOUNDARIES)}, got {boundary!r}")
+    img = rows[:, len(base):len(base) + 2].astype(np.int64) if has_img else np.zeros((n, 2), np.int64)
     axes = np.array(BOUNDARIES[boundary].periodic)
     pos, img = wrap(raw, np.where(axes, img, 0), L, axes)
     names, table = _species(types, species, path)
