@@ -78,6 +78,8 @@ def test_momenta_in_frame_0_only_are_not_the_trajectorys(tmp_path):
     assert ds.attrs["velocity_source"].startswith("central differences")
     np.testing.assert_allclose(ds.velocity.values, np.broadcast_to(V, ds.velocity.shape), rtol=1e-4)
     assert "particles/velocity" in ds.attrs["not_per_frame"]
+    key = import_dataset(ds, catalog=tmp_path / "cat")  # the statement goes with the run
+    assert granxr.Catalog(tmp_path / "cat").open(key).attrs["not_per_frame"] == ds.attrs["not_per_frame"]
 
 
 def test_a_run_that_starts_at_rest_keeps_its_velocities(tmp_path):

@@ -214,7 +214,7 @@ def _imported(name: str):
 
 #: the attrs of an imported dataset that its run keeps
 KEPT_ATTRS = ("source", "source_sha256", "first_timestep", "velocity_source", "time_unit", "length_unit",
-              "mass_unit", "packing_fraction", "inertia_factor", "species_map")
+              "mass_unit", "packing_fraction", "inertia_factor", "species_map", "not_per_frame")
 
 
 def import_dataset(ds: xr.Dataset, catalog=None) -> str:
